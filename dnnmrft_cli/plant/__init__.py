@@ -1,0 +1,1 @@
+"""Process models underneath every stage: linear plants, controllers and cascades."""

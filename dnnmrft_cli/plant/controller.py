@@ -1,0 +1,56 @@
+"""The linear controller law of every loop: PID with the derivative on the measurement.
+
+``u = kp e + ki integral(e) - kd dy/dt`` with ``e = r - y`` (method-notes section 3):
+no derivative kick on reference steps. The loop transfer function ``C(s) P(s)`` with
+``C(s) = kp + ki/s + kd s`` is the same as for a textbook PID, so margins do not depend
+on where the derivative acts; the closed-loop responses to the reference do.
+Gains are in the log's units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.plant.models import parse_assignments
+
+__all__ = ["PidGains"]
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """PID gains ``kp`` [u/y], ``ki`` [u/(y s)], ``kd`` [u s/y]; ``ki = 0`` is a PD."""
+
+    kp: float
+    ki: float = 0.0
+    kd: float = 0.0
+
+    @classmethod
+    def from_spec(cls, text: str, what: str = "gains") -> PidGains:
+        """Parse ``"kp=1.2,kd=0.3"`` (``ki`` and ``kd`` default to 0)."""
+        values = parse_assignments(text, what)
+        unknown = sorted(set(values) - {"kp", "ki", "kd"})
+        if unknown:
+            msg = f"{what}: unknown gain(s) {', '.join(unknown)}; expected kp, ki, kd"
+            raise SpecError(msg)
+        if "kp" not in values:
+            msg = f"{what}: kp is required"
+            raise SpecError(msg)
+        return cls(values["kp"], values.get("ki", 0.0), values.get("kd", 0.0))
+
+    def to_dict(self) -> dict[str, float]:
+        """``{"kp", "ki", "kd"}`` as floats."""
+        return {"kp": float(self.kp), "ki": float(self.ki), "kd": float(self.kd)}
+
+    @property
+    def integrators(self) -> int:
+        """Poles at the origin the controller adds to the loop (1 with an I term)."""
+        return 1 if self.ki != 0.0 else 0
+
+    def frequency_response(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """``C(j omega) = kp + ki/(j omega) + kd j omega``."""
+        s = 1j * np.asarray(omega, dtype=float)
+        return np.asarray(self.kp + self.ki / s + self.kd * s, dtype=complex)

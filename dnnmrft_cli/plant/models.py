@@ -1,0 +1,299 @@
+"""Linear process models of a multirotor's control loops (seed section II).
+
+Two classes of process are used, both with a pure time delay at the input:
+
+* :class:`InnerProcess`, the second order plus integrator with time delay (SOIPTD) model
+  of the attitude and altitude loops (seed Eq. innerloopdyn)::
+
+      G_in(s) = K exp(-tau s) / (s (T_prop s + 1)(T1 s + 1))
+
+* :class:`LateralProcess`, the lateral motion from tilt to position (seed Eq. sidemotion)::
+
+      G_out(s) = K exp(-tau s) / (s (T2 s + 1))
+
+Every field is either a float or a 1-D numpy array; arrays describe a batch of processes
+of one class (the dataset generator simulates thousands at once). Units: time constants
+and delays in seconds; ``K`` in output units per (command unit * second).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import ClassVar, Self
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import PhysicalRangeError, SpecError
+
+__all__ = ["InnerProcess", "LateralProcess", "Process", "parse_assignments"]
+
+FloatOrArray = float | NDArray[np.float64]
+
+
+def parse_assignments(text: str, what: str) -> dict[str, float]:
+    """Parse ``"a=1,b=2.5"`` into ``{"a": 1.0, "b": 2.5}``.
+
+    Raises :class:`SpecError` with a message naming ``what`` on any malformed part.
+    """
+    result: dict[str, float] = {}
+    if not text.strip():
+        msg = f"{what} is empty; expected e.g. 'K=68,T_prop=0.064,T1=0.25,tau=0.001'"
+        raise SpecError(msg)
+    for part in text.split(","):
+        name, sep, value = part.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            msg = f"{what}: '{part.strip()}' is not of the form name=value"
+            raise SpecError(msg)
+        if name in result:
+            msg = f"{what}: '{name}' is given twice"
+            raise SpecError(msg)
+        try:
+            number = float(value)
+        except ValueError:
+            msg = f"{what}: value of '{name}' is not a number: '{value.strip()}'"
+            raise SpecError(msg) from None
+        if not math.isfinite(number):
+            msg = f"{what}: value of '{name}' is not finite: '{value.strip()}'"
+            raise SpecError(msg)
+        result[name] = number
+    return result
+
+
+@dataclass(frozen=True)
+class _DelayedProcess:
+    """Common behaviour of the delayed integrating process classes."""
+
+    #: Names of the time constants (seconds), in the order of the denominator factors.
+    LAGS: ClassVar[tuple[str, ...]] = ()
+    #: The seed's domain of each time parameter (seconds), step 1 of "Identification Steps".
+    DOMAIN: ClassVar[dict[str, tuple[float, float]]] = {}
+    #: Poles at the origin.
+    integrators: ClassVar[int] = 1
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = np.asarray(getattr(self, f.name), dtype=float)
+            if value.ndim > 1:
+                msg = f"{f.name} must be a scalar or a 1-D array"
+                raise PhysicalRangeError(msg)
+            if not np.all(np.isfinite(value)):
+                msg = f"{f.name} must be finite"
+                raise PhysicalRangeError(msg)
+            limit = 0.0 if f.name == "tau" else None
+            if limit is not None and np.any(value < 0):
+                msg = f"time delay tau must be >= 0 s, got {_show(value)}"
+                raise PhysicalRangeError(msg)
+            if limit is None and np.any(value <= 0):
+                unit = "" if f.name == "K" else " s"
+                kind = "gain" if f.name == "K" else "time constant"
+                msg = f"{kind} {f.name} must be > 0{unit}, got {_show(value)}"
+                raise PhysicalRangeError(msg)
+            if value.ndim == 1:
+                object.__setattr__(self, f.name, value)
+        sizes = {np.size(getattr(self, f.name)) for f in fields(self)} - {1}
+        if len(sizes) > 1:
+            msg = "batched parameters must all have the same length"
+            raise PhysicalRangeError(msg)
+
+    # -- construction -------------------------------------------------------------
+    @classmethod
+    def from_spec(cls, text: str, what: str = "process") -> Self:
+        """Build from ``"K=68,T_prop=0.064,T1=0.2494,tau=0.0009"`` (any order)."""
+        values = parse_assignments(text, what)
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(values) - set(names))
+        missing = [n for n in names if n not in values]
+        if unknown:
+            msg = f"{what}: unknown parameter(s) {', '.join(unknown)}; expected {', '.join(names)}"
+            raise SpecError(msg)
+        if missing:
+            msg = f"{what}: missing parameter(s) {', '.join(missing)}; expected {', '.join(names)}"
+            raise SpecError(msg)
+        return cls(**values)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, object]) -> Self:
+        """Inverse of :meth:`to_dict` (the ``kind`` key is ignored)."""
+        names = [f.name for f in fields(cls)]
+        try:
+            return cls(**{n: float(data[n]) for n in names})  # type: ignore[arg-type]
+        except (KeyError, TypeError, ValueError) as err:
+            msg = f"{cls.__name__} needs numeric {', '.join(names)}"
+            raise SpecError(msg) from err
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready parameters; arrays become lists."""
+        out: dict[str, object] = {"kind": self.kind}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = value.tolist() if isinstance(value, np.ndarray) else float(value)
+        return out
+
+    # -- shape --------------------------------------------------------------------
+    @property
+    def kind(self) -> str:
+        """Short name of the model class (``soiptd`` or ``lateral``)."""
+        raise NotImplementedError
+
+    @property
+    def batch_size(self) -> int | None:
+        """Number of processes in a batch, or ``None`` for a single process."""
+        sizes = [np.size(v) for v in self._values() if isinstance(v, np.ndarray)]
+        return max(sizes) if sizes else None
+
+    def _values(self) -> list[FloatOrArray]:
+        return [getattr(self, f.name) for f in fields(self)]
+
+    def _column(self, name: str) -> NDArray[np.float64]:
+        """A parameter as an ``(N,)`` array (``(1,)`` for a single process)."""
+        n = self.batch_size or 1
+        return np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (n,))
+
+    def lags(self) -> NDArray[np.float64]:
+        """Time constants as an ``(N, len(LAGS))`` array."""
+        return np.stack([self._column(name) for name in self.LAGS], axis=1)
+
+    def outside_domain(self) -> list[str]:
+        """Names of the time parameters outside the seed's domain (single process)."""
+        out = []
+        for name, (lo, hi) in self.DOMAIN.items():
+            value = np.asarray(getattr(self, name))
+            if np.any(value < lo) or np.any(value > hi):
+                out.append(f"{name}={_show(value)} outside [{lo:g}, {hi:g}] s")
+        return out
+
+    # -- linear system views ------------------------------------------------------
+    def frequency_response(self, omega: NDArray[np.float64] | float) -> NDArray[np.complex128]:
+        """Exact ``G(j omega)`` with the true delay.
+
+        ``omega`` (rad/s) broadcasts against the batch: a single process gives the shape
+        of ``omega``; a batch of N gives ``(N,) + omega.shape``.
+        """
+        w = np.asarray(omega, dtype=float)
+        s = 1j * w
+        if self.batch_size is None:
+            g = getattr(self, "K") * np.exp(-getattr(self, "tau") * s) / s  # noqa: B009
+            for name in self.LAGS:
+                g = g / (getattr(self, name) * s + 1.0)
+            return np.asarray(g, dtype=complex)
+        expand = (slice(None),) + (None,) * w.ndim
+        g = self._column("K")[expand] * np.exp(-self._column("tau")[expand] * s) / s
+        for name in self.LAGS:
+            g = g / (self._column(name)[expand] * s + 1.0)
+        return np.asarray(g, dtype=complex)
+
+    def frequency_response_each(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """Process ``i`` of the batch at ``omega[i]`` (any shape for a single process)."""
+        w = np.asarray(omega, dtype=float)
+        if self.batch_size is None:
+            return self.frequency_response(w)
+        s = 1j * w
+        g = self._column("K") * np.exp(-self._column("tau") * s) / s
+        for name in self.LAGS:
+            g = g / (self._column(name) * s + 1.0)
+        return np.asarray(g, dtype=complex)
+
+    def state_space(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Delay-free controllable realisation ``(A, B, C)`` with ``x[0] = y``.
+
+        States are the output and its derivatives. Shapes: ``A (N, n, n)``,
+        ``B (N, n)``, ``C (n,)`` with N = 1 for a single process.
+        """
+        lags = self.lags()
+        n_batch, n_lag = lags.shape
+        n = n_lag + 1
+        # Denominator s * prod(T_i s + 1) = a_n s^n + ... + a_1 s, normalised by a_n.
+        coeffs = np.ones((n_batch, 1))
+        for i in range(n_lag):
+            coeffs = _polymul_rows(coeffs, np.stack([lags[:, i], np.ones(n_batch)], axis=1))
+        coeffs = np.concatenate([coeffs, np.zeros((n_batch, 1))], axis=1)  # times s
+        lead = coeffs[:, :1]
+        a_mat = np.zeros((n_batch, n, n))
+        a_mat[:, np.arange(n - 1), np.arange(1, n)] = 1.0
+        a_mat[:, -1, :] = -(coeffs[:, :0:-1] / lead)
+        b_vec = np.zeros((n_batch, n))
+        b_vec[:, -1] = self._column("K") / lead[:, 0]
+        c_vec = np.zeros(n)
+        c_vec[0] = 1.0
+        return a_mat, b_vec, c_vec
+
+    def time_scale(self) -> float:
+        """Slowest time constant of the (first) process, in seconds."""
+        return float(np.max(self.lags()[0]))
+
+    def fast_scale(self) -> float:
+        """Fastest time constant or delay of the (first) process, in seconds."""
+        tau = float(self._column("tau")[0])
+        fastest = float(np.min(self.lags()[0]))
+        return min(fastest, tau) if tau > 0 else fastest
+
+
+def _polymul_rows(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise polynomial product (highest power first)."""
+    out = np.zeros((a.shape[0], a.shape[1] + b.shape[1] - 1))
+    for i in range(a.shape[1]):
+        for j in range(b.shape[1]):
+            out[:, i + j] += a[:, i] * b[:, j]
+    return out
+
+
+def _show(value: NDArray[np.float64]) -> str:
+    flat = np.atleast_1d(value)
+    bad = flat[0] if flat.size == 1 else flat[np.argmin(flat)]
+    return f"{float(bad):g}"
+
+
+@dataclass(frozen=True, kw_only=True)
+class InnerProcess(_DelayedProcess):
+    """SOIPTD model of an attitude or altitude loop (seed Eq. innerloopdyn).
+
+    ``K e^{-tau s} / (s (T_prop s + 1)(T1 s + 1))``: ``T_prop`` is the ESC/motor time
+    constant, ``T1`` the drag time constant, ``tau`` the total loop delay.
+    """
+
+    LAGS: ClassVar[tuple[str, ...]] = ("T_prop", "T1")
+    DOMAIN: ClassVar[dict[str, tuple[float, float]]] = {
+        "T_prop": (0.015, 0.3),
+        "T1": (0.2, 2.0),
+        "tau": (0.0005, 0.03),
+    }
+
+    K: FloatOrArray
+    T_prop: FloatOrArray
+    T1: FloatOrArray
+    tau: FloatOrArray
+
+    @property
+    def kind(self) -> str:
+        """``soiptd``."""
+        return "soiptd"
+
+
+@dataclass(frozen=True, kw_only=True)
+class LateralProcess(_DelayedProcess):
+    """Lateral motion from tilt to position (seed Eq. sidemotion).
+
+    ``K e^{-tau s} / (s (T2 s + 1))``: ``T2`` is the translational drag time constant.
+    The outer MRFT sees it through the closed inner loop (seed Eq. eq_closed_loop_lat).
+    """
+
+    LAGS: ClassVar[tuple[str, ...]] = ("T2",)
+    DOMAIN: ClassVar[dict[str, tuple[float, float]]] = {
+        "T2": (0.2, 6.0),
+        "tau": (0.0005, 0.15),
+    }
+
+    K: FloatOrArray
+    T2: FloatOrArray
+    tau: FloatOrArray
+
+    @property
+    def kind(self) -> str:
+        """``lateral``."""
+        return "lateral"
+
+
+Process = InnerProcess | LateralProcess

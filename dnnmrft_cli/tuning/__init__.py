@@ -1,0 +1,1 @@
+"""Optimal tuning (ISE through homogeneous tuning rules) and stability margins (seed V)."""

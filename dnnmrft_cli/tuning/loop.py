@@ -1,0 +1,96 @@
+"""A process on a fixed frequency grid, ready for many controllers at once.
+
+Computing ``P(j omega)`` once and then sweeping controllers over it is what makes the
+tuning fast: one ISE or stability check is a few vector operations on the grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.plant.frequency import FrequencyResponse, process_grid, unwrapped_phase
+
+__all__ = ["GriddedLoop", "Reference", "grid_margins"]
+
+Reference = Literal["step", "ramp"]
+
+
+@dataclass(frozen=True)
+class GriddedLoop:
+    """``process`` sampled on ``grid`` (rad/s); ``response`` is ``P(j grid)``."""
+
+    process: FrequencyResponse
+    per_decade: int = 100
+    grid: NDArray[np.float64] = field(init=False)
+    response: NDArray[np.complex128] = field(init=False)
+
+    def __post_init__(self) -> None:
+        grid = process_grid(self.process, self.per_decade)
+        object.__setattr__(self, "grid", grid)
+        object.__setattr__(self, "response", self.process.frequency_response(grid))
+
+    def loop_response(
+        self, kp: NDArray[np.float64], ki: NDArray[np.float64], kd: NDArray[np.float64]
+    ) -> NDArray[np.complex128]:
+        """``L = C P`` for M controllers: shape ``(M, F)``."""
+        s = 1j * self.grid
+        c = kp[:, None] + ki[:, None] / s + kd[:, None] * s
+        return np.asarray(c * self.response)
+
+    def loop_type(self, ki: NDArray[np.float64]) -> NDArray[np.intp]:
+        """Poles of ``L = C P`` at the origin for each controller."""
+        return np.asarray(self.process.integrators + (np.asarray(ki) != 0).astype(np.intp))
+
+    def is_stable(
+        self,
+        loop: NDArray[np.complex128],
+        ki: NDArray[np.float64],
+    ) -> NDArray[np.bool_]:
+        """Nyquist (argument principle) test of each closed loop ``1 + L``.
+
+        With ``m`` poles of ``L`` at the origin and none in the open right half plane,
+        ``F(s) = s^m (1 + L(s))`` has no poles in the closed right half plane and
+        ``F(0) > 0``; the closed loop is stable iff the phase of ``F(j omega)`` rises by
+        exactly ``m pi/2`` from 0 to infinity (the big arc adds ``-m pi``).
+        """
+        m = self.loop_type(ki)
+        s = 1j * self.grid
+        f = s[None, :] ** m[:, None] * (1.0 + loop)
+        phase = np.unwrap(np.angle(f), axis=-1)
+        start_ok = np.abs(phase[:, 0]) < np.pi / 2
+        end_ok = np.abs(phase[:, -1] - m * np.pi / 2) < np.pi / 2
+        return np.asarray(start_ok & end_ok & np.all(np.isfinite(loop), axis=-1))
+
+
+def grid_margins(
+    loop: GriddedLoop, open_loop: NDArray[np.complex128], ki: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Upper gain margin and phase margin (deg) of M loops, interpolated on the grid.
+
+    A fast, vectorised estimate (to the grid's resolution) of what
+    :func:`dnnmrft_cli.tuning.margins.stability_margins` computes exactly; used to
+    enforce margin constraints inside the optimiser. ``inf`` where no crossover exists.
+    """
+    loop_type = loop.loop_type(ki)
+    log_mag = np.log(np.abs(open_loop))
+    phase = unwrapped_phase(open_loop, -np.pi / 2 * loop_type)
+    lm0, lm1 = log_mag[:, :-1], log_mag[:, 1:]
+    ph0, ph1 = phase[:, :-1], phase[:, 1:]
+    gc = (lm0 >= 0) != (lm1 >= 0)
+    frac = np.where(gc, lm0 / np.where(gc, lm0 - lm1, 1.0), 0.0)
+    ph_at = ph0 + frac * (ph1 - ph0)
+    pm = np.degrees((ph_at + 2 * np.pi) % (2 * np.pi) - np.pi)
+    pm_min = np.min(np.where(gc, pm, np.inf), axis=-1)
+    turns0 = np.floor((ph0 + np.pi) / (2 * np.pi))
+    turns1 = np.floor((ph1 + np.pi) / (2 * np.pi))
+    pc = turns0 != turns1
+    level = -np.pi + 2 * np.pi * np.maximum(turns0, turns1)
+    frac = np.where(pc, (ph0 - level) / np.where(pc, ph0 - ph1, 1.0), 0.0)
+    lm_at = lm0 + frac * (lm1 - lm0)
+    upper = pc & (lm_at < 0)
+    gm_min = np.min(np.where(upper, np.exp(-lm_at), np.inf), axis=-1)
+    return gm_min, pm_min

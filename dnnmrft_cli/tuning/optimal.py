@@ -1,0 +1,281 @@
+"""ISE-optimal tuning through the homogeneous tuning rules (seed section V).
+
+The decision variables are those of a homogeneous rule, not the gains themselves
+(the seed found that this removes the local minima of the parallel form):
+
+* phase-margin form ``(beta, phi_m[, c2])`` when no gain margin is asked for;
+* gain-margin form ``(beta, gamma_m[, c2])`` when ``min_gain_margin`` is set, so that the
+  constraint is a bound on ``gamma_m``.
+
+For every candidate the MRFT test point ``Omega_0`` of the process at ``beta`` is solved
+on its exact frequency response, the gains follow from the rule, and the exact ISE comes
+from :func:`integral_square_error`. A vectorised coarse search over the whole box is
+followed by a bounded Nelder-Mead refinement. Margin constraints are enforced on the
+loop's true margins (all crossovers, so conditionally stable loops are handled), not only
+on the rule's nominal ones.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+import scipy.optimize
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import ConstraintError, UnstableLoopError
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
+from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, pm_rule, test_phase
+from dnnmrft_cli.tuning.ise import integral_square_error
+from dnnmrft_cli.tuning.loop import GriddedLoop, Reference, grid_margins
+from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
+
+__all__ = ["Constraints", "LoopTuning", "Structure", "tune_loop"]
+
+Structure = Literal["pd", "pid"]
+Array = NDArray[np.float64]
+
+#: Test-phase parameter range searched. The reference code's is [-0.9, -0.1]; the lateral
+#: PID's ISE optimum lies beyond -0.9 on the seed's QDrone, so the search goes further.
+BETA_RANGE = (-0.99, -0.1)
+#: ``c2 = T_i / (2 pi / Omega_0)`` range searched for a PID, in periods of the test.
+C2_RANGE = (0.05, 50.0)
+#: Largest gain margin the gain-margin form searches.
+GM_CEILING = 20.0
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Margin constraints of one loop.
+
+    ``phase_margin_deg`` bounds the phase margin (the inner loop's default is
+    ``(20, 90)``, the reference code's); ``min_gain_margin`` is the robust tuning's
+    ``gamma_m`` lower bound (``None``: unconstrained).
+    """
+
+    phase_margin_deg: tuple[float, float] = (0.5, 90.0)
+    min_gain_margin: float | None = None
+
+    def __post_init__(self) -> None:
+        lo, hi = self.phase_margin_deg
+        if not 0 < lo < hi <= 90:
+            msg = f"phase margin bounds must satisfy 0 < min < max <= 90 deg, got [{lo:g}, {hi:g}]"
+            raise ConstraintError(msg)
+        gm = self.min_gain_margin
+        if gm is not None and not 1.0 < gm < GM_CEILING:
+            msg = f"minimum gain margin must be in (1, {GM_CEILING:g}), got {gm:g}"
+            raise ConstraintError(msg)
+
+    @property
+    def is_default(self) -> bool:
+        """True when only the phase-margin box applies."""
+        return self.min_gain_margin is None
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready."""
+        return {
+            "min_gain_margin": self.min_gain_margin,
+            "phase_margin_deg": list(self.phase_margin_deg),
+        }
+
+
+@dataclass(frozen=True)
+class LoopTuning:
+    """Result of one optimal tuning: gains, the rule behind them, margins and cost."""
+
+    structure: Structure
+    reference: Reference
+    gains: PidGains
+    rule: dict[str, float]
+    margins: StabilityMargins
+    ise: float
+    ise_unconstrained: float
+    constraints: Constraints
+
+    @property
+    def ise_increase_pct(self) -> float:
+        """ISE increase over the unconstrained optimum, percent."""
+        return 100.0 * (self.ise / self.ise_unconstrained - 1.0)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready."""
+        return {
+            "structure": self.structure,
+            "reference": self.reference,
+            "gains": self.gains.to_dict(),
+            "rule": dict(self.rule),
+            "margins": self.margins.to_dict(),
+            "cost": {"ise": self.ise, "ise_increase_pct": self.ise_increase_pct},
+            "constraints": self.constraints.to_dict(),
+        }
+
+
+@dataclass(frozen=True)
+class _Problem:
+    loop: GriddedLoop
+    structure: Structure
+    reference: Reference
+    constraints: Constraints
+
+    @property
+    def gm_form(self) -> bool:
+        return self.constraints.min_gain_margin is not None
+
+    def bounds(self) -> list[tuple[float, float]]:
+        if self.gm_form:
+            margin = (float(self.constraints.min_gain_margin or 1.0), GM_CEILING)
+        else:
+            lo, hi = self.constraints.phase_margin_deg
+            margin = (math.radians(lo), math.radians(hi))
+        out = [BETA_RANGE, margin]
+        if self.structure == "pid":
+            out.append((math.log10(C2_RANGE[0]), math.log10(C2_RANGE[1])))
+        return out
+
+    def rule(self, params: Array) -> TuningRule:
+        beta, margin = params[:, 0], params[:, 1]
+        c2 = 10.0 ** params[:, 2] if self.structure == "pid" else np.full(beta.shape, np.inf)
+        return gm_rule(beta, margin, c2) if self.gm_form else pm_rule(beta, margin, c2)
+
+    def test_point(self, beta: Array) -> tuple[Array, Array]:
+        process = self.loop.process
+        omega0 = frequency_at_phase(
+            process.frequency_response,
+            test_phase(beta),
+            self.loop.grid,
+            self.loop.response,
+            process.integrators,
+        )
+        safe = np.where(np.isfinite(omega0), omega0, 1.0)
+        magnitude = np.abs(process.frequency_response(safe))
+        return omega0, magnitude
+
+    def gains(self, params: Array) -> tuple[Array, Array, Array, TuningRule, Array, Array]:
+        rule = self.rule(params)
+        omega0, magnitude = self.test_point(params[:, 0])
+        kp, ki, kd = rule.gains(np.where(np.isfinite(omega0), omega0, 1.0), magnitude)
+        bad = ~rule.valid | ~np.isfinite(omega0)
+        kp = np.where(bad, np.nan, kp)
+        return kp, ki, kd, rule, omega0, magnitude
+
+    def cost(self, params: Array) -> Array:
+        """Penalised ISE of each row of ``params``; ``inf`` for infeasible rules."""
+        kp, ki, kd, _, _, _ = self.gains(params)
+        ok = np.isfinite(kp) & np.isfinite(ki) & np.isfinite(kd)
+        kp, ki, kd = (np.where(ok, v, 1.0) for v in (kp, ki, kd))
+        value = integral_square_error(self.loop, kp, ki, kd, self.reference)
+        open_loop = self.loop.loop_response(kp, ki, kd)
+        gm, pm = grid_margins(self.loop, open_loop, ki)
+        lo, hi = self.constraints.phase_margin_deg
+        violation = np.maximum(lo - pm, 0.0) / 10.0 + np.maximum(pm - hi, 0.0) / 10.0
+        if self.constraints.min_gain_margin is not None:
+            violation += np.maximum(self.constraints.min_gain_margin - gm, 0.0)
+        penalised = value * (1.0 + 1100.0 * violation)
+        return np.where(ok & np.isfinite(value), penalised, np.inf)
+
+
+def _coarse_points(bounds: list[tuple[float, float]], per_axis: int) -> Array:
+    axes = [np.linspace(lo, hi, per_axis) for lo, hi in bounds]
+    mesh = np.meshgrid(*axes, indexing="ij")
+    return np.stack([m.reshape(-1) for m in mesh], axis=1)
+
+
+def _optimise(problem: _Problem) -> Array:
+    bounds = problem.bounds()
+    per_axis = 13 if len(bounds) == 2 else 9
+    points = _coarse_points(bounds, per_axis)
+    costs = problem.cost(points)
+    if not np.isfinite(costs).any():
+        msg = "no stable controller of this structure meets the constraints"
+        raise ConstraintError(msg)
+    scale = float(np.min(costs))
+    order = np.argsort(costs)
+    starts = points[order[: 3 if len(bounds) == 3 else 2]]
+    best_x, best_f = starts[0], 1.0
+    lower = np.array([b[0] for b in bounds])
+    upper = np.array([b[1] for b in bounds])
+    step = (upper - lower) / (per_axis - 1)
+    for start in starts:
+        simplex = np.clip(np.vstack([start, start + np.diag(step)]), lower, upper)
+        # A vertex pushed back onto a bound would collapse the simplex: step inwards.
+        simplex[1:] = np.where(simplex[1:] == simplex[0], simplex[0] - np.diag(step), simplex[1:])
+        result = scipy.optimize.minimize(
+            lambda x: float(problem.cost(x[None, :])[0]) / scale,
+            start,
+            method="Nelder-Mead",
+            bounds=bounds,
+            options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-7, "maxfev": 300},
+        )
+        if result.fun < best_f:
+            best_x, best_f = result.x, float(result.fun)
+    return np.asarray(best_x)
+
+
+def _result(problem: _Problem, params: Array, ise_unconstrained: float | None) -> LoopTuning:
+    kp, ki, kd, rule, omega0, magnitude = problem.gains(params[None, :])
+    gains = PidGains(float(kp[0]), float(ki[0]), float(kd[0]))
+    margins = stability_margins(problem.loop, gains)
+    ise = float(integral_square_error(problem.loop, kp, ki, kd, problem.reference)[0])
+    if not (margins.stable and math.isfinite(ise)):
+        msg = "the optimal controller came out unstable; the process is outside what can be tuned"
+        raise UnstableLoopError(msg)
+    margin_name = "gamma_m" if problem.gm_form else "phi_m_deg"
+    margin_value = params[1] if problem.gm_form else math.degrees(params[1])
+    info = {
+        "beta": float(params[0]),
+        margin_name: float(margin_value),
+        "c1": float(rule.c1[0]),
+        "c2": float(rule.c2[0]),
+        "c3": float(rule.c3[0]),
+        "omega0_rad_s": float(omega0[0]),
+        "process_gain_at_omega0": float(magnitude[0]),
+    }
+    return LoopTuning(
+        structure=problem.structure,
+        reference=problem.reference,
+        gains=gains,
+        rule=info,
+        margins=margins,
+        ise=ise,
+        ise_unconstrained=ise if ise_unconstrained is None else ise_unconstrained,
+        constraints=problem.constraints,
+    )
+
+
+def tune_loop(
+    process: FrequencyResponse,
+    structure: Structure = "pd",
+    reference: Reference = "step",
+    constraints: Constraints | None = None,
+    loop: GriddedLoop | None = None,
+) -> LoopTuning:
+    """ISE-optimal PD or PID for ``process`` and a unit step or ramp reference.
+
+    ``constraints`` default to the unconstrained problem with the phase margin in
+    (0.5, 90) deg. With a gain-margin constraint the unconstrained optimum is computed too,
+    so that the ISE increase is reported. Raises :class:`ConstraintError` when nothing
+    meets the constraints.
+    """
+    constraints = constraints or Constraints()
+    loop = loop or GriddedLoop(process)
+    if reference == "ramp" and structure == "pd" and process.integrators < 2:
+        msg = "a PD on this loop has a steady-state error to a ramp: use a PID (pd-pid)"
+        raise ConstraintError(msg)
+    base = _Problem(loop, structure, reference, replace(constraints, min_gain_margin=None))
+    base_params = _optimise(base)
+    unconstrained = _result(base, base_params, None)
+    if constraints.is_default:
+        return unconstrained
+    gm = constraints.min_gain_margin
+    if gm is not None and unconstrained.margins.gain_margin >= gm:
+        return replace(unconstrained, constraints=constraints)
+    problem = _Problem(loop, structure, reference, constraints)
+    params = _optimise(problem)
+    tuned = _result(problem, params, unconstrained.ise)
+    if gm is not None and tuned.margins.gain_margin < gm * (1 - 1e-3):
+        msg = f"no {structure.upper()} reaches a gain margin of {gm:g} with the phase margin in range"
+        raise ConstraintError(msg)
+    return tuned
