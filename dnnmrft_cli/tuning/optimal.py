@@ -106,7 +106,7 @@ class LoopTuning:
             "structure": self.structure,
             "reference": self.reference,
             "gains": self.gains.to_dict(),
-            "rule": dict(self.rule),
+            "rule": {k: (v if math.isfinite(v) else None) for k, v in self.rule.items()},
             "margins": self.margins.to_dict(),
             "cost": {"ise": self.ise, "ise_increase_pct": self.ise_increase_pct},
             "constraints": self.constraints.to_dict(),

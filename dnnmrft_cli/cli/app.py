@@ -1,0 +1,161 @@
+"""The ``dnnmrft`` command line: parse, call one library function, render.
+
+Only typer is imported at start-up; numpy, scipy and the library load inside the
+command that needs them, so ``dnnmrft --help`` stays instant. Every
+:class:`~dnnmrft_cli.errors.DnnMrftError` becomes one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Annotated
+
+import typer
+
+from dnnmrft_cli import __version__
+from dnnmrft_cli.errors import DnnMrftError
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    name="dnnmrft",
+    help=(
+        "Identify multirotor control loops from MRFT flight tests (DNN-MRFT) and tune "
+        "them: optimal PD/PID gains with their gain and phase margins."
+    ),
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+WorkspaceOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--workspace",
+        help="Results folder (default ./dnnmrft_results, or $DNNMRFT_WORKSPACE).",
+        show_default=False,
+    ),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")]
+LoopOpt = Annotated[
+    str,
+    typer.Option(
+        "--loop",
+        help="Loop: roll, pitch, yaw, altitude (z) or the lateral x (via pitch), y (via roll).",
+    ),
+]
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"dnnmrft {__version__}")
+        raise typer.Exit
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Show the version and exit."),
+    ] = False,
+) -> None:
+    """DNN-MRFT identification and optimal tuning of multirotor loops."""
+
+
+@app.command()
+def tune(
+    loop: LoopOpt,
+    process: Annotated[
+        str | None,
+        typer.Option(
+            help=(
+                "Process of the loop: 'K=..,T_prop=..,T1=..,tau=..' (inner loops) or "
+                "'K=..,T2=..,tau=..' (x, y). Default: the latest identification in the workspace."
+            ),
+            show_default=False,
+        ),
+    ] = None,
+    inner: Annotated[
+        str | None,
+        typer.Option(
+            help="Inner (attitude) process of a lateral loop: 'K=..,T_prop=..,T1=..,tau=..'.",
+            show_default=False,
+        ),
+    ] = None,
+    structure: Annotated[
+        str | None,
+        typer.Option(help="pd (inner loops); pd-pd (step) or pd-pid (ramp) for x, y.", show_default=False),
+    ] = None,
+    gm: Annotated[
+        float | None,
+        typer.Option("--gm", help="Minimum gain margin of the tuned (outer) loop, e.g. 1.5.", show_default=False),
+    ] = None,
+    pm: Annotated[
+        float | None,
+        typer.Option("--pm", help="Minimum phase margin in degrees of the tuned (outer) loop.", show_default=False),
+    ] = None,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+    save: Annotated[bool, typer.Option(help="Write the result to the workspace.")] = True,
+) -> None:
+    """Optimal (ISE) PD/PID gains with their margins, for one loop or a lateral cascade."""
+    from dnnmrft_cli.cli.commands import run_tune  # noqa: PLC0415
+
+    run_tune(loop, process, inner, structure, gm, pm, workspace, as_json, save)
+
+
+@app.command()
+def margins(
+    loop: LoopOpt,
+    gains: Annotated[str, typer.Option(help="Gains of the loop: 'kp=..,ki=..,kd=..' (log units).")],
+    process: Annotated[
+        str | None,
+        typer.Option(help="Process of the loop (as for tune). Default: the workspace's.", show_default=False),
+    ] = None,
+    inner: Annotated[
+        str | None, typer.Option(help="Inner process of a lateral loop.", show_default=False)
+    ] = None,
+    inner_gains: Annotated[
+        str | None, typer.Option(help="Gains of the inner loop of a lateral loop.", show_default=False)
+    ] = None,
+    warn_gm: Annotated[float, typer.Option(help="Warn below this gain margin.")] = 1.2,
+    warn_pm: Annotated[float, typer.Option(help="Warn below this phase margin (deg).")] = 6.0,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Predict the margins of existing gains on (new) dynamics; warn near instability."""
+    from dnnmrft_cli.cli.commands import run_margins  # noqa: PLC0415
+
+    run_margins(loop, gains, process, inner, inner_gains, warn_gm, warn_pm, workspace, as_json)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``dnnmrft`` script; returns the exit code."""
+    args = sys.argv[1:] if argv is None else argv
+    try:
+        app(args=args, prog_name="dnnmrft", standalone_mode=False)
+    except DnnMrftError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except typer.Exit as err:
+        return int(err.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        print("interrupted", file=sys.stderr)
+        return 130
+    except typer.TyperException as err:
+        return _usage_error(err)
+    return 0
+
+
+def _usage_error(err: typer.TyperException) -> int:
+    """One line for a command-line mistake (typer's click-style exceptions)."""
+    ctx = getattr(err, "ctx", None)
+    if type(err).__name__ == "NoArgsIsHelpError" and ctx is not None:
+        print(ctx.get_help())
+        return 0
+    format_message = getattr(err, "format_message", None)
+    text = format_message() if callable(format_message) else str(err)
+    command = f" {ctx.command_path}" if ctx is not None and hasattr(ctx, "command_path") else ""
+    hint = f" (see '{command.strip()} --help')" if command else ""
+    print(f"error: {text}{hint}", file=sys.stderr)
+    return int(getattr(err, "exit_code", 2) or 2)

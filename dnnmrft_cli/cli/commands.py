@@ -1,0 +1,136 @@
+"""Bodies of the commands: resolve inputs, call the library, render, save."""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any
+
+from dnnmrft_cli.cli.render import print_margins, print_tuning
+from dnnmrft_cli.errors import ConstraintError, SpecError, UnstableLoopError
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.tuning.optimal import Constraints
+from dnnmrft_cli.tuning.results import (
+    canonical_loop,
+    check_margins,
+    inner_loop_of,
+    tune_named_loop,
+)
+from dnnmrft_cli.workspace import Workspace
+
+__all__ = ["run_margins", "run_tune"]
+
+
+def _note(message: str) -> None:
+    print(f"note: {message}", file=sys.stderr)
+
+
+def _inner_process(spec: str | None, loop: str, workspace: Workspace, option: str) -> InnerProcess:
+    if spec is not None:
+        process = InnerProcess.from_spec(spec, option)
+    else:
+        data = workspace.read_identification(loop)
+        process = InnerProcess.from_dict(data["process"])
+    for problem in process.outside_domain():
+        _note(f"{loop} process {problem} (the seed's domain); results are extrapolated")
+    return process
+
+
+def _lateral_process(spec: str | None, loop: str, workspace: Workspace) -> LateralProcess:
+    if spec is not None:
+        process = LateralProcess.from_spec(spec, "--process")
+    else:
+        data = workspace.read_identification(loop)
+        process = LateralProcess.from_dict(data["process"])
+    for problem in process.outside_domain():
+        _note(f"{loop} process {problem} (the seed's domain); results are extrapolated")
+    return process
+
+
+def _processes(
+    loop: str, process: str | None, inner: str | None, workspace: Workspace
+) -> tuple[InnerProcess | LateralProcess, InnerProcess | None]:
+    inner_name = inner_loop_of(loop)
+    if inner_name is None:
+        if inner is not None:
+            msg = f"--inner applies to the lateral loops x and y, not to {loop}"
+            raise SpecError(msg)
+        return _inner_process(process, loop, workspace, "--process"), None
+    outer = _lateral_process(process, loop, workspace)
+    return outer, _inner_process(inner, inner_name, workspace, "--inner")
+
+
+def _constraints(lateral: bool, gm: float | None, pm: float | None) -> Constraints:
+    floor = 0.5 if lateral else 20.0
+    if pm is not None and not 0 < pm < 90:
+        msg = f"--pm must be between 0 and 90 deg, got {pm:g}"
+        raise ConstraintError(msg)
+    if gm is not None and gm <= 1:
+        msg = f"--gm must be greater than 1 (a gain margin of 1 is the stability limit), got {gm:g}"
+        raise ConstraintError(msg)
+    low = floor if pm is None else max(floor, pm)
+    return Constraints((low, 90.0), gm)
+
+
+def run_tune(
+    loop: str,
+    process: str | None,
+    inner: str | None,
+    structure: str | None,
+    gm: float | None,
+    pm: float | None,
+    workspace_option: str | None,
+    as_json: bool,
+    save: bool,
+) -> None:
+    """``dnnmrft tune``."""
+    name = canonical_loop(loop)
+    workspace = Workspace.resolve(workspace_option)
+    plant, inner_plant = _processes(name, process, inner, workspace)
+    constraints = _constraints(inner_plant is not None, gm, pm)
+    result = tune_named_loop(name, plant, inner_plant, structure, constraints)
+    saved = workspace.write_tuning(name, result) if save else None
+    if as_json:
+        print(json.dumps(result, indent=2))
+    else:
+        print_tuning(result, saved)
+
+
+def run_margins(
+    loop: str,
+    gains: str,
+    process: str | None,
+    inner: str | None,
+    inner_gains: str | None,
+    warn_gm: float,
+    warn_pm: float,
+    workspace_option: str | None,
+    as_json: bool,
+) -> None:
+    """``dnnmrft margins``."""
+    name = canonical_loop(loop)
+    workspace = Workspace.resolve(workspace_option)
+    plant, inner_plant = _processes(name, process, inner, workspace)
+    parsed_inner = None
+    if inner_plant is not None:
+        if inner_gains is None:
+            msg = f"the {name} loop needs --inner-gains (the inner PD's 'kp=..,kd=..')"
+            raise SpecError(msg)
+        parsed_inner = PidGains.from_spec(inner_gains, "--inner-gains")
+    elif inner_gains is not None:
+        msg = f"--inner-gains applies to the lateral loops x and y, not to {name}"
+        raise SpecError(msg)
+    check = check_margins(
+        name, plant, PidGains.from_spec(gains, "--gains"), inner_plant, parsed_inner, warn_gm, warn_pm
+    )
+    output: dict[str, Any] = check.result
+    if as_json:
+        print(json.dumps(output, indent=2))
+    else:
+        print_margins(output)
+    for warning in check.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    if not check.stable:
+        msg = "the closed loop is unstable with these gains on this process"
+        raise UnstableLoopError(msg)

@@ -1,0 +1,76 @@
+"""The performance-robustness trade-off (seed Fig. PerfGM).
+
+For a range of minimum gain margins, the ISE-optimal controller under that constraint
+and its ISE increase over the unconstrained optimum. The report draws it later.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.plant.frequency import FrequencyResponse
+from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
+from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure, tune_loop
+
+__all__ = ["RobustnessCurve", "robustness_curve"]
+
+
+@dataclass(frozen=True)
+class RobustnessCurve:
+    """``ise_increase_pct[i]`` is the cost of requiring ``gain_margin >= min_gain_margin[i]``.
+
+    ``gain_margin`` and ``phase_margin_deg`` are the margins actually reached.
+    ``unconstrained`` is the optimum without a gain-margin constraint.
+    """
+
+    min_gain_margin: NDArray[np.float64]
+    gain_margin: NDArray[np.float64]
+    phase_margin_deg: NDArray[np.float64]
+    ise_increase_pct: NDArray[np.float64]
+    unconstrained: LoopTuning
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready."""
+        return {
+            "min_gain_margin": self.min_gain_margin.tolist(),
+            "gain_margin": self.gain_margin.tolist(),
+            "phase_margin_deg": self.phase_margin_deg.tolist(),
+            "ise_increase_pct": self.ise_increase_pct.tolist(),
+            "unconstrained_gain_margin": self.unconstrained.margins.gain_margin,
+        }
+
+
+def robustness_curve(
+    process: FrequencyResponse,
+    structure: Structure,
+    reference: Reference,
+    min_gain_margins: NDArray[np.float64] | list[float],
+    constraints: Constraints | None = None,
+) -> RobustnessCurve:
+    """Tune once per minimum gain margin (the grid of the process is shared)."""
+    base = constraints or Constraints()
+    loop = GriddedLoop(process)
+    unconstrained = tune_loop(process, structure, reference, base, loop)
+    levels = np.asarray(min_gain_margins, dtype=float)
+    results = [
+        tune_loop(
+            process,
+            structure,
+            reference,
+            Constraints(base.phase_margin_deg, float(level)),
+            loop,
+        )
+        for level in levels
+    ]
+    return RobustnessCurve(
+        min_gain_margin=levels,
+        gain_margin=np.array([r.margins.gain_margin for r in results]),
+        phase_margin_deg=np.array([r.margins.phase_margin_deg for r in results]),
+        ise_increase_pct=np.array(
+            [100.0 * (r.ise / unconstrained.ise - 1.0) for r in results]
+        ),
+        unconstrained=unconstrained,
+    )
