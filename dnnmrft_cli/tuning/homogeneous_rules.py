@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["TuningRule", "gm_rule", "pm_rule", "test_phase"]
+__all__ = ["TuningRule", "gm_rule", "pm_rule", "oscillation_phase"]
 
 Array = NDArray[np.float64]
 
@@ -47,7 +47,7 @@ class TuningRule:
         return np.asarray((self.c3 >= 0) & (self.c1 > 0) & np.isfinite(self.c1))
 
 
-def test_phase(beta: Array | float) -> Array:
+def oscillation_phase(beta: Array | float) -> Array:
     """Phase of the process (rad) where the MRFT with ``beta`` oscillates (Eq. mrft_df)."""
     return np.asarray(-np.pi + np.arcsin(beta))
 

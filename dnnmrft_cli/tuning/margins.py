@@ -8,6 +8,9 @@ Crossovers are located on a logarithmic grid and refined by root finding:
   ``1/|L|`` over those where ``|L| < 1``, i.e. the factor by which the gain may grow.
   In a conditionally stable loop, crossovers with ``|L| > 1`` give the lower gain margin
   (the factor by which the gain may shrink), reported separately.
+
+For an unstable loop the gain margin is ``1/|L|`` at its most critical phase crossover
+(below 1: the factor the gain must shrink by).
 """
 
 from __future__ import annotations
@@ -92,12 +95,17 @@ def stability_margins(loop: GriddedLoop, gains: PidGains) -> StabilityMargins:
     )
     gain_at = np.abs(open_loop(w_pc))
     upper = gain_at < 1.0
-    if upper.any():
+    if not stable and w_pc.size:
+        # Unstable: the most critical crossover tells by how much to lower the gain.
+        k = int(np.argmax(gain_at))
+        gain_margin, w_p = float(1.0 / gain_at[k]), float(w_pc[k])
+        upper = np.zeros_like(upper)
+    elif upper.any():
         k = int(np.argmax(np.where(upper, gain_at, -np.inf)))
         gain_margin, w_p = float(1.0 / gain_at[k]), float(w_pc[k])
     else:
         gain_margin, w_p = math.inf, math.nan
-    lower = ~upper
+    lower = ~upper & (gain_at >= 1.0) & stable
     lower_gm = float(1.0 / gain_at[lower].min()) if lower.any() else math.nan
     return StabilityMargins(
         stable=stable,

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from dnnmrft_cli.errors import ConstraintError, UnstableLoopError
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
-from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, pm_rule, test_phase
+from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, pm_rule, oscillation_phase
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference, grid_margins
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
@@ -144,7 +144,7 @@ class _Problem:
         process = self.loop.process
         omega0 = frequency_at_phase(
             process.frequency_response,
-            test_phase(beta),
+            oscillation_phase(beta),
             self.loop.grid,
             self.loop.response,
             process.integrators,

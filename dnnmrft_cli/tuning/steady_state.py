@@ -8,9 +8,11 @@ step or unit ramp.
 
 Two entries of the seed's table, written for ``PD_in/PD_out``, differ from what this
 model gives: the seed has ``1/(1 + Kp K)`` for a ramp reference and
-``-K/(1 + Kp K)`` for a step disturbance, the type-0 forms; with the integrator of
-``G_out`` the final value theorem gives ``1/(Kp K)`` and ``-1/Kp`` (the two agree when
-``Kp K >> 1``). The tests check every entry by simulation; ``docs/paper-comparison.md``
+``-K/(1 + Kp K)`` for a step disturbance, the type-0 forms. With the integrator of
+``G_out`` the final value theorem gives ``-1/Kp`` for the step disturbance, and for the
+ramp ``(1 + Kd K)/(Kp K)``: the derivative acts on the measured position, whose rate is
+the ramp's slope in steady state (with the derivative on the error it would be
+``1/(Kp K)``). The tests check every entry by simulation; ``docs/paper-comparison.md``
 records the difference.
 """
 
@@ -34,7 +36,7 @@ def steady_state_error(case: SteadyStateCase, outer: LateralProcess, gains: PidG
     if case == "step_reference":
         return 0.0
     if case == "ramp_reference":
-        return 0.0 if pid else 1.0 / (gains.kp * k)
+        return 0.0 if pid else (1.0 + gains.kd * k) / (gains.kp * k)
     if case == "step_disturbance":
         return 0.0 if pid else -1.0 / gains.kp
     return -1.0 / gains.ki if pid else -math.inf

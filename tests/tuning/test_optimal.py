@@ -1,0 +1,108 @@
+"""The seed's QDrone results (Table MRFT_OAC_results, section V and Flight 2 analysis)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dnnmrft_cli.errors import ConstraintError
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.tuning.cascade import tune_cascade, tune_inner
+from dnnmrft_cli.tuning.ise import integral_square_error
+from dnnmrft_cli.tuning.loop import GriddedLoop
+from dnnmrft_cli.tuning.margins import stability_margins
+from dnnmrft_cli.tuning.optimal import Constraints, tune_loop
+
+
+@pytest.fixture(scope="module")
+def set_one(qdrone_roll, qdrone_y):
+    return tune_cascade(qdrone_roll, qdrone_y, "pd-pd")
+
+
+@pytest.fixture(scope="module")
+def pid(qdrone_roll, qdrone_y, set_one):
+    cascade = LateralCascade(qdrone_roll, set_one.inner.gains, qdrone_y)
+    return tune_loop(cascade, "pid", "ramp"), tune_loop(cascade, "pid", "ramp", Constraints(min_gain_margin=1.5))
+
+
+def _is_local_minimum(process, gains, reference, phase_margin_floor=None):
+    """Every gain nudged by +-2 % costs more, unless it breaks the phase-margin bound."""
+    loop = GriddedLoop(process)
+    base = integral_square_error(loop, np.array([gains.kp]), np.array([gains.ki]), np.array([gains.kd]), reference)[0]
+    for name in ("kp", "ki", "kd"):
+        if getattr(gains, name) == 0:
+            continue
+        for factor in (0.98, 1.02):
+            nudged = PidGains(**{**gains.to_dict(), name: getattr(gains, name) * factor})
+            k = (np.array([nudged.kp]), np.array([nudged.ki]), np.array([nudged.kd]))
+            cost = integral_square_error(loop, *k, reference)[0]
+            if phase_margin_floor is not None and stability_margins(loop, nudged).phase_margin_deg < phase_margin_floor:
+                continue
+            assert cost >= base * (1 - 1e-6), (name, factor)
+
+
+def test_inner_optimum_sits_on_the_phase_margin_bound(qdrone_roll):
+    tuned = tune_inner(qdrone_roll)
+    assert tuned.margins.phase_margin_deg == pytest.approx(20.0, abs=0.05)
+    assert tuned.rule["beta"] == pytest.approx(-0.78, abs=0.02)  # method notes: about -0.78
+    _is_local_minimum(qdrone_roll, tuned.gains, "step", phase_margin_floor=20.0 - 1e-6)
+    unbounded = tune_loop(qdrone_roll, "pd", "step", Constraints((0.5, 90)))
+    assert unbounded.ise < tuned.ise
+    assert unbounded.margins.phase_margin_deg < 5  # method notes: about 2 deg
+
+
+def test_pd_pd_outer_margins_match_the_seed(set_one, qdrone_roll, qdrone_y):
+    """Seed: GM 1.30 and PM about 10 deg for the unconstrained PD_in/PD_out."""
+    m = set_one.outer.margins
+    assert m.gain_margin == pytest.approx(1.30, abs=0.03)
+    assert m.phase_margin_deg == pytest.approx(10.0, abs=1.0)
+    _is_local_minimum(LateralCascade(qdrone_roll, set_one.inner.gains, qdrone_y), set_one.outer.gains, "step")
+
+
+def test_gains_set_one_on_the_payload_dynamics(set_one, payload_roll, payload_y):
+    """Seed Flight 2: Gains Set I on the payload dynamics, PM 3.45 deg and GM 1.12."""
+    cascade = LateralCascade(payload_roll, set_one.inner.gains, payload_y)
+    m = stability_margins(GriddedLoop(cascade), set_one.outer.gains)
+    assert m.stable
+    assert m.gain_margin == pytest.approx(1.12, abs=0.02)
+    assert m.phase_margin_deg == pytest.approx(3.45, abs=0.5)
+
+
+def test_gains_set_two_after_reidentification(payload_roll, payload_y):
+    """Seed Flight 3: re-tuned on the payload dynamics, about GM 1.3 and PM 10 deg again."""
+    m = tune_cascade(payload_roll, payload_y, "pd-pd").outer.margins
+    assert m.gain_margin == pytest.approx(1.3, abs=0.06)
+    assert m.phase_margin_deg == pytest.approx(10.0, abs=1.5)
+
+
+def test_pd_pid_ramp_is_close_to_instability_and_robust_tuning_costs_ise(pid):
+    """Seed: unconstrained GM 1.038; with GM >= 1.5 the ISE rose 46.78 %."""
+    free, robust = pid
+    assert 1.0 < free.margins.gain_margin < 1.12
+    assert free.ise_increase_pct == 0
+    assert robust.margins.gain_margin >= 1.5 * (1 - 1e-3)
+    assert 20 < robust.ise_increase_pct < 80
+    assert robust.ise_unconstrained == pytest.approx(free.ise)
+
+
+def test_phase_margin_constraint_holds(qdrone_roll, qdrone_y, set_one):
+    cascade = LateralCascade(qdrone_roll, set_one.inner.gains, qdrone_y)
+    tuned = tune_loop(cascade, "pd", "step", Constraints((30.0, 90.0)))
+    assert tuned.margins.phase_margin_deg >= 30.0 - 0.05
+
+
+@pytest.mark.parametrize("bad", [dict(phase_margin_deg=(50.0, 40.0)), dict(min_gain_margin=0.9), dict(phase_margin_deg=(0.0, 95.0))])
+def test_contradictory_constraints(bad):
+    with pytest.raises(ConstraintError):
+        Constraints(**bad)
+
+
+def test_unreachable_constraints(qdrone_roll):
+    with pytest.raises(ConstraintError):
+        tune_loop(qdrone_roll, "pd", "step", Constraints((85.0, 90.0), min_gain_margin=19.0))
+
+
+def test_ramp_needs_an_integral_term(qdrone_roll, qdrone_y, set_one):
+    with pytest.raises(ConstraintError):
+        tune_loop(LateralCascade(qdrone_roll, set_one.inner.gains, qdrone_y), "pd", "ramp")
