@@ -1,19 +1,25 @@
 """Benchmark: ISE-optimal tuning in the frequency domain against the seed's approach.
 
 *Ours* is :func:`dnnmrft_cli.tuning.optimal.tune_loop`: exact infinite-horizon ISE by
-Parseval on the exact frequency response, vectorised coarse search and a short bounded
+Parseval on the exact frequency response, a vectorised coarse search and a short bounded
 Nelder-Mead.
 
 The *baseline* re-implements the seed's approach (MATLAB ``fminsearchbnd`` over a
-Simulink simulation): bounded Nelder-Mead over the same homogeneous-rule variables and
-bounds (``beta``, ``phi_m`` [, ``log10 c2``], mapped to gains by ``_Problem.gains``), each
-candidate costed by a time-domain simulation of the exactly ZOH-discretised closed loop
-(:func:`sampled_loop`, ``dt = 1 ms``) over ``T_sim = 30 max(tau, time constants)``, with
-``ISE = sum(e^2) dt``; ``inf`` when the loop is unstable or ``|e| > 1000``.
+Simulink simulation): bounded Nelder-Mead (scipy, default initial simplex as
+``fminsearch``) over the same homogeneous-rule variables and bounds (``beta``, ``phi_m``
+[, ``log10 c2``], mapped to gains by ``_Problem.gains``), each candidate costed by a
+time-domain simulation of the exactly ZOH-discretised closed loop (:func:`sampled_loop`,
+``dt = 1 ms``) over ``T_sim = 30 max(tau, time constants)``, ``ISE = sum(e^2) dt``, and
+``inf`` when the loop is unstable or ``|e| > 1000``. The simulation iterates
+``x = A x + b r`` with numpy (about 3x faster than ``scipy.signal.dlsim``, which runs the
+same Python loop with more overhead per step). It starts from the reference rule
+(``beta = -0.73``, ``phi_m = 20 deg``, ``c2 = 1``) and from the centre of the box.
 
-Both optima are then evaluated with the exact ISE, so that the times compare searches that
-reach the same optimum. Run ``python benchmarks/tuning.py`` (``--help`` for options); the
-exit code is 0 unless ``--check`` is given and a target is missed.
+Both optima are evaluated with the exact ISE, so that the times compare searches that
+reach the same optimum; the speed-up is taken against the faster baseline start. A
+cascade is the whole pipeline: inner tuning, then the outer tuning on the cascade that
+this inner tuning gives. Run ``python benchmarks/tuning.py`` (``--help`` for options);
+the exit code is 0 unless ``--check`` is given and a target is missed.
 """
 
 from __future__ import annotations
@@ -23,9 +29,8 @@ import math
 import statistics
 import sys
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 import scipy.optimize
@@ -33,12 +38,16 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
-from dnnmrft_cli.plant.frequency import FrequencyResponse
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.plant.sampled_loop import SampledLoop, sampled_loop
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure, _Problem, tune_loop
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from dnnmrft_cli.plant.frequency import FrequencyResponse
 
 Array = NDArray[np.float64]
 T = TypeVar("T")
@@ -55,6 +64,8 @@ HORIZON_FACTOR = 30.0
 DIVERGED = 1000.0
 #: Steps simulated between two divergence checks.
 CHUNK = 1000
+#: Baseline Nelder-Mead tolerances (on the cost normalised by its value at the start).
+NM_OPTIONS = {"xatol": 1e-4, "fatol": 1e-7}
 
 #: Targets.
 INNER_TARGET_S = 0.050
@@ -66,7 +77,7 @@ ISE_TOLERANCE = 0.005
 # -- the baseline: bounded Nelder-Mead over a time-domain simulation ------------------
 
 
-def simulated_ise(loop: SampledLoop, reference: Array, integral: bool) -> float:
+def simulated_ise(loop: SampledLoop, reference: Array, *, integral: bool) -> float:
     """``sum(e^2) dt`` of the discrete closed loop driven by ``reference``.
 
     ``inf`` when the loop is unstable (spectral radius >= 1) or the error exceeds
@@ -102,6 +113,12 @@ def reference_signal(reference: Reference, horizon: float) -> Array:
     return np.ones_like(t) if reference == "step" else t
 
 
+def horizon_of(*processes: InnerProcess | LateralProcess) -> float:
+    """``T_sim = 30 max(tau, time constants)`` over the processes of the loop."""
+    times = [float(p.tau) for p in processes] + [float(p.lags()[0].max()) for p in processes]
+    return HORIZON_FACTOR * max(times)
+
+
 @dataclass(frozen=True)
 class BaselineResult:
     params: Array
@@ -113,6 +130,7 @@ class BaselineResult:
 def baseline_tune(
     process: FrequencyResponse,
     build: Callable[[PidGains], SampledLoop],
+    *,
     horizon: float,
     structure: Structure,
     reference: Reference,
@@ -132,18 +150,21 @@ def baseline_tune(
 
     def cost(params: Array) -> float:
         gains = gains_of(params)
-        return math.inf if gains is None else simulated_ise(build(gains), signal, integral)
+        if gains is None:
+            return math.inf
+        return simulated_ise(build(gains), signal, integral=integral)
 
-    scale = cost(start)
+    x0 = start[: len(bounds)]
+    scale = cost(x0)
     if not math.isfinite(scale):
-        msg = f"baseline start point {start} is unstable"
+        msg = f"baseline start point {x0} is unstable"
         raise RuntimeError(msg)
     result = scipy.optimize.minimize(
         lambda x: cost(x) / scale,
-        start,
+        x0,
         method="Nelder-Mead",
         bounds=bounds,
-        options={"xatol": 1e-4, "fatol": 1e-7, "maxfev": 200 * len(bounds)},
+        options={**NM_OPTIONS, "maxfev": 200 * len(bounds)},
     )
     params = np.asarray(result.x)
     gains = gains_of(params)
@@ -153,21 +174,15 @@ def baseline_tune(
     return BaselineResult(params, gains, int(result.nfev) + 1, float(result.fun) * scale)
 
 
-def horizon_of(*processes: InnerProcess | LateralProcess) -> float:
-    """``T_sim = 30 max(tau, time constants)`` over the processes in the loop."""
-    times = [float(p.tau) for p in processes] + [float(p.lags()[0].max()) for p in processes]
-    return HORIZON_FACTOR * max(times)
-
-
 def baseline_inner(start: Array) -> BaselineResult:
     return baseline_tune(
         INNER,
         lambda g: sampled_loop(INNER, g, DT),
-        horizon_of(INNER),
-        "pd",
-        "step",
-        INNER_CONSTRAINTS,
-        start[:2],
+        horizon=horizon_of(INNER),
+        structure="pd",
+        reference="step",
+        constraints=INNER_CONSTRAINTS,
+        start=start,
     )
 
 
@@ -178,11 +193,11 @@ def baseline_cascade(
     outer = baseline_tune(
         LateralCascade(INNER, inner.gains, LATERAL),
         lambda g: sampled_loop(LATERAL, g, DT, inner=INNER, inner_gains=inner.gains),
-        horizon_of(INNER, LATERAL),
-        structure,
-        reference,
-        OUTER_CONSTRAINTS,
-        start if structure == "pid" else start[:2],
+        horizon=horizon_of(INNER, LATERAL),
+        structure=structure,
+        reference=reference,
+        constraints=OUTER_CONSTRAINTS,
+        start=start,
     )
     return inner, outer
 
@@ -200,39 +215,6 @@ def ours_cascade(structure: Structure, reference: Reference) -> tuple[LoopTuning
     return inner, outer
 
 
-# -- report ---------------------------------------------------------------------------
-
-
-def timed(function: Callable[[], T], repeats: int, warmup: bool) -> tuple[float, T]:
-    """Median wall time of ``repeats`` calls (after one untimed call if ``warmup``)."""
-    if warmup:
-        function()
-    times = []
-    value = None
-    for _ in range(repeats):
-        start = time.perf_counter()
-        value = function()
-        times.append(time.perf_counter() - start)
-    assert value is not None  # noqa: S101
-    return statistics.median(times), value
-
-
-def exact_ise(process: FrequencyResponse, gains: PidGains, reference: Reference) -> float:
-    arrays = (np.array([v]) for v in (gains.kp, gains.ki, gains.kd))
-    return float(integral_square_error(GriddedLoop(process), *arrays, reference)[0])
-
-
-def verdict(ok: bool) -> str:
-    return "PASS" if ok else "FAIL"
-
-
-def describe(params: Array) -> str:
-    text = f"beta={params[0]:+.4f} phi_m={math.degrees(params[1]):7.3f} deg"
-    if params.size > 2:
-        text += f" c2={10.0 ** params[2]:.4g}"
-    return text
-
-
 def ours_params(tuning: LoopTuning) -> Array:
     rule = tuning.rule
     values = [rule["beta"], math.radians(rule["phi_m_deg"])]
@@ -241,58 +223,142 @@ def ours_params(tuning: LoopTuning) -> Array:
     return np.array(values)
 
 
-def show_gains(g: PidGains) -> str:
-    return f"kp={g.kp:.5g} ki={g.ki:.5g} kd={g.kd:.5g}"
+# -- report ---------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class Case:
     name: str
     target_s: float
-    ours: Callable[[], tuple[LoopTuning, LoopTuning]]
-    baseline: Callable[[Array], tuple[BaselineResult, BaselineResult]]
+    structure: Structure
     reference: Reference
-    horizon: float
-    integral: bool
+    cascade: bool
 
+    def ours(self) -> tuple[LoopTuning, LoopTuning]:
+        if not self.cascade:
+            tuning = ours_inner()
+            return tuning, tuning
+        return ours_cascade(self.structure, self.reference)
 
-def run_case(case: Case, start: Array, repeats: int, baseline_repeats: int) -> list[bool]:
-    t_ours, (inner_o, outer_o) = timed(case.ours, repeats, warmup=True)
-    t_base, (inner_b, outer_b) = timed(lambda: case.baseline(start), baseline_repeats, False)
-    ratio = t_base / t_ours
-    is_cascade = case.name != "inner"
+    def baseline(self, start: Array) -> tuple[BaselineResult, BaselineResult]:
+        if not self.cascade:
+            result = baseline_inner(start)
+            return result, result
+        return baseline_cascade(self.structure, self.reference, start)
 
-    def process_of(inner_gains: PidGains) -> FrequencyResponse:
-        return LateralCascade(INNER, inner_gains, LATERAL) if is_cascade else INNER
+    def process(self, inner_gains: PidGains) -> FrequencyResponse:
+        return LateralCascade(INNER, inner_gains, LATERAL) if self.cascade else INNER
 
-    def loop_of(gains: PidGains, inner_gains: PidGains) -> SampledLoop:
-        if is_cascade:
+    def loop(self, gains: PidGains, inner_gains: PidGains) -> SampledLoop:
+        if self.cascade:
             return sampled_loop(LATERAL, gains, DT, inner=INNER, inner_gains=inner_gains)
         return sampled_loop(INNER, gains, DT)
 
-    ise_o = exact_ise(process_of(inner_o.gains), outer_o.gains, case.reference)
-    ise_b = exact_ise(process_of(inner_b.gains), outer_b.gains, case.reference)
-    rel = ise_b / ise_o - 1.0
-    signal = reference_signal(case.reference, case.horizon)
-    sim_o = simulated_ise(loop_of(outer_o.gains, inner_o.gains), signal, case.integral)
-    sim_b = outer_b.simulated_ise
+    @property
+    def horizon(self) -> float:
+        return horizon_of(INNER, LATERAL) if self.cascade else horizon_of(INNER)
 
-    evaluations = outer_b.evaluations + (inner_b.evaluations if is_cascade else 0)
-    print(f"\n== {case.name} ==")
-    print(f"  ours      {describe(ours_params(outer_o))}  {show_gains(outer_o.gains)}")
-    print(f"  baseline  {describe(outer_b.params)}  {show_gains(outer_b.gains)}")
-    print(f"  baseline simulations: {evaluations} of {signal.size} steps"
-          f" (T_sim = {case.horizon:.3f} s, dt = {DT * 1e3:g} ms)")
-    print(f"  exact ISE      ours {ise_o:.6g}   baseline {ise_b:.6g}"
-          f"   rel. diff {100 * rel:+.3f} %")
-    print(f"  simulated ISE  ours {sim_o:.6g}   baseline {sim_b:.6g}"
-          f"   (discretised cost, finite horizon)")
-    print(f"  time           ours {1e3 * t_ours:.1f} ms (median of {repeats})"
-          f"   baseline {t_base:.2f} s (median of {baseline_repeats})   ratio {ratio:.0f}x")
+
+def wall_times(function: Callable[[], T], repeats: int) -> tuple[list[float], T]:
+    """Wall times of ``repeats`` calls (at least one) and the last value."""
+    times = []
+    while True:
+        began = time.perf_counter()
+        value = function()
+        times.append(time.perf_counter() - began)
+        if len(times) >= repeats:
+            return times, value
+
+
+def exact_ise(process: FrequencyResponse, gains: PidGains, reference: Reference) -> float:
+    kp, ki, kd = (np.array([v]) for v in (gains.kp, gains.ki, gains.kd))
+    return float(integral_square_error(GriddedLoop(process), kp, ki, kd, reference)[0])
+
+
+def verdict(ok: bool) -> str:
+    return "PASS" if ok else "FAIL"
+
+
+def row(label: str, params: Array, gains: PidGains, cells: str) -> str:
+    c2 = f"{10.0 ** params[2]:7.4f}" if params.size > 2 else f"{'-':>7}"
+    return (
+        f"  {label:<15}{params[0]:+8.4f}{math.degrees(params[1]):8.3f}{c2}"
+        f"{gains.kp:9.4g}{gains.ki:9.4g}{gains.kd:9.4g}{cells}"
+    )
+
+
+def run_case(
+    case: Case, starts: dict[str, Array], repeats: int, baseline_repeats: int
+) -> list[bool]:
+    """Time and compare one case; print its table and return its check results."""
+    signal = reference_signal(case.reference, case.horizon)
+    case.ours()  # warm-up
+    # Half of our repeats before the baseline, half after: load changes hit both.
+    times_ours, (inner_o, outer_o) = wall_times(case.ours, (repeats + 1) // 2)
+    baselines = {
+        name: wall_times(lambda s=start: case.baseline(s), baseline_repeats)
+        for name, start in starts.items()
+    }
+    more, _ = wall_times(case.ours, repeats // 2)
+    times_ours += more
+    t_ours = statistics.median(times_ours)
+    ise_o = exact_ise(case.process(inner_o.gains), outer_o.gains, case.reference)
+    sim_o = simulated_ise(
+        case.loop(outer_o.gains, inner_o.gains), signal, integral=case.structure == "pid"
+    )
+
+    print(
+        f"\n== {case.name} ==  (T_sim = {case.horizon:.3f} s: {signal.size} steps of "
+        f"{DT * 1e3:g} ms per baseline simulation)"
+    )
+    print(
+        f"  {'':<15}{'beta':>8}{'phi_m':>8}{'c2':>7}{'kp':>9}{'ki':>9}{'kd':>9}"
+        f"{'exact ISE':>12}{'rel.':>9}{'sim. ISE':>11}{'sims':>8}{'time':>10}"
+    )
+    ours_cells = f"{ise_o:12.6g}{'':>9}{sim_o:11.6g}{'-':>8}{1e3 * t_ours:8.1f}ms"
+    print(row("ours", ours_params(outer_o), outer_o.gains, ours_cells))
+    rels: dict[str, float] = {}
+    t_base: dict[str, float] = {}
+    for name, (times, (inner_b, outer_b)) in baselines.items():
+        t_base[name] = statistics.median(times)
+        ise_b = exact_ise(case.process(inner_b.gains), outer_b.gains, case.reference)
+        rels[name] = ise_b / ise_o - 1.0
+        sims = (
+            f"{inner_b.evaluations}+{outer_b.evaluations}"
+            if case.cascade
+            else (f"{outer_b.evaluations}")
+        )
+        cells = (
+            f"{ise_b:12.6g}{100 * rels[name]:+8.3f}%{outer_b.simulated_ise:11.6g}"
+            f"{sims:>8}{t_base[name]:9.2f}s"
+        )
+        print(row(f"NM {name}", outer_b.params, outer_b.gains, cells))
+        if case.cascade:
+            # The outer search alone: the baseline's outer gains on our cascade.
+            cross = exact_ise(case.process(inner_o.gains), outer_b.gains, case.reference)
+            print(
+                f"  {'':<15}(its outer gains on our cascade: exact ISE {cross:.6g}, "
+                f"{100 * (cross / ise_o - 1.0):+.3f} %)"
+            )
+    fastest = min(t_base, key=lambda name: t_base[name])
+    ratio = t_base[fastest] / t_ours
+    print(
+        f"  ours: median of {len(times_ours)} (after a warm-up); baseline: median of "
+        f"{baseline_repeats}; sims = simulations (inner+outer)"
+    )
+    speed_label = (
+        f"speed-up {ratio:.1f}x >= {SPEEDUP_TARGET:g}x (against the faster baseline, NM {fastest})"
+    )
     checks = [
-        (f"ours <= {1e3 * case.target_s:g} ms", t_ours <= case.target_s),
-        (f"baseline/ours >= {SPEEDUP_TARGET:g}x", ratio >= SPEEDUP_TARGET),
-        (f"exact ISE within {100 * ISE_TOLERANCE:g} %", abs(rel) <= ISE_TOLERANCE),
+        (f"ours {1e3 * t_ours:.1f} ms <= {1e3 * case.target_s:g} ms", t_ours <= case.target_s),
+        (speed_label, ratio >= SPEEDUP_TARGET),
+    ]
+    checks += [
+        (
+            f"exact ISE of NM {name} within {100 * ISE_TOLERANCE:g} % of ours ({100 * rel:+.3f} %)",
+            abs(rel) <= ISE_TOLERANCE,
+        )
+        for name, rel in rels.items()
     ]
     for label, ok in checks:
         print(f"  {verdict(ok)}  {label}")
@@ -300,42 +366,46 @@ def run_case(case: Case, start: Array, repeats: int, baseline_repeats: int) -> l
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=11, help="timed runs of ours (11)")
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[1])
+    parser.add_argument("--repeats", type=int, default=12, help="timed runs of ours (12)")
     parser.add_argument(
         "--baseline-repeats", type=int, default=1, help="timed runs of the baseline (1)"
     )
     parser.add_argument(
         "--start",
-        choices=("reference", "centre"),
-        default="reference",
-        help="baseline start: the reference rule (beta=-0.73, phi_m=20 deg, c2=1) or the"
-        " centre of the box",
+        choices=("both", "reference", "centre"),
+        default="both",
+        help="baseline start: the reference rule (beta=-0.73, phi_m=20 deg, c2=1), the"
+        " centre of the box, or both (default)",
     )
     parser.add_argument("--check", action="store_true", help="exit 1 if a target is missed")
     args = parser.parse_args(argv)
 
-    if args.start == "reference":
-        start = np.array([-0.73, math.radians(20.0), 0.0])
-    else:
-        box = _Problem(GriddedLoop(INNER), "pid", "step", OUTER_CONSTRAINTS).bounds()
-        start = np.array([(lo + hi) / 2 for lo, hi in box])
-    outer_horizon = horizon_of(INNER, LATERAL)
+    box = _Problem(GriddedLoop(INNER), "pid", "step", OUTER_CONSTRAINTS).bounds()
+    all_starts = {
+        "reference": np.array([-0.73, math.radians(20.0), 0.0]),
+        "centre": np.array([(lo + hi) / 2 for lo, hi in box]),
+    }
+    starts = {k: v for k, v in all_starts.items() if args.start in {"both", k}}
     cases = [
-        Case("inner", INNER_TARGET_S, lambda: (ours_inner(),) * 2,
-             lambda s: (baseline_inner(s),) * 2, "step", horizon_of(INNER), False),
-        Case("cascade pd-pd step", CASCADE_TARGET_S, lambda: ours_cascade("pd", "step"),
-             lambda s: baseline_cascade("pd", "step", s), "step", outer_horizon, False),
-        Case("cascade pd-pid ramp", CASCADE_TARGET_S, lambda: ours_cascade("pid", "ramp"),
-             lambda s: baseline_cascade("pid", "ramp", s), "ramp", outer_horizon, True),
+        Case("inner PD, step", INNER_TARGET_S, "pd", "step", cascade=False),
+        Case("cascade PD/PD, step", CASCADE_TARGET_S, "pd", "step", cascade=True),
+        Case("cascade PD/PID, ramp", CASCADE_TARGET_S, "pid", "ramp", cascade=True),
     ]
-    print("Optimal tuning benchmark: ours (exact frequency-domain ISE) vs baseline")
-    print("(bounded Nelder-Mead over a ZOH time-domain simulation, numpy state loop)")
-    print(f"baseline start: {describe(start)}; cascade times include the inner tuning")
+    print("Optimal tuning: ours (tune_loop, exact ISE) vs the seed's approach (bounded")
+    print("Nelder-Mead over a 1 ms ZOH simulation, numpy state loop). Cascade times include")
+    print("the inner tuning. Baseline starts:")
+    for name, start in starts.items():
+        print(
+            f"  {name:<10} beta={start[0]:+.4f} phi_m={math.degrees(start[1]):.2f} deg"
+            f" c2={10.0 ** start[2]:.4g} (c2 for a PID only)"
+        )
+    print("rel. = exact ISE / ours - 1 (each on the cascade its own inner tuning gives);")
+    print("sim. ISE = the baseline's cost, sum(e^2) dt over T_sim, at that row's gains.")
     began = time.perf_counter()
-    results = []
+    results: list[bool] = []
     for case in cases:
-        results += run_case(case, start, args.repeats, args.baseline_repeats)
+        results += run_case(case, starts, args.repeats, args.baseline_repeats)
     passed = sum(results)
     print(f"\n{passed}/{len(results)} checks passed; total {time.perf_counter() - began:.0f} s")
     return 1 if args.check and passed < len(results) else 0

@@ -56,7 +56,9 @@ def _version(value: bool) -> None:
 def _root(
     version: Annotated[
         bool,
-        typer.Option("--version", callback=_version, is_eager=True, help="Show the version and exit."),
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Show the version and exit."
+        ),
     ] = False,
 ) -> None:
     """DNN-MRFT identification and optimal tuning of multirotor loops."""
@@ -84,22 +86,32 @@ def tune(
     ] = None,
     structure: Annotated[
         str | None,
-        typer.Option(help="pd (inner loops); pd-pd (step) or pd-pid (ramp) for x, y.", show_default=False),
+        typer.Option(
+            help="pd (inner loops); pd-pd (step) or pd-pid (ramp) for x, y.", show_default=False
+        ),
     ] = None,
     gm: Annotated[
         float | None,
-        typer.Option("--gm", help="Minimum gain margin of the tuned (outer) loop, e.g. 1.5.", show_default=False),
+        typer.Option(
+            "--gm",
+            help="Minimum gain margin of the tuned (outer) loop, e.g. 1.5.",
+            show_default=False,
+        ),
     ] = None,
     pm: Annotated[
         float | None,
-        typer.Option("--pm", help="Minimum phase margin in degrees of the tuned (outer) loop.", show_default=False),
+        typer.Option(
+            "--pm",
+            help="Minimum phase margin in degrees of the tuned (outer) loop.",
+            show_default=False,
+        ),
     ] = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
     save: Annotated[bool, typer.Option(help="Write the result to the workspace.")] = True,
 ) -> None:
     """Optimal (ISE) PD/PID gains with their margins, for one loop or a lateral cascade."""
-    from dnnmrft_cli.cli.commands import run_tune  # noqa: PLC0415
+    from dnnmrft_cli.cli.commands import run_tune
 
     run_tune(loop, process, inner, structure, gm, pm, workspace, as_json, save)
 
@@ -110,13 +122,16 @@ def margins(
     gains: Annotated[str, typer.Option(help="Gains of the loop: 'kp=..,ki=..,kd=..' (log units).")],
     process: Annotated[
         str | None,
-        typer.Option(help="Process of the loop (as for tune). Default: the workspace's.", show_default=False),
+        typer.Option(
+            help="Process of the loop (as for tune). Default: the workspace's.", show_default=False
+        ),
     ] = None,
     inner: Annotated[
         str | None, typer.Option(help="Inner process of a lateral loop.", show_default=False)
     ] = None,
     inner_gains: Annotated[
-        str | None, typer.Option(help="Gains of the inner loop of a lateral loop.", show_default=False)
+        str | None,
+        typer.Option(help="Gains of the inner loop of a lateral loop.", show_default=False),
     ] = None,
     warn_gm: Annotated[float, typer.Option(help="Warn below this gain margin.")] = 1.2,
     warn_pm: Annotated[float, typer.Option(help="Warn below this phase margin (deg).")] = 6.0,
@@ -124,7 +139,7 @@ def margins(
     as_json: JsonOpt = False,
 ) -> None:
     """Predict the margins of existing gains on (new) dynamics; warn near instability."""
-    from dnnmrft_cli.cli.commands import run_margins  # noqa: PLC0415
+    from dnnmrft_cli.cli.commands import run_margins
 
     run_margins(loop, gains, process, inner, inner_gains, warn_gm, warn_pm, workspace, as_json)
 

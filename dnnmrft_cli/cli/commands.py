@@ -122,7 +122,13 @@ def run_margins(
         msg = f"--inner-gains applies to the lateral loops x and y, not to {name}"
         raise SpecError(msg)
     check = check_margins(
-        name, plant, PidGains.from_spec(gains, "--gains"), inner_plant, parsed_inner, warn_gm, warn_pm
+        name,
+        plant,
+        PidGains.from_spec(gains, "--gains"),
+        inner_plant,
+        parsed_inner,
+        warn_gm,
+        warn_pm,
     )
     output: dict[str, Any] = check.result
     if as_json:

@@ -38,7 +38,10 @@ def _margin_rows(table: Table, columns: list[dict[str, Any]]) -> None:
         ("delay margin", "delay_margin_s", "s"),
     ]
     for label, key, unit in rows:
-        table.add_row(f"{label} {f'[{unit}]' if unit else ''}".strip(), *(_num(c["margins"].get(key)) for c in columns))
+        table.add_row(
+            f"{label} {f'[{unit}]' if unit else ''}".strip(),
+            *(_num(c["margins"].get(key)) for c in columns),
+        )
 
 
 def _columns(result: dict[str, Any]) -> list[dict[str, Any]]:
@@ -57,10 +60,10 @@ def print_tuning(result: dict[str, Any], saved: Path | None) -> None:
     for gain in ("kp", "ki", "kd"):
         table.add_row(gain, *(_num(c["gains"][gain], 6) for c in columns))
     _margin_rows(table, columns)
-    table.add_row("ISE (unit " + columns[-1]["reference"] + ")", *(_num(c["cost"]["ise"]) for c in columns))
     table.add_row(
-        "ISE increase [%]", *(_num(c["cost"]["ise_increase_pct"], 3) for c in columns)
+        "ISE (unit " + columns[-1]["reference"] + ")", *(_num(c["cost"]["ise"]) for c in columns)
     )
+    table.add_row("ISE increase [%]", *(_num(c["cost"]["ise_increase_pct"], 3) for c in columns))
     console.print(table)
     console.print("gains: u = kp e + ki integral(e) - kd dy/dt, in the log's units")
     if saved is not None:

@@ -18,7 +18,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli.errors import PhysicalRangeError
-from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase, log_grid, process_grid
+from dnnmrft_cli.plant.frequency import (
+    FrequencyResponse,
+    frequency_at_phase,
+    log_grid,
+    process_grid,
+)
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 
 __all__ = [
@@ -45,6 +50,7 @@ class LimitCycle:
         ``2 pi / W0`` [s].
     amplitude : float or ndarray
         Amplitude of the process output (half peak-to-peak), in output units.
+
     """
 
     frequency_rad_s: FloatOrArray
@@ -96,6 +102,7 @@ def mrft_describing_function(
     --------
     >>> complex(mrft_describing_function(0.0, np.pi / 4, 1.0))
     (1+0j)
+
     """
     b, amp = _check_beta_h(beta, h)
     a = np.asarray(amplitude, dtype=float)
@@ -130,6 +137,7 @@ def predict_limit_cycle(process: FrequencyResponse, beta: ArrayLike, h: ArrayLik
     ...     InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009), beta=-0.73, h=0.06)
     >>> round(cycle.period_s, 3), round(cycle.amplitude, 3)
     (0.566, 0.123)
+
     """
     b, amp = _check_beta_h(beta, h)
     target = np.asarray(-np.pi + np.arcsin(b))

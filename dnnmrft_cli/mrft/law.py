@@ -61,6 +61,7 @@ class MrftParameters:
         No switching within this time [s] after a switch (>= 0; 20 ms in flight).
     confirm_samples : int
         An extremum counts after this many consecutive samples fail to beat it (>= 1).
+
     """
 
     beta: float
@@ -121,6 +122,7 @@ class MrftLaw:
     [1.0, -1.0]
     >>> law.step(np.array([-0.1, -0.2])).tolist()
     [-1.0, -1.0]
+
     """
 
     def __init__(self, params: MrftParameters, size: int, dt: float) -> None:
@@ -172,9 +174,7 @@ class MrftLaw:
         self._armed |= confirmed
         self._since += 1
         switch = (
-            self._armed
-            & (z < self._threshold_gain * self._confirmed)
-            & (self._since >= self._hold)
+            self._armed & (z < self._threshold_gain * self._confirmed) & (self._since >= self._hold)
         )
         if switch.any():
             self._state = np.where(switch, -self._state, self._state)

@@ -192,6 +192,7 @@ def simulate_mrft(
     -------
     MrftResponse
         ``(K,)`` signals for one process, ``(N, K)`` for a batch.
+
     """
     _check(dt, duration, noise_std)
     batch = _batch(process)

@@ -72,9 +72,9 @@ class DiscreteProcess:
         return a, b
 
 
-def _input_integral(a: NDArray[np.float64], b: NDArray[np.float64], t: NDArray[np.float64]) -> tuple[
-    NDArray[np.float64], NDArray[np.float64]
-]:
+def _input_integral(
+    a: NDArray[np.float64], b: NDArray[np.float64], t: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(e^{A t}, int_0^t e^{As} ds B)`` for a batch, via one augmented exponential."""
     n_batch, n, _ = a.shape
     m = np.zeros((n_batch, n + 1, n + 1))

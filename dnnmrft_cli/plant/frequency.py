@@ -30,7 +30,10 @@ ComplexFn = Callable[[NDArray[np.float64]], NDArray[np.complex128]]
 class FrequencyResponse(Protocol):
     """Anything with an exact frequency response and time scales for grids."""
 
-    integrators: int
+    @property
+    def integrators(self) -> int:
+        """Poles at the origin."""
+        ...
 
     def frequency_response(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
         """``G(j omega)``."""
@@ -63,8 +66,10 @@ def process_grid(process: FrequencyResponse, per_decade: int = 100) -> NDArray[n
 def unwrapped_phase(
     response: NDArray[np.complex128], start: NDArray[np.float64] | float = 0.0
 ) -> NDArray[np.float64]:
-    """Continuous phase (rad) along the last axis, on the branch nearest ``start`` at the
-    first sample (``-m pi/2`` for a loop with ``m`` poles at the origin)."""
+    """Continuous phase (rad) along the last axis, on the branch nearest ``start``.
+
+    ``start`` is matched at the first sample: ``-m pi/2`` for ``m`` poles at the origin.
+    """
     phase = np.unwrap(np.angle(response), axis=-1)
     first = phase[..., :1]
     turns = np.round((np.asarray(start, dtype=float)[..., None] - first) / (2 * np.pi))
@@ -108,7 +113,7 @@ def refine_roots(
         a, fa, b, fb = a_new, fa_new, b_new, fb_new
         if np.all((np.abs(b - a) <= rtol) | (np.abs(fc) <= 1e-13)):
             break
-    return np.exp(np.where(np.abs(fa) < np.abs(fb), a, b))
+    return np.asarray(np.exp(np.where(np.abs(fa) < np.abs(fb), a, b)), dtype=float)
 
 
 def frequency_at_phase(

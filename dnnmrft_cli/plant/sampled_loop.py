@@ -52,16 +52,16 @@ class SampledLoop:
         for k in range(r.size):
             y[k] = c_y @ x
             x = a @ x + b_r * r[k] + b_d * d[k]
-        return np.arange(r.size) * self.dt, y
+        return np.asarray(np.arange(r.size) * self.dt, dtype=float), y
 
     def spectral_radius(self) -> float:
         """Largest eigenvalue magnitude (< 1 for a stable loop)."""
         return float(np.max(np.abs(np.linalg.eigvals(self.a))))
 
 
-def _delayed(process: InnerProcess | LateralProcess, dt: float) -> tuple[
-    NDArray[np.float64], NDArray[np.float64], int
-]:
+def _delayed(
+    process: InnerProcess | LateralProcess, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
     disc = zoh_discretise(process, dt)
     a, b = disc.augmented(0)
     return a, b, disc.order

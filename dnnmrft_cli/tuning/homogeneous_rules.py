@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["TuningRule", "gm_rule", "pm_rule", "oscillation_phase"]
+__all__ = ["TuningRule", "gm_rule", "oscillation_phase", "pm_rule"]
 
 Array = NDArray[np.float64]
 
@@ -56,9 +56,13 @@ def _integral_lead(c2: Array) -> Array:
     return np.where(np.isinf(c2), 0.0, 1.0 / (2 * np.pi * np.where(np.isinf(c2), 1.0, c2)))
 
 
-def pm_rule(beta: Array | float, phase_margin: Array | float, c2: Array | float = np.inf) -> TuningRule:
+def pm_rule(
+    beta: Array | float, phase_margin: Array | float, c2: Array | float = np.inf
+) -> TuningRule:
     """Rule with phase margin ``phase_margin`` (rad) at ``Omega_0`` (Eq. PMconstraints)."""
-    b, pm, c2a = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (beta, phase_margin, c2)))
+    b, pm, c2a = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (beta, phase_margin, c2))
+    )
     x = np.tan(pm - np.arcsin(b))
     c3 = (x + _integral_lead(c2a)) / (2 * np.pi)
     c1 = 1.0 / np.sqrt(1.0 + x**2)
@@ -67,7 +71,9 @@ def pm_rule(beta: Array | float, phase_margin: Array | float, c2: Array | float 
     return TuningRule(b, c1, c2a, c3)
 
 
-def gm_rule(beta: Array | float, gain_margin: Array | float, c2: Array | float = np.inf) -> TuningRule:
+def gm_rule(
+    beta: Array | float, gain_margin: Array | float, c2: Array | float = np.inf
+) -> TuningRule:
     """Rule with gain margin ``gain_margin`` at ``Omega_0`` (Eq. GMconstraints)."""
     b, gm, c2a = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (beta, gain_margin, c2)))
     x = -b / np.sqrt(1.0 - b**2)

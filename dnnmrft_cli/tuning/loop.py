@@ -77,7 +77,7 @@ def grid_margins(
     """
     loop_type = loop.loop_type(ki)
     log_mag = np.log(np.abs(open_loop))
-    phase = unwrapped_phase(open_loop, -np.pi / 2 * loop_type)
+    phase = unwrapped_phase(open_loop, np.asarray(-np.pi / 2 * loop_type, dtype=float))
     lm0, lm1 = log_mag[:, :-1], log_mag[:, 1:]
     ph0, ph1 = phase[:, :-1], phase[:, 1:]
     gc = (lm0 >= 0) != (lm1 >= 0)

@@ -83,7 +83,8 @@ def stability_margins(loop: GriddedLoop, gains: PidGains) -> StabilityMargins:
 
     # Phase crossovers at -180 - 360 k.
     phase = unwrapped_phase(response, -np.pi / 2 * float(loop.loop_type(ki)[0]))
-    lows, highs = [], []
+    lows: list[float] = []
+    highs: list[float] = []
     top = -np.pi
     while top >= phase.min() - 2 * np.pi:
         hits = crossings(phase, top)

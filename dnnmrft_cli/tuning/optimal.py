@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from dnnmrft_cli.errors import ConstraintError, UnstableLoopError
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
-from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, pm_rule, oscillation_phase
+from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, oscillation_phase, pm_rule
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference, grid_margins
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
@@ -276,6 +276,8 @@ def tune_loop(
     params = _optimise(problem)
     tuned = _result(problem, params, unconstrained.ise)
     if gm is not None and tuned.margins.gain_margin < gm * (1 - 1e-3):
-        msg = f"no {structure.upper()} reaches a gain margin of {gm:g} with the phase margin in range"
+        msg = (
+            f"no {structure.upper()} reaches a gain margin of {gm:g} with the phase margin in range"
+        )
         raise ConstraintError(msg)
     return tuned

@@ -50,7 +50,9 @@ def inner_loop_of(loop: str) -> str | None:
     return LATERAL_LOOPS.get(loop)
 
 
-def _loop_object(loop: str, process: InnerProcess | LateralProcess, tuning: LoopTuning) -> dict[str, Any]:
+def _loop_object(
+    loop: str, process: InnerProcess | LateralProcess, tuning: LoopTuning
+) -> dict[str, Any]:
     structure = tuning.structure
     return {
         "loop": loop,

@@ -69,8 +69,6 @@ def robustness_curve(
         min_gain_margin=levels,
         gain_margin=np.array([r.margins.gain_margin for r in results]),
         phase_margin_deg=np.array([r.margins.phase_margin_deg for r in results]),
-        ise_increase_pct=np.array(
-            [100.0 * (r.ise / unconstrained.ise - 1.0) for r in results]
-        ),
+        ise_increase_pct=np.array([100.0 * (r.ise / unconstrained.ise - 1.0) for r in results]),
         unconstrained=unconstrained,
     )

@@ -26,7 +26,9 @@ from dnnmrft_cli.plant.models import LateralProcess
 
 __all__ = ["SteadyStateCase", "seed_table_error", "steady_state_error"]
 
-SteadyStateCase = Literal["step_reference", "ramp_reference", "step_disturbance", "ramp_disturbance"]
+SteadyStateCase = Literal[
+    "step_reference", "ramp_reference", "step_disturbance", "ramp_disturbance"
+]
 
 
 def steady_state_error(case: SteadyStateCase, outer: LateralProcess, gains: PidGains) -> float:

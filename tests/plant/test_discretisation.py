@@ -52,7 +52,12 @@ def test_fractional_delay_is_exact_against_a_fine_step(tau, seed):
 
 def test_batch_equals_single():
     k = np.array([1.0, 68.0])
-    batch = InnerProcess(K=k, T_prop=np.array([0.02, 0.064]), T1=np.array([0.5, 0.25]), tau=np.array([0.0031, 0.0009]))
+    batch = InnerProcess(
+        K=k,
+        T_prop=np.array([0.02, 0.064]),
+        T1=np.array([0.5, 0.25]),
+        tau=np.array([0.0031, 0.0009]),
+    )
     disc = zoh_discretise(batch, 0.001)
     for i in range(2):
         single = zoh_discretise(

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import contextlib
+
 import control
 import numpy as np
 import pytest
@@ -21,12 +23,16 @@ def _exact(num: float, den: list[float], tau: float) -> np.ndarray:
 def test_inner_frequency_response_matches_python_control(qdrone_roll):
     p = qdrone_roll
     den = np.polymul(np.polymul([p.T_prop, 1], [p.T1, 1]), [1, 0])
-    np.testing.assert_allclose(p.frequency_response(OMEGA), _exact(p.K, list(den), p.tau), rtol=1e-12)
+    np.testing.assert_allclose(
+        p.frequency_response(OMEGA), _exact(p.K, list(den), p.tau), rtol=1e-12
+    )
 
 
 def test_lateral_frequency_response_matches_python_control(qdrone_y):
     p = qdrone_y
-    np.testing.assert_allclose(p.frequency_response(OMEGA), _exact(p.K, [p.T2, 1, 0], p.tau), rtol=1e-12)
+    np.testing.assert_allclose(
+        p.frequency_response(OMEGA), _exact(p.K, [p.T2, 1, 0], p.tau), rtol=1e-12
+    )
 
 
 def test_state_space_realises_the_transfer_function(qdrone_roll):
@@ -34,7 +40,9 @@ def test_state_space_realises_the_transfer_function(qdrone_roll):
     sys = control.ss(a[0], b[0][:, None], c[None, :], 0)
     delay = np.exp(-1j * OMEGA * qdrone_roll.tau)
     np.testing.assert_allclose(
-        np.asarray(sys(1j * OMEGA)).ravel() * delay, qdrone_roll.frequency_response(OMEGA), rtol=1e-9
+        np.asarray(sys(1j * OMEGA)).ravel() * delay,
+        qdrone_roll.frequency_response(OMEGA),
+        rtol=1e-9,
     )
 
 
@@ -57,7 +65,9 @@ def test_batch_equals_single_processes():
 
 def test_spec_round_trip(qdrone_roll):
     assert InnerProcess.from_dict(qdrone_roll.to_dict()) == qdrone_roll
-    spec = ",".join(f"{k}={v}" for k, v in reversed(list(qdrone_roll.to_dict().items())) if k != "kind")
+    spec = ",".join(
+        f"{k}={v}" for k, v in reversed(list(qdrone_roll.to_dict().items())) if k != "kind"
+    )
     assert InnerProcess.from_spec(spec) == qdrone_roll
 
 
@@ -84,10 +94,8 @@ def test_bad_specs_raise_one_clear_error(spec, error):
 
 @given(st.text(max_size=60))
 def test_any_text_parses_or_raises_a_user_error(text):
-    try:
+    with contextlib.suppress(DnnMrftError):
         InnerProcess.from_spec(text)
-    except DnnMrftError:
-        pass
 
 
 def test_domain_check(payload_roll, qdrone_y):

@@ -18,7 +18,9 @@ OUTER_PID = PidGains(84.43, 536.05, 19.77)
 def _ise(process, gains, reference="step", per_decade=100):
     loop = GriddedLoop(process, per_decade)
     return float(
-        integral_square_error(loop, np.array([gains.kp]), np.array([gains.ki]), np.array([gains.kd]), reference)[0]
+        integral_square_error(
+            loop, np.array([gains.kp]), np.array([gains.ki]), np.array([gains.kd]), reference
+        )[0]
     )
 
 
@@ -57,7 +59,9 @@ def test_cascade_pd_and_pid_match_time_domain_simulation(qdrone_roll, qdrone_y):
 def test_grid_is_converged(qdrone_roll, qdrone_y):
     cascade = LateralCascade(qdrone_roll, INNER_PD, qdrone_y)
     for process, gains, ref in [(qdrone_roll, INNER_PD, "step"), (cascade, OUTER_PID, "ramp")]:
-        assert _ise(process, gains, ref, 100) == pytest.approx(_ise(process, gains, ref, 400), rel=1e-5)
+        assert _ise(process, gains, ref, 100) == pytest.approx(
+            _ise(process, gains, ref, 400), rel=1e-5
+        )
 
 
 def test_unstable_and_divergent_loops_cost_infinity(qdrone_roll, qdrone_y):
@@ -74,7 +78,11 @@ def test_nyquist_stability_agrees_with_discrete_eigenvalues(qdrone_roll):
     loop = GriddedLoop(qdrone_roll)
     for kp in np.geomspace(0.3, 60, 25):
         gains = PidGains(float(kp), 0.0, 0.17)
-        stable = bool(loop.is_stable(loop.loop_response(np.array([kp]), np.zeros(1), np.array([0.17])), np.zeros(1))[0])
+        stable = bool(
+            loop.is_stable(
+                loop.loop_response(np.array([kp]), np.zeros(1), np.array([0.17])), np.zeros(1)
+            )[0]
+        )
         radius = sampled_loop(qdrone_roll, gains, 1e-4).spectral_radius()
         if abs(radius - 1) > 1e-6:
             assert stable == (radius < 1), kp

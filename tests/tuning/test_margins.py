@@ -34,7 +34,9 @@ def _scaled(gains, factor):
 @pytest.mark.parametrize("case", ["inner", "outer_pd"])
 def test_against_python_control_margin(case, qdrone_roll, qdrone_y):
     process, gains = (
-        (qdrone_roll, INNER_PD) if case == "inner" else (LateralCascade(qdrone_roll, INNER_PD, qdrone_y), OUTER_PD)
+        (qdrone_roll, INNER_PD)
+        if case == "inner"
+        else (LateralCascade(qdrone_roll, INNER_PD, qdrone_y), OUTER_PD)
     )
     ours = stability_margins(GriddedLoop(process), gains)
     gm, pm, wpc, wgc = control.margin(_frd(process, gains))
@@ -71,7 +73,7 @@ def test_conditionally_stable_pid_loop(qdrone_roll, qdrone_y):
         (m.lower_gain_margin * 0.995, False),
     ]:
         assert _is_stable(cascade, _scaled(OUTER_PID, factor)) is stable, factor
-    gm, pm, _, _ = control.margin(_frd(cascade, OUTER_PID))
+    _, pm, _, _ = control.margin(_frd(cascade, OUTER_PID))
     assert pm == pytest.approx(m.phase_margin_deg, abs=0.05)
 
 
@@ -84,7 +86,9 @@ def test_unstable_loop_reports_a_gain_margin_below_one(qdrone_roll):
 
 
 def test_no_delay_no_phase_crossover():
-    m = stability_margins(GriddedLoop(InnerProcess(K=1.0, T_prop=0.05, T1=0.5, tau=0.0)), PidGains(1.0, 0.0, 0.5))
+    m = stability_margins(
+        GriddedLoop(InnerProcess(K=1.0, T_prop=0.05, T1=0.5, tau=0.0)), PidGains(1.0, 0.0, 0.5)
+    )
     assert m.stable
     assert m.gain_margin == np.inf
     assert np.isnan(m.phase_crossover_rad_s)

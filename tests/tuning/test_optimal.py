@@ -23,13 +23,17 @@ def set_one(qdrone_roll, qdrone_y):
 @pytest.fixture(scope="module")
 def pid(qdrone_roll, qdrone_y, set_one):
     cascade = LateralCascade(qdrone_roll, set_one.inner.gains, qdrone_y)
-    return tune_loop(cascade, "pid", "ramp"), tune_loop(cascade, "pid", "ramp", Constraints(min_gain_margin=1.5))
+    return tune_loop(cascade, "pid", "ramp"), tune_loop(
+        cascade, "pid", "ramp", Constraints(min_gain_margin=1.5)
+    )
 
 
 def _is_local_minimum(process, gains, reference, phase_margin_floor=None):
     """Every gain nudged by +-2 % costs more, unless it breaks the phase-margin bound."""
     loop = GriddedLoop(process)
-    base = integral_square_error(loop, np.array([gains.kp]), np.array([gains.ki]), np.array([gains.kd]), reference)[0]
+    base = integral_square_error(
+        loop, np.array([gains.kp]), np.array([gains.ki]), np.array([gains.kd]), reference
+    )[0]
     for name in ("kp", "ki", "kd"):
         if getattr(gains, name) == 0:
             continue
@@ -37,7 +41,10 @@ def _is_local_minimum(process, gains, reference, phase_margin_floor=None):
             nudged = PidGains(**{**gains.to_dict(), name: getattr(gains, name) * factor})
             k = (np.array([nudged.kp]), np.array([nudged.ki]), np.array([nudged.kd]))
             cost = integral_square_error(loop, *k, reference)[0]
-            if phase_margin_floor is not None and stability_margins(loop, nudged).phase_margin_deg < phase_margin_floor:
+            if (
+                phase_margin_floor is not None
+                and stability_margins(loop, nudged).phase_margin_deg < phase_margin_floor
+            ):
                 continue
             assert cost >= base * (1 - 1e-6), (name, factor)
 
@@ -57,7 +64,9 @@ def test_pd_pd_outer_margins_match_the_seed(set_one, qdrone_roll, qdrone_y):
     m = set_one.outer.margins
     assert m.gain_margin == pytest.approx(1.30, abs=0.03)
     assert m.phase_margin_deg == pytest.approx(10.0, abs=1.0)
-    _is_local_minimum(LateralCascade(qdrone_roll, set_one.inner.gains, qdrone_y), set_one.outer.gains, "step")
+    _is_local_minimum(
+        LateralCascade(qdrone_roll, set_one.inner.gains, qdrone_y), set_one.outer.gains, "step"
+    )
 
 
 def test_gains_set_one_on_the_payload_dynamics(set_one, payload_roll, payload_y):
@@ -92,7 +101,14 @@ def test_phase_margin_constraint_holds(qdrone_roll, qdrone_y, set_one):
     assert tuned.margins.phase_margin_deg >= 30.0 - 0.05
 
 
-@pytest.mark.parametrize("bad", [dict(phase_margin_deg=(50.0, 40.0)), dict(min_gain_margin=0.9), dict(phase_margin_deg=(0.0, 95.0))])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(phase_margin_deg=(50.0, 40.0)),
+        dict(min_gain_margin=0.9),
+        dict(phase_margin_deg=(0.0, 95.0)),
+    ],
+)
 def test_contradictory_constraints(bad):
     with pytest.raises(ConstraintError):
         Constraints(**bad)

@@ -17,6 +17,8 @@ def test_pid_trade_off_is_steep_and_pd_flat(qdrone_roll, qdrone_y):
     pd = robustness_curve(cascade, "pd", "step", levels)
     assert np.all(np.diff(pid.ise_increase_pct) > 0)
     assert np.all(pid.gain_margin >= np.array(levels) * (1 - 1e-3))
-    assert np.all(pd.ise_increase_pct[pd.min_gain_margin <= pd.unconstrained.margins.gain_margin] < 1e-6)
+    assert np.all(
+        pd.ise_increase_pct[pd.min_gain_margin <= pd.unconstrained.margins.gain_margin] < 1e-6
+    )
     assert pd.ise_increase_pct[-1] < pid.ise_increase_pct[-1] / 5
     assert set(pid.to_dict()) >= {"min_gain_margin", "ise_increase_pct"}
