@@ -25,12 +25,14 @@ the exit code is 0 unless ``--check`` is given and a target is missed.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
+import os
 import statistics
 import sys
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING, Self, TypeVar
 
 import numpy as np
 import scipy.optimize
@@ -109,7 +111,7 @@ def simulated_ise(loop: SampledLoop, reference: Array, *, integral: bool) -> flo
 
 def reference_signal(reference: Reference, horizon: float) -> Array:
     """Unit step or unit ramp sampled at ``DT`` over ``[0, horizon]``."""
-    t = np.arange(round(horizon / DT) + 1) * DT
+    t: Array = np.arange(round(horizon / DT) + 1, dtype=float) * DT
     return np.ones_like(t) if reference == "step" else t
 
 
@@ -259,14 +261,31 @@ class Case:
         return horizon_of(INNER, LATERAL) if self.cascade else horizon_of(INNER)
 
 
-def wall_times(function: Callable[[], T], repeats: int) -> tuple[list[float], T]:
-    """Wall times of ``repeats`` calls (at least one) and the last value."""
-    times = []
+@dataclass
+class Timings:
+    wall: list[float]
+    cpu: list[float]
+
+    def __iadd__(self, other: Timings) -> Self:
+        self.wall += other.wall
+        self.cpu += other.cpu
+        return self
+
+    @property
+    def median(self) -> tuple[float, float]:
+        """Median wall and CPU (this process) time in seconds."""
+        return statistics.median(self.wall), statistics.median(self.cpu)
+
+
+def timed(function: Callable[[], T], repeats: int) -> tuple[Timings, T]:
+    """Wall and CPU times of ``repeats`` calls (at least one) and the last value."""
+    times = Timings([], [])
     while True:
-        began = time.perf_counter()
+        wall, cpu = time.perf_counter(), time.process_time()
         value = function()
-        times.append(time.perf_counter() - began)
-        if len(times) >= repeats:
+        times.wall.append(time.perf_counter() - wall)
+        times.cpu.append(time.process_time() - cpu)
+        if len(times.wall) >= repeats:
             return times, value
 
 
@@ -294,14 +313,14 @@ def run_case(
     signal = reference_signal(case.reference, case.horizon)
     case.ours()  # warm-up
     # Half of our repeats before the baseline, half after: load changes hit both.
-    times_ours, (inner_o, outer_o) = wall_times(case.ours, (repeats + 1) // 2)
+    times_ours, (inner_o, outer_o) = timed(case.ours, (repeats + 1) // 2)
     baselines = {
-        name: wall_times(lambda s=start: case.baseline(s), baseline_repeats)
+        name: timed(functools.partial(case.baseline, start), baseline_repeats)
         for name, start in starts.items()
     }
-    more, _ = wall_times(case.ours, repeats // 2)
+    more, _ = timed(case.ours, repeats // 2)
     times_ours += more
-    t_ours = statistics.median(times_ours)
+    t_ours, cpu_ours = times_ours.median
     ise_o = exact_ise(case.process(inner_o.gains), outer_o.gains, case.reference)
     sim_o = simulated_ise(
         case.loop(outer_o.gains, inner_o.gains), signal, integral=case.structure == "pid"
@@ -313,14 +332,16 @@ def run_case(
     )
     print(
         f"  {'':<15}{'beta':>8}{'phi_m':>8}{'c2':>7}{'kp':>9}{'ki':>9}{'kd':>9}"
-        f"{'exact ISE':>12}{'rel.':>9}{'sim. ISE':>11}{'sims':>8}{'time':>10}"
+        f"{'exact ISE':>12}{'rel.':>9}{'sim. ISE':>11}{'sims':>8}{'time':>10}{'cpu':>10}"
     )
-    ours_cells = f"{ise_o:12.6g}{'':>9}{sim_o:11.6g}{'-':>8}{1e3 * t_ours:8.1f}ms"
+    ours_cells = (
+        f"{ise_o:12.6g}{'':>9}{sim_o:11.6g}{'-':>8}{1e3 * t_ours:8.1f}ms{1e3 * cpu_ours:8.1f}ms"
+    )
     print(row("ours", ours_params(outer_o), outer_o.gains, ours_cells))
     rels: dict[str, float] = {}
     t_base: dict[str, float] = {}
     for name, (times, (inner_b, outer_b)) in baselines.items():
-        t_base[name] = statistics.median(times)
+        t_base[name], cpu_base = times.median
         ise_b = exact_ise(case.process(inner_b.gains), outer_b.gains, case.reference)
         rels[name] = ise_b / ise_o - 1.0
         sims = (
@@ -330,7 +351,7 @@ def run_case(
         )
         cells = (
             f"{ise_b:12.6g}{100 * rels[name]:+8.3f}%{outer_b.simulated_ise:11.6g}"
-            f"{sims:>8}{t_base[name]:9.2f}s"
+            f"{sims:>8}{t_base[name]:9.2f}s{cpu_base:9.2f}s"
         )
         print(row(f"NM {name}", outer_b.params, outer_b.gains, cells))
         if case.cascade:
@@ -343,8 +364,8 @@ def run_case(
     fastest = min(t_base, key=lambda name: t_base[name])
     ratio = t_base[fastest] / t_ours
     print(
-        f"  ours: median of {len(times_ours)} (after a warm-up); baseline: median of "
-        f"{baseline_repeats}; sims = simulations (inner+outer)"
+        f"  ours: median of {len(times_ours.wall)} (after a warm-up); baseline: median of "
+        f"{baseline_repeats}; sims = simulations (inner+outer); cpu = this process's"
     )
     speed_label = (
         f"speed-up {ratio:.1f}x >= {SPEEDUP_TARGET:g}x (against the faster baseline, NM {fastest})"
@@ -366,7 +387,7 @@ def run_case(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[1])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--repeats", type=int, default=12, help="timed runs of ours (12)")
     parser.add_argument(
         "--baseline-repeats", type=int, default=1, help="timed runs of the baseline (1)"
@@ -402,11 +423,14 @@ def main(argv: list[str] | None = None) -> int:
         )
     print("rel. = exact ISE / ours - 1 (each on the cascade its own inner tuning gives);")
     print("sim. ISE = the baseline's cost, sum(e^2) dt over T_sim, at that row's gains.")
+    print("Checks use wall time; cpu is this process's CPU time (the same on an idle machine).")
+    print(f"load average (1 min) at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     began = time.perf_counter()
     results: list[bool] = []
     for case in cases:
         results += run_case(case, starts, args.repeats, args.baseline_repeats)
     passed = sum(results)
+    print(f"\nload average (1 min) at end: {os.getloadavg()[0]:.2f}")
     print(f"\n{passed}/{len(results)} checks passed; total {time.perf_counter() - began:.0f} s")
     return 1 if args.check and passed < len(results) else 0
 

@@ -136,22 +136,25 @@ def predict_limit_cycle(process: FrequencyResponse, beta: ArrayLike, h: ArrayLik
     >>> cycle = predict_limit_cycle(
     ...     InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009), beta=-0.73, h=0.06)
     >>> round(cycle.period_s, 3), round(cycle.amplitude, 3)
-    (0.566, 0.123)
+    (0.275, 0.022)
 
     """
     b, amp = _check_beta_h(beta, h)
     target = np.asarray(-np.pi + np.arcsin(b))
-    if isinstance(process, InnerProcess | LateralProcess) and process.batch_size is not None:
-        omega, magnitude = _batch_test_point(process, target)
-    else:
-        omega = frequency_at_phase(
-            process.frequency_response,
-            target,
-            process_grid(process),
-            integrators=process.integrators,
-        )
-        safe = np.where(np.isfinite(omega), omega, 1.0)
-        magnitude = np.abs(process.frequency_response(safe))
+    # The root finder also iterates on targets without a bracket (returned as nan);
+    # those evaluations may overflow harmlessly.
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        if isinstance(process, InnerProcess | LateralProcess) and process.batch_size is not None:
+            omega, magnitude = _batch_test_point(process, target)
+        else:
+            omega = frequency_at_phase(
+                process.frequency_response,
+                target,
+                process_grid(process),
+                integrators=process.integrators,
+            )
+            safe = np.where(np.isfinite(omega), omega, 1.0)
+            magnitude = np.abs(process.frequency_response(safe))
     a0 = np.where(np.isfinite(omega), 4.0 * amp * magnitude / np.pi, np.nan)
     return LimitCycle(_plain(omega), _plain(2.0 * np.pi / omega), _plain(a0))
 

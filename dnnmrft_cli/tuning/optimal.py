@@ -53,16 +53,22 @@ class Constraints:
 
     ``phase_margin_deg`` bounds the phase margin (the inner loop's default is
     ``(20, 90)``, the reference code's); ``min_gain_margin`` is the robust tuning's
-    ``gamma_m`` lower bound (``None``: unconstrained).
+    ``gamma_m`` lower bound (``None``: unconstrained). ``beta_range`` is the box of the
+    rule's test-phase parameter.
     """
 
     phase_margin_deg: tuple[float, float] = (0.5, 90.0)
     min_gain_margin: float | None = None
+    beta_range: tuple[float, float] = BETA_RANGE
 
     def __post_init__(self) -> None:
         lo, hi = self.phase_margin_deg
         if not 0 < lo < hi <= 90:
             msg = f"phase margin bounds must satisfy 0 < min < max <= 90 deg, got [{lo:g}, {hi:g}]"
+            raise ConstraintError(msg)
+        b_lo, b_hi = self.beta_range
+        if not -1 < b_lo < b_hi < 1:
+            msg = f"beta range must satisfy -1 < min < max < 1, got [{b_lo:g}, {b_hi:g}]"
             raise ConstraintError(msg)
         gm = self.min_gain_margin
         if gm is not None and not 1.0 < gm < GM_CEILING:
@@ -79,6 +85,7 @@ class Constraints:
         return {
             "min_gain_margin": self.min_gain_margin,
             "phase_margin_deg": list(self.phase_margin_deg),
+            "beta_range": list(self.beta_range),
         }
 
 
@@ -130,7 +137,7 @@ class _Problem:
         else:
             lo, hi = self.constraints.phase_margin_deg
             margin = (math.radians(lo), math.radians(hi))
-        out = [BETA_RANGE, margin]
+        out = [self.constraints.beta_range, margin]
         if self.structure == "pid":
             out.append((math.log10(C2_RANGE[0]), math.log10(C2_RANGE[1])))
         return out

@@ -60,7 +60,7 @@ def robustness_curve(
             process,
             structure,
             reference,
-            Constraints(base.phase_margin_deg, float(level)),
+            Constraints(base.phase_margin_deg, float(level), base.beta_range),
             loop,
         )
         for level in levels
