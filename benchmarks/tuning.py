@@ -24,10 +24,15 @@ the exit code is 0 unless ``--check`` is given and a target is missed.
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread: the loops here are tiny, and an idle OpenBLAS thread that spins would
+# take the second core (and inflate the CPU times) for nothing. Set before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import functools
 import math
-import os
 import statistics
 import sys
 import time
@@ -365,7 +370,7 @@ def run_case(
     ratio = t_base[fastest] / t_ours
     print(
         f"  ours: median of {len(times_ours.wall)} (after a warm-up); baseline: median of "
-        f"{baseline_repeats}; sims = simulations (inner+outer); cpu = this process's"
+        f"{baseline_repeats}; sims = simulations (inner+outer)"
     )
     speed_label = (
         f"speed-up {ratio:.1f}x >= {SPEEDUP_TARGET:g}x (against the faster baseline, NM {fastest})"

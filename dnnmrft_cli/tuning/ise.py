@@ -18,6 +18,19 @@ from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 __all__ = ["integral_square_error"]
 
 
+def _abs2(z: NDArray[np.complex128]) -> NDArray[np.float64]:
+    return np.asarray(z.real**2 + z.imag**2)
+
+
+def _trapezoid_weights(w: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Weights of the trapezoidal rule in ``log w`` for ``int f(w) dw = int f w dlog w``."""
+    du = np.diff(np.log(w))
+    weights = np.zeros_like(w)
+    weights[:-1] += 0.5 * du
+    weights[1:] += 0.5 * du
+    return np.asarray(weights * w)
+
+
 def integral_square_error(
     loop: GriddedLoop,
     kp: NDArray[np.float64],
@@ -32,13 +45,13 @@ def integral_square_error(
     kp, ki, kd = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (kp, ki, kd))
     kp, ki, kd = np.broadcast_arrays(kp, ki, kd)
     open_loop = loop.loop_response(kp, ki, kd)
-    s = 1j * loop.grid
     order = 1 if reference == "step" else 2
-    error = (1.0 + kd[:, None] * s * loop.response) / (s**order * (1.0 + open_loop))
-    power = np.abs(error) ** 2
+    numerator = 1.0 + loop.derivative_path(kd)
+    closed = 1.0 + open_loop
     w = loop.grid
-    u = np.log(w)
-    body = np.sum(0.5 * (power[:, 1:] * w[1:] + power[:, :-1] * w[:-1]) * np.diff(u), axis=-1)
+    power = _abs2(numerator) / (_abs2(closed) * w ** (2 * order))
+    weights = _trapezoid_weights(w)
+    body = power @ weights
     # |E|^2 is flat below the grid and falls as w^(-2 order) above it.
     tails = power[:, 0] * w[0] + power[:, -1] * w[-1] / (2 * order - 1)
     value = (body + tails) / np.pi

@@ -27,19 +27,37 @@ class GriddedLoop:
     per_decade: int = 100
     grid: NDArray[np.float64] = field(init=False)
     response: NDArray[np.complex128] = field(init=False)
+    #: Unwrapped phase of ``response`` (rad), starting near ``-pi/2`` per integrator.
+    phase: NDArray[np.float64] = field(init=False)
+    #: ``P / (j omega)`` and ``j omega P``: the integral and derivative paths.
+    _p_over_s: NDArray[np.complex128] = field(init=False, repr=False)
+    _p_times_s: NDArray[np.complex128] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         grid = process_grid(self.process, self.per_decade)
+        response = self.process.frequency_response(grid)
+        s = 1j * grid
         object.__setattr__(self, "grid", grid)
-        object.__setattr__(self, "response", self.process.frequency_response(grid))
+        object.__setattr__(self, "response", response)
+        object.__setattr__(
+            self, "phase", unwrapped_phase(response, -np.pi / 2 * self.process.integrators)
+        )
+        object.__setattr__(self, "_p_over_s", response / s)
+        object.__setattr__(self, "_p_times_s", response * s)
 
     def loop_response(
         self, kp: NDArray[np.float64], ki: NDArray[np.float64], kd: NDArray[np.float64]
     ) -> NDArray[np.complex128]:
         """``L = C P`` for M controllers: shape ``(M, F)``."""
-        s = 1j * self.grid
-        c = kp[:, None] + ki[:, None] / s + kd[:, None] * s
-        return np.asarray(c * self.response)
+        return np.asarray(
+            kp[:, None] * self.response
+            + ki[:, None] * self._p_over_s
+            + kd[:, None] * self._p_times_s
+        )
+
+    def derivative_path(self, kd: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """``kd j omega P`` for M controllers (the measured-rate feedback)."""
+        return np.asarray(kd[:, None] * self._p_times_s)
 
     def loop_type(self, ki: NDArray[np.float64]) -> NDArray[np.intp]:
         """Poles of ``L = C P`` at the origin for each controller."""
@@ -58,12 +76,15 @@ class GriddedLoop:
         exactly ``m pi/2`` from 0 to infinity (the big arc adds ``-m pi``).
         """
         m = self.loop_type(ki)
-        s = 1j * self.grid
-        f = s[None, :] ** m[:, None] * (1.0 + loop)
-        phase = np.unwrap(np.angle(f), axis=-1)
-        start_ok = np.abs(phase[:, 0]) < np.pi / 2
-        end_ok = np.abs(phase[:, -1] - m * np.pi / 2) < np.pi / 2
-        return np.asarray(start_ok & end_ok & np.all(np.isfinite(loop), axis=-1))
+        closed = 1.0 + loop
+        # (j w)^m only adds the constant m pi/2 along the axis: count the turns of 1 + L.
+        start = np.angle(closed[:, 0]) + m * np.pi / 2
+        start = (start + np.pi) % (2 * np.pi) - np.pi
+        turn = np.sum(np.angle(closed[:, 1:] / closed[:, :-1]), axis=-1)
+        end = start + turn
+        start_ok = np.abs(start) < np.pi / 2
+        end_ok = np.abs(end - m * np.pi / 2) < np.pi / 2
+        return np.asarray(start_ok & end_ok & np.all(np.isfinite(closed), axis=-1))
 
 
 def grid_margins(

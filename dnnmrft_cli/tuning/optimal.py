@@ -17,6 +17,7 @@ on the rule's nominal ones.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import Literal
@@ -24,6 +25,7 @@ from typing import Literal
 import numpy as np
 import scipy.optimize
 from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
 
 from dnnmrft_cli.errors import ConstraintError, UnstableLoopError
 from dnnmrft_cli.plant.controller import PidGains
@@ -122,10 +124,18 @@ class LoopTuning:
 
 @dataclass(frozen=True)
 class _Problem:
+    """One optimisation: the process on its grid, what to tune, and the constraints.
+
+    ``check_margins`` adds the penalty on the loop's true (grid) margins to the cost;
+    without it only the rule's own box applies, which is exact for loops with a single
+    crossover and is verified afterwards.
+    """
+
     loop: GriddedLoop
     structure: Structure
     reference: Reference
     constraints: Constraints
+    check_margins: bool = True
 
     @property
     def gm_form(self) -> bool:
@@ -160,9 +170,31 @@ class _Problem:
         magnitude = np.abs(process.frequency_response(safe))
         return omega0, magnitude
 
-    def gains(self, params: Array) -> tuple[Array, Array, Array, TuningRule, Array, Array]:
+    @functools.cached_property
+    def _test_point_table(self) -> tuple[CubicSpline, CubicSpline] | None:
+        """Splines of ``log Omega_0`` and ``log |P(j Omega_0)|`` over the beta box.
+
+        The optimiser only needs a smooth map from the rule's variables to gains; the
+        final result is recomputed with the exact test point. ``None`` when the process
+        phase does not reach every test phase of the box on the grid.
+        """
+        lo, hi = self.constraints.beta_range
+        nodes = np.linspace(lo, hi, 41)
+        omega0, magnitude = self.test_point(nodes)
+        if not np.all(np.isfinite(omega0)):
+            return None
+        return CubicSpline(nodes, np.log(omega0)), CubicSpline(nodes, np.log(magnitude))
+
+    def gains(
+        self, params: Array, exact: bool = True
+    ) -> tuple[Array, Array, Array, TuningRule, Array, Array]:
+        """Gains of each row of ``params`` (``kp`` is ``nan`` for an infeasible rule)."""
         rule = self.rule(params)
-        omega0, magnitude = self.test_point(params[:, 0])
+        table = None if exact else self._test_point_table
+        if table is None:
+            omega0, magnitude = self.test_point(params[:, 0])
+        else:
+            omega0, magnitude = np.exp(table[0](params[:, 0])), np.exp(table[1](params[:, 0]))
         kp, ki, kd = rule.gains(np.where(np.isfinite(omega0), omega0, 1.0), magnitude)
         bad = ~rule.valid | ~np.isfinite(omega0)
         kp = np.where(bad, np.nan, kp)
@@ -170,10 +202,12 @@ class _Problem:
 
     def cost(self, params: Array) -> Array:
         """Penalised ISE of each row of ``params``; ``inf`` for infeasible rules."""
-        kp, ki, kd, _, _, _ = self.gains(params)
+        kp, ki, kd, _, _, _ = self.gains(params, exact=False)
         ok = np.isfinite(kp) & np.isfinite(ki) & np.isfinite(kd)
         kp, ki, kd = (np.where(ok, v, 1.0) for v in (kp, ki, kd))
         value = integral_square_error(self.loop, kp, ki, kd, self.reference)
+        if not self.check_margins:
+            return np.where(ok & np.isfinite(value), value, np.inf)
         open_loop = self.loop.loop_response(kp, ki, kd)
         gm, pm = grid_margins(self.loop, open_loop, ki)
         lo, hi = self.constraints.phase_margin_deg
@@ -192,7 +226,7 @@ def _coarse_points(bounds: list[tuple[float, float]], per_axis: int) -> Array:
 
 def _optimise(problem: _Problem) -> Array:
     bounds = problem.bounds()
-    per_axis = 13 if len(bounds) == 2 else 9
+    per_axis = 11 if len(bounds) == 2 else 9
     points = _coarse_points(bounds, per_axis)
     costs = problem.cost(points)
     if not np.isfinite(costs).any():
@@ -200,15 +234,18 @@ def _optimise(problem: _Problem) -> Array:
         raise ConstraintError(msg)
     scale = float(np.min(costs))
     order = np.argsort(costs)
-    starts = points[order[: 3 if len(bounds) == 3 else 2]]
+    # Margin-constrained problems have a rougher cost: give them more starts.
+    n_starts = (3 if len(bounds) == 3 else 2) if problem.check_margins else (2 if len(bounds) == 3 else 1)
+    starts = points[order[:n_starts]]
     best_x, best_f = starts[0], 1.0
     lower = np.array([b[0] for b in bounds])
     upper = np.array([b[1] for b in bounds])
     step = (upper - lower) / (per_axis - 1)
-    for start in starts:
-        simplex = np.clip(np.vstack([start, start + np.diag(step)]), lower, upper)
+
+    def refine(start: Array, size: Array) -> tuple[Array, float]:
+        simplex = np.clip(np.vstack([start, start + np.diag(size)]), lower, upper)
         # A vertex pushed back onto a bound would collapse the simplex: step inwards.
-        simplex[1:] = np.where(simplex[1:] == simplex[0], simplex[0] - np.diag(step), simplex[1:])
+        simplex[1:] = np.where(simplex[1:] == simplex[0], simplex[0] - np.diag(size), simplex[1:])
         result = scipy.optimize.minimize(
             lambda x: float(problem.cost(x[None, :])[0]) / scale,
             start,
@@ -216,8 +253,17 @@ def _optimise(problem: _Problem) -> Array:
             bounds=bounds,
             options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-7, "maxfev": 300},
         )
-        if result.fun < best_f:
-            best_x, best_f = result.x, float(result.fun)
+        return np.asarray(result.x), float(result.fun)
+
+    for start in starts:
+        x, f = refine(start, step)
+        if f < best_f:
+            best_x, best_f = x, f
+    if problem.check_margins:
+        # Nelder-Mead stalls on the kinks of a penalised cost: restart once, smaller.
+        x, f = refine(best_x, step / 4)
+        if f < best_f:
+            best_x = x
     return np.asarray(best_x)
 
 
@@ -252,6 +298,29 @@ def _result(problem: _Problem, params: Array, ise_unconstrained: float | None) -
     )
 
 
+def _in_box(margins: StabilityMargins, constraints: Constraints) -> bool:
+    lo, hi = constraints.phase_margin_deg
+    return lo - 0.05 <= margins.phase_margin_deg <= hi + 0.05
+
+
+def _unconstrained(
+    loop: GriddedLoop, structure: Structure, reference: Reference, constraints: Constraints
+) -> LoopTuning:
+    """Optimum within the phase-margin box only.
+
+    First with the box on the rule's nominal margin alone (exact when the loop crosses
+    0 dB once); if the result's true phase margin leaves the box, again with the
+    penalty on the loop's true margins.
+    """
+    box = replace(constraints, min_gain_margin=None)
+    fast = _Problem(loop, structure, reference, box, check_margins=False)
+    result = _result(fast, _optimise(fast), None)
+    if _in_box(result.margins, box):
+        return result
+    checked = _Problem(loop, structure, reference, box, check_margins=True)
+    return _result(checked, _optimise(checked), None)
+
+
 def tune_loop(
     process: FrequencyResponse,
     structure: Structure = "pd",
@@ -271,9 +340,7 @@ def tune_loop(
     if reference == "ramp" and structure == "pd" and process.integrators < 2:
         msg = "a PD on this loop has a steady-state error to a ramp: use a PID (pd-pid)"
         raise ConstraintError(msg)
-    base = _Problem(loop, structure, reference, replace(constraints, min_gain_margin=None))
-    base_params = _optimise(base)
-    unconstrained = _result(base, base_params, None)
+    unconstrained = _unconstrained(loop, structure, reference, constraints)
     if constraints.is_default:
         return unconstrained
     gm = constraints.min_gain_margin

@@ -23,10 +23,10 @@ def reference_law(
     """Scalar transcription of the law in the paper's variables (b1, b2, e_max, e_min)."""
     out: list[float] = []
     u = 1
-    e_max = e_min = 0.0  # confirmed extremes since the relay switched into +h / -h
+    e_max = e_min = 0.0  # confirmed since the relay switched into +h / -h
     cand_max = cand_min = 0.0
     count = 0
-    armed = True
+    armed = True  # the first state may be left with e_max = e_min = 0
     last_switch = 0
     for k, e in enumerate(errors):
         if k == 0:
@@ -37,7 +37,7 @@ def reference_law(
         if u > 0:
             if e > cand_max:
                 cand_max, count = e, 0
-            elif cand_max > 0:
+            else:
                 count += 1
             if count >= confirm:
                 e_max, armed = cand_max, True
@@ -46,7 +46,7 @@ def reference_law(
         else:
             if e < cand_min:
                 cand_min, count = e, 0
-            elif cand_min < 0:
+            else:
                 count += 1
             if count >= confirm:
                 e_min, armed = cand_min, True
@@ -55,9 +55,9 @@ def reference_law(
         if leave and k - last_switch >= hold_steps:
             u, last_switch, armed, count = -u, k, False, 0
             if u > 0:
-                cand_max, e_max = max(e, 0.0), 0.0
+                cand_max, e_max = e, 0.0
             else:
-                cand_min, e_min = min(e, 0.0), 0.0
+                cand_min, e_min = e, 0.0
         out.append(bias + h * u)
     return out
 
