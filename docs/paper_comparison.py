@@ -24,27 +24,47 @@ def show(name: str, gm: float, pm: float, extra: str = "") -> None:
 def main() -> None:
     set_one = tune_cascade(ROLL, Y, "pd-pd")
     inner = set_one.inner
-    print(f"inner PD: beta {inner.rule['beta']:.3f}, phi_m {inner.rule['phi_m_deg']:.2f} deg, {inner.gains}")
-    show("PD_in/PD_out, no payload (Gains Set I)", set_one.outer.margins.gain_margin, set_one.outer.margins.phase_margin_deg)
-    on_payload = stability_margins(GriddedLoop(LateralCascade(ROLL_PAYLOAD, inner.gains, Y_PAYLOAD)), set_one.outer.gains)
+    print(
+        f"inner PD: beta {inner.rule['beta']:.3f}, phi_m {inner.rule['phi_m_deg']:.2f} deg, {inner.gains}"
+    )
+    show(
+        "PD_in/PD_out, no payload (Gains Set I)",
+        set_one.outer.margins.gain_margin,
+        set_one.outer.margins.phase_margin_deg,
+    )
+    on_payload = stability_margins(
+        GriddedLoop(LateralCascade(ROLL_PAYLOAD, inner.gains, Y_PAYLOAD)), set_one.outer.gains
+    )
     show("Gains Set I on the payload dynamics", on_payload.gain_margin, on_payload.phase_margin_deg)
     set_two = tune_cascade(ROLL_PAYLOAD, Y_PAYLOAD, "pd-pd")
-    show("Gains Set II (re-tuned, payload)", set_two.outer.margins.gain_margin, set_two.outer.margins.phase_margin_deg)
+    show(
+        "Gains Set II (re-tuned, payload)",
+        set_two.outer.margins.gain_margin,
+        set_two.outer.margins.phase_margin_deg,
+    )
     cascade = LateralCascade(ROLL, inner.gains, Y)
     free = tune_loop(cascade, "pid", "ramp")
-    show("PD_in/PID_out ramp, unconstrained", free.margins.gain_margin, free.margins.phase_margin_deg)
+    show(
+        "PD_in/PID_out ramp, unconstrained", free.margins.gain_margin, free.margins.phase_margin_deg
+    )
     robust = tune_loop(cascade, "pid", "ramp", Constraints(min_gain_margin=1.5))
     show("PD_in/PID_out ramp, GM >= 1.5", robust.margins.gain_margin, robust.margins.phase_margin_deg,
          f"ISE +{robust.ise_increase_pct:.2f} %")  # fmt: skip
     box = (-0.9, -0.1)
     free_box = tune_loop(cascade, "pid", "ramp", Constraints(beta_range=box))
-    show("  same, beta in the reference box [-0.9,-0.1]", free_box.margins.gain_margin, free_box.margins.phase_margin_deg)
+    show(
+        "  same, beta in the reference box [-0.9,-0.1]",
+        free_box.margins.gain_margin,
+        free_box.margins.phase_margin_deg,
+    )
     robust_box = tune_loop(cascade, "pid", "ramp", Constraints(min_gain_margin=1.5, beta_range=box))
     show("  GM >= 1.5, beta in [-0.9,-0.1]", robust_box.margins.gain_margin, robust_box.margins.phase_margin_deg,
          f"ISE +{100 * (robust_box.ise / free_box.ise - 1):.2f} %")  # fmt: skip
     for structure, reference in (("pd", "step"), ("pid", "ramp")):
         curve = robustness_curve(cascade, structure, reference, LEVELS)
-        cells = "  ".join(f"{g:g}:{c:+.1f}%" for g, c in zip(LEVELS, curve.ise_increase_pct, strict=True))
+        cells = "  ".join(
+            f"{g:g}:{c:+.1f}%" for g, c in zip(LEVELS, curve.ise_increase_pct, strict=True)
+        )
         print(f"trade-off {structure}: {cells}")
 
 

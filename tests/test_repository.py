@@ -15,8 +15,10 @@ def _blocks(text):
 def test_readme_opens_with_two_commands_and_ci_runs_the_second():
     readme = (ROOT / "README.md").read_text()
     install_run, install_test = (b.strip() for b in _blocks(readme)[:2])
-    assert "pip install" in install_run and "dnnmrft " in install_run
-    assert "pip install" in install_test and "pytest" in install_test
+    assert "pip install" in install_run
+    assert "dnnmrft " in install_run
+    assert "pip install" in install_test
+    assert "pytest" in install_test
     assert install_test in (ROOT / ".ci" / "run").read_text()
 
 

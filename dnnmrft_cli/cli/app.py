@@ -106,6 +106,16 @@ def tune(
             show_default=False,
         ),
     ] = None,
+    tradeoff: Annotated[
+        str | None,
+        typer.Option(
+            help=(
+                "Also compute the ISE increase for these minimum gain margins, "
+                "e.g. '1.2,1.5,2' (seed Fig. PerfGM)."
+            ),
+            show_default=False,
+        ),
+    ] = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
     save: Annotated[bool, typer.Option(help="Write the result to the workspace.")] = True,
@@ -113,7 +123,7 @@ def tune(
     """Optimal (ISE) PD/PID gains with their margins, for one loop or a lateral cascade."""
     from dnnmrft_cli.cli.commands import run_tune
 
-    run_tune(loop, process, inner, structure, gm, pm, workspace, as_json, save)
+    run_tune(loop, process, inner, structure, gm, pm, tradeoff, workspace, as_json, save)
 
 
 @app.command()

@@ -73,6 +73,21 @@ def _constraints(lateral: bool, gm: float | None, pm: float | None) -> Constrain
     return Constraints((low, 90.0), gm)
 
 
+def _levels(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        levels = [float(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        msg = f"--tradeoff takes gain margins separated by commas, e.g. '1.2,1.5,2', not '{text}'"
+        raise SpecError(msg) from None
+    bad = [v for v in levels if not 1 < v < 20]
+    if not levels or bad:
+        msg = f"--tradeoff gain margins must lie between 1 and 20, got '{text}'"
+        raise SpecError(msg)
+    return levels
+
+
 def run_tune(
     loop: str,
     process: str | None,
@@ -80,6 +95,7 @@ def run_tune(
     structure: str | None,
     gm: float | None,
     pm: float | None,
+    tradeoff: str | None,
     workspace_option: str | None,
     as_json: bool,
     save: bool,
@@ -89,7 +105,8 @@ def run_tune(
     workspace = Workspace.resolve(workspace_option)
     plant, inner_plant = _processes(name, process, inner, workspace)
     constraints = _constraints(inner_plant is not None, gm, pm)
-    result = tune_named_loop(name, plant, inner_plant, structure, constraints)
+    levels = _levels(tradeoff)
+    result = tune_named_loop(name, plant, inner_plant, structure, constraints, levels)
     saved = workspace.write_tuning(name, result) if save else None
     if as_json:
         print(json.dumps(result, indent=2))

@@ -65,6 +65,20 @@ def print_tuning(result: dict[str, Any], saved: Path | None) -> None:
     )
     table.add_row("ISE increase [%]", *(_num(c["cost"]["ise_increase_pct"], 3) for c in columns))
     console.print(table)
+    if "tradeoff" in result:
+        curve = result["tradeoff"]
+        trade = Table(title="performance-robustness trade-off (tuned loop)")
+        for label in ("min gain margin", "gain margin", "phase margin [deg]", "ISE increase [%]"):
+            trade.add_column(label, justify="right")
+        for row in zip(
+            curve["min_gain_margin"],
+            curve["gain_margin"],
+            curve["phase_margin_deg"],
+            curve["ise_increase_pct"],
+            strict=True,
+        ):
+            trade.add_row(*(_num(v) for v in row))
+        console.print(trade)
     console.print("gains: u = kp e + ki integral(e) - kd dy/dt, in the log's units")
     if saved is not None:
         console.print(f"saved: {saved}")

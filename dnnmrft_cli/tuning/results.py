@@ -14,10 +14,16 @@ from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.tuning.cascade import CascadeStructure, tune_cascade, tune_inner
+from dnnmrft_cli.tuning.cascade import (
+    INNER_CONSTRAINTS,
+    CascadeStructure,
+    tune_cascade,
+    tune_inner,
+)
 from dnnmrft_cli.tuning.loop import GriddedLoop
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning
+from dnnmrft_cli.tuning.robustness import robustness_curve
 
 __all__ = [
     "INNER_LOOPS",
@@ -68,11 +74,14 @@ def tune_named_loop(
     inner: InnerProcess | None = None,
     structure: str | None = None,
     constraints: Constraints | None = None,
+    tradeoff: list[float] | None = None,
 ) -> dict[str, Any]:
     """Tune ``loop`` and return its ``dnnmrft.tuning/1`` object.
 
     Inner loops get an ISE-optimal PD for a step; lateral loops a ``pd-pd`` (step) or
     ``pd-pid`` (ramp) cascade on ``inner``, with ``constraints`` on the outer loop.
+    With ``tradeoff`` (minimum gain margins), the object also holds the
+    performance-robustness curve of the tuned loop (seed Fig. PerfGM) under ``tradeoff``.
     """
     if loop in LATERAL_LOOPS:
         if not isinstance(process, LateralProcess) or inner is None:
@@ -87,6 +96,12 @@ def tune_named_loop(
         out = _loop_object(loop, process, result.outer)
         out["structure"] = chosen
         out["inner"] = _loop_object(LATERAL_LOOPS[loop], inner, result.inner)
+        if tradeoff:
+            cascade = LateralCascade(inner, result.inner.gains, process)
+            curve = robustness_curve(
+                cascade, result.outer.structure, result.outer.reference, tradeoff, constraints
+            )
+            out["tradeoff"] = curve.to_dict()
         return {"schema": TUNING_SCHEMA, **out}
     if not isinstance(process, InnerProcess):
         msg = f"the {loop} loop needs an inner process (K, T_prop, T1, tau)"
@@ -95,7 +110,11 @@ def tune_named_loop(
         msg = f"structure of the {loop} loop must be pd, not '{structure}'"
         raise SpecError(msg)
     tuned = tune_inner(process, constraints)
-    return {"schema": TUNING_SCHEMA, **_loop_object(loop, process, tuned)}
+    out = _loop_object(loop, process, tuned)
+    if tradeoff:
+        curve = robustness_curve(process, "pd", "step", tradeoff, constraints or INNER_CONSTRAINTS)
+        out["tradeoff"] = curve.to_dict()
+    return {"schema": TUNING_SCHEMA, **out}
 
 
 @dataclass(frozen=True)

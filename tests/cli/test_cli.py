@@ -86,6 +86,19 @@ def test_tune_cascade_with_gain_margin(tmp_path):
     assert not (tmp_path / "tuning").exists()
 
 
+def test_tune_tradeoff_curve(tmp_path):
+    result = run(
+        "tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", "3,8", "--json", "--no-save",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    curve = json.loads(result.stdout)["tradeoff"]
+    assert curve["min_gain_margin"] == [3.0, 8.0]
+    # The unconstrained inner PD already has GM 16.5: no constraint costs anything.
+    assert curve["ise_increase_pct"] == [0.0, 0.0]
+    table = run("tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", "3", "--no-save")
+    assert "trade-off" in table.stdout
+
+
 def test_tune_reads_the_workspace(tmp_path):
     from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
     from dnnmrft_cli.workspace import Workspace
@@ -150,6 +163,7 @@ def test_margins_flight_two(tmp_path):
         ["tune", "--loop", "roll"],
         ["tune", "--process", QDRONE_ROLL],
         ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--gm", "abc"],
+        ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", "0.5"],
         ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=30,kd=0.1"],
         ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kd=0.1"],
         [
