@@ -22,6 +22,7 @@ the lateral process through its own delay (seed Eq. eq_closed_loop_lat).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,7 +74,7 @@ class MrftResponse:
             if edges.size < 2:
                 continue
             period[i] = float(np.mean(np.diff(self.t[edges])))
-            halves = [np.ptp(y[a:b]) / 2 for a, b in zip(edges[:-1], edges[1:], strict=True)]
+            halves = [np.ptp(y[a:b]) / 2 for a, b in itertools.pairwise(edges)]
             amplitude[i] = float(np.mean(halves))
         if self.y.ndim == 1:
             return LimitCycle(2 * np.pi / period[0], float(period[0]), float(amplitude[0]))
@@ -119,12 +120,12 @@ class _DelayedBank:
     @property
     def output(self) -> Array:
         """``x[0]`` of every process (a view)."""
-        return self.x[0]
+        return np.asarray(self.x[0])
 
     @property
     def rate(self) -> Array:
         """``x[1]``, the output's derivative (a view)."""
-        return self.x[1]
+        return np.asarray(self.x[1])
 
     def advance(self, u: Array) -> None:
         """Apply the inputs ``u[k] (N,)`` of this sample and move to the next."""
@@ -228,7 +229,7 @@ def simulate_mrft(
             u = law.step(e)
             bank.advance(u)
             y_rec[k], u_rec[k], e_rec[k] = y, u, e
-    t = np.arange(steps) * dt
+    t = np.arange(steps, dtype=float) * dt
 
     def shaped(rec: Array) -> Array:
         return rec[:, 0].copy() if batch is None else np.ascontiguousarray(rec.T)

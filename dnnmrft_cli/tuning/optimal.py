@@ -235,7 +235,7 @@ def _optimise(problem: _Problem) -> Array:
     scale = float(np.min(costs))
     order = np.argsort(costs)
     # Margin-constrained problems have a rougher cost: give them more starts.
-    n_starts = (3 if len(bounds) == 3 else 2) if problem.check_margins else (2 if len(bounds) == 3 else 1)
+    n_starts = len(bounds) - (0 if problem.check_margins else 1)
     starts = points[order[:n_starts]]
     best_x, best_f = starts[0], 1.0
     lower = np.array([b[0] for b in bounds])

@@ -59,7 +59,9 @@ def test_describing_function_broadcasts_and_has_the_mrft_phase() -> None:
 
 
 def test_harmonic_balance_phase() -> None:
-    np.testing.assert_allclose(harmonic_balance_phase([-0.73, 0.0]), [-np.pi - 0.8183, -np.pi], atol=1e-4)
+    np.testing.assert_allclose(
+        harmonic_balance_phase([-0.73, 0.0]), [-np.pi - 0.8183, -np.pi], atol=1e-4
+    )
 
 
 @pytest.mark.parametrize("beta", [-0.9, -0.73, 0.0, 0.4])
@@ -140,7 +142,8 @@ def test_no_crossing_gives_nan() -> None:
 
 
 @pytest.mark.parametrize(
-    ("beta", "h", "amplitude"), [(1.0, 1.0, 1.0), (-1.2, 1.0, 1.0), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)]
+    ("beta", "h", "amplitude"),
+    [(1.0, 1.0, 1.0), (-1.2, 1.0, 1.0), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)],
 )
 def test_invalid_arguments_raise(beta: float, h: float, amplitude: float) -> None:
     with pytest.raises(PhysicalRangeError):
@@ -151,7 +154,9 @@ def test_invalid_arguments_raise(beta: float, h: float, amplitude: float) -> Non
 
 
 def test_limit_cycle_to_dict_with_arrays() -> None:
-    cycle = LimitCycle(np.array([1.0, np.nan]), np.array([2 * np.pi, np.nan]), np.array([0.5, np.nan]))
+    cycle = LimitCycle(
+        np.array([1.0, np.nan]), np.array([2 * np.pi, np.nan]), np.array([0.5, np.nan])
+    )
     assert cycle.to_dict() == {
         "frequency_rad_s": [1.0, None],
         "period_s": [2 * np.pi, None],

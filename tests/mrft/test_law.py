@@ -17,7 +17,7 @@ from dnnmrft_cli.mrft.law import MrftLaw, MrftParameters, run_mrft_law
 DT = 0.01
 
 
-def reference_law(
+def reference_law(  # noqa: PLR0912 (a literal transcription, one branch per case)
     errors: list[float], beta: float, h: float, bias: float, hold_steps: int, confirm: int
 ) -> list[float]:
     """Scalar transcription of the law in the paper's variables (b1, b2, e_max, e_min)."""
@@ -118,7 +118,9 @@ def test_beta_zero_without_guards_is_a_relay_with_memory(errors: list[float], h:
 @settings(max_examples=40, deadline=None)
 @given(
     rows=st.integers(1, 5).flatmap(
-        lambda n: st.lists(st.lists(st.floats(-3, 3), min_size=40, max_size=40), min_size=n, max_size=n)
+        lambda n: st.lists(
+            st.lists(st.floats(-3, 3), min_size=40, max_size=40), min_size=n, max_size=n
+        )
     ),
     params=params_strategy,
 )

@@ -91,8 +91,8 @@ def test_soiptd_cycles_match_the_exact_periodic_solution() -> None:
     # Against all harmonics in continuous time the DF's error disappears: what remains
     # is the 1 kHz sampling (about one step of extra delay per switch). Measured:
     # period +0.97, +0.79, +0.20 %; amplitude +2.55, +1.96, +0.51 %. The exact cycle
-    # itself is +5.24, +5.88, +5.44 % (period) and +13.5, +14.0, +13.0 % (amplitude)
-    # off the DF.
+    # itself lies off the DF by +5.24, +5.88, +5.44 % in period and by +13.5, +14.0,
+    # +13.0 % in amplitude.
     processes = batch(SOIPTD)
     params = MrftParameters(beta=-0.73, h=0.06)
     measured = simulate_mrft(processes, params, DT, 12.0).limit_cycle(settle_s=6.0)
@@ -113,12 +113,14 @@ def test_plain_relay_oscillates_near_the_phase_crossover() -> None:
     # on the middle process takes about 20 s to settle).
     rows = [SOIPTD[0], SOIPTD[1]]
     h = 0.06
-    measured = simulate_mrft(
-        batch(rows), MrftParameters(beta=0.0, h=h), DT, 30.0
-    ).limit_cycle(settle_s=20.0)
+    measured = simulate_mrft(batch(rows), MrftParameters(beta=0.0, h=h), DT, 30.0).limit_cycle(
+        settle_s=20.0
+    )
     for i, (k, t_prop, t1, tau) in enumerate(rows):
         w180 = brentq(
-            lambda w, a=t_prop, b=t1, d=tau: np.arctan(a * w) + np.arctan(b * w) + d * w - np.pi / 2,
+            lambda w, a=t_prop, b=t1, d=tau: (
+                np.arctan(a * w) + np.arctan(b * w) + d * w - np.pi / 2
+            ),
             1e-3,
             1e4,
             xtol=1e-12,
@@ -187,7 +189,9 @@ def test_hold_time_is_respected_in_the_loop() -> None:
 def test_cascade_oscillates_near_its_prediction() -> None:
     # Outer MRFT on the lateral process through the PD-closed QDrone roll loop.
     # Measured: period +2.32 %, amplitude +3.16 %.
-    cascade = LateralCascade(inner(*QDRONE_ROLL), ROLL_GAINS, LateralProcess(K=3.0, T2=1.0, tau=0.02))
+    cascade = LateralCascade(
+        inner(*QDRONE_ROLL), ROLL_GAINS, LateralProcess(K=3.0, T2=1.0, tau=0.02)
+    )
     params = MrftParameters(beta=-0.73, h=0.1)
     measured = simulate_mrft(cascade, params, DT, 12.0).limit_cycle(settle_s=6.0)
     predicted = predict_limit_cycle(cascade, params.beta, params.h)
