@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
-from typing import Any
+from typing import Any, TypeVar
 
 from dnnmrft_cli.cli.render import print_margins, print_tuning
 from dnnmrft_cli.errors import ConstraintError, SpecError, UnstableLoopError
@@ -26,23 +26,15 @@ def _note(message: str) -> None:
     print(f"note: {message}", file=sys.stderr)
 
 
-def _inner_process(spec: str | None, loop: str, workspace: Workspace, option: str) -> InnerProcess:
-    if spec is not None:
-        process = InnerProcess.from_spec(spec, option)
-    else:
-        data = workspace.read_identification(loop)
-        process = InnerProcess.from_dict(data["process"])
-    for problem in process.outside_domain():
-        _note(f"{loop} process {problem} (the seed's domain); results are extrapolated")
-    return process
+P = TypeVar("P", InnerProcess, LateralProcess)
 
 
-def _lateral_process(spec: str | None, loop: str, workspace: Workspace) -> LateralProcess:
+def _process(kind: type[P], spec: str | None, loop: str, workspace: Workspace, option: str) -> P:
+    """The process of ``loop`` from its ``option`` text, else from the workspace."""
     if spec is not None:
-        process = LateralProcess.from_spec(spec, "--process")
+        process = kind.from_spec(spec, option)
     else:
-        data = workspace.read_identification(loop)
-        process = LateralProcess.from_dict(data["process"])
+        process = kind.from_dict(workspace.read_identification(loop)["process"])
     for problem in process.outside_domain():
         _note(f"{loop} process {problem} (the seed's domain); results are extrapolated")
     return process
@@ -56,9 +48,9 @@ def _processes(
         if inner is not None:
             msg = f"--inner applies to the lateral loops x and y, not to {loop}"
             raise SpecError(msg)
-        return _inner_process(process, loop, workspace, "--process"), None
-    outer = _lateral_process(process, loop, workspace)
-    return outer, _inner_process(inner, inner_name, workspace, "--inner")
+        return _process(InnerProcess, process, loop, workspace, "--process"), None
+    outer = _process(LateralProcess, process, loop, workspace, "--process")
+    return outer, _process(InnerProcess, inner, inner_name, workspace, "--inner")
 
 
 def _constraints(lateral: bool, gm: float | None, pm: float | None) -> Constraints:
