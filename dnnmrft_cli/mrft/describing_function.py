@@ -18,10 +18,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli.errors import PhysicalRangeError
+from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.frequency import (
     FrequencyResponse,
     frequency_at_phase,
-    log_grid,
     process_grid,
 )
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -112,14 +112,6 @@ def mrft_describing_function(
     return np.asarray(4.0 * amp / (np.pi * a) * (np.sqrt(1.0 - b**2) - 1j * b), dtype=complex)
 
 
-def _batch_grid(process: InnerProcess | LateralProcess) -> NDArray[np.float64]:
-    """Like :func:`process_grid`, but spanning every process of the batch."""
-    lags = process.lags()
-    tau = np.broadcast_to(np.asarray(process.tau, dtype=float), (lags.shape[0],))
-    fastest = np.where(tau > 0, np.minimum(lags.min(axis=1), tau), lags.min(axis=1))
-    return log_grid(1e-2 / float(lags.max()), 1e2 / float(fastest.min()), 100)
-
-
 def predict_limit_cycle(process: FrequencyResponse, beta: ArrayLike, h: ArrayLike) -> LimitCycle:
     """Limit cycle of the MRFT with ``beta`` and ``h`` on ``process`` by Eq. hb.
 
@@ -128,8 +120,9 @@ def predict_limit_cycle(process: FrequencyResponse, beta: ArrayLike, h: ArrayLik
     ``process`` is an :class:`InnerProcess` or :class:`LateralProcess` (single or a batch
     of N, with ``beta`` and ``h`` scalars or ``(N,)``) or anything with an exact
     ``frequency_response`` and time scales, such as a
-    :class:`~dnnmrft_cli.plant.cascade.LateralCascade`. ``nan`` where the phase never
-    reaches the target.
+    :class:`~dnnmrft_cli.plant.cascade.LateralCascade` (whose inner or lateral process
+    may be a batch: each member cascade is solved in turn). ``nan`` where the phase
+    never reaches the target.
 
     Examples
     --------
@@ -140,21 +133,22 @@ def predict_limit_cycle(process: FrequencyResponse, beta: ArrayLike, h: ArrayLik
 
     """
     b, amp = _check_beta_h(beta, h)
+    if isinstance(process, LateralCascade):
+        members = _cascade_members(process)
+        if members is not None:
+            return _stack(members, b, amp)
     target = np.asarray(-np.pi + np.arcsin(b))
-    # The root finder also iterates on targets without a bracket (returned as nan);
-    # those evaluations may overflow harmlessly.
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        if isinstance(process, InnerProcess | LateralProcess) and process.batch_size is not None:
-            omega, magnitude = _batch_test_point(process, target)
-        else:
-            omega = frequency_at_phase(
-                process.frequency_response,
-                target,
-                process_grid(process),
-                integrators=process.integrators,
-            )
-            safe = np.where(np.isfinite(omega), omega, 1.0)
-            magnitude = np.abs(process.frequency_response(safe))
+    if isinstance(process, InnerProcess | LateralProcess) and process.batch_size is not None:
+        omega, magnitude = _batch_test_point(process, target)
+    else:
+        omega = frequency_at_phase(
+            process.frequency_response,
+            target,
+            process_grid(process),
+            integrators=process.integrators,
+        )
+        safe = np.where(np.isfinite(omega), omega, 1.0)
+        magnitude = np.abs(process.frequency_response(safe))
     a0 = np.where(np.isfinite(omega), 4.0 * amp * magnitude / np.pi, np.nan)
     return LimitCycle(_plain(omega), _plain(2.0 * np.pi / omega), _plain(a0))
 
@@ -164,7 +158,7 @@ def _batch_test_point(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(W0, |G(j W0)|)`` of each process of a batch, one target phase each."""
     batch = process.batch_size or 1
-    grid = _batch_grid(process)
+    grid = process_grid(process)
     omega = frequency_at_phase(
         process.frequency_response_each,
         np.broadcast_to(target, (batch,)).copy(),
@@ -174,6 +168,33 @@ def _batch_test_point(
     )
     safe = np.where(np.isfinite(omega), omega, 1.0)
     return omega, np.abs(process.frequency_response_each(safe))
+
+
+def _cascade_members(cascade: LateralCascade) -> list[LateralCascade] | None:
+    """The single cascades of a batched cascade; ``None`` when it is single."""
+    sizes = {s for s in (cascade.inner.batch_size, cascade.outer.batch_size) if s}
+    if not sizes:
+        return None
+    if len(sizes) > 1:
+        msg = "inner and lateral batches of a cascade must have the same length"
+        raise PhysicalRangeError(msg)
+    return [
+        LateralCascade(cascade.inner.member(i), cascade.inner_gains, cascade.outer.member(i))
+        for i in range(sizes.pop())
+    ]
+
+
+def _stack(
+    members: list[LateralCascade], beta: NDArray[np.float64], h: NDArray[np.float64]
+) -> LimitCycle:
+    betas = np.broadcast_to(beta, (len(members),))
+    hs = np.broadcast_to(h, (len(members),))
+    cycles = [predict_limit_cycle(m, b, a) for m, b, a in zip(members, betas, hs, strict=True)]
+    return LimitCycle(
+        np.array([c.frequency_rad_s for c in cycles], dtype=float),
+        np.array([c.period_s for c in cycles], dtype=float),
+        np.array([c.amplitude for c in cycles], dtype=float),
+    )
 
 
 def _plain(value: NDArray[np.float64]) -> FloatOrArray:

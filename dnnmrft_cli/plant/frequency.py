@@ -94,6 +94,18 @@ def refine_roots(
     ``fn`` maps an array of frequencies to real values of opposite signs at the two
     ends of each bracket. Illinois regula falsi in ``log x``.
     """
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        # Brackets without a sign change (callers mark their roots nan) may overflow.
+        return _illinois(fn, low, high, iterations, rtol)
+
+
+def _illinois(
+    fn: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    low: NDArray[np.float64],
+    high: NDArray[np.float64],
+    iterations: int,
+    rtol: float,
+) -> NDArray[np.float64]:
     a = np.log(np.asarray(low, dtype=float))
     b = np.log(np.asarray(high, dtype=float))
     fa = fn(np.exp(a))

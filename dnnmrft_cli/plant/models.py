@@ -221,14 +221,20 @@ class _DelayedProcess:
         return a_mat, b_vec, c_vec
 
     def time_scale(self) -> float:
-        """Slowest time constant of the (first) process, in seconds."""
-        return float(np.max(self.lags()[0]))
+        """Slowest time constant (seconds), over the whole batch."""
+        return float(np.max(self.lags()))
 
     def fast_scale(self) -> float:
-        """Fastest time constant or delay of the (first) process, in seconds."""
-        tau = float(self._column("tau")[0])
-        fastest = float(np.min(self.lags()[0]))
-        return min(fastest, tau) if tau > 0 else fastest
+        """Fastest time constant or positive delay (seconds), over the whole batch."""
+        tau = self._column("tau")
+        lags = self.lags().min(axis=1)
+        return float(np.min(np.where(tau > 0, np.minimum(lags, tau), lags)))
+
+    def member(self, index: int) -> Self:
+        """Process ``index`` of a batch (the process itself when it is single)."""
+        if self.batch_size is None:
+            return self
+        return type(self)(**{f.name: float(self._column(f.name)[index]) for f in fields(self)})
 
 
 def _polymul_rows(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:

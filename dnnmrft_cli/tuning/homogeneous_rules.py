@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["TuningRule", "gm_rule", "oscillation_phase", "pm_rule"]
+__all__ = ["TuningRule", "gm_rule", "pm_rule"]
 
 Array = NDArray[np.float64]
 
@@ -45,11 +45,6 @@ class TuningRule:
     def valid(self) -> NDArray[np.bool_]:
         """Rules with a non-negative derivative and a positive gain."""
         return np.asarray((self.c3 >= 0) & (self.c1 > 0) & np.isfinite(self.c1))
-
-
-def oscillation_phase(beta: Array | float) -> Array:
-    """Phase of the process (rad) where the MRFT with ``beta`` oscillates (Eq. mrft_df)."""
-    return np.asarray(-np.pi + np.arcsin(beta))
 
 
 def _integral_lead(c2: Array) -> Array:

@@ -28,9 +28,10 @@ from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
 from dnnmrft_cli.errors import ConstraintError, UnstableLoopError
+from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
-from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, oscillation_phase, pm_rule
+from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, pm_rule
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference, grid_margins
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
@@ -161,7 +162,7 @@ class _Problem:
         process = self.loop.process
         omega0 = frequency_at_phase(
             process.frequency_response,
-            oscillation_phase(beta),
+            harmonic_balance_phase(beta),
             self.loop.grid,
             self.loop.response,
             process.integrators,

@@ -132,6 +132,27 @@ def test_lateral_and_cascade_predictions() -> None:
     assert cycle.period_s > lateral.period_s
 
 
+def test_batched_cascade_prediction_solves_each_member() -> None:
+    outer = LateralProcess(K=np.array([3.0, 9.81]), T2=np.array([1.0, 2.0]), tau=0.02)
+    cycles = predict_limit_cycle(
+        LateralCascade(QDRONE_ROLL, PidGains(0.4, 0.0, 0.06), outer), -0.73, 0.1
+    )
+    for i, (k, t2) in enumerate([(3.0, 1.0), (9.81, 2.0)]):
+        single = LateralCascade(
+            QDRONE_ROLL, PidGains(0.4, 0.0, 0.06), LateralProcess(K=k, T2=t2, tau=0.02)
+        )
+        one = predict_limit_cycle(single, -0.73, 0.1)
+        assert cycles.period_s[i] == pytest.approx(one.period_s, rel=1e-12)  # type: ignore[index]
+        assert cycles.amplitude[i] == pytest.approx(one.amplitude, rel=1e-12)  # type: ignore[index]
+    mismatched = LateralCascade(
+        InnerProcess(K=np.array([1.0, 2.0, 3.0]), T_prop=0.1, T1=1.0, tau=0.01),
+        PidGains(0.4, 0.0, 0.06),
+        outer,
+    )
+    with pytest.raises(PhysicalRangeError):
+        predict_limit_cycle(mismatched, -0.73, 0.1)
+
+
 def test_no_crossing_gives_nan() -> None:
     # Without delay the lateral phase stays above -pi: no beta <= 0 can balance it.
     p = LateralProcess(K=1.0, T2=1.0, tau=0.0)

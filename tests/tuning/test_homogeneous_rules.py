@@ -7,15 +7,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.frequency import frequency_at_phase, process_grid
-from dnnmrft_cli.tuning.homogeneous_rules import gm_rule, oscillation_phase, pm_rule
+from dnnmrft_cli.tuning.homogeneous_rules import gm_rule, pm_rule
 
 
 def _test_point(process, beta):
     w0 = float(
         frequency_at_phase(
-            process.frequency_response, oscillation_phase(beta), process_grid(process)
+            process.frequency_response, harmonic_balance_phase(beta), process_grid(process)
         )
     )
     return w0, abs(process.frequency_response(w0))
