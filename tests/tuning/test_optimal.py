@@ -122,3 +122,30 @@ def test_unreachable_constraints(qdrone_roll):
 def test_ramp_needs_an_integral_term(qdrone_roll, qdrone_y, set_one):
     with pytest.raises(ConstraintError):
         tune_loop(LateralCascade(qdrone_roll, set_one.inner.gains, qdrone_y), "pd", "ramp")
+
+
+def _dense_minimum(process, constraints, n=60):
+    """Brute force over the same rule variables: the search must do at least as well."""
+    from dnnmrft_cli.tuning.optimal import _Problem
+
+    problem = _Problem(GriddedLoop(process), "pd", "step", constraints)
+    lo, hi = constraints.phase_margin_deg
+    beta, pm = np.meshgrid(np.linspace(*constraints.beta_range, n), np.radians(np.linspace(lo, hi, n)))
+    return float(np.min(problem.cost(np.stack([beta.ravel(), pm.ravel()], axis=1))))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_search_beats_brute_force_across_the_domain(seed):
+    from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+
+    rng = np.random.default_rng(seed)
+
+    def log_uniform(lo, hi):
+        return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+    inner = InnerProcess(K=1.0, T_prop=log_uniform(0.015, 0.3), T1=log_uniform(0.2, 2), tau=log_uniform(0.0005, 0.03))
+    tuned = tune_inner(inner)
+    assert tuned.ise <= _dense_minimum(inner, Constraints((20.0, 90.0))) * (1 + 1e-4)
+    outer = LateralProcess(K=1.0, T2=log_uniform(0.2, 6), tau=log_uniform(0.0005, 0.15))
+    cascade = LateralCascade(inner, tuned.gains, outer)
+    assert tune_loop(cascade, "pd", "step").ise <= _dense_minimum(cascade, Constraints()) * (1 + 1e-4)
