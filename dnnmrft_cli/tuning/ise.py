@@ -22,15 +22,6 @@ def _abs2(z: NDArray[np.complex128]) -> NDArray[np.float64]:
     return np.asarray(z.real**2 + z.imag**2)
 
 
-def _trapezoid_weights(w: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Weights of the trapezoidal rule in ``log w`` for ``int f(w) dw = int f w dlog w``."""
-    du = np.diff(np.log(w))
-    weights = np.zeros_like(w)
-    weights[:-1] += 0.5 * du
-    weights[1:] += 0.5 * du
-    return np.asarray(weights * w)
-
-
 def integral_square_error(
     loop: GriddedLoop,
     kp: NDArray[np.float64],
@@ -50,8 +41,7 @@ def integral_square_error(
     closed = 1.0 + open_loop
     w = loop.grid
     power = _abs2(numerator) / (_abs2(closed) * w ** (2 * order))
-    weights = _trapezoid_weights(w)
-    body = power @ weights
+    body = power @ loop.weights
     # |E|^2 is flat below the grid and falls as w^(-2 order) above it.
     tails = power[:, 0] * w[0] + power[:, -1] * w[-1] / (2 * order - 1)
     value = (body + tails) / np.pi

@@ -32,6 +32,8 @@ class GriddedLoop:
     #: ``P / (j omega)`` and ``j omega P``: the integral and derivative paths.
     _p_over_s: NDArray[np.complex128] = field(init=False, repr=False)
     _p_times_s: NDArray[np.complex128] = field(init=False, repr=False)
+    #: Trapezoidal weights in ``log omega`` for ``int f(omega) d omega`` on ``grid``.
+    weights: NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         grid = process_grid(self.process, self.per_decade)
@@ -44,6 +46,11 @@ class GriddedLoop:
         )
         object.__setattr__(self, "_p_over_s", response / s)
         object.__setattr__(self, "_p_times_s", response * s)
+        du = np.diff(np.log(grid))
+        weights = np.zeros_like(grid)
+        weights[:-1] += 0.5 * du
+        weights[1:] += 0.5 * du
+        object.__setattr__(self, "weights", weights * grid)
 
     def loop_response(
         self, kp: NDArray[np.float64], ki: NDArray[np.float64], kd: NDArray[np.float64]
