@@ -1,0 +1,1 @@
+"""Flight logs in: one reader protocol, a registry of formats, profiles to channels."""
