@@ -16,9 +16,7 @@ from dnnmrft_cli.logs.registry import FAMILY
 __all__ = ["LogData", "extract", "read_log"]
 
 #: Channels whose NaN samples are dropped (set-points are often NaN when unused).
-OPTIONAL = frozenset(
-    {"x_ref", "y_ref", "z_ref", "roll_ref", "pitch_ref", "yaw_ref", "a_z", "mrft"}
-)
+OPTIONAL = frozenset({"x_ref", "y_ref", "z_ref", "roll_ref", "pitch_ref", "yaw_ref", "a_z", "mrft"})
 LOOP_SIGNALS = frozenset(name for pair in LOOP_CHANNELS.values() for name in pair)
 
 
@@ -44,7 +42,11 @@ def _choose(
     chosen: dict[str, Source] = {}
     missing: list[str] = []
     for name, alternatives in sources.items():
-        present = [s for s in alternatives if s.topic in topics or (format_name == "csv" and s.field in topics)]
+        present = [
+            s
+            for s in alternatives
+            if s.topic in topics or (format_name == "csv" and s.field in topics)
+        ]
         if present:
             chosen[name] = present[0]
         else:
@@ -79,21 +81,26 @@ def _value(message: Any, source: Source, name: str) -> float:
         raise LogError(msg) from err
 
 
-def _check(name: str, t: NDArray[np.float64], v: NDArray[np.float64]) -> tuple[
-    NDArray[np.float64], NDArray[np.float64]
-]:
+def _check(
+    name: str, t: NDArray[np.float64], v: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     if name in OPTIONAL:
         keep = np.isfinite(v)
         t, v = t[keep], v[keep]
     elif v.size and not np.all(np.isfinite(v)):
         bad = int(np.argmax(~np.isfinite(v)))
         count = int(np.sum(~np.isfinite(v)))
-        msg = f"channel {name} has {count} NaN or infinite sample(s), the first at t = {t[bad]:.3f} s"
+        msg = (
+            f"channel {name} has {count} NaN or infinite sample(s), the first at t = {t[bad]:.3f} s"
+        )
         raise LogError(msg)
     steps = np.diff(t)
     if steps.size and np.any(steps < 0):
         bad = int(np.argmax(steps < 0))
-        msg = f"channel {name}: timestamps go backwards at t = {t[bad + 1]:.6f} s (after {t[bad]:.6f} s)"
+        msg = (
+            f"channel {name}: timestamps go backwards at t = {t[bad + 1]:.6f} s "
+            f"(after {t[bad]:.6f} s)"
+        )
         raise LogError(msg)
     if steps.size and np.any(steps == 0):
         bad = int(np.argmax(steps == 0))
@@ -119,7 +126,9 @@ def extract(reader: LogReader, profile: Profile) -> LogData:
             missing.append(name)
             continue
         channels[name] = Channel(name, chosen[name].label, t, v)
-    return LogData(format_name, reader.duration_s(), list(topics.values()), channels, sorted(missing))
+    return LogData(
+        format_name, reader.duration_s(), list(topics.values()), channels, sorted(missing)
+    )
 
 
 def read_log(path: str, profile: Profile, **options: Any) -> LogData:

@@ -157,16 +157,18 @@ def parse_profile(data: dict[str, Any], origin: str) -> Profile:
 def builtin_profiles() -> list[str]:
     """Names of the profiles shipped with the package."""
     folder = resources.files("dnnmrft_cli.logs") / "profiles"
-    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
+    return sorted(
+        p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml")
+    )
 
 
 def load_profile(name_or_path: str) -> Profile:
     """A built-in profile by name, or a user profile from a TOML file."""
     path = Path(name_or_path)
     if name_or_path in builtin_profiles():
-        text = (resources.files("dnnmrft_cli.logs") / "profiles" / f"{name_or_path}.toml").read_text(
-            encoding="utf-8"
-        )
+        text = (
+            resources.files("dnnmrft_cli.logs") / "profiles" / f"{name_or_path}.toml"
+        ).read_text(encoding="utf-8")
         origin = f"profile {name_or_path}"
     elif path.is_file():
         try:
@@ -176,7 +178,8 @@ def load_profile(name_or_path: str) -> Profile:
             raise LogError(msg) from err
         origin = str(path)
     else:
-        msg = f"no profile '{name_or_path}': not a file, and the built-in ones are {', '.join(builtin_profiles())}"
+        known = ", ".join(builtin_profiles())
+        msg = f"no profile '{name_or_path}': not a file, and the built-in ones are {known}"
         raise LogError(msg)
     try:
         data = tomllib.loads(text)

@@ -81,7 +81,7 @@ def _looks_like_text(head: bytes) -> bool:
             text = head[:-4].decode("utf-8")
         except UnicodeDecodeError:
             return False
-    return "\x00" not in text and any(d in text for d in (",", ";", "\t", " "))
+    return "\x00" not in text and any(d in text for d in (",", ";", "\t", "|", " "))
 
 
 def reader_class(name: str) -> type[LogReader]:

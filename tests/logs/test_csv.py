@@ -1,0 +1,116 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dnnmrft_cli.logs.base import LogError
+from dnnmrft_cli.logs.extract import read_log
+from dnnmrft_cli.logs.profiles import LOOP_CODES, load_profile
+from dnnmrft_cli.logs.registry import detect_format
+
+PROFILE = load_profile("dnnmrft")
+
+
+def write_csv(path, columns, delimiter=",", time_name="t", time_scale=1.0):
+    names = list(columns)
+    n = len(next(iter(columns.values())))
+    lines = [delimiter.join(time_name if c == "t" else c for c in names)]
+    for k in range(n):
+        cells = []
+        for c in names:
+            v = columns[c][k]
+            if c == "t":
+                v = v * time_scale
+            cells.append(v if isinstance(v, str) else repr(float(v)))
+        lines.append(delimiter.join(cells))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_dnnmrft_csv_round_trip(tmp_path):
+    t = np.arange(0, 2, 0.004)
+    roll = 0.1 * np.sin(2 * np.pi * t)
+    u = np.where(np.sin(2 * np.pi * t) > 0, 0.06, -0.06)
+    marker = ["roll" if 0.5 < x < 1.5 else "" for x in t]
+    path = write_csv(tmp_path / "log.csv", {"t": t, "roll": roll, "u_roll": u, "mrft": marker})
+    data = read_log(str(path), PROFILE)
+    assert data.format == "csv"
+    assert data.duration_s == pytest.approx(t[-1])
+    np.testing.assert_array_equal(data.channels["roll"].values, roll)
+    np.testing.assert_allclose(data.channels["u_roll"].t, t, atol=1e-9)
+    codes = data.channels["mrft"].values
+    assert set(np.unique(codes)) == {0.0, float(LOOP_CODES["roll"])}
+    assert data.channels["roll"].rate_hz == pytest.approx(250, rel=1e-6)
+    assert "x" in data.missing
+    assert data.channels["roll"].source == "roll"
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    values=st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=2, max_size=50),
+    delimiter=st.sampled_from([",", ";", "\t", "|"]),
+    unit=st.sampled_from([("t", 1.0), ("time_ms", 1e3), ("time_us", 1e6), ("timestamp_ns", 1e9)]),
+    rate=st.floats(50, 2000),
+)
+def test_property_any_series_round_trips(tmp_path_factory, values, delimiter, unit, rate):
+    path = tmp_path_factory.mktemp("csv") / "log.txt"
+    t = np.arange(len(values)) / rate
+    name, scale = unit
+    write_csv(path, {"t": t, "pitch": np.array(values)}, delimiter, name, scale)
+    data = read_log(str(path), PROFILE)
+    np.testing.assert_array_equal(data.channels["pitch"].values, np.array(values))
+    np.testing.assert_allclose(data.channels["pitch"].t, t - t[0], atol=2e-9)
+
+
+def test_format_is_detected_from_content_not_name(tmp_path):
+    path = write_csv(tmp_path / "flight.bag", {"t": np.arange(3.0), "z": np.arange(3.0)})
+    assert detect_format(path) == "csv"
+    assert read_log(str(path), PROFILE).channels["z"].samples == 3
+
+
+def test_time_options(tmp_path):
+    path = write_csv(tmp_path / "a.csv", {"t": np.arange(4.0), "z": np.arange(4.0)}, time_name="clock")
+    with pytest.raises(LogError, match="no time column"):
+        read_log(str(path), PROFILE)
+    data = read_log(str(path), PROFILE, time_column="clock", time_unit="ms")
+    assert data.duration_s == pytest.approx(0.003)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("t,z\n", "no data rows"),
+        ("t,z\n0,1\n1,2,3\n", "line 3 has 3 fields"),
+        ("t,z\n0,1\nx,2\n", "not numeric"),
+        ("t,z,z\n0,1,2\n", "repeated column"),
+        ("t,z\n0,1\n0.5,nan\n1,3\n", "NaN"),
+        ("t,z\n0,1\n1,2\n0.5,3\n", "backwards"),
+        ("t,z\n0,1\n1,2\n1,3\n", "duplicate timestamp"),
+        ("t,z\n0,1\n,2\n", "empty or NaN"),
+    ],
+)
+def test_bad_csv_is_one_clear_line(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(LogError, match=message) as info:
+        read_log(str(path), PROFILE)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda p: p.write_bytes(b""), "is empty"),
+        (lambda p: p.write_bytes(bytes(range(256)) * 4), "unknown log format"),
+        (lambda p: p.mkdir(), "not a ROS2 bag"),
+    ],
+)
+def test_unreadable_inputs(tmp_path, make, message):
+    path = tmp_path / "thing"
+    make(path)
+    with pytest.raises(LogError, match=message):
+        detect_format(path)
+    with pytest.raises(LogError, match="no such file"):
+        detect_format(tmp_path / "missing.csv")
