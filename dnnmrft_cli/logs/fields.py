@@ -28,7 +28,7 @@ def get_field(message: Any, path: str) -> Any:
         return value
     for part in path.split("."):
         match = _PART.match(part)
-        if match is None:
+        if match is None or not part:
             msg = f"bad field path '{path}'"
             raise LogError(msg)
         name, indices = match.group(1), match.group(2)
