@@ -133,6 +133,11 @@ class LogReader:
         """Yield ``(topic, t_ns, message)`` in log order, only for ``topics`` if given."""
         raise NotImplementedError
 
+    def has_field(self, topic: str, path: str) -> bool | None:
+        """Whether ``topic`` has field ``path``; ``None`` when the reader cannot tell."""
+        del topic, path
+        return None
+
     def extract_sources(
         self, sources: dict[str, Source]
     ) -> dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] | None:

@@ -37,11 +37,25 @@ class LogData:
 
 
 def _choose(
-    sources: dict[str, tuple[Source, ...]], topics: dict[str, TopicInfo], format_name: str
+    sources: dict[str, tuple[Source, ...]],
+    topics: dict[str, TopicInfo],
+    format_name: str,
+    reader: LogReader | None = None,
 ) -> tuple[dict[str, Source], list[str]]:
+    """Pick each channel's first alternative that the log has.
+
+    An alternative counts when its topic (for CSV: its column) is in the log and, where
+    the reader can tell, the topic has the field. Returns the choice and the channels
+    with none.
+    """
     chosen: dict[str, Source] = {}
     missing: list[str] = []
-    for name, alternatives in sources.items():
+    for name, listed in sources.items():
+        alternatives = listed
+        if reader is not None:
+            alternatives = tuple(
+                s for s in listed if reader.has_field(s.topic, s.field) is not False
+            )
         present = [
             s
             for s in alternatives
@@ -113,7 +127,7 @@ def extract(reader: LogReader, profile: Profile) -> LogData:
     """Read the profile's channels from an open reader."""
     format_name = str(reader.options.get("format", reader.format))
     topics = {t.name: t for t in reader.topics()}
-    chosen, missing = _choose(profile.for_family(FAMILY[format_name]), topics, format_name)
+    chosen, missing = _choose(profile.for_family(FAMILY[format_name]), topics, format_name, reader)
     raw = reader.extract_sources(chosen)
     if raw is None:
         raw = _stream(reader, chosen)
