@@ -154,6 +154,55 @@ def margins(
     run_margins(loop, gains, process, inner, inner_gains, warn_gm, warn_pm, workspace, as_json)
 
 
+@app.command()
+def inspect(
+    log: Annotated[
+        str,
+        typer.Argument(
+            help="Flight log: ROS1 .bag, ROS2 bag folder, MCAP, CSV, ULog, DataFlash .bin."
+        ),
+    ],
+    profile: Annotated[
+        str,
+        typer.Option(help="Built-in profile (dnnmrft, mavros, px4, ardupilot) or a TOML file."),
+    ] = "dnnmrft",
+    msg_dir: Annotated[
+        str | None,
+        typer.Option(
+            help="Folder of .msg definitions for bags that do not embed them.", show_default=False
+        ),
+    ] = None,
+    delimiter: Annotated[
+        str | None, typer.Option(help="CSV delimiter (default: detected).", show_default=False)
+    ] = None,
+    time_column: Annotated[
+        str | None,
+        typer.Option(help="CSV time column (default: t, time, timestamp...).", show_default=False),
+    ] = None,
+    time_unit: Annotated[
+        str | None,
+        typer.Option(
+            help="CSV time unit: s, ms, us or ns (default: from the name, else s).",
+            show_default=False,
+        ),
+    ] = None,
+    details: Annotated[
+        bool, typer.Option(help="With --json: every cycle and the 1 kHz last cycle.")
+    ] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Channels of a flight log and every MRFT segment in it (h, bias, beta, cycles, quality)."""
+    from dnnmrft_cli.cli.commands import run_inspect
+
+    options = {
+        "msg_dir": msg_dir,
+        "delimiter": delimiter,
+        "time_column": time_column,
+        "time_unit": time_unit,
+    }
+    run_inspect(log, profile, {k: v for k, v in options.items() if v is not None}, details, as_json)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dnnmrft`` script; returns the exit code."""
     args = sys.argv[1:] if argv is None else argv

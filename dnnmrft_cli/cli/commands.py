@@ -6,7 +6,7 @@ import json
 import sys
 from typing import Any, TypeVar
 
-from dnnmrft_cli.cli.render import print_margins, print_tuning
+from dnnmrft_cli.cli.render import print_inspection, print_margins, print_tuning
 from dnnmrft_cli.errors import ConstraintError, SpecError, UnstableLoopError
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -19,7 +19,7 @@ from dnnmrft_cli.tuning.results import (
 )
 from dnnmrft_cli.workspace import Workspace
 
-__all__ = ["run_margins", "run_tune"]
+__all__ = ["run_inspect", "run_margins", "run_tune"]
 
 
 def _note(message: str) -> None:
@@ -149,3 +149,27 @@ def run_margins(
     if not check.stable:
         msg = "the closed loop is unstable with these gains on this process"
         raise UnstableLoopError(msg)
+
+
+def run_inspect(
+    log: str, profile: str, options: dict[str, str], details: bool, as_json: bool
+) -> None:
+    """``dnnmrft inspect``: print the report, then fail if it holds no usable segment."""
+    from dnnmrft_cli.logs.base import LogError
+    from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, inspect_log
+
+    report = inspect_log(log, profile, **options)
+    if as_json:
+        print(json.dumps(report.to_dict(details), indent=2))
+    else:
+        print_inspection(report)
+    if not report.segments:
+        loops = ", ".join(report.loops_checked) or "none: no command channel found"
+        msg = f"no MRFT segment in {log} (loops checked: {loops})"
+        raise LogError(msg)
+    if not report.usable_segments:
+        short = ", ".join(
+            f"{s.loop} {s.t_start:.1f}-{s.t_end:.1f} s has {s.n_cycles}" for s in report.segments
+        )
+        msg = f"no MRFT segment has {MIN_STEADY_CYCLES} steady cycles ({short})"
+        raise LogError(msg)
