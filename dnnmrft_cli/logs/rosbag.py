@@ -1,0 +1,577 @@
+"""ROS1 bags and ROS2 bags (sqlite3 and MCAP storage) through ``rosbags``' ``AnyReader``.
+
+:class:`RosbagReader` opens a ROS1 ``.bag`` file, a ROS2 bag directory (``metadata.yaml``
+with ``.db3`` or ``.mcap`` storage files, uncompressed or zstd-compressed per file or per
+message), or, for :class:`dnnmrft_cli.logs.mcap_log.McapReader`, a single ``.mcap`` file
+with the ``ros2`` profile. Messages are the ``rosbags`` message objects; timestamps are
+the bag's (receive) timestamps in integer nanoseconds.
+
+Message definitions
+-------------------
+ROS1 bags and MCAP files always embed their message definitions, and so do ROS2 sqlite3
+bags from Iron on. For the others (ROS2 Humble and older sqlite3 bags) the types come
+from a default type store (``options["typestore"]``, a ``rosbags`` store name such as
+``ros2_humble``, the default, or ``ros2_jazzy``; ``ros1_noetic`` for ROS1 bags) and from
+``options["msg_dir"]`` (``--msg-dir``), a folder of ``.msg`` (and ``.idl``) files laid out
+in any of these ways:
+
+- ``MSG_DIR/my_pkg/msg/Foo.msg`` (a workspace ``src`` folder or a copy of it), or
+  ``MSG_DIR/my_pkg/Foo.msg``: the package is the folder above ``msg``, or the file's folder;
+- ``MSG_DIR`` is a package (``MSG_DIR/msg/Foo.msg``) or its ``msg`` folder
+  (``.../my_pkg/msg/Foo.msg``);
+- flat files ``MSG_DIR/Foo.msg`` (folder not named ``msg``): ``Foo`` is taken to belong to
+  every package of the bag whose types have no definition (so ``ActuatorControl.msg``
+  defines ``mavros_msgs/msg/ActuatorControl`` for a bag with that type);
+- ``.idl`` files anywhere below ``MSG_DIR`` (they name their own modules).
+
+Definitions embedded in the bag win over ``--msg-dir``, which wins over the default store.
+A message type that none of them defines is a :class:`LogError` when its topic is read.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import struct
+import tempfile
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from dnnmrft_cli.logs.base import LogError, LogReader, TopicInfo
+
+if TYPE_CHECKING:
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces.typing import Typesdict
+    from rosbags.typesys.store import Typestore
+
+__all__ = [
+    "RosbagReader",
+    "check_options",
+    "default_typestore",
+    "mcap_index_spans",
+    "missing_definition",
+    "one_line",
+    "reason",
+    "register_missing",
+    "type_has_field",
+    "types_from_definition",
+    "types_from_msg_dir",
+]
+
+ROS1_MAGIC = b"#ROSBAG V2.0"
+#: Default type stores for bags without embedded definitions.
+DEFAULT_STORES = {"ros1": "ros1_noetic", "ros2": "ros2_humble"}
+#: How a missing definition is reported (``{type}`` and ``{topic}`` are filled in).
+MISSING_HINT = "give its .msg file with --msg-dir"
+
+
+def one_line(err: BaseException | str) -> str:
+    """The text of an error (or a message) on one line, whitespace collapsed."""
+    text = str(err) if isinstance(err, str) else (str(err) or type(err).__name__)
+    return " ".join(text.split())
+
+
+def reason(err: BaseException) -> str:
+    """A short one-line reason for a parser's exception (its type when it says nothing)."""
+    text = one_line(str(err)).strip("'\" ")
+    text = re.sub(r"\(['\"](.*?)['\"],\)", r"\1", text)  # rosbags wraps inner errors as ('...',)
+    name = type(err).__name__
+    if not text:
+        return name
+    if name in {"ReaderError", "AnyReaderError", "SerdeError", "McapError", "LogError"}:
+        return text
+    return f"{name}: {text}"
+
+
+@lru_cache(maxsize=8)
+def _store(name: str) -> Typestore:
+    from rosbags.typesys import Stores, get_typestore
+
+    try:
+        return get_typestore(Stores(name))
+    except ValueError:
+        names = ", ".join(s.value for s in Stores if s.value != "empty")
+        msg = f"unknown type store '{name}'; expected one of {names}"
+        raise LogError(msg) from None
+
+
+def default_typestore(ros: str, options: dict[str, Any]) -> Typestore:
+    """The default type store for ``ros`` (``ros1``/``ros2``), or ``options["typestore"]``.
+
+    The returned store is shared (cached): register nothing into it.
+    """
+    name = options.get("typestore") or DEFAULT_STORES[ros]
+    return _store(str(name).lower())
+
+
+def check_options(options: dict[str, Any]) -> None:
+    """:class:`LogError` for a ``msg_dir`` that is not a folder or an unknown type store."""
+    msg_dir = options.get("msg_dir")
+    if msg_dir and not Path(msg_dir).is_dir():
+        msg = f"--msg-dir {msg_dir}: not a directory"
+        raise LogError(msg)
+    if options.get("typestore"):
+        _store(str(options["typestore"]).lower())
+
+
+def types_from_definition(encoding: str, data: str, msgtype: str) -> Typesdict:
+    """Types from one embedded definition (``encoding`` ``msg`` or ``idl``).
+
+    ``msg`` text may carry its dependencies after ``MSG:`` lines; ``idl`` text may hold
+    several ``IDL:`` sections, as ROS2 writes them.
+    """
+    from rosbags.typesys import get_types_from_idl, get_types_from_msg
+
+    if encoding == "msg":
+        return get_types_from_msg(data, msgtype)
+    sep = "=" * 80 + "\n"
+    types: Typesdict = {}
+    if data.startswith(f"{sep}IDL: "):
+        for section in data.split(sep)[1:]:
+            _, idl = section.split("\n", 1)
+            types.update(get_types_from_idl(idl))
+    else:
+        types.update(get_types_from_idl(data))
+    return types
+
+
+def types_from_msg_dir(msg_dir: str | Path, packages: Iterable[str] = ()) -> Typesdict:
+    """Every type defined by the ``.msg``/``.idl`` files below ``msg_dir``.
+
+    ``packages`` are the packages that flat files (directly in ``msg_dir``) are assigned
+    to; see the module's docstring for the layouts.
+    """
+    from rosbags.typesys import TypesysError, get_types_from_idl, get_types_from_msg
+
+    root = Path(msg_dir)
+    if not root.is_dir():
+        msg = f"--msg-dir {root}: not a directory"
+        raise LogError(msg)
+    flat_packages = sorted(set(packages))
+    types: Typesdict = {}
+    for file in sorted(root.rglob("*.msg")):
+        if file.parent == root and root.name != "msg":
+            owners = flat_packages
+        elif file.parent.name == "msg":
+            owners = [file.parent.parent.name]
+        else:
+            owners = [file.parent.name]
+        text = _read_text(file)
+        for package in owners:
+            try:
+                types.update(get_types_from_msg(text, f"{package}/msg/{file.stem}"))
+            except TypesysError as err:
+                msg = f"{file}: not a valid .msg definition ({one_line(err)})"
+                raise LogError(msg) from None
+    for file in sorted(root.rglob("*.idl")):
+        try:
+            types.update(get_types_from_idl(_read_text(file)))
+        except TypesysError as err:
+            msg = f"{file}: not a valid .idl definition ({one_line(err)})"
+            raise LogError(msg) from None
+    return types
+
+
+def _read_text(file: Path) -> str:
+    try:
+        return file.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        msg = f"cannot read {file}: {one_line(err)}"
+        raise LogError(msg) from None
+
+
+def _dependencies(desc: Any) -> Iterator[str]:
+    """Type names a field description refers to."""
+    from rosbags.interfaces import Nodetype
+
+    kind, rest = desc
+    if kind == Nodetype.NAME:
+        yield rest
+    elif kind in {Nodetype.ARRAY, Nodetype.SEQUENCE}:
+        yield from _dependencies(rest[0])
+
+
+def missing_definition(typestore: Typestore, msgtype: str) -> str | None:
+    """The first type needed by ``msgtype`` (itself or a field's) without a definition."""
+    seen: set[str] = set()
+    todo = [msgtype]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        definition = typestore.fielddefs.get(name)
+        if definition is None:
+            return name
+        for _, desc in definition[1]:
+            todo.extend(_dependencies(desc))
+    return None
+
+
+def type_has_field(typestore: Typestore, msgtype: str, path: str) -> bool | None:
+    """Whether messages of ``msgtype`` have the field ``path`` (``None``: type unknown).
+
+    ``path`` is a :func:`~dnnmrft_cli.logs.fields.get_field` path: dotted names and ``[i]``
+    indices (into fixed arrays and sequences; a sequence's length is not known here).
+    """
+    from rosbags.interfaces import Nodetype
+
+    desc: Any = (Nodetype.NAME, msgtype)
+    for part in path.split(".") if path else []:
+        match = _PATH_PART.match(part)
+        if match is None:
+            return False
+        name, indices = match.group(1), match.group(2)
+        if name:
+            desc = _member_desc(typestore, desc, name)
+            if desc is None or desc is False:
+                return desc
+        for index in re.findall(r"\[(\d+)\]", indices):
+            desc = _element_desc(desc, int(index))
+            if desc is False:
+                return False
+    return True
+
+
+def _member_desc(typestore: Typestore, desc: Any, name: str) -> Any:
+    """The description of field ``name`` of a message type: ``False`` none, ``None`` unknown."""
+    from rosbags.interfaces import Nodetype
+
+    if desc[0] != Nodetype.NAME:
+        return False
+    definition = typestore.fielddefs.get(desc[1])
+    if definition is None:
+        return None
+    return dict(definition[1]).get(name, False)
+
+
+def _element_desc(desc: Any, index: int) -> Any:
+    """The element description of an array or sequence (``False`` where ``[index]`` fails)."""
+    from rosbags.interfaces import Nodetype
+
+    if desc[0] not in {Nodetype.ARRAY, Nodetype.SEQUENCE}:
+        return False
+    element, size = desc[1]
+    return False if desc[0] == Nodetype.ARRAY and index >= size else element
+
+
+_PATH_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)?((?:\[\d+\])*)$")
+
+
+def register_missing(
+    typestore: Typestore, msgtypes: Iterable[str], ros: str, options: dict[str, Any]
+) -> None:
+    """Complete ``typestore`` for ``msgtypes`` from ``--msg-dir`` and the default store.
+
+    Only types the store lacks are added (what the bag embeds is kept).
+    """
+    from rosbags.typesys import TypesysError
+
+    needed = {t for t in msgtypes if missing_definition(typestore, t) is not None}
+    if not needed:
+        return
+    pool: Typesdict = dict(default_typestore(ros, options).fielddefs)
+    if options.get("msg_dir"):
+        packages = {t.split("/", 1)[0] for t in needed}
+        pool.update(types_from_msg_dir(options["msg_dir"], packages))
+    extra = {name: value for name, value in pool.items() if name not in typestore.fielddefs}
+    if not extra:
+        return
+    try:
+        typestore.register(extra)
+    except TypesysError as err:  # pragma: no cover - only names the store lacks are added
+        msg = f"cannot register message definitions: {one_line(err)}"
+        raise LogError(msg) from None
+
+
+def _link_with_suffix(path: Path, suffix: str) -> tuple[Path, Path | None]:
+    """``path`` itself when it has ``suffix``; else a symlink with that suffix in a temp dir.
+
+    ``rosbags`` picks its ROS1/ROS2 and storage readers from the name; formats here are
+    detected from the content, so a bag renamed to ``.csv`` must still open.
+    """
+    if path.is_dir() or path.suffix == suffix:
+        return path, None
+    folder = Path(tempfile.mkdtemp(prefix="dnnmrft-log-"))
+    link = folder / f"log{suffix}"
+    try:
+        link.symlink_to(path.resolve())
+    except OSError as err:
+        shutil.rmtree(folder, ignore_errors=True)
+        why = one_line(err)
+        msg = f"{path} is a {suffix} file by its content: rename it to end in {suffix} ({why})"
+        raise LogError(msg) from None
+    return link, folder
+
+
+@dataclass
+class RosbagReader(LogReader):
+    """ROS1 ``.bag`` files and ROS2 bag directories (and ``ros2`` single-file MCAP).
+
+    Options: ``format`` (``rosbag1``, ``rosbag2`` or ``mcap``; set by the registry),
+    ``msg_dir`` (folder of ``.msg`` files), ``typestore`` (default store name).
+    """
+
+    format: ClassVar[str] = "rosbag"
+    _reader: AnyReader | None = field(default=None, init=False, repr=False)
+    _tmp: Path | None = field(default=None, init=False, repr=False)
+    _spans: dict[str, tuple[int, int]] = field(default_factory=dict, init=False, repr=False)
+    _counts: dict[str, tuple[str, int]] = field(default_factory=dict, init=False, repr=False)
+
+    @classmethod
+    def sniff(cls, path: Path) -> bool:
+        """A ROS1 bag by its magic, or a directory with ``metadata.yaml``."""
+        if path.is_dir():
+            return (path / "metadata.yaml").is_file()
+        try:
+            with path.open("rb") as handle:
+                return handle.read(len(ROS1_MAGIC)) == ROS1_MAGIC
+        except OSError:
+            return False
+
+    @property
+    def kind(self) -> str:
+        """``rosbag1``, ``rosbag2`` or ``mcap`` (from the options, else from the path)."""
+        name = self.options.get("format")
+        if name in {"rosbag1", "rosbag2", "mcap"}:
+            return str(name)
+        return "rosbag2" if self.path.is_dir() else "rosbag1"
+
+    @property
+    def is_ros1(self) -> bool:
+        """True for a ROS1 bag (ROS1 serialisation)."""
+        return self.kind == "rosbag1"
+
+    def open(self) -> None:
+        """Open the bag, build its type store and index its topics."""
+        from rosbags.highlevel import AnyReader
+
+        if self._reader is not None:
+            return
+        check_options(self.options)
+        if not self.path.exists():
+            msg = f"{self.path}: no such file or directory"
+            raise LogError(msg)
+        if self.kind == "rosbag2" and not (self.path / "metadata.yaml").is_file():
+            msg = f"{self.path} is not a ROS2 bag directory (it has no metadata.yaml)"
+            raise LogError(msg)
+        ros = "ros1" if self.is_ros1 else "ros2"
+        suffix = ".bag" if self.is_ros1 else ".mcap"
+        target, self._tmp = _link_with_suffix(self.path, suffix)
+        try:
+            reader = AnyReader([target], default_typestore=default_typestore(ros, self.options))
+            reader.open()
+        except LogError:
+            self._cleanup()
+            raise
+        except Exception as err:  # noqa: BLE001 - corrupt input can raise anything from the parsers
+            self._cleanup()
+            raise self._error(err) from None
+        self._reader = reader
+        try:
+            register_missing(
+                reader.typestore, {c.msgtype for c in reader.connections}, ros, self.options
+            )
+            self._index()
+        except LogError:
+            self.close()
+            raise
+        except Exception as err:  # noqa: BLE001 - a damaged index can raise anything
+            self.close()
+            raise self._error(err) from None
+
+    def _error(self, err: BaseException) -> LogError:
+        what = {"rosbag1": "ROS1 bag", "rosbag2": "ROS2 bag", "mcap": "MCAP file"}[self.kind]
+        why = reason(err)
+        if "no type definitions" in why:
+            why = f"it embeds no message definitions; {MISSING_HINT}"
+        return LogError(f"{self.path}: cannot read the {what} (truncated or corrupt?): {why}")
+
+    def _cleanup(self) -> None:
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
+
+    def close(self) -> None:
+        """Close the bag (and remove a temporary link)."""
+        reader, self._reader = self._reader, None
+        try:
+            if reader is not None:
+                reader.close()
+        finally:
+            self._cleanup()
+
+    def _require(self) -> AnyReader:
+        if self._reader is None:
+            msg = f"{self.path}: the reader is not open"
+            raise LogError(msg)
+        return self._reader
+
+    def _index(self) -> None:
+        reader = self._require()
+        counts: dict[str, tuple[str, int]] = {}
+        for name, info in reader.topics.items():
+            types = sorted({c.msgtype for c in info.connections})
+            counts[name] = (info.msgtype or ",".join(types), int(info.msgcount))
+        self._counts = counts
+        try:
+            self._spans = _topic_spans(reader)
+        except Exception:  # noqa: BLE001 - reads rosbags' internals; rates fall back to the bag's span
+            self._spans = {}
+
+    def topics(self) -> list[TopicInfo]:
+        """Every topic with its type, message count and mean rate."""
+        self._require()
+        out = []
+        for name, (msgtype, count) in sorted(self._counts.items()):
+            first, last = self._spans.get(name, self._whole_span())
+            rate = (count - 1) / ((last - first) * 1e-9) if count > 1 and last > first else 0.0
+            out.append(TopicInfo(name, msgtype, count, rate))
+        return out
+
+    def _whole_span(self) -> tuple[int, int]:
+        reader = self._require()
+        if reader.message_count == 0:
+            return 0, 0
+        if self._spans:
+            return min(s[0] for s in self._spans.values()), max(s[1] for s in self._spans.values())
+        return reader.start_time, max(reader.start_time, reader.end_time - 1)
+
+    def has_field(self, topic: str, path: str) -> bool | None:
+        """Whether ``topic``'s message type has ``path`` (from the type store, no reading)."""
+        reader = self._require()
+        types = {c.msgtype for c in reader.connections if c.topic == topic}
+        if not types:
+            return False
+        answers = {type_has_field(reader.typestore, t, path) for t in types}
+        return True if answers == {True} else (False if answers == {False} else None)
+
+    def start_ns(self) -> int:
+        """Timestamp of the first message [ns] (0 for an empty bag)."""
+        return self._whole_span()[0]
+
+    def duration_s(self) -> float:
+        """Time from the first to the last message [s]."""
+        first, last = self._whole_span()
+        return (last - first) * 1e-9
+
+    def messages(self, topics: set[str] | None = None) -> Iterator[tuple[str, int, Any]]:
+        """Yield ``(topic, t_ns, message)`` in time order for ``topics`` (all if ``None``)."""
+        reader = self._require()
+        connections = [c for c in reader.connections if topics is None or c.topic in topics]
+        typestore = reader.typestore
+        for connection in connections:
+            missing = missing_definition(typestore, connection.msgtype)
+            if missing is not None:
+                what = "" if missing == connection.msgtype else f" (needed by {connection.msgtype})"
+                msg = (
+                    f"{self.path}: no definition of message type {missing}{what} on topic "
+                    f"{connection.topic}; {MISSING_HINT}"
+                )
+                raise LogError(msg)
+        if not connections:
+            return
+        deserialize: Callable[[bytes, str], object] = (
+            typestore.deserialize_ros1 if self.is_ros1 else typestore.deserialize_cdr
+        )
+        try:
+            for connection, t_ns, raw in reader.messages(connections):
+                yield connection.topic, t_ns, deserialize(raw, connection.msgtype)
+        except Exception as err:  # noqa: BLE001 - corrupt data can raise anything from the parsers
+            raise self._error(err) from None
+
+
+def _topic_spans(reader: AnyReader) -> dict[str, tuple[int, int]]:
+    """First and last timestamp of each topic, where the bag's index tells them cheaply.
+
+    ROS1: the per-connection index; ROS2 sqlite3: the timestamp index; MCAP storage: the
+    message index records. Topics missing here fall back to the whole bag's span.
+    """
+    spans: dict[str, tuple[int, int]] = {}
+    for sub in reader.readers:
+        indexes = getattr(sub, "indexes", None)
+        if isinstance(indexes, dict):  # ROS1
+            found = [
+                (c.topic, int(indexes[c.id][0].time), int(indexes[c.id][-1].time))
+                for c in sub.connections
+                if indexes.get(c.id)
+            ]
+        else:
+            storage = getattr(sub, "storage", None)
+            parts = getattr(storage, "storages", [storage])
+            found = [span for part in parts for span in _storage_spans(part)]
+        for topic, start, end in found:
+            old = spans.get(topic, (start, end))
+            spans[topic] = (min(start, old[0]), max(end, old[1]))
+    return spans
+
+
+def _storage_spans(part: Any) -> list[tuple[str, int, int]]:
+    """``(topic, first, last)`` of one rosbag2 storage file (sqlite3 or MCAP)."""
+    by_id = {c.id: c.topic for c in getattr(part, "connections", [])}
+    dbconn = getattr(part, "dbconn", None)
+    if dbconn is not None:
+        return [(by_id[i], first, last) for i, first, last in _sqlite_spans(dbconn, list(by_id))]
+    chunks = getattr(part, "chunks", None) or []
+    if not chunks:
+        return []
+    exact = mcap_index_spans(Path(part.path), [c.message_index_offsets for c in chunks])
+    return [(by_id[i], first, last) for i, (first, last) in exact.items() if i in by_id]
+
+
+def mcap_index_spans(path: Path, chunks: Iterable[dict[int, int]]) -> dict[int, tuple[int, int]]:
+    """First and last ``log_time`` per channel from an MCAP file's message index records.
+
+    ``chunks`` are the chunk indexes' ``message_index_offsets`` (channel -> file offset of
+    its MessageIndex record: opcode 0x07, length, channel id, then ``(log_time, offset)``
+    pairs). Reads 16 bytes per message, not the messages.
+    """
+    spans: dict[int, tuple[int, int]] = {}
+    with path.open("rb") as handle:
+        for offsets in chunks:
+            for channel_id, offset in offsets.items():
+                handle.seek(offset)
+                head = handle.read(15)
+                if len(head) < 15 or head[0] != 0x07:
+                    msg = f"no message index at offset {offset}"
+                    raise ValueError(msg)
+                (size,) = struct.unpack_from("<I", head, 11)
+                pairs = np.frombuffer(handle.read(size), dtype="<u8")
+                times = pairs[: pairs.size - pairs.size % 2 : 2]
+                if times.size == 0:
+                    continue
+                first, last = int(times.min()), int(times.max())
+                if channel_id in spans:
+                    first, last = min(first, spans[channel_id][0]), max(last, spans[channel_id][1])
+                spans[channel_id] = (first, last)
+    return spans
+
+
+def _sqlite_spans(dbconn: Any, topic_ids: list[int]) -> list[tuple[int, int, int]]:
+    """``(topic_id, first, last)`` from a rosbag2 sqlite3 database.
+
+    rosbag2 indexes the timestamps (``timestamp_idx``): walking it from either end finds
+    a topic's first and last message at once, where a ``GROUP BY`` reads every row.
+    """
+    query = (
+        "SELECT timestamp FROM messages INDEXED BY timestamp_idx WHERE topic_id = ? "
+        "ORDER BY timestamp {} LIMIT 1"
+    )
+    try:
+        out = []
+        for topic_id in topic_ids:
+            first = list(dbconn.execute(query.format("ASC"), (topic_id,)))
+            last = list(dbconn.execute(query.format("DESC"), (topic_id,)))
+            if first and last:
+                out.append((topic_id, int(first[0][0]), int(last[0][0])))
+    except Exception:  # noqa: BLE001 - no such index (another writer): one full scan
+        rows = dbconn.execute(
+            "SELECT topic_id, MIN(timestamp), MAX(timestamp) FROM messages GROUP BY topic_id"
+        )
+        return [(int(i), int(a), int(b)) for i, a, b in rows if i in topic_ids and a is not None]
+    return out
