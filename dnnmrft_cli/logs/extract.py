@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numbers
+from array import array
 from dataclasses import dataclass
 from typing import Any
 
@@ -9,7 +11,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.logs.base import Channel, LogError, LogReader, Source, TopicInfo
-from dnnmrft_cli.logs.fields import source_value
+from dnnmrft_cli.logs.fields import (
+    apply_transform,
+    compile_getter,
+    read_plan,
+    source_value,
+    transform_columns,
+)
 from dnnmrft_cli.logs.profiles import LOOP_CHANNELS, Profile
 from dnnmrft_cli.logs.registry import FAMILY
 
@@ -68,23 +76,109 @@ def _choose(
     return chosen, missing
 
 
+class _Topic:
+    """What is read from one topic's messages, and the values read so far.
+
+    The first message fixes the plan (:func:`read_plan`) and the getter
+    (:func:`compile_getter`). When its values are all numbers they go straight into a
+    C ``double`` array (nothing of the message is kept), else into a list.
+    """
+
+    def __init__(self, channels: list[tuple[str, Source]], sample: Any) -> None:
+        self.channels = channels
+        paths, self.columns_of = read_plan([source for _, source in channels], sample)
+        self.width = len(paths)
+        self.getter = compile_getter(paths, sample)
+        self.stamps = array("q")
+        try:
+            first = self.getter(sample)
+        except (AttributeError, KeyError, IndexError, TypeError, ValueError) as err:
+            for name, source in channels:
+                _value(sample, source, name)  # raises the LogError that names the field
+            msg = f"topic {channels[0][1].topic}: cannot read the profile's fields ({err})"
+            raise LogError(msg) from err
+        values = first if self.width > 1 else (first,)
+        self.numeric = all(isinstance(v, numbers.Real) for v in values)
+        self.numbers = array("d")
+        self.objects: list[Any] = []
+        if self.numeric:
+            self.add = self.numbers.extend if self.width > 1 else self.numbers.append
+        else:
+            self.add = self.objects.append
+
+    def add_slow(self, message: Any, t_ns: int) -> None:
+        """Where the fast path failed: the message redone, with errors that name the field."""
+        if self.numeric:
+            del self.numbers[len(self.stamps) * self.width :]  # a failed extend may leave a part
+        for name, source in self.channels:
+            _value(message, source, name)  # raises the LogError that names the field
+        topic = self.channels[0][1].topic
+        try:
+            row = self.getter(message)
+            if self.numeric:
+                values = row if self.width > 1 else (row,)
+                self.numbers.extend([float(v) for v in values])
+            else:
+                self.objects.append(row)
+        except (AttributeError, KeyError, IndexError, TypeError, ValueError) as err:
+            msg = f"topic {topic}: a message does not have the profile's fields as numbers"
+            raise LogError(msg) from err
+        self.stamps.append(t_ns)
+
+    def arrays(self) -> dict[str, NDArray[np.float64]]:
+        """Every channel's values."""
+        count = len(self.stamps)
+        if self.numeric:
+            table: Any = np.frombuffer(self.numbers, dtype=float).reshape(count, self.width)
+            columns: list[Any] = list(table.T)
+        else:
+            columns = list(zip(*self.objects, strict=True)) if self.width > 1 else [self.objects]
+            if count == 0:
+                columns = [[] for _ in range(self.width)]
+        out = {}
+        for (name, source), indices in zip(self.channels, self.columns_of, strict=True):
+            mine = [columns[i] for i in indices]
+            try:
+                out[name] = transform_columns(mine, source)
+            except (TypeError, ValueError):
+                out[name] = _slow_values(mine, source, name)
+        return out
+
+
 def _stream(
     reader: LogReader, chosen: dict[str, Source]
 ) -> dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]]:
+    """Stream the messages; per message, one compiled getter reads the topic's fields.
+
+    Numbers go into C arrays at once (the message is dropped), so the cost per message
+    is close to the reader's own; each channel is converted with
+    :func:`transform_columns` at the end. Where the fast path fails, the message is
+    redone with :func:`source_value`, whose errors name the channel.
+    """
     by_topic: dict[str, list[tuple[str, Source]]] = {}
     for name, source in chosen.items():
         by_topic.setdefault(source.topic, []).append((name, source))
-    times: dict[str, list[int]] = {name: [] for name in chosen}
-    values: dict[str, list[float]] = {name: [] for name in chosen}
+    topics: dict[str, _Topic] = {}
     for topic, t_ns, message in reader.messages(set(by_topic)):
-        for name, source in by_topic.get(topic, ()):
-            value = _value(message, source, name)
-            times[name].append(t_ns)
-            values[name].append(value)
-    return {
-        name: (np.asarray(times[name], dtype=np.int64), np.asarray(values[name], dtype=float))
-        for name in chosen
-    }
+        try:
+            state = topics[topic]
+        except KeyError:
+            if topic not in by_topic:
+                continue
+            state = topics[topic] = _Topic(by_topic[topic], message)
+        try:
+            state.add(state.getter(message))
+        except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+            state.add_slow(message, t_ns)
+            continue
+        state.stamps.append(t_ns)
+    out: dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+    for state in topics.values():
+        stamps = np.frombuffer(state.stamps, dtype=np.int64).copy()
+        for name, values in state.arrays().items():
+            out[name] = (stamps, values)
+    empty = (np.empty(0, dtype=np.int64), np.empty(0))
+    return {name: out.get(name, empty) for name in chosen}
 
 
 def _value(message: Any, source: Source, name: str) -> float:
@@ -93,6 +187,22 @@ def _value(message: Any, source: Source, name: str) -> float:
     except (TypeError, ValueError) as err:
         msg = f"channel {name} ({source.label}): value is not a number"
         raise LogError(msg) from err
+
+
+def _slow_values(columns: list[Any], source: Source, name: str) -> NDArray[np.float64]:
+    """One value at a time (where :func:`transform_columns` failed): names the bad value."""
+    if len(columns) == 4:
+        values: Any = [dict(zip("wxyz", q, strict=True)) for q in zip(*columns, strict=True)]
+    else:
+        values = columns[0]
+    out = []
+    for value in values:
+        try:
+            out.append(apply_transform(value, source))
+        except (TypeError, ValueError) as err:
+            msg = f"channel {name} ({source.label}): value is not a number"
+            raise LogError(msg) from err
+    return np.asarray(out, dtype=float)
 
 
 def _check(

@@ -293,9 +293,14 @@ def _link_with_suffix(path: Path, suffix: str) -> tuple[Path, Path | None]:
     """``path`` itself when it has ``suffix``; else a symlink with that suffix in a temp dir.
 
     ``rosbags`` picks its ROS1/ROS2 and storage readers from the name; formats here are
-    detected from the content, so a bag renamed to ``.csv`` must still open.
+    detected from the content, so a bag renamed to ``.csv`` (or a ROS2 bag folder named
+    ``*.bag``) must still open.
     """
-    if path.is_dir() or path.suffix == suffix:
+    if path.is_dir():
+        if path.suffix != ".bag":
+            return path, None
+        suffix = ""  # rosbags takes a folder named *.bag for a ROS1 file
+    elif path.suffix == suffix:
         return path, None
     folder = Path(tempfile.mkdtemp(prefix="dnnmrft-log-"))
     link = folder / f"log{suffix}"
@@ -304,7 +309,8 @@ def _link_with_suffix(path: Path, suffix: str) -> tuple[Path, Path | None]:
     except OSError as err:
         shutil.rmtree(folder, ignore_errors=True)
         why = one_line(err)
-        msg = f"{path} is a {suffix} file by its content: rename it to end in {suffix} ({why})"
+        need = f"a name ending in {suffix}" if suffix else "a name not ending in .bag"
+        msg = f"{path}: rosbags needs {need} for this bag; rename it ({why})"
         raise LogError(msg) from None
     return link, folder
 

@@ -100,7 +100,7 @@ def test_real_logs_hold_no_mrft_segment(name, profile, expected):
 
 
 def test_too_few_cycles(tmp_path):
-    path = mrft_csv(tmp_path / "short.csv", 0.9)
+    path = mrft_csv(tmp_path / "short.csv", 0.6)
     result = run("inspect", str(path), "--json")
     assert result.returncode == 2
     assert "steady cycles" in _one_error(result)

@@ -140,11 +140,14 @@ def test_format_from_content_not_name(tmp_path: Path, kind: str, suffix: str) ->
         assert not link.exists()  # the temporary link is removed on close
 
 
-def test_rosbag2_directory_detected(tmp_path: Path) -> None:
-    path = write_dnnmrft_bag(tmp_path / "run", "rosbag2-mcap", [0.0, 0.01], {"z": [1.0, 2.0]})
+@pytest.mark.parametrize("name", ["run", "run.bag"])
+def test_rosbag2_directory_detected(tmp_path: Path, name: str) -> None:
+    path = write_dnnmrft_bag(tmp_path / name, "rosbag2-mcap", [0.0, 0.01], {"z": [1.0, 2.0]})
     assert detect_format(path) == "rosbag2"
     assert RosbagReader.sniff(path)
     assert not RosbagReader.sniff(next(path.glob("*.mcap")))
+    data = read_log(str(path), load_profile("dnnmrft"))
+    np.testing.assert_array_equal(data.channels["z"].values, [1.0, 2.0])
 
 
 # --- hypothesis: values and times survive a bag bit for bit --------------------------------
