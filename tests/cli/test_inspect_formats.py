@@ -1,0 +1,78 @@
+"""An MRFT segment simulated with the MRFT simulator, written in every format, found again."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dnnmrft_cli.mrft.inspection import inspect_log
+from dnnmrft_cli.mrft.law import MrftParameters
+from dnnmrft_cli.mrft.simulator import simulate_mrft
+from dnnmrft_cli.plant.models import InnerProcess
+from tests.cli.test_cli import run
+from tests.logs.binfixtures import write_dataflash, write_ulog
+from tests.logs.rosfixtures import write_dnnmrft_bag
+
+ROLL = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009)
+RATE_HZ = 250
+
+
+@pytest.fixture(scope="module")
+def flight():
+    """5 s of roll MRFT (beta -0.73, h 0.06) at 1 kHz, logged at 250 Hz, and its truth."""
+    response = simulate_mrft(ROLL, MrftParameters(beta=-0.73, h=0.06), 1e-3, 5.0)
+    step = 1000 // RATE_HZ
+    return response.t[::step], response.y[::step], response.u[::step], response.limit_cycle()
+
+
+def _quaternions_wxyz(roll):
+    return np.stack([np.cos(roll / 2), np.sin(roll / 2), 0 * roll, 0 * roll], axis=1)
+
+
+def _write(kind, path, t, roll, u):
+    if kind == "ulog":
+        stamps = (1_000_000 + np.round(t * 1e6)).astype(np.uint64)
+        control = np.zeros((t.size, 8), dtype=np.float32)
+        control[:, 0] = u
+        topics = {
+            "vehicle_attitude": {"q": _quaternions_wxyz(roll).astype(np.float32)},
+            "actuator_controls_0": {"control": control},
+        }
+        return write_ulog(path / "flight.ulg", topics, stamps), "px4"
+    if kind == "dataflash":
+        stamps = (1_000_000 + np.round(t * 1e6)).astype(np.uint64)
+        zeros = np.zeros_like(t)
+        messages = {
+            "ATT": {"TimeUS": stamps, "Roll": np.degrees(roll), "Pitch": zeros, "Yaw": zeros},
+            "RATE": {"TimeUS": stamps, "ROut": u, "POut": zeros, "YOut": zeros, "AOut": zeros},
+        }
+        formats = {"ATT": "Qfff", "RATE": "Qffff"}
+        return write_dataflash(path / "flight.bin", messages, formats), "ardupilot"
+    return write_dnnmrft_bag(path / f"flight-{kind}", kind, t, {"roll": roll, "u_roll": u}), "dnnmrft"
+
+
+@pytest.mark.parametrize("kind", ["rosbag1", "rosbag2-sqlite3", "rosbag2-mcap", "mcap-json", "ulog", "dataflash"])
+def test_segment_survives_every_format(kind, tmp_path, flight):
+    t, roll, u, truth = flight
+    path, profile = _write(kind, tmp_path, t, roll, u)
+    report = inspect_log(path, profile)
+    (segment,) = report.segments
+    assert segment.loop == "roll"
+    assert segment.h == pytest.approx(0.06, rel=1e-4)
+    assert segment.beta == pytest.approx(-0.73, abs=0.03)
+    assert segment.period_s == pytest.approx(truth.period_s, rel=0.01)
+    assert segment.amplitude == pytest.approx(truth.amplitude, rel=0.01)
+    assert segment.n_cycles >= 10
+
+
+def test_cli_on_a_bag(tmp_path, flight):
+    t, roll, u, _ = flight
+    path, _ = _write("rosbag1", tmp_path, t, roll, u)
+    result = run("inspect", str(path), "--json")
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["format"] == "rosbag1"
+    assert [s["loop"] for s in data["segments"]] == ["roll"]
+    assert {c["source"] for c in data["channels"] if c["name"] == "roll"} == {"/uav/pose:pose.orientation"}
