@@ -8,7 +8,8 @@ from typing import Any
 
 from dnnmrft_cli.logs.base import Channel, LogError, TopicInfo
 from dnnmrft_cli.logs.extract import read_log
-from dnnmrft_cli.logs.profiles import LOOP_CHANNELS, load_profile
+from dnnmrft_cli.logs.profiles import LOOP_CHANNELS, builtin_profiles, load_profile
+from dnnmrft_cli.logs.registry import FAMILY
 from dnnmrft_cli.mrft.segments import MrftSegment, find_log_segments
 
 __all__ = ["INSPECT_SCHEMA", "MIN_STEADY_CYCLES", "Inspection", "inspect_log"]
@@ -67,18 +68,26 @@ class Inspection:
 def inspect_log(path: str | Path, profile: str = "dnnmrft", **options: str) -> Inspection:
     """Read ``path`` with ``profile`` and find the MRFT segments of every loop.
 
-    Raises :class:`LogError` when the profile finds none of its channels (the message
-    lists what the log has).
+    Raises :class:`LogError` when the profile finds none of its channels, or when a
+    user's profile file names topics (or CSV columns) the log lacks; the message lists
+    what the log has. Built-in profiles cover many set-ups, so a partial match is fine
+    for them (the report lists the channels not found).
     """
     chosen = load_profile(profile)
     data = read_log(str(path), chosen, **options)
+    have = ", ".join(t.name for t in data.topics[:40]) or "nothing"
+    have += f" (and {len(data.topics) - 40} more)" if len(data.topics) > 40 else ""
     if not data.channels:
-        have = ", ".join(t.name for t in data.topics[:40]) or "nothing"
-        more = f" (and {len(data.topics) - 40} more)" if len(data.topics) > 40 else ""
-        msg = (
-            f"profile '{chosen.name}' finds none of its channels in {path}; "
-            f"the log has: {have}{more}"
+        msg = f"profile '{chosen.name}' finds none of its channels in {path}; the log has: {have}"
+        raise LogError(msg)
+    if profile not in builtin_profiles() and data.missing:
+        # A user's own profile names what their rig logs: a missing topic is a mistake.
+        sources = chosen.for_family(FAMILY[data.format])
+        absent = sorted(
+            {s.topic or s.field for name in data.missing for s in sources.get(name, ())}
         )
+        msg = f"profile {profile} names what {path} does not have: {', '.join(absent)}; "
+        msg += f"the log has: {have}"
         raise LogError(msg)
     segments = find_log_segments(data.channels)
     return Inspection(

@@ -143,6 +143,18 @@ def test_bad_logs_are_one_line(tmp_path, make, message):
     assert message in _one_error(result)
 
 
+def test_user_profile_naming_missing_topics(tmp_path):
+    log = mrft_csv(tmp_path / "f.csv", 2.0)
+    good = tmp_path / "good.toml"
+    good.write_text("[csv.channels]\nroll = { field = 'roll' }\nu_roll = { field = 'u_roll' }\n")
+    assert run("inspect", str(log), "--profile", str(good)).returncode == 0
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[csv.channels]\nroll = { field = 'roll' }\nu_roll = { field = 'torque_x' }\n")
+    line = _one_error(run("inspect", str(log), "--profile", str(bad)))
+    assert "torque_x" in line
+    assert "the log has: roll, u_roll" in line
+
+
 def test_profile_errors(tmp_path):
     log = mrft_csv(tmp_path / "f.csv", 2.0)
     assert "no profile" in _one_error(run("inspect", str(log), "--profile", "nope"))
