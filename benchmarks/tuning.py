@@ -88,8 +88,8 @@ def simulated_ise(loop: SampledLoop, reference: Array, *, integral: bool) -> flo
     """``sum(e^2) dt`` of the discrete closed loop driven by ``reference``.
 
     ``inf`` when the loop is unstable (spectral radius >= 1) or the error exceeds
-    ``DIVERGED``. Without an integral term the error integrator state of the loop is
-    dropped (it feeds nothing back and would sit at eigenvalue 1).
+    ``DIVERGED``. Without an integral term the error-integral state of the loop is
+    dropped: it feeds nothing back, so the simulation is one state smaller.
     """
     a, b, c = loop.a, loop.b_r, loop.c_y
     if not integral:

@@ -8,6 +8,7 @@ command that needs them, so ``dnnmrft --help`` stays instant. Every
 from __future__ import annotations
 
 import sys
+import warnings
 from typing import Annotated
 
 import typer
@@ -206,6 +207,9 @@ def inspect(
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dnnmrft`` script; returns the exit code."""
     args = sys.argv[1:] if argv is None else argv
+    # Floating-point warnings of numpy (overflow on an extreme input, say) are not
+    # messages for a user: results are checked for finiteness where it matters.
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
     try:
         app(args=args, prog_name="dnnmrft", standalone_mode=False)
     except DnnMrftError as err:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from typing import Any, TypeVar
 
@@ -20,6 +21,17 @@ from dnnmrft_cli.tuning.results import (
 from dnnmrft_cli.workspace import Workspace
 
 __all__ = ["run_inspect", "run_margins", "run_tune"]
+
+
+def _jsonable(value: Any) -> Any:  # noqa: ANN401 (any JSON value)
+    """``value`` with every non-finite float as ``None`` (JSON has no NaN or Infinity)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    return value
 
 
 def _note(message: str) -> None:
@@ -61,8 +73,10 @@ def _constraints(lateral: bool, gm: float | None, pm: float | None) -> Constrain
     if gm is not None and gm <= 1:
         msg = f"--gm must be greater than 1 (a gain margin of 1 is the stability limit), got {gm:g}"
         raise ConstraintError(msg)
-    low = floor if pm is None else max(floor, pm)
-    return Constraints((low, 90.0), gm)
+    if pm is not None and pm <= floor:
+        _note(f"--pm {pm:g} is below the loop's own phase-margin floor of {floor:g} deg: no effect")
+        pm = None
+    return Constraints((floor, 90.0), gm, min_phase_margin_deg=pm)
 
 
 def _levels(text: str | None) -> list[float] | None:
@@ -99,9 +113,10 @@ def run_tune(
     constraints = _constraints(inner_plant is not None, gm, pm)
     levels = _levels(tradeoff)
     result = tune_named_loop(name, plant, inner_plant, structure, constraints, levels)
+    result = _jsonable(result)
     saved = workspace.write_tuning(name, result) if save else None
     if as_json:
-        print(json.dumps(result, indent=2))
+        print(json.dumps(_jsonable(result), indent=2, allow_nan=False))
     else:
         print_tuning(result, saved)
 
@@ -118,6 +133,12 @@ def run_margins(
     as_json: bool,
 ) -> None:
     """``dnnmrft margins``."""
+    if not (math.isfinite(warn_gm) and warn_gm >= 1):
+        msg = f"--warn-gm must be a number >= 1, got {warn_gm:g}"
+        raise SpecError(msg)
+    if not (math.isfinite(warn_pm) and 0 <= warn_pm < 90):
+        msg = f"--warn-pm must be between 0 and 90 deg, got {warn_pm:g}"
+        raise SpecError(msg)
     name = canonical_loop(loop)
     workspace = Workspace.resolve(workspace_option)
     plant, inner_plant = _processes(name, process, inner, workspace)
@@ -141,7 +162,7 @@ def run_margins(
     )
     output: dict[str, Any] = check.result
     if as_json:
-        print(json.dumps(output, indent=2))
+        print(json.dumps(_jsonable(output), indent=2, allow_nan=False))
     else:
         print_margins(output)
     for warning in check.warnings:
@@ -160,7 +181,7 @@ def run_inspect(
 
     report = inspect_log(log, profile, **options)
     if as_json:
-        print(json.dumps(report.to_dict(details), indent=2))
+        print(json.dumps(_jsonable(report.to_dict(details)), indent=2, allow_nan=False))
     else:
         print_inspection(report)
     if not report.segments:

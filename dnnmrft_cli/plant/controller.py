@@ -39,6 +39,11 @@ class PidGains:
         if "kp" not in values:
             msg = f"{what}: kp is required"
             raise SpecError(msg)
+        negative = [k for k, v in values.items() if v < 0]
+        if negative:
+            shown = ", ".join(f"{k}={values[k]:g}" for k in negative)
+            msg = f"{what}: gains must be >= 0 (u = kp e + ki integral(e) - kd dy/dt), got {shown}"
+            raise SpecError(msg)
         return cls(values["kp"], values.get("ki", 0.0), values.get("kd", 0.0))
 
     def to_dict(self) -> dict[str, float]:

@@ -30,8 +30,9 @@ __all__ = ["SampledLoop", "sampled_loop"]
 class SampledLoop:
     """Closed loop in discrete time: ``X+ = A X + b_r r + b_d d``; ``y = c_y X``.
 
-    ``c_e X + r`` is the tracking error of the controlled output and ``c_u X + f_u r``
-    the command of the innermost controller. ``dt`` in seconds.
+    ``y`` is the controlled output (the tracking error is ``r - y``); ``dt`` in seconds.
+    Without an integral term the error-integral state does not feed back, and its
+    eigenvalue is 0, so :meth:`spectral_radius` is the loop's own.
     """
 
     dt: float
@@ -61,10 +62,8 @@ class SampledLoop:
 
 def _delayed(
     process: InnerProcess | LateralProcess, dt: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64], int]:
-    disc = zoh_discretise(process, dt)
-    a, b = disc.augmented(0)
-    return a, b, disc.order
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    return zoh_discretise(process, dt).augmented(0)
 
 
 def sampled_loop(
@@ -79,7 +78,7 @@ def sampled_loop(
     With ``inner`` and ``inner_gains`` the loop is the lateral cascade: ``process`` is the
     lateral process and its input is the output of the inner loop closed with its PD.
     """
-    a_o, b_o, n_o = _delayed(process, dt)
+    a_o, b_o = _delayed(process, dt)
     size_o = a_o.shape[0]
     if inner is None:
         size = size_o + 1
@@ -94,7 +93,7 @@ def sampled_loop(
         a += np.outer(np.pad(b_o, (0, 1)), u_x)
         b_r = np.pad(b_o, (0, 1)) * gains.kp
         a[z, 0] = -dt
-        a[z, z] = 1.0
+        a[z, z] = 1.0 if gains.ki != 0 else 0.0
         b_r[z] = dt
         b_d = np.pad(b_o, (0, 1))
         c_y = np.zeros(size)
@@ -103,7 +102,7 @@ def sampled_loop(
     if inner_gains is None:
         msg = "a cascade needs the inner loop's gains"
         raise ValueError(msg)
-    a_i, b_i, _ = _delayed(inner, dt)
+    a_i, b_i = _delayed(inner, dt)
     size_i = a_i.shape[0]
     size = size_i + size_o + 1
     oi, oo, z = 0, size_i, size_i + size_o
@@ -126,11 +125,10 @@ def sampled_loop(
     a += np.outer(b_in, u_x)
     b_r = b_in * inner_gains.kp * gains.kp
     a[z, oo] = -dt
-    a[z, z] = 1.0
+    a[z, z] = 1.0 if gains.ki != 0 else 0.0
     b_r[z] = dt
     b_d = np.zeros(size)
     b_d[oo:z] = b_o
     c_y = np.zeros(size)
     c_y[oo] = 1.0
-    del n_o
     return SampledLoop(dt, a, b_r, b_d, c_y)

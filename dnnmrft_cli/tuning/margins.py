@@ -96,11 +96,15 @@ def stability_margins(loop: GriddedLoop, gains: PidGains) -> StabilityMargins:
     )
     gain_at = np.abs(open_loop(w_pc))
     upper = gain_at < 1.0
-    if not stable and w_pc.size:
-        # Unstable: the most critical crossover tells by how much to lower the gain.
-        k = int(np.argmax(gain_at))
-        gain_margin, w_p = float(1.0 / gain_at[k]), float(w_pc[k])
+    if not stable:
+        # Unstable: the most critical crossover tells by how much to lower the gain;
+        # without a crossover above 0 dB on the grid the factor is unknown (nan).
         upper = np.zeros_like(upper)
+        if w_pc.size and gain_at.max() >= 1.0:
+            k = int(np.argmax(gain_at))
+            gain_margin, w_p = float(1.0 / gain_at[k]), float(w_pc[k])
+        else:
+            gain_margin, w_p = math.nan, math.nan
     elif upper.any():
         k = int(np.argmax(np.where(upper, gain_at, -np.inf)))
         gain_margin, w_p = float(1.0 / gain_at[k]), float(w_pc[k])

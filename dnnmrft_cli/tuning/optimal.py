@@ -42,8 +42,9 @@ Structure = Literal["pd", "pid"]
 Array = NDArray[np.float64]
 
 #: Test-phase parameter range searched. The reference code's is [-0.9, -0.1]; the lateral
-#: PID's ISE optimum lies beyond -0.9 on the seed's QDrone, so the search goes further.
-BETA_RANGE = (-0.99, -0.1)
+#: PID's ISE optimum lies beyond -0.9 on the seed's QDrone, and slow lateral processes
+#: have theirs at beta > 0 (phase-lead rules), so the search covers both.
+BETA_RANGE = (-0.99, 0.9)
 #: ``c2 = T_i / (2 pi / Omega_0)`` range searched for a PID, in periods of the test.
 C2_RANGE = (0.05, 50.0)
 #: Largest gain margin the gain-margin form searches.
@@ -54,15 +55,18 @@ GM_CEILING = 20.0
 class Constraints:
     """Margin constraints of one loop.
 
-    ``phase_margin_deg`` bounds the phase margin (the inner loop's default is
-    ``(20, 90)``, the reference code's); ``min_gain_margin`` is the robust tuning's
-    ``gamma_m`` lower bound (``None``: unconstrained). ``beta_range`` is the box of the
-    rule's test-phase parameter.
+    ``phase_margin_deg`` is the loop's phase-margin box (the inner loop's is ``(20, 90)``,
+    the reference code's), part of the problem itself. The robust-tuning constraints
+    are ``min_gain_margin`` (the ``gamma_m`` lower bound) and ``min_phase_margin_deg``
+    (raises the box's lower end); ``None`` leaves them off, and the ISE increase is
+    measured against the optimum without them. ``beta_range`` is the box of the rule's
+    test-phase parameter.
     """
 
     phase_margin_deg: tuple[float, float] = (0.5, 90.0)
     min_gain_margin: float | None = None
     beta_range: tuple[float, float] = BETA_RANGE
+    min_phase_margin_deg: float | None = None
 
     def __post_init__(self) -> None:
         lo, hi = self.phase_margin_deg
@@ -77,16 +81,40 @@ class Constraints:
         if gm is not None and not 1.0 < gm < GM_CEILING:
             msg = f"minimum gain margin must be in (1, {GM_CEILING:g}), got {gm:g}"
             raise ConstraintError(msg)
+        pm = self.min_phase_margin_deg
+        if pm is not None and not 0 < pm < hi:
+            msg = f"minimum phase margin must be in (0, {hi:g}) deg, got {pm:g}"
+            raise ConstraintError(msg)
 
     @property
     def is_default(self) -> bool:
         """True when only the phase-margin box applies."""
-        return self.min_gain_margin is None
+        return self.min_gain_margin is None and self.min_phase_margin_deg is None
+
+    @property
+    def box(self) -> tuple[float, float]:
+        """The phase-margin interval searched: the box, raised by ``min_phase_margin_deg``."""
+        lo, hi = self.phase_margin_deg
+        return (max(lo, self.min_phase_margin_deg or lo), hi)
+
+    @property
+    def baseline(self) -> Constraints:
+        """The same problem without the robust-tuning constraints."""
+        return replace(self, min_gain_margin=None, min_phase_margin_deg=None)
+
+    def met_by(self, margins: StabilityMargins) -> bool:
+        """Whether ``margins`` satisfy every constraint (to 0.1 % / 0.05 deg)."""
+        lo, hi = self.box
+        if not lo - 0.05 <= margins.phase_margin_deg <= hi + 0.05:
+            return False
+        gm = self.min_gain_margin
+        return gm is None or margins.gain_margin >= gm * (1 - 1e-3)
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready."""
         return {
             "min_gain_margin": self.min_gain_margin,
+            "min_phase_margin_deg": self.min_phase_margin_deg,
             "phase_margin_deg": list(self.phase_margin_deg),
             "beta_range": list(self.beta_range),
         }
@@ -146,7 +174,7 @@ class _Problem:
         if self.gm_form:
             margin = (float(self.constraints.min_gain_margin or 1.0), GM_CEILING)
         else:
-            lo, hi = self.constraints.phase_margin_deg
+            lo, hi = self.constraints.box
             margin = (math.radians(lo), math.radians(hi))
         out = [self.constraints.beta_range, margin]
         if self.structure == "pid":
@@ -211,7 +239,7 @@ class _Problem:
             return np.where(ok & np.isfinite(value), value, np.inf)
         open_loop = self.loop.loop_response(kp, ki, kd)
         gm, pm = grid_margins(self.loop, open_loop, ki)
-        lo, hi = self.constraints.phase_margin_deg
+        lo, hi = self.constraints.box
         violation = np.maximum(lo - pm, 0.0) / 10.0 + np.maximum(pm - hi, 0.0) / 10.0
         if self.constraints.min_gain_margin is not None:
             violation += np.maximum(self.constraints.min_gain_margin - gm, 0.0)
@@ -299,26 +327,20 @@ def _result(problem: _Problem, params: Array, ise_unconstrained: float | None) -
     )
 
 
-def _in_box(margins: StabilityMargins, constraints: Constraints) -> bool:
-    lo, hi = constraints.phase_margin_deg
-    return lo - 0.05 <= margins.phase_margin_deg <= hi + 0.05
-
-
-def _unconstrained(
+def _pm_form(
     loop: GriddedLoop, structure: Structure, reference: Reference, constraints: Constraints
 ) -> LoopTuning:
-    """Optimum within the phase-margin box only.
+    """Optimum over the phase-margin box (``constraints`` without a gain margin).
 
     First with the box on the rule's nominal margin alone (exact when the loop crosses
     0 dB once); if the result's true phase margin leaves the box, again with the
     penalty on the loop's true margins.
     """
-    box = replace(constraints, min_gain_margin=None)
-    fast = _Problem(loop, structure, reference, box, check_margins=False)
+    fast = _Problem(loop, structure, reference, constraints, check_margins=False)
     result = _result(fast, _optimise(fast), None)
-    if _in_box(result.margins, box):
+    if constraints.met_by(result.margins):
         return result
-    checked = _Problem(loop, structure, reference, box, check_margins=True)
+    checked = _Problem(loop, structure, reference, constraints, check_margins=True)
     return _result(checked, _optimise(checked), None)
 
 
@@ -332,27 +354,37 @@ def tune_loop(
     """ISE-optimal PD or PID for ``process`` and a unit step or ramp reference.
 
     ``constraints`` default to the unconstrained problem with the phase margin in
-    (0.5, 90) deg. With a gain-margin constraint the unconstrained optimum is computed too,
-    so that the ISE increase is reported. Raises :class:`ConstraintError` when nothing
-    meets the constraints.
+    (0.5, 90) deg. With robust-tuning constraints (``min_gain_margin``,
+    ``min_phase_margin_deg``) the optimum without them is computed too, so that the ISE
+    increase is reported. Raises :class:`ConstraintError` when nothing meets them.
     """
     constraints = constraints or Constraints()
     loop = loop or GriddedLoop(process)
     if reference == "ramp" and structure == "pd" and process.integrators < 2:
         msg = "a PD on this loop has a steady-state error to a ramp: use a PID (pd-pid)"
         raise ConstraintError(msg)
-    unconstrained = _unconstrained(loop, structure, reference, constraints)
+    unconstrained = _pm_form(loop, structure, reference, constraints.baseline)
     if constraints.is_default:
         return unconstrained
-    gm = constraints.min_gain_margin
-    if gm is not None and unconstrained.margins.gain_margin >= gm:
+    if constraints.met_by(unconstrained.margins):
         return replace(unconstrained, constraints=constraints)
-    problem = _Problem(loop, structure, reference, constraints)
-    params = _optimise(problem)
-    tuned = _result(problem, params, unconstrained.ise)
-    if gm is not None and tuned.margins.gain_margin < gm * (1 - 1e-3):
-        msg = (
-            f"no {structure.upper()} reaches a gain margin of {gm:g} with the phase margin in range"
-        )
+    if constraints.min_gain_margin is None:
+        tuned = _pm_form(loop, structure, reference, constraints)
+    else:
+        problem = _Problem(loop, structure, reference, constraints)
+        tuned = _result(problem, _optimise(problem), None)
+    if not constraints.met_by(tuned.margins):
+        msg = f"no {structure.upper()} meets {_describe(constraints)}"
         raise ConstraintError(msg)
-    return tuned
+    # The constrained set lies inside the unconstrained one: a better constrained
+    # optimum means the baseline search stopped short, and it is the baseline.
+    return replace(tuned, ise_unconstrained=min(unconstrained.ise, tuned.ise))
+
+
+def _describe(constraints: Constraints) -> str:
+    parts = []
+    if constraints.min_gain_margin is not None:
+        parts.append(f"a gain margin of {constraints.min_gain_margin:g}")
+    lo, hi = constraints.box
+    parts.append(f"a phase margin in [{lo:g}, {hi:g}] deg")
+    return " and ".join(parts)

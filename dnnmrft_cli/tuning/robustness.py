@@ -6,7 +6,7 @@ and its ISE increase over the unconstrained optimum. The report draws it later.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,7 +51,7 @@ def robustness_curve(
     constraints: Constraints | None = None,
 ) -> RobustnessCurve:
     """Tune once per minimum gain margin (the grid of the process is shared)."""
-    base = constraints or Constraints()
+    base = replace(constraints or Constraints(), min_gain_margin=None)
     loop = GriddedLoop(process)
     unconstrained = tune_loop(process, structure, reference, base, loop)
     levels = np.asarray(min_gain_margins, dtype=float)
@@ -60,15 +60,17 @@ def robustness_curve(
             process,
             structure,
             reference,
-            Constraints(base.phase_margin_deg, float(level), base.beta_range),
+            replace(base, min_gain_margin=float(level)),
             loop,
         )
         for level in levels
     ]
+    # Every constrained optimum is also a candidate for the unconstrained one.
+    best = min([unconstrained.ise, *(r.ise for r in results)])
     return RobustnessCurve(
         min_gain_margin=levels,
         gain_margin=np.array([r.margins.gain_margin for r in results]),
         phase_margin_deg=np.array([r.margins.phase_margin_deg for r in results]),
-        ise_increase_pct=np.array([100.0 * (r.ise / unconstrained.ise - 1.0) for r in results]),
+        ise_increase_pct=np.array([100.0 * (r.ise / best - 1.0) for r in results]),
         unconstrained=unconstrained,
     )

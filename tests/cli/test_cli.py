@@ -164,6 +164,9 @@ def test_margins_flight_two(tmp_path):
         ["tune", "--process", QDRONE_ROLL],
         ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--gm", "abc"],
         ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", "0.5"],
+        ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=-1,kd=0.01"],
+        ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=1", "--warn-gm", "nan"],
+        ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=1", "--warn-pm", "-5"],
         ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=30,kd=0.1"],
         ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kd=0.1"],
         [
@@ -185,6 +188,25 @@ def test_bad_input_is_one_line_and_exit_2(args, tmp_path):
     errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1, result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_non_finite_results_are_null_in_json_and_saved(tmp_path):
+    """No delay: no phase crossover, an infinite gain margin; JSON says null, not Infinity."""
+    process = "K=68,T_prop=0.064,T1=0.2494,tau=0"
+    result = run("tune", "--loop", "roll", "--process", process, "--tradeoff", "1.5", "--json",
+                 "--workspace", str(tmp_path))  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "Infinity" not in result.stdout
+    assert "NaN" not in result.stdout
+    data = json.loads(result.stdout)
+    assert data["margins"]["gain_margin"] is None
+    assert json.loads((tmp_path / "tuning" / "roll.json").read_text()) == data
+
+
+def test_numpy_warnings_do_not_reach_the_user():
+    result = run("margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=0,kd=0")
+    assert "Warning" not in result.stderr
+    assert result.stderr.count("error:") <= 1
 
 
 def test_failed_write_keeps_the_previous_result(tmp_path):

@@ -76,6 +76,7 @@ def test_unstable_and_divergent_loops_cost_infinity(qdrone_roll, qdrone_y):
 def test_nyquist_stability_agrees_with_discrete_eigenvalues(qdrone_roll):
     """The argument-principle test against the spectral radius of the sampled loop."""
     loop = GriddedLoop(qdrone_roll)
+    verdicts = []
     for kp in np.geomspace(0.3, 60, 25):
         gains = PidGains(float(kp), 0.0, 0.17)
         stable = bool(
@@ -84,5 +85,7 @@ def test_nyquist_stability_agrees_with_discrete_eigenvalues(qdrone_roll):
             )[0]
         )
         radius = sampled_loop(qdrone_roll, gains, 1e-4).spectral_radius()
-        if abs(radius - 1) > 1e-6:
-            assert stable == (radius < 1), kp
+        verdicts.append(stable)
+        assert stable == (radius < 1), kp
+    assert any(verdicts)
+    assert not all(verdicts)

@@ -114,9 +114,25 @@ def test_contradictory_constraints(bad):
         Constraints(**bad)
 
 
-def test_unreachable_constraints(qdrone_roll):
+@pytest.mark.parametrize(
+    "constraints",
+    [
+        Constraints((0.5, 10.0), min_gain_margin=19.0),  # a small PM forbids a large GM
+        Constraints((20.0, 90.0), min_gain_margin=19.0, min_phase_margin_deg=88.0),
+    ],
+)
+def test_unreachable_constraints(qdrone_roll, constraints):
     with pytest.raises(ConstraintError):
-        tune_loop(qdrone_roll, "pd", "step", Constraints((85.0, 90.0), min_gain_margin=19.0))
+        tune_loop(qdrone_roll, "pd", "step", constraints)
+
+
+def test_phase_margin_constraint_reports_its_cost(qdrone_roll, qdrone_y, set_one):
+    """--pm is a robust-tuning constraint: its ISE increase is measured, not hidden."""
+    cascade = LateralCascade(qdrone_roll, set_one.inner.gains, qdrone_y)
+    tuned = tune_loop(cascade, "pd", "step", Constraints(min_phase_margin_deg=40.0))
+    assert tuned.margins.phase_margin_deg >= 40.0 - 0.05
+    assert tuned.ise_unconstrained == pytest.approx(set_one.outer.ise, rel=1e-3)
+    assert tuned.ise_increase_pct > 10
 
 
 def test_ramp_needs_an_integral_term(qdrone_roll, qdrone_y, set_one):

@@ -22,3 +22,9 @@ def test_pid_trade_off_is_steep_and_pd_flat(qdrone_roll, qdrone_y):
     )
     assert pd.ise_increase_pct[-1] < pid.ise_increase_pct[-1] / 5
     assert set(pid.to_dict()) >= {"min_gain_margin", "ise_increase_pct"}
+    # A gain-margin constraint given with the curve does not move its baseline.
+    from dnnmrft_cli.tuning.optimal import Constraints
+
+    again = robustness_curve(cascade, "pid", "ramp", levels, Constraints(min_gain_margin=2.5))
+    np.testing.assert_allclose(again.ise_increase_pct, pid.ise_increase_pct, atol=0.5)
+    assert np.all(again.ise_increase_pct >= 0)
