@@ -31,7 +31,8 @@ reference); likewise its amplitude, with three times its fit uncertainty. Going 
 from the last cycle, the steady run ends at the first two consecutive cycles that
 disagree; one disagreeing cycle inside the run (noise, a gap) does not end it. Cycles
 with a hole in the samples are not measured and are skipped: a command gap longer than
-half the shorter relay state (it may hide a whole state, so the cycle may be two), or
+``HIDDEN_STATE`` (3/4) of the shorter relay state (it may hide a whole state, so the
+cycle may be two), or
 an output gap longer than a quarter period. The *spread* of a quantity is its
 cycle-to-cycle standard deviation over its mean over the steady cycles, measurement
 noise included (a 120 Hz log of a 0.1 s cycle alone gives a period spread of about 3 %).
@@ -131,6 +132,8 @@ ASYMMETRY_TOLERANCE = 0.10
 FLAT_TOP_CURVATURE = 0.3
 #: Half width of the local fits, as a fraction of the cycle period.
 FIT_HALF_WIDTH = 0.1
+#: A command gap this fraction of the shorter relay state long may hide a whole state.
+HIDDEN_STATE = 0.75
 #: Fewest samples in a local fit.
 FIT_MIN_SAMPLES = 5
 #: A relay state whose switch lies closer to its extreme than this fraction of the
@@ -427,7 +430,7 @@ def _timing(switches: Switches, t_command: Array | None) -> _Timing:
         for i in range(n):
             lo = int(np.searchsorted(t_command, switches.t_before[first[i]], "left"))
             hi = int(np.searchsorted(t_command, switches.t_after[nxt[i]], "right"))
-            if hi - lo >= 2 and float(np.max(dt[lo : hi - 1])) > 0.5 * shorter:
+            if hi - lo >= 2 and float(np.max(dt[lo : hi - 1])) > HIDDEN_STATE * shorter:
                 valid[i] = False
     return _Timing(
         rise_idx, fall_idx, starts, periods, 0.5 * (width[first] + width[nxt]), time_plus, valid

@@ -9,8 +9,8 @@ continuous), sinusoids and noise give none.
 Detection works on the logged samples as they are (any rate, uneven, with gaps):
 
 1. *Jumps.* A jump is a change of the command between two consecutive samples that is
-   ``JUMP_RATIO`` (4) times larger than each of the two changes on either side of it
-   (the command is flat around a relay switch), or the same over two consecutive
+   ``JUMP_RATIO`` (4) times larger than the changes just before and just after it (the
+   command is flat around a relay switch), or the same over two consecutive
    changes of one sign (a sample logged halfway through the switch: preferred when that
    middle sample lies off both levels).
 2. *Chains.* Consecutive jumps join a chain while they alternate in sign, their sizes
@@ -222,17 +222,17 @@ def _jumps(u: Array) -> list[_Jump]:
     if n == 0:
         return []
     floor = 1e-12 * max(1.0, float(np.max(np.abs(u))))
-    pad = np.concatenate([np.zeros(2), s, np.zeros(3)])  # s[k] is pad[k + 2]
-    # One step k: neighbours k-2, k-1, k+1, k+2.
-    near1 = np.maximum.reduce([pad[0:n], pad[1 : n + 1], pad[3 : n + 3], pad[4 : n + 4]])
-    one = (s > JUMP_RATIO * near1) & (s > floor)
-    # Two steps k, k+1 of one sign: neighbours k-2, k-1, k+2, k+3.
+    pad = np.concatenate([[0.0], s, [0.0, 0.0]])  # s[k] is pad[k + 1]
+    # One step k: neighbours k-1 and k+1 (a plateau of two samples has its jumps at
+    # k-2 and k+2, so it stays visible).
+    one = (s > JUMP_RATIO * np.maximum(pad[0:n], pad[2 : n + 2])) & (s > floor)
+    # Two steps k, k+1 of one sign: neighbours k-1 and k+2.
     two = np.zeros(n, dtype=bool)
     size2 = np.zeros(n)
     if n >= 2:
         same = np.sign(du[:-1]) * np.sign(du[1:]) > 0
         size2[:-1] = np.abs(du[:-1] + du[1:])
-        near2 = np.maximum.reduce([pad[0 : n - 1], pad[1:n], pad[4 : n + 3], pad[5 : n + 4]])
+        near2 = np.maximum(pad[0 : n - 1], pad[3 : n + 2])
         two[:-1] = same & (size2[:-1] > JUMP_RATIO * near2) & (size2[:-1] > floor)
     # A two-step jump wins when its middle sample is off both levels (a one-step jump
     # would leave it on a plateau), or when neither step stands out on its own.

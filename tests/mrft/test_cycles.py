@@ -85,12 +85,25 @@ def as_logged(
 
 
 def steady_truth(response: MrftResponse, segment: MrftSegment, index: int) -> tuple[float, float]:
-    """``limit_cycle`` of the clean run from the segment's first steady rising edge on."""
-    rising = np.flatnonzero(segment.switches.rising)
-    # The true edge lies after the last sample before it.
-    settle = segment.switches.t_before[rising[segment.cycles.steady_from]]
-    cycle = response.limit_cycle(settle_s=float(settle))
-    return float(np.asarray(cycle.period_s)[index]), float(np.asarray(cycle.amplitude)[index])
+    """Period and amplitude of the clean run over the cycles the segment measured.
+
+    The period is ``limit_cycle`` from the segment's first steady rising edge on (the
+    true edge lies after the last sample before it); the amplitude is
+    ``limit_cycle``'s (the mean half peak-to-peak between rising edges of ``u``) over
+    exactly the cycles the segment measured: a cycle with a hole in the log is not
+    measured, and on loops whose cycle wanders (some biased ones do, by up to 15 %)
+    leaving it out of one side only would compare different things.
+    """
+    switches, cycles = segment.switches, segment.cycles
+    rising = np.flatnonzero(switches.rising)
+    settle = float(switches.t_before[rising[cycles.steady_from]])
+    period = float(np.asarray(response.limit_cycle(settle_s=settle).period_s)[index])
+    u, y = response.u[index], response.y[index]
+    edges = np.flatnonzero(u[1:] > u[:-1]) + 1
+    used = np.flatnonzero(cycles.valid & (np.arange(cycles.n_cycles) >= cycles.steady_from))
+    first = np.searchsorted(response.t[edges], switches.t_before[rising[used]], "right")
+    halves = [np.ptp(y[edges[k] : edges[k + 1]]) / 2 for k in first]
+    return period, float(np.mean(halves))
 
 
 @settings(
@@ -105,7 +118,7 @@ def steady_truth(response: MrftResponse, segment: MrftSegment, index: int) -> tu
     jitter=st.floats(0.0, 0.2),
     drop=st.floats(0.0, 0.05),
     gap=st.integers(1, 4),
-    noise=st.floats(0.0, 0.03),
+    noise=st.floats(0.0, 0.05),
     seed=st.integers(0, 2**32 - 1),
 )
 def test_period_and_amplitude_within_one_percent_of_the_simulation(
@@ -141,6 +154,10 @@ def test_clean_one_kilohertz_log_reproduces_limit_cycle_exactly() -> None:
     for i in range(len(PROCESSES)):
         segment = find_segments(response.t, response.u[i], response.y[i])[0]
         period, amplitude = steady_truth(response, segment, i)
+        # Every steady cycle was measured: the truth is limit_cycle's, plainly.
+        rising = np.flatnonzero(segment.switches.rising)
+        settle = float(segment.switches.t_before[rising[segment.cycles.steady_from]])
+        assert amplitude == np.asarray(response.limit_cycle(settle_s=settle).amplitude)[i]
         assert segment.period_s == pytest.approx(period, rel=1e-3)
         assert segment.amplitude == pytest.approx(amplitude, rel=2e-3)
         assert not segment.quality.too_few_cycles
