@@ -32,16 +32,18 @@ from the last cycle, the steady run ends at the first two consecutive cycles tha
 disagree; one disagreeing cycle inside the run (noise, a gap) does not end it. Cycles
 with a hole in the samples are not measured and are skipped: a command gap longer than
 ``HIDDEN_STATE`` (3/4) of the shorter relay state (it may hide a whole state, so the
-cycle may be two), or
-an output gap longer than a quarter period. The *spread* of a quantity is its
+cycle may be two), or an output gap longer than a quarter period. The *spread* of a quantity is its
 cycle-to-cycle standard deviation over its mean over the steady cycles, measurement
 noise included (a 120 Hz log of a 0.1 s cycle alone gives a period spread of about 3 %).
 
 Segment values, over the steady cycles:
 
 * ``period``: the common slope of two weighted least-squares lines through the rising
-  and the falling edge times against their cycle number (weights ``1 / width^2``, so an
-  edge inside a gap counts little, and the error falls as ``N^-1.5``);
+  and the falling edge times against their cycle number (each cycle counting
+  ``round(period / median period)``, so one whose middle switches fell in a gap counts
+  two; weights ``1 / width^2``, so an edge inside a gap counts little; the error falls
+  as ``N^-1.5``). At 120 Hz the edges on the lines are within 0.3 ms (standard
+  deviation) of the true switches where each sample interval alone leaves 2.4 ms;
 * ``amplitude_mean``: the mean of the cycle amplitudes;
 * ``beta``: implied by the switching points. The law (Eq. mrft_algorithm) leaves ``+h``
   when ``e = r - y`` falls to ``-beta e_max`` and leaves ``-h`` when it rises to
@@ -85,12 +87,15 @@ Quality flags and their thresholds:
   (the relay spends ``(h - bias) / 2h`` of each cycle at ``+h``): the flag reports it.
 
 Accuracy (property tests in ``tests/mrft/test_cycles.py``): on simulated SOIPTD MRFT
-loops logged at 120 Hz to 1 kHz with timing jitter up to 20 % of the sample interval, up
-to 5 % of the samples dropped (single or in gaps of up to 4), relay bias within ``+-0.5
-h`` and output noise up to 3 % of the amplitude, period and amplitude stay within 1 %
-of the clean 1 kHz simulation's over the same cycles, for cycles of 0.09 to 1.8 s (at
-least 10 samples per cycle) and 8 or more steady cycles. The worst errors seen over 900
-random cases were 0.47 % (period) and 0.48 % (amplitude).
+loops (cycles of 0.096 to 1.8 s) logged at 120 Hz to 1 kHz with timing jitter up to 20 %
+of the sample interval, up to 5 % of the samples dropped (single or in gaps of up to 4),
+relay bias within ``+-0.5 h`` and output noise up to 5 % of the amplitude, period and
+amplitude stay within 1 % of the clean 1 kHz simulation's over the same cycles (20 s of
+MRFT: 8 to 200 steady cycles). Worst errors over 1500 random cases: 0.47 % (period) and
+0.62 % (amplitude). The limit is the output noise: at 10 % of the amplitude the amplitude
+comes out up to 2.3 % high (the fitted extremes lean towards the noise) while the period
+stays within 0.6 %. Fewer than about 10 samples per cycle (a 0.1 s cycle logged below
+100 Hz) was not tested.
 """
 
 from __future__ import annotations
@@ -449,6 +454,13 @@ class _Output:
     state_peaks: list[_Fit | None]  # highest output in the -h state
     state_troughs: list[_Fit | None]  # lowest output in the +h state
 
+    @classmethod
+    def empty(cls, n: int) -> _Output:
+        nan = np.full(n, np.nan)
+        return cls(
+            nan.copy(), nan.copy(), nan.copy(), [None] * n, [None] * n, [None] * n, [None] * n
+        )
+
 
 def _max_gap(t: Array, lo: float, hi: float) -> float:
     """Longest stretch of ``[lo, hi]`` without a sample of ``t`` [s]."""
@@ -466,10 +478,7 @@ def _cycle_mean(t: Array, y: Array, lo: float, hi: float) -> float:
 
 def _measure_output(switches: Switches, timing: _Timing, t: Array, y: Array) -> _Output:
     n = timing.starts.size
-    out = _Output(
-        np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan), [None] * n, [None] * n,
-        [None] * n, [None] * n,
-    )  # fmt: skip
+    out = _Output.empty(n)
     for i in range(n):
         lo, period = float(timing.starts[i]), float(timing.periods[i])
         hi = lo + period
@@ -535,32 +544,32 @@ def _steady_from(timing: _Timing, output: _Output | None) -> int:
 
 
 def _fit_edges(
-    switches: Switches, timing: _Timing, steady: int, guess: float
+    switches: Switches, timing: _Timing, steady: int, typical: float
 ) -> tuple[float, Array]:
     """Period and edge times over the steady cycles from two parallel lines.
 
-    Rising and falling edges are each ``offset + period k``, ``k`` the cycle number
-    counted from the times (so a cycle that could not be measured keeps the count).
-    Edge times are moved onto the lines, but kept inside their sample intervals.
+    Rising and falling edges are each ``offset + period k``, ``k`` the cycle number:
+    each cycle counts ``round(period / typical)`` (a cycle whose middle switches were
+    lost in a gap counts two). Edge times are moved onto the lines, but kept inside
+    their sample intervals.
     """
     times, width = switches.time, switches.width
     edges = times.copy()
-    span = np.arange(timing.rise_idx[steady], timing.rise_idx[-1] + 1)
-    if span.size < 3:
+    rise = timing.rise_idx[steady:]
+    if rise.size < 2:
         return float(timing.periods[steady]), edges
+    counts = np.maximum(np.round(timing.periods[steady:] / typical), 1.0)
+    number = np.concatenate([[0.0], np.cumsum(counts)])  # of each rising edge in ``rise``
+    span = np.arange(rise[0], rise[-1] + 1)
     falling = ~switches.rising[span]
+    k = np.empty(span.size)
+    k[~falling] = number
+    k[falling] = number[:-1]  # the falling edge inside each cycle
+    basis = np.column_stack([k, (~falling).astype(float), falling.astype(float)])
     root = 1.0 / np.maximum(width[span], 1e-9)
-    period = guess
-    for _ in range(4):
-        k = np.round((times[span] - times[span[0]]) / period - 0.5 * falling)
-        basis = np.column_stack([k, (~falling).astype(float), falling.astype(float)])
-        coef, *_ = np.linalg.lstsq(basis * root[:, None], times[span] * root, rcond=None)
-        converged = abs(float(coef[0]) - period) < 1e-9 * period
-        period = float(coef[0])
-        if converged:
-            break
+    coef, *_ = np.linalg.lstsq(basis * root[:, None], times[span] * root, rcond=None)
     edges[span] = np.clip(basis @ coef, switches.t_before[span], switches.t_after[span])
-    return period, edges
+    return float(coef[0]), edges
 
 
 # --- summaries ------------------------------------------------------------------------
@@ -793,8 +802,8 @@ def analyse_cycles(
     edges = switches.time.copy()
     summary = _Summary(np.full(n_cycles, np.nan))
     if n_steady:
-        period, edges = _fit_edges(switches, timing, steady, float(np.mean(periods[sel])))
         typical = float(np.median(periods[sel]))
+        period, edges = _fit_edges(switches, timing, steady, typical)
         scatter = 1.4826 * float(np.median(np.abs(periods[sel] - typical))) / typical
         noise = float(np.median(timing.period_err[sel])) / typical
         plus = timing.time_plus[sel]

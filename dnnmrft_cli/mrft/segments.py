@@ -623,6 +623,10 @@ def _segment(
         )
         if _follows_output(flipped, INVERTED_BETA):
             cycles, inverted = flipped, True
+    if yy is not None and cycles.n_steady == 0:
+        # The output does not cover the segment's cycles: timing from the command only.
+        yy = None
+        cycles = analyse_cycles(switches, h, bias, None, None, None, command_limits, t_command)
     if not _is_mrft(cycles, yy is not None):
         return None
     return MrftSegment(

@@ -131,8 +131,9 @@ def test_period_and_amplitude_within_one_percent_of_the_simulation(
     noise: float,
     seed: int,
 ) -> None:
-    # Measured over 2100 random cases of this domain: worst 0.48 % (period), 0.62 %
-    # (amplitude).
+    # Measured over 1500 random cases (these and two more processes, nine biases) and
+    # 2000 examples of this test: worst 0.47 % (period), 0.62 % (amplitude). With output
+    # noise up to 10 % of the amplitude: 0.60 % and 2.3 % (outside this domain).
     response = simulations()[bias]
     rng = np.random.default_rng(seed)
     t, u, y = as_logged(

@@ -328,3 +328,15 @@ def test_output_logged_with_the_opposite_sign() -> None:
     assert inverted.amplitude == pytest.approx(plain.amplitude, rel=1e-12)
     assert inverted.setpoint == 0.0
     assert inverted.to_dict()["output_inverted"] is True
+
+
+def test_output_that_misses_the_cycles_leaves_the_timing() -> None:
+    t, y, u = mrft_run()
+    # The output logged at 5 Hz: no cycle of 0.29 s can be measured on it.
+    (sparse,) = find_segments(t, u, y[::200], t_y=t[::200])
+    # The output logged only after the MRFT.
+    (late,) = find_segments(t, u, y, t_y=t + 20.0)
+    for segment in (sparse, late):
+        assert segment.period_s == pytest.approx(0.292, rel=0.01)
+        assert np.isnan(segment.amplitude)
+        assert np.isnan(segment.beta)
