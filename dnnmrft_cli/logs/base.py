@@ -10,6 +10,8 @@ out whole arrays (ULog, DataFlash) may override :meth:`LogReader.extract_sources
 
 from __future__ import annotations
 
+import contextlib
+import io
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +23,21 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import DnnMrftError
 
-__all__ = ["Channel", "LogError", "LogReader", "Source", "TopicInfo"]
+__all__ = ["Channel", "LogError", "LogReader", "Source", "TopicInfo", "error_text", "silenced"]
+
+
+@contextlib.contextmanager
+def silenced() -> Iterator[None]:
+    """Swallow what a parsing library prints to stdout or stderr while it reads a log."""
+    sink = io.StringIO()
+    with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+        yield
+
+
+def error_text(err: BaseException) -> str:
+    """A library's exception as ``Type: message`` on one line (for :class:`LogError`)."""
+    text = " ".join(str(err).split())
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
 class LogError(DnnMrftError):

@@ -26,8 +26,6 @@ described. A file with no complete data record is a :class:`LogError`.
 
 from __future__ import annotations
 
-import contextlib
-import io
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +34,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo
+from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo, error_text, silenced
 from dnnmrft_cli.logs.fields import get_field, source_value
 
 __all__ = ["DATAFLASH_MAGIC", "PID_OUTPUT", "DataflashReader"]
@@ -76,19 +74,6 @@ _DTYPES: dict[str, Any] = {
 _CHUNK = 1 << 16
 
 Series = tuple[NDArray[np.int64], NDArray[np.float64]]
-
-
-@contextlib.contextmanager
-def _silenced() -> Iterator[None]:
-    """Swallow what pymavlink prints (``bad header ...``, ``unknown msg type ...``)."""
-    sink = io.StringIO()
-    with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
-        yield
-
-
-def _one_line(err: BaseException) -> str:
-    text = " ".join(str(err).split())
-    return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
 def _index(path: Path) -> Any:
@@ -176,7 +161,7 @@ class DataflashReader(LogReader):
             msg = f"{self.path} is empty"
             raise LogError(msg)
         try:
-            with _silenced():
+            with silenced():
                 reader = _index(self.path)
                 try:
                     buffer = bytes(reader.data_map)
@@ -186,7 +171,7 @@ class DataflashReader(LogReader):
         except LogError:
             raise
         except Exception as err:  # pymavlink raises anything on corrupt input
-            msg = f"{self.path}: not a readable DataFlash log ({_one_line(err)})"
+            msg = f"{self.path}: not a readable DataFlash log ({error_text(err)})"
             raise LogError(msg) from err
         self._buffer = buffer
         topics: dict[str, _Topic] = {}

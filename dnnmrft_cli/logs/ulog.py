@@ -17,8 +17,6 @@ nested dict per message (``row["q"][0]``, ``row["previous"]["x"]``) in time orde
 
 from __future__ import annotations
 
-import contextlib
-import io
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -28,7 +26,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo
+from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo, error_text, silenced
 from dnnmrft_cli.logs.fields import get_field, source_value
 
 __all__ = ["ULOG_MAGIC", "UlogReader", "quaternion_angles"]
@@ -39,19 +37,6 @@ VECTOR_TRANSFORMS = ("quaternion_roll", "quaternion_pitch", "quaternion_yaw")
 _KEY = re.compile(r"\[(\d+)\]|\.?([^.\[\]]+)")
 
 Series = tuple[NDArray[np.int64], NDArray[np.float64]]
-
-
-@contextlib.contextmanager
-def _silenced() -> Iterator[None]:
-    """Swallow what the parsing library prints (``File corruption detected ...``)."""
-    sink = io.StringIO()
-    with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
-        yield
-
-
-def _one_line(err: BaseException) -> str:
-    text = " ".join(str(err).split())
-    return f"{type(err).__name__}: {text}" if text else type(err).__name__
 
 
 def quaternion_angles(
@@ -144,10 +129,10 @@ class UlogReader(LogReader):
             msg = "reading ULog files needs pyulog (pip install pyulog)"
             raise LogError(msg) from err
         try:
-            with _silenced():
+            with silenced():
                 ulog = pyulog.ULog(str(self.path))
         except Exception as err:  # pyulog raises anything on corrupt input
-            msg = f"{self.path}: not a readable ULog file ({_one_line(err)})"
+            msg = f"{self.path}: not a readable ULog file ({error_text(err)})"
             raise LogError(msg) from err
         topics: dict[str, _Topic] = {}
         for data in ulog.data_list:
