@@ -154,6 +154,22 @@ class LogReader:
         del topic, path
         return None
 
+    def source_series(self, source: Source) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """One source read message by message (the fallback of array fast paths)."""
+        from dnnmrft_cli.logs.fields import get_field, source_value
+
+        times: list[int] = []
+        values: list[float] = []
+        for _, t_ns, row in self.messages({source.topic}):
+            try:
+                values.append(source_value(row, source))
+            except (TypeError, ValueError) as err:
+                raw = get_field(row, source.field)
+                msg = f"{source.label}: value {raw!r} is not a number"
+                raise LogError(msg) from err
+            times.append(t_ns)
+        return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=np.float64)
+
     def extract_sources(
         self, sources: dict[str, Source]
     ) -> dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] | None:

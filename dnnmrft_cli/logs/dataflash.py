@@ -35,7 +35,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo, error_text, silenced
-from dnnmrft_cli.logs.fields import get_field, source_value
 
 __all__ = ["DATAFLASH_MAGIC", "PID_OUTPUT", "DataflashReader"]
 
@@ -311,24 +310,10 @@ class DataflashReader(LogReader):
                 continue
             values = None if source.transform else self._numbers(topic.kind, source.field)
             if values is None:
-                out[name] = self._per_message(source)
+                out[name] = self.source_series(source)
                 continue
             out[name] = (topic.t_ns.copy(), values[topic.rows] * source.scale + source.offset)
         return out
-
-    def _per_message(self, source: Source) -> Series:
-        times: list[int] = []
-        values: list[float] = []
-        for _, t_ns, row in self.messages({source.topic}):
-            try:
-                values.append(source_value(row, source))
-            except (TypeError, ValueError) as err:
-                raw = get_field(row, source.field)
-                msg = f"{source.label}: value {raw!r} is not a number"
-                raise LogError(msg) from err
-            times.append(t_ns)
-        return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=np.float64)
-
 
 def _text(value: bytes) -> str:
     """Decode text as pymavlink does: UTF-8 (else Latin-1), cut at the first NUL."""

@@ -27,7 +27,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo, error_text, silenced
-from dnnmrft_cli.logs.fields import get_field, source_value
 
 __all__ = ["ULOG_MAGIC", "UlogReader", "quaternion_angles"]
 
@@ -250,7 +249,7 @@ class UlogReader(LogReader):
                 if not self.has_field(source.topic, source.field):
                     out[name] = (np.empty(0, dtype=np.int64), np.empty(0))
                     continue
-                out[name] = self._per_message(source)
+                out[name] = self.source_series(source)
                 continue
             out[name] = (topic.t_ns.copy(), values * source.scale + source.offset)
         return out
@@ -271,15 +270,3 @@ class UlogReader(LogReader):
             return quaternion_angles(source.transform, w, x, y, z)
         return None
 
-    def _per_message(self, source: Source) -> Series:
-        times: list[int] = []
-        values: list[float] = []
-        for _, t_ns, row in self.messages({source.topic}):
-            try:
-                values.append(source_value(row, source))
-            except (TypeError, ValueError) as err:
-                raw = get_field(row, source.field)
-                msg = f"{source.label}: value {raw!r} is not a number"
-                raise LogError(msg) from err
-            times.append(t_ns)
-        return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=np.float64)
