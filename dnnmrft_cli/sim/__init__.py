@@ -1,0 +1,1 @@
+"""Nonlinear multirotor simulation: vehicle, controller, trajectories and tracking metrics."""
