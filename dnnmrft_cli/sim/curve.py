@@ -82,7 +82,8 @@ class GeronoCurve:
         """Positions on the figure-eight."""
         u = np.atleast_1d(np.asarray(u, dtype=float))
         p = self._assemble(0.5 * self.length * np.cos(u), 0.5 * self.width * np.sin(2.0 * u))
-        return p + np.asarray(self.centre)
+        out: NDArray[np.float64] = p + np.asarray(self.centre, dtype=float)
+        return out
 
     def d1(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
         """``dp/dsigma``."""
@@ -121,13 +122,15 @@ class PolylineCurve:
         """Positions along the segments."""
         i, f = self._segment(u)
         v = np.asarray(self.vertices, dtype=float)
-        return v[i] + f[:, None] * (v[i + 1] - v[i])
+        out: NDArray[np.float64] = v[i] + f[:, None] * (v[i + 1] - v[i])
+        return out
 
     def d1(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
         """Segment directions (constant per segment)."""
         i, _ = self._segment(u)
         v = np.asarray(self.vertices, dtype=float)
-        return v[i + 1] - v[i]
+        out: NDArray[np.float64] = v[i + 1] - v[i]
+        return out
 
     def d2(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
         """Zero inside segments."""
