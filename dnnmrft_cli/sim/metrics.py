@@ -1,0 +1,555 @@
+"""Tracking metrics of a flown trajectory (seed section "Performance Assessment").
+
+The seed judges trajectory tracking by two numbers:
+
+* the root mean squared error of the time-matched position error (the seed's RMSE
+  equation, over ``x`` and ``y``), which measures *temporal* tracking, and
+* the contouring error ``CE_i``, the minimum Euclidean distance from each measured position
+  to the *whole* reference curve (the seed's ``CE_i`` equation, again over ``x`` and
+  ``y``), which measures *spatial* tracking, summarised by its mean ``CE_avg`` and its
+  maximum ``CE_max``.
+
+:func:`contouring_errors` computes ``CE_i`` exactly (to rounding) against a parametric
+:class:`~dnnmrft_cli.sim.curve.Curve`, not against the nearest of a set of reference
+samples: dense samples of the curve only seed a safeguarded Newton refinement on the
+sample intervals around the nearest samples. :func:`tracking_metrics` bundles both metrics
+with the peak speed and acceleration, the saturated time and the duration of a flight in a
+:class:`TrackingMetrics`, shared by the simulator, replay and report stages.
+
+All lengths are in metres, times in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from dnnmrft_cli.sim import curve as _curve
+from dnnmrft_cli.sim.curve import Curve, PointCurve, PolylineCurve
+
+__all__ = ["TrackingMetrics", "contouring_errors", "rmse", "tracking_metrics"]
+
+_Array = NDArray[np.float64]
+_Index = NDArray[np.intp]
+
+#: The seed's metrics are over the horizontal plane (x, y).
+_SEED_AXES: tuple[int, int] = (0, 1)
+#: Golden-section ratio and iterations: 0.618**64 shrinks a sample interval below 1e-13 of it.
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+_GOLDEN_ITERATIONS = 64
+#: Newton iterations allowed per interval (bisection-safeguarded, so this is generous).
+_NEWTON_ITERATIONS = 100
+#: Point-segment pairs per block of the polyline distance (bounds the memory used).
+_PAIRS_PER_BLOCK = 1 << 21
+
+
+def _axes_tuple(axes: Sequence[int]) -> tuple[int, ...]:
+    """Validate world axis indices (distinct, each 0, 1 or 2)."""
+    out = tuple(int(a) for a in axes)
+    if not out or len(set(out)) != len(out) or any(a not in {0, 1, 2} for a in out):
+        msg = f"axes must be distinct world axes among 0, 1, 2 (got {axes!r})"
+        raise ValueError(msg)
+    return out
+
+
+def _positions(name: str, values: ArrayLike) -> _Array:
+    """An ``(n, 3)`` float array, or a :class:`ValueError` naming ``name``."""
+    out = np.asarray(values, dtype=float)
+    if out.ndim != 2 or out.shape[1] != 3:
+        msg = f"{name} must have shape (n, 3), got {out.shape}"
+        raise ValueError(msg)
+    return out
+
+
+def rmse(p: ArrayLike, p_ref: ArrayLike, axes: Sequence[int] = _SEED_AXES) -> float:
+    """Root mean squared tracking error over ``axes`` (the seed's RMSE equation).
+
+    ``RMSE = sqrt(sum_i sum_{a in axes} (p_a - p_a^ref)_i^2 / N)``: with the default
+    ``axes = (0, 1)`` this is the seed's definition over ``x`` and ``y``; ``(0, 1, 2)`` is
+    the 3-D RMSE and ``(1, 2)`` the in-plane RMSE of a vertical (y-z) figure-eight.
+
+    Parameters
+    ----------
+    p, p_ref
+        Flown and time-matched reference positions, shape ``(n, 3)`` [m], ``n >= 1``.
+    axes
+        World axes (x = 0, y = 1, z = 2) the error is summed over.
+
+    Returns
+    -------
+    float
+        The RMSE [m]; non-finite positions propagate (``nan``).
+
+    Raises
+    ------
+    ValueError
+        On mismatched or empty arrays or invalid axes.
+
+    """
+    pa, pr = _positions("p", p), _positions("p_ref", p_ref)
+    if pa.shape != pr.shape or pa.shape[0] == 0:
+        msg = f"p and p_ref must be non-empty and alike, got {pa.shape} and {pr.shape}"
+        raise ValueError(msg)
+    cols = list(_axes_tuple(axes))
+    error = pa[:, cols] - pr[:, cols]
+    return float(np.sqrt(np.mean(np.sum(error * error, axis=1))))
+
+
+# --- contouring error --------------------------------------------------------------------
+
+
+def _point_distances(q: _Array, curve: PointCurve, cols: list[int]) -> tuple[_Array, _Array]:
+    """Distances to a single point; every ``u`` is ``u_min``."""
+    position = np.asarray(curve.position, dtype=float)[cols]
+    distance = np.sqrt(np.sum((q - position) ** 2, axis=1))
+    return distance, np.full(q.shape[0], float(curve.u_min))
+
+
+def _segment_distances(q: _Array, vertices: _Array) -> tuple[_Array, _Array]:
+    """Exact distances from points ``q`` to the polyline through ``vertices``.
+
+    Each point is projected on every segment (clamped to the segment, so the ends are
+    handled exactly); blocks of points bound the memory to ``_PAIRS_PER_BLOCK`` pairs.
+    Returns the distances and ``u = segment index + fraction``.
+    """
+    n = q.shape[0]
+    if vertices.shape[0] == 1:
+        return np.sqrt(np.sum((q - vertices[0]) ** 2, axis=1)), np.zeros(n)
+    start = vertices[:-1]
+    direction = vertices[1:] - start
+    length2 = np.sum(direction * direction, axis=1)
+    # Zero-length segments are their start vertex.
+    inverse = np.divide(1.0, length2, out=np.zeros_like(length2), where=length2 > 0.0)
+    distance = np.empty(n)
+    u = np.empty(n)
+    block = max(1, _PAIRS_PER_BLOCK // start.shape[0])
+    for lo in range(0, n, block):
+        qb = q[lo : lo + block]
+        rel = qb[:, None, :] - start[None, :, :]
+        fraction = np.clip(np.einsum("psd,sd->ps", rel, direction) * inverse, 0.0, 1.0)
+        gap = rel - fraction[:, :, None] * direction[None, :, :]
+        d2 = np.einsum("psd,psd->ps", gap, gap)
+        best = np.argmin(d2, axis=1)
+        rows = np.arange(qb.shape[0])
+        distance[lo : lo + block] = np.sqrt(d2[rows, best])
+        u[lo : lo + block] = best + fraction[rows, best]
+    return distance, u
+
+
+@dataclass(frozen=True)
+class _Projected:
+    """A curve restricted to some world axes, with the range and periodicity of ``u``."""
+
+    curve: Curve
+    cols: list[int]
+
+    def evaluate(self, u: _Array) -> tuple[_Array, _Array, _Array]:
+        """Projected ``p(u)``, ``p'(u)`` and ``p''(u)``."""
+        c = self.cols
+        return self.curve.point(u)[:, c], self.curve.d1(u)[:, c], self.curve.d2(u)[:, c]
+
+    def point(self, u: _Array) -> _Array:
+        """Projected ``p(u)``."""
+        return self.curve.point(u)[:, self.cols]
+
+
+def _g_f_fp(shape: _Projected, u: _Array, q: _Array) -> tuple[_Array, _Array, _Array]:
+    """``g = |p(u) - q|^2``, ``f = g'/2 = p'.(p - q)`` and ``f' = p''.(p - q) + |p'|^2``."""
+    p, t1, t2 = shape.evaluate(u)
+    r = p - q
+    return (
+        np.sum(r * r, axis=1),
+        np.sum(t1 * r, axis=1),
+        np.sum(t2 * r, axis=1) + np.sum(t1 * t1, axis=1),
+    )
+
+
+def _newton_bracketed(shape: _Projected, q: _Array, lo: _Array, hi: _Array) -> _Array:
+    """Roots of ``f`` in ``[lo, hi]`` given ``f(lo) < 0 < f(hi)`` (a local minimum of ``g``).
+
+    Newton's method on ``f`` with its bracket kept up to date: a step that is undefined
+    (``f' <= 0``) or leaves the bracket is replaced by bisection, so every interval
+    converges to the local minimum it brackets.
+    """
+    lo, hi = lo.copy(), hi.copy()
+    u = 0.5 * (lo + hi)
+    active = np.arange(u.shape[0])
+    for _ in range(_NEWTON_ITERATIONS):
+        if active.size == 0:
+            break
+        ua = u[active]
+        _, f, fp = _g_f_fp(shape, ua, q[active])
+        below = f < 0.0
+        lo[active] = np.where(below, ua, lo[active])
+        hi[active] = np.where(below, hi[active], ua)
+        la, ha = lo[active], hi[active]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = ua - f / fp
+        inside = (fp > 0.0) & (newton >= la) & (newton <= ha)
+        step = np.where(inside, newton, 0.5 * (la + ha))
+        step = np.where(f == 0.0, ua, step)
+        u[active] = step
+        tol = 4.0 * np.finfo(float).eps * np.maximum(np.abs(ua), 1.0)
+        converged = (f == 0.0) | (inside & (np.abs(step - ua) <= tol)) | (ha - la <= tol)
+        active = active[~converged]
+    return u
+
+
+def _golden(shape: _Projected, q: _Array, lo: _Array, hi: _Array) -> _Array:
+    """A local minimum of ``g`` in ``[lo, hi]`` by golden-section search (the fallback)."""
+    a, b = lo.copy(), hi.copy()
+    c = b - _GOLDEN * (b - a)
+    d = a + _GOLDEN * (b - a)
+    gc = np.sum((shape.point(c) - q) ** 2, axis=1)
+    gd = np.sum((shape.point(d) - q) ** 2, axis=1)
+    for _ in range(_GOLDEN_ITERATIONS):
+        left = gc < gd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        keep_u = np.where(left, c, d)
+        keep_g = np.where(left, gc, gd)
+        new_u = np.where(left, b - _GOLDEN * (b - a), a + _GOLDEN * (b - a))
+        new_g = np.sum((shape.point(new_u) - q) ** 2, axis=1)
+        c, gc = np.where(left, new_u, keep_u), np.where(left, new_g, keep_g)
+        d, gd = np.where(left, keep_u, new_u), np.where(left, keep_g, new_g)
+    return np.where(gc < gd, c, d)
+
+
+def _intervals(
+    nearest: _Index, u_s: _Array, *, closed: bool, step: float
+) -> tuple[_Index, _Index, _Array, _Array]:
+    """The sample intervals on either side of each seed sample, shape ``(n, 2k)``.
+
+    Returns the sample indices of both ends and their parameters; on a closed curve the
+    interval after the last sample ends at ``u_max`` (the first sample, one period on).
+    """
+    n_s = u_s.shape[0]
+    starts = np.concatenate([nearest - 1, nearest], axis=1)
+    if closed:
+        first = np.mod(starts, n_s)
+        second = np.mod(first + 1, n_s)
+        u_first = u_s[first]
+        return first, second, u_first, u_first + step
+    first = np.clip(starts, 0, n_s - 2)
+    second = first + 1
+    return first, second, u_s[first], u_s[second]
+
+
+def _curve_distances(
+    q: _Array, shape: _Projected, samples: int, seeds: int
+) -> tuple[_Array, _Array]:
+    """Exact distances from ``q`` to a smooth curve, vectorised over the points.
+
+    1. Sample the curve at ``samples`` values of ``u`` (a closed curve without its
+       repeated end) and find the ``seeds`` nearest samples of each point (``cKDTree``).
+    2. Every sample interval adjoining a seed is a candidate: the distance is minimised on
+       it by bracketed Newton where ``f = p'.(p - q)`` changes sign from ``-`` to ``+``
+       (an interior local minimum), by golden section where ``g`` is not convex at an
+       end (the point lies near a centre of curvature, where ``g`` is flat), and otherwise
+       the minimum is at an end of the interval, i.e. at a sample.
+    3. The best of all candidates and all interval ends wins, so the result is never
+       worse than the nearest sample and picks the right branch where the curve crosses
+       itself.
+    """
+    curve = shape.curve
+    u_lo, u_hi = float(curve.u_min), float(curve.u_max)
+    closed = bool(curve.closed)
+    if closed:
+        u_s = u_lo + (u_hi - u_lo) * np.arange(samples) / samples
+        step = (u_hi - u_lo) / samples
+    else:
+        u_s = np.linspace(u_lo, u_hi, samples)
+        step = 0.0
+    p_s, d1_s, d2_s = shape.evaluate(u_s)
+    n_s = u_s.shape[0]
+    k = min(seeds, n_s)
+    _, nearest = cKDTree(p_s).query(q, k=k)
+    nearest = np.asarray(nearest, dtype=np.intp).reshape(q.shape[0], k)
+    first, second, u_first, u_second = _intervals(nearest, u_s, closed=closed, step=step)
+    rows = np.broadcast_to(np.arange(q.shape[0])[:, None], first.shape)
+    q_pairs = q[rows]
+
+    def at_samples(index: _Index) -> tuple[_Array, _Array, _Array]:
+        r = p_s[index] - q_pairs
+        t1 = d1_s[index]
+        g = np.sum(r * r, axis=2)
+        f = np.sum(t1 * r, axis=2)
+        fp = np.sum(d2_s[index] * r, axis=2) + np.sum(t1 * t1, axis=2)
+        return g, f, fp
+
+    g_first, f_first, fp_first = at_samples(first)
+    g_second, f_second, fp_second = at_samples(second)
+    g_inner = np.full(first.shape, np.inf)
+    u_inner = np.zeros(first.shape)
+
+    newton = (f_first < 0.0) & (f_second > 0.0)
+    if np.any(newton):
+        u_new = _newton_bracketed(shape, q_pairs[newton], u_first[newton], u_second[newton])
+        u_inner[newton] = u_new
+        g_inner[newton] = np.sum((shape.point(u_new) - q_pairs[newton]) ** 2, axis=1)
+    flat = ~newton & ((fp_first <= 0.0) | (fp_second <= 0.0)) & (u_second > u_first)
+    if np.any(flat):
+        u_new = _golden(shape, q_pairs[flat], u_first[flat], u_second[flat])
+        u_inner[flat] = u_new
+        g_inner[flat] = np.sum((shape.point(u_new) - q_pairs[flat]) ** 2, axis=1)
+
+    g_all = np.concatenate([g_inner, g_first, g_second], axis=1)
+    u_all = np.concatenate([u_inner, u_first, u_second], axis=1)
+    best = np.argmin(g_all, axis=1)
+    pick = np.arange(q.shape[0])
+    return np.sqrt(g_all[pick, best]), u_all[pick, best]
+
+
+def contouring_errors(
+    points: ArrayLike,
+    curve: Curve,
+    samples: int = 4096,
+    *,
+    axes: Sequence[int] | None = None,
+    seeds: int = 8,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Contouring errors ``CE_i`` (the seed's ``CE_i`` equation) against a whole curve.
+
+    ``CE_i = min_u |q_i - p(u)|`` over ``u_min <= u <= u_max``: the exact distance from each
+    point to the nearest point of the curve, not to the nearest reference sample.
+
+    * :class:`~dnnmrft_cli.sim.curve.PointCurve`: the distance to the point (``u* = u_min``).
+    * :class:`~dnnmrft_cli.sim.curve.PolylineCurve`: exact point-to-segment distances, ends
+      included (``u* = segment index + fraction``). A closed polyline repeats its first
+      vertex last, as the :class:`~dnnmrft_cli.sim.curve.Curve` protocol requires.
+    * Any other curve: ``samples`` samples in a ``cKDTree`` seed a bracketed (bisection-
+      safeguarded) Newton solution of ``d/du |p(u) - q|^2 = 0`` on the sample intervals
+      around the ``seeds`` nearest samples, with a golden-section fallback where the
+      distance is not convex; the best candidate wins. The curve is assumed to vary
+      little between samples (the default 4096 resolves the seed's figure-eights finely).
+
+    Parameters
+    ----------
+    points
+        Positions, shape ``(n, 3)`` [m]. Rows with a non-finite coordinate give ``nan``.
+    curve
+        The reference curve.
+    samples
+        Number of seed samples of a smooth curve (at least 3).
+    axes
+        World axes the distance is measured over: ``(0, 1)`` is the seed's in-plane
+        definition, ``(1, 2)`` the plane of a vertical figure-eight; ``None`` (default)
+        uses all three, i.e. the 3-D distance. Points and curve are both projected.
+    seeds
+        Nearest samples refined per point (at least 1).
+
+    Returns
+    -------
+    distance : numpy.ndarray
+        ``CE_i`` [m], shape ``(n,)``.
+    u : numpy.ndarray
+        Curve parameter of the nearest point, in ``[u_min, u_max]``, shape ``(n,)``.
+
+    Raises
+    ------
+    ValueError
+        On a wrong shape, invalid axes or too few samples or seeds.
+
+    """
+    q_all = _positions("points", points)
+    cols = list(_axes_tuple((0, 1, 2) if axes is None else axes))
+    if samples < 3 or seeds < 1:
+        msg = f"need samples >= 3 and seeds >= 1 (got {samples} and {seeds})"
+        raise ValueError(msg)
+    distance = np.full(q_all.shape[0], np.nan)
+    u = np.full(q_all.shape[0], np.nan)
+    finite = np.all(np.isfinite(q_all), axis=1)
+    if not np.any(finite):
+        return distance, u
+    q = q_all[finite][:, cols]
+    if isinstance(curve, PointCurve):
+        d, uu = _point_distances(q, curve, cols)
+    elif isinstance(curve, PolylineCurve):
+        vertices = np.asarray(curve.vertices, dtype=float)[:, cols]
+        d, uu = _segment_distances(q, vertices)
+    else:
+        d, uu = _curve_distances(q, _Projected(curve, cols), samples, seeds)
+    distance[finite] = d
+    u[finite] = uu
+    return distance, u
+
+
+# --- summary -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TrackingMetrics:
+    """Summary of how a flight tracked its reference (seed section "Performance Assessment").
+
+    Attributes
+    ----------
+    rmse_plane
+        The seed's RMSE equation [m] over the trajectory plane's axes (``plane_axes``);
+        over ``(x, y)`` it is exactly the seed's metric.
+    rmse_3d
+        The same RMSE over all three axes [m].
+    ce_avg
+        ``CE_avg`` [m]: mean of the seed's in-plane contouring errors ``CE_i``; ``None``
+        without a reference curve.
+    ce_max
+        ``CE_max`` [m]: largest ``CE_i``; ``None`` without a reference curve.
+    peak_speed
+        Largest speed ``|v|`` of the flown trajectory [m/s]; ``None`` without velocities.
+    peak_acceleration
+        Largest acceleration ``|a|`` of the flown trajectory [m/s^2]; ``None`` without
+        accelerations.
+    saturation_s
+        Time with any motor saturated [s] (each sample held until the next); ``None``
+        without saturation flags.
+    duration_s
+        Time from the first to the last sample [s].
+    samples
+        Number of samples ``N``.
+    plane_axes
+        World axes (x = 0, y = 1, z = 2) of ``rmse_plane`` and the contouring errors.
+
+    """
+
+    rmse_plane: float
+    rmse_3d: float
+    ce_avg: float | None
+    ce_max: float | None
+    peak_speed: float | None
+    peak_acceleration: float | None
+    saturation_s: float | None
+    duration_s: float
+    samples: int
+    plane_axes: tuple[int, int] = _SEED_AXES
+
+    def to_dict(self) -> dict[str, float | int | list[int] | None]:
+        """JSON-ready values: floats (``None`` where missing or not finite), ints, a list."""
+
+        def number(value: float | None) -> float | None:
+            return None if value is None or not math.isfinite(value) else float(value)
+
+        return {
+            "rmse_plane": number(self.rmse_plane),
+            "rmse_3d": number(self.rmse_3d),
+            "ce_avg": number(self.ce_avg),
+            "ce_max": number(self.ce_max),
+            "peak_speed": number(self.peak_speed),
+            "peak_acceleration": number(self.peak_acceleration),
+            "saturation_s": number(self.saturation_s),
+            "duration_s": number(self.duration_s),
+            "samples": int(self.samples),
+            "plane_axes": list(self.plane_axes),
+        }
+
+
+def _default_plane(curve: Curve | None) -> tuple[int, int]:
+    """The plane of a figure-eight reference (its ``plane``), else the seed's x-y."""
+    plane = getattr(curve, "plane", None)
+    if isinstance(plane, str):
+        a, b = sorted(_curve.plane_axes(plane))
+        return (a, b)
+    return _SEED_AXES
+
+
+def _peak_norm(name: str, values: ArrayLike | None, n: int) -> float | None:
+    """Largest row norm of an ``(n, 3)`` array, ``None`` if absent."""
+    if values is None:
+        return None
+    array = _positions(name, values)
+    if array.shape[0] != n:
+        msg = f"{name} has {array.shape[0]} samples, expected {n}"
+        raise ValueError(msg)
+    return float(np.max(np.sqrt(np.sum(array * array, axis=1))))
+
+
+def _saturated_time(t: _Array, saturated: ArrayLike | None) -> float | None:
+    """Time with any motor saturated, each sample held until the next (zero-order hold)."""
+    if saturated is None:
+        return None
+    flags = np.asarray(saturated, dtype=bool)
+    if flags.ndim == 2:
+        flags = np.any(flags, axis=1)
+    if flags.ndim != 1 or flags.shape[0] != t.shape[0]:
+        msg = f"saturated must have shape (n,) or (n, motors) with n = {t.shape[0]}"
+        raise ValueError(msg)
+    return float(np.sum(np.diff(t)[flags[:-1]]))
+
+
+def tracking_metrics(
+    t: ArrayLike,
+    p: ArrayLike,
+    p_ref: ArrayLike,
+    curve: Curve | None = None,
+    v: ArrayLike | None = None,
+    a: ArrayLike | None = None,
+    saturated: ArrayLike | None = None,
+    plane_axes: tuple[int, int] | None = None,
+) -> TrackingMetrics:
+    """Tracking metrics of one flight (seed section "Performance Assessment").
+
+    Parameters
+    ----------
+    t
+        Sample times [s], shape ``(n,)``, non-decreasing.
+    p, p_ref
+        Flown and time-matched reference positions, shape ``(n, 3)`` [m].
+    curve
+        The reference curve for the contouring errors; ``None`` leaves ``ce_avg`` and
+        ``ce_max`` ``None``.
+    v, a
+        Flown velocities [m/s] and accelerations [m/s^2], shape ``(n, 3)``, for the peaks.
+    saturated
+        Motor saturation flags, shape ``(n,)`` (any motor) or ``(n, motors)``.
+    plane_axes
+        The trajectory plane: the axes of ``rmse_plane`` and of the contouring errors, which
+        are measured in that plane like the seed's ``CE_i`` (points and curve projected),
+        not in 3-D. ``None`` takes the ``plane`` of a
+        :class:`~dnnmrft_cli.sim.curve.GeronoCurve` (``xy`` -> ``(0, 1)``, ``yz`` ->
+        ``(1, 2)``) and otherwise the seed's ``(0, 1)``.
+
+    Returns
+    -------
+    TrackingMetrics
+        The summary.
+
+    Raises
+    ------
+    ValueError
+        On mismatched shapes, no samples, decreasing times or invalid axes.
+
+    """
+    times = np.asarray(t, dtype=float)
+    pa, pr = _positions("p", p), _positions("p_ref", p_ref)
+    n = pa.shape[0]
+    if times.ndim != 1 or times.shape[0] != n or pr.shape[0] != n or n == 0:
+        msg = f"t, p and p_ref must hold the same n >= 1 samples ({times.shape}, {pa.shape})"
+        raise ValueError(msg)
+    if np.any(np.diff(times) < 0.0):
+        msg = "sample times must be non-decreasing"
+        raise ValueError(msg)
+    axes = _default_plane(curve) if plane_axes is None else plane_axes
+    if len(axes) != 2:
+        msg = f"plane_axes must name two axes, got {axes!r}"
+        raise ValueError(msg)
+    plane = _axes_tuple(axes)
+    ce_avg: float | None = None
+    ce_max: float | None = None
+    if curve is not None:
+        ce, _ = contouring_errors(pa, curve, axes=plane)
+        ce_avg, ce_max = float(np.mean(ce)), float(np.max(ce))
+    return TrackingMetrics(
+        rmse_plane=rmse(pa, pr, plane),
+        rmse_3d=rmse(pa, pr, (0, 1, 2)),
+        ce_avg=ce_avg,
+        ce_max=ce_max,
+        peak_speed=_peak_norm("v", v, n),
+        peak_acceleration=_peak_norm("a", a, n),
+        saturation_s=_saturated_time(times, saturated),
+        duration_s=float(times[-1] - times[0]),
+        samples=n,
+        plane_axes=(plane[0], plane[1]),
+    )
