@@ -36,9 +36,20 @@ def plane_axes(plane: str) -> tuple[int, int]:
 class Curve(Protocol):
     """A parametric curve with exact derivatives; arrays of ``u`` give ``(n, 3)`` arrays."""
 
-    closed: bool
-    u_min: float
-    u_max: float
+    @property
+    def closed(self) -> bool:
+        """Whether the curve is periodic in ``u``."""
+        ...
+
+    @property
+    def u_min(self) -> float:
+        """First parameter value."""
+        ...
+
+    @property
+    def u_max(self) -> float:
+        """Last parameter value."""
+        ...
 
     def point(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
         """Positions ``p(u)``, shape ``(n, 3)`` [m]."""

@@ -1,0 +1,375 @@
+"""Fly vehicles through a scenario: the Python side of the simulator.
+
+:func:`fly` builds the arrays of :mod:`dnnmrft_cli.sim.kernel` for a batch of vehicles
+(each with its own gains, payload change and wind), runs it, and, for an MRFT test,
+closes the relay loop at the loop's rate with the package's MRFT law
+(:class:`dnnmrft_cli.mrft.law.MrftLaw`), exactly as a flight controller would.
+
+Timeline: the vehicle hovers at the trajectory's start for ``lead_s``, flies the
+trajectory (``t = lead_s`` is the trajectory's time 0), then holds its end for
+``tail_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.mrft.law import MrftLaw, MrftParameters
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.sim import kernel
+from dnnmrft_cli.sim.trajectories import Trajectory
+from dnnmrft_cli.sim.vehicle import GRAVITY, GRAVITY_ESTIMATE, Vehicle
+
+__all__ = [
+    "OVERRIDE_CODES",
+    "Excitation",
+    "Fan",
+    "Flight",
+    "FlightGains",
+    "MrftInjection",
+    "Wind",
+    "fly",
+]
+
+#: Override codes of the kernel, equal to the ``mrft`` marker codes of the logs.
+OVERRIDE_CODES = {"roll": 1, "pitch": 2, "yaw": 3, "altitude": 4, "x": 5, "y": 6}
+_INNER_LOOPS = ("roll", "pitch", "yaw")
+_T = TypeVar("_T")
+
+
+@dataclass(frozen=True)
+class FlightGains:
+    """Gains of every loop of the flight controller.
+
+    Outer x, y: commanded acceleration per metre; altitude: ``u_thrust`` per metre;
+    inner roll, pitch, yaw: normalised torque per radian.
+    """
+
+    x: PidGains
+    y: PidGains
+    altitude: PidGains
+    roll: PidGains
+    pitch: PidGains
+    yaw: PidGains
+
+    def vector(self) -> NDArray[np.float64]:
+        """The kernel's controller vector (without ``k_b``, ``a_g``)."""
+        out = np.zeros(kernel.NCTL)
+        for i, g in enumerate((self.x, self.y, self.altitude, self.roll, self.pitch, self.yaw)):
+            out[3 * i : 3 * i + 3] = (g.kp, g.ki, g.kd)
+        return out
+
+    def to_dict(self) -> dict[str, dict[str, float]]:
+        """Loop name to gains."""
+        return {
+            name: getattr(self, name).to_dict()
+            for name in ("x", "y", "altitude", "roll", "pitch", "yaw")
+        }
+
+
+@dataclass(frozen=True)
+class Fan:
+    """A fan's jet: from ``centre`` along ``direction``, ``speed`` [m/s] on its axis.
+
+    Gaussian profile of 1/e^2 half-width ``radius_m``, no decay along the axis.
+    """
+
+    centre: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    speed: float
+    radius_m: float = 0.5
+
+
+@dataclass(frozen=True)
+class Wind:
+    """Wind of one flight: a mean plus Dryden-type gusts, plus fan jets.
+
+    The gusts are the first-order (Dryden longitudinal) Markov process on each axis,
+    standard deviation ``gust_intensity * |mean|`` and time constant
+    ``gust_length_m / max(|mean|, 1 m/s)``, sampled every 10 ms.
+    """
+
+    mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_intensity: float = 0.0
+    gust_length_m: float = 5.0
+    fans: tuple[Fan, ...] = ()
+
+    def table(self, duration_s: float, rng: np.random.Generator, dt: float) -> NDArray[np.float64]:
+        """Wind velocity samples ``(n, 3)`` every ``dt`` over ``duration_s`` (fans excluded)."""
+        n = math.ceil(duration_s / dt) + 2
+        out = np.tile(np.asarray(self.mean, dtype=float), (n, 1))
+        speed = float(np.linalg.norm(self.mean))
+        sigma = self.gust_intensity * speed
+        if sigma > 0.0:
+            a = math.exp(-dt * max(speed, 1.0) / self.gust_length_m)
+            noise = rng.standard_normal((n, 3)) * sigma * math.sqrt(1.0 - a * a)
+            g = np.empty((n, 3))
+            g[0] = rng.standard_normal(3) * sigma
+            for i in range(1, n):
+                g[i] = a * g[i - 1] + noise[i]
+            out += g
+        return out
+
+
+@dataclass(frozen=True)
+class MrftInjection:
+    """An MRFT test of one loop between ``start_s`` and ``stop_s`` (flight time)."""
+
+    loop: str
+    params: MrftParameters
+    start_s: float
+    stop_s: float
+
+    def __post_init__(self) -> None:
+        if self.loop not in OVERRIDE_CODES:
+            msg = f"no MRFT for loop '{self.loop}' (loops: {', '.join(OVERRIDE_CODES)})"
+            raise SpecError(msg)
+        if not self.stop_s > self.start_s >= 0.0:
+            msg = "the MRFT must start at t >= 0 and stop after it starts"
+            raise SpecError(msg)
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """Sinusoids added to one loop's command from ``start_s`` on.
+
+    Vehicle ``i`` gets ``amplitude[i] sin(omega[i] (t - start_s))`` (the linearisation
+    check).
+    """
+
+    loop: str
+    amplitude: tuple[float, ...]
+    omega_rad_s: tuple[float, ...]
+    start_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Flight:
+    """The logged flights of a batch.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Log times [s] (inner ticks, decimated by ``log_every``).
+    columns : dict of str to ndarray, shape (vehicles, n)
+        :data:`dnnmrft_cli.sim.kernel.LOG_COLUMNS` (NaN after a failure).
+    status : list of str
+        ``ok`` or why the flight ended (diverged, ground contact, tilt, non-finite).
+    failure_time_s : ndarray, shape (vehicles,)
+        When it ended (NaN if ok).
+    saturation_s : ndarray, shape (vehicles,)
+        Time with at least one rotor command clipped [s].
+    lead_s : float
+        Flight time of the trajectory's start.
+    dt_log : float
+        Log interval [s].
+
+    """
+
+    t: NDArray[np.float64]
+    columns: dict[str, NDArray[np.float64]]
+    status: list[str]
+    failure_time_s: NDArray[np.float64]
+    saturation_s: NDArray[np.float64]
+    lead_s: float
+    dt_log: float
+    inner_hz: float = field(default=500.0)
+
+    def column(self, name: str, vehicle: int = 0) -> NDArray[np.float64]:
+        """One column of one vehicle."""
+        out: NDArray[np.float64] = self.columns[name][vehicle]
+        return out
+
+
+def _param_vector(v: Vehicle) -> NDArray[np.float64]:
+    p = np.zeros(kernel.NPAR)
+    p[kernel.P_MASS] = v.mass_kg
+    p[kernel.P_MLAT] = v.lateral_mass_kg
+    p[kernel.P_JX : kernel.P_JZ + 1] = v.inertia_kg_m2
+    p[kernel.P_FMAX] = v.max_rotor_thrust_n
+    p[kernel.P_ARM_R] = v.arm_roll_m
+    p[kernel.P_ARM_P] = v.arm_pitch_m
+    p[kernel.P_CTAU] = v.yaw_coefficient_m
+    p[kernel.P_TPROP] = v.motor_time_constant_s
+    p[kernel.P_TAU_MOT] = v.motor_delay_s
+    p[kernel.P_DX : kernel.P_DZ + 1] = v.drag_n_s_m
+    p[kernel.P_LX : kernel.P_LZ + 1] = v.rotational_drag_n_m_s
+    p[kernel.P_TAU_ATT] = v.attitude_delay_s
+    p[kernel.P_TAU_POS] = v.position_delay_s
+    p[kernel.P_N_ATT] = v.attitude_noise_rad
+    p[kernel.P_N_RATE] = v.rate_noise_rad_s
+    p[kernel.P_N_POS] = v.position_noise_m
+    p[kernel.P_N_VEL] = v.velocity_noise_m_s
+    p[kernel.P_G] = GRAVITY
+    return p
+
+
+def _broadcast(value: _T | Sequence[_T], n: int, what: str) -> list[_T]:
+    if isinstance(value, Sequence) and not isinstance(value, str | tuple):
+        items = list(value)
+        if len(items) != n:
+            msg = f"{what}: {len(items)} given for {n} vehicles"
+            raise SpecError(msg)
+        return items
+    return [value] * n  # type: ignore[list-item]
+
+
+def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
+    vehicles: Sequence[Vehicle],
+    gains: FlightGains | Sequence[FlightGains],
+    trajectory: Trajectory,
+    *,
+    lead_s: float = 2.0,
+    tail_s: float = 2.0,
+    payload: Vehicle | Sequence[Vehicle | None] | None = None,
+    payload_at_s: float | None = None,
+    wind: Wind | Sequence[Wind] | None = None,
+    mrft: MrftInjection | Excitation | None = None,
+    tilt_limit_deg: float = 0.0,
+    seed: int = 0,
+    log_every: int = 1,
+    divergence_m: float = 3.0,
+) -> Flight:
+    """Fly each vehicle with its gains through ``trajectory``; see the module docstring.
+
+    ``payload`` (the vehicle after the change, e.g. from
+    :meth:`Vehicle.from_identified`) takes over at flight time ``payload_at_s``. All
+    vehicles of a batch must share the rates of the first. ``divergence_m``: a position
+    error beyond it ends the flight as diverged. ``tilt_limit_deg`` (0 = none) bounds the
+    commanded tilt (not in the seed's law; off by default).
+    """
+    nv = len(vehicles)
+    if nv == 0:
+        msg = "no vehicle to fly"
+        raise SpecError(msg)
+    first = vehicles[0]
+    inner_div, outer_div, pos_div = first.divisions()
+    for v in vehicles[1:]:
+        if v.divisions() != (inner_div, outer_div, pos_div) or v.physics_hz != first.physics_hz:
+            msg = "all vehicles of a batch must run at the same rates"
+            raise SpecError(msg)
+    dt = 1.0 / first.physics_hz
+    total_s = lead_s + trajectory.duration_s + tail_s
+    steps_per_outer = inner_div * outer_div
+    n_outer = math.ceil(total_s / (dt * steps_per_outer))
+    k_end = n_outer * steps_per_outer
+    t_outer = np.arange(n_outer + 1, dtype=np.float64) * (dt * steps_per_outer)
+    r = trajectory.sample(t_outer - lead_s)
+    ref = np.column_stack([r.p, r.v, r.a, r.yaw]).astype(np.float64)
+
+    gain_list = _broadcast(gains, nv, "gains")
+    payload_list = _broadcast(payload, nv, "payload")
+    wind_list = _broadcast(wind if wind is not None else Wind(), nv, "wind")
+
+    params = np.zeros((nv, 2, kernel.NPAR))
+    switch_t = np.full(nv, np.inf)
+    ctl = np.zeros((nv, kernel.NCTL))
+    for i, v in enumerate(vehicles):
+        params[i, 0] = _param_vector(v)
+        after = payload_list[i]
+        params[i, 1] = _param_vector(v.with_payload(after) if after is not None else v)
+        if after is not None and payload_at_s is not None:
+            switch_t[i] = payload_at_s
+        ctl[i] = gain_list[i].vector()
+        ctl[i, kernel.C_KB] = v.hover_command / GRAVITY_ESTIMATE  # k_b = u_T0 / a_g
+        ctl[i, kernel.C_AG] = GRAVITY_ESTIMATE
+        ctl[i, kernel.C_TILT] = math.radians(tilt_limit_deg)
+
+    rng = np.random.default_rng(seed)
+    wind_dt = 0.01
+    wind_tab = np.stack([w.table(total_s + 1.0, rng, wind_dt) for w in wind_list])
+    n_fans = max(len(w.fans) for w in wind_list)
+    fans = np.zeros((nv, n_fans, 8))
+    for i, w in enumerate(wind_list):
+        for j, f in enumerate(w.fans):
+            d = np.asarray(f.direction, dtype=float)
+            fans[i, j] = (*f.centre, *(d / np.linalg.norm(d)), f.speed, f.radius_m)
+
+    # initial state: hover at the reference start, rotors at the hover command
+    state = np.zeros((nv, kernel.NSTATE))
+    state[:, 0:3] = ref[0, 0:3]
+    state[:, 6] = 1.0
+    hover = np.array([v.hover_command for v in vehicles])
+    state[:, 13:17] = hover[:, None]
+    hist_len = math.ceil(max(
+        max(v.attitude_delay_s, v.position_delay_s) for v in (*vehicles, *(
+            p for p in payload_list if p is not None))
+    ) / dt + pos_div) + 4
+    hist = np.repeat(state[:, None, : kernel.NHIST], hist_len, axis=1).copy()
+    max_motor_delay = max(
+        v.motor_delay_s for v in (*vehicles, *(p for p in payload_list if p is not None))
+    )
+    ring = math.ceil(max_motor_delay / (dt * inner_div)) + 4
+    cmd_ring = np.repeat(hover[:, None, None], ring, axis=1).repeat(4, axis=2).copy()
+    store = np.zeros((nv, kernel.NSTORE))
+    store[:, kernel.S_RC : kernel.S_RC + 9] = np.eye(3).ravel()
+    store[:, kernel.S_UT] = hover
+    store[:, kernel.S_UCMD] = hover
+    store[:, kernel.S_MEAS_AT] = -1.0
+    store[:, kernel.S_TS] = -1.0
+    store[:, kernel.S_FAIL_T] = np.nan
+    store[:, kernel.S_HOVER_C] = hover
+    seeds = rng.integers(1, 2**63 - 1, size=nv, dtype=np.int64).astype(np.uint64)
+    status = np.zeros(nv, dtype=np.int64)
+    codes = np.zeros(nv, dtype=np.int64)
+    values = np.zeros(nv)
+    n_ticks = k_end // inner_div
+    n_log = n_ticks // log_every + 1
+    log = np.full((nv, n_log, kernel.NLOG), np.nan)
+    divisions = np.array([inner_div, outer_div, pos_div, log_every], dtype=np.int64)
+
+    def run(k0: int, k1: int) -> None:
+        kernel.advance(
+            k0, k1, dt, divisions, params, switch_t, ctl, ref, wind_tab, wind_dt, fans,
+            state, hist, cmd_ring, store, seeds, status, codes, values, log, divergence_m,
+        )  # fmt: skip
+
+    if mrft is None:
+        run(0, k_end)
+    elif isinstance(mrft, Excitation):
+        step = inner_div if mrft.loop in _INNER_LOOPS else steps_per_outer
+        k_start = round(mrft.start_s / (dt * step)) * step
+        run(0, k_start)
+        codes[:] = 10 + OVERRIDE_CODES[mrft.loop]
+        amplitude = np.asarray(mrft.amplitude, dtype=float)
+        omega = np.asarray(mrft.omega_rad_s, dtype=float)
+        for k in range(k_start, k_end, step):
+            values[:] = amplitude * np.sin(omega * (k - k_start) * dt)
+            run(k, k + step)
+    else:
+        code = OVERRIDE_CODES[mrft.loop]
+        step = inner_div if mrft.loop in _INNER_LOOPS else steps_per_outer
+        k_start = round(mrft.start_s / (dt * step)) * step
+        k_stop = min(round(mrft.stop_s / (dt * step)) * step, k_end)
+        codes[:] = -code  # measure the loop's error, no override yet
+        run(0, k_start)
+        law = MrftLaw(mrft.params, nv, dt * step)
+        codes[:] = code
+        for k in range(k_start, k_stop, step):
+            values[:] = law.step(store[:, kernel.S_ERR])
+            run(k, k + step)
+        codes[:] = 0
+        values[:] = 0.0
+        # back to the controller: restart the position integral from here
+        run(k_stop, k_end)
+
+    t = np.arange(n_log, dtype=np.float64) * (dt * inner_div * log_every)
+    columns = {name: log[:, :, i] for i, name in enumerate(kernel.LOG_COLUMNS)}
+    names = [kernel.STATUS[int(s)] for s in status]
+    return Flight(
+        t=t,
+        columns=columns,
+        status=names,
+        failure_time_s=store[:, kernel.S_FAIL_T].copy(),
+        saturation_s=store[:, kernel.S_SAT] * dt,
+        lead_s=lead_s,
+        dt_log=dt * inner_div * log_every,
+        inner_hz=first.inner_hz,
+    )

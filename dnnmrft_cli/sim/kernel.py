@@ -1,0 +1,626 @@
+"""The compiled core of the simulator: physics, sensors and the flight controller.
+
+One function, :func:`advance`, moves a batch of vehicles from physics step ``k0`` to
+``k1`` (numba, parallel over vehicles). Everything a vehicle carries between calls lives
+in arrays, so a caller can stop at any controller tick, read the measured error and
+choose a relay output for the next tick (the MRFT switches S1/S2 of seed Fig.
+controller_struct) with the package's own MRFT law.
+
+Per physics step (``dt``): the rotor commands issued at the inner ticks reach the
+rotors after ``motor_delay_s`` (a ring of past commands, exact sub-step switching
+times), each rotor's FOPTD (Eq. actdyn) is integrated exactly, and the rigid body (full
+Newton-Euler, Eqs. NEE, ForceB, TorqueB: thrust along ``b_z``, gravity, linear body drag
+on airspeed, rotational drag, gyroscopic term) by Heun's method with the exact rotor
+thrusts at both ends of the step; the attitude is a unit quaternion.
+
+Sensors: attitude and body rates delayed by ``attitude_delay_s``, position and velocity
+sampled at ``position_hz`` and delayed by ``position_delay_s`` (both interpolated in a
+ring of past states), with white noise; between position samples the estimate moves
+with the sampled velocity (the seed's kinematic filter at IMU rate).
+
+Controller (seed section Control_fbl), at the outer ticks: the commanded acceleration of
+Eq. outer_loop_controller (PID per horizon-frame axis with velocity and acceleration
+feed-forward; the altitude gains are in ``u_thrust`` units and divided by ``k_b``), the
+commanded frame ``c_z, c_y, c_x`` and the collective command of Eq.
+uz_feedback_linearization; at the inner ticks: the rotation-vector attitude error of Eq.
+rodrigues_formula (both singularities handled) and PD on the body rates, then the
+inverse of Eq. motor_commands_to_force, clipped to ``[0, 1]``.
+
+Overrides (MRFT): code 1-3 replaces ``u_roll``, ``u_pitch``, ``u_yaw`` and holds the
+lateral outer loops at a level attitude (S1); 4 replaces ``u_thrust`` (S1, altitude);
+5 and 6 replace the x and y commanded accelerations (S2). Codes 11-16 add the value to
+that command instead (small-signal excitation for the linearisation check), and a
+negative code only selects the channel whose error is measured.
+
+A tilt limit (``C_TILT``, the largest angle between ``c_z`` and vertical; 0 = none)
+scales the horizontal commanded acceleration down when the command would tilt further.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange  # type: ignore[import-untyped]
+
+__all__ = [
+    "LOG_COLUMNS",
+    "NCTL",
+    "NPAR",
+    "NSTATE",
+    "NSTORE",
+    "STATUS",
+    "advance",
+]
+
+# -- parameter vector (per vehicle, per payload state) -----------------------------------------
+P_MASS, P_MLAT, P_JX, P_JY, P_JZ, P_FMAX, P_ARM_R, P_ARM_P, P_CTAU = range(9)
+P_TPROP, P_TAU_MOT, P_DX, P_DY, P_DZ, P_LX, P_LY, P_LZ = range(9, 17)
+P_TAU_ATT, P_TAU_POS, P_N_ATT, P_N_RATE, P_N_POS, P_N_VEL, P_G = range(17, 24)
+NPAR = 24
+
+# -- controller vector ---------------------------------------------------------------------------
+# kp, ki, kd for x, y, z (u_thrust units), roll, pitch, yaw; k_b; a_g
+C_X, C_Y, C_Z, C_ROLL, C_PITCH, C_YAW = 0, 3, 6, 9, 12, 15
+C_KB, C_AG, C_TILT = 18, 19, 20
+NCTL = 21
+
+# -- rigid-body state ----------------------------------------------------------------------------
+# p (3), v (3), q (w, x, y, z), omega (3), rotor thrust fractions (4)
+NSTATE = 17
+NHIST = 13
+
+# -- controller/sensor store ---------------------------------------------------------------------
+S_INT = 0  # position error integral, world (3)
+S_RC = 3  # commanded frame, row-major (9)
+S_UT = 12  # collective command
+S_ACC = 13  # commanded acceleration, world (3)
+S_PS = 16  # last position sample: p (3), v (3)
+S_TS = 22  # time of the last position sample
+S_PEST = 23  # position estimate (3), velocity estimate (3)
+S_EUL = 29  # measured roll, pitch, yaw
+S_RATE = 32  # measured body rates (3)
+S_ERR = 35  # error of the overridden channel at the last measurement
+S_MEAS_AT = 36  # physics step of the last measurement
+S_UCMD = 37  # u_thrust, u_roll, u_pitch, u_yaw (4)
+S_SAT = 41  # physics steps with a saturated rotor
+S_SATLOG = 42  # a rotor saturated since the last log row
+S_FAIL_T = 43  # time of failure
+S_HOVER_C = 44  # initial rotor command
+NSTORE = 45
+
+#: Vehicle status codes.
+STATUS = {0: "ok", 1: "diverged", 2: "ground contact", 3: "tilt beyond 80 deg", 4: "non-finite"}
+
+#: Columns of a log row.
+LOG_COLUMNS = (
+    "t",
+    "x", "y", "z", "roll", "pitch", "yaw",
+    "x_ref", "y_ref", "z_ref", "yaw_ref_traj",
+    "roll_ref", "pitch_ref", "yaw_ref",
+    "u_thrust", "u_roll", "u_pitch", "u_yaw",
+    "a_x", "a_y", "a_z",
+    "mrft",
+    "true_x", "true_y", "true_z", "true_vx", "true_vy", "true_vz",
+    "true_roll", "true_pitch", "true_yaw",
+    "saturated",
+)  # fmt: skip
+NLOG = len(LOG_COLUMNS)
+_COS_80 = math.cos(math.radians(80.0))
+
+
+@njit(cache=True, inline="always")
+def _randn(rng: np.ndarray, v: int) -> float:
+    """A standard normal from vehicle ``v``'s xorshift64* stream (Box-Muller, one of two)."""
+    x = rng[v]
+    x ^= x >> np.uint64(12)
+    x ^= x << np.uint64(25)
+    x ^= x >> np.uint64(27)
+    rng[v] = x
+    u1 = (float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) + 1.0) * 2.0**-53
+    x ^= x >> np.uint64(12)
+    x ^= x << np.uint64(25)
+    x ^= x >> np.uint64(27)
+    rng[v] = x
+    u2 = float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) * 2.0**-53
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@njit(cache=True, inline="always")
+def _rot(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
+    return (
+        1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy),
+        2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz - qw * qx),
+        2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy),
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _euler(r: tuple[float, ...]) -> tuple[float, float, float]:
+    """ZYX Euler angles (roll, pitch, yaw) of a row-major rotation matrix."""
+    s = min(1.0, max(-1.0, -r[6]))
+    return math.atan2(r[7], r[8]), math.asin(s), math.atan2(r[3], r[0])
+
+
+@njit(cache=True, inline="always")
+def _from_euler(phi: float, theta: float, psi: float) -> tuple[float, ...]:
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return (
+        cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,
+        sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,
+        -st, ct * sf, ct * cf,
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _rotation_vector(e: tuple[float, ...]) -> tuple[float, float, float]:
+    """Inverse Rodrigues formula (Eq. rodrigues_formula), both singularities handled."""
+    c = min(1.0, max(-1.0, 0.5 * (e[0] + e[4] + e[8] - 1.0)))
+    vx, vy, vz = e[7] - e[5], e[2] - e[6], e[3] - e[1]
+    delta = math.acos(c)
+    if delta < 1e-4:  # small angle: delta / (2 sin delta) -> 1/2
+        return 0.5 * vx, 0.5 * vy, 0.5 * vz
+    if delta > math.pi - 1e-3:  # near pi: the axis from the symmetric part
+        ax = math.sqrt(max(0.0, 0.5 * (e[0] + 1.0)))
+        ay = math.sqrt(max(0.0, 0.5 * (e[4] + 1.0)))
+        az = math.sqrt(max(0.0, 0.5 * (e[8] + 1.0)))
+        if ax >= ay and ax >= az:
+            ay = math.copysign(ay, e[1] + e[3])
+            az = math.copysign(az, e[2] + e[6])
+            ax = math.copysign(ax, vx) if vx != 0.0 else ax
+        elif ay >= az:
+            ax = math.copysign(ax, e[1] + e[3])
+            az = math.copysign(az, e[5] + e[7])
+            ay = math.copysign(ay, vy) if vy != 0.0 else ay
+        else:
+            ax = math.copysign(ax, e[2] + e[6])
+            ay = math.copysign(ay, e[5] + e[7])
+            az = math.copysign(az, vz) if vz != 0.0 else az
+        n = math.sqrt(ax * ax + ay * ay + az * az)
+        return delta * ax / n, delta * ay / n, delta * az / n
+    k = delta / (2.0 * math.sin(delta))
+    return k * vx, k * vy, k * vz
+
+
+@njit(cache=True, inline="always")
+def _deriv(
+    x: np.ndarray,
+    f1: float,
+    f2: float,
+    f3: float,
+    f4: float,
+    par: np.ndarray,
+    wx: float,
+    wy: float,
+    wz: float,
+    out: np.ndarray,
+) -> None:
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    r = _rot(qw, qx, qy, qz)
+    fmax = par[P_FMAX]
+    thrust = fmax * (f1 + f2 + f3 + f4)
+    ax, ay, az = x[3] - wx, x[4] - wy, x[5] - wz
+    bx = -par[P_DX] * (r[0] * ax + r[3] * ay + r[6] * az)
+    by = -par[P_DY] * (r[1] * ax + r[4] * ay + r[7] * az)
+    bz = -par[P_DZ] * (r[2] * ax + r[5] * ay + r[8] * az)
+    fx = thrust * r[2] + r[0] * bx + r[1] * by + r[2] * bz
+    fy = thrust * r[5] + r[3] * bx + r[4] * by + r[5] * bz
+    fz = thrust * r[8] + r[6] * bx + r[7] * by + r[8] * bz - par[P_MASS] * par[P_G]
+    out[0], out[1], out[2] = x[3], x[4], x[5]
+    out[3] = fx / par[P_MLAT]
+    out[4] = fy / par[P_MLAT]
+    out[5] = fz / par[P_MASS]
+    p, q, s = x[10], x[11], x[12]
+    jx, jy, jz = par[P_JX], par[P_JY], par[P_JZ]
+    tx = par[P_ARM_R] * fmax * (f1 - f2 - f3 + f4) - par[P_LX] * p
+    ty = par[P_ARM_P] * fmax * (f1 + f2 - f3 - f4) - par[P_LY] * q
+    tz = par[P_CTAU] * fmax * (f1 - f2 + f3 - f4) - par[P_LZ] * s
+    out[10] = (tx - (q * jz * s - s * jy * q)) / jx
+    out[11] = (ty - (s * jx * p - p * jz * s)) / jy
+    out[12] = (tz - (p * jy * q - q * jx * p)) / jz
+    out[6] = -0.5 * (qx * p + qy * q + qz * s)
+    out[7] = 0.5 * (qw * p + qy * s - qz * q)
+    out[8] = 0.5 * (qw * q + qz * p - qx * s)
+    out[9] = 0.5 * (qw * s + qx * q - qy * p)
+
+
+@njit(cache=True, inline="always")
+def _wind(
+    v: int,
+    t: float,
+    px: float,
+    py: float,
+    pz: float,
+    wind: np.ndarray,
+    wind_dt: float,
+    fans: np.ndarray,
+) -> tuple[float, float, float]:
+    n = wind.shape[1]
+    s = t / wind_dt
+    i = min(max(math.floor(s), 0), n - 2) if n > 1 else 0
+    if n > 1:
+        f = min(max(s - i, 0.0), 1.0)
+        wx = wind[v, i, 0] + f * (wind[v, i + 1, 0] - wind[v, i, 0])
+        wy = wind[v, i, 1] + f * (wind[v, i + 1, 1] - wind[v, i, 1])
+        wz = wind[v, i, 2] + f * (wind[v, i + 1, 2] - wind[v, i, 2])
+    else:
+        wx, wy, wz = wind[v, 0, 0], wind[v, 0, 1], wind[v, 0, 2]
+    for j in range(fans.shape[1]):
+        # a fan: centre (3), unit direction (3), speed, jet radius (1/e^2 half-width)
+        rx, ry, rz = px - fans[v, j, 0], py - fans[v, j, 1], pz - fans[v, j, 2]
+        along = rx * fans[v, j, 3] + ry * fans[v, j, 4] + rz * fans[v, j, 5]
+        if along > 0.0:
+            radial2 = max(rx * rx + ry * ry + rz * rz - along * along, 0.0)
+            w = fans[v, j, 6] * math.exp(-2.0 * radial2 / (fans[v, j, 7] * fans[v, j, 7]))
+            wx += w * fans[v, j, 3]
+            wy += w * fans[v, j, 4]
+            wz += w * fans[v, j, 5]
+    return wx, wy, wz
+
+
+@njit(cache=True, inline="always")
+def _interp_state(hist: np.ndarray, v: int, s: float, k_now: int, out: np.ndarray) -> None:
+    """State at (fractional) physics step ``s`` from the ring of past states."""
+    size = hist.shape[1]
+    s = min(max(s, 0.0, float(k_now - size + 2)), float(k_now))
+    i = math.floor(s)
+    f = s - i
+    i0 = i % size
+    i1 = (i + 1) % size if i < k_now else i0
+    for c in range(NHIST):
+        out[c] = hist[v, i0, c] + f * (hist[v, i1, c] - hist[v, i0, c])
+    n = math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
+    for c in range(6, 10):
+        out[c] /= n
+
+
+@njit(cache=True, inline="always")
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def _measure(
+    v: int,
+    k: int,
+    dt: float,
+    pos_div: int,
+    par: np.ndarray,
+    hist: np.ndarray,
+    store: np.ndarray,
+    rng: np.ndarray,
+    ref_row: np.ndarray,
+    code: int,
+    tmp: np.ndarray,
+) -> None:
+    """Sensors at the tick of physics step ``k``: attitude, rates, position estimate."""
+    t = k * dt
+    _interp_state(hist, v, k - par[P_TAU_ATT] / dt, k, tmp)
+    r = _rot(tmp[6], tmp[7], tmp[8], tmp[9])
+    roll, pitch, yaw = _euler(r)
+    if par[P_N_ATT] > 0.0:
+        roll += par[P_N_ATT] * _randn(rng, v)
+        pitch += par[P_N_ATT] * _randn(rng, v)
+        yaw += par[P_N_ATT] * _randn(rng, v)
+    store[v, S_EUL], store[v, S_EUL + 1], store[v, S_EUL + 2] = roll, pitch, _wrap(yaw)
+    for c in range(3):
+        noise = par[P_N_RATE] * _randn(rng, v) if par[P_N_RATE] > 0.0 else 0.0
+        store[v, S_RATE + c] = tmp[10 + c] + noise
+    k_sample = (k // pos_div) * pos_div
+    t_sample = k_sample * dt
+    if t_sample > store[v, S_TS] or k == 0:
+        _interp_state(hist, v, k_sample - par[P_TAU_POS] / dt, k, tmp)
+        for c in range(3):
+            npos = par[P_N_POS] * _randn(rng, v) if par[P_N_POS] > 0.0 else 0.0
+            nvel = par[P_N_VEL] * _randn(rng, v) if par[P_N_VEL] > 0.0 else 0.0
+            store[v, S_PS + c] = tmp[c] + npos
+            store[v, S_PS + 3 + c] = tmp[3 + c] + nvel
+        store[v, S_TS] = t_sample
+    age = t - store[v, S_TS]
+    for c in range(3):
+        store[v, S_PEST + c] = store[v, S_PS + c] + age * store[v, S_PS + 3 + c]
+        store[v, S_PEST + 3 + c] = store[v, S_PS + 3 + c]
+    # the error the MRFT of the overridden channel sees
+    err = 0.0
+    if code in (1, 2, 3):
+        rc = store[v, S_RC : S_RC + 9]
+        sp = _euler((rc[0], rc[1], rc[2], rc[3], rc[4], rc[5], rc[6], rc[7], rc[8]))
+        err = _wrap(sp[code - 1] - store[v, S_EUL + code - 1])
+    elif code == 4:
+        err = ref_row[2] - store[v, S_PEST + 2]
+    elif code in (5, 6):
+        cy, sy = math.cos(store[v, S_EUL + 2]), math.sin(store[v, S_EUL + 2])
+        ex = ref_row[0] - store[v, S_PEST]
+        ey = ref_row[1] - store[v, S_PEST + 1]
+        err = cy * ex + sy * ey if code == 5 else -sy * ex + cy * ey
+    store[v, S_ERR] = err
+    store[v, S_MEAS_AT] = k
+
+
+@njit(cache=True)
+def _outer(  # noqa: C901, PLR0912, PLR0915 - one compiled unit per tick
+    v: int,
+    t_outer: float,
+    ctl: np.ndarray,
+    store: np.ndarray,
+    ref_row: np.ndarray,
+    code: int,
+    value: float,
+) -> None:
+    """Eqs. outer_loop_controller to uz_feedback_linearization at an outer tick."""
+    psi = store[v, S_EUL + 2]
+    cps, sps = math.cos(psi), math.sin(psi)
+    e = np.empty(3)
+    ev = np.empty(3)
+    for c in range(3):
+        e[c] = ref_row[c] - store[v, S_PEST + c]
+        ev[c] = ref_row[3 + c] - store[v, S_PEST + 3 + c]
+    add = code > 10
+    if add:
+        code -= 10
+    hold_lateral = code in (1, 2) and not add
+    for c in range(3):
+        if hold_lateral and c < 2:
+            continue
+        store[v, S_INT + c] += e[c] * t_outer
+    # horizon frame (yaw-aligned)
+    ehx, ehy = cps * e[0] + sps * e[1], -sps * e[0] + cps * e[1]
+    vhx, vhy = cps * ev[0] + sps * ev[1], -sps * ev[0] + cps * ev[1]
+    ix, iy = store[v, S_INT], store[v, S_INT + 1]
+    ihx, ihy = cps * ix + sps * iy, -sps * ix + cps * iy
+    ahx = ctl[v, C_X] * ehx + ctl[v, C_X + 1] * ihx + ctl[v, C_X + 2] * vhx
+    ahy = ctl[v, C_Y] * ehy + ctl[v, C_Y + 1] * ihy + ctl[v, C_Y + 2] * vhy
+    kb = ctl[v, C_KB]
+    ahz = (ctl[v, C_Z] * e[2] + ctl[v, C_Z + 1] * store[v, S_INT + 2] + ctl[v, C_Z + 2] * ev[2])
+    ahz /= kb
+    if hold_lateral:
+        ahx, ahy = 0.0, 0.0
+    elif code == 5:
+        ahx = ahx + value if add else value
+    elif code == 6:
+        ahy = ahy + value if add else value
+    ax = cps * ahx - sps * ahy + ref_row[6]
+    ay = sps * ahx + cps * ahy + ref_row[7]
+    az = ahz + ref_row[8]
+    if (code in (5, 6) and not add) or hold_lateral:  # an MRFT runs about hover
+        ax, ay = cps * ahx - sps * ahy, sps * ahx + cps * ahy
+    tilt = ctl[v, C_TILT]
+    if tilt > 0.0:
+        vertical = az + ctl[v, C_AG]
+        horizontal = math.sqrt(ax * ax + ay * ay)
+        limit = max(vertical, 0.0) * math.tan(tilt)
+        if horizontal > limit:
+            ax *= limit / horizontal
+            ay *= limit / horizontal
+    store[v, S_ACC], store[v, S_ACC + 1], store[v, S_ACC + 2] = ax, ay, az
+    pcx, pcy, pcz = ax, ay, az + ctl[v, C_AG]
+    norm = math.sqrt(pcx * pcx + pcy * pcy + pcz * pcz)
+    if norm < 1e-9:  # free fall commanded: keep the thrust axis vertical
+        pcx, pcy, pcz, norm = 0.0, 0.0, 1e-9, 1e-9
+    czx, czy, czz = pcx / norm, pcy / norm, pcz / norm
+    yr = ref_row[9]
+    hx, hy = math.cos(yr), math.sin(yr)
+    # c_y = c_z x [cos psi_ref, sin psi_ref, 0]
+    cyx, cyy, cyz = -czz * hy, czz * hx, czx * hy - czy * hx
+    n = math.sqrt(cyx * cyx + cyy * cyy + cyz * cyz)
+    cyx, cyy, cyz = cyx / n, cyy / n, cyz / n
+    cxx = cyy * czz - cyz * czy
+    cxy = cyz * czx - cyx * czz
+    cxz = cyx * czy - cyy * czx
+    rc = (cxx, cyx, czx, cxy, cyy, czy, cxz, cyz, czz)
+    for c in range(9):
+        store[v, S_RC + c] = rc[c]
+    ut = kb * norm
+    if code == 4:
+        ut = ut + value if add else value
+    store[v, S_UT] = ut
+
+
+@njit(cache=True)
+def _inner(
+    v: int,
+    ctl: np.ndarray,
+    store: np.ndarray,
+    code: int,
+    value: float,
+    cmd_out: np.ndarray,
+) -> bool:
+    """Attitude PD at an inner tick and the inverse mixing; returns True if saturated."""
+    rb = _from_euler(store[v, S_EUL], store[v, S_EUL + 1], store[v, S_EUL + 2])
+    rc = store[v, S_RC : S_RC + 9]
+    # E = R_B^T R_C: the rotation from the body to the commanded frame, in body axes
+    e = (
+        rb[0] * rc[0] + rb[3] * rc[3] + rb[6] * rc[6],
+        rb[0] * rc[1] + rb[3] * rc[4] + rb[6] * rc[7],
+        rb[0] * rc[2] + rb[3] * rc[5] + rb[6] * rc[8],
+        rb[1] * rc[0] + rb[4] * rc[3] + rb[7] * rc[6],
+        rb[1] * rc[1] + rb[4] * rc[4] + rb[7] * rc[7],
+        rb[1] * rc[2] + rb[4] * rc[5] + rb[7] * rc[8],
+        rb[2] * rc[0] + rb[5] * rc[3] + rb[8] * rc[6],
+        rb[2] * rc[1] + rb[5] * rc[4] + rb[8] * rc[7],
+        rb[2] * rc[2] + rb[5] * rc[5] + rb[8] * rc[8],
+    )
+    ex, ey, ez = _rotation_vector(e)
+    p, q, r = store[v, S_RATE], store[v, S_RATE + 1], store[v, S_RATE + 2]
+    u_roll = ctl[v, C_ROLL] * ex - ctl[v, C_ROLL + 2] * p
+    u_pitch = ctl[v, C_PITCH] * ey - ctl[v, C_PITCH + 2] * q
+    u_yaw = ctl[v, C_YAW] * ez - ctl[v, C_YAW + 2] * r
+    add = code > 10
+    if add:
+        code -= 10
+    if code == 1:
+        u_roll = u_roll + value if add else value
+    elif code == 2:
+        u_pitch = u_pitch + value if add else value
+    elif code == 3:
+        u_yaw = u_yaw + value if add else value
+    ut = store[v, S_UT]
+    store[v, S_UCMD], store[v, S_UCMD + 1] = ut, u_roll
+    store[v, S_UCMD + 2], store[v, S_UCMD + 3] = u_pitch, u_yaw
+    cmd_out[0] = ut + u_roll + u_pitch + u_yaw
+    cmd_out[1] = ut - u_roll + u_pitch - u_yaw
+    cmd_out[2] = ut - u_roll - u_pitch + u_yaw
+    cmd_out[3] = ut + u_roll - u_pitch - u_yaw
+    saturated = False
+    for i in range(4):
+        if cmd_out[i] < 0.0:
+            cmd_out[i] = 0.0
+            saturated = True
+        elif cmd_out[i] > 1.0:
+            cmd_out[i] = 1.0
+            saturated = True
+    return saturated
+
+
+@njit(cache=True, inline="always")
+def _motor(f: float, c0: float, c1: float, h1: float, h2: float, tp: float) -> float:
+    """Exact FOPTD rotor: input ``c0`` for ``h1`` then ``c1`` for ``h2``."""
+    f = c0 + (f - c0) * math.exp(-h1 / tp) if h1 > 0.0 else f
+    return c1 + (f - c1) * math.exp(-h2 / tp) if h2 > 0.0 else f
+
+
+@njit(cache=True, parallel=True)
+def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compiled unit
+    k0: int,
+    k1: int,
+    dt: float,
+    divisions: np.ndarray,
+    params: np.ndarray,
+    switch_t: np.ndarray,
+    ctl: np.ndarray,
+    ref: np.ndarray,
+    wind: np.ndarray,
+    wind_dt: float,
+    fans: np.ndarray,
+    state: np.ndarray,
+    hist: np.ndarray,
+    cmd_ring: np.ndarray,
+    store: np.ndarray,
+    rng: np.ndarray,
+    status: np.ndarray,
+    override_code: np.ndarray,
+    override_value: np.ndarray,
+    log: np.ndarray,
+    div_dist: float,
+) -> None:
+    """Advance every vehicle from physics step ``k0`` to ``k1`` (see the module docstring).
+
+    ``divisions`` = (physics steps per inner tick, inner ticks per outer tick, physics
+    steps per position sample, inner ticks per log row). ``ref`` holds one row per outer
+    tick: reference position, velocity, acceleration (world) and yaw. At ``k1`` (a tick)
+    the sensors are read and the overridden channel's error stored, so the caller can
+    choose the next override value before the controller runs there.
+    """
+    inner_div, outer_div = divisions[0], divisions[1]
+    pos_div, log_every = divisions[2], divisions[3]
+    t_inner = inner_div * dt
+    t_outer = outer_div * t_inner
+    n_ref = ref.shape[0]
+    ring = cmd_ring.shape[1]
+    for v in prange(state.shape[0]):
+        if status[v] != 0:
+            continue
+        x = state[v]
+        d1 = np.empty(NSTATE)
+        d2 = np.empty(NSTATE)
+        xp = np.empty(NSTATE)
+        tmp = np.empty(NHIST)
+        cmd = np.empty(4)
+        f_start = np.empty(4)
+        code = max(override_code[v], 0)  # < 0: measure that channel's error only
+        mcode = abs(override_code[v])
+        value = override_value[v]
+        for k in range(k0, k1 + 1):
+            t = k * dt
+            par = params[v, 1] if t >= switch_t[v] else params[v, 0]
+            on_tick = k % inner_div == 0
+            if k == k1 and not on_tick:
+                break
+            if on_tick:
+                tick = k // inner_div
+                ref_row = ref[min((tick // outer_div), n_ref - 1)]
+                if store[v, S_MEAS_AT] != k:
+                    _measure(v, k, dt, pos_div, par, hist, store, rng, ref_row, mcode, tmp)
+                if k == k1:
+                    break
+                if tick % outer_div == 0:
+                    _outer(v, t_outer, ctl, store, ref_row, code, value)
+                sat = _inner(v, ctl, store, code, value, cmd)
+                for i in range(4):
+                    cmd_ring[v, tick % ring, i] = cmd[i]
+                if sat:
+                    store[v, S_SATLOG] = 1.0
+                # failure checks on the true state
+                r = _rot(x[6], x[7], x[8], x[9])
+                err2 = (x[0] - ref_row[0]) ** 2 + (x[1] - ref_row[1]) ** 2
+                err2 += (x[2] - ref_row[2]) ** 2
+                failed = 0
+                if not (math.isfinite(err2) and math.isfinite(r[8])):
+                    failed = 4
+                elif x[2] < 0.0:
+                    failed = 2
+                elif r[8] < _COS_80:
+                    failed = 3
+                elif err2 > div_dist * div_dist:
+                    failed = 1
+                if tick % log_every == 0 and tick // log_every < log.shape[1]:
+                    row = log[v, tick // log_every]
+                    row[0] = t
+                    for c in range(3):
+                        row[1 + c] = store[v, S_PEST + c]
+                        row[4 + c] = store[v, S_EUL + c]
+                        row[7 + c] = ref_row[c]
+                    row[10] = ref_row[9]
+                    rc = store[v, S_RC : S_RC + 9]
+                    sp = _euler((rc[0], rc[1], rc[2], rc[3], rc[4], rc[5], rc[6], rc[7], rc[8]))
+                    row[11], row[12], row[13] = sp[0], sp[1], sp[2]
+                    for c in range(4):
+                        row[14 + c] = store[v, S_UCMD + c]
+                    for c in range(3):
+                        row[18 + c] = store[v, S_ACC + c]
+                        row[22 + c] = x[c]
+                        row[25 + c] = x[3 + c]
+                    row[21] = code if code <= 10 else 0
+                    tr = _euler(r)
+                    row[28], row[29], row[30] = tr[0], tr[1], tr[2]
+                    row[31] = store[v, S_SATLOG]
+                    store[v, S_SATLOG] = 0.0
+                if failed:
+                    status[v] = failed
+                    store[v, S_FAIL_T] = t
+                    break
+            # -- physics step [t, t + dt] --------------------------------------------------
+            tau = par[P_TAU_MOT]
+            s0 = (t - tau) / t_inner
+            j0 = math.floor(s0 + 1e-9)
+            j1 = math.floor((t + dt - tau) / t_inner - 1e-9)
+            tp = par[P_TPROP]
+            if j1 != j0:
+                h1 = (j1 * t_inner + tau) - t
+                h2 = dt - h1
+            else:
+                h1, h2 = 0.0, dt
+            for i in range(4):
+                c0 = cmd_ring[v, j0 % ring, i] if j0 >= 0 else store[v, S_HOVER_C]
+                c1 = cmd_ring[v, j1 % ring, i] if j1 >= 0 else store[v, S_HOVER_C]
+                f_start[i] = x[13 + i]
+                x[13 + i] = _motor(x[13 + i], c0, c1, h1, h2, tp)
+            wx, wy, wz = _wind(v, t, x[0], x[1], x[2], wind, wind_dt, fans)
+            _deriv(x, f_start[0], f_start[1], f_start[2], f_start[3], par, wx, wy, wz, d1)
+            for c in range(13):
+                xp[c] = x[c] + dt * d1[c]
+            _deriv(xp, x[13], x[14], x[15], x[16], par, wx, wy, wz, d2)
+            for c in range(13):
+                x[c] += 0.5 * dt * (d1[c] + d2[c])
+            n = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
+            for c in range(6, 10):
+                x[c] /= n
+            slot = (k + 1) % hist.shape[1]
+            for c in range(NHIST):
+                hist[v, slot, c] = x[c]
+            if j0 >= 0:
+                active = cmd_ring[v, j0 % ring]
+                if active.max() >= 1.0 or active.min() <= 0.0:
+                    store[v, S_SAT] += 1.0
