@@ -1,0 +1,150 @@
+"""Gains for the simulated flight controller: tuned on a vehicle, or read from `dnnmrft tune`.
+
+A ``dnnmrft.tuning/1`` object (what ``dnnmrft tune`` writes) sets the gains of its loop
+and, for x and y, of the inner loop beneath. What no file sets is tuned here on the
+vehicle's own hover linearisation with the same tuner (``pd-pd`` for x/y unless asked,
+ISE-optimal PD for the inner loops and altitude), except that a file for one lateral
+axis also sets the other (x from y, pitch from roll, and back), as for a symmetric
+vehicle.
+
+Gains tuned for another vehicle are refused: each file's process must be within a factor
+of :data:`MATCH_FACTOR` of the vehicle's own in gain and every time constant, and its
+delay within 5 ms, unless the caller asks otherwise (applying Gains Set I to the payload
+dynamics is exactly such a deliberate mismatch).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.sim.flight import FlightGains
+from dnnmrft_cli.sim.vehicle import LinearParameters, Vehicle
+
+__all__ = ["MATCH_FACTOR", "flight_gains", "read_tuning_files"]
+
+#: Largest ratio between a file's process parameter and the vehicle's (gain, lags).
+MATCH_FACTOR = 1.5
+_DELAY_SLACK_S = 0.005
+_LOOPS = ("x", "y", "altitude", "roll", "pitch", "yaw")
+_MIRROR = {"x": "y", "y": "x", "roll": "pitch", "pitch": "roll"}
+_INNER_OF = {"x": "pitch", "y": "roll"}
+
+
+def _pid(obj: Mapping[str, Any], where: str) -> PidGains:
+    try:
+        g = obj["gains"]
+        return PidGains(float(g["kp"]), float(g.get("ki", 0.0)), float(g.get("kd", 0.0)))
+    except (KeyError, TypeError, ValueError) as err:
+        msg = f"{where}: no usable gains ({err})"
+        raise SpecError(msg) from err
+
+
+def read_tuning_files(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
+    """The ``dnnmrft.tuning/1`` objects in ``paths``."""
+    out = []
+    for path in paths:
+        p = Path(path)
+        try:
+            obj = json.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            msg = f"gains file {p} does not exist"
+            raise SpecError(msg) from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            msg = f"gains file {p} is not a readable JSON file: {err}"
+            raise SpecError(msg) from err
+        if not isinstance(obj, dict) or obj.get("schema") != "dnnmrft.tuning/1":
+            msg = f"gains file {p} is not a 'dnnmrft tune' result (schema dnnmrft.tuning/1)"
+            raise SpecError(msg)
+        if obj.get("loop") not in _LOOPS:
+            msg = f"gains file {p}: unknown loop {obj.get('loop')!r}"
+            raise SpecError(msg)
+        obj["_path"] = str(p)
+        out.append(obj)
+    return out
+
+
+def _mismatch(data: Mapping[str, Any], own: InnerProcess | LateralProcess) -> str | None:
+    """Why the file's process is not ``own``, or None if it matches."""
+    theirs = data.get("process")
+    if not isinstance(theirs, Mapping):
+        return None
+    names = ("K", *own.LAGS)
+    for name in names:
+        a, b = theirs.get(name), float(getattr(own, name))
+        if not isinstance(a, int | float) or not (a > 0 and b > 0):
+            continue
+        if abs(math.log(float(a) / b)) > math.log(MATCH_FACTOR):
+            return f"{name} {float(a):.4g} there, {b:.4g} here"
+    tau = theirs.get("tau")
+    if isinstance(tau, int | float) and abs(float(tau) - float(own.tau)) > _DELAY_SLACK_S:
+        return f"tau {float(tau):.4g} s there, {float(own.tau):.4g} s here"
+    return None
+
+
+def _from_files(
+    vehicle: Vehicle,
+    lin: LinearParameters,
+    tuning: Sequence[Mapping[str, Any]],
+    *,
+    check_vehicle: bool,
+) -> tuple[dict[str, PidGains], dict[str, str]]:
+    chosen: dict[str, PidGains] = {}
+    source: dict[str, str] = {}
+    for obj in tuning:
+        loop = str(obj["loop"])
+        where = str(obj.get("_path", f"{loop} gains"))
+        if check_vehicle:
+            why = _mismatch(obj, lin.loop(loop))
+            if why:
+                msg = (
+                    f"{where} was tuned for another {loop} process than vehicle "
+                    f"'{vehicle.name}' has ({why})"
+                )
+                raise SpecError(msg)
+        chosen[loop] = _pid(obj, where)
+        source[loop] = f"file:{where}"
+        inner = obj.get("inner")
+        if loop in _INNER_OF and isinstance(inner, Mapping):
+            chosen[_INNER_OF[loop]] = _pid(inner, where)
+            source[_INNER_OF[loop]] = f"file:{where}"
+    return chosen, source
+
+
+def flight_gains(
+    vehicle: Vehicle,
+    tuning: Sequence[Mapping[str, Any]] = (),
+    *,
+    lateral_structure: str = "pd-pd",
+    check_vehicle: bool = True,
+) -> tuple[FlightGains, dict[str, str]]:
+    """Gains of every loop and where each came from (``file:...``, ``mirrored``, ``tuned``)."""
+    from dnnmrft_cli.tuning.results import tune_named_loop
+
+    lin: LinearParameters = vehicle.linear_parameters()
+    chosen, source = _from_files(vehicle, lin, tuning, check_vehicle=check_vehicle)
+    for loop, other in _MIRROR.items():
+        if loop not in chosen and other in chosen and source[other] != "mirrored":
+            chosen[loop] = chosen[other]
+            source[loop] = "mirrored"
+    for loop in _LOOPS:
+        if loop in chosen:
+            continue
+        if loop in _INNER_OF:
+            obj = tune_named_loop(
+                loop, lin.loop(loop), lin.loop(_INNER_OF[loop]), structure=lateral_structure
+            )
+            if _INNER_OF[loop] not in chosen:
+                chosen[_INNER_OF[loop]] = _pid(obj["inner"], loop)
+                source[_INNER_OF[loop]] = "tuned"
+        else:
+            obj = tune_named_loop(loop, lin.loop(loop))
+        chosen[loop] = _pid(obj, loop)
+        source[loop] = "tuned"
+    return FlightGains(**{loop: chosen[loop] for loop in _LOOPS}), source
