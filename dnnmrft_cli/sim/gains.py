@@ -137,9 +137,8 @@ def flight_gains(
         if loop in chosen:
             continue
         if loop in _INNER_OF:
-            obj = tune_named_loop(
-                loop, lin.loop(loop), lin.loop(_INNER_OF[loop]), structure=lateral_structure
-            )
+            inner = lin.roll if loop == "y" else lin.pitch
+            obj = tune_named_loop(loop, lin.loop(loop), inner, structure=lateral_structure)
             if _INNER_OF[loop] not in chosen:
                 chosen[_INNER_OF[loop]] = _pid(obj["inner"], loop)
                 source[_INNER_OF[loop]] = "tuned"
