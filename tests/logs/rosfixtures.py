@@ -9,6 +9,11 @@ the ``dnnmrft`` profile's layout out::
                              mrft_marker=[(0.0, "roll")])
     data = read_log(str(path), load_profile("dnnmrft"))
 
+The dnnmrft layout (topics, field paths, quaternions, header stamps) and the writers of
+ROS1/ROS2 bags and ROS2 MCAP files are the package's (:mod:`dnnmrft_cli.logs.write`);
+this module adds what only tests need: records written one by one, JSON, protobuf and
+mixed MCAP files, compression, and bags without embedded definitions.
+
 Messages are described as plain trees (nested dicts in the ROS2 field layout, e.g.
 ``{"header": {"stamp": {"sec": 1, "nanosec": 0}}, "pose": {"position": {"x": 1.0}}}``;
 missing fields are zero/empty) and serialised per kind:
@@ -16,10 +21,10 @@ missing fields are zero/empty) and serialised per kind:
 =================== =====================================================================
 kind                what is written
 =================== =====================================================================
-``rosbag1``         ROS1 bag (``rosbags.rosbag1.Writer``; compression ``bz2``, ``lz4``)
-``rosbag2-sqlite3`` ROS2 bag directory, sqlite3 storage (compression ``file``, ``message``)
-``rosbag2-mcap``    ROS2 bag directory, MCAP storage (``file``, ``message``, ``storage``)
-``mcap-ros2``       plain MCAP, profile ros2, ros2msg schemas, CDR (``zstd``, ``lz4``)
+``rosbag1``         ROS1 bag (format ``bag``; compression ``bz2``, ``lz4``)
+``rosbag2-sqlite3`` ROS2 bag directory, format ``ros2-sqlite3`` (``file``, ``message``)
+``rosbag2-mcap``    ROS2 bag directory, ``ros2-mcap`` (``file``, ``message``, ``storage``)
+``mcap-ros2``       plain MCAP, format ``mcap``: ros2msg schemas, CDR (``zstd``, ``lz4``)
 ``mcap-json``       plain MCAP, JSON messages (jsonschema schemas)
 ``mcap-protobuf``   plain MCAP, protobuf messages (descriptors built from the ROS types)
 ``mcap-mixed``      plain MCAP: poses CDR, command protobuf, set-points JSON, marker ROS1
@@ -28,15 +33,16 @@ kind                what is written
 
 from __future__ import annotations
 
-import functools
 import json
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from dnnmrft_cli.logs import write
+from dnnmrft_cli.logs.write import MARKER_TOPIC, TOPICS, Message, Stream
 
 __all__ = [
     "DNNMRFT_TOPICS",
@@ -71,32 +77,12 @@ COMPRESSIONS: dict[str, tuple[str | None, ...]] = {
     "mcap-mixed": (None, "zstd", "lz4"),
 }
 #: Default start of the written logs [ns since the epoch].
-T0_NS = 1_700_000_000_000_000_000
-
-POSE, STRING = "geometry_msgs/msg/PoseStamped", "std_msgs/msg/String"
-VECTOR, WRENCH = "geometry_msgs/msg/Vector3Stamped", "geometry_msgs/msg/WrenchStamped"
+T0_NS = write.START_NS
+#: The package writer's format of each kind it writes (the others are written here).
+FORMATS = {"rosbag1": "bag", "rosbag2-sqlite3": "ros2-sqlite3", "rosbag2-mcap": "ros2-mcap",
+           "mcap-ros2": "mcap"}
 #: topic -> (message type, {channel: field path}) of the dnnmrft profile.
-DNNMRFT_TOPICS: dict[str, tuple[str, dict[str, str]]] = {
-    "/uav/pose": (
-        POSE,
-        {"x": "pose.position.x", "y": "pose.position.y", "z": "pose.position.z",
-         "roll": "", "pitch": "", "yaw": ""},
-    ),
-    "/uav/reference": (
-        POSE,
-        {"x_ref": "pose.position.x", "y_ref": "pose.position.y", "z_ref": "pose.position.z"},
-    ),
-    "/uav/attitude_setpoint": (
-        VECTOR,
-        {"roll_ref": "vector.x", "pitch_ref": "vector.y", "yaw_ref": "vector.z"},
-    ),
-    "/uav/command": (
-        WRENCH,
-        {"u_thrust": "wrench.force.z", "u_roll": "wrench.torque.x",
-         "u_pitch": "wrench.torque.y", "u_yaw": "wrench.torque.z"},
-    ),
-    "/uav/accel_command": (VECTOR, {"a_x": "vector.x", "a_y": "vector.y", "a_z": "vector.z"}),
-}
+DNNMRFT_TOPICS = TOPICS
 
 
 @dataclass(frozen=True)
@@ -110,47 +96,23 @@ class Record:
 
 
 def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """``(x, y, z, w)`` of the ZYX (yaw, pitch, roll) rotation."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    )
+    """``(x, y, z, w)`` of the ZYX (yaw, pitch, roll) rotation (the package's, as floats)."""
+    x, y, z, w = write.quaternion_from_euler(roll, pitch, yaw)
+    return float(x), float(y), float(z), float(w)
 
 
-def _set(tree: dict[str, Any], path: str, value: Any) -> None:
-    *parents, last = path.split(".")
-    for part in parents:
-        tree = tree.setdefault(part, {})
-    tree[last] = value
-
-
-def _stamp(t_ns: int) -> dict[str, Any]:
-    return {"stamp": {"sec": t_ns // 10**9, "nanosec": t_ns % 10**9}, "frame_id": "map"}
-
-
-def _tree(
-    topic: str, fields: dict[str, str], values: dict[str, np.ndarray], i: int, stamp: int
-) -> dict[str, Any]:
-    """The field tree of sample ``i`` on one dnnmrft topic."""
-
-    def value(name: str) -> float:
-        return float(values[name][i]) if name in values else 0.0
-
-    tree: dict[str, Any] = {"header": _stamp(stamp)}
-    for name, path in fields.items():
-        if path:
-            _set(tree, path, value(name))
-    if topic == "/uav/pose":
-        q = quaternion_from_euler(value("roll"), value("pitch"), value("yaw"))
-        _set(tree, "pose.orientation", dict(zip("xyzw", q, strict=True)))
-    if topic == "/uav/reference":
-        q = quaternion_from_euler(0.0, 0.0, value("yaw_ref"))
-        _set(tree, "pose.orientation", dict(zip("xyzw", q, strict=True)))
+def _row(columns: Mapping[str, Any], i: int) -> dict[str, Any]:
+    """Message ``i``'s field tree from :func:`write.topic_columns`' columns."""
+    tree: dict[str, Any] = {}
+    for name, value in columns.items():
+        if isinstance(value, Mapping):
+            tree[name] = _row(value, i)
+        elif isinstance(value, np.ndarray | np.generic):
+            tree[name] = (value[i] if value.ndim else value).item()
+        elif isinstance(value, list):
+            tree[name] = value[i]
+        else:
+            tree[name] = value
     return tree
 
 
@@ -163,32 +125,19 @@ def dnnmrft_records(
 ) -> list[Record]:
     """The messages of the dnnmrft profile for ``channels`` sampled at ``t`` [s].
 
-    A topic is written when any of its channels is given; its other channels are written
-    as 0 (orientation: the identity). ``yaw_ref`` also sets ``/uav/reference``'s
-    orientation. Times are ``t0_ns + round(t * 1e9)``; ``mrft_marker`` adds
-    ``std_msgs/String`` messages on ``/uav/mrft`` at ``(t, loop name)``.
+    The layout is :func:`dnnmrft_cli.logs.write.topic_columns`': a topic is written when
+    any of its channels is given; its other channels are written as 0 (orientation: the
+    identity). ``yaw_ref`` also sets ``/uav/reference``'s orientation. Times are
+    ``t0_ns + round(t * 1e9)``; ``mrft_marker`` adds ``std_msgs/String`` messages on
+    ``/uav/mrft`` at ``(t, loop name)``, as given (the package writes a marker only where
+    the loop changes).
     """
-    times = np.asarray(t, dtype=float)
-    values = {name: np.asarray(v, dtype=float) for name, v in channels.items()}
-    known = {c for _, fields in DNNMRFT_TOPICS.values() for c in fields}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        msg = f"not dnnmrft channels: {unknown}"
-        raise ValueError(msg)
-    for name, v in values.items():
-        if v.shape != times.shape:
-            msg = f"channel {name} has shape {v.shape}, t has {times.shape}"
-            raise ValueError(msg)
-    t_ns = [t0_ns + round(float(x) * 1e9) for x in times]
+    stream = Stream(np.asarray(t, dtype=float), {k: np.asarray(v, dtype=float) for k, v in channels.items()})
     records: list[Record] = []
-    for topic, (msgtype, fields) in DNNMRFT_TOPICS.items():
-        if any(name in values for name in fields):
-            records.extend(
-                Record(topic, msgtype, stamp, _tree(topic, fields, values, i, stamp))
-                for i, stamp in enumerate(t_ns)
-            )
+    for topic, (msgtype, t_ns, columns) in write.topic_columns(stream, start_ns=t0_ns).items():
+        records.extend(Record(topic, msgtype, stamp, _row(columns, i)) for i, stamp in enumerate(t_ns.tolist()))
     for when, name in mrft_marker or ():
-        records.append(Record("/uav/mrft", STRING, t0_ns + round(when * 1e9), {"data": name}))
+        records.append(Record(MARKER_TOPIC, write.STRING, t0_ns + round(when * 1e9), {"data": name}))
     records.sort(key=lambda r: r.t_ns)
     return records
 
@@ -196,52 +145,35 @@ def dnnmrft_records(
 def typestore_for(kind: str, extra_msgs: Mapping[str, str] | None = None) -> Any:
     """The rosbags type store a kind is written with (ROS1 Noetic or ROS2 Humble).
 
-    ``extra_msgs`` maps type names (``mavros_msgs/msg/ActuatorControl``) to ``.msg`` text.
+    ``extra_msgs`` maps type names (``mavros_msgs/msg/ActuatorControl``) to ``.msg`` text;
+    without them, the package's shared store (register nothing into it).
     """
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     if not extra_msgs:
-        return _shared_store("ros1" if kind == "rosbag1" else "ros2")
+        return write.typestore_for(FORMATS.get(kind, "mcap"))
     typestore = get_typestore(Stores.ROS1_NOETIC if kind == "rosbag1" else Stores.ROS2_HUMBLE)
     for name, text in extra_msgs.items():
         typestore.register(get_types_from_msg(text, name))
     return typestore
 
 
-@functools.lru_cache(maxsize=2)
-def _shared_store(ros: str) -> Any:
-    """The default stores, built once (register nothing into them)."""
-    from rosbags.typesys import Stores, get_typestore
-
-    return get_typestore(Stores.ROS1_NOETIC if ros == "ros1" else Stores.ROS2_HUMBLE)
+def _columns(tree: Mapping[str, Any]) -> dict[str, Any]:
+    """A field tree of one message as :func:`write.message_objects`' columns (of 1)."""
+    columns: dict[str, Any] = {}
+    for name, value in tree.items():
+        if isinstance(value, Mapping):
+            columns[name] = _columns(value)
+        elif isinstance(value, list | tuple) and value and isinstance(value[0], Mapping):
+            columns[name] = [[_columns(item) for item in value]]
+        else:
+            columns[name] = [value]
+    return columns
 
 
 def _message(typestore: Any, typename: str, tree: Mapping[str, Any]) -> Any:
     """A rosbags message object of ``typename`` from a field tree (missing fields: zero)."""
-    from rosbags.interfaces import Nodetype
-
-    _, fields = typestore.fielddefs[typename]
-    kwargs: dict[str, Any] = {}
-    for name, (kind, rest) in fields:
-        given = tree.get(name)
-        if kind == Nodetype.NAME:
-            kwargs[name] = _message(typestore, rest, given or {})
-        elif kind == Nodetype.BASE:
-            base = rest[0]
-            default: Any = "" if base == "string" else (False if base == "bool" else 0)
-            kwargs[name] = default if given is None else given
-        else:
-            (sub_kind, sub), size = rest
-            if sub_kind == Nodetype.BASE and sub[0] != "string":
-                dtype = np.dtype({"byte": "uint8", "char": "uint8"}.get(sub[0], sub[0]))
-                array = np.zeros(size, dtype=dtype) if given is None else np.asarray(given, dtype=dtype)
-                kwargs[name] = array
-            elif sub_kind == Nodetype.BASE:
-                kwargs[name] = list(given or [""] * size)
-            else:
-                items = given or [{}] * size
-                kwargs[name] = [_message(typestore, sub, item) for item in items]
-    return typestore.types[typename](**kwargs)
+    return write.message_objects(typestore, typename, _columns(tree), 1)[0]
 
 
 def write_records(
@@ -261,48 +193,13 @@ def write_records(
         raise ValueError(msg)
     target = Path(path)
     typestore = typestore if typestore is not None else typestore_for(kind)
-    if kind == "rosbag1":
-        _write_rosbag1(target, records, compression, typestore)
-    elif kind.startswith("rosbag2"):
-        _write_rosbag2(target, kind, records, compression, typestore)
-    else:
-        _write_mcap(target, kind, records, compression, typestore)
+    if kind in FORMATS:
+        messages = [
+            Message(r.topic, r.msgtype, r.t_ns, _message(typestore, r.msgtype, r.fields)) for r in records
+        ]
+        return write.write_messages(target, FORMATS[kind], messages, typestore=typestore, compression=compression)
+    _write_mcap(target, kind, records, compression, typestore)
     return target
-
-
-def _write_rosbag1(path: Path, records: Sequence[Record], compression: str | None, typestore: Any) -> None:
-    from rosbags.rosbag1 import Writer
-
-    writer = Writer(path)
-    if compression:
-        writer.set_compression(Writer.CompressionFormat[compression.upper()])
-    with writer:
-        connections: dict[tuple[str, str], Any] = {}
-        for record in records:
-            key = (record.topic, record.msgtype)
-            if key not in connections:
-                connections[key] = writer.add_connection(record.topic, record.msgtype, typestore=typestore)
-            message = _message(typestore, record.msgtype, record.fields)
-            writer.write(connections[key], record.t_ns, typestore.serialize_ros1(message, record.msgtype))
-
-
-def _write_rosbag2(
-    path: Path, kind: str, records: Sequence[Record], compression: str | None, typestore: Any
-) -> None:
-    from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
-
-    plugin = StoragePlugin.MCAP if kind == "rosbag2-mcap" else StoragePlugin.SQLITE3
-    writer = Writer(path, version=9, storage_plugin=plugin)
-    if compression:
-        writer.set_compression(CompressionMode[compression.upper()], CompressionFormat.ZSTD)
-    with writer:
-        connections: dict[tuple[str, str], Any] = {}
-        for record in records:
-            key = (record.topic, record.msgtype)
-            if key not in connections:
-                connections[key] = writer.add_connection(record.topic, record.msgtype, typestore=typestore)
-            message = _message(typestore, record.msgtype, record.fields)
-            writer.write(connections[key], record.t_ns, typestore.serialize_cdr(message, record.msgtype))
 
 
 #: Message encoding per topic in the "mcap-mixed" kind (others: cdr).
@@ -313,6 +210,7 @@ MIXED = {"/uav/command": "protobuf", "/uav/attitude_setpoint": "json",
 def _write_mcap(
     path: Path, kind: str, records: Sequence[Record], compression: str | None, typestore: Any
 ) -> None:
+    """The MCAP kinds the package does not write: JSON, protobuf, mixed encodings."""
     from mcap.writer import CompressionType, Writer
 
     if path.exists():
@@ -322,17 +220,14 @@ def _write_mcap(
     ros1_store = typestore_for("rosbag1")
     with path.open("xb") as stream:
         writer = Writer(stream, compression=chunk_compression)
-        writer.start(profile="ros2" if kind == "mcap-ros2" else "", library="dnnmrft tests")
+        writer.start(profile="", library="dnnmrft tests")
         channels: dict[str, tuple[int, str]] = {}
         protobuf: dict[str, Any] = {}
         for record in records:
-            encoding = {
-                "mcap-ros2": "cdr", "mcap-json": "json", "mcap-protobuf": "protobuf"
-            }.get(kind) or MIXED.get(record.topic, "cdr")
+            encoding = {"mcap-json": "json", "mcap-protobuf": "protobuf"}.get(kind) or MIXED.get(record.topic, "cdr")
             if record.topic not in channels:
                 if encoding == "cdr":
-                    text = typestore.generate_msgdef(record.msgtype, ros_version=2)[0]
-                    schema = writer.register_schema(record.msgtype, "ros2msg", text.encode())
+                    schema = write.ros2_schema(writer, typestore, record.msgtype)
                 elif encoding == "ros1":
                     text = ros1_store.generate_msgdef(record.msgtype)[0]
                     schema = writer.register_schema(record.msgtype, "ros1msg", text.encode())
