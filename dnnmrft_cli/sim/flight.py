@@ -13,7 +13,7 @@ trajectory (``t = lead_s`` is the trajectory's time 0), then holds its end for
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TypeVar
 
@@ -93,13 +93,16 @@ class Wind:
 
     The gusts are the first-order (Dryden longitudinal) Markov process on each axis,
     standard deviation ``gust_intensity * |mean|`` and time constant
-    ``gust_length_m / max(|mean|, 1 m/s)``, sampled every 10 ms.
+    ``gust_length_m / max(|mean|, 1 m/s)``, sampled every 10 ms. The mean and the gusts
+    rise smoothly from 0 over the first ``ramp_s`` seconds (a vehicle that took off into
+    the wind, not one hit by a wall of air at t = 0).
     """
 
     mean: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_intensity: float = 0.0
     gust_length_m: float = 5.0
     fans: tuple[Fan, ...] = ()
+    ramp_s: float = 1.5
 
     def table(self, duration_s: float, rng: np.random.Generator, dt: float) -> NDArray[np.float64]:
         """Wind velocity samples ``(n, 3)`` every ``dt`` over ``duration_s`` (fans excluded)."""
@@ -115,6 +118,9 @@ class Wind:
             for i in range(1, n):
                 g[i] = a * g[i - 1] + noise[i]
             out += g
+        if self.ramp_s > 0.0:
+            x = np.clip(np.arange(n) * dt / self.ramp_s, 0.0, 1.0)
+            out *= (x * x * (3.0 - 2.0 * x))[:, None]
         return out
 
 
@@ -221,6 +227,53 @@ def _broadcast(value: _T | Sequence[_T], n: int, what: str) -> list[_T]:
     return [value] * n  # type: ignore[list-item]
 
 
+def _start(test: MrftInjection) -> float:
+    return test.start_s
+
+
+def _run_mrft(
+    test: MrftInjection,
+    k_now: int,
+    run: Callable[[int, int], None],
+    codes: NDArray[np.int64],
+    values: NDArray[np.float64],
+    store: NDArray[np.float64],
+    log: NDArray[np.float64],
+    dims: tuple[float, int, int, int, int],
+) -> int:
+    """Fly to ``test.start_s``, run the relay loop to ``test.stop_s``; the step reached.
+
+    The relay is centred on the loop's trim: the mean command over the last 0.5 s before
+    the test (0 for torques at hover, the hover thrust for altitude), as a flight
+    controller's trim estimate would hold it.
+    """
+    dt, inner_div, steps_per_outer, log_every, k_end = dims
+    code = OVERRIDE_CODES[test.loop]
+    step = inner_div if test.loop in _INNER_LOOPS else steps_per_outer
+    k_start = max(round(test.start_s / (dt * step)) * step, k_now)
+    k_stop = min(round(test.stop_s / (dt * step)) * step, k_end)
+    if k_stop <= k_start:
+        msg = f"the {test.loop} MRFT test ends before it starts (or after the flight)"
+        raise SpecError(msg)
+    codes[:] = -code  # measure the loop's error, no override yet
+    run(k_now, k_start)
+    command = {1: 15, 2: 16, 3: 17, 4: 14, 5: 18, 6: 19}[code]  # log columns
+    rows = k_start // (inner_div * log_every)
+    window = max(1, round(0.5 / (dt * inner_div * log_every)))
+    recent = log[:, max(rows - window, 0) : rows + 1, command]
+    trim = np.nanmean(recent, axis=1) if recent.shape[1] else np.zeros(len(codes))
+    if test.loop != "altitude":
+        trim = np.zeros(len(codes))
+    law = MrftLaw(test.params, len(codes), dt * step)
+    codes[:] = code
+    for k in range(k_start, k_stop, step):
+        values[:] = trim + law.step(store[:, kernel.S_ERR])
+        run(k, k + step)
+    codes[:] = 0
+    values[:] = 0.0
+    return k_stop
+
+
 def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     vehicles: Sequence[Vehicle],
     gains: FlightGains | Sequence[FlightGains],
@@ -231,7 +284,7 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     payload: Vehicle | Sequence[Vehicle | None] | None = None,
     payload_at_s: float | None = None,
     wind: Wind | Sequence[Wind] | None = None,
-    mrft: MrftInjection | Excitation | None = None,
+    mrft: MrftInjection | Sequence[MrftInjection] | Excitation | None = None,
     tilt_limit_deg: float = 0.0,
     seed: int = 0,
     log_every: int = 1,
@@ -344,21 +397,12 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
             values[:] = amplitude * np.sin(omega * (k - k_start) * dt)
             run(k, k + step)
     else:
-        code = OVERRIDE_CODES[mrft.loop]
-        step = inner_div if mrft.loop in _INNER_LOOPS else steps_per_outer
-        k_start = round(mrft.start_s / (dt * step)) * step
-        k_stop = min(round(mrft.stop_s / (dt * step)) * step, k_end)
-        codes[:] = -code  # measure the loop's error, no override yet
-        run(0, k_start)
-        law = MrftLaw(mrft.params, nv, dt * step)
-        codes[:] = code
-        for k in range(k_start, k_stop, step):
-            values[:] = law.step(store[:, kernel.S_ERR])
-            run(k, k + step)
-        codes[:] = 0
-        values[:] = 0.0
-        # back to the controller: restart the position integral from here
-        run(k_stop, k_end)
+        tests = [mrft] if isinstance(mrft, MrftInjection) else sorted(mrft, key=_start)
+        k = 0
+        for test in tests:
+            k = _run_mrft(test, k, run, codes, values, store, log, dims=(dt, inner_div,
+                          steps_per_outer, log_every, k_end))  # fmt: skip
+        run(k, k_end)
 
     t = np.arange(n_log, dtype=np.float64) * (dt * inner_div * log_every)
     columns = {name: log[:, :, i] for i, name in enumerate(kernel.LOG_COLUMNS)}

@@ -3,7 +3,8 @@
 A ``dnnmrft.tuning/1`` object (what ``dnnmrft tune`` writes) sets the gains of its loop
 and, for x and y, of the inner loop beneath. What no file sets is tuned here on the
 vehicle's own hover linearisation with the same tuner (``pd-pd`` for x/y unless asked,
-ISE-optimal PD for the inner loops and altitude), except that a file for one lateral
+ISE-optimal PD for roll and pitch in the seed's ``[20, 90]`` deg phase-margin box, and
+for altitude and yaw in :data:`SUPPORT_CONSTRAINTS`, ``[45, 90]`` deg), except that a file for one lateral
 axis also sets the other (x from y, pitch from roll, and back), as for a symmetric
 vehicle.
 
@@ -25,10 +26,16 @@ from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.flight import FlightGains
+from dnnmrft_cli.tuning.optimal import Constraints
 from dnnmrft_cli.sim.vehicle import LinearParameters, Vehicle
 
-__all__ = ["MATCH_FACTOR", "flight_gains", "read_tuning_files"]
+__all__ = ["MATCH_FACTOR", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_files"]
 
+#: Phase-margin box of the altitude and yaw loops when tuned here. The seed tunes only
+#: x/y and roll/pitch; with its 20 deg inner bound the altitude loop (crossover 18 rad/s on
+#: the QDrone) fights the tilt through the thrust projection and the 3 x 1.5 m, 8 s
+#: figure-eight crashed at t = 8.0 s; from 45 deg on it flies (docs/simulation.md).
+SUPPORT_CONSTRAINTS = Constraints(phase_margin_deg=(45.0, 90.0))
 #: Largest ratio between a file's process parameter and the vehicle's (gain, lags).
 MATCH_FACTOR = 1.5
 _DELAY_SLACK_S = 0.005
@@ -143,7 +150,7 @@ def flight_gains(
                 chosen[_INNER_OF[loop]] = _pid(obj["inner"], loop)
                 source[_INNER_OF[loop]] = "tuned"
         else:
-            obj = tune_named_loop(loop, lin.loop(loop))
+            obj = tune_named_loop(loop, lin.loop(loop), constraints=SUPPORT_CONSTRAINTS)
         chosen[loop] = _pid(obj, loop)
         source[loop] = "tuned"
     return FlightGains(**{loop: chosen[loop] for loop in _LOOPS}), source

@@ -459,18 +459,62 @@ def _inner(
     ut = store[v, S_UT]
     store[v, S_UCMD], store[v, S_UCMD + 1] = ut, u_roll
     store[v, S_UCMD + 2], store[v, S_UCMD + 3] = u_pitch, u_yaw
-    cmd_out[0] = ut + u_roll + u_pitch + u_yaw
-    cmd_out[1] = ut - u_roll + u_pitch - u_yaw
-    cmd_out[2] = ut - u_roll - u_pitch + u_yaw
-    cmd_out[3] = ut + u_roll - u_pitch - u_yaw
+    return _mix(ut, u_roll, u_pitch, u_yaw, cmd_out)
+
+
+@njit(cache=True, inline="always")
+def _mix(ut: float, u_roll: float, u_pitch: float, u_yaw: float, cmd_out: np.ndarray) -> bool:
+    """Inverse of Eq. motor_commands_to_force with the usual saturation priorities.
+
+    Roll and pitch torque first, then collective thrust, yaw last: roll/pitch are scaled
+    down only if they alone exceed the rotors' range, the collective is shifted to fit
+    them, and the yaw command is clipped to the room left. Returns True if anything was
+    reduced (the rotors are saturated).
+    """
+    s_roll = (1.0, -1.0, -1.0, 1.0)
+    s_pitch = (1.0, 1.0, -1.0, -1.0)
+    s_yaw = (1.0, -1.0, 1.0, -1.0)
+    spread = 2.0 * (abs(u_roll) + abs(u_pitch))  # max - min of the roll/pitch part
     saturated = False
+    if spread > 1.0:
+        scale = 1.0 / spread
+        u_roll *= scale
+        u_pitch *= scale
+        saturated = True
+    hi = -1e9
+    lo = 1e9
     for i in range(4):
-        if cmd_out[i] < 0.0:
-            cmd_out[i] = 0.0
-            saturated = True
-        elif cmd_out[i] > 1.0:
-            cmd_out[i] = 1.0
-            saturated = True
+        c = ut + s_roll[i] * u_roll + s_pitch[i] * u_pitch
+        hi = max(hi, c)
+        lo = min(lo, c)
+    if hi > 1.0:
+        ut -= hi - 1.0
+        saturated = True
+    elif lo < 0.0:
+        ut -= lo
+        saturated = True
+    up_room = 1e9
+    down_room = 1e9
+    for i in range(4):
+        c = ut + s_roll[i] * u_roll + s_pitch[i] * u_pitch
+        cmd_out[i] = c
+        # room for +u_yaw: rotors with s_yaw = +1 go up, the others down
+        if s_yaw[i] > 0.0:
+            up_room = min(up_room, 1.0 - c)
+            down_room = min(down_room, c)
+        else:
+            up_room = min(up_room, c)
+            down_room = min(down_room, 1.0 - c)
+    up_room = max(up_room, 0.0)
+    down_room = max(down_room, 0.0)
+    if u_yaw > up_room:
+        u_yaw = up_room
+        saturated = True
+    elif u_yaw < -down_room:
+        u_yaw = -down_room
+        saturated = True
+    for i in range(4):
+        cmd_out[i] = min(max(cmd_out[i] + s_yaw[i] * u_yaw, 0.0), 1.0)
     return saturated
 
 
