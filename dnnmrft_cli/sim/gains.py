@@ -3,10 +3,10 @@
 A ``dnnmrft.tuning/1`` object (what ``dnnmrft tune`` writes) sets the gains of its loop
 and, for x and y, of the inner loop beneath. What no file sets is tuned here on the
 vehicle's own hover linearisation with the same tuner (``pd-pd`` for x/y unless asked,
-ISE-optimal PD for roll and pitch in the seed's ``[20, 90]`` deg phase-margin box, and
-for altitude and yaw in :data:`SUPPORT_CONSTRAINTS`, ``[45, 90]`` deg), except that a file for one lateral
-axis also sets the other (x from y, pitch from roll, and back), as for a symmetric
-vehicle.
+ISE-optimal PD for roll and pitch in the seed's ``[20, 90]`` deg phase-margin box,
+and for altitude and yaw in :data:`SUPPORT_CONSTRAINTS`, ``[45, 90]`` deg), except that
+a file for one lateral axis also sets the other (x from y, pitch from roll, and back),
+as for a symmetric vehicle.
 
 Gains tuned for another vehicle are refused: each file's process must be within a factor
 of :data:`MATCH_FACTOR` of the vehicle's own in gain and every time constant, and its
@@ -26,8 +26,8 @@ from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.flight import FlightGains
-from dnnmrft_cli.tuning.optimal import Constraints
 from dnnmrft_cli.sim.vehicle import LinearParameters, Vehicle
+from dnnmrft_cli.tuning.optimal import Constraints
 
 __all__ = ["MATCH_FACTOR", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_files"]
 

@@ -11,7 +11,7 @@ a number), the rotor-saturation time, and the log streams in the ``dnnmrft`` pro
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -93,7 +93,7 @@ def mrft_parameters(loop: str, h: float | None = None, beta: float = -0.73) -> M
     return MrftParameters(beta=beta, h=default_h if h is None else h, confirm_samples=confirm)
 
 
-def build_scenario(  # noqa: PLR0913 - the command's options, by keyword
+def build_scenario(
     name: str,
     *,
     loop: str = "roll",
@@ -309,27 +309,26 @@ def _mrft_cycle(
     lin = vehicle.linear_parameters()
     if loop in ("x", "y"):
         inner_name = "roll" if loop == "y" else "pitch"
-        inner = lin.loop(inner_name)
+        inner = lin.roll if loop == "y" else lin.pitch
         # the inner loop runs at its own rate: its hold as half a period of delay
-        held = type(inner)(
-            K=inner.K, T_prop=inner.T_prop, T1=inner.T1, tau=inner.tau + 0.5 / vehicle.inner_hz
-        )
-        process: Any = LateralCascade(held, getattr(gains, inner_name), lin.loop(loop))
+        held = replace(inner, tau=float(inner.tau) + 0.5 / vehicle.inner_hz)
+        outer = lin.y if loop == "y" else lin.x
+        process: Any = LateralCascade(held, getattr(gains, inner_name), outer)
         rate = vehicle.outer_hz
     else:
         process = lin.loop(loop)
         rate = vehicle.inner_hz if loop in ("roll", "pitch", "yaw") else vehicle.outer_hz
     model = simulate_mrft(process, test.params, dt=1.0 / rate, duration=12.0).limit_cycle()
+    model_period, model_amplitude = float(model.period_s), float(model.amplitude)
     if not segments:
-        return MrftCycle(loop, math.nan, math.nan, math.nan, 0, model.period_s, model.amplitude)
+        return MrftCycle(loop, math.nan, math.nan, math.nan, 0, model_period, model_amplitude)
     s = max(segments, key=lambda seg: seg.n_cycles)
     return MrftCycle(
-        loop, s.period_s, s.amplitude, s.beta, s.n_cycles, float(model.period_s),
-        float(model.amplitude),
+        loop, s.period_s, s.amplitude, s.beta, s.n_cycles, model_period, model_amplitude,
     )  # fmt: skip
 
 
-def simulate(  # noqa: PLR0913 - the command's inputs, by keyword
+def simulate(
     scenario: Scenario,
     vehicle: Vehicle,
     gains: FlightGains,
