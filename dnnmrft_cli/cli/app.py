@@ -204,6 +204,100 @@ def inspect(
     run_inspect(log, profile, {k: v for k, v in options.items() if v is not None}, details, as_json)
 
 
+@app.command()
+def simulate(
+    out: Annotated[
+        str,
+        typer.Option(
+            "-o", "--out", help="Log to write (suffix .bag, .mcap, .csv, or a ROS2 bag folder)."
+        ),
+    ],
+    scenario: Annotated[
+        str, typer.Option(help="hover, mrft, figure8, steps or waypoints.")
+    ] = "figure8",
+    loop: Annotated[str, typer.Option(help="Loop of the mrft scenario.")] = "roll",
+    vehicle: Annotated[
+        str, typer.Option(help="Built-in vehicle (qdrone, qdrone-payload) or a vehicle TOML.")
+    ] = "qdrone",
+    gains: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="A 'dnnmrft tune' result file (repeatable); loops it does not set are tuned.",
+            show_default=False,
+        ),
+    ] = None,
+    structure: Annotated[
+        str, typer.Option(help="Lateral structure of the gains tuned here: pd-pd or pd-pid.")
+    ] = "pd-pd",
+    gm: Annotated[
+        float | None,
+        typer.Option(
+            "--gm", help="Minimum gain margin of x/y when tuned here.", show_default=False
+        ),
+    ] = None,
+    size: Annotated[str, typer.Option(help="Figure-eight size LENGTHxWIDTH [m].")] = "3x1.5",
+    lap: Annotated[float, typer.Option(help="Figure-eight lap time [s].")] = 8.0,
+    laps: Annotated[int, typer.Option(help="Figure-eight laps.")] = 1,
+    plane: Annotated[str, typer.Option(help="Figure-eight plane: xy or yz.")] = "xy",
+    waypoints: Annotated[
+        str | None,
+        typer.Option(help="CSV of t,x,y,z[,yaw] (waypoints scenario).", show_default=False),
+    ] = None,
+    duration: Annotated[
+        float | None,
+        typer.Option(help="Hover length, or MRFT test length [s].", show_default=False),
+    ] = None,
+    h: Annotated[
+        float | None, typer.Option(help="MRFT relay amplitude (command units).", show_default=False)
+    ] = None,
+    beta: Annotated[float, typer.Option(help="MRFT beta.")] = -0.73,
+    wind: Annotated[float, typer.Option(help="Wind speed [m/s].")] = 0.0,
+    wind_model: Annotated[str, typer.Option(help="steady, gusty or fans.")] = "steady",
+    wind_dir: Annotated[
+        float, typer.Option(help="Direction the wind blows toward [deg, 0 = +x].")
+    ] = 0.0,
+    payload_at: Annotated[
+        float | None,
+        typer.Option(help="Attach the payload at this flight time [s].", show_default=False),
+    ] = None,
+    payload: Annotated[
+        str | None,
+        typer.Option(
+            help="Vehicle after the payload change (default: the vehicle's '-payload' preset).",
+            show_default=False,
+        ),
+    ] = None,
+    fmt: Annotated[
+        str | None,
+        typer.Option(
+            "--format",
+            help="bag, ros2-mcap, ros2-sqlite3, mcap or csv (default: from the suffix).",
+            show_default=False,
+        ),
+    ] = None,
+    log_rate: Annotated[
+        float | None,
+        typer.Option(help="Log rate [Hz] (default: the inner-loop rate).", show_default=False),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Noise and gust seed.")] = 0,
+    force: Annotated[
+        bool, typer.Option(help="Overwrite OUT; fly a reference beyond the thrust limits.")
+    ] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Fly a scenario on the nonlinear simulator, write the log, print the tracking metrics."""
+    from dnnmrft_cli.cli.simulate import SimulateOptions, run_simulate
+
+    options = SimulateOptions(
+        out=out, scenario=scenario, loop=loop, vehicle=vehicle, gains=gains or [],
+        structure=structure, gm=gm, size=size, lap=lap, laps=laps, plane=plane,
+        waypoints=waypoints, duration=duration, h=h, beta=beta, wind=wind,
+        wind_model=wind_model, wind_dir=wind_dir, payload_at=payload_at, payload=payload,
+        fmt=fmt, log_rate=log_rate, seed=seed, force=force, as_json=as_json,
+    )  # fmt: skip
+    run_simulate(options)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dnnmrft`` script; returns the exit code."""
     args = sys.argv[1:] if argv is None else argv

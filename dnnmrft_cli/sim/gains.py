@@ -129,9 +129,13 @@ def flight_gains(
     tuning: Sequence[Mapping[str, Any]] = (),
     *,
     lateral_structure: str = "pd-pd",
+    min_gain_margin: float | None = None,
     check_vehicle: bool = True,
 ) -> tuple[FlightGains, dict[str, str]]:
-    """Gains of every loop and where each came from (``file:...``, ``mirrored``, ``tuned``)."""
+    """Gains of every loop and where each came from (``file:...``, ``mirrored``, ``tuned``).
+
+    ``min_gain_margin`` constrains the x/y loops tuned here (the seed's ``gamma_m``).
+    """
     from dnnmrft_cli.tuning.results import tune_named_loop
 
     lin: LinearParameters = vehicle.linear_parameters()
@@ -145,7 +149,12 @@ def flight_gains(
             continue
         if loop in _INNER_OF:
             inner = lin.roll if loop == "y" else lin.pitch
-            obj = tune_named_loop(loop, lin.loop(loop), inner, structure=lateral_structure)
+            constraints = (
+                None if min_gain_margin is None else Constraints(min_gain_margin=min_gain_margin)
+            )
+            obj = tune_named_loop(
+                loop, lin.loop(loop), inner, structure=lateral_structure, constraints=constraints
+            )
             if _INNER_OF[loop] not in chosen:
                 chosen[_INNER_OF[loop]] = _pid(obj["inner"], loop)
                 source[_INNER_OF[loop]] = "tuned"

@@ -11,7 +11,7 @@ a number), the rotor-saturation time, and the log streams in the ``dnnmrft`` pro
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -50,10 +50,10 @@ WIND_MODELS = ("steady", "gusty", "fans")
 MRFT_DEFAULTS: dict[str, tuple[float, int]] = {
     "roll": (0.06, 5),
     "pitch": (0.06, 5),
-    "yaw": (0.15, 5),
+    "yaw": (0.4, 5),
     "altitude": (0.1, 10),
-    "x": (2.0, 10),
-    "y": (2.0, 10),
+    "x": (1.0, 10),
+    "y": (1.0, 10),
 }
 _COMMAND = {
     "roll": "u_roll",
@@ -310,11 +310,10 @@ def _mrft_cycle(
     if loop in ("x", "y"):
         inner_name = "roll" if loop == "y" else "pitch"
         inner = lin.roll if loop == "y" else lin.pitch
-        # the inner loop runs at its own rate: its hold as half a period of delay
-        held = replace(inner, tau=float(inner.tau) + 0.5 / vehicle.inner_hz)
         outer = lin.y if loop == "y" else lin.x
-        process: Any = LateralCascade(held, getattr(gains, inner_name), outer)
-        rate = vehicle.outer_hz
+        # as the MRFT simulator runs a cascade: one rate, the inner loop's
+        process: Any = LateralCascade(inner, getattr(gains, inner_name), outer)
+        rate = vehicle.inner_hz
     else:
         process = lin.loop(loop)
         rate = vehicle.inner_hz if loop in ("roll", "pitch", "yaw") else vehicle.outer_hz
@@ -366,7 +365,7 @@ def simulate(
         tilt_limit_deg=tilt_limit_deg,
     )
     metrics = None
-    if flight.status[0] == "ok":
+    if flight.status[0] == "ok" and not scenario.mrft:
         metrics = _metrics(flight, scenario)
     saturation = float(flight.saturation_s[0])
     if saturation > 0.0:

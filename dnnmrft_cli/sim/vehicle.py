@@ -24,8 +24,11 @@ pattern of Eq. motor_commands_to_force, clipped to ``[0, 1]``; rotor ``i`` then 
 identified lateral gain asks otherwise, see :meth:`Vehicle.from_identified`); ``a_g`` is
 the controller's gravity estimate (9.79 m/s^2 in the seed), so ``K_out = T2 g / a_g``
 (seed Table MRFT_OAC_results: K_out 1.1516 beside T2 1.1629). Delays: inner loops see
-``motor_delay_s + attitude_delay_s``, altitude ``motor_delay_s + position_delay_s``,
-the lateral model ``position_delay_s`` on top of the closed inner loop.
+``motor_delay_s + attitude_delay_s``, altitude ``motor_delay_s + position_delay_s``.
+The lateral model's delay is ``position_delay_s - attitude_delay_s``: its input, the
+closed inner loop's output, is the *measured* tilt, which lags the tilt that moves the
+vehicle by the attitude delay (so the two delays must satisfy ``position_delay_s >=
+attitude_delay_s``).
 """
 
 from __future__ import annotations
@@ -183,6 +186,12 @@ class Vehicle:
             if not (math.isfinite(value) and value >= 0):
                 msg = f"vehicle '{self.name}': {key} must be >= 0, not {value}"
                 raise PhysicalRangeError(msg)
+        if self.position_delay_s < self.attitude_delay_s:
+            msg = (
+                f"vehicle '{self.name}': position_delay_s ({self.position_delay_s:g}) must be "
+                f">= attitude_delay_s ({self.attitude_delay_s:g}) for the lateral model"
+            )
+            raise PhysicalRangeError(msg)
         if self.thrust_to_weight <= 1.0:
             msg = (
                 f"vehicle '{self.name}': thrust-to-weight ratio {self.thrust_to_weight:.3g} "
@@ -238,7 +247,7 @@ class Vehicle:
             return LateralProcess(
                 K=GRAVITY * self.mass_kg / (GRAVITY_ESTIMATE * d),
                 T2=self.lateral_mass_kg / d,
-                tau=self.position_delay_s,
+                tau=self.position_delay_s - self.attitude_delay_s,
             )
 
         return LinearParameters(
@@ -274,7 +283,7 @@ class Vehicle:
 
         ``J = 4 f_max l T1 / K`` and ``lambda = J / T1`` for roll and pitch; the attitude
         delay is ``min(attitude_delay_s, tau_in)`` and the motor delay the rest of
-        ``tau_in``; the position delay is ``tau_out``; the drag is ``d = m_lat / T2`` with
+        ``tau_in``; the position delay is ``tau_out`` plus the attitude delay; the drag is ``d = m_lat / T2`` with
         ``m_lat = m g T2 / (a_g K_out)`` so that the lateral gain is ``K_out`` (for the
         QDrone ``m_lat / m = 1.012``). Altitude gets the same body drag ``d_z = d``, yaw
         ``J_z = 1.8 J_x`` with yaw's ``T1`` equal to roll's, and ``c_tau = 0.016 m``.
@@ -312,7 +321,7 @@ class Vehicle:
             "drag_n_s_m": (d, d, d),
             "rotational_drag_n_m_s": (lam, lam, jz / t1),
             "attitude_delay_s": att_delay,
-            "position_delay_s": float(outer.tau),
+            "position_delay_s": float(outer.tau) + att_delay,
         }
         values.update(overrides)
         return cls(**values)
