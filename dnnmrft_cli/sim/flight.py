@@ -36,6 +36,7 @@ __all__ = [
     "MrftInjection",
     "Wind",
     "fly",
+    "wind_tables",
 ]
 
 #: Override codes of the kernel, equal to the ``mrft`` marker codes of the logs.
@@ -93,7 +94,7 @@ class Wind:
 
     The gusts are the first-order (Dryden longitudinal) Markov process on each axis,
     standard deviation ``gust_intensity * |mean|`` and time constant
-    ``gust_length_m / max(|mean|, 1 m/s)``, sampled every 10 ms. The mean and the gusts
+    ``gust_length_m / max(|mean|, 1 m/s)``, sampled every 20 ms. The mean and the gusts
     rise smoothly from 0 over the first ``ramp_s`` seconds (a vehicle that took off into
     the wind, not one hit by a wall of air at t = 0).
     """
@@ -106,22 +107,36 @@ class Wind:
 
     def table(self, duration_s: float, rng: np.random.Generator, dt: float) -> NDArray[np.float64]:
         """Wind velocity samples ``(n, 3)`` every ``dt`` over ``duration_s`` (fans excluded)."""
-        n = math.ceil(duration_s / dt) + 2
-        out = np.tile(np.asarray(self.mean, dtype=float), (n, 1))
-        speed = float(np.linalg.norm(self.mean))
-        sigma = self.gust_intensity * speed
-        if sigma > 0.0:
-            a = math.exp(-dt * max(speed, 1.0) / self.gust_length_m)
-            noise = rng.standard_normal((n, 3)) * sigma * math.sqrt(1.0 - a * a)
-            g = np.empty((n, 3))
-            g[0] = rng.standard_normal(3) * sigma
-            for i in range(1, n):
-                g[i] = a * g[i - 1] + noise[i]
-            out += g
-        if self.ramp_s > 0.0:
-            x = np.clip(np.arange(n) * dt / self.ramp_s, 0.0, 1.0)
-            out *= (x * x * (3.0 - 2.0 * x))[:, None]
+        out: NDArray[np.float64] = wind_tables([self], duration_s, rng, dt)[0]
         return out
+
+
+def wind_tables(
+    winds: Sequence[Wind], duration_s: float, rng: np.random.Generator, dt: float
+) -> NDArray[np.float64]:
+    """:meth:`Wind.table` of many winds at once, shape ``(len(winds), n, 3)``."""
+    mean = np.array([w.mean for w in winds], dtype=float)
+    if not mean.any() and not any(w.gust_intensity for w in winds):
+        return np.zeros((len(winds), 2, 3))  # calm: the kernel interpolates a constant
+    n = math.ceil(duration_s / dt) + 2
+    speed = np.linalg.norm(mean, axis=1)
+    sigma = np.array([w.gust_intensity for w in winds]) * speed
+    length = np.array([w.gust_length_m for w in winds], dtype=float)
+    a = np.exp(-dt * np.maximum(speed, 1.0) / length)
+    out = np.repeat(mean[:, None, :], n, axis=1)
+    gusty = sigma > 0.0
+    if gusty.any():
+        s, ag = sigma[gusty], a[gusty]
+        rows = int(gusty.sum())
+        scale = (s * np.sqrt(1.0 - ag * ag))[:, None, None]
+        noise = rng.standard_normal((rows, n, 3)) * scale
+        first = rng.standard_normal((rows, 3)) * s[:, None]
+        out[gusty] += kernel.ar1(noise, ag, first)
+    ramp = np.array([w.ramp_s for w in winds], dtype=float)
+    x = np.clip(np.arange(n)[None, :] * dt / np.where(ramp > 0.0, ramp, 1.0)[:, None], 0.0, 1.0)
+    x = np.where(ramp[:, None] > 0.0, x, 1.0)
+    out *= (x * x * (3.0 - 2.0 * x))[:, :, None]
+    return out
 
 
 @dataclass(frozen=True)
@@ -274,7 +289,7 @@ def _run_mrft(
     return k_stop
 
 
-def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
+def fly(  # noqa: C901, PLR0912, PLR0915 - one scenario, all its knobs by keyword
     vehicles: Sequence[Vehicle],
     gains: FlightGains | Sequence[FlightGains],
     trajectory: Trajectory,
@@ -336,8 +351,8 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
         ctl[i, kernel.C_TILT] = math.radians(tilt_limit_deg)
 
     rng = np.random.default_rng(seed)
-    wind_dt = 0.01
-    wind_tab = np.stack([w.table(total_s + 1.0, rng, wind_dt) for w in wind_list])
+    wind_dt = 0.02  # gust time constants are >= 0.5 s (L / V), far below 25 Hz
+    wind_tab = wind_tables(wind_list, total_s + 1.0, rng, wind_dt)
     n_fans = max(len(w.fans) for w in wind_list)
     fans = np.zeros((nv, n_fans, 8))
     for i, w in enumerate(wind_list):
@@ -369,19 +384,21 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     store[:, kernel.S_TS] = -1.0
     store[:, kernel.S_FAIL_T] = np.nan
     store[:, kernel.S_HOVER_C] = hover
+    store[:, kernel.S_RB : kernel.S_RB + 9] = np.eye(3).ravel()
     seeds = rng.integers(1, 2**63 - 1, size=nv, dtype=np.int64).astype(np.uint64)
+    gauss = rng.standard_normal(kernel.GAUSS_TABLE_SIZE)
     status = np.zeros(nv, dtype=np.int64)
     codes = np.zeros(nv, dtype=np.int64)
     values = np.zeros(nv)
     n_ticks = k_end // inner_div
     n_log = n_ticks // log_every + 1
-    log = np.full((nv, n_log, kernel.NLOG), np.nan)
+    log = np.empty((nv, n_log, kernel.NLOG))  # rows after a failure: NaN, below
     divisions = np.array([inner_div, outer_div, pos_div, log_every], dtype=np.int64)
 
     def run(k0: int, k1: int) -> None:
         kernel.advance(
             k0, k1, dt, divisions, params, switch_t, ctl, ref, wind_tab, wind_dt, fans,
-            state, hist, cmd_ring, store, seeds, status, codes, values, log, divergence_m,
+            state, hist, cmd_ring, store, seeds, gauss, status, codes, values, log, divergence_m,
         )  # fmt: skip
 
     if mrft is None:
@@ -405,6 +422,11 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
         run(k, k_end)
 
     t = np.arange(n_log, dtype=np.float64) * (dt * inner_div * log_every)
+    failed = np.flatnonzero(status != 0)
+    if failed.size:  # rows the kernel never wrote
+        written = np.floor(store[failed, kernel.S_FAIL_T] / (dt * inner_div * log_every))
+        for i, last in zip(failed.tolist(), written.astype(np.int64).tolist(), strict=True):
+            log[i, last + 1 :] = np.nan
     columns = {name: log[:, :, i] for i, name in enumerate(kernel.LOG_COLUMNS)}
     names = [kernel.STATUS[int(s)] for s in status]
     return Flight(

@@ -10,8 +10,8 @@ Per physics step (``dt``): the rotor commands issued at the inner ticks reach th
 rotors after ``motor_delay_s`` (a ring of past commands, exact sub-step switching
 times), each rotor's FOPTD (Eq. actdyn) is integrated exactly, and the rigid body (full
 Newton-Euler, Eqs. NEE, ForceB, TorqueB: thrust along ``b_z``, gravity, linear body drag
-on airspeed, rotational drag, gyroscopic term) by Heun's method with the exact rotor
-thrusts at both ends of the step; the attitude is a unit quaternion.
+on airspeed, rotational drag, gyroscopic term) by the second-order Adams-Bashforth
+method (Heun's on the first step); the attitude is a unit quaternion.
 
 Sensors: attitude and body rates delayed by ``attitude_delay_s``, position and velocity
 sampled at ``position_hz`` and delayed by ``position_delay_s`` (both interpolated in a
@@ -44,6 +44,7 @@ import numpy as np
 from numba import njit, prange  # type: ignore[import-untyped]
 
 __all__ = [
+    "GAUSS_TABLE_SIZE",
     "LOG_COLUMNS",
     "NCTL",
     "NPAR",
@@ -51,6 +52,7 @@ __all__ = [
     "NSTORE",
     "STATUS",
     "advance",
+    "ar1",
 ]
 
 # -- parameter vector (per vehicle, per payload state) -----------------------------------------
@@ -66,8 +68,11 @@ C_KB, C_AG, C_TILT = 18, 19, 20
 NCTL = 21
 
 # -- rigid-body state ----------------------------------------------------------------------------
-# p (3), v (3), q (w, x, y, z), omega (3), rotor thrust fractions (4)
-NSTATE = 17
+# p (3), v (3), q (w, x, y, z), omega (3), rotor thrust fractions (4); then the body
+# derivative of the previous step (13) and a flag that it is valid (Adams-Bashforth 2)
+NSTATE = 31
+_PREV = 17
+_HAVE_PREV = 30
 NHIST = 13
 
 # -- controller/sensor store ---------------------------------------------------------------------
@@ -78,7 +83,6 @@ S_ACC = 13  # commanded acceleration, world (3)
 S_PS = 16  # last position sample: p (3), v (3)
 S_TS = 22  # time of the last position sample
 S_PEST = 23  # position estimate (3), velocity estimate (3)
-S_EUL = 29  # measured roll, pitch, yaw
 S_RATE = 32  # measured body rates (3)
 S_ERR = 35  # error of the overridden channel at the last measurement
 S_MEAS_AT = 36  # physics step of the last measurement
@@ -87,8 +91,11 @@ S_SAT = 41  # physics steps with a saturated rotor
 S_SATLOG = 42  # a rotor saturated since the last log row
 S_FAIL_T = 43  # time of failure
 S_HOVER_C = 44  # initial rotor command
-NSTORE = 45
+S_RB = 45  # measured attitude, row-major rotation matrix (9)
+NSTORE = 54
 
+#: Samples in the table of normals the sensor noise is drawn from (a power of two).
+GAUSS_TABLE_SIZE = 1 << 13
 #: Vehicle status codes.
 STATUS = {0: "ok", 1: "diverged", 2: "ground contact", 3: "tilt beyond 80 deg", 4: "non-finite"}
 
@@ -109,24 +116,25 @@ NLOG = len(LOG_COLUMNS)
 _COS_80 = math.cos(math.radians(80.0))
 
 
-@njit(cache=True, inline="always")
-def _randn(rng: np.ndarray, v: int) -> float:
-    """A standard normal from vehicle ``v``'s xorshift64* stream (Box-Muller, one of two)."""
+@njit(cache=True, inline="always", error_model="numpy")
+def _gauss(rng: np.ndarray, table: np.ndarray, v: int) -> float:
+    """A standard normal: a draw from ``table`` (i.i.d. normals) at a xorshift64* index.
+
+    The table (:data:`GAUSS_TABLE_SIZE` samples, shared by all vehicles) makes a draw a
+    few nanoseconds instead of a logarithm and a square root; draws are independent, each
+    uniform over the table, so the noise is white with the table's (normal) distribution.
+    """
     x = rng[v]
     x ^= x >> np.uint64(12)
     x ^= x << np.uint64(25)
     x ^= x >> np.uint64(27)
     rng[v] = x
-    u1 = (float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) + 1.0) * 2.0**-53
-    x ^= x >> np.uint64(12)
-    x ^= x << np.uint64(25)
-    x ^= x >> np.uint64(27)
-    rng[v] = x
-    u2 = float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) * 2.0**-53
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+    i = ((x * np.uint64(2685821657736338717)) >> np.uint64(40)) & np.uint64(table.size - 1)
+    value: float = table[i]
+    return value
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _rot(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
     return (
         1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy - qw * qz), 2.0 * (qx * qz + qw * qy),
@@ -135,26 +143,14 @@ def _rot(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
     )  # fmt: skip
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _euler(r: tuple[float, ...]) -> tuple[float, float, float]:
     """ZYX Euler angles (roll, pitch, yaw) of a row-major rotation matrix."""
     s = min(1.0, max(-1.0, -r[6]))
     return math.atan2(r[7], r[8]), math.asin(s), math.atan2(r[3], r[0])
 
 
-@njit(cache=True, inline="always")
-def _from_euler(phi: float, theta: float, psi: float) -> tuple[float, ...]:
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    return (
-        cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf,
-        sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,
-        -st, ct * sf, ct * cf,
-    )  # fmt: skip
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _rotation_vector(e: tuple[float, ...]) -> tuple[float, float, float]:
     """Inverse Rodrigues formula (Eq. rodrigues_formula), both singularities handled."""
     c = min(1.0, max(-1.0, 0.5 * (e[0] + e[4] + e[8] - 1.0)))
@@ -184,7 +180,7 @@ def _rotation_vector(e: tuple[float, ...]) -> tuple[float, float, float]:
     return k * vx, k * vy, k * vz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _deriv(
     x: np.ndarray,
     f1: float,
@@ -226,7 +222,7 @@ def _deriv(
     out[9] = 0.5 * (qw * s + qx * q - qy * p)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _wind(
     v: int,
     t: float,
@@ -260,29 +256,57 @@ def _wind(
     return wx, wy, wz
 
 
-@njit(cache=True, inline="always")
-def _interp_state(hist: np.ndarray, v: int, s: float, k_now: int, out: np.ndarray) -> None:
-    """State at (fractional) physics step ``s`` from the ring of past states."""
+@njit(cache=True, inline="always", error_model="numpy")
+def _interp_state(
+    hist: np.ndarray, v: int, s: float, k_now: int, out: np.ndarray, lo: int, hi: int
+) -> None:
+    """State components ``lo:hi`` at (fractional) physics step ``s`` from the ring.
+
+    The quaternion (6:10), if among them, is renormalised.
+    """
     size = hist.shape[1]
     s = min(max(s, 0.0, float(k_now - size + 2)), float(k_now))
     i = math.floor(s)
     f = s - i
     i0 = i % size
     i1 = (i + 1) % size if i < k_now else i0
-    for c in range(NHIST):
+    for c in range(lo, hi):
         out[c] = hist[v, i0, c] + f * (hist[v, i1, c] - hist[v, i0, c])
-    n = math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
-    for c in range(6, 10):
-        out[c] /= n
+    if lo <= 6 and hi >= 10:
+        n = math.sqrt(out[6] ** 2 + out[7] ** 2 + out[8] ** 2 + out[9] ** 2)
+        for c in range(6, 10):
+            out[c] /= n
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
+def _rc(store: np.ndarray, v: int) -> tuple[float, ...]:
+    """The commanded frame, row-major, as a tuple (no array view in the hot loop)."""
+    b = S_RC
+    return (
+        store[v, b], store[v, b + 1], store[v, b + 2],
+        store[v, b + 3], store[v, b + 4], store[v, b + 5],
+        store[v, b + 6], store[v, b + 7], store[v, b + 8],
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _rb(store: np.ndarray, v: int) -> tuple[float, ...]:
+    """The measured attitude, row-major, as a tuple."""
+    b = S_RB
+    return (
+        store[v, b], store[v, b + 1], store[v, b + 2],
+        store[v, b + 3], store[v, b + 4], store[v, b + 5],
+        store[v, b + 6], store[v, b + 7], store[v, b + 8],
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
-def _measure(
+@njit(cache=True, inline="always", error_model="numpy")
+def _measure(  # noqa: PLR0915 - the sensors of one vehicle, one compiled unit
     v: int,
     k: int,
     dt: float,
@@ -291,32 +315,55 @@ def _measure(
     hist: np.ndarray,
     store: np.ndarray,
     rng: np.ndarray,
+    gauss: np.ndarray,
     ref_row: np.ndarray,
     code: int,
     tmp: np.ndarray,
 ) -> None:
     """Sensors at the tick of physics step ``k``: attitude, rates, position estimate."""
     t = k * dt
-    _interp_state(hist, v, k - par[P_TAU_ATT] / dt, k, tmp)
+    _interp_state(hist, v, k - par[P_TAU_ATT] / dt, k, tmp, 6, 13)
     r = _rot(tmp[6], tmp[7], tmp[8], tmp[9])
-    roll, pitch, yaw = _euler(r)
-    if par[P_N_ATT] > 0.0:
-        roll += par[P_N_ATT] * _randn(rng, v)
-        pitch += par[P_N_ATT] * _randn(rng, v)
-        yaw += par[P_N_ATT] * _randn(rng, v)
-    store[v, S_EUL], store[v, S_EUL + 1], store[v, S_EUL + 2] = roll, pitch, _wrap(yaw)
-    for c in range(3):
-        noise = par[P_N_RATE] * _randn(rng, v) if par[P_N_RATE] > 0.0 else 0.0
-        store[v, S_RATE + c] = tmp[10 + c] + noise
+    n_att, n_rate = par[P_N_ATT], par[P_N_RATE]
+    p, q, w = tmp[10], tmp[11], tmp[12]
+    if n_att > 0.0 or n_rate > 0.0:
+        # attitude noise: a small rotation n (body axes), R (I + [n]x) to first order
+        nx = n_att * _gauss(rng, gauss, v)
+        ny = n_att * _gauss(rng, gauss, v)
+        nz = n_att * _gauss(rng, gauss, v)
+        r = (
+            r[0] + r[1] * nz - r[2] * ny,
+            r[1] - r[0] * nz + r[2] * nx,
+            r[2] + r[0] * ny - r[1] * nx,
+            r[3] + r[4] * nz - r[5] * ny,
+            r[4] - r[3] * nz + r[5] * nx,
+            r[5] + r[3] * ny - r[4] * nx,
+            r[6] + r[7] * nz - r[8] * ny,
+            r[7] - r[6] * nz + r[8] * nx,
+            r[8] + r[6] * ny - r[7] * nx,
+        )
+        p += n_rate * _gauss(rng, gauss, v)
+        q += n_rate * _gauss(rng, gauss, v)
+        w += n_rate * _gauss(rng, gauss, v)
+    for c in range(9):
+        store[v, S_RB + c] = r[c]
+    store[v, S_RATE], store[v, S_RATE + 1], store[v, S_RATE + 2] = p, q, w
     k_sample = (k // pos_div) * pos_div
     t_sample = k_sample * dt
     if t_sample > store[v, S_TS] or k == 0:
-        _interp_state(hist, v, k_sample - par[P_TAU_POS] / dt, k, tmp)
-        for c in range(3):
-            npos = par[P_N_POS] * _randn(rng, v) if par[P_N_POS] > 0.0 else 0.0
-            nvel = par[P_N_VEL] * _randn(rng, v) if par[P_N_VEL] > 0.0 else 0.0
-            store[v, S_PS + c] = tmp[c] + npos
-            store[v, S_PS + 3 + c] = tmp[3 + c] + nvel
+        _interp_state(hist, v, k_sample - par[P_TAU_POS] / dt, k, tmp, 0, 6)
+        n_pos, n_vel = par[P_N_POS], par[P_N_VEL]
+        if n_pos > 0.0 or n_vel > 0.0:
+            z1, z2, z3 = _gauss(rng, gauss, v), _gauss(rng, gauss, v), _gauss(rng, gauss, v)
+            z4, z5, z6 = _gauss(rng, gauss, v), _gauss(rng, gauss, v), _gauss(rng, gauss, v)
+        else:
+            z1 = z2 = z3 = z4 = z5 = z6 = 0.0
+        store[v, S_PS] = tmp[0] + n_pos * z1
+        store[v, S_PS + 1] = tmp[1] + n_pos * z2
+        store[v, S_PS + 2] = tmp[2] + n_pos * z3
+        store[v, S_PS + 3] = tmp[3] + n_vel * z4
+        store[v, S_PS + 4] = tmp[4] + n_vel * z5
+        store[v, S_PS + 5] = tmp[5] + n_vel * z6
         store[v, S_TS] = t_sample
     age = t - store[v, S_TS]
     for c in range(3):
@@ -325,13 +372,14 @@ def _measure(
     # the error the MRFT of the overridden channel sees
     err = 0.0
     if code in (1, 2, 3):
-        rc = store[v, S_RC : S_RC + 9]
-        sp = _euler((rc[0], rc[1], rc[2], rc[3], rc[4], rc[5], rc[6], rc[7], rc[8]))
-        err = _wrap(sp[code - 1] - store[v, S_EUL + code - 1])
+        sp = _euler(_rc(store, v))
+        me = _euler(r)
+        err = _wrap(sp[code - 1] - me[code - 1])
     elif code == 4:
         err = ref_row[2] - store[v, S_PEST + 2]
     elif code in (5, 6):
-        cy, sy = math.cos(store[v, S_EUL + 2]), math.sin(store[v, S_EUL + 2])
+        psi = math.atan2(r[3], r[0])
+        cy, sy = math.cos(psi), math.sin(psi)
         ex = ref_row[0] - store[v, S_PEST]
         ey = ref_row[1] - store[v, S_PEST + 1]
         err = cy * ex + sy * ey if code == 5 else -sy * ex + cy * ey
@@ -339,8 +387,8 @@ def _measure(
     store[v, S_MEAS_AT] = k
 
 
-@njit(cache=True)
-def _outer(  # noqa: C901, PLR0912, PLR0915 - one compiled unit per tick
+@njit(cache=True, inline="always", error_model="numpy")
+def _outer(  # noqa: C901, PLR0915 - one compiled unit per tick
     v: int,
     t_outer: float,
     ctl: np.ndarray,
@@ -350,13 +398,18 @@ def _outer(  # noqa: C901, PLR0912, PLR0915 - one compiled unit per tick
     value: float,
 ) -> None:
     """Eqs. outer_loop_controller to uz_feedback_linearization at an outer tick."""
-    psi = store[v, S_EUL + 2]
+    psi = math.atan2(store[v, S_RB + 3], store[v, S_RB])
     cps, sps = math.cos(psi), math.sin(psi)
-    e = np.empty(3)
-    ev = np.empty(3)
-    for c in range(3):
-        e[c] = ref_row[c] - store[v, S_PEST + c]
-        ev[c] = ref_row[3 + c] - store[v, S_PEST + 3 + c]
+    e = (
+        ref_row[0] - store[v, S_PEST],
+        ref_row[1] - store[v, S_PEST + 1],
+        ref_row[2] - store[v, S_PEST + 2],
+    )
+    ev = (
+        ref_row[3] - store[v, S_PEST + 3],
+        ref_row[4] - store[v, S_PEST + 4],
+        ref_row[5] - store[v, S_PEST + 5],
+    )
     add = code > 10
     if add:
         code -= 10
@@ -418,7 +471,7 @@ def _outer(  # noqa: C901, PLR0912, PLR0915 - one compiled unit per tick
     store[v, S_UT] = ut
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def _inner(
     v: int,
     ctl: np.ndarray,
@@ -428,8 +481,8 @@ def _inner(
     cmd_out: np.ndarray,
 ) -> bool:
     """Attitude PD at an inner tick and the inverse mixing; returns True if saturated."""
-    rb = _from_euler(store[v, S_EUL], store[v, S_EUL + 1], store[v, S_EUL + 2])
-    rc = store[v, S_RC : S_RC + 9]
+    rb = _rb(store, v)
+    rc = _rc(store, v)
     # E = R_B^T R_C: the rotation from the body to the commanded frame, in body axes
     e = (
         rb[0] * rc[0] + rb[3] * rc[3] + rb[6] * rc[6],
@@ -462,7 +515,7 @@ def _inner(
     return _mix(ut, u_roll, u_pitch, u_yaw, cmd_out)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _mix(ut: float, u_roll: float, u_pitch: float, u_yaw: float, cmd_out: np.ndarray) -> bool:
     """Inverse of Eq. motor_commands_to_force with the usual saturation priorities.
 
@@ -518,14 +571,33 @@ def _mix(ut: float, u_roll: float, u_pitch: float, u_yaw: float, cmd_out: np.nda
     return saturated
 
 
-@njit(cache=True, inline="always")
-def _motor(f: float, c0: float, c1: float, h1: float, h2: float, tp: float) -> float:
-    """Exact FOPTD rotor: input ``c0`` for ``h1`` then ``c1`` for ``h2``."""
-    f = c0 + (f - c0) * math.exp(-h1 / tp) if h1 > 0.0 else f
-    return c1 + (f - c1) * math.exp(-h2 / tp) if h2 > 0.0 else f
+@njit(cache=True, inline="always", error_model="numpy")
+def _motor(f: float, c0: float, c1: float, e1: float, e2: float) -> float:
+    """Exact FOPTD rotor: input ``c0`` then ``c1``, with decay factors ``e1``, ``e2``."""
+    f = c0 + (f - c0) * e1
+    return c1 + (f - c1) * e2
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy")
+def ar1(noise: np.ndarray, a: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """``g[0] = first``, ``g[i] = a g[i-1] + noise[i]`` per row (gusts); shape (rows, n, 3)."""
+    out = np.empty_like(noise)
+    for r in range(noise.shape[0]):
+        for c in range(3):
+            g = first[r, c]
+            out[r, 0, c] = g
+            for i in range(1, noise.shape[1]):
+                g = a[r] * g + noise[r, i, c]
+                out[r, i, c] = g
+    return out
+
+
+# Floating-point contraction and reassociation only: NaN and infinity keep their meaning
+# (the failure checks test for them).
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+
+@njit(cache=True, parallel=True, fastmath=_FASTMATH, error_model="numpy")
 def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compiled unit
     k0: int,
     k1: int,
@@ -543,6 +615,7 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
     cmd_ring: np.ndarray,
     store: np.ndarray,
     rng: np.ndarray,
+    gauss: np.ndarray,
     status: np.ndarray,
     override_code: np.ndarray,
     override_value: np.ndarray,
@@ -573,12 +646,18 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
         tmp = np.empty(NHIST)
         cmd = np.empty(4)
         f_start = np.empty(4)
+        par = np.empty(NPAR)
+        loaded = -1
         code = max(override_code[v], 0)  # < 0: measure that channel's error only
         mcode = abs(override_code[v])
         value = override_value[v]
         for k in range(k0, k1 + 1):
             t = k * dt
-            par = params[v, 1] if t >= switch_t[v] else params[v, 0]
+            phase = 1 if t >= switch_t[v] else 0
+            if phase != loaded:  # a private copy: no shared array views in the loop
+                for c in range(NPAR):
+                    par[c] = params[v, phase, c]
+                loaded = phase
             on_tick = k % inner_div == 0
             if k == k1 and not on_tick:
                 break
@@ -586,7 +665,7 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
                 tick = k // inner_div
                 ref_row = ref[min((tick // outer_div), n_ref - 1)]
                 if store[v, S_MEAS_AT] != k:
-                    _measure(v, k, dt, pos_div, par, hist, store, rng, ref_row, mcode, tmp)
+                    _measure(v, k, dt, pos_div, par, hist, store, rng, gauss, ref_row, mcode, tmp)
                 if k == k1:
                     break
                 if tick % outer_div == 0:
@@ -597,39 +676,39 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
                 if sat:
                     store[v, S_SATLOG] = 1.0
                 # failure checks on the true state
-                r = _rot(x[6], x[7], x[8], x[9])
+                r22 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])  # b_z . i_z
                 err2 = (x[0] - ref_row[0]) ** 2 + (x[1] - ref_row[1]) ** 2
                 err2 += (x[2] - ref_row[2]) ** 2
                 failed = 0
-                if not (math.isfinite(err2) and math.isfinite(r[8])):
+                if not (math.isfinite(err2) and math.isfinite(r22)):
                     failed = 4
                 elif x[2] < 0.0:
                     failed = 2
-                elif r[8] < _COS_80:
+                elif r22 < _COS_80:
                     failed = 3
                 elif err2 > div_dist * div_dist:
                     failed = 1
                 if tick % log_every == 0 and tick // log_every < log.shape[1]:
-                    row = log[v, tick // log_every]
-                    row[0] = t
+                    li = tick // log_every
+                    log[v, li, 0] = t
+                    me = _euler(_rb(store, v))
                     for c in range(3):
-                        row[1 + c] = store[v, S_PEST + c]
-                        row[4 + c] = store[v, S_EUL + c]
-                        row[7 + c] = ref_row[c]
-                    row[10] = ref_row[9]
-                    rc = store[v, S_RC : S_RC + 9]
-                    sp = _euler((rc[0], rc[1], rc[2], rc[3], rc[4], rc[5], rc[6], rc[7], rc[8]))
-                    row[11], row[12], row[13] = sp[0], sp[1], sp[2]
+                        log[v, li, 1 + c] = store[v, S_PEST + c]
+                        log[v, li, 4 + c] = me[c]
+                        log[v, li, 7 + c] = ref_row[c]
+                    log[v, li, 10] = ref_row[9]
+                    sp = _euler(_rc(store, v))
+                    log[v, li, 11], log[v, li, 12], log[v, li, 13] = sp[0], sp[1], sp[2]
                     for c in range(4):
-                        row[14 + c] = store[v, S_UCMD + c]
+                        log[v, li, 14 + c] = store[v, S_UCMD + c]
                     for c in range(3):
-                        row[18 + c] = store[v, S_ACC + c]
-                        row[22 + c] = x[c]
-                        row[25 + c] = x[3 + c]
-                    row[21] = code if code <= 10 else 0
-                    tr = _euler(r)
-                    row[28], row[29], row[30] = tr[0], tr[1], tr[2]
-                    row[31] = store[v, S_SATLOG]
+                        log[v, li, 18 + c] = store[v, S_ACC + c]
+                        log[v, li, 22 + c] = x[c]
+                        log[v, li, 25 + c] = x[3 + c]
+                    log[v, li, 21] = code if code <= 10 else 0
+                    tr = _euler(_rot(x[6], x[7], x[8], x[9]))
+                    log[v, li, 28], log[v, li, 29], log[v, li, 30] = tr[0], tr[1], tr[2]
+                    log[v, li, 31] = store[v, S_SATLOG]
                     store[v, S_SATLOG] = 0.0
                 if failed:
                     status[v] = failed
@@ -643,21 +722,30 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
             tp = par[P_TPROP]
             if j1 != j0:
                 h1 = (j1 * t_inner + tau) - t
-                h2 = dt - h1
+                e1 = math.exp(-h1 / tp)
+                e2 = math.exp(-(dt - h1) / tp)
             else:
-                h1, h2 = 0.0, dt
+                e1 = 1.0
+                e2 = math.exp(-dt / tp)
             for i in range(4):
                 c0 = cmd_ring[v, j0 % ring, i] if j0 >= 0 else store[v, S_HOVER_C]
                 c1 = cmd_ring[v, j1 % ring, i] if j1 >= 0 else store[v, S_HOVER_C]
                 f_start[i] = x[13 + i]
-                x[13 + i] = _motor(x[13 + i], c0, c1, h1, h2, tp)
+                x[13 + i] = _motor(x[13 + i], c0, c1, e1, e2)
             wx, wy, wz = _wind(v, t, x[0], x[1], x[2], wind, wind_dt, fans)
             _deriv(x, f_start[0], f_start[1], f_start[2], f_start[3], par, wx, wy, wz, d1)
-            for c in range(13):
-                xp[c] = x[c] + dt * d1[c]
-            _deriv(xp, x[13], x[14], x[15], x[16], par, wx, wy, wz, d2)
-            for c in range(13):
-                x[c] += 0.5 * dt * (d1[c] + d2[c])
+            if x[_HAVE_PREV] > 0.0:  # Adams-Bashforth 2: one evaluation per step
+                for c in range(13):
+                    x[c] += dt * (1.5 * d1[c] - 0.5 * x[_PREV + c])
+                    x[_PREV + c] = d1[c]
+            else:  # first step: Heun
+                for c in range(13):
+                    xp[c] = x[c] + dt * d1[c]
+                _deriv(xp, x[13], x[14], x[15], x[16], par, wx, wy, wz, d2)
+                for c in range(13):
+                    x[c] += 0.5 * dt * (d1[c] + d2[c])
+                    x[_PREV + c] = d1[c]
+                x[_HAVE_PREV] = 1.0
             n = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
             for c in range(6, 10):
                 x[c] /= n
@@ -665,6 +753,9 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
             for c in range(NHIST):
                 hist[v, slot, c] = x[c]
             if j0 >= 0:
-                active = cmd_ring[v, j0 % ring]
-                if active.max() >= 1.0 or active.min() <= 0.0:
-                    store[v, S_SAT] += 1.0
+                slot_j = j0 % ring
+                for i in range(4):
+                    c_i = cmd_ring[v, slot_j, i]
+                    if c_i >= 1.0 or c_i <= 0.0:
+                        store[v, S_SAT] += 1.0
+                        break

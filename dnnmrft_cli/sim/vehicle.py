@@ -283,10 +283,11 @@ class Vehicle:
 
         ``J = 4 f_max l T1 / K`` and ``lambda = J / T1`` for roll and pitch; the attitude
         delay is ``min(attitude_delay_s, tau_in)`` and the motor delay the rest of
-        ``tau_in``; the position delay is ``tau_out`` plus the attitude delay; the drag is ``d = m_lat / T2`` with
-        ``m_lat = m g T2 / (a_g K_out)`` so that the lateral gain is ``K_out`` (for the
-        QDrone ``m_lat / m = 1.012``). Altitude gets the same body drag ``d_z = d``, yaw
-        ``J_z = 1.8 J_x`` with yaw's ``T1`` equal to roll's, and ``c_tau = 0.016 m``.
+        ``tau_in``; the position delay is ``tau_out`` plus the attitude delay; the drag is
+        ``d = m_lat / T2`` with ``m_lat = m g T2 / (a_g K_out)`` so that the lateral gain
+        is ``K_out`` (for the QDrone ``m_lat / m = 1.012``). Altitude gets the same body
+        drag ``d_z = d``, yaw ``J_z = 1.8 J_x`` with yaw's ``T1`` equal to roll's, and
+        ``c_tau = 0.016 m``.
         ``max_rotor_thrust_n`` defaults from ``thrust_to_weight`` (default 1.9).
         ``overrides`` replace any other field (rates, noise, ...).
         """
