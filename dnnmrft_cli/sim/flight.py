@@ -123,19 +123,10 @@ def wind_tables(
     sigma = np.array([w.gust_intensity for w in winds]) * speed
     length = np.array([w.gust_length_m for w in winds], dtype=float)
     a = np.exp(-dt * np.maximum(speed, 1.0) / length)
-    out = np.repeat(mean[:, None, :], n, axis=1)
-    gusty = sigma > 0.0
-    if gusty.any():
-        s, ag = sigma[gusty], a[gusty]
-        rows = int(gusty.sum())
-        scale = (s * np.sqrt(1.0 - ag * ag))[:, None, None]
-        noise = rng.standard_normal((rows, n, 3)) * scale
-        first = rng.standard_normal((rows, 3)) * s[:, None]
-        out[gusty] += kernel.ar1(noise, ag, first)
-    ramp = np.array([w.ramp_s for w in winds], dtype=float)
-    x = np.clip(np.arange(n)[None, :] * dt / np.where(ramp > 0.0, ramp, 1.0)[:, None], 0.0, 1.0)
-    x = np.where(ramp[:, None] > 0.0, x, 1.0)
-    out *= (x * x * (3.0 - 2.0 * x))[:, :, None]
+    ramp = np.array([w.ramp_s for w in winds], dtype=float) / dt
+    seeds = rng.integers(1, 2**63 - 1, size=len(winds), dtype=np.int64).astype(np.uint64)
+    gauss = rng.standard_normal(kernel.GAUSS_TABLE_SIZE)
+    out: NDArray[np.float64] = kernel.gust_tables(mean, sigma, a, ramp, n, seeds, gauss)
     return out
 
 

@@ -52,7 +52,7 @@ __all__ = [
     "NSTORE",
     "STATUS",
     "advance",
-    "ar1",
+    "gust_tables",
 ]
 
 # -- parameter vector (per vehicle, per payload state) -----------------------------------------
@@ -234,7 +234,7 @@ def _wind(
     fans: np.ndarray,
 ) -> tuple[float, float, float]:
     n = wind.shape[1]
-    s = t / wind_dt
+    s = t * (1.0 / wind_dt)
     i = min(max(math.floor(s), 0), n - 2) if n > 1 else 0
     if n > 1:
         f = min(max(s - i, 0.0), 1.0)
@@ -578,17 +578,33 @@ def _motor(f: float, c0: float, c1: float, e1: float, e2: float) -> float:
     return c1 + (f - c1) * e2
 
 
-@njit(cache=True, error_model="numpy")
-def ar1(noise: np.ndarray, a: np.ndarray, first: np.ndarray) -> np.ndarray:
-    """``g[0] = first``, ``g[i] = a g[i-1] + noise[i]`` per row (gusts); shape (rows, n, 3)."""
-    out = np.empty_like(noise)
-    for r in range(noise.shape[0]):
+@njit(cache=True, parallel=True, error_model="numpy")
+def gust_tables(
+    mean: np.ndarray,
+    sigma: np.ndarray,
+    a: np.ndarray,
+    ramp_steps: np.ndarray,
+    n: int,
+    rng: np.ndarray,
+    gauss: np.ndarray,
+) -> np.ndarray:
+    """Wind samples ``(rows, n, 3)``: ``mean`` plus AR(1) gusts, smoothly ramped in.
+
+    Per row and axis ``g[0] ~ N(0, sigma^2)``, ``g[i] = a g[i-1] + sigma sqrt(1 - a^2) z``
+    (the Dryden longitudinal form sampled exactly); the sum is multiplied by the
+    smoothstep of ``i / ramp_steps`` (1 when ``ramp_steps`` is 0).
+    """
+    rows = mean.shape[0]
+    out = np.empty((rows, n, 3))
+    for r in prange(rows):
+        scale = sigma[r] * math.sqrt(max(1.0 - a[r] * a[r], 0.0))
         for c in range(3):
-            g = first[r, c]
-            out[r, 0, c] = g
-            for i in range(1, noise.shape[1]):
-                g = a[r] * g + noise[r, i, c]
-                out[r, i, c] = g
+            g = sigma[r] * _gauss(rng, gauss, r) if sigma[r] > 0.0 else 0.0
+            for i in range(n):
+                if i > 0 and sigma[r] > 0.0:
+                    g = a[r] * g + scale * _gauss(rng, gauss, r)
+                x = min(i / ramp_steps[r], 1.0) if ramp_steps[r] > 0.0 else 1.0
+                out[r, i, c] = (mean[r, c] + g) * (x * x * (3.0 - 2.0 * x))
     return out
 
 
@@ -633,6 +649,7 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
     inner_div, outer_div = divisions[0], divisions[1]
     pos_div, log_every = divisions[2], divisions[3]
     t_inner = inner_div * dt
+    inv_inner = 1.0 / t_inner
     t_outer = outer_div * t_inner
     n_ref = ref.shape[0]
     ring = cmd_ring.shape[1]
@@ -673,8 +690,9 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
                 sat = _inner(v, ctl, store, code, value, cmd)
                 for i in range(4):
                     cmd_ring[v, tick % ring, i] = cmd[i]
-                if sat:
+                if sat:  # the command of this tick is clipped for one inner period
                     store[v, S_SATLOG] = 1.0
+                    store[v, S_SAT] += inner_div
                 # failure checks on the true state
                 r22 = 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8])  # b_z . i_z
                 err2 = (x[0] - ref_row[0]) ** 2 + (x[1] - ref_row[1]) ** 2
@@ -716,9 +734,8 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
                     break
             # -- physics step [t, t + dt] --------------------------------------------------
             tau = par[P_TAU_MOT]
-            s0 = (t - tau) / t_inner
-            j0 = math.floor(s0 + 1e-9)
-            j1 = math.floor((t + dt - tau) / t_inner - 1e-9)
+            j0 = math.floor((t - tau) * inv_inner + 1e-9)
+            j1 = math.floor((t + dt - tau) * inv_inner - 1e-9)
             tp = par[P_TPROP]
             if j1 != j0:
                 h1 = (j1 * t_inner + tau) - t
@@ -752,10 +769,3 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
             slot = (k + 1) % hist.shape[1]
             for c in range(NHIST):
                 hist[v, slot, c] = x[c]
-            if j0 >= 0:
-                slot_j = j0 % ring
-                for i in range(4):
-                    c_i = cmd_ring[v, slot_j, i]
-                    if c_i >= 1.0 or c_i <= 0.0:
-                        store[v, S_SAT] += 1.0
-                        break
