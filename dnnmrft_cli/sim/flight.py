@@ -382,7 +382,7 @@ def fly(  # noqa: C901, PLR0912, PLR0915 - one scenario, all its knobs by keywor
     codes = np.zeros(nv, dtype=np.int64)
     values = np.zeros(nv)
     n_ticks = k_end // inner_div
-    n_log = n_ticks // log_every + 1
+    n_log = -(-n_ticks // log_every)  # rows at ticks 0, log_every, ... below n_ticks
     log = np.empty((nv, n_log, kernel.NLOG))  # rows after a failure: NaN, below
     divisions = np.array([inner_div, outer_div, pos_div, log_every], dtype=np.int64)
 

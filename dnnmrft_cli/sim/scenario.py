@@ -311,9 +311,10 @@ def _mrft_cycle(
         inner_name = "roll" if loop == "y" else "pitch"
         inner = lin.roll if loop == "y" else lin.pitch
         outer = lin.y if loop == "y" else lin.x
-        # as the MRFT simulator runs a cascade: one rate, the inner loop's
+        # the MRFT simulator runs a cascade at one rate: 1 kHz, as the seed's reference
+        # code, so that the sampled tilt driving the lateral model is close to continuous
         process: Any = LateralCascade(inner, getattr(gains, inner_name), outer)
-        rate = vehicle.inner_hz
+        rate = 1000.0
     else:
         process = lin.loop(loop)
         rate = vehicle.inner_hz if loop in ("roll", "pitch", "yaw") else vehicle.outer_hz

@@ -1,0 +1,130 @@
+"""`dnnmrft simulate` as a user runs it: logs every reader opens, metrics, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dnnmrft_cli.logs.extract import read_log
+from dnnmrft_cli.logs.profiles import load_profile
+from tests.cli.test_cli import run
+
+
+def _one_error(result, *words):
+    assert result.returncode == 2, result.stdout + result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    for word in words:
+        assert word in errors[0], errors[0]
+
+
+@pytest.mark.parametrize(
+    ("name", "fmt"),
+    [("f8.bag", None), ("f8.mcap", None), ("f8.csv", None), ("f8_ros2", "ros2-mcap"),
+     ("f8_sqlite", "ros2-sqlite3")],
+)  # fmt: skip
+def test_figure_eight_log_reads_back(tmp_path, name, fmt):
+    out = tmp_path / name
+    args = ["simulate", "--scenario", "figure8", "-o", str(out), "--json", "--log-rate", "100"]
+    result = run(*args, *(["--format", fmt] if fmt else []))
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["status"] == "ok"
+    metrics = report["metrics"]
+    assert 0 < metrics["ce_avg"] < metrics["rmse_plane"] < 0.05
+    data = read_log(str(out), load_profile("dnnmrft"))
+    x, x_ref = data.channels["x"], data.channels["x_ref"]
+    assert x.values.size == report["log"]["samples"]
+    assert np.sqrt(np.mean((x.values - x_ref.values) ** 2)) < 0.05
+    assert np.ptp(data.channels["y_ref"].values) == pytest.approx(3.0, abs=1e-3)
+
+
+def test_mrft_log_is_found_by_inspect(tmp_path):
+    out = tmp_path / "roll.bag"
+    result = run("simulate", "--scenario", "mrft", "--loop", "roll", "-o", str(out), "--json")
+    assert result.returncode == 0, result.stderr
+    cycle = json.loads(result.stdout)["mrft"][0]
+    inspected = run("inspect", str(out), "--json")
+    assert inspected.returncode == 0, inspected.stderr
+    segments = [s for s in json.loads(inspected.stdout)["segments"] if s["loop"] == "roll"]
+    assert len(segments) == 1
+    assert segments[0]["period_s"] == pytest.approx(cycle["period_s"], rel=0.01)
+    assert segments[0]["beta"] == pytest.approx(-0.73, abs=0.03)
+
+
+def test_table_output_and_existing_output(tmp_path):
+    out = tmp_path / "hover.csv"
+    first = run("simulate", "--scenario", "hover", "--duration", "3", "-o", str(out))
+    assert first.returncode == 0, first.stderr
+    assert "RMSE" in first.stdout
+    assert "status" in first.stdout
+    before = out.read_bytes()
+    again = run("simulate", "--scenario", "hover", "--duration", "4", "-o", str(out))
+    _one_error(again, "exists", "--force")
+    assert out.read_bytes() == before  # nothing the user had is lost
+    forced = run("simulate", "--scenario", "hover", "--duration", "4", "-o", str(out), "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert out.read_bytes() != before
+
+
+def test_payload_and_wind_run(tmp_path):
+    out = tmp_path / "p.csv"
+    result = run(
+        "simulate", "--scenario", "figure8", "--lap", "10", "--payload-at", "3", "--wind", "3",
+        "--wind-model", "gusty", "-o", str(out), "--json",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["payload"] == "qdrone-payload"
+    assert report["wind"]["gust_intensity"] > 0
+
+
+def test_gains_file_is_used_and_checked(tmp_path):
+    ws = tmp_path / "ws"
+    tuned = run("tune", "--loop", "y", "--process", "K=1.1516,T2=1.1629,tau=0.0005",
+                "--inner", "K=68,T_prop=0.064,T1=0.2494,tau=0.0009", "--workspace", str(ws))  # fmt: skip
+    assert tuned.returncode == 0, tuned.stderr
+    gains = ws / "tuning" / "y.json"
+    ok = run("simulate", "--gains", str(gains), "-o", str(tmp_path / "a.csv"), "--json")
+    assert ok.returncode == 0, ok.stderr
+    sources = json.loads(ok.stdout)["gain_sources"]
+    assert sources["y"].startswith("file:")
+    assert sources["x"] == "mirrored"
+    other = run("simulate", "--gains", str(gains), "--vehicle", "qdrone-payload",
+                "-o", str(tmp_path / "b.csv"))  # fmt: skip
+    _one_error(other, "tuned for another")
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--scenario", "loop-the-loop"], ["unknown scenario"]),
+        (["--vehicle", "x500"], ["unknown vehicle"]),
+        (["--lap", "3"], ["thrust", "--force"]),
+        (["--format", "ulog"], ["unknown log format"]),
+        (["--size", "3by2"], ["size"]),
+        (["--scenario", "mrft", "--loop", "spin"], ["loop"]),
+        (["--wind", "-1"], ["wind"]),
+        (["--plane", "xz"], ["plane"]),
+        (["--gains", "/nonexistent/y.json"], ["does not exist"]),
+    ],
+)
+def test_bad_input_is_one_line(tmp_path, args, words):
+    _one_error(run("simulate", *args, "-o", str(tmp_path / "o.csv")), *words)
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_malformed_vehicle_file(tmp_path):
+    bad = tmp_path / "v.toml"
+    bad.write_text("mass_kg = [1,\n")
+    _one_error(run("simulate", "--vehicle", str(bad), "-o", str(tmp_path / "o.csv")), "TOML")
+
+
+def test_beyond_thrust_with_force_warns_with_the_saturation_time(tmp_path):
+    result = run("simulate", "--lap", "4", "-o", str(tmp_path / "o.csv"), "--force")
+    assert result.returncode == 0, result.stderr
+    assert "warning:" in result.stderr
+    assert "saturated for" in result.stderr
