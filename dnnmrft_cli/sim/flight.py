@@ -264,9 +264,9 @@ def _run_mrft(
     codes[:] = -code  # measure the loop's error, no override yet
     run(k_now, k_start)
     command = {1: 15, 2: 16, 3: 17, 4: 14, 5: 18, 6: 19}[code]  # log columns
-    rows = k_start // (inner_div * log_every)
+    written = -(-(k_start // inner_div) // log_every)  # log rows of the ticks before k_start
     window = max(1, round(0.5 / (dt * inner_div * log_every)))
-    recent = log[:, max(rows - window, 0) : rows + 1, command]
+    recent = log[:, max(written - window, 0) : written, command]
     trim = np.nanmean(recent, axis=1) if recent.shape[1] else np.zeros(len(codes))
     if test.loop != "altitude":
         trim = np.zeros(len(codes))
@@ -321,7 +321,7 @@ def fly(  # noqa: C901, PLR0912, PLR0915 - one scenario, all its knobs by keywor
     k_end = n_outer * steps_per_outer
     t_outer = np.arange(n_outer + 1, dtype=np.float64) * (dt * steps_per_outer)
     r = trajectory.sample(t_outer - lead_s)
-    ref = np.column_stack([r.p, r.v, r.a, r.yaw]).astype(np.float64)
+    ref = np.column_stack([r.p, r.v, r.a, r.yaw, np.cos(r.yaw), np.sin(r.yaw)]).astype(np.float64)
 
     gain_list = _broadcast(gains, nv, "gains")
     payload_list = _broadcast(payload, nv, "payload")

@@ -398,8 +398,10 @@ def _outer(  # noqa: C901, PLR0915 - one compiled unit per tick
     value: float,
 ) -> None:
     """Eqs. outer_loop_controller to uz_feedback_linearization at an outer tick."""
-    psi = math.atan2(store[v, S_RB + 3], store[v, S_RB])
-    cps, sps = math.cos(psi), math.sin(psi)
+    # heading of the body x axis (ZYX yaw): cos and sin straight from the matrix
+    r00, r10 = store[v, S_RB], store[v, S_RB + 3]
+    norm_h = math.sqrt(r00 * r00 + r10 * r10)
+    cps, sps = (r00 / norm_h, r10 / norm_h) if norm_h > 1e-9 else (1.0, 0.0)
     e = (
         ref_row[0] - store[v, S_PEST],
         ref_row[1] - store[v, S_PEST + 1],
@@ -453,8 +455,7 @@ def _outer(  # noqa: C901, PLR0915 - one compiled unit per tick
     if norm < 1e-9:  # free fall commanded: keep the thrust axis vertical
         pcx, pcy, pcz, norm = 0.0, 0.0, 1e-9, 1e-9
     czx, czy, czz = pcx / norm, pcy / norm, pcz / norm
-    yr = ref_row[9]
-    hx, hy = math.cos(yr), math.sin(yr)
+    hx, hy = ref_row[10], ref_row[11]  # cos and sin of the reference yaw
     # c_y = c_z x [cos psi_ref, sin psi_ref, 0]
     cyx, cyy, cyz = -czz * hy, czz * hx, czx * hy - czy * hx
     n = math.sqrt(cyx * cyx + cyy * cyy + cyz * cyz)
@@ -524,9 +525,6 @@ def _mix(ut: float, u_roll: float, u_pitch: float, u_yaw: float, cmd_out: np.nda
     them, and the yaw command is clipped to the room left. Returns True if anything was
     reduced (the rotors are saturated).
     """
-    s_roll = (1.0, -1.0, -1.0, 1.0)
-    s_pitch = (1.0, 1.0, -1.0, -1.0)
-    s_yaw = (1.0, -1.0, 1.0, -1.0)
     spread = 2.0 * (abs(u_roll) + abs(u_pitch))  # max - min of the roll/pitch part
     saturated = False
     if spread > 1.0:
@@ -534,40 +532,36 @@ def _mix(ut: float, u_roll: float, u_pitch: float, u_yaw: float, cmd_out: np.nda
         u_roll *= scale
         u_pitch *= scale
         saturated = True
-    hi = -1e9
-    lo = 1e9
-    for i in range(4):
-        c = ut + s_roll[i] * u_roll + s_pitch[i] * u_pitch
-        hi = max(hi, c)
-        lo = min(lo, c)
+    # rotor signs (Eq. motor_commands_to_force): roll + - - +, pitch + + - -, yaw + - + -
+    c0 = u_roll + u_pitch
+    c1 = -u_roll + u_pitch
+    c2 = -u_roll - u_pitch
+    c3 = u_roll - u_pitch
+    hi = max(max(c0, c1), max(c2, c3)) + ut
+    lo = min(min(c0, c1), min(c2, c3)) + ut
     if hi > 1.0:
         ut -= hi - 1.0
         saturated = True
     elif lo < 0.0:
         ut -= lo
         saturated = True
-    up_room = 1e9
-    down_room = 1e9
-    for i in range(4):
-        c = ut + s_roll[i] * u_roll + s_pitch[i] * u_pitch
-        cmd_out[i] = c
-        # room for +u_yaw: rotors with s_yaw = +1 go up, the others down
-        if s_yaw[i] > 0.0:
-            up_room = min(up_room, 1.0 - c)
-            down_room = min(down_room, c)
-        else:
-            up_room = min(up_room, c)
-            down_room = min(down_room, 1.0 - c)
-    up_room = max(up_room, 0.0)
-    down_room = max(down_room, 0.0)
+    c0 += ut
+    c1 += ut
+    c2 += ut
+    c3 += ut
+    # room for +u_yaw: rotors 0 and 2 go up, 1 and 3 down
+    up_room = max(min(min(1.0 - c0, 1.0 - c2), min(c1, c3)), 0.0)
+    down_room = max(min(min(c0, c2), min(1.0 - c1, 1.0 - c3)), 0.0)
     if u_yaw > up_room:
         u_yaw = up_room
         saturated = True
     elif u_yaw < -down_room:
         u_yaw = -down_room
         saturated = True
-    for i in range(4):
-        cmd_out[i] = min(max(cmd_out[i] + s_yaw[i] * u_yaw, 0.0), 1.0)
+    cmd_out[0] = min(max(c0 + u_yaw, 0.0), 1.0)
+    cmd_out[1] = min(max(c1 - u_yaw, 0.0), 1.0)
+    cmd_out[2] = min(max(c2 + u_yaw, 0.0), 1.0)
+    cmd_out[3] = min(max(c3 - u_yaw, 0.0), 1.0)
     return saturated
 
 
@@ -642,7 +636,8 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
 
     ``divisions`` = (physics steps per inner tick, inner ticks per outer tick, physics
     steps per position sample, inner ticks per log row). ``ref`` holds one row per outer
-    tick: reference position, velocity, acceleration (world) and yaw. At ``k1`` (a tick)
+    tick: reference position, velocity, acceleration (world), yaw, and the yaw's cosine
+    and sine. At ``k1`` (a tick)
     the sensors are read and the overridden channel's error stored, so the caller can
     choose the next override value before the controller runs there.
     """

@@ -142,3 +142,11 @@ def test_thrust_limits_are_checked_before_flying(gains):
         simulate(fast, QDRONE, gains)
     result = simulate(fast, QDRONE, gains, allow_saturation=True)
     assert any("thrust" in w for w in result.warnings)
+
+
+def test_mrft_trim_reads_only_what_was_flown(gains):
+    """The altitude relay is centred on the logged trim: same result whatever ran before."""
+    first = simulate(build_scenario("mrft", loop="altitude"), QUIET, gains).mrft[0]
+    simulate(build_scenario("figure8"), QDRONE, gains)  # leaves other memory behind
+    again = simulate(build_scenario("mrft", loop="altitude"), QUIET, gains).mrft[0]
+    assert again == first
