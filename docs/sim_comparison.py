@@ -81,7 +81,7 @@ def main() -> None:
         print(row(f"vertical 1.5 x 0.75 m (y-z), PD/PID GM >= 1.5, 5 m/s {label}",
                   simulate(vertical, QDRONE, robust, wind=wind), "1.3 (RMSE)"))  # fmt: skip
 
-    # seed: "by simulating the figure-eight ... the RMSE would increase by 107.3 %"
+    # The seed: simulating the figure-eight, the RMSE "would increase by 107.3 %".
     a = simulate(fig8, QDRONE, free_pid).metrics
     b = simulate(fig8, QDRONE, robust).metrics
     if a is not None and b is not None:

@@ -537,8 +537,8 @@ def _mix(ut: float, u_roll: float, u_pitch: float, u_yaw: float, cmd_out: np.nda
     c1 = -u_roll + u_pitch
     c2 = -u_roll - u_pitch
     c3 = u_roll - u_pitch
-    hi = max(max(c0, c1), max(c2, c3)) + ut
-    lo = min(min(c0, c1), min(c2, c3)) + ut
+    hi = max(c0, c1, c2, c3) + ut
+    lo = min(c0, c1, c2, c3) + ut
     if hi > 1.0:
         ut -= hi - 1.0
         saturated = True
@@ -550,8 +550,8 @@ def _mix(ut: float, u_roll: float, u_pitch: float, u_yaw: float, cmd_out: np.nda
     c2 += ut
     c3 += ut
     # room for +u_yaw: rotors 0 and 2 go up, 1 and 3 down
-    up_room = max(min(min(1.0 - c0, 1.0 - c2), min(c1, c3)), 0.0)
-    down_room = max(min(min(c0, c2), min(1.0 - c1, 1.0 - c3)), 0.0)
+    up_room = max(min(1.0 - c0, 1.0 - c2, c1, c3), 0.0)
+    down_room = max(min(c0, c2, 1.0 - c1, 1.0 - c3), 0.0)
     if u_yaw > up_room:
         u_yaw = up_room
         saturated = True
