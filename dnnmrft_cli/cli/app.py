@@ -279,6 +279,13 @@ def simulate(
         float | None,
         typer.Option(help="Log rate [Hz] (default: the inner-loop rate).", show_default=False),
     ] = None,
+    tilt_limit: Annotated[
+        float | None,
+        typer.Option(
+            help="Largest commanded tilt [deg]; 0: none (default; steps: 35).",
+            show_default=False,
+        ),
+    ] = None,
     seed: Annotated[int, typer.Option(help="Noise and gust seed.")] = 0,
     force: Annotated[
         bool, typer.Option(help="Overwrite OUT; fly a reference beyond the thrust limits.")
@@ -293,7 +300,8 @@ def simulate(
         structure=structure, gm=gm, size=size, lap=lap, laps=laps, plane=plane,
         waypoints=waypoints, duration=duration, h=h, beta=beta, wind=wind,
         wind_model=wind_model, wind_dir=wind_dir, payload_at=payload_at, payload=payload,
-        fmt=fmt, log_rate=log_rate, seed=seed, force=force, as_json=as_json,
+        fmt=fmt, log_rate=log_rate, tilt_limit=tilt_limit, seed=seed, force=force,
+        as_json=as_json,
     )  # fmt: skip
     run_simulate(options)
 

@@ -45,6 +45,7 @@ class SimulateOptions:
     payload: str | None = None
     fmt: str | None = None
     log_rate: float | None = None
+    tilt_limit: float | None = None
     seed: int = 0
     force: bool = False
     as_json: bool = False
@@ -92,6 +93,9 @@ def _check_numbers(options: SimulateOptions) -> None:
             raise SpecError(msg)
     if options.laps < 1:
         msg = "--laps must be at least 1"
+        raise SpecError(msg)
+    if options.tilt_limit is not None and not 0.0 <= options.tilt_limit < 90.0:
+        msg = "--tilt-limit must be in [0, 90) deg (0: none)"
         raise SpecError(msg)
     if options.log_rate is not None and not options.log_rate > 0:
         msg = "--log-rate must be > 0 Hz"
@@ -146,6 +150,7 @@ def run_simulate(options: SimulateOptions) -> None:
         wind=wind,
         seed=options.seed,
         allow_saturation=options.force,
+        tilt_limit_deg=options.tilt_limit,
     )
     t, channels = result.channels(options.log_rate)
     written = write_flight(out, fmt, [Stream(t, channels)], overwrite=options.force)

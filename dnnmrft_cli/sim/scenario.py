@@ -80,6 +80,8 @@ class Scenario:
     lead_s: float = 2.0
     tail_s: float = 2.0
     mrft: tuple[MrftInjection, ...] = ()
+    #: Default tilt limit [deg] of this scenario (0: none, the seed's law).
+    tilt_limit_deg: float = 0.0
 
     @property
     def duration_s(self) -> float:
@@ -121,7 +123,10 @@ def build_scenario(
         traj = FigureEight(size[0], size[1], lap_s, laps, plane, centre)
         return Scenario(name, traj, 2.0, 2.0)
     if name == "steps":
-        return Scenario(name, Steps(), 1.0, 2.0)
+        # a 1 m step asks the seed's outer PD (kp ~ 60 /s^2) for ~60 m/s^2: without a
+        # tilt limit the rotors saturate and the vehicle drops 35 cm; 35 deg, as flight
+        # stacks limit it (PX4's default is 45 deg), keeps the response a step response
+        return Scenario(name, Steps(), 1.0, 2.0, tilt_limit_deg=35.0)
     if name == "waypoints":
         if waypoints is None:
             msg = "the waypoints scenario needs --waypoints FILE (CSV: t,x,y,z[,yaw])"
@@ -339,9 +344,12 @@ def simulate(
     wind: Wind | None = None,
     seed: int = 0,
     allow_saturation: bool = False,
-    tilt_limit_deg: float = 0.0,
+    tilt_limit_deg: float | None = None,
 ) -> SimulationResult:
-    """Fly ``scenario`` once and measure it (module docstring)."""
+    """Fly ``scenario`` once and measure it (module docstring).
+
+    ``tilt_limit_deg`` (None: the scenario's default) bounds the commanded tilt.
+    """
     problem = _thrust_check(vehicle, scenario.trajectory)
     warnings: list[str] = []
     if problem and not allow_saturation:
@@ -363,7 +371,7 @@ def simulate(
         wind=wind,
         mrft=scenario.mrft or None,
         seed=seed,
-        tilt_limit_deg=tilt_limit_deg,
+        tilt_limit_deg=scenario.tilt_limit_deg if tilt_limit_deg is None else tilt_limit_deg,
     )
     metrics = None
     if flight.status[0] == "ok" and not scenario.mrft:

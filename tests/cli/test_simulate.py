@@ -128,3 +128,22 @@ def test_beyond_thrust_with_force_warns_with_the_saturation_time(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "warning:" in result.stderr
     assert "saturated for" in result.stderr
+
+
+def test_steps_and_waypoints(tmp_path):
+    steps = run("simulate", "--scenario", "steps", "-o", str(tmp_path / "s.csv"), "--json")
+    assert steps.returncode == 0, steps.stderr
+    report = json.loads(steps.stdout)
+    assert report["status"] == "ok"
+    assert report["metrics"]["rmse_3d"] > 0.1  # a step is tracked with a lag, by design
+    wp = tmp_path / "wp.csv"
+    wp.write_text("t,x,y,z\n0,0,0,1\n3,1,0,1.2\n6,1,1,1\n9,0,0,1\n")
+    result = run("simulate", "--scenario", "waypoints", "--waypoints", str(wp),
+                 "-o", str(tmp_path / "w.bag"), "--json")  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    m = json.loads(result.stdout)["metrics"]
+    assert m["ce_max"] < 0.01
+    assert m["rmse_3d"] < 0.02
+    _one_error(run("simulate", "--scenario", "waypoints", "-o", str(tmp_path / "x.csv")),
+               "--waypoints")  # fmt: skip
+    _one_error(run("simulate", "--tilt-limit", "95", "-o", str(tmp_path / "y.csv")), "tilt")
