@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TypeVar
 
+import numba  # type: ignore[import-untyped]
 import numpy as np
 from numpy.typing import NDArray
 
@@ -280,7 +281,39 @@ def _run_mrft(
     return k_stop
 
 
-def fly(  # noqa: C901, PLR0912, PLR0915 - one scenario, all its knobs by keyword
+def _drive(
+    mrft: MrftInjection | Sequence[MrftInjection] | Excitation | None,
+    run: Callable[[int, int], None],
+    codes: NDArray[np.int64],
+    values: NDArray[np.float64],
+    store: NDArray[np.float64],
+    log: NDArray[np.float64],
+    dims: tuple[float, int, int, int, int],
+) -> None:
+    """Run the whole flight: plain, with an excitation, or with MRFT tests."""
+    dt, inner_div, steps_per_outer, _, k_end = dims
+    if mrft is None:
+        run(0, k_end)
+        return
+    if isinstance(mrft, Excitation):
+        step = inner_div if mrft.loop in _INNER_LOOPS else steps_per_outer
+        k_start = round(mrft.start_s / (dt * step)) * step
+        run(0, k_start)
+        codes[:] = 10 + OVERRIDE_CODES[mrft.loop]
+        amplitude = np.asarray(mrft.amplitude, dtype=float)
+        omega = np.asarray(mrft.omega_rad_s, dtype=float)
+        for k in range(k_start, k_end, step):
+            values[:] = amplitude * np.sin(omega * (k - k_start) * dt)
+            run(k, k + step)
+    else:
+        tests = [mrft] if isinstance(mrft, MrftInjection) else sorted(mrft, key=_start)
+        k = 0
+        for test in tests:
+            k = _run_mrft(test, k, run, codes, values, store, log, dims=dims)
+        run(k, k_end)
+
+
+def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     vehicles: Sequence[Vehicle],
     gains: FlightGains | Sequence[FlightGains],
     trajectory: Trajectory,
@@ -392,25 +425,15 @@ def fly(  # noqa: C901, PLR0912, PLR0915 - one scenario, all its knobs by keywor
             state, hist, cmd_ring, store, seeds, gauss, status, codes, values, log, divergence_m,
         )  # fmt: skip
 
-    if mrft is None:
-        run(0, k_end)
-    elif isinstance(mrft, Excitation):
-        step = inner_div if mrft.loop in _INNER_LOOPS else steps_per_outer
-        k_start = round(mrft.start_s / (dt * step)) * step
-        run(0, k_start)
-        codes[:] = 10 + OVERRIDE_CODES[mrft.loop]
-        amplitude = np.asarray(mrft.amplitude, dtype=float)
-        omega = np.asarray(mrft.omega_rad_s, dtype=float)
-        for k in range(k_start, k_end, step):
-            values[:] = amplitude * np.sin(omega * (k - k_start) * dt)
-            run(k, k + step)
-    else:
-        tests = [mrft] if isinstance(mrft, MrftInjection) else sorted(mrft, key=_start)
-        k = 0
-        for test in tests:
-            k = _run_mrft(test, k, run, codes, values, store, log, dims=(dt, inner_div,
-                          steps_per_outer, log_every, k_end))  # fmt: skip
-        run(k, k_end)
+    # no more threads than vehicles: an idle worker only spins (and, on a busy machine,
+    # takes a core from the one that works)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(nv, threads)))
+    try:
+        _drive(mrft, run, codes, values, store, log,
+               (dt, inner_div, steps_per_outer, log_every, k_end))  # fmt: skip
+    finally:
+        numba.set_num_threads(threads)
 
     t = np.arange(n_log, dtype=np.float64) * (dt * inner_div * log_every)
     failed = np.flatnonzero(status != 0)
