@@ -159,23 +159,28 @@ def _rotation_vector(e: tuple[float, ...]) -> tuple[float, float, float]:
     if delta < 1e-4:  # small angle: delta / (2 sin delta) -> 1/2
         return 0.5 * vx, 0.5 * vy, 0.5 * vz
     if delta > math.pi - 1e-3:  # near pi: the axis from the symmetric part
-        ax = math.sqrt(max(0.0, 0.5 * (e[0] + 1.0)))
-        ay = math.sqrt(max(0.0, 0.5 * (e[4] + 1.0)))
-        az = math.sqrt(max(0.0, 0.5 * (e[8] + 1.0)))
+        # R_ii = c + (1 - c) n_i^2 (exact); the antisymmetric part is too small to divide
+        w = 1.0 / (1.0 - c)
+        ax = math.sqrt(max(0.0, (e[0] - c) * w))
+        ay = math.sqrt(max(0.0, (e[4] - c) * w))
+        az = math.sqrt(max(0.0, (e[8] - c) * w))
+        # signs relative to the largest component (R_ij + R_ji = 2 (1 - c) n_i n_j), then
+        # the sign of that one from the antisymmetric part (2 sin(delta) n)
         if ax >= ay and ax >= az:
             ay = math.copysign(ay, e[1] + e[3])
             az = math.copysign(az, e[2] + e[6])
-            ax = math.copysign(ax, vx) if vx != 0.0 else ax
+            flip = vx < 0.0
         elif ay >= az:
             ax = math.copysign(ax, e[1] + e[3])
             az = math.copysign(az, e[5] + e[7])
-            ay = math.copysign(ay, vy) if vy != 0.0 else ay
+            flip = vy < 0.0
         else:
             ax = math.copysign(ax, e[2] + e[6])
             ay = math.copysign(ay, e[5] + e[7])
-            az = math.copysign(az, vz) if vz != 0.0 else az
+            flip = vz < 0.0
         n = math.sqrt(ax * ax + ay * ay + az * az)
-        return delta * ax / n, delta * ay / n, delta * az / n
+        k = -delta / n if flip else delta / n
+        return k * ax, k * ay, k * az
     k = delta / (2.0 * math.sin(delta))
     return k * vx, k * vy, k * vz
 
@@ -663,6 +668,7 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
         code = max(override_code[v], 0)  # < 0: measure that channel's error only
         mcode = abs(override_code[v])
         value = override_value[v]
+        wx, wy, wz = _wind(v, k0 * dt, x[0], x[1], x[2], wind, wind_dt, fans)
         for k in range(k0, k1 + 1):
             t = k * dt
             phase = 1 if t >= switch_t[v] else 0
@@ -676,6 +682,8 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
             if on_tick:
                 tick = k // inner_div
                 ref_row = ref[min((tick // outer_div), n_ref - 1)]
+                # the wind is sampled at the inner rate and held for its physics steps
+                wx, wy, wz = _wind(v, t, x[0], x[1], x[2], wind, wind_dt, fans)
                 if store[v, S_MEAS_AT] != k:
                     _measure(v, k, dt, pos_div, par, hist, store, rng, gauss, ref_row, mcode, tmp)
                 if k == k1:
@@ -744,7 +752,6 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
                 c1 = cmd_ring[v, j1 % ring, i] if j1 >= 0 else store[v, S_HOVER_C]
                 f_start[i] = x[13 + i]
                 x[13 + i] = _motor(x[13 + i], c0, c1, e1, e2)
-            wx, wy, wz = _wind(v, t, x[0], x[1], x[2], wind, wind_dt, fans)
             _deriv(x, f_start[0], f_start[1], f_start[2], f_start[3], par, wx, wy, wz, d1)
             if x[_HAVE_PREV] > 0.0:  # Adams-Bashforth 2: one evaluation per step
                 for c in range(13):

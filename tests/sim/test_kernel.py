@@ -28,11 +28,25 @@ def test_rotation_vector_is_scipys(axis, angle):
     vec = np.asarray(axis) / np.linalg.norm(axis) * angle
     matrix = Rotation.from_rotvec(vec).as_matrix()
     got = _rotvec(matrix)
-    # near pi the sign of the axis is ambiguous: +v and -v are the same rotation
-    if angle > np.pi - 1e-3:
-        assert min(np.linalg.norm(got - vec), np.linalg.norm(got + vec)) < 1e-4
+    # only at pi itself is the sign of the axis free (+v and -v are the same rotation)
+    if angle > np.pi - 1e-7:
+        assert min(np.linalg.norm(got - vec), np.linalg.norm(got + vec)) < 1e-6
     else:
-        np.testing.assert_allclose(got, vec, atol=1e-7)
+        np.testing.assert_allclose(got, vec, atol=1e-6)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).filter(
+        lambda v: np.linalg.norm(v) > 1e-3
+    ),
+    st.floats(np.pi - 2e-3, np.pi - 1e-6),
+)
+def test_rotation_vector_near_pi(axis, angle):
+    """The near-pi branch: axis and sign from the symmetric and antisymmetric parts."""
+    vec = np.asarray(axis) / np.linalg.norm(axis) * angle
+    got = _rotvec(Rotation.from_rotvec(vec).as_matrix())
+    np.testing.assert_allclose(got, vec, atol=1e-6)
 
 
 def test_rotation_vector_singularities():
