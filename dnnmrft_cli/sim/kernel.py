@@ -284,20 +284,8 @@ def _interp_state(
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _rc(store: np.ndarray, v: int) -> tuple[float, ...]:
-    """The commanded frame, row-major, as a tuple (no array view in the hot loop)."""
-    b = S_RC
-    return (
-        store[v, b], store[v, b + 1], store[v, b + 2],
-        store[v, b + 3], store[v, b + 4], store[v, b + 5],
-        store[v, b + 6], store[v, b + 7], store[v, b + 8],
-    )  # fmt: skip
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _rb(store: np.ndarray, v: int) -> tuple[float, ...]:
-    """The measured attitude, row-major, as a tuple."""
-    b = S_RB
+def _matrix(store: np.ndarray, v: int, b: int) -> tuple[float, ...]:
+    """The row-major 3x3 matrix at ``store[v, b:b + 9]`` as a tuple (no array view)."""
     return (
         store[v, b], store[v, b + 1], store[v, b + 2],
         store[v, b + 3], store[v, b + 4], store[v, b + 5],
@@ -377,7 +365,7 @@ def _measure(  # noqa: PLR0915 - the sensors of one vehicle, one compiled unit
     # the error the MRFT of the overridden channel sees
     err = 0.0
     if code in (1, 2, 3):
-        sp = _euler(_rc(store, v))
+        sp = _euler(_matrix(store, v, S_RC))
         me = _euler(r)
         err = _wrap(sp[code - 1] - me[code - 1])
     elif code == 4:
@@ -487,8 +475,8 @@ def _inner(
     cmd_out: np.ndarray,
 ) -> bool:
     """Attitude PD at an inner tick and the inverse mixing; returns True if saturated."""
-    rb = _rb(store, v)
-    rc = _rc(store, v)
+    rb = _matrix(store, v, S_RB)
+    rc = _matrix(store, v, S_RC)
     # E = R_B^T R_C: the rotation from the body to the commanded frame, in body axes
     e = (
         rb[0] * rc[0] + rb[3] * rc[3] + rb[6] * rc[6],
@@ -712,13 +700,13 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
                 if tick % log_every == 0 and tick // log_every < log.shape[1]:
                     li = tick // log_every
                     log[v, li, 0] = t
-                    me = _euler(_rb(store, v))
+                    me = _euler(_matrix(store, v, S_RB))
                     for c in range(3):
                         log[v, li, 1 + c] = store[v, S_PEST + c]
                         log[v, li, 4 + c] = me[c]
                         log[v, li, 7 + c] = ref_row[c]
                     log[v, li, 10] = ref_row[9]
-                    sp = _euler(_rc(store, v))
+                    sp = _euler(_matrix(store, v, S_RC))
                     log[v, li, 11], log[v, li, 12], log[v, li, 13] = sp[0], sp[1], sp[2]
                     for c in range(4):
                         log[v, li, 14 + c] = store[v, S_UCMD + c]
