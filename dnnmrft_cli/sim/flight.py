@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TypeVar
 
 import numba  # type: ignore[import-untyped]
@@ -106,16 +106,14 @@ class Wind:
     fans: tuple[Fan, ...] = ()
     ramp_s: float = 1.5
 
-    def table(self, duration_s: float, rng: np.random.Generator, dt: float) -> NDArray[np.float64]:
-        """Wind velocity samples ``(n, 3)`` every ``dt`` over ``duration_s`` (fans excluded)."""
-        out: NDArray[np.float64] = wind_tables([self], duration_s, rng, dt)[0]
-        return out
-
 
 def wind_tables(
     winds: Sequence[Wind], duration_s: float, rng: np.random.Generator, dt: float
 ) -> NDArray[np.float64]:
-    """:meth:`Wind.table` of many winds at once, shape ``(len(winds), n, 3)``."""
+    """Wind velocity samples every ``dt`` over ``duration_s`` (fans excluded).
+
+    Shape ``(len(winds), n, 3)``; all zeros and ``n = 2`` when every wind is calm.
+    """
     mean = np.array([w.mean for w in winds], dtype=float)
     if not mean.any() and not any(w.gust_intensity for w in winds):
         return np.zeros((len(winds), 2, 3))  # calm: the kernel interpolates a constant
@@ -193,7 +191,6 @@ class Flight:
     saturation_s: NDArray[np.float64]
     lead_s: float
     dt_log: float
-    inner_hz: float = field(default=500.0)
 
     def column(self, name: str, vehicle: int = 0) -> NDArray[np.float64]:
         """One column of one vehicle."""
@@ -451,5 +448,4 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
         saturation_s=store[:, kernel.S_SAT] * dt,
         lead_s=lead_s,
         dt_log=dt * inner_div * log_every,
-        inner_hz=first.inner_hz,
     )

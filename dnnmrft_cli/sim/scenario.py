@@ -29,7 +29,6 @@ from dnnmrft_cli.sim.trajectories import (
     Trajectory,
     Waypoints,
     dense_sample,
-    peaks,
 )
 from dnnmrft_cli.sim.vehicle import GRAVITY, Vehicle
 
@@ -417,8 +416,3 @@ def _metrics(flight: Flight, scenario: Scenario) -> TrackingMetrics:
         saturated=flight.column("saturated")[sel] > 0,
         plane_axes=axes,
     )
-
-
-def reference_peaks(trajectory: Trajectory) -> tuple[float, float]:
-    """Peak speed and acceleration of the reference itself."""
-    return peaks(dense_sample(trajectory, 1e-3))
