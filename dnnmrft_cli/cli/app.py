@@ -287,8 +287,10 @@ def simulate(
         ),
     ] = None,
     seed: Annotated[int, typer.Option(help="Noise and gust seed.")] = 0,
-    force: Annotated[
-        bool, typer.Option(help="Overwrite OUT; fly a reference beyond the thrust limits.")
+    force: Annotated[bool, typer.Option(help="Overwrite OUT if it exists.")] = False,
+    allow_saturation: Annotated[
+        bool,
+        typer.Option(help="Fly a reference beyond the thrust limits (warns with the time)."),
     ] = False,
     as_json: JsonOpt = False,
 ) -> None:
@@ -301,7 +303,7 @@ def simulate(
         waypoints=waypoints, duration=duration, h=h, beta=beta, wind=wind,
         wind_model=wind_model, wind_dir=wind_dir, payload_at=payload_at, payload=payload,
         fmt=fmt, log_rate=log_rate, tilt_limit=tilt_limit, seed=seed, force=force,
-        as_json=as_json,
+        allow_saturation=allow_saturation, as_json=as_json,
     )  # fmt: skip
     run_simulate(options)
 

@@ -48,6 +48,7 @@ class SimulateOptions:
     tilt_limit: float | None = None
     seed: int = 0
     force: bool = False
+    allow_saturation: bool = False
     as_json: bool = False
 
 
@@ -55,12 +56,15 @@ def format_for(path: Path, fmt: str | None) -> str:
     """The log format: ``fmt`` if given, else from the suffix (no suffix: a ROS2 bag)."""
     from dnnmrft_cli.logs.write import FORMATS
 
+    suffix = path.suffix.lower()
     if fmt is not None:
         if fmt not in FORMATS:
             msg = f"unknown log format '{fmt}' (formats: {', '.join(FORMATS)})"
             raise SpecError(msg)
+        implied = _SUFFIX.get(suffix)
+        if implied is not None and implied != fmt:
+            _warn(f"writing {fmt} into {path.name}, whose suffix says {implied}")
         return fmt
-    suffix = path.suffix.lower()
     if suffix in _SUFFIX:
         return _SUFFIX[suffix]
     if suffix == "":
@@ -86,11 +90,47 @@ def _payload(options: SimulateOptions, vehicle_name: str) -> Any:  # noqa: ANN40
     return PRESETS[name]
 
 
+def _warn(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr)
+
+
+#: Options that only some scenarios use, and those scenarios.
+_SCENARIO_OPTIONS = {
+    "loop": ("--loop", ("mrft",)),
+    "h": ("--h", ("mrft",)),
+    "beta": ("--beta", ("mrft",)),
+    "duration": ("--duration", ("hover", "mrft")),
+    "size": ("--size", ("figure8",)),
+    "lap": ("--lap", ("figure8",)),
+    "laps": ("--laps", ("figure8",)),
+    "plane": ("--plane", ("figure8",)),
+    "waypoints": ("--waypoints", ("waypoints",)),
+}
+
+
+def _unused_options(options: SimulateOptions) -> None:
+    """A warning for each option the chosen scenario does not use."""
+    defaults = SimulateOptions(out="")
+    for attr, (flag, scenarios) in _SCENARIO_OPTIONS.items():
+        if options.scenario in scenarios:
+            continue
+        if getattr(options, attr) != getattr(defaults, attr):
+            _warn(f"{flag} has no effect on the {options.scenario} scenario")
+
+
 def _check_numbers(options: SimulateOptions) -> None:
-    for name, value in (("--lap", options.lap), ("--wind", options.wind)):
+    for name, value in (
+        ("--lap", options.lap),
+        ("--wind", options.wind),
+        ("--wind-dir", options.wind_dir),
+        ("--beta", options.beta),
+    ):
         if not math.isfinite(value):
             msg = f"{name} must be a finite number"
             raise SpecError(msg)
+    if not 0 <= options.seed < 2**63:
+        msg = f"--seed must be a non-negative integer below 2^63, not {options.seed}"
+        raise SpecError(msg)
     if options.laps < 1:
         msg = "--laps must be at least 1"
         raise SpecError(msg)
@@ -104,7 +144,7 @@ def _check_numbers(options: SimulateOptions) -> None:
 
 def run_simulate(options: SimulateOptions) -> None:
     """``dnnmrft simulate``."""
-    from dnnmrft_cli.logs.write import Stream, write_flight
+    from dnnmrft_cli.logs.write import Stream, check_target, write_flight
     from dnnmrft_cli.sim.gains import flight_gains, read_tuning_files
     from dnnmrft_cli.sim.scenario import build_scenario, make_wind, simulate
     from dnnmrft_cli.sim.trajectories import parse_size
@@ -112,11 +152,13 @@ def run_simulate(options: SimulateOptions) -> None:
     from dnnmrft_cli.tuning.results import canonical_loop
 
     _check_numbers(options)
+    if not options.out.strip():
+        msg = "-o needs a path for the log"
+        raise SpecError(msg)
     out = Path(options.out)
     fmt = format_for(out, options.fmt)
-    if out.exists() and not options.force:
-        msg = f"{out} exists; pass --force to overwrite it"
-        raise SpecError(msg)
+    check_target(out, overwrite=options.force)  # before flying: nothing is lost
+    _unused_options(options)
     vehicle = load_vehicle(options.vehicle)
     payload = _payload(options, vehicle.name)
     loop = canonical_loop(options.loop) if options.scenario == "mrft" else options.loop
@@ -149,15 +191,22 @@ def run_simulate(options: SimulateOptions) -> None:
         payload_at_s=options.payload_at,
         wind=wind,
         seed=options.seed,
-        allow_saturation=options.force,
+        allow_saturation=options.allow_saturation,
         tilt_limit_deg=options.tilt_limit,
     )
+    if options.log_rate is not None:
+        every = max(1, round(vehicle.inner_hz / options.log_rate))
+        if abs(vehicle.inner_hz / every - options.log_rate) > 1e-6 * options.log_rate:
+            _warn(
+                f"logging at {vehicle.inner_hz / every:g} Hz: the log rate divides the "
+                f"inner-loop rate ({vehicle.inner_hz:g} Hz)"
+            )
     t, channels = result.channels(options.log_rate)
     written = write_flight(out, fmt, [Stream(t, channels)], overwrite=options.force)
     report = result.to_dict()
     report["log"] = {"path": str(written), "format": fmt, "samples": len(t)}
     for warning in result.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
+        _warn(warning)
     if options.as_json:
         from dnnmrft_cli.cli.commands import _jsonable
 

@@ -68,6 +68,7 @@ __all__ = [
     "TOPICS",
     "Message",
     "Stream",
+    "check_target",
     "flight_messages",
     "message_objects",
     "quaternion_from_euler",
@@ -493,7 +494,7 @@ def write_flight(
     if not any(stream.t.size for stream in streams):
         msg = "nothing to write: the streams have no samples"
         raise ValueError(msg)
-    _check_target(target, overwrite=overwrite)
+    check_target(target, overwrite=overwrite)
     if fmt == "csv":
         with _replacing(target, overwrite=overwrite) as temporary:
             _write_csv(temporary, streams)
@@ -551,7 +552,7 @@ def write_messages(
         msg = f"write_messages writes {', '.join(_ROS)}, not '{fmt}'"
         raise LogError(msg)
     target = Path(path)
-    _check_target(target, overwrite=overwrite)
+    check_target(target, overwrite=overwrite)
     store = typestore if typestore is not None else typestore_for(fmt)
     with _replacing(target, overwrite=overwrite) as temporary:
         if fmt == "bag":
@@ -661,18 +662,29 @@ def _write_csv(path: Path, streams: Sequence[Stream]) -> None:
         handle.writelines(",".join(row) + "\n" for row in zip(*cells, strict=True))
 
 
-def _check_target(path: Path, *, overwrite: bool) -> None:
-    """:class:`LogError` where ``path`` cannot be written (or replaced)."""
+def check_target(path: Path, *, overwrite: bool) -> None:
+    """:class:`LogError` where ``path`` cannot be written (or replaced).
+
+    Only a regular file or a ROS2 bag folder is ever replaced, and only with
+    ``overwrite``; a folder that is not a bag, a device or a pipe never is.
+    """
+    if not path.name:
+        msg = "the output needs a file name"
+        raise LogError(msg)
     if not path.parent.is_dir():
         msg = f"cannot write {path}: the folder {path.parent} does not exist"
         raise LogError(msg)
     if not (path.exists() or path.is_symlink()):
         return
+    is_bag = path.is_dir() and not path.is_symlink() and (path / "metadata.yaml").is_file()
+    if path.is_dir() and not is_bag:
+        msg = f"{path} is a folder but not a ROS2 bag; choose another output"
+        raise LogError(msg)
+    if not (is_bag or path.is_file()):
+        msg = f"{path} is not a regular file; choose another output"
+        raise LogError(msg)
     if not overwrite:
         msg = f"{path} exists already; use --force to replace it"
-        raise LogError(msg)
-    if path.is_dir() and not path.is_symlink() and not (path / "metadata.yaml").is_file():
-        msg = f"{path} is a folder but not a ROS2 bag; not replacing it (even with --force)"
         raise LogError(msg)
 
 
@@ -691,7 +703,7 @@ def _replacing(path: Path, *, overwrite: bool) -> Iterator[Path]:
     try:
         new = staging / path.name
         yield new
-        _check_target(path, overwrite=overwrite)  # again: something may have appeared
+        check_target(path, overwrite=overwrite)  # again: something may have appeared
         _install(new, path, staging)
     except OSError as err:
         msg = f"cannot write {path}: {error_text(err)}"

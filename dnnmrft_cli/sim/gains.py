@@ -119,6 +119,14 @@ def _from_files(
         source[loop] = f"file:{where}"
         inner = obj.get("inner")
         if loop in _INNER_OF and isinstance(inner, Mapping):
+            if check_vehicle:
+                why = _mismatch(inner, lin.loop(_INNER_OF[loop]))
+                if why:
+                    msg = (
+                        f"{where} was tuned for another {_INNER_OF[loop]} process (its inner "
+                        f"loop) than vehicle '{vehicle.name}' has ({why})"
+                    )
+                    raise SpecError(msg)
             chosen[_INNER_OF[loop]] = _pid(inner, where)
             source[_INNER_OF[loop]] = f"file:{where}"
     return chosen, source

@@ -114,6 +114,7 @@ LOG_COLUMNS = (
 )  # fmt: skip
 NLOG = len(LOG_COLUMNS)
 _COS_80 = math.cos(math.radians(80.0))
+_HUGE = 1e300
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -595,8 +596,9 @@ def gust_tables(
     return out
 
 
-# Floating-point contraction and reassociation only: NaN and infinity keep their meaning
-# (the failure checks test for them).
+# Contraction, reassociation and fast functions, no "no-NaN" assumption. Under these
+# flags LLVM folds ``math.isfinite`` to True, so the failure check tests with ordered
+# comparisons, which are false for NaN (``tests/sim/test_flight.py`` checks it).
 _FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
@@ -689,7 +691,7 @@ def advance(  # noqa: C901, PLR0912, PLR0915 - the whole loop, kept in one compi
                 err2 = (x[0] - ref_row[0]) ** 2 + (x[1] - ref_row[1]) ** 2
                 err2 += (x[2] - ref_row[2]) ** 2
                 failed = 0
-                if not (math.isfinite(err2) and math.isfinite(r22)):
+                if not (err2 < _HUGE and abs(r22) < 2.0):  # NaN or infinity
                     failed = 4
                 elif x[2] < 0.0:
                     failed = 2

@@ -44,6 +44,10 @@ __all__ = [
 ]
 
 SCENARIOS = ("hover", "mrft", "figure8", "steps", "waypoints")
+#: Largest relay amplitude of an x/y MRFT [m/s^2] (a tilt of about 27 deg).
+MAX_LATERAL_H = 5.0
+#: Longest flight [s] (its log is kept at the inner-loop rate in memory).
+MAX_FLIGHT_S = 900.0
 WIND_MODELS = ("steady", "gusty", "fans")
 #: Per loop: relay amplitude h (command units) and extremum confirmation samples.
 MRFT_DEFAULTS: dict[str, tuple[float, int]] = {
@@ -89,9 +93,19 @@ class Scenario:
 
 
 def mrft_parameters(loop: str, h: float | None = None, beta: float = -0.73) -> MrftParameters:
-    """The MRFT law for ``loop`` (defaults: :data:`MRFT_DEFAULTS`, beta -0.73)."""
+    """The MRFT law for ``loop`` (defaults: :data:`MRFT_DEFAULTS`, beta -0.73).
+
+    ``h`` must fit the command: below 0.5 for the normalised torque and thrust commands
+    (a rotor command spans 0 to 1), below ``MAX_LATERAL_H`` m/s^2 for x and y.
+    """
     default_h, confirm = MRFT_DEFAULTS[loop]
-    return MrftParameters(beta=beta, h=default_h if h is None else h, confirm_samples=confirm)
+    h = default_h if h is None else h
+    limit = MAX_LATERAL_H if loop in ("x", "y") else 0.5
+    unit = "m/s^2" if loop in ("x", "y") else "(normalised command)"
+    if not (math.isfinite(h) and 0.0 < h < limit):
+        msg = f"the {loop} MRFT amplitude h must be in (0, {limit:g}) {unit}, not {h:g}"
+        raise SpecError(msg)
+    return MrftParameters(beta=beta, h=h, confirm_samples=confirm)
 
 
 def build_scenario(
@@ -109,6 +123,37 @@ def build_scenario(
 ) -> Scenario:
     """The scenario ``name`` (:data:`SCENARIOS`) with the command's options."""
     centre = (0.0, 0.0, 1.5) if plane == "yz" else (0.0, 0.0, 1.0)
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0.0):
+        msg = f"the duration must be a positive number of seconds, not {duration_s:g}"
+        raise SpecError(msg)
+    scenario = _scenario(name, loop, size, lap_s, laps, plane, centre, waypoints,
+                         duration_s, mrft_h, mrft_beta)  # fmt: skip
+    if scenario.duration_s > MAX_FLIGHT_S:
+        msg = (
+            f"a {scenario.duration_s:.0f} s flight is longer than the {MAX_FLIGHT_S:.0f} s "
+            "the simulator holds (fewer laps, or a shorter one)"
+        )
+        raise SpecError(msg)
+    lowest = float(dense_sample(scenario.trajectory, 1e-2).p[:, 2].min())
+    if lowest <= 0.0:
+        msg = f"the reference goes down to z = {lowest:.2f} m, into the ground (z = 0)"
+        raise SpecError(msg)
+    return scenario
+
+
+def _scenario(
+    name: str,
+    loop: str,
+    size: tuple[float, float],
+    lap_s: float,
+    laps: int,
+    plane: str,
+    centre: tuple[float, float, float],
+    waypoints: str | Path | None,
+    duration_s: float | None,
+    mrft_h: float | None,
+    mrft_beta: float,
+) -> Scenario:
     if name == "hover":
         return Scenario(name, Hover((0.0, 0.0, 1.0), duration_s or 10.0), 1.0, 0.0)
     if name == "mrft":
@@ -332,6 +377,51 @@ def _mrft_cycle(
     )  # fmt: skip
 
 
+def _preflight(
+    scenario: Scenario,
+    vehicle: Vehicle,
+    payload: Vehicle | None,
+    payload_at_s: float | None,
+    allow_saturation: bool,
+) -> tuple[Vehicle | None, list[str]]:
+    """The payload vehicle (with the flight's rates) and warnings; raises on bad input."""
+    warnings: list[str] = []
+    if payload is not None:
+        if payload_at_s is None or not (0.0 <= payload_at_s < scenario.duration_s):
+            msg = (
+                f"the payload must be attached at a time in [0, {scenario.duration_s:g}) s "
+                f"of this flight (--payload-at), not {payload_at_s}"
+            )
+            raise SpecError(msg)
+        payload = vehicle.with_payload(payload)
+    for v in (vehicle, payload):
+        problem = None if v is None else _thrust_check(v, scenario.trajectory)
+        if problem and not allow_saturation:
+            raise SpecError(problem + "; --allow-saturation flies it anyway")
+        if problem:
+            warnings.append(problem)
+    return payload, warnings
+
+
+def _vehicle_during(
+    test: MrftInjection,
+    vehicle: Vehicle,
+    payload: Vehicle | None,
+    payload_at_s: float | None,
+    warnings: list[str],
+) -> Vehicle:
+    """The vehicle an MRFT test flew (the payload vehicle if attached before it)."""
+    if payload is None or payload_at_s is None or payload_at_s >= test.stop_s:
+        return vehicle
+    if payload_at_s <= test.start_s:
+        return payload
+    warnings.append(
+        f"the payload is attached during the {test.loop} MRFT test; its model cycle is "
+        "the vehicle's before the payload"
+    )
+    return vehicle
+
+
 def simulate(
     scenario: Scenario,
     vehicle: Vehicle,
@@ -349,15 +439,7 @@ def simulate(
 
     ``tilt_limit_deg`` (None: the scenario's default) bounds the commanded tilt.
     """
-    problem = _thrust_check(vehicle, scenario.trajectory)
-    warnings: list[str] = []
-    if problem and not allow_saturation:
-        raise SpecError(problem + "; --force flies it anyway")
-    if problem:
-        warnings.append(problem)
-    if payload is not None and payload_at_s is None:
-        msg = "a payload needs the time it is attached (--payload-at)"
-        raise SpecError(msg)
+    payload, warnings = _preflight(scenario, vehicle, payload, payload_at_s, allow_saturation)
     wind = wind or Wind()
     flight = fly(
         [vehicle],
@@ -378,7 +460,11 @@ def simulate(
     saturation = float(flight.saturation_s[0])
     if saturation > 0.0:
         warnings.append(f"rotors saturated for {saturation:.3f} s")
-    cycles = [_mrft_cycle(flight, test, vehicle, gains) for test in scenario.mrft]
+    cycles = []
+    if flight.status[0] == "ok":  # a crashed test is reported as the crash, not a cycle
+        for test in scenario.mrft:
+            flown = _vehicle_during(test, vehicle, payload, payload_at_s, warnings)
+            cycles.append(_mrft_cycle(flight, test, flown, gains))
     return SimulationResult(
         scenario=scenario,
         vehicle=vehicle,

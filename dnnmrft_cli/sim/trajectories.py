@@ -112,14 +112,22 @@ def _times(t: ArrayLike) -> NDArray[np.float64]:
     return out
 
 
+def _shown(value: object) -> str:
+    """``value`` as a user typed it: plain numbers, not ``np.float64(...)``."""
+    try:
+        return str(np.asarray(value, dtype=float).tolist())
+    except (TypeError, ValueError):
+        return repr(value)
+
+
 def _vec3(value: Sequence[float] | ArrayLike, what: str) -> Vec3:
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        msg = f"{what} must be three numbers, got {value!r}"
+        msg = f"{what} must be three numbers, got {_shown(value)}"
         raise SpecError(msg) from None
     if array.shape != (3,) or not np.all(np.isfinite(array)):
-        msg = f"{what} must be three finite numbers, got {value!r}"
+        msg = f"{what} must be three finite numbers, got {_shown(value)}"
         raise SpecError(msg)
     return (float(array[0]), float(array[1]), float(array[2]))
 
@@ -493,7 +501,7 @@ class Waypoints:
                 msg = "waypoint yaws must be numbers"
                 raise SpecError(msg) from None
             if yaws.shape != times.shape or not np.all(np.isfinite(yaws)):
-                msg = f"need {times.size} finite waypoint yaws, got {self.yaws!r}"
+                msg = f"need {times.size} finite waypoint yaws, got {_shown(self.yaws)}"
                 raise SpecError(msg)
             object.__setattr__(self, "yaws", tuple(float(y) for y in yaws))
             yaw_poly = min_snap(times, np.unwrap(yaws))
@@ -561,9 +569,9 @@ class Waypoints:
         data = np.asarray(rows, dtype=float)
         try:
             return cls(
-                times=tuple(data[:, 0]),
-                positions=tuple((r[1], r[2], r[3]) for r in data),
-                yaws=tuple(data[:, 4]) if data.shape[1] > 4 else None,
+                times=tuple(data[:, 0].tolist()),
+                positions=tuple((float(r[1]), float(r[2]), float(r[3])) for r in data),
+                yaws=tuple(data[:, 4].tolist()) if data.shape[1] > 4 else None,
             )
         except SpecError as error:
             msg = f"waypoint file {where}: {error}"

@@ -412,6 +412,20 @@ def _from_identified_table(data: dict[str, Any], identified: object, where: str)
     if not isinstance(identified, dict) or not {"inner", "outer"} <= identified.keys():
         msg = f"{where}: [identified] needs tables 'inner' (K, T_prop, T1, tau) and 'outer'"
         raise SpecError(msg + " (K, T2, tau)")
+    extra = set(identified) - {"inner", "outer"}
+    if extra:
+        msg = (
+            f"{where}: unknown keys {sorted(extra)} in [identified] (it holds only 'inner' "
+            "and 'outer'; other keys go above the [identified] line)"
+        )
+        raise SpecError(msg)
+    for part, names in (("inner", {"K", "T_prop", "T1", "tau", "kind"}),
+                        ("outer", {"K", "T2", "tau", "kind"})):  # fmt: skip
+        table = identified[part]
+        unknown = set(table) - names if isinstance(table, dict) else set()
+        if unknown:
+            msg = f"{where}: unknown keys {sorted(unknown)} in identified.{part}"
+            raise SpecError(msg)
     try:
         inner = InnerProcess.from_dict(identified["inner"])
         outer = LateralProcess.from_dict(identified["outer"])

@@ -96,6 +96,13 @@ def test_gains_file_is_used_and_checked(tmp_path):
     other = run("simulate", "--gains", str(gains), "--vehicle", "qdrone-payload",
                 "-o", str(tmp_path / "b.csv"))  # fmt: skip
     _one_error(other, "tuned for another")
+    # the outer process matches, the inner (roll) one does not
+    ws2 = tmp_path / "ws2"
+    mixed = run("tune", "--loop", "y", "--process", "K=1.1516,T2=1.1629,tau=0.0005",
+                "--inner", "K=37.46,T_prop=0.0498,T1=0.1938,tau=0.014", "--workspace", str(ws2))  # fmt: skip
+    assert mixed.returncode == 0, mixed.stderr
+    _one_error(run("simulate", "--gains", str(ws2 / "tuning" / "y.json"),
+                   "-o", str(tmp_path / "c.csv")), "roll process")  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -103,7 +110,16 @@ def test_gains_file_is_used_and_checked(tmp_path):
     [
         (["--scenario", "loop-the-loop"], ["unknown scenario"]),
         (["--vehicle", "x500"], ["unknown vehicle"]),
-        (["--lap", "3"], ["thrust", "--force"]),
+        (["--lap", "3"], ["thrust", "--allow-saturation"]),
+        (["--wind-dir", "nan", "--wind", "3"], ["--wind-dir"]),
+        (["--seed", "-1"], ["--seed"]),
+        (["--scenario", "hover", "--duration", "1e7"], ["longer than"]),
+        (["--scenario", "hover", "--duration", "0"], ["duration"]),
+        (["--payload-at", "nan"], ["payload"]),
+        (["--payload-at", "-5"], ["payload"]),
+        (["--plane", "yz", "--size", "3x4", "--lap", "30"], ["ground"]),
+        (["--scenario", "mrft", "--loop", "roll", "--h", "5"], ["amplitude"]),
+        (["--scenario", "mrft", "--loop", "y", "--h", "50"], ["amplitude"]),
         (["--format", "ulog"], ["unknown log format"]),
         (["--size", "3by2"], ["size"]),
         (["--scenario", "mrft", "--loop", "spin"], ["loop"]),
@@ -123,8 +139,25 @@ def test_malformed_vehicle_file(tmp_path):
     _one_error(run("simulate", "--vehicle", str(bad), "-o", str(tmp_path / "o.csv")), "TOML")
 
 
-def test_beyond_thrust_with_force_warns_with_the_saturation_time(tmp_path):
-    result = run("simulate", "--lap", "4", "-o", str(tmp_path / "o.csv"), "--force")
+def test_outputs_that_are_never_replaced(tmp_path):
+    folder = tmp_path / "plain"
+    folder.mkdir()
+    _one_error(run("simulate", "-o", str(folder), "--force"), "not a ROS2 bag")
+    _one_error(run("simulate", "-o", "/dev/null", "--force", "--format", "csv"),
+               "not a regular file")  # fmt: skip
+    _one_error(run("simulate", "-o", ""), "path")
+
+
+def test_options_the_scenario_does_not_use_are_warned_about(tmp_path):
+    result = run("simulate", "--scenario", "hover", "--lap", "5", "--format", "csv",
+                 "-o", str(tmp_path / "h.bag"))  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "--lap has no effect on the hover scenario" in result.stderr
+    assert "suffix says bag" in result.stderr
+
+
+def test_beyond_thrust_with_allow_saturation_warns_with_the_saturation_time(tmp_path):
+    result = run("simulate", "--lap", "4", "-o", str(tmp_path / "o.csv"), "--allow-saturation")
     assert result.returncode == 0, result.stderr
     assert "warning:" in result.stderr
     assert "saturated for" in result.stderr

@@ -150,3 +150,30 @@ def test_mrft_trim_reads_only_what_was_flown(gains):
     simulate(build_scenario("figure8"), QDRONE, gains)  # leaves other memory behind
     again = simulate(build_scenario("mrft", loop="altitude"), QUIET, gains).mrft[0]
     assert again == first
+
+
+def test_non_finite_state_ends_the_flight(gains):
+    """A vehicle whose state goes NaN is reported as such (the check survives fastmath)."""
+    broken = replace(QDRONE, inertia_kg_m2=(1e-300, 1e-300, 1e-300))
+    result = simulate(build_scenario("hover", duration_s=2.0), broken, gains)
+    assert result.status == "non-finite"
+    assert result.metrics is None
+
+
+def test_mrft_model_is_the_vehicle_that_flew_it(gains):
+    payload = PRESETS["qdrone-payload"]
+    result = simulate(build_scenario("mrft", loop="roll"), QDRONE, gains, payload=payload,
+                      payload_at_s=1.0)  # fmt: skip
+    alone = simulate(build_scenario("mrft", loop="roll"), payload, gains)
+    assert result.mrft[0].model_period_s == alone.mrft[0].model_period_s
+    assert result.mrft[0].period_s == pytest.approx(result.mrft[0].model_period_s, rel=0.02)
+    during = simulate(build_scenario("mrft", loop="roll"), QDRONE, gains, payload=payload,
+                      payload_at_s=4.0)  # fmt: skip
+    assert any("during the roll MRFT" in w for w in during.warnings)
+
+
+def test_a_crashed_mrft_reports_no_cycle(gains):
+    weak = replace(gains, roll=PidGains(kp=15.0, kd=0.0), pitch=PidGains(kp=15.0, kd=0.0))
+    result = simulate(build_scenario("mrft", loop="y"), QDRONE, weak)
+    assert result.status != "ok"
+    assert result.mrft == []

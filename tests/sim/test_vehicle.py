@@ -99,6 +99,12 @@ def test_toml_identified_and_physical(tmp_path):
     assert again == PRESETS["qdrone"]
 
 
+IDENTIFIED = (
+    "mass_kg = 1.0\n[identified]\ninner = { K = 1, T_prop = 0.05, T1 = 0.3, tau = 0.01 }\n"
+    "outer = { K = 1, T2 = 1, tau = 0.001 }"
+)
+
+
 @pytest.mark.parametrize(
     ("text", "match"),
     [
@@ -107,6 +113,8 @@ def test_toml_identified_and_physical(tmp_path):
         ("mass_kg = 1.0\nwings = 2", "unknown keys"),
         ("[identified]\ninner = { K = 1 }", "identified"),
         ("mass_kg = 1.0", "missing"),
+        (IDENTIFIED.replace("[identified]\n", "[identified]\ninner_hz = 333\n"), "above the"),
+        (IDENTIFIED.replace("tau = 0.001 }", "tau = 0.001, extra = 3 }"), "identified.outer"),
     ],
 )
 def test_bad_toml(tmp_path, text, match):
