@@ -136,6 +136,60 @@ def checks() -> None:
             )
 
 
+def choices() -> None:
+    """The measurements behind two choices of docs/simulation.md."""
+    import numpy as np
+
+    import dnnmrft_cli.sim.gains as gains_module
+    from dnnmrft_cli.tuning.optimal import Constraints
+
+    print("\naltitude and yaw phase-margin box (status, in-plane RMSE cm, saturation s):")
+    chosen = gains_module.SUPPORT_CONSTRAINTS
+    fig8 = build_scenario("figure8")
+    fig8_10 = build_scenario("figure8", lap_s=10.0)
+    for box in ((20.0, 90.0), (45.0, 90.0)):
+        gains_module.SUPPORT_CONSTRAINTS = Constraints(phase_margin_deg=box)
+        try:
+            set_one, _ = flight_gains(QDRONE)
+            set_two, _ = flight_gains(PAYLOAD)
+            cells = []
+            for label, scenario, vehicle, gains, wind in (
+                ("Flight 1", fig8, QDRONE, set_one, None),
+                ("Flight 3", fig8, PAYLOAD, set_two, None),
+                ("5 m/s fans", fig8_10, QDRONE, set_one, make_wind(5.0, "fans")),
+                ("5 m/s gusty", fig8_10, QDRONE, set_one, make_wind(5.0, "gusty")),
+                ("steps", build_scenario("steps"), QDRONE, set_one, None),
+            ):
+                r = simulate(scenario, vehicle, gains, wind=wind)
+                rmse = "-" if r.metrics is None else f"{100 * r.metrics.rmse_plane:.2f}"
+                cells.append(f"{label}: {r.status}, {rmse}, {r.flight.saturation_s[0]:.2f}")
+            print(f"  [{box[0]:g}, {box[1]:g}] deg: " + "; ".join(cells))
+        finally:
+            gains_module.SUPPORT_CONSTRAINTS = chosen
+
+    r = simulate(fig8, QDRONE, flight_gains(QDRONE)[0])
+    t = r.flight.t
+    window = (t >= r.scenario.lead_s) & (t <= r.scenario.lead_s + 8.0)
+    err = [r.flight.column(f"true_{a}")[window] - r.flight.column(f"{a}_ref")[window]
+           for a in ("x", "y")]  # fmt: skip
+    true_rmse = float(np.sqrt(np.mean(err[0] ** 2 + err[1] ** 2)))
+    logged = r.metrics.rmse_plane if r.metrics else float("nan")
+    print(f"\nFlight 1 RMSE on the logged position {100 * logged:.2f} cm, "
+          f"on the true one {100 * true_rmse:.2f} cm")  # fmt: skip
+
+    print("\nsteps (1 m in x, then y, then 0.5 m in z), lowest true altitude before the z step:")
+    set_one, _ = flight_gains(QDRONE)
+    for limit in (35.0, 0.0):
+        r = simulate(build_scenario("steps"), QDRONE, set_one, tilt_limit_deg=limit)
+        t, z = r.flight.t, r.flight.column("true_z")
+        dip = 1.0 - float(z[(t > 1.0) & (t < 11.0)].min())
+        print(
+            f"  tilt limit {limit:g} deg: {r.status}, dip {100 * dip:.1f} cm, "
+            f"rotors saturated {r.flight.saturation_s[0]:.2f} s"
+        )
+
+
 if __name__ == "__main__":
     main()
     checks()
+    choices()

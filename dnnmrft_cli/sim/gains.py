@@ -32,9 +32,9 @@ from dnnmrft_cli.tuning.optimal import Constraints
 __all__ = ["MATCH_FACTOR", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_files"]
 
 #: Phase-margin box of the altitude and yaw loops when tuned here. The seed tunes only
-#: x/y and roll/pitch; with its 20 deg inner bound the altitude loop (crossover 18 rad/s on
-#: the QDrone) fights the tilt through the thrust projection and the 3 x 1.5 m, 8 s
-#: figure-eight crashed at t = 8.0 s; from 45 deg on it flies (docs/simulation.md).
+#: x/y and roll/pitch; with its 20 deg inner bound for these too, the payload figure-eight,
+#: a 5 m/s gusty one and the steps tip over, and the 8 s figure-eight saturates the rotors;
+#: with 45 deg they fly (``python docs/sim_comparison.py``, docs/simulation.md).
 SUPPORT_CONSTRAINTS = Constraints(phase_margin_deg=(45.0, 90.0))
 #: Largest ratio between a file's process parameter and the vehicle's (gain, lags).
 MATCH_FACTOR = 1.5

@@ -168,7 +168,7 @@ def _scenario(
         return Scenario(name, traj, 2.0, 2.0)
     if name == "steps":
         # a 1 m step asks the seed's outer PD (kp ~ 60 /s^2) for ~60 m/s^2: without a
-        # tilt limit the rotors saturate and the vehicle drops 35 cm; 35 deg, as flight
+        # tilt limit the rotors saturate and the vehicle dips 39 cm; 35 deg, as flight
         # stacks limit it (PX4's default is 45 deg), keeps the response a step response
         return Scenario(name, Steps(), 1.0, 2.0, tilt_limit_deg=35.0)
     if name == "waypoints":
