@@ -142,6 +142,18 @@ def _check_numbers(options: SimulateOptions) -> None:
         raise SpecError(msg)
 
 
+def _compile_note() -> None:
+    """Say so when numba has not compiled the kernel yet (the first run waits ~30-40 s)."""
+    import os
+
+    from dnnmrft_cli.sim import kernel
+
+    here = Path(kernel.__file__).parent / "__pycache__"
+    cached = list(here.glob("kernel.advance-*.nbi"))
+    if not cached and not os.environ.get("NUMBA_CACHE_DIR"):
+        print("note: compiling the simulator, once (about 30-40 s)", file=sys.stderr)
+
+
 def run_simulate(options: SimulateOptions) -> None:
     """``dnnmrft simulate``."""
     from dnnmrft_cli.logs.write import Stream, check_target, write_flight
@@ -182,6 +194,7 @@ def run_simulate(options: SimulateOptions) -> None:
         vehicle, tuning, lateral_structure=options.structure, min_gain_margin=options.gm
     )
     wind = make_wind(options.wind, options.wind_model, options.wind_dir)
+    _compile_note()
     result = simulate(
         scenario,
         vehicle,
