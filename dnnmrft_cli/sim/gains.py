@@ -28,6 +28,7 @@ from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.flight import FlightGains
 from dnnmrft_cli.sim.vehicle import LinearParameters, Vehicle
 from dnnmrft_cli.tuning.optimal import Constraints
+from dnnmrft_cli.tuning.results import LATERAL_LOOPS, tune_named_loop
 
 __all__ = ["MATCH_FACTOR", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_files"]
 
@@ -41,7 +42,6 @@ MATCH_FACTOR = 1.5
 _DELAY_SLACK_S = 0.005
 _LOOPS = ("x", "y", "altitude", "roll", "pitch", "yaw")
 _MIRROR = {"x": "y", "y": "x", "roll": "pitch", "pitch": "roll"}
-_INNER_OF = {"x": "pitch", "y": "roll"}
 
 
 def _pid(obj: Mapping[str, Any], where: str) -> PidGains:
@@ -118,17 +118,17 @@ def _from_files(
         chosen[loop] = _pid(obj, where)
         source[loop] = f"file:{where}"
         inner = obj.get("inner")
-        if loop in _INNER_OF and isinstance(inner, Mapping):
+        if loop in LATERAL_LOOPS and isinstance(inner, Mapping):
             if check_vehicle:
-                why = _mismatch(inner, lin.loop(_INNER_OF[loop]))
+                why = _mismatch(inner, lin.loop(LATERAL_LOOPS[loop]))
                 if why:
                     msg = (
-                        f"{where} was tuned for another {_INNER_OF[loop]} process (its inner "
+                        f"{where} was tuned for another {LATERAL_LOOPS[loop]} process (its inner "
                         f"loop) than vehicle '{vehicle.name}' has ({why})"
                     )
                     raise SpecError(msg)
-            chosen[_INNER_OF[loop]] = _pid(inner, where)
-            source[_INNER_OF[loop]] = f"file:{where}"
+            chosen[LATERAL_LOOPS[loop]] = _pid(inner, where)
+            source[LATERAL_LOOPS[loop]] = f"file:{where}"
     return chosen, source
 
 
@@ -144,8 +144,6 @@ def flight_gains(
 
     ``min_gain_margin`` constrains the x/y loops tuned here (the seed's ``gamma_m``).
     """
-    from dnnmrft_cli.tuning.results import tune_named_loop
-
     lin: LinearParameters = vehicle.linear_parameters()
     chosen, source = _from_files(vehicle, lin, tuning, check_vehicle=check_vehicle)
     for loop, other in _MIRROR.items():
@@ -155,7 +153,7 @@ def flight_gains(
     for loop in _LOOPS:
         if loop in chosen:
             continue
-        if loop in _INNER_OF:
+        if loop in LATERAL_LOOPS:
             inner = lin.roll if loop == "y" else lin.pitch
             constraints = (
                 None if min_gain_margin is None else Constraints(min_gain_margin=min_gain_margin)
@@ -163,9 +161,9 @@ def flight_gains(
             obj = tune_named_loop(
                 loop, lin.loop(loop), inner, structure=lateral_structure, constraints=constraints
             )
-            if _INNER_OF[loop] not in chosen:
-                chosen[_INNER_OF[loop]] = _pid(obj["inner"], loop)
-                source[_INNER_OF[loop]] = "tuned"
+            if LATERAL_LOOPS[loop] not in chosen:
+                chosen[LATERAL_LOOPS[loop]] = _pid(obj["inner"], loop)
+                source[LATERAL_LOOPS[loop]] = "tuned"
         else:
             obj = tune_named_loop(loop, lin.loop(loop), constraints=SUPPORT_CONSTRAINTS)
         chosen[loop] = _pid(obj, loop)

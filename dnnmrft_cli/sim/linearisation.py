@@ -18,34 +18,26 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from dnnmrft_cli.logs.profiles import LOOP_CHANNELS
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.frequency import frequency_at_phase, process_grid
 from dnnmrft_cli.sim.flight import Excitation, FlightGains, fly
 from dnnmrft_cli.sim.trajectories import Hover
 from dnnmrft_cli.sim.vehicle import Vehicle
+from dnnmrft_cli.tuning.results import LATERAL_LOOPS
 
 __all__ = [
-    "LOOP_SIGNALS",
     "ResponseCheck",
     "check_linearisation",
     "measured_response",
     "sampled_model_response",
 ]
 
-#: Per loop: (command column, output column, lateral inner loop or None).
-LOOP_SIGNALS: dict[str, tuple[str, str, str | None]] = {
-    "roll": ("u_roll", "roll", None),
-    "pitch": ("u_pitch", "pitch", None),
-    "yaw": ("u_yaw", "yaw", None),
-    "altitude": ("u_thrust", "z", None),
-    "x": ("a_x", "x", "pitch"),
-    "y": ("a_y", "y", "roll"),
-}
 _INNER = ("roll", "pitch", "yaw")
 #: Default excitation amplitudes, in each command's units.
 _AMPLITUDE = {"roll": 0.004, "pitch": 0.004, "yaw": 0.004, "altitude": 0.004, "x": 0.1, "y": 0.1}
@@ -71,7 +63,7 @@ def _model(vehicle: Vehicle, gains: FlightGains, loop: str) -> tuple[ComplexFn, 
     lin = vehicle.linear_parameters()
     inner_period = 1.0 / vehicle.inner_hz
     outer_period = 1.0 / vehicle.outer_hz
-    _, _, inner_loop = LOOP_SIGNALS[loop]
+    inner_loop = LATERAL_LOOPS.get(loop)
     if inner_loop is None:
         process = lin.loop(loop)
         period = inner_period if loop in _INNER else outer_period
@@ -157,7 +149,7 @@ def measured_response(
     periods: int = 6,
 ) -> NDArray[np.complex128]:
     """Small-signal response of the simulator from ``loop``'s command to its output."""
-    command, output, _ = LOOP_SIGNALS[loop]
+    output, command = LOOP_CHANNELS[loop]
     w = np.asarray(omega, dtype=float)
     amp = _AMPLITUDE[loop] if amplitude is None else amplitude
     settle = max(2.0, float(4 * 2 * np.pi / w.min()))
@@ -193,7 +185,6 @@ def measured_response(
 
 
 def _noiseless(vehicle: Vehicle) -> Vehicle:
-    from dataclasses import replace
 
     return replace(
         vehicle,

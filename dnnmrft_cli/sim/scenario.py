@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.logs.profiles import LOOP_CHANNELS
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.sim.flight import Fan, Flight, FlightGains, MrftInjection, Wind, fly
 from dnnmrft_cli.sim.metrics import TrackingMetrics, tracking_metrics
@@ -58,15 +59,6 @@ MRFT_DEFAULTS: dict[str, tuple[float, int]] = {
     "x": (1.0, 10),
     "y": (1.0, 10),
 }
-_COMMAND = {
-    "roll": "u_roll",
-    "pitch": "u_pitch",
-    "yaw": "u_yaw",
-    "altitude": "u_thrust",
-    "x": "a_x",
-    "y": "a_y",
-}
-_OUTPUT = {"roll": "roll", "pitch": "pitch", "yaw": "yaw", "altitude": "z", "x": "x", "y": "y"}
 _LOG_CHANNELS = (
     "x", "y", "z", "roll", "pitch", "yaw", "x_ref", "y_ref", "z_ref",
     "roll_ref", "pitch_ref", "yaw_ref", "u_thrust", "u_roll", "u_pitch", "u_yaw",
@@ -340,19 +332,15 @@ def _mrft_cycle(
 
     loop = test.loop
     t = result_flight.t
-    out = _OUTPUT[loop]
-    ref = result_flight.column(f"{out}_ref") if loop in ("roll", "pitch", "yaw") else None
-    if loop != "altitude" and ref is None:
-        ref = result_flight.column(f"{loop}_ref")
-    if loop == "altitude":
-        ref = result_flight.column("z_ref")
+    out, command = LOOP_CHANNELS[loop]
+    ref = result_flight.column(f"{out}_ref")
     keep = np.isfinite(result_flight.column(out))
     segments = find_segments(
         t[keep],
-        result_flight.column(_COMMAND[loop])[keep],
+        result_flight.column(command)[keep],
         result_flight.column(out)[keep],
         [(test.start_s, test.stop_s)],
-        reference=None if ref is None else ref[keep],
+        reference=ref[keep],
         loop=loop,
     )
     lin = vehicle.linear_parameters()
