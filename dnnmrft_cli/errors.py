@@ -1,30 +1,70 @@
-"""One error hierarchy for the whole package.
+"""One error hierarchy for the whole package, and the exit code of each kind.
 
 Every error a user can cause derives from :class:`DnnMrftError`; the command line turns
-it into one line on stderr and exit code 2. Anything else is a bug and keeps its
-traceback.
+it into one ``error:`` line on stderr and the class's :attr:`~DnnMrftError.exit_code`.
+Anything else is a bug and keeps its traceback (exit 1).
+
+=====  ==================================================================
+code   meaning
+=====  ==================================================================
+0      success (also ``inspect`` of a log with no MRFT segment: a finding)
+1      internal error (a bug: the traceback is kept)
+2      usage or bad input (unreadable file, bad option or value)
+3      the log holds nothing usable for the command (no segment, too few cycles)
+4      a result the command needs is missing (empty workspace, no inner loop)
+5      a model file is missing, corrupt or tampered with
+130    interrupted (Ctrl-C)
+=====  ==================================================================
 """
 
+from typing import ClassVar
+
 __all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_INTERNAL",
+    "EXIT_INTERRUPTED",
+    "EXIT_MISSING_RESULT",
+    "EXIT_MODEL",
+    "EXIT_NOTHING_USABLE",
+    "EXIT_OK",
     "ConstraintError",
     "DnnMrftError",
+    "MissingResultError",
+    "ModelFileError",
+    "NothingUsableError",
     "PhysicalRangeError",
+    "ResourceLimitError",
     "SpecError",
     "UnstableLoopError",
     "WorkspaceError",
 ]
 
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_BAD_INPUT = 2
+EXIT_NOTHING_USABLE = 3
+EXIT_MISSING_RESULT = 4
+EXIT_MODEL = 5
+EXIT_INTERRUPTED = 130
+
 
 class DnnMrftError(Exception):
     """Root of every error the user can cause (bad input, infeasible request)."""
 
+    #: Exit code of the command line for this kind of error.
+    exit_code: ClassVar[int] = EXIT_BAD_INPUT
+
 
 class SpecError(DnnMrftError):
-    """A textual specification (``"K=68,T_prop=0.064"``) could not be parsed."""
+    """A textual specification (``"K=68,T_prop=0.064"``) or option could not be used."""
 
 
-class PhysicalRangeError(DnnMrftError):
+class PhysicalRangeError(SpecError):
     """A parameter is outside its physical range (e.g. a negative time constant)."""
+
+
+class ResourceLimitError(SpecError):
+    """A requested size (duration, rate, count, file size) exceeds what the tool allows."""
 
 
 class ConstraintError(DnnMrftError):
@@ -36,4 +76,22 @@ class UnstableLoopError(DnnMrftError):
 
 
 class WorkspaceError(DnnMrftError):
-    """The results workspace is missing, unreadable or holds no usable result."""
+    """A results workspace file is unreadable, malformed or cannot be written."""
+
+
+class NothingUsableError(DnnMrftError):
+    """The log was read, but holds nothing the command can use (no MRFT segment...)."""
+
+    exit_code: ClassVar[int] = EXIT_NOTHING_USABLE
+
+
+class MissingResultError(WorkspaceError):
+    """A result the command needs is not in the workspace (no identification yet...)."""
+
+    exit_code: ClassVar[int] = EXIT_MISSING_RESULT
+
+
+class ModelFileError(DnnMrftError):
+    """A shipped model file is missing, corrupt, or does not match its card."""
+
+    exit_code: ClassVar[int] = EXIT_MODEL

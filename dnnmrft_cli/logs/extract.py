@@ -18,8 +18,9 @@ from dnnmrft_cli.logs.fields import (
     source_value,
     transform_columns,
 )
-from dnnmrft_cli.logs.profiles import LOOP_CHANNELS, Profile
+from dnnmrft_cli.logs.profiles import Profile
 from dnnmrft_cli.logs.registry import FAMILY
+from dnnmrft_cli.loops import LOOP_CHANNELS
 
 __all__ = ["LogData", "extract", "read_log"]
 

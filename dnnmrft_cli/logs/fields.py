@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.logs.base import LogError, Source
-from dnnmrft_cli.logs.profiles import LOOP_CODES
+from dnnmrft_cli.loops import MARKER_CODES, find_loop
 
 __all__ = [
     "apply_transform",
@@ -26,7 +26,6 @@ __all__ = [
 
 _PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)?((?:\[\d+\])*)$")
 TRANSFORMS = ("quaternion_roll", "quaternion_pitch", "quaternion_yaw", "loop_name")
-_LOOP_ALIASES = {"z": "altitude", "alt": "altitude", "thrust": "altitude"}
 
 
 def get_field(message: Any, path: str) -> Any:
@@ -101,14 +100,14 @@ def apply_transform(value: Any, source: Source) -> float:
 
 
 def loop_code(value: Any) -> int:
-    """Code of a loop name in the ``mrft`` marker (0: none or unknown; see LOOP_CODES)."""
+    """Code of a loop name in the ``mrft`` marker (0: none or unknown; see ``loops``)."""
     if isinstance(value, bytes):
         value = value.decode("utf-8", "replace")
     if isinstance(value, int | float) and not isinstance(value, bool):
         code = int(value) if math.isfinite(value) else 0
-        return code if 0 <= code <= len(LOOP_CODES) else 0
-    name = str(value).strip().lower()
-    return LOOP_CODES.get(_LOOP_ALIASES.get(name, name), 0)
+        return code if 0 <= code <= len(MARKER_CODES) else 0
+    loop = find_loop(str(value))
+    return 0 if loop is None else loop.marker_code
 
 
 def source_value(message: Any, source: Source) -> float:

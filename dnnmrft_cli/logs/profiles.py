@@ -35,24 +35,11 @@ from dnnmrft_cli.logs.base import LogError, Source
 
 __all__ = [
     "CANONICAL_CHANNELS",
-    "LOOP_CHANNELS",
-    "LOOP_CODES",
     "Profile",
     "builtin_profiles",
     "load_profile",
 ]
 
-#: Canonical loops and their (measured output, command) channels.
-LOOP_CHANNELS: dict[str, tuple[str, str]] = {
-    "roll": ("roll", "u_roll"),
-    "pitch": ("pitch", "u_pitch"),
-    "yaw": ("yaw", "u_yaw"),
-    "altitude": ("z", "u_thrust"),
-    "x": ("x", "a_x"),
-    "y": ("y", "a_y"),
-}
-#: Codes of the ``mrft`` marker channel: 0 = no MRFT, then the loops in this order.
-LOOP_CODES: dict[str, int] = {name: i + 1 for i, name in enumerate(LOOP_CHANNELS)}
 CANONICAL_CHANNELS: tuple[str, ...] = (
     "x",
     "y",

@@ -20,7 +20,7 @@ readers' ``quaternion_roll``/``pitch``/``yaw``); ``yaw_ref`` also sets the orien
 ``/uav/reference`` (when they are in one stream). Every sample is one message per topic,
 with the header stamp equal to the log time (frame ``map``; ``base_link`` for the command;
 ROS1 headers count ``seq`` from 0). The ``mrft`` marker (loop codes of
-:data:`~dnnmrft_cli.logs.profiles.LOOP_CODES`, 0 for none) is a message at the stream's
+:data:`~dnnmrft_cli.loops.MARKER_CODES`, 0 for none) is a message at the stream's
 first sample and then only where the code changes, holding the loop's name (``""`` for
 none), as a rig publishes it.
 
@@ -56,7 +56,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli import __version__
 from dnnmrft_cli.logs.base import LogError, error_text
-from dnnmrft_cli.logs.profiles import CANONICAL_CHANNELS, LOOP_CODES
+from dnnmrft_cli.logs.profiles import CANONICAL_CHANNELS
+from dnnmrft_cli.loops import MARKER_CODES
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -127,7 +128,7 @@ EULER: dict[str, tuple[str | None, str | None, str | None]] = {
 }
 #: Header frames (the others: ``map``, the ENU world frame).
 FRAMES = {"/uav/command": "base_link"}
-LOOP_NAMES = {0: "", **{code: name for name, code in LOOP_CODES.items()}}
+LOOP_NAMES = {0: "", **{code: name for name, code in MARKER_CODES.items()}}
 _ROS = {"bag": "ros1", "ros2-mcap": "ros2", "ros2-sqlite3": "ros2", "mcap": "ros2"}
 _DTYPES = {"byte": "uint8", "char": "uint8"}
 _SCALARS = (str, bytes, bool, int, float, np.generic)
@@ -187,7 +188,7 @@ class Stream:
         codes = np.arange(len(LOOP_NAMES))
         if marker is not None and not np.all(np.isin(marker, codes)):
             bad = np.unique(marker[~np.isin(marker, codes)])[:3].tolist()
-            msg = f"mrft holds loop codes 0 to {codes[-1]} (LOOP_CODES), not {bad}"
+            msg = f"mrft holds loop codes 0 to {codes[-1]} (MARKER_CODES), not {bad}"
             raise ValueError(msg)
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "channels", channels)

@@ -8,8 +8,9 @@ from typing import Any
 
 from dnnmrft_cli.logs.base import Channel, LogError, TopicInfo
 from dnnmrft_cli.logs.extract import read_log
-from dnnmrft_cli.logs.profiles import LOOP_CHANNELS, builtin_profiles, load_profile
+from dnnmrft_cli.logs.profiles import builtin_profiles, load_profile
 from dnnmrft_cli.logs.registry import FAMILY
+from dnnmrft_cli.loops import LOOP_CHANNELS
 from dnnmrft_cli.mrft.segments import MrftSegment, find_log_segments
 
 __all__ = ["INSPECT_SCHEMA", "MIN_STEADY_CYCLES", "Inspection", "inspect_log"]

@@ -65,7 +65,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli.errors import DnnMrftError
 from dnnmrft_cli.logs.base import Channel
-from dnnmrft_cli.logs.profiles import LOOP_CHANNELS, LOOP_CODES
+from dnnmrft_cli.loops import LOOP_CHANNELS, MARKER_CODES
 from dnnmrft_cli.mrft.cycles import (
     CycleAnalysis,
     LastCycle,
@@ -671,12 +671,12 @@ def find_channel_segments(
 ) -> list[MrftSegment]:
     """:func:`find_segments` on log channels, each on its own time base.
 
-    ``marker`` is the ``mrft`` channel (codes of ``LOOP_CODES``), used when ``loop``
+    ``marker`` is the ``mrft`` channel (codes of ``MARKER_CODES``), used when ``loop``
     names a loop; ``reference`` is held between its samples.
     """
     spans = None
-    if marker is not None and loop in LOOP_CODES:
-        spans = marker_spans(marker.t, marker.values, LOOP_CODES[loop])
+    if marker is not None and loop in MARKER_CODES:
+        spans = marker_spans(marker.t, marker.values, MARKER_CODES[loop])
     if measured is None:
         return find_segments(
             command.t, command.values, None, spans, command_limits=command_limits, loop=loop

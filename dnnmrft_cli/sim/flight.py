@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.loops import LOOPS
 from dnnmrft_cli.mrft.law import MrftLaw, MrftParameters
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.sim import kernel
@@ -30,6 +31,7 @@ from dnnmrft_cli.sim.vehicle import GRAVITY, GRAVITY_ESTIMATE, Vehicle
 
 __all__ = [
     "OVERRIDE_CODES",
+    "STEPPED_AT_INNER_RATE",
     "Excitation",
     "Fan",
     "Flight",
@@ -40,9 +42,10 @@ __all__ = [
     "wind_tables",
 ]
 
-#: Override codes of the kernel, equal to the ``mrft`` marker codes of the logs.
-OVERRIDE_CODES = {"roll": 1, "pitch": 2, "yaw": 3, "altitude": 4, "x": 5, "y": 6}
-_INNER_LOOPS = ("roll", "pitch", "yaw")
+#: Override codes of the kernel's MRFT switch (``loops.Loop.override_code``).
+OVERRIDE_CODES = {loop.name: loop.override_code for loop in LOOPS}
+#: Loops whose controller the kernel steps at the inner-loop rate.
+STEPPED_AT_INNER_RATE = frozenset(loop.name for loop in LOOPS if loop.at_inner_rate)
 _T = TypeVar("_T")
 
 
@@ -253,7 +256,7 @@ def _run_mrft(
     """
     dt, inner_div, steps_per_outer, log_every, k_end = dims
     code = OVERRIDE_CODES[test.loop]
-    step = inner_div if test.loop in _INNER_LOOPS else steps_per_outer
+    step = inner_div if test.loop in STEPPED_AT_INNER_RATE else steps_per_outer
     k_start = max(round(test.start_s / (dt * step)) * step, k_now)
     k_stop = min(round(test.stop_s / (dt * step)) * step, k_end)
     if k_stop <= k_start:
@@ -293,7 +296,7 @@ def _drive(
         run(0, k_end)
         return
     if isinstance(mrft, Excitation):
-        step = inner_div if mrft.loop in _INNER_LOOPS else steps_per_outer
+        step = inner_div if mrft.loop in STEPPED_AT_INNER_RATE else steps_per_outer
         k_start = round(mrft.start_s / (dt * step)) * step
         run(0, k_start)
         codes[:] = 10 + OVERRIDE_CODES[mrft.loop]

@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.profiles import LOOP_CHANNELS
+from dnnmrft_cli.loops import LOOP_CHANNELS
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.frequency import frequency_at_phase, process_grid
 from dnnmrft_cli.sim.flight import Excitation, FlightGains, fly

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.logs.profiles import LOOP_CHANNELS
+from dnnmrft_cli.loops import LOOP_CHANNELS
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.sim.flight import Fan, Flight, FlightGains, MrftInjection, Wind, fly
 from dnnmrft_cli.sim.metrics import TrackingMetrics, tracking_metrics

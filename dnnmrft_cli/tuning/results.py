@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.loops import INNER_LOOPS, LATERAL_LOOPS, find_loop, known_loops_text
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -36,19 +37,15 @@ __all__ = [
 
 TUNING_SCHEMA = "dnnmrft.tuning/1"
 MARGINS_SCHEMA = "dnnmrft.margins/1"
-INNER_LOOPS = ("roll", "pitch", "yaw", "altitude")
-LATERAL_LOOPS = {"x": "pitch", "y": "roll"}
-ALIASES = {"z": "altitude", "alt": "altitude"}
 
 
 def canonical_loop(name: str) -> str:
     """``roll``, ``pitch``, ``yaw``, ``altitude`` (alias ``z``), ``x`` or ``y``."""
-    loop = ALIASES.get(name.lower(), name.lower())
-    if loop not in INNER_LOOPS and loop not in LATERAL_LOOPS:
-        known = ", ".join([*INNER_LOOPS, *LATERAL_LOOPS])
-        msg = f"unknown loop '{name}'; expected one of {known}"
+    found = find_loop(name)
+    if found is None:
+        msg = f"unknown loop '{name}'; expected one of {known_loops_text()}"
         raise SpecError(msg)
-    return loop
+    return found.name
 
 
 def inner_loop_of(loop: str) -> str | None:

@@ -7,8 +7,9 @@ from hypothesis import strategies as st
 
 from dnnmrft_cli.logs.base import LogError
 from dnnmrft_cli.logs.extract import read_log
-from dnnmrft_cli.logs.profiles import LOOP_CODES, load_profile
+from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.logs.registry import detect_format
+from dnnmrft_cli.loops import MARKER_CODES
 
 PROFILE = load_profile("dnnmrft")
 
@@ -41,7 +42,7 @@ def test_dnnmrft_csv_round_trip(tmp_path):
     np.testing.assert_array_equal(data.channels["roll"].values, roll)
     np.testing.assert_allclose(data.channels["u_roll"].t, t, atol=1e-9)
     codes = data.channels["mrft"].values
-    assert set(np.unique(codes)) == {0.0, float(LOOP_CODES["roll"])}
+    assert set(np.unique(codes)) == {0.0, float(MARKER_CODES["roll"])}
     assert data.channels["roll"].rate_hz == pytest.approx(250, rel=1e-6)
     assert "x" in data.missing
     assert data.channels["roll"].source == "roll"

@@ -11,7 +11,8 @@ from scipy.spatial.transform import Rotation
 
 from dnnmrft_cli.logs.base import LogError, Source
 from dnnmrft_cli.logs.fields import get_field, loop_code, source_value
-from dnnmrft_cli.logs.profiles import LOOP_CODES, builtin_profiles, load_profile
+from dnnmrft_cli.logs.profiles import builtin_profiles, load_profile
+from dnnmrft_cli.loops import MARKER_CODES
 
 
 @settings(max_examples=60, deadline=None)
@@ -48,9 +49,9 @@ def test_field_paths():
 
 
 def test_loop_marker_codes():
-    assert loop_code("roll") == LOOP_CODES["roll"]
-    assert loop_code(" Z ") == LOOP_CODES["altitude"]
-    assert loop_code(b"y") == LOOP_CODES["y"]
+    assert loop_code("roll") == MARKER_CODES["roll"]
+    assert loop_code(" Z ") == MARKER_CODES["altitude"]
+    assert loop_code(b"y") == MARKER_CODES["y"]
     assert loop_code("") == 0
     assert loop_code("wobble") == 0
     assert loop_code(float("nan")) == 0

@@ -15,11 +15,12 @@ from dnnmrft_cli.logs import write
 from dnnmrft_cli.logs.base import LogError, Source
 from dnnmrft_cli.logs.extract import LogData, read_log
 from dnnmrft_cli.logs.fields import apply_transform, transform_columns
-from dnnmrft_cli.logs.profiles import CANONICAL_CHANNELS, LOOP_CODES, load_profile
+from dnnmrft_cli.logs.profiles import CANONICAL_CHANNELS, load_profile
 from dnnmrft_cli.logs.write import FORMATS, START_NS, Stream, write_flight
+from dnnmrft_cli.loops import MARKER_CODES
 
 PROFILE = load_profile("dnnmrft")
-ROLL = LOOP_CODES["roll"]
+ROLL = MARKER_CODES["roll"]
 FAST = ("x", "y", "z", "roll", "pitch", "yaw", "roll_ref", "pitch_ref", "yaw_ref",
         "u_thrust", "u_roll", "u_pitch", "u_yaw", "a_x", "a_y", "a_z")
 SLOW = ("x_ref", "y_ref", "z_ref")

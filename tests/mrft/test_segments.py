@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from dnnmrft_cli.errors import DnnMrftError
 from dnnmrft_cli.logs.base import Channel
-from dnnmrft_cli.logs.profiles import LOOP_CODES
+from dnnmrft_cli.loops import MARKER_CODES
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import (
     MrftInputError,
@@ -204,7 +204,7 @@ def test_marker_restricts_the_search() -> None:
     assert second.t_start == pytest.approx(18.0, abs=0.01)
     assert find_segments(t, u, y, marker=[]) == []
     # The marker as a log channel, on its own (sparse) time base.
-    code = LOOP_CODES["roll"]
+    code = MARKER_CODES["roll"]
     marker = Channel("mrft", "/uav/mrft", np.array([0.0, 3.9, 14.1]), np.array([0.0, code, 0.0]))
     command = Channel("u_roll", "/uav/command:wrench.torque.x", t, u)
     measured = Channel("roll", "/uav/pose:pose.orientation", t, y)
