@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.errors import WorkspaceError
+from dnnmrft_cli.serialise import jsonable
+from dnnmrft_cli.staging import write_text_atomic
 
 __all__ = ["DEFAULT_WORKSPACE", "ENV_VAR", "Workspace", "write_json_atomic"]
 
@@ -29,23 +30,13 @@ IDENTIFICATION_SCHEMA = "dnnmrft.identification/1"
 
 
 def write_json_atomic(path: Path, data: object) -> None:
-    """Write ``data`` as JSON to ``path`` via a temporary file and an atomic rename."""
+    """Write ``data`` as strict JSON to ``path`` via a staging file and an atomic rename."""
+    text = json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n"
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        write_text_atomic(path, text)
     except OSError as err:
-        msg = f"cannot write to {path.parent}: {err.strerror or err}"
+        msg = f"cannot write {path}: {err.strerror or err}"
         raise WorkspaceError(msg) from err
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            json.dump(data, handle, indent=2, allow_nan=False)
-            handle.write("\n")
-            handle.flush()
-            os.fsync(handle.fileno())
-        Path(tmp).replace(path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 @dataclass(frozen=True)
