@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-import scipy.optimize
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -125,9 +124,15 @@ def test_perturbing_interior_derivatives_raises_the_snap():
         assert 0.0 < increase < 1e-6 * j_best
 
 
-def test_matches_scipy_on_the_same_qp():
-    """Independent formulation: raw coefficients in local time, SLSQP, Gauss quadrature."""
-    rng = np.random.default_rng(3)
+@pytest.mark.parametrize("seed", [3, 11, 29])
+def test_matches_the_exact_kkt_solve_of_the_same_qp(seed):
+    """Independent formulation: raw coefficients in local time, Gauss quadrature, KKT solve.
+
+    The equality-constrained QP ``min c^T G c`` subject to ``A c = b`` is solved exactly
+    from its KKT system ``[[2 G, A^T], [A, 0]] [c; lambda] = [0; b]`` (one direct
+    factorisation: no iteration that could stall, unlike SLSQP).
+    """
+    rng = np.random.default_rng(seed)
     times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.6, 1.6, size=3))])
     values = rng.uniform(-2.0, 2.0, size=4)
     durations = np.diff(times)
@@ -155,8 +160,9 @@ def test_matches_scipy_on_the_same_qp():
         for i in range(m - 1):
             constrain(i, durations[i], r, 0.0, other=i + 1)
     a_eq, b_eq = np.array(rows), np.array(rhs)
+    assert np.linalg.matrix_rank(a_eq) == a_eq.shape[0]  # independent constraints
 
-    nodes, weights = np.polynomial.legendre.leggauss(6)
+    nodes, weights = np.polynomial.legendre.leggauss(6)  # exact for the degree-6 snap^2
     gram = np.zeros((8 * m, 8 * m))
     for i, duration in enumerate(durations):
         taus = 0.5 * duration * (nodes + 1.0)
@@ -165,28 +171,29 @@ def test_matches_scipy_on_the_same_qp():
             0.5 * duration * snap.T @ (weights[:, None] * snap)
         )
 
-    x0 = np.linalg.lstsq(a_eq, b_eq, rcond=None)[0]
-    result = scipy.optimize.minimize(
-        lambda c: c @ gram @ c,
-        x0,
-        jac=lambda c: 2.0 * gram @ c,
-        constraints=[{"type": "eq", "fun": lambda c: a_eq @ c - b_eq, "jac": lambda c: a_eq}],
-        method="SLSQP",
-        options={"ftol": 1e-14, "maxiter": 500},
-    )
-    assert result.success, result.message
+    n, p = gram.shape[0], a_eq.shape[0]
+    kkt = np.block([[2.0 * gram, a_eq.T], [a_eq, np.zeros((p, p))]])
+    solution = np.linalg.solve(kkt, np.concatenate([np.zeros(n), b_eq]))
+    coefficients, multipliers = solution[:n], solution[n:]
+    # The oracle checks itself: feasible, and stationary (the KKT conditions hold).
+    np.testing.assert_allclose(a_eq @ coefficients, b_eq, rtol=0, atol=1e-10)
+    stationarity = 2.0 * gram @ coefficients + a_eq.T @ multipliers
+    np.testing.assert_allclose(stationarity, 0.0, rtol=0, atol=1e-8 * np.max(np.abs(multipliers)))
+    optimum = float(coefficients @ gram @ coefficients)
+
     ours = min_snap(times, values)
-    assert ours.snap_integral() <= result.fun * (1 + 1e-9)
-    assert ours.snap_integral() == pytest.approx(result.fun, rel=1e-6)
+    assert ours.snap_integral() == pytest.approx(optimum, rel=1e-8)
     t = np.linspace(times[0], times[-1], 41)
     piece = np.clip(np.searchsorted(times, t, side="right") - 1, 0, m - 1)
-    theirs = np.array(
-        [
-            basis(tt - times[i], 0) @ result.x[8 * i : 8 * i + 8]
-            for tt, i in zip(t, piece, strict=True)
-        ]
-    )
-    np.testing.assert_allclose(ours.evaluate(t), theirs, atol=1e-4)
+    for order in range(5):
+        theirs = np.array(
+            [
+                basis(tt - times[i], order) @ coefficients[8 * i : 8 * i + 8]
+                for tt, i in zip(t, piece, strict=True)
+            ]
+        )
+        scale = float(np.max(np.abs(theirs)))
+        np.testing.assert_allclose(ours.evaluate(t, order), theirs, rtol=0, atol=1e-8 * scale)
 
 
 @settings(max_examples=60, deadline=None)
