@@ -1,6 +1,10 @@
-"""Shared fixtures: the seed's identified QDrone dynamics (Table MRFT_OAC_results)."""
+"""Shared fixtures: the seed's identified QDrone dynamics (Table MRFT_OAC_results), and
+:func:`real_log`, the one lookup of the real flight logs in ``../shared/real-logs``."""
 
 from __future__ import annotations
+
+import os
+from pathlib import Path
 
 import pytest
 
@@ -30,3 +34,33 @@ def payload_roll() -> InnerProcess:
 @pytest.fixture(scope="session")
 def payload_y() -> LateralProcess:
     return LateralProcess.from_spec(PAYLOAD_Y)
+
+
+#: Environment variable naming the folder of the real flight logs.
+REAL_LOGS_ENV = "DNNMRFT_REAL_LOGS"
+#: Where the real flight logs lie by default: ``shared/real-logs`` beside the repository.
+DEFAULT_REAL_LOGS = Path(__file__).resolve().parents[2] / "shared" / "real-logs"
+
+
+def real_logs_folder() -> Path:
+    """``$DNNMRFT_REAL_LOGS`` if set, else ``../shared/real-logs`` beside the repository."""
+    folder = os.environ.get(REAL_LOGS_ENV)
+    return Path(folder) if folder else DEFAULT_REAL_LOGS
+
+
+def real_log(name: str) -> Path:
+    """Path of the real flight log ``name``; skips the test when it is not there.
+
+    Under CI (``CI=true`` in the environment) a missing log fails the test instead: CI
+    has ``shared/`` beside its clone, so a missing log there is a broken setup, not a
+    packaged install.
+    """
+    path = real_logs_folder() / name
+    if path.is_file():
+        return path
+    reason = (
+        f"real flight log {name} not found in {path.parent} (set {REAL_LOGS_ENV} to its folder)"
+    )
+    if os.environ.get("CI", "").strip().lower() == "true":
+        pytest.fail(f"{reason}; CI needs it", pytrace=False)
+    pytest.skip(reason)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +11,8 @@ from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.models import InnerProcess
 from tests.cli.test_cli import run
+from tests.conftest import real_log
 
-REAL_LOGS = Path(__file__).resolve().parents[3] / "shared" / "real-logs"
 ROLL = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009)
 
 
@@ -72,9 +71,6 @@ def test_table_output(tmp_path):
     assert "roll" in result.stdout
 
 
-@pytest.mark.skipif(
-    not REAL_LOGS.is_dir(), reason="../shared/real-logs is not here (packaged install)"
-)
 @pytest.mark.parametrize(
     ("name", "profile", "expected"),
     [
@@ -91,7 +87,7 @@ def test_table_output(tmp_path):
     ],
 )
 def test_real_logs_hold_no_mrft_segment(name, profile, expected):
-    result = run("inspect", str(REAL_LOGS / name), "--profile", profile, "--json")
+    result = run("inspect", str(real_log(name)), "--profile", profile, "--json")
     assert result.returncode == 2
     assert "no MRFT segment" in _one_error(result)
     data = json.loads(result.stdout)

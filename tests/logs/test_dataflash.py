@@ -1,8 +1,6 @@
 from __future__ import annotations
 
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,22 +12,12 @@ from dnnmrft_cli.logs.dataflash import DATAFLASH_MAGIC, DataflashReader
 from dnnmrft_cli.logs.extract import _choose, _stream, read_log
 from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.logs.registry import detect_format, open_log
+from tests.conftest import real_log
 from tests.logs.binfixtures import df_decoded, write_dataflash
 
 ARDUPILOT = load_profile("ardupilot")
 DEG = math.pi / 180
 
-
-def real_logs() -> Path:
-    env = os.environ.get("DNNMRFT_REAL_LOGS")
-    return Path(env) if env else Path(__file__).resolve().parents[3] / "shared" / "real-logs"
-
-
-REAL_BIN = real_logs() / "ardupilot_test.BIN"
-needs_real = pytest.mark.skipif(
-    not REAL_BIN.is_file(),
-    reason=f"real ArduPilot log not found at {REAL_BIN} (set DNNMRFT_REAL_LOGS to its folder)",
-)
 
 ATT_COLUMNS = ["TimeUS", "DesRoll", "Roll", "DesPitch", "Pitch", "DesYaw", "Yaw", "ErrRP", "ErrYaw"]
 RATE_COLUMNS = [
@@ -339,9 +327,9 @@ def test_formats_only_is_an_error(tmp_path):
     assert_one_line(err)
 
 
-@needs_real
 def test_real_excerpt_has_attitude_position_and_commands(capfd):
-    data = read_log(str(REAL_BIN), ARDUPILOT)
+    real_bin = real_log("ardupilot_test.BIN")
+    data = read_log(str(real_bin), ARDUPILOT)
     assert data.format == "dataflash"
     rates = {t.name: t.rate_hz for t in data.topics}
     for name in ("roll", "pitch", "yaw", "u_roll", "u_pitch", "u_yaw", "u_thrust"):
@@ -367,17 +355,17 @@ def test_real_excerpt_has_attitude_position_and_commands(capfd):
     assert errors == ""
 
 
-@needs_real
 def test_real_excerpt_matches_pymavlink_record_by_record():
     from pymavlink import DFReader
 
-    reference = DFReader.DFReader_binary(str(REAL_BIN))
+    real_bin = real_log("ardupilot_test.BIN")
+    reference = DFReader.DFReader_binary(str(real_bin))
     expected = []
     while (m := reference.recv_msg()) is not None:
         if m.get_type() not in {"FMT", "FMTU", "UNIT", "MULT"}:
             expected.append((m.get_type(), m.to_dict()))
     reference.close()
-    with DataflashReader(REAL_BIN) as reader:
+    with DataflashReader(real_bin) as reader:
         got = list(reader.messages())
         assert all(t == row["TimeUS"] * 1000 for _, t, row in got)
         chosen, _ = _choose(
@@ -400,10 +388,10 @@ def test_real_excerpt_matches_pymavlink_record_by_record():
         np.testing.assert_array_equal(fast[name][1], slow[name][1])
 
 
-@needs_real
 def test_real_excerpt_cut_further_still_reads(tmp_path):
+    real_bin = real_log("ardupilot_test.BIN")
     path = tmp_path / "shorter.BIN"
-    path.write_bytes(REAL_BIN.read_bytes()[:40_001])
+    path.write_bytes(real_bin.read_bytes()[:40_001])
     data = read_log(str(path), ARDUPILOT)
     assert "roll" in data.channels
     assert 0 < data.channels["roll"].samples < 24

@@ -1,8 +1,6 @@
 from __future__ import annotations
 
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,24 +14,13 @@ from dnnmrft_cli.logs.fields import get_field
 from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.logs.registry import detect_format, open_log
 from dnnmrft_cli.logs.ulog import ULOG_MAGIC, UlogReader
+from tests.conftest import real_log
 from tests.logs.binfixtures import write_ulog
 
 PX4 = load_profile("px4")
 ATTITUDE = ("roll", "pitch", "yaw")
 POSITION = ("x", "y", "z")
 COMMANDS = ("u_roll", "u_pitch", "u_yaw", "u_thrust")
-
-
-def real_logs() -> Path:
-    env = os.environ.get("DNNMRFT_REAL_LOGS")
-    return Path(env) if env else Path(__file__).resolve().parents[3] / "shared" / "real-logs"
-
-
-REAL_ULOG = real_logs() / "px4_sample_log_small.ulg"
-needs_real = pytest.mark.skipif(
-    not REAL_ULOG.is_file(),
-    reason=f"real PX4 log not found at {REAL_ULOG} (set DNNMRFT_REAL_LOGS to its folder)",
-)
 
 
 def quaternions(roll, pitch, yaw):
@@ -345,9 +332,9 @@ def test_truncated_log_keeps_what_is_complete(tmp_path):
     np.testing.assert_array_equal(part.channels["roll"].values, full.channels["roll"].values[:n])
 
 
-@needs_real
 def test_real_px4_log_has_attitude_position_and_commands():
-    data = read_log(str(REAL_ULOG), PX4)
+    real_ulog = real_log("px4_sample_log_small.ulg")
+    data = read_log(str(real_ulog), PX4)
     assert data.format == "ulog"
     for name in (*ATTITUDE, *POSITION, *COMMANDS):
         assert name in data.channels, f"{name} missing; found {sorted(data.channels)}"
@@ -374,9 +361,9 @@ def test_real_px4_log_has_attitude_position_and_commands():
     assert data.duration_s > 60  # the last message (mission) is logged minutes later
 
 
-@needs_real
 def test_real_px4_log_fast_path_matches_streaming():
-    with open_log(REAL_ULOG) as reader:
+    real_ulog = real_log("px4_sample_log_small.ulg")
+    with open_log(real_ulog) as reader:
         chosen, _ = _choose(PX4.for_family("ulog"), {t.name: t for t in reader.topics()}, "ulog")
         fast = reader.extract_sources(chosen)
         slow = _stream(reader, chosen)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,6 +24,7 @@ from dnnmrft_cli.mrft.segments import (
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.discretisation import zoh_discretise
 from dnnmrft_cli.plant.models import InnerProcess
+from tests.conftest import real_log
 from tests.mrft.test_cycles import as_logged
 
 DT = 1e-3
@@ -290,19 +290,12 @@ def test_bad_input() -> None:
     assert segment.period_s == pytest.approx(0.292, rel=0.01)
 
 
-REAL_LOGS = Path(__file__).resolve().parents[2] / ".." / "shared" / "real-logs"
-
-
-@pytest.mark.skipif(
-    not (REAL_LOGS / "px4_sample_log_small.ulg").is_file(),
-    reason="the shared real flight logs are not here",
-)
 def test_real_px4_flight_has_no_segment() -> None:
     # 20 min of PX4 flight (no MRFT): attitude at 200 Hz, actuator controls at 280 Hz.
     from pyulog import ULog
     from scipy.spatial.transform import Rotation
 
-    log = ULog(str(REAL_LOGS / "px4_sample_log_small.ulg"))
+    log = ULog(str(real_log("px4_sample_log_small.ulg")))
     data = {d.name: d.data for d in log.data_list}
     controls, attitude = data["actuator_controls_0"], data["vehicle_attitude"]
     t_u, t_y = controls["timestamp"] * 1e-6, attitude["timestamp"] * 1e-6
