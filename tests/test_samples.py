@@ -2,16 +2,20 @@
 
 ``samples/make_samples.py`` writes them and ``samples/flights/manifest.json``; these
 tests read every log back (``inspect_log``, ``read_log``) and check it against the
-manifest, and re-fly one flight to check that the script's numbers are reproducible.
+manifest and against the golden values of ``tests/golden/samples.json`` (written by
+``tests/golden/regenerate.py``), and re-fly one flight to check that the script's
+numbers are reproducible. Every comparison has a stated tolerance: nothing compares the
+logs' bytes (they depend on the versions of rosbags, mcap, bz2 and zstd that wrote them)
+or the simulator's floating-point results bit for bit (its kernel is compiled with
+fastmath, so another CPU or numba release rounds differently).
 
-Time: about 7 s; about 30 s on a fresh checkout, where numba first compiles the
-simulator's kernel for the re-flown flight (it caches it under
+Time: see ``docs/testing.md``; the re-flight is marked slow (on a fresh checkout numba
+first compiles the simulator's kernel for it, about 30 s, and caches it under
 ``dnnmrft_cli/sim/__pycache__``, or ``NUMBA_CACHE_DIR``, for later runs).
 """
 
 from __future__ import annotations
 
-import hashlib
 import importlib.util
 import json
 import sys
@@ -26,6 +30,7 @@ import pytest
 from dnnmrft_cli.logs.extract import read_log
 from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.mrft.inspection import inspect_log
+from tests.golden import regenerate as golden
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"
@@ -38,6 +43,14 @@ VEHICLES = ("qdrone", "qdrone-payload")
 PERIOD_TOLERANCE = 0.03
 AMPLITUDE_TOLERANCE = 0.10
 RMSE_LIMIT_M = 0.05
+#: Re-flying a flight on another machine: the limit cycle's period and amplitude within
+#: REFLY_REL of the manifest's, every logged sample within half a rounding step plus
+#: REFLY_ATOL (channel units: m, rad, ...) of the re-flown value. Measured: a CPU without
+#: FMA (NUMBA_CPU_NAME=generic) moves period and amplitude by < 2e-14 relative and no
+#: logged sample at all; a change of the simulator's physics moves them by far more.
+REFLY_REL = 1e-6
+REFLY_ATOL = 1e-6
+GOLDEN = json.loads(golden.GOLDEN.read_text(encoding="utf-8"))
 
 
 def _files(scenario: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
@@ -48,23 +61,6 @@ def _files(scenario: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
 
 def _id(case: tuple[dict[str, Any], dict[str, Any]]) -> str:
     return case[1]["path"]
-
-
-def _bytes(path: Path) -> int:
-    if path.is_dir():
-        return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
-    return path.stat().st_size
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    if path.is_dir():
-        for p in sorted(q for q in path.rglob("*") if q.is_file()):
-            h.update(p.relative_to(path).as_posix().encode() + b"\0")
-            h.update(p.read_bytes())
-    else:
-        h.update(path.read_bytes())
-    return h.hexdigest()
 
 
 @cache
@@ -92,10 +88,18 @@ def test_the_manifest_lists_every_log_and_the_logs_match_it():
     listed = {f["path"] for fl in MANIFEST["flights"] for f in fl["files"]}
     present = {p.relative_to(SAMPLES).as_posix() for p in FLIGHTS.iterdir()}
     assert present - {"flights/manifest.json"} == listed
-    for _, f in _files("mrft") + _files("figure8"):
-        path = SAMPLES / f["path"]
-        assert _bytes(path) == f["bytes"], f["path"]
-        assert _sha256(path) == f["sha256"], f"{f['path']}: rerun samples/make_samples.py"
+    assert set(GOLDEN["logs"]) == listed, "rerun tests/golden/regenerate.py"
+    assert GOLDEN["tolerances"] == {"samples": "exact", **golden.TOLERANCES}
+
+
+@pytest.mark.parametrize("path", sorted(GOLDEN["logs"]))
+def test_each_log_decodes_to_its_golden_values(path):
+    # Within the golden file's tolerances; "rerun tests/golden/regenerate.py" when the
+    # samples were rewritten on purpose (samples/make_samples.py).
+    channels = _channels(path)
+    actual = {"logs": {path: {n: golden.channel_stats(c.t, c.values) for n, c in channels.items()}}}
+    expected = {"logs": {path: GOLDEN["logs"][path]}}
+    assert golden.differences(expected, actual) == []
 
 
 def test_every_vehicle_has_both_flights_in_every_format_with_its_own_gains():
@@ -180,8 +184,10 @@ def test_the_three_formats_of_a_flight_hold_the_same_numbers(flight):
         assert other["x"].samples == flight["samples"]
 
 
+@pytest.mark.slow
 def test_the_script_reproduces_its_numbers():
-    # Fails once the simulator flies differently: rerun samples/make_samples.py, commit.
+    # Fails once the simulator flies differently: rerun samples/make_samples.py and
+    # tests/golden/regenerate.py, review, commit.
     script = _script()
     entry = next(fl for fl in MANIFEST["flights"] if fl["name"] == "qdrone_mrft")
     flight = next(f for f in script.FLIGHTS if f.name == "qdrone_mrft")
@@ -195,14 +201,15 @@ def test_the_script_reproduces_its_numbers():
     for test, cycle in zip(entry["mrft"], result.mrft, strict=True):
         assert cycle.loop == test["loop"]
         assert cycle.cycles == test["cycles"]
-        assert cycle.period_s == pytest.approx(test["period_s"], rel=1e-9)
-        assert cycle.amplitude == pytest.approx(test["amplitude"], rel=1e-9)
-        assert cycle.model_period_s == pytest.approx(test["model_period_s"], rel=1e-9)
-    t, channels = script.log_channels(result)
+        assert cycle.period_s == pytest.approx(test["period_s"], rel=REFLY_REL)
+        assert cycle.amplitude == pytest.approx(test["amplitude"], rel=REFLY_REL)
+        assert cycle.model_period_s == pytest.approx(test["model_period_s"], rel=REFLY_REL)
+    t, channels = result.channels(script.RATE_HZ)  # not rounded
     logged = _channels("flights/qdrone_mrft.csv")
-    step = 10.0 ** -MANIFEST["decimals"]
-    np.testing.assert_allclose(logged["x"].t, t, atol=1e-9)
+    half_step = 0.5 * 10.0 ** -MANIFEST["decimals"]
+    np.testing.assert_allclose(logged["x"].t, t, rtol=0, atol=1e-6)  # logged to 1 us
     for name in ("x", "z", "roll", "pitch", "u_roll", "u_thrust", "a_x"):
-        np.testing.assert_allclose(logged[name].values, channels[name], atol=step, rtol=0)
-        same = np.mean(logged[name].values == channels[name])
-        assert same > 0.999, name
+        np.testing.assert_allclose(
+            logged[name].values, channels[name], rtol=0, atol=half_step + REFLY_ATOL, err_msg=name
+        )
+    np.testing.assert_array_equal(logged["mrft"].values, channels["mrft"])  # loop codes
