@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 
@@ -14,6 +15,13 @@ QDRONE_ROLL = "K=68,T_prop=0.064,T1=0.2494,tau=0.0009"
 QDRONE_Y = "K=1.1516,T2=1.1629,tau=0.0005"
 PAYLOAD_ROLL = "K=37.46,T_prop=0.0498,T1=0.1938,tau=0.014"
 PAYLOAD_Y = "K=5.01,T2=6,tau=0.0005"
+
+# Property tests must not fail for the speed of the machine: no per-example deadline and
+# no "too slow" health check (both are timings, and a loaded 2-core CI machine is slow).
+settings.register_profile(
+    "dnnmrft", deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True
+)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dnnmrft"))
 
 
 @pytest.fixture(scope="session")

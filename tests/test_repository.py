@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -29,3 +31,51 @@ def test_sample_workspace_is_readable():
     ws = Workspace(ROOT / "samples" / "qdrone")
     assert InnerProcess.from_dict(ws.read_identification("roll")["process"]).K == 68
     assert LateralProcess.from_dict(ws.read_identification("y")["process"]).T2 == 1.1629
+
+
+def _pyproject():
+    import tomllib
+
+    return tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+
+
+def test_ci_runs_every_test_and_pytest_prints_the_slowest():
+    pytest_options = _pyproject()["tool"]["pytest"]["ini_options"]
+    assert "--durations=15" in pytest_options["addopts"].split()
+    assert any(m.startswith("slow:") for m in pytest_options["markers"])
+    command = (ROOT / ".ci" / "run").read_text().splitlines()[-1]
+    pytest_call = command.split("python -m pytest", 1)[1]
+    assert pytest_call.strip() == ""  # no -m filter: CI runs the slow tests too
+
+
+# What the tests' golden values (tests/golden/, samples/flights/manifest.json) and the
+# readers depend on: each is bounded from above, and the installed release is admitted.
+CAPPED = ("numpy", "scipy", "numba", "rosbags", "mcap", "pyulog", "pymavlink", "control", "typer")
+
+
+def test_libraries_the_golden_values_depend_on_are_capped():
+    from importlib.metadata import version
+
+    from packaging.requirements import Requirement
+
+    requirements = {r.name: r for r in map(Requirement, _pyproject()["project"]["dependencies"])}
+    for name in CAPPED:
+        specifier = requirements[name].specifier
+        assert any(s.operator in {"<", "<=", "==", "~="} for s in specifier), name
+        assert specifier.contains(version(name)), (name, version(name), str(specifier))
+    extras = _pyproject()["project"]["optional-dependencies"]
+    assert extras["train"] == ["torch==2.13.0"]
+
+
+def test_real_log_skips_with_the_reason_and_fails_under_ci(monkeypatch, tmp_path):
+    from tests.conftest import REAL_LOGS_ENV, real_log
+
+    monkeypatch.setenv(REAL_LOGS_ENV, str(tmp_path))
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(pytest.skip.Exception, match=r"missing\.ulg not found in .*DNNMRFT_REAL"):
+        real_log("missing.ulg")
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI needs it"):
+        real_log("missing.ulg")
+    (tmp_path / "there.BIN").write_bytes(b"x")
+    assert real_log("there.BIN") == tmp_path / "there.BIN"
