@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
+import stat
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,7 +25,22 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import DnnMrftError
 
-__all__ = ["Channel", "LogError", "LogReader", "Source", "TopicInfo", "error_text", "silenced"]
+__all__ = [
+    "CONVERSIONS",
+    "MAX_LOG_BYTES",
+    "Channel",
+    "LogError",
+    "LogReader",
+    "Source",
+    "TopicInfo",
+    "error_text",
+    "log_file_size",
+    "silenced",
+]
+
+#: The largest log file a reader accepts [bytes] (4 GiB); a larger one is refused before
+#: anything is read (readers hold a log's columns in memory).
+MAX_LOG_BYTES = 4 << 30
 
 
 @contextlib.contextmanager
@@ -44,6 +61,46 @@ class LogError(DnnMrftError):
     """A log cannot be read: missing, truncated, corrupt, or not what the profile needs."""
 
 
+def _kind(mode: int) -> str:
+    if stat.S_ISFIFO(mode):
+        return "a named pipe"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def log_file_size(path: Path, limit: int = MAX_LOG_BYTES) -> int:
+    """The size of the log file ``path`` [bytes], checked before anything reads it.
+
+    :class:`LogError` for a path that does not exist, a directory, a named pipe, a
+    device or a socket (reading one would wait or never end), and for a file larger
+    than ``limit`` (:data:`MAX_LOG_BYTES`).
+    """
+    try:
+        info = path.stat()
+    except FileNotFoundError as err:
+        msg = f"{path}: no such file or directory"
+        raise LogError(msg) from err
+    except OSError as err:
+        msg = f"cannot read {path}: {err.strerror or err}"
+        raise LogError(msg) from err
+    if stat.S_ISDIR(info.st_mode):
+        msg = f"{path} is a directory, not a log file"
+        raise LogError(msg)
+    if not stat.S_ISREG(info.st_mode):
+        msg = f"{path} is {_kind(info.st_mode)}, not a log file"
+        raise LogError(msg)
+    if info.st_size > limit:
+        msg = (
+            f"{path} is {info.st_size / 2**30:.2f} GiB; logs of up to "
+            f"{limit / 2**30:g} GiB are read"
+        )
+        raise LogError(msg)
+    return info.st_size
+
+
 @dataclass(frozen=True)
 class TopicInfo:
     """One topic (ROS, MCAP), message type (DataFlash, ULog) or column (CSV) of a log."""
@@ -53,6 +110,14 @@ class TopicInfo:
     count: int
     #: Mean message rate [Hz] over the topic's own time span (0 for a single message).
     rate_hz: float
+
+
+#: Scales shown as unit conversions by :meth:`Source.label` (magnitude -> text). Only
+#: the angle scales are unambiguous; any other scale is shown as a factor (``x0.01``).
+CONVERSIONS: dict[float, str] = {
+    math.pi / 180: "deg->rad",
+    math.pi / 18000: "cdeg->rad",
+}
 
 
 @dataclass(frozen=True)
@@ -74,19 +139,52 @@ class Source:
     order: str = "xyzw"
 
     @property
-    def label(self) -> str:
-        """``topic/field`` as shown to users."""
+    def path(self) -> str:
+        """``topic:field`` (just ``field`` for a CSV column), without conversions."""
         return f"{self.topic}:{self.field}" if self.topic else self.field
+
+    def label(self) -> str:
+        """The source as shown to users, with its sign and unit conversion.
+
+        ``-NKF1:PD`` for a scale of -1, ``ATT:Roll deg->rad`` for a scale of pi/180,
+        ``-ATT:Yaw deg->rad`` for -pi/180, ``AETR:Thr x0.01`` for another scale,
+        ``vehicle_attitude:q quaternion_roll`` for a transform and ``... +2`` for an
+        offset; a plain source is :attr:`path`.
+        """
+        magnitude = abs(self.scale)
+        sign = "-" if self.scale < 0 else ""
+        parts = [sign + self.path]
+        if self.transform is not None:
+            parts.append(self.transform)
+        conversion = next(
+            (text for value, text in CONVERSIONS.items() if math.isclose(magnitude, value)), None
+        )
+        if conversion is not None:
+            parts.append(conversion)
+        elif magnitude != 1.0:
+            parts.append(f"x{magnitude:g}")
+        if self.offset != 0.0:
+            parts.append(f"{self.offset:+g}")
+        return " ".join(parts)
 
 
 @dataclass(frozen=True)
 class Channel:
-    """A canonical channel: ``t`` [s] from the log's start and ``values`` (float64)."""
+    """A canonical channel: ``t`` [s] from the log's start and ``values`` (float64).
+
+    ``source`` is the text of :meth:`Source.label` (``-NKF1:PD``, ``ATT:Roll deg->rad``),
+    what the ``source`` column of ``inspect`` shows; ``origin`` is the profile's
+    :class:`Source` itself (``None`` for channels built by hand). Rates: :attr:`rate_hz`
+    is the mean over the channel's span, :attr:`median_rate_hz` the inverse of the median
+    step (the logging rate where samples have gaps); show :attr:`samples` over
+    :attr:`duration_s` beside them so that a sparse channel is not read as a fast one.
+    """
 
     name: str
     source: str
     t: NDArray[np.float64]
     values: NDArray[np.float64]
+    origin: Source | None = None
 
     @property
     def samples(self) -> int:
@@ -94,11 +192,25 @@ class Channel:
         return int(self.t.size)
 
     @property
-    def rate_hz(self) -> float:
-        """Mean sample rate [Hz]."""
-        if self.t.size < 2 or self.t[-1] <= self.t[0]:
+    def duration_s(self) -> float:
+        """Time from the first to the last sample [s] (0 for fewer than 2 samples)."""
+        if self.t.size < 2:
             return 0.0
-        return float((self.t.size - 1) / (self.t[-1] - self.t[0]))
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def rate_hz(self) -> float:
+        """Mean sample rate [Hz]: ``(samples - 1) / duration_s`` (0 when undefined)."""
+        span = self.duration_s
+        return float((self.t.size - 1) / span) if span > 0 else 0.0
+
+    @property
+    def median_rate_hz(self) -> float:
+        """Inverse of the median time step [Hz] (0 for fewer than 2 samples)."""
+        if self.t.size < 2:
+            return 0.0
+        step = float(np.median(np.diff(self.t)))
+        return 1.0 / step if step > 0 else 0.0
 
 
 @dataclass
@@ -109,11 +221,6 @@ class LogReader:
     format: ClassVar[str] = ""
     path: Path
     options: dict[str, Any] = field(default_factory=dict)
-
-    @classmethod
-    def sniff(cls, path: Path) -> bool:
-        """True when ``path`` looks like this format (from its content, not its name)."""
-        raise NotImplementedError
 
     def __enter__(self) -> Self:
         self.open()
@@ -165,7 +272,7 @@ class LogReader:
                 values.append(source_value(row, source))
             except (TypeError, ValueError) as err:
                 raw = get_field(row, source.field)
-                msg = f"{source.label}: value {raw!r} is not a number"
+                msg = f"{source.path}: value {raw!r} is not a number"
                 raise LogError(msg) from err
             times.append(t_ns)
         return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=np.float64)

@@ -1,28 +1,37 @@
 """CSV logs: a header row, one time column, one column per signal.
 
 The delimiter (``,``, ``;``, tab, ``|``) is detected from the header unless given
-(``delimiter`` option). The time column is the first of ``t``, ``time``, ``timestamp``,
-``time_s``, ``t_s``, ``time_ms``, ``time_us``, ``time_ns``, ``timestamp_us`` (any case),
-or the one named by the ``time_column`` option. Its unit comes from the ``time_unit``
-option (``s``, ``ms``, ``us``, ``ns``), else from a suffix of its name (``_ms``, ``_us``,
-``_ns``, ``_s``), else seconds. Empty cells are NaN; a column that is not numeric is
-kept as text (the ``mrft`` marker holds loop names).
+(``delimiter`` option, one character). The time column is the first of ``t``, ``time``,
+``timestamp``, ``time_s``, ``t_s``, ``time_ms``, ``time_us``, ``time_ns``,
+``timestamp_us`` (any case), or the one named by the ``time_column`` option. Its unit
+comes from the ``time_unit`` option (``s``, ``ms``, ``us``, ``ns``), else from a suffix
+of its name (``_ms``, ``_us``, ``_ns``, ``_s``), else seconds. Empty cells are NaN;
+blank lines are skipped.
+
+The file is read column-wise in blocks of about :data:`BLOCK_BYTES`: each block's
+cells are split at C speed and converted one column at a time into float64 arrays, so
+memory is the numbers (8 bytes a cell, less than the text) plus one block. A cell that
+is not a number is kept as text beside its column (the ``mrft`` marker holds loop
+names); a channel that reads such a column as numbers is a :class:`LogError` naming the
+line and the column of the first one.
 """
 
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo
-from dnnmrft_cli.logs.fields import apply_transform
+from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo, log_file_size
+from dnnmrft_cli.logs.fields import loop_code
+from dnnmrft_cli.loops import MARKER_CODES
 
-__all__ = ["CsvReader"]
+__all__ = ["BLOCK_BYTES", "MAX_LINE_BYTES", "CsvReader"]
 
 TIME_COLUMNS = (
     "t",
@@ -38,6 +47,71 @@ TIME_COLUMNS = (
 )
 UNITS = {"s": 1e9, "ms": 1e6, "us": 1e3, "ns": 1.0}
 DELIMITERS = (",", ";", "\t", "|")
+#: Bytes read and converted at a time.
+BLOCK_BYTES = 1 << 20
+#: The longest line accepted [bytes] (a file without line breaks is not a CSV log).
+MAX_LINE_BYTES = 1 << 20
+_BOM = b"\xef\xbb\xbf"
+
+
+@dataclass
+class _Column:
+    """One signal column: numbers (NaN where empty or text) and its text cells."""
+
+    name: str
+    parts: list[NDArray[np.float64]] = field(default_factory=list)
+    text_rows: list[NDArray[np.int64]] = field(default_factory=list)
+    text_values: list[str] = field(default_factory=list)
+    numbers: NDArray[np.float64] = field(default_factory=lambda: np.empty(0))
+    rows: NDArray[np.int64] = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+
+    def add(self, cells: list[str], first_row: int) -> None:
+        numbers, rows, texts = _convert(cells)
+        self.parts.append(numbers)
+        if rows.size:
+            self.text_rows.append(rows + first_row)
+            self.text_values.extend(texts)
+
+    def finish(self) -> None:
+        self.numbers = np.concatenate(self.parts) if self.parts else np.empty(0)
+        self.parts = []
+        if self.text_rows:
+            self.rows = np.concatenate(self.text_rows)
+        self.text_rows = []
+
+    @property
+    def is_text(self) -> bool:
+        return self.rows.size > 0
+
+    def cell(self, row: int) -> Any:
+        """The value of one row as read: its text, else the number."""
+        where = int(np.searchsorted(self.rows, row))
+        if where < self.rows.size and int(self.rows[where]) == row:
+            return self.text_values[where]
+        return float(self.numbers[row])
+
+
+def _convert(cells: list[str]) -> tuple[NDArray[np.float64], NDArray[np.int64], list[str]]:
+    """Cells as numbers (NaN for empty and text), and the rows and texts of text cells."""
+    try:
+        return np.array(cells, dtype=np.float64), np.empty(0, dtype=np.int64), []
+    except ValueError:
+        pass
+    value: dict[str, float] = {}
+    text: dict[str, str] = {}
+    for cell in set(cells):  # a marker column repeats a few values: each is parsed once
+        stripped = cell.strip()
+        try:
+            value[cell] = float(stripped) if stripped else math.nan
+        except ValueError:
+            value[cell] = math.nan
+            text[cell] = stripped
+    numbers = np.fromiter(map(value.__getitem__, cells), dtype=np.float64, count=len(cells))
+    if not text:
+        return numbers, np.empty(0, dtype=np.int64), []
+    is_text = np.fromiter(map(text.__contains__, cells), dtype=bool, count=len(cells))
+    rows = np.flatnonzero(is_text).astype(np.int64)
+    return numbers, rows, [text[cells[i]] for i in rows.tolist()]
 
 
 @dataclass
@@ -47,53 +121,122 @@ class CsvReader(LogReader):
     format: ClassVar[str] = "csv"
 
     def open(self) -> None:
-        """Parse the whole file (CSV logs are small next to bags)."""
+        """Read the file column-wise; :class:`LogError` for anything that is not a CSV log."""
+        log_file_size(self.path)
+        delimiter = _chosen_delimiter(self.options.get("delimiter"))
         try:
-            text = self.path.read_text(encoding="utf-8-sig")
-        except (OSError, UnicodeDecodeError) as err:
-            msg = f"cannot read {self.path} as text: {err}"
+            with self.path.open("rb") as handle:
+                self._read(handle, delimiter)
+        except OSError as err:
+            msg = f"cannot read {self.path}: {err.strerror or err}"
             raise LogError(msg) from err
-        lines = text.splitlines()
-        if not lines or not lines[0].strip():
+
+    def _read(self, handle: Any, delimiter: str | None) -> None:
+        blocks = _blocks(handle, self.path.name)
+        header_line: str | None = None
+        line = 0
+        pending: list[str] = []
+        for first_line, lines in blocks:
+            line = first_line
+            if header_line is None:
+                for k, text in enumerate(lines):
+                    if text.strip():
+                        header_line, pending, line = text, lines[k + 1 :], first_line + k + 1
+                        break
+                if header_line is None:
+                    continue
+                delimiter = delimiter or _delimiter(header_line, self.path.name)
+                self._start(header_line, delimiter)
+                self._add(pending, line, delimiter)
+                continue
+            self._add(lines, line, delimiter or ",")
+        if header_line is None:
             msg = f"{self.path}: no header row"
             raise LogError(msg)
-        delimiter = self.options.get("delimiter") or _delimiter(lines[0])
-        rows = list(csv.reader(lines, delimiter=delimiter))
-        header = [name.strip() for name in rows[0]]
+        self._finish()
+
+    def _start(self, header_line: str, delimiter: str) -> None:
+        header = [name.strip() for name in next(csv.reader([header_line], delimiter=delimiter))]
         if len(set(header)) != len(header):
             msg = f"{self.path}: repeated column names in the header"
             raise LogError(msg)
-        body = [row for row in rows[1:] if any(cell.strip() for cell in row)]
-        for number, row in enumerate(body, start=2):
-            if len(row) != len(header):
-                msg = f"{self.path}: line {number} has {len(row)} fields, the header {len(header)}"
+        self._header = header
+        self._time_name = _time_column(header, self.options.get("time_column"), self.path.name)
+        self._all = {name: _Column(name) for name in header}
+        self._lines: list[NDArray[np.int64]] = []
+        self._count = 0
+
+    def _add(self, lines: list[str], first_line: int, delimiter: str) -> None:
+        """One block of lines (``first_line``: the file line number of ``lines[0]``)."""
+        numbers = np.arange(first_line, first_line + len(lines), dtype=np.int64)
+        blank = [k for k, text in enumerate(lines) if not text.strip()]
+        if blank:
+            lines = [text for text in lines if text.strip()]
+            numbers = np.delete(numbers, blank)
+        if not lines:
+            return
+        width = len(self._header)
+        rows = _split(lines, delimiter, width)
+        if rows is None:
+            table = list(csv.reader(lines, delimiter=delimiter))
+            for k, row in enumerate(table):
+                if len(row) != width:
+                    msg = (
+                        f"{self.path}: line {int(numbers[k])} has {len(row)} fields, "
+                        f"the header {width}"
+                    )
+                    raise LogError(msg)
+            cells = [cell for row in table for cell in row]
+        else:
+            bad, cells = rows
+            if bad is not None:
+                count = lines[bad].count(delimiter) + 1
+                msg = (
+                    f"{self.path}: line {int(numbers[bad])} has {count} fields, the header {width}"
+                )
                 raise LogError(msg)
-        if not body:
+        for j, name in enumerate(self._header):
+            self._all[name].add(cells[j::width], self._count)
+        self._lines.append(numbers)
+        self._count += len(lines)
+
+    def _finish(self) -> None:
+        if self._count == 0:
             msg = f"{self.path}: a header but no data rows"
             raise LogError(msg)
-        time_name = _time_column(header, self.options.get("time_column"), self.path.name)
-        columns = {name: [row[i].strip() for row in body] for i, name in enumerate(header)}
-        scale = _time_scale(time_name, self.options.get("time_unit"))
-        try:
-            seconds = np.array([float(v) if v else np.nan for v in columns.pop(time_name)])
-        except ValueError as err:
-            msg = f"{self.path}: time column '{time_name}' is not numeric ({err})"
-            raise LogError(msg) from err
-        if not np.all(np.isfinite(seconds)):
-            msg = f"{self.path}: time column '{time_name}' has empty or NaN cells"
+        self._line = np.concatenate(self._lines)
+        for column in self._all.values():
+            column.finish()
+        time = self._all.pop(self._time_name)
+        if time.is_text:
+            line = int(self._line[time.rows[0]])
+            msg = (
+                f"{self.path}: time column '{self._time_name}' is not numeric: "
+                f"line {line} holds '{_short(time.text_values[0])}'"
+            )
             raise LogError(msg)
-        self._t_ns = np.round(seconds * scale).astype(np.int64)
-        self._columns: dict[str, NDArray[np.float64] | list[str]] = {
-            name: _numeric(values) for name, values in columns.items()
-        }
+        seconds = time.numbers
+        if not np.all(np.isfinite(seconds)):
+            line = int(self._line[int(np.argmax(~np.isfinite(seconds)))])
+            msg = (
+                f"{self.path}: time column '{self._time_name}' has empty or NaN cells (line {line})"
+            )
+            raise LogError(msg)
+        scale = _time_scale(self._time_name, self.options.get("time_unit"))
+        stamps = np.round(seconds * scale)
+        if np.any(np.abs(stamps) >= 2.0**63):
+            msg = f"{self.path}: time column '{self._time_name}' holds times beyond 292 years"
+            raise LogError(msg)
+        self._t_ns = stamps.astype(np.int64)
+        self._columns = self._all
 
     def topics(self) -> list[TopicInfo]:
-        """One entry per signal column (type ``float`` or ``text``)."""
+        """One entry per signal column (type ``float``, or ``text`` when a cell is text)."""
         span = float(self._t_ns[-1] - self._t_ns[0]) * 1e-9
         rate = (self._t_ns.size - 1) / span if span > 0 else 0.0
         return [
-            TopicInfo(name, "text" if isinstance(v, list) else "float", len(v), rate)
-            for name, v in self._columns.items()
+            TopicInfo(name, "text" if column.is_text else "float", self._count, rate)
+            for name, column in self._columns.items()
         ]
 
     def start_ns(self) -> int:
@@ -105,11 +248,19 @@ class CsvReader(LogReader):
         return float(self._t_ns.max() - self._t_ns.min()) * 1e-9
 
     def messages(self, topics: set[str] | None = None) -> Iterator[tuple[str, int, Any]]:
-        """One ``("", t_ns, row)`` per data row; ``row`` maps column names to values."""
+        """One ``("", t_ns, row)`` per data row; ``row`` maps column names to values.
+
+        Values are floats (NaN for an empty cell), or the cell's text where it is not a
+        number.
+        """
         del topics
-        names = list(self._columns)
+        columns = list(self._columns.values())
         for k, t_ns in enumerate(self._t_ns.tolist()):
-            yield "", t_ns, {name: self._columns[name][k] for name in names}
+            yield (
+                "",
+                t_ns,
+                {c.name: c.cell(k) if c.is_text else float(c.numbers[k]) for c in columns},
+            )
 
     def extract_sources(
         self, sources: dict[str, Source]
@@ -118,23 +269,109 @@ class CsvReader(LogReader):
         out: dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
         for name, source in sources.items():
             column = self._columns[source.field]
-            if isinstance(column, list) or source.transform is not None:
-                values = np.array([apply_transform(v, source) for v in _cells(column)])
+            if source.transform == "loop_name":
+                values = _loop_codes(column)
+            elif source.transform is not None:
+                msg = (
+                    f"channel {name}: the transform {source.transform} needs a quaternion, "
+                    f"and a CSV column '{source.field}' holds one number a row"
+                )
+                raise LogError(msg)
+            elif column.is_text:
+                line = int(self._line[column.rows[0]])
+                msg = (
+                    f"{self.path}: line {line}, column '{column.name}': "
+                    f"'{_short(column.text_values[0])}' is not a number (channel {name})"
+                )
+                raise LogError(msg)
+            elif source.scale == 1.0 and source.offset == 0.0:
+                values = column.numbers
             else:
-                values = column * source.scale + source.offset
+                values = column.numbers * source.scale + source.offset
             out[name] = (self._t_ns, values)
         return out
 
 
-def _cells(column: NDArray[np.float64] | list[str]) -> list[Any]:
-    return column if isinstance(column, list) else column.tolist()
+def _loop_codes(column: _Column) -> NDArray[np.float64]:
+    """The ``loop_name`` transform of a column: loop codes (0 for none or unknown)."""
+    numbers = column.numbers
+    with np.errstate(invalid="ignore"):
+        whole = np.trunc(numbers)  # as loop_code: int() of the number
+        known = np.isfinite(whole) & (whole >= 0) & (whole <= len(MARKER_CODES))
+    codes = np.where(known, whole, 0.0)
+    if column.is_text:
+        named = {text: float(loop_code(text)) for text in set(column.text_values)}
+        codes[column.rows] = [named[text] for text in column.text_values]
+    return codes
 
 
-def _delimiter(header: str) -> str:
+def _short(text: str) -> str:
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _split(lines: list[str], delimiter: str, width: int) -> tuple[int | None, list[str]] | None:
+    """The cells of unquoted lines, row after row, and the first line of another width.
+
+    ``None`` when a line holds a quote: the :mod:`csv` module reads those.
+    """
+    if any('"' in text for text in lines):
+        return None
+    counts = [text.count(delimiter) for text in lines]
+    if counts.count(width - 1) != len(counts):
+        return next(k for k, c in enumerate(counts) if c != width - 1), []
+    cells = delimiter.join(lines).split(delimiter)
+    return None, cells
+
+
+def _blocks(handle: Any, name: str) -> Iterator[tuple[int, list[str]]]:
+    """Blocks of whole lines (without line ends) and the line number of each block's first."""
+    carry = b""
+    line = 1
+    first = True
+    while True:
+        chunk = handle.read(BLOCK_BYTES)
+        data = carry + chunk
+        if first:
+            data = data.removeprefix(_BOM)
+            first = False
+        end = data.rfind(b"\n") + 1 if chunk else len(data)
+        if end == 0 and len(data) > MAX_LINE_BYTES:
+            msg = f"{name}: line {line} is longer than {MAX_LINE_BYTES >> 20} MiB (not a CSV log)"
+            raise LogError(msg)
+        whole, carry = data[:end], data[end:]
+        if whole:
+            try:
+                text = whole.decode("utf-8")
+            except UnicodeDecodeError as err:
+                where = line + whole[: err.start].count(b"\n")
+                msg = f"{name}: line {where} is not UTF-8 text"
+                raise LogError(msg) from err
+            lines = text.replace("\r\n", "\n").split("\n")
+            if lines[-1] == "":
+                lines.pop()
+            yield line, lines
+            line += len(lines)
+        if not chunk:
+            return
+
+
+def _chosen_delimiter(delimiter: Any) -> str | None:
+    if delimiter is None or delimiter == "":
+        return None
+    if not isinstance(delimiter, str) or len(delimiter) != 1 or delimiter in '"\r\n':
+        msg = (
+            "the CSV delimiter must be one character other than a quote or a line break, "
+            f"not {delimiter!r}"
+        )
+        raise LogError(msg)
+    return delimiter
+
+
+def _delimiter(header: str, name: str) -> str:
     counts = {d: header.count(d) for d in DELIMITERS}
     best = max(counts, key=lambda d: counts[d])
     if counts[best] == 0:
-        msg = "cannot find the delimiter in the header (expected , ; tab or |)"
+        msg = f"{name}: cannot find the delimiter in the header (expected , ; tab or |)"
         raise LogError(msg)
     return best
 
@@ -165,10 +402,3 @@ def _time_scale(column: str, unit: str | None) -> float:
         if lowered.endswith(f"_{suffix}"):
             return UNITS[suffix]
     return UNITS["s"]
-
-
-def _numeric(values: list[str]) -> NDArray[np.float64] | list[str]:
-    try:
-        return np.array([float(v) if v else np.nan for v in values])
-    except ValueError:
-        return values

@@ -34,11 +34,18 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo, error_text, silenced
+from dnnmrft_cli.logs.base import (
+    LogError,
+    LogReader,
+    Source,
+    TopicInfo,
+    error_text,
+    log_file_size,
+    silenced,
+)
 
-__all__ = ["DATAFLASH_MAGIC", "PID_OUTPUT", "DataflashReader"]
+__all__ = ["PID_OUTPUT", "DataflashReader"]
 
-DATAFLASH_MAGIC = b"\xa3\x95\x80"
 #: Types that describe the log rather than the flight.
 METADATA_TYPES = frozenset({"FMT", "FMTU", "UNIT", "MULT"})
 #: The derived output field of PID messages and the terms it sums.
@@ -138,24 +145,11 @@ class DataflashReader(LogReader):
     _topics: dict[str, _Topic] = field(default_factory=dict, init=False, repr=False)
     _buffer: bytes = field(default=b"", init=False, repr=False)
 
-    @classmethod
-    def sniff(cls, path: Path) -> bool:
-        """True when the file starts with a FMT record header (``A3 95 80``)."""
-        try:
-            with path.open("rb") as handle:
-                return handle.read(len(DATAFLASH_MAGIC)) == DATAFLASH_MAGIC
-        except OSError:
-            return False
-
     def open(self) -> None:
         """Index and check the file; :class:`LogError` when no complete record is found."""
         if self._topics:
             return
-        try:
-            size = self.path.stat().st_size
-        except OSError as err:
-            msg = f"cannot read {self.path}: {err.strerror or err}"
-            raise LogError(msg) from err
+        size = log_file_size(self.path)
         if size == 0:
             msg = f"{self.path} is empty"
             raise LogError(msg)
@@ -314,6 +308,7 @@ class DataflashReader(LogReader):
                 continue
             out[name] = (topic.t_ns.copy(), values[topic.rows] * source.scale + source.offset)
         return out
+
 
 def _text(value: bytes) -> str:
     """Decode text as pymavlink does: UTF-8 (else Latin-1), cut at the first NUL."""

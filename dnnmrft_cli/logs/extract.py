@@ -186,7 +186,7 @@ def _value(message: Any, source: Source, name: str) -> float:
     try:
         return source_value(message, source)
     except (TypeError, ValueError) as err:
-        msg = f"channel {name} ({source.label}): value is not a number"
+        msg = f"channel {name} ({source.path}): value is not a number"
         raise LogError(msg) from err
 
 
@@ -201,7 +201,7 @@ def _slow_values(columns: list[Any], source: Source, name: str) -> NDArray[np.fl
         try:
             out.append(apply_transform(value, source))
         except (TypeError, ValueError) as err:
-            msg = f"channel {name} ({source.label}): value is not a number"
+            msg = f"channel {name} ({source.path}): value is not a number"
             raise LogError(msg) from err
     return np.asarray(out, dtype=float)
 
@@ -211,7 +211,8 @@ def _check(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     if name in OPTIONAL:
         keep = np.isfinite(v)
-        t, v = t[keep], v[keep]
+        if not keep.all():
+            t, v = t[keep], v[keep]
     elif v.size and not np.all(np.isfinite(v)):
         bad = int(np.argmax(~np.isfinite(v)))
         count = int(np.sum(~np.isfinite(v)))
@@ -244,13 +245,18 @@ def extract(reader: LogReader, profile: Profile) -> LogData:
         raw = _stream(reader, chosen)
     start = reader.start_ns()
     channels: dict[str, Channel] = {}
+    seconds: dict[int, NDArray[np.float64]] = {}  # channels of one time base share it
     for name, (t_ns, values) in raw.items():
-        t = (np.asarray(t_ns, dtype=np.int64) - start).astype(float) * 1e-9
+        t = seconds.get(id(t_ns))
+        if t is None:
+            t = (np.asarray(t_ns, dtype=np.int64) - start).astype(float)
+            t *= 1e-9
+            seconds[id(t_ns)] = t
         t, v = _check(name, t, np.asarray(values, dtype=float))
         if t.size == 0:
             missing.append(name)
             continue
-        channels[name] = Channel(name, chosen[name].label, t, v)
+        channels[name] = Channel(name, chosen[name].label(), t, v, chosen[name])
     return LogData(
         format_name, reader.duration_s(), list(topics.values()), channels, sorted(missing)
     )

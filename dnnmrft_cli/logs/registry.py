@@ -10,9 +10,9 @@ import importlib
 from pathlib import Path
 from typing import Any
 
-from dnnmrft_cli.logs.base import LogError, LogReader
+from dnnmrft_cli.logs.base import LogError, LogReader, log_file_size
 
-__all__ = ["FAMILY", "READERS", "detect_format", "open_log"]
+__all__ = ["FAMILY", "MAGIC", "READERS", "detect_format", "open_log"]
 
 #: Format name -> "module:Class" of its reader.
 READERS: dict[str, str] = {
@@ -33,24 +33,28 @@ FAMILY: dict[str, str] = {
     "csv": "csv",
 }
 
-_MAGIC: list[tuple[bytes, str]] = [
-    (b"#ROSBAG V2.0", "rosbag1"),
-    (b"\x89MCAP0\r\n", "mcap"),
-    (b"ULog\x01\x12\x35", "ulog"),
-    (b"\xa3\x95\x80", "dataflash"),  # a FMT record (message id 128) opens every .bin
-]
+#: Format name -> the bytes its files start with (the one table of them).
+MAGIC: dict[str, bytes] = {
+    "rosbag1": b"#ROSBAG V2.0",
+    "mcap": b"\x89MCAP0\r\n",
+    "ulog": b"ULog\x01\x12\x35",
+    "dataflash": b"\xa3\x95\x80",  # a FMT record (message id 128) opens every .bin
+}
 
 
 def detect_format(path: Path) -> str:
-    """The format of ``path``; :class:`LogError` for anything no reader takes."""
-    if not path.exists():
-        msg = f"{path}: no such file or directory"
-        raise LogError(msg)
+    """The format of ``path``; :class:`LogError` for anything no reader takes.
+
+    Only a regular file (of at most :data:`~dnnmrft_cli.logs.base.MAX_LOG_BYTES`) or a
+    ROS2 bag directory is opened: a named pipe, a device or another directory is
+    refused at once, without reading from it.
+    """
     if path.is_dir():
         if (path / "metadata.yaml").is_file():
             return "rosbag2"
         msg = f"{path} is a directory but not a ROS2 bag (it has no metadata.yaml)"
         raise LogError(msg)
+    log_file_size(path)
     try:
         with path.open("rb") as handle:
             head = handle.read(4096)
@@ -60,7 +64,7 @@ def detect_format(path: Path) -> str:
     if not head:
         msg = f"{path} is empty"
         raise LogError(msg)
-    for magic, name in _MAGIC:
+    for name, magic in MAGIC.items():
         if head.startswith(magic):
             return name
     if head.startswith(b"SQLite format 3\x00"):

@@ -17,20 +17,28 @@ nested dict per message (``row["q"][0]``, ``row["previous"]["x"]``) in time orde
 
 from __future__ import annotations
 
+import io
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo, error_text, silenced
+from dnnmrft_cli.logs.base import (
+    LogError,
+    LogReader,
+    Source,
+    TopicInfo,
+    error_text,
+    log_file_size,
+    silenced,
+)
+from dnnmrft_cli.logs.ulog_scan import scan
 
-__all__ = ["ULOG_MAGIC", "UlogReader", "quaternion_angles"]
+__all__ = ["UlogReader", "quaternion_angles"]
 
-ULOG_MAGIC = b"ULog\x01\x12\x35"
 #: Transforms computed on whole arrays; any other goes through :meth:`UlogReader.messages`.
 VECTOR_TRANSFORMS = ("quaternion_roll", "quaternion_pitch", "quaternion_yaw")
 _KEY = re.compile(r"\[(\d+)\]|\.?([^.\[\]]+)")
@@ -109,15 +117,6 @@ class UlogReader(LogReader):
     _opened: bool = field(default=False, init=False, repr=False)
     _start_ns: int = field(default=0, init=False, repr=False)
 
-    @classmethod
-    def sniff(cls, path: Path) -> bool:
-        """True when the file starts with the ULog magic bytes."""
-        try:
-            with path.open("rb") as handle:
-                return handle.read(len(ULOG_MAGIC)) == ULOG_MAGIC
-        except OSError:
-            return False
-
     def open(self) -> None:
         """Parse the file; :class:`LogError` when it is not ULog or holds no data."""
         if self._opened:
@@ -127,9 +126,17 @@ class UlogReader(LogReader):
         except ImportError as err:  # pragma: no cover - pyulog is a core dependency
             msg = "reading ULog files needs pyulog (pip install pyulog)"
             raise LogError(msg) from err
+        log_file_size(self.path)
+        try:
+            content = self.path.read_bytes()
+        except OSError as err:
+            msg = f"cannot read {self.path}: {err.strerror or err}"
+            raise LogError(msg) from err
+        checked = scan(content)  # pyulog can loop forever on some corrupt files
+        del content
         try:
             with silenced():
-                ulog = pyulog.ULog(str(self.path))
+                ulog = pyulog.ULog(io.BytesIO(checked.data))
         except Exception as err:  # pyulog raises anything on corrupt input
             msg = f"{self.path}: not a readable ULog file ({error_text(err)})"
             raise LogError(msg) from err
@@ -269,4 +276,3 @@ class UlogReader(LogReader):
             w, x, y, z = q if source.order == "wxyz" else (q[3], q[0], q[1], q[2])
             return quaternion_angles(source.transform, w, x, y, z)
         return None
-

@@ -8,7 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dnnmrft_cli.logs.base import LogError
-from dnnmrft_cli.logs.dataflash import DATAFLASH_MAGIC, DataflashReader
+from dnnmrft_cli.logs.dataflash import DataflashReader
+from dnnmrft_cli.logs.registry import MAGIC
+
+DATAFLASH_MAGIC = MAGIC["dataflash"]
 from dnnmrft_cli.logs.extract import _choose, _stream, read_log
 from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.logs.registry import detect_format, open_log
@@ -129,7 +132,7 @@ def test_copter_round_trip_is_exact(tmp_path):
     assert set(np.unique(data.channels["u_roll"].values)) == {np.float32(0.12), np.float32(-0.08)}
     for name, axis, sign in (("x", "N", 1), ("y", "E", 1), ("z", "D", -1)):
         channel = data.channels[name]
-        assert channel.source == f"PSC{axis}:P{axis}"
+        assert channel.source == ("-" if sign < 0 else "") + f"PSC{axis}:P{axis}"
         np.testing.assert_array_equal(
             channel.values, sign * df_decoded("f", messages[f"PSC{axis}"][f"P{axis}"])
         )
@@ -340,12 +343,12 @@ def test_real_excerpt_has_attitude_position_and_commands(capfd):
         assert np.all(np.abs(data.channels[name].values) <= math.pi)
     assert np.all((data.channels["yaw"].values >= 0) & (data.channels["yaw"].values < 2 * math.pi))
     for name in ("roll", "pitch", "yaw"):
-        assert data.channels[name].source.startswith("ATT:")
+        assert data.channels[name].source == f"ATT:{name.title()} deg->rad"
         assert data.channels[name].rate_hz == pytest.approx(rates["ATT"], rel=1e-9)
         assert data.channels[name].rate_hz == pytest.approx(23.6, rel=0.05)
     # A plane on the ground (ArduPlane 3.8): PID sums as commands, AETR throttle.
     assert data.channels["u_roll"].source == "PIDR:Out"
-    assert data.channels["u_thrust"].source == "AETR:Thr"
+    assert data.channels["u_thrust"].source == "AETR:Thr x0.01"
     assert data.channels["u_roll"].rate_hz == pytest.approx(rates["PIDR"], rel=1e-9)
     assert data.channels["x"].source == "NKF1:PN"
     assert np.abs(data.channels["z"].values).max() < 50

@@ -13,7 +13,10 @@ from dnnmrft_cli.logs.extract import _choose, _stream, read_log
 from dnnmrft_cli.logs.fields import get_field
 from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.logs.registry import detect_format, open_log
-from dnnmrft_cli.logs.ulog import ULOG_MAGIC, UlogReader
+from dnnmrft_cli.logs.registry import MAGIC
+from dnnmrft_cli.logs.ulog import UlogReader
+
+ULOG_MAGIC = MAGIC["ulog"]
 from tests.conftest import real_log
 from tests.logs.binfixtures import write_ulog
 
@@ -130,7 +133,7 @@ def test_px4_round_trip_is_exact(tmp_path, new_topics):
         torque = topics["vehicle_torque_setpoint"]["xyz"].astype(float)
         commands = [torque[:, 0], torque[:, 1], torque[:, 2]]
         commands.append(-topics["vehicle_thrust_setpoint"]["xyz"][:, 2].astype(float))
-        assert data.channels["u_thrust"].source == "vehicle_thrust_setpoint:xyz[2]"
+        assert data.channels["u_thrust"].source == "-vehicle_thrust_setpoint:xyz[2]"
     else:
         control = topics["actuator_controls_0"]["control"].astype(float)
         commands = [control[:, i] for i in range(4)]
@@ -317,7 +320,6 @@ def test_empty_ulog_reader_is_an_error(tmp_path):
     with pytest.raises(LogError) as err, UlogReader(path):
         pass
     assert_one_line(err)
-    assert not UlogReader.sniff(path)
 
 
 def test_truncated_log_keeps_what_is_complete(tmp_path):
