@@ -71,12 +71,12 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
-def log_file_size(path: Path, limit: int = MAX_LOG_BYTES) -> int:
+def log_file_size(path: Path, limit: int | None = None) -> int:
     """The size of the log file ``path`` [bytes], checked before anything reads it.
 
     :class:`LogError` for a path that does not exist, a directory, a named pipe, a
     device or a socket (reading one would wait or never end), and for a file larger
-    than ``limit`` (:data:`MAX_LOG_BYTES`).
+    than ``limit`` (default :data:`MAX_LOG_BYTES`).
     """
     try:
         info = path.stat()
@@ -92,6 +92,7 @@ def log_file_size(path: Path, limit: int = MAX_LOG_BYTES) -> int:
     if not stat.S_ISREG(info.st_mode):
         msg = f"{path} is {_kind(info.st_mode)}, not a log file"
         raise LogError(msg)
+    limit = MAX_LOG_BYTES if limit is None else limit
     if info.st_size > limit:
         msg = (
             f"{path} is {info.st_size / 2**30:.2f} GiB; logs of up to "

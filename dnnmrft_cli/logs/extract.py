@@ -124,7 +124,11 @@ class _Topic:
         except (AttributeError, KeyError, IndexError, TypeError, ValueError) as err:
             msg = f"topic {topic}: a message does not have the profile's fields as numbers"
             raise LogError(msg) from err
-        self.stamps.append(t_ns)
+        try:
+            self.stamps.append(t_ns)
+        except (TypeError, OverflowError) as err:
+            msg = f"topic {topic}: a message time ({t_ns!r:.40}) is not a time in nanoseconds"
+            raise LogError(msg) from err
 
     def arrays(self) -> dict[str, NDArray[np.float64]]:
         """Every channel's values."""
@@ -172,7 +176,11 @@ def _stream(
         except (AttributeError, KeyError, IndexError, TypeError, ValueError):
             state.add_slow(message, t_ns)
             continue
-        state.stamps.append(t_ns)
+        try:
+            state.stamps.append(t_ns)
+        except (TypeError, OverflowError) as err:
+            msg = f"topic {topic}: a message time ({t_ns!r:.40}) is not a time in nanoseconds"
+            raise LogError(msg) from err
     out: dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
     for state in topics.values():
         stamps = np.frombuffer(state.stamps, dtype=np.int64).copy()
@@ -243,6 +251,9 @@ def extract(reader: LogReader, profile: Profile) -> LogData:
     raw = reader.extract_sources(chosen)
     if raw is None:
         raw = _stream(reader, chosen)
+    elif len(raw) < len(chosen):  # the fast path left these channels to the stream
+        rest = _stream(reader, {n: s for n, s in chosen.items() if n not in raw})
+        raw = {name: raw[name] if name in raw else rest[name] for name in chosen}
     start = reader.start_ns()
     channels: dict[str, Channel] = {}
     seconds: dict[int, NDArray[np.float64]] = {}  # channels of one time base share it

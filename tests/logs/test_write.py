@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dnnmrft_cli.errors import DnnMrftError
-from dnnmrft_cli.logs import write
+from dnnmrft_cli.logs import write, writers
 from dnnmrft_cli.logs.base import LogError, Source
 from dnnmrft_cli.logs.extract import LogData, read_log
 from dnnmrft_cli.logs.fields import apply_transform, transform_columns
@@ -283,17 +283,17 @@ def test_csv_holds_slower_and_offset_streams(tmp_path: Path) -> None:
 
 def test_stream_checks() -> None:
     t = np.arange(5) / 10.0
-    with pytest.raises(ValueError, match="not canonical channels: speed"):
+    with pytest.raises(LogError, match="not canonical channels: speed"):
         Stream(t, {"speed": t})
-    with pytest.raises(ValueError, match="shape"):
+    with pytest.raises(LogError, match="shape"):
         Stream(t, {"x": t[:3]})
-    with pytest.raises(ValueError, match="strictly increasing"):
+    with pytest.raises(LogError, match="strictly increasing"):
         Stream(t[::-1], {"x": t})
-    with pytest.raises(ValueError, match="strictly increasing"):
+    with pytest.raises(LogError, match="strictly increasing"):
         Stream(np.array([0.0, 1e-10]), {"x": np.zeros(2)})  # the same nanosecond
-    with pytest.raises(ValueError, match="loop codes"):
+    with pytest.raises(LogError, match="loop codes"):
         Stream(t, {"mrft": np.array([0, 1, 7, 0, 0])})
-    with pytest.raises(ValueError, match="loop codes"):
+    with pytest.raises(LogError, match="loop codes"):
         Stream(t, {"mrft": np.array([0, 1.5, 1, 0, 0])})
     stream = Stream(list(t), {"x": list(t)})  # array-likes are converted and frozen
     assert stream.t.dtype == np.float64
@@ -308,15 +308,15 @@ def test_stream_checks() -> None:
 def test_a_topic_belongs_to_one_stream(tmp_path: Path, split: tuple[list[str], ...], key: str) -> None:
     t = np.arange(3) / 10.0
     streams = [Stream(t, {name: np.zeros(3) for name in names}) for names in split]
-    with pytest.raises(ValueError, match=f"{key} is in two streams"):
+    with pytest.raises(LogError, match=f"{key} is in two streams"):
         write_flight(tmp_path / "x.csv", "csv", streams)
     assert list(tmp_path.iterdir()) == []
 
 
 def test_nothing_to_write(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match="no samples"):
+    with pytest.raises(LogError, match="no samples"):
         write_flight(tmp_path / "x.bag", "bag", [])
-    with pytest.raises(ValueError, match="no channel"):
+    with pytest.raises(LogError, match="no channel"):
         write_flight(tmp_path / "x.bag", "bag", [Stream(np.arange(3.0), {})])
     assert list(tmp_path.iterdir()) == []
 
@@ -333,9 +333,9 @@ def test_message_objects_fields() -> None:
     (pose,) = write.message_objects(store, "geometry_msgs/msg/PoseWithCovariance", {}, 1)
     np.testing.assert_array_equal(pose.covariance, np.zeros(36))
     assert pose.pose.orientation.w == 0.0
-    with pytest.raises(ValueError, match="has no field nope"):
+    with pytest.raises(LogError, match="has no field nope"):
         write.message_objects(store, "geometry_msgs/msg/Point", {"nope": 1.0}, 1)
-    with pytest.raises(ValueError, match="3 values for 2 messages"):
+    with pytest.raises(LogError, match="3 values for 2 messages"):
         write.message_objects(store, "geometry_msgs/msg/Point", {"x": [1.0, 2.0, 3.0]}, 2)
 
 
@@ -359,7 +359,7 @@ def test_unknown_format(tmp_path: Path) -> None:
 @pytest.mark.parametrize("fmt", FORMATS)
 def test_existing_output_refused_then_replaced(tmp_path: Path, fmt: str) -> None:
     path = write_flight(tmp_path / _name(fmt), fmt, _small(1.0))
-    with pytest.raises(LogError, match="--force") as err:
+    with pytest.raises(LogError, match="exists already; it is replaced only when overwriting") as err:
         write_flight(path, fmt, _small(2.0))
     assert isinstance(err.value, DnnMrftError)
     assert "\n" not in str(err.value)
@@ -419,7 +419,7 @@ def test_failure_leaves_nothing_behind(
     streams = _small(2.0)
     if fmt == "csv":
         streams = [Stream(np.arange(3.0), {"mrft": np.zeros(3), "x": np.zeros(3)})]
-        monkeypatch.setattr(write, "LOOP_NAMES", {})  # fails while the rows are formatted
+        monkeypatch.setattr(writers, "LOOP_NAMES", {})  # fails while the rows are formatted
     with pytest.raises((RuntimeError, KeyError)):
         write_flight(path, fmt, streams, overwrite=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == ([path.name] if existing else [])
@@ -432,7 +432,7 @@ def test_os_errors_become_log_errors(tmp_path: Path, monkeypatch: pytest.MonkeyP
     def full(*args: object, **kwargs: object) -> None:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(write, "_write_csv", full)
+    monkeypatch.setattr(writers, "write_csv", full)
     with pytest.raises(LogError, match="No space left on device") as err:
         write_flight(tmp_path / "x.csv", "csv", _small())
     assert str(tmp_path / "x.csv") in str(err.value)
