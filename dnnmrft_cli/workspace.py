@@ -18,7 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dnnmrft_cli.errors import WorkspaceError
+from dnnmrft_cli.errors import MissingResultError, WorkspaceError
+from dnnmrft_cli.json_files import read_json_object
 from dnnmrft_cli.serialise import jsonable
 from dnnmrft_cli.staging import write_text_atomic
 
@@ -60,20 +61,17 @@ class Workspace:
         return self.root / "tuning" / f"{loop}.json"
 
     def read_identification(self, loop: str) -> dict[str, Any]:
-        """The latest identification of ``loop``; :class:`WorkspaceError` if there is none."""
+        """The latest identification of ``loop``.
+
+        :class:`MissingResultError` if there is none, :class:`WorkspaceError` if the
+        file is unreadable or malformed.
+        """
         path = self.identification_path(loop)
-        if not path.is_file():
-            msg = (
-                f"no identification of the {loop} loop in {self.root}/ "
-                f"(run 'dnnmrft identify LOG' or pass the process with --process)"
-            )
-            raise WorkspaceError(msg)
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-            msg = f"cannot read {path}: {err}"
-            raise WorkspaceError(msg) from err
-        if not isinstance(data, dict) or data.get("schema") != IDENTIFICATION_SCHEMA:
+        if not (path.exists() or path.is_symlink()):
+            msg = f"no identification of the {loop} loop in {self.root}/"
+            raise MissingResultError(msg)
+        data = read_json_object(path, "identification file", WorkspaceError)
+        if data.get("schema") != IDENTIFICATION_SCHEMA:
             msg = f"{path} is not a {IDENTIFICATION_SCHEMA} result"
             raise WorkspaceError(msg)
         process = data.get("process")
@@ -81,6 +79,18 @@ class Workspace:
             msg = f"{path} has no 'process' object"
             raise WorkspaceError(msg)
         return data
+
+    def check_writable(self) -> None:
+        """:class:`WorkspaceError` now if results could not be written here later."""
+        folder = self.root
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        if not folder.is_dir():
+            msg = f"the workspace {self.root} is not a folder ({folder} is a file)"
+            raise WorkspaceError(msg)
+        if not os.access(folder, os.W_OK | os.X_OK):
+            msg = f"the workspace {self.root} is not writable ({folder})"
+            raise WorkspaceError(msg)
 
     def write_tuning(self, loop: str, data: object) -> Path:
         """Store a tuning result atomically and return its path."""

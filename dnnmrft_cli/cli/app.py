@@ -2,21 +2,32 @@
 
 Only typer is imported at start-up; numpy, scipy and the library load inside the
 command that needs them, so ``dnnmrft --help`` stays instant. Every
-:class:`~dnnmrft_cli.errors.DnnMrftError` becomes one line on stderr and exit code 2.
+:class:`~dnnmrft_cli.errors.DnnMrftError` becomes one ``error:`` line on stderr and the
+error's exit code (see ``EXIT_CODES_HELP``); anything else is a bug: its traceback is
+kept, with a line asking to report it (exit 1).
 """
 
 from __future__ import annotations
 
 import sys
-import warnings
+import traceback
 from typing import Annotated
 
 import typer
 
 from dnnmrft_cli import __version__
-from dnnmrft_cli.errors import DnnMrftError
+from dnnmrft_cli.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, DnnMrftError
+from dnnmrft_cli.sim import options as SIM  # noqa: N812 - defaults of simulate
 
 __all__ = ["app", "main"]
+
+EXIT_CODES_HELP = (
+    "Exit codes: 0 success (also inspect of a log without MRFT segments); "
+    "1 internal error (a bug: please report it); 2 usage or bad input; "
+    "3 the log holds nothing usable for the command; "
+    "4 a result the command needs is missing from the workspace; "
+    "5 a model file is missing, corrupt or tampered with; 130 interrupted."
+)
 
 app = typer.Typer(
     name="dnnmrft",
@@ -24,6 +35,8 @@ app = typer.Typer(
         "Identify multirotor control loops from MRFT flight tests (DNN-MRFT) and tune "
         "them: optimal PD/PID gains with their gain and phase margins."
     ),
+    epilog=EXIT_CODES_HELP,
+    context_settings={"help_option_names": ["-h", "--help"]},
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
@@ -122,7 +135,7 @@ def tune(
     save: Annotated[bool, typer.Option(help="Write the result to the workspace.")] = True,
 ) -> None:
     """Optimal (ISE) PD/PID gains with their margins, for one loop or a lateral cascade."""
-    from dnnmrft_cli.cli.commands import run_tune
+    from dnnmrft_cli.cli.tune_commands import run_tune
 
     run_tune(loop, process, inner, structure, gm, pm, tradeoff, workspace, as_json, save)
 
@@ -130,7 +143,15 @@ def tune(
 @app.command()
 def margins(
     loop: LoopOpt,
-    gains: Annotated[str, typer.Option(help="Gains of the loop: 'kp=..,ki=..,kd=..' (log units).")],
+    gains: Annotated[
+        str,
+        typer.Option(
+            help=(
+                "Gains of the loop: 'kp=..,ki=..,kd=..' (log units) or a 'dnnmrft tune' "
+                "result file (for x/y it also gives the inner gains)."
+            )
+        ),
+    ],
     process: Annotated[
         str | None,
         typer.Option(
@@ -142,7 +163,10 @@ def margins(
     ] = None,
     inner_gains: Annotated[
         str | None,
-        typer.Option(help="Gains of the inner loop of a lateral loop.", show_default=False),
+        typer.Option(
+            help="Gains of the inner loop of a lateral loop: 'kp=..,kd=..' or a tuning file.",
+            show_default=False,
+        ),
     ] = None,
     warn_gm: Annotated[float, typer.Option(help="Warn below this gain margin.")] = 1.2,
     warn_pm: Annotated[float, typer.Option(help="Warn below this phase margin (deg).")] = 6.0,
@@ -150,7 +174,7 @@ def margins(
     as_json: JsonOpt = False,
 ) -> None:
     """Predict the margins of existing gains on (new) dynamics; warn near instability."""
-    from dnnmrft_cli.cli.commands import run_margins
+    from dnnmrft_cli.cli.tune_commands import run_margins
 
     run_margins(loop, gains, process, inner, inner_gains, warn_gm, warn_pm, workspace, as_json)
 
@@ -214,11 +238,11 @@ def simulate(
     ],
     scenario: Annotated[
         str, typer.Option(help="hover, mrft, figure8, steps or waypoints.")
-    ] = "figure8",
-    loop: Annotated[str, typer.Option(help="Loop of the mrft scenario.")] = "roll",
+    ] = SIM.DEFAULT_SCENARIO,
+    loop: Annotated[str, typer.Option(help="Loop of the mrft scenario.")] = SIM.DEFAULTS.loop,
     vehicle: Annotated[
         str, typer.Option(help="Built-in vehicle (qdrone, qdrone-payload) or a vehicle TOML.")
-    ] = "qdrone",
+    ] = SIM.DEFAULT_VEHICLE,
     gains: Annotated[
         list[str] | None,
         typer.Option(
@@ -228,45 +252,53 @@ def simulate(
     ] = None,
     structure: Annotated[
         str, typer.Option(help="Lateral structure of the gains tuned here: pd-pd or pd-pid.")
-    ] = "pd-pd",
+    ] = SIM.DEFAULTS.structure,
     gm: Annotated[
         float | None,
         typer.Option(
             "--gm", help="Minimum gain margin of x/y when tuned here.", show_default=False
         ),
-    ] = None,
-    size: Annotated[str, typer.Option(help="Figure-eight size LENGTHxWIDTH [m].")] = "3x1.5",
-    lap: Annotated[float, typer.Option(help="Figure-eight lap time [s].")] = 8.0,
-    laps: Annotated[int, typer.Option(help="Figure-eight laps.")] = 1,
-    plane: Annotated[str, typer.Option(help="Figure-eight plane: xy or yz.")] = "xy",
+    ] = SIM.DEFAULTS.gm,
+    size: Annotated[str, typer.Option(help="Figure-eight size LENGTHxWIDTH [m].")] = "x".join(
+        f"{v:g}" for v in SIM.DEFAULTS.size_m
+    ),
+    lap: Annotated[float, typer.Option(help="Figure-eight lap time [s].")] = SIM.DEFAULTS.lap_s,
+    laps: Annotated[int, typer.Option(help="Figure-eight laps.")] = SIM.DEFAULTS.laps,
+    plane: Annotated[str, typer.Option(help="Figure-eight plane: xy or yz.")] = SIM.DEFAULTS.plane,
     waypoints: Annotated[
         str | None,
         typer.Option(help="CSV of t,x,y,z[,yaw] (waypoints scenario).", show_default=False),
-    ] = None,
+    ] = SIM.DEFAULTS.waypoints,
     duration: Annotated[
         float | None,
-        typer.Option(help="Hover length, or MRFT test length [s].", show_default=False),
-    ] = None,
+        typer.Option(
+            help="Length of the hover or MRFT flight and its log [s] (MRFT test: 2 s to "
+            "2 s before the end; default 11 s hover, 10 s MRFT, 14 s for x and y).",
+            show_default=False,
+        ),
+    ] = SIM.DEFAULTS.duration_s,
     h: Annotated[
         float | None, typer.Option(help="MRFT relay amplitude (command units).", show_default=False)
-    ] = None,
-    beta: Annotated[float, typer.Option(help="MRFT beta.")] = -0.73,
-    wind: Annotated[float, typer.Option(help="Wind speed [m/s].")] = 0.0,
-    wind_model: Annotated[str, typer.Option(help="steady, gusty or fans.")] = "steady",
+    ] = SIM.DEFAULTS.h,
+    beta: Annotated[float, typer.Option(help="MRFT beta.")] = SIM.DEFAULTS.beta,
+    wind: Annotated[float, typer.Option(help="Wind speed [m/s].")] = SIM.DEFAULTS.wind_m_s,
+    wind_model: Annotated[
+        str, typer.Option(help="steady, gusty or fans.")
+    ] = SIM.DEFAULTS.wind_model,
     wind_dir: Annotated[
         float, typer.Option(help="Direction the wind blows toward [deg, 0 = +x].")
-    ] = 0.0,
+    ] = SIM.DEFAULTS.wind_dir_deg,
     payload_at: Annotated[
         float | None,
         typer.Option(help="Attach the payload at this flight time [s].", show_default=False),
-    ] = None,
+    ] = SIM.DEFAULTS.payload_at_s,
     payload: Annotated[
         str | None,
         typer.Option(
             help="Vehicle after the payload change (default: the vehicle's '-payload' preset).",
             show_default=False,
         ),
-    ] = None,
+    ] = SIM.DEFAULTS.payload,
     fmt: Annotated[
         str | None,
         typer.Option(
@@ -278,54 +310,62 @@ def simulate(
     log_rate: Annotated[
         float | None,
         typer.Option(help="Log rate [Hz] (default: the inner-loop rate).", show_default=False),
-    ] = None,
+    ] = SIM.DEFAULTS.log_rate_hz,
     tilt_limit: Annotated[
         float | None,
         typer.Option(
             help="Largest commanded tilt [deg]; 0: none (default; steps: 35).",
             show_default=False,
         ),
-    ] = None,
-    seed: Annotated[int, typer.Option(help="Noise and gust seed.")] = 0,
+    ] = SIM.DEFAULTS.tilt_limit_deg,
+    seed: Annotated[int, typer.Option(help="Noise and gust seed.")] = SIM.DEFAULTS.seed,
     force: Annotated[bool, typer.Option(help="Overwrite OUT if it exists.")] = False,
     allow_saturation: Annotated[
         bool,
         typer.Option(help="Fly a reference beyond the thrust limits (warns with the time)."),
-    ] = False,
+    ] = SIM.DEFAULTS.allow_saturation,
     as_json: JsonOpt = False,
 ) -> None:
     """Fly a scenario on the nonlinear simulator, write the log, print the tracking metrics."""
-    from dnnmrft_cli.cli.simulate import SimulateOptions, run_simulate
+    from dnnmrft_cli.cli.simulate import SimulateArgs, run_simulate
 
-    options = SimulateOptions(
-        out=out, scenario=scenario, loop=loop, vehicle=vehicle, gains=gains or [],
-        structure=structure, gm=gm, size=size, lap=lap, laps=laps, plane=plane,
-        waypoints=waypoints, duration=duration, h=h, beta=beta, wind=wind,
-        wind_model=wind_model, wind_dir=wind_dir, payload_at=payload_at, payload=payload,
-        fmt=fmt, log_rate=log_rate, tilt_limit=tilt_limit, seed=seed, force=force,
-        allow_saturation=allow_saturation, as_json=as_json,
+    args = SimulateArgs(
+        out=out, scenario=scenario, vehicle=vehicle, gains=tuple(gains or ()), size=size,
+        fmt=fmt, force=force, as_json=as_json,
     )  # fmt: skip
-    run_simulate(options)
+    options = SIM.SimulationOptions(
+        loop=loop, lap_s=lap, laps=laps, plane=plane, waypoints=waypoints,
+        duration_s=duration, h=h, beta=beta, structure=structure, gm=gm, wind_m_s=wind,
+        wind_model=wind_model, wind_dir_deg=wind_dir, payload=payload, payload_at_s=payload_at,
+        log_rate_hz=log_rate, tilt_limit_deg=tilt_limit, seed=seed,
+        allow_saturation=allow_saturation,
+    )  # fmt: skip
+    run_simulate(args, options)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dnnmrft`` script; returns the exit code."""
     args = sys.argv[1:] if argv is None else argv
-    # Floating-point warnings of numpy (overflow on an extreme input, say) are not
-    # messages for a user: results are checked for finiteness where it matters.
-    warnings.filterwarnings("ignore", category=RuntimeWarning)
     try:
         app(args=args, prog_name="dnnmrft", standalone_mode=False)
     except DnnMrftError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
+        return err.exit_code
     except typer.Exit as err:
         return int(err.exit_code)
     except (typer.Abort, KeyboardInterrupt):
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except typer.TyperException as err:
         return _usage_error(err)
+    except Exception:  # noqa: BLE001 (a bug: keep its traceback, ask for a report)
+        traceback.print_exc()
+        print(
+            f"internal error: this is a bug in dnnmrft {__version__}; please report it "
+            "to the dnnmrft developers with the lines above and the command you ran",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
     return 0
 
 

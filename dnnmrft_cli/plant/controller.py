@@ -9,24 +9,48 @@ Gains are in the log's units.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.errors import PhysicalRangeError, SpecError
 from dnnmrft_cli.plant.models import parse_assignments
+from dnnmrft_cli.serialise import Result
 
 __all__ = ["PidGains"]
 
 
 @dataclass(frozen=True)
-class PidGains:
-    """PID gains ``kp`` [u/y], ``ki`` [u/(y s)], ``kd`` [u s/y]; ``ki = 0`` is a PD."""
+class PidGains(Result):
+    """PID gains ``kp`` [u/y], ``ki`` [u/(y s)], ``kd`` [u s/y]; ``ki = 0`` is a PD.
+
+    Each gain is a finite number in ``[0, MAX_GAIN]``; anything else (NaN, a negative
+    or an absurdly large gain, a boolean) is refused with :class:`PhysicalRangeError`.
+    """
+
+    #: Largest gain accepted, in any unit: far beyond any multirotor loop.
+    MAX_GAIN: ClassVar[float] = 1e9
 
     kp: float
     ki: float = 0.0
     kd: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "ki", "kd"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+                msg = f"gain {name} must be a number, got {value!r}"
+                raise PhysicalRangeError(msg)
+            if not (math.isfinite(value) and 0.0 <= value <= self.MAX_GAIN):
+                msg = (
+                    f"gain {name} must lie in [0, {self.MAX_GAIN:g}] "
+                    f"(u = kp e + ki integral(e) - kd dy/dt), got {float(value):g}"
+                )
+                raise PhysicalRangeError(msg)
+            object.__setattr__(self, name, float(value))
 
     @classmethod
     def from_spec(cls, text: str, what: str = "gains") -> PidGains:
@@ -45,10 +69,6 @@ class PidGains:
             msg = f"{what}: gains must be >= 0 (u = kp e + ki integral(e) - kd dy/dt), got {shown}"
             raise SpecError(msg)
         return cls(values["kp"], values.get("ki", 0.0), values.get("kd", 0.0))
-
-    def to_dict(self) -> dict[str, float]:
-        """``{"kp", "ki", "kd"}`` as floats."""
-        return {"kp": float(self.kp), "ki": float(self.ki), "kd": float(self.kd)}
 
     @property
     def integrators(self) -> int:

@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import ClassVar, Self
+from typing import Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import PhysicalRangeError, SpecError
+from dnnmrft_cli.serialise import Result
 
 __all__ = ["InnerProcess", "LateralProcess", "Process", "parse_assignments"]
 
@@ -63,7 +64,7 @@ def parse_assignments(text: str, what: str) -> dict[str, float]:
 
 
 @dataclass(frozen=True)
-class _DelayedProcess:
+class _DelayedProcess(Result):
     """Common behaviour of the delayed integrating process classes."""
 
     #: Names of the time constants (seconds), in the order of the denominator factors.
@@ -72,6 +73,17 @@ class _DelayedProcess:
     DOMAIN: ClassVar[dict[str, tuple[float, float]]] = {}
     #: Poles at the origin.
     integrators: ClassVar[int] = 1
+
+    #: Physical range of each parameter (closed interval): values outside are not a
+    #: multirotor loop (or would overflow the numerics) and are refused before any work.
+    #: ``K`` in output units per command unit per second; times in seconds.
+    PHYSICAL: ClassVar[dict[str, tuple[float, float]]] = {
+        "K": (1e-6, 1e6),
+        "T_prop": (1e-4, 100.0),
+        "T1": (1e-4, 100.0),
+        "T2": (1e-4, 100.0),
+        "tau": (0.0, 1.0),
+    }
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -82,14 +94,12 @@ class _DelayedProcess:
             if not np.all(np.isfinite(value)):
                 msg = f"{f.name} must be finite"
                 raise PhysicalRangeError(msg)
-            limit = 0.0 if f.name == "tau" else None
-            if limit is not None and np.any(value < 0):
-                msg = f"time delay tau must be >= 0 s, got {_show(value)}"
-                raise PhysicalRangeError(msg)
-            if limit is None and np.any(value <= 0):
-                unit = "" if f.name == "K" else " s"
-                kind = "gain" if f.name == "K" else "time constant"
-                msg = f"{kind} {f.name} must be > 0{unit}, got {_show(value)}"
+            lo, hi = self.PHYSICAL[f.name]
+            if np.any(value < lo) or np.any(value > hi):
+                msg = (
+                    f"{_describe(f.name)} must lie in [{lo:g}, {hi:g}]{_unit(f.name)}, "
+                    f"got {_worst(value, lo, hi)}"
+                )
                 raise PhysicalRangeError(msg)
             if value.ndim == 1:
                 object.__setattr__(self, f.name, value)
@@ -124,13 +134,9 @@ class _DelayedProcess:
             msg = f"{cls.__name__} needs numeric {', '.join(names)}"
             raise SpecError(msg) from err
 
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready parameters; arrays become lists."""
-        out: dict[str, object] = {"kind": self.kind}
-        for f in fields(self):
-            value = getattr(self, f.name)
-            out[f.name] = value.tolist() if isinstance(value, np.ndarray) else float(value)
-        return out
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready parameters with the model ``kind``; arrays become lists."""
+        return {"kind": self.kind, **super().to_dict()}
 
     # -- shape --------------------------------------------------------------------
     @property
@@ -244,6 +250,25 @@ def _polymul_rows(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
         for j in range(b.shape[1]):
             out[:, i + j] += a[:, i] * b[:, j]
     return out
+
+
+def _describe(name: str) -> str:
+    if name == "K":
+        return "gain K"
+    if name == "tau":
+        return "time delay tau"
+    return f"time constant {name}"
+
+
+def _unit(name: str) -> str:
+    return "" if name == "K" else " s"
+
+
+def _worst(value: NDArray[np.float64], lo: float, hi: float) -> str:
+    """The first value of ``value`` outside ``[lo, hi]`` (or not positive), as text."""
+    flat = np.atleast_1d(value)
+    bad = flat[(flat < lo) | (flat > hi)]
+    return f"{float((bad if bad.size else flat)[0]):g}"
 
 
 def _show(value: NDArray[np.float64]) -> str:

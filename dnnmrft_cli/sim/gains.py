@@ -22,15 +22,16 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.errors import PhysicalRangeError, SpecError
+from dnnmrft_cli.loops import LATERAL_LOOPS
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.flight import FlightGains
 from dnnmrft_cli.sim.vehicle import LinearParameters, Vehicle
 from dnnmrft_cli.tuning.optimal import Constraints
-from dnnmrft_cli.tuning.results import LATERAL_LOOPS, tune_named_loop
+from dnnmrft_cli.tuning.results import tune_named_loop
 
-__all__ = ["MATCH_FACTOR", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_files"]
+__all__ = ["MATCH_FACTOR", "MAX_GAIN", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_files"]
 
 #: Phase-margin box of the altitude and yaw loops when tuned here. The seed tunes only
 #: x/y and roll/pitch; with its 20 deg inner bound for these too, the payload figure-eight,
@@ -40,17 +41,30 @@ SUPPORT_CONSTRAINTS = Constraints(phase_margin_deg=(45.0, 90.0))
 #: Largest ratio between a file's process parameter and the vehicle's (gain, lags).
 MATCH_FACTOR = 1.5
 _DELAY_SLACK_S = 0.005
+#: Largest gain a file may set, in any unit (far beyond any multirotor loop).
+MAX_GAIN = 1e9
 _LOOPS = ("x", "y", "altitude", "roll", "pitch", "yaw")
 _MIRROR = {"x": "y", "y": "x", "roll": "pitch", "pitch": "roll"}
 
 
 def _pid(obj: Mapping[str, Any], where: str) -> PidGains:
+    g = obj.get("gains")
+    if not isinstance(g, Mapping) or "kp" not in g:
+        msg = f"{where}: no usable gains (a 'gains' object with kp, ki, kd)"
+        raise SpecError(msg)
+    values = {name: g.get(name, 0.0) for name in ("kp", "ki", "kd")}
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            msg = f"{where}: gain {name} must be a number, not {value!r}"
+            raise SpecError(msg)
+        if not (math.isfinite(value) and 0.0 <= value <= MAX_GAIN):
+            msg = f"{where}: gain {name} must be in [0, {MAX_GAIN:g}], not {value:g}"
+            raise PhysicalRangeError(msg)
     try:
-        g = obj["gains"]
-        return PidGains(float(g["kp"]), float(g.get("ki", 0.0)), float(g.get("kd", 0.0)))
-    except (KeyError, TypeError, ValueError) as err:
-        msg = f"{where}: no usable gains ({err})"
-        raise SpecError(msg) from err
+        return PidGains(float(values["kp"]), float(values["ki"]), float(values["kd"]))
+    except SpecError as err:
+        msg = f"{where}: {err}"
+        raise type(err)(msg) from err
 
 
 def read_tuning_files(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
@@ -60,9 +74,9 @@ def read_tuning_files(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
         p = Path(path)
         try:
             obj = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
+        except FileNotFoundError as err:
             msg = f"gains file {p} does not exist"
-            raise SpecError(msg) from None
+            raise SpecError(msg) from err
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
             msg = f"gains file {p} is not a readable JSON file: {err}"
             raise SpecError(msg) from err

@@ -23,13 +23,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.loops import LOOP_CHANNELS
+from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.frequency import frequency_at_phase, process_grid
+from dnnmrft_cli.sim.errors import SimulationError
 from dnnmrft_cli.sim.flight import Excitation, FlightGains, fly
 from dnnmrft_cli.sim.trajectories import Hover
 from dnnmrft_cli.sim.vehicle import Vehicle
-from dnnmrft_cli.tuning.results import LATERAL_LOOPS
 
 __all__ = [
     "ResponseCheck",
@@ -169,7 +169,7 @@ def measured_response(
     failed = [s for s in flight.status if s != "ok"]
     if failed:
         msg = f"the linearisation flight of {loop} failed: {failed[0]}"
-        raise RuntimeError(msg)
+        raise SimulationError(msg)
     every = 1 if loop in _INNER else round(vehicle.inner_hz / vehicle.outer_hz)
     t = flight.t[::every]
     out = np.empty(len(w), dtype=complex)

@@ -23,13 +23,14 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.frequency import crossings, refine_roots, unwrapped_phase, wrap_phase
+from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.loop import GriddedLoop
 
 __all__ = ["StabilityMargins", "stability_margins"]
 
 
 @dataclass(frozen=True)
-class StabilityMargins:
+class StabilityMargins(Result):
     """Margins of one loop. ``inf`` or ``nan`` where a crossover does not exist."""
 
     stable: bool
@@ -39,22 +40,6 @@ class StabilityMargins:
     phase_crossover_rad_s: float
     delay_margin_s: float
     lower_gain_margin: float
-
-    def to_dict(self) -> dict[str, float | bool | None]:
-        """JSON-ready; non-finite values become ``null``."""
-        return {
-            "stable": self.stable,
-            "gain_margin": _finite(self.gain_margin),
-            "phase_margin_deg": _finite(self.phase_margin_deg),
-            "gain_crossover_rad_s": _finite(self.gain_crossover_rad_s),
-            "phase_crossover_rad_s": _finite(self.phase_crossover_rad_s),
-            "delay_margin_s": _finite(self.delay_margin_s),
-            "lower_gain_margin": _finite(self.lower_gain_margin),
-        }
-
-
-def _finite(value: float) -> float | None:
-    return float(value) if math.isfinite(value) else None
 
 
 def stability_margins(loop: GriddedLoop, gains: PidGains) -> StabilityMargins:

@@ -31,6 +31,7 @@ from dnnmrft_cli.errors import ConstraintError, UnstableLoopError
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
+from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, pm_rule
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference, grid_margins
@@ -52,7 +53,7 @@ GM_CEILING = 20.0
 
 
 @dataclass(frozen=True)
-class Constraints:
+class Constraints(Result):
     """Margin constraints of one loop.
 
     ``phase_margin_deg`` is the loop's phase-margin box (the inner loop's is ``(20, 90)``,
@@ -110,14 +111,6 @@ class Constraints:
         gm = self.min_gain_margin
         return gm is None or margins.gain_margin >= gm * (1 - 1e-3)
 
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready."""
-        return {
-            "min_gain_margin": self.min_gain_margin,
-            "min_phase_margin_deg": self.min_phase_margin_deg,
-            "phase_margin_deg": list(self.phase_margin_deg),
-            "beta_range": list(self.beta_range),
-        }
 
 
 @dataclass(frozen=True)
@@ -137,18 +130,6 @@ class LoopTuning:
     def ise_increase_pct(self) -> float:
         """ISE increase over the unconstrained optimum, percent."""
         return 100.0 * (self.ise / self.ise_unconstrained - 1.0)
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready."""
-        return {
-            "structure": self.structure,
-            "reference": self.reference,
-            "gains": self.gains.to_dict(),
-            "rule": {k: (v if math.isfinite(v) else None) for k, v in self.rule.items()},
-            "margins": self.margins.to_dict(),
-            "cost": {"ise": self.ise, "ise_increase_pct": self.ise_increase_pct},
-            "constraints": self.constraints.to_dict(),
-        }
 
 
 @dataclass(frozen=True)

@@ -1,43 +1,56 @@
-"""The ``dnnmrft.tuning/1`` and ``dnnmrft.margins/1`` result objects, as JSON-ready dicts.
+"""``tune`` and ``margins``: the library calls behind ``dnnmrft tune`` and ``dnnmrft margins``.
 
-Loops are named as the tool names them: inner loops ``roll``, ``pitch``, ``yaw``,
-``altitude``; lateral loops ``x`` (through ``pitch``) and ``y`` (through ``roll``).
+Each returns a frozen result object (:class:`Tuning`, schema ``dnnmrft.tuning/1``;
+:class:`Margins`, schema ``dnnmrft.margins/1``) that the command line renders as a table
+or as JSON (through :mod:`dnnmrft_cli.serialise`) and that later stages read back.
+
+Loops are named as in :mod:`dnnmrft_cli.loops`: inner loops ``roll``, ``pitch``,
+``yaw``, ``altitude``; lateral loops ``x`` (through ``pitch``) and ``y`` (through ``roll``).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.loops import INNER_LOOPS, LATERAL_LOOPS, find_loop, known_loops_text
+from dnnmrft_cli.errors import ConstraintError, SpecError
+from dnnmrft_cli.loops import LATERAL_LOOPS, find_loop, known_loops_text
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.tuning.cascade import (
-    INNER_CONSTRAINTS,
-    CascadeStructure,
-    tune_cascade,
-    tune_inner,
-)
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, CascadeStructure, tune_cascade, tune_inner
 from dnnmrft_cli.tuning.loop import GriddedLoop
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning
-from dnnmrft_cli.tuning.robustness import robustness_curve
+from dnnmrft_cli.tuning.robustness import RobustnessCurve, robustness_curve
 
 __all__ = [
-    "INNER_LOOPS",
-    "LATERAL_LOOPS",
-    "MarginCheck",
-    "check_margins",
+    "INNER_PM_FLOOR_DEG",
+    "LATERAL_PM_FLOOR_DEG",
+    "MAX_TRADEOFF_LEVELS",
+    "Cost",
+    "LoopMargins",
+    "Margins",
+    "Tuning",
+    "canonical_loop",
     "inner_loop_of",
+    "margins",
+    "tune",
     "tune_named_loop",
 ]
 
-TUNING_SCHEMA = "dnnmrft.tuning/1"
-MARGINS_SCHEMA = "dnnmrft.margins/1"
-
+#: Phase-margin floor (deg) of an inner loop tuned alone: the reference code's box.
+INNER_PM_FLOOR_DEG = 20.0
+#: Phase-margin floor (deg) of the outer loop of a lateral cascade.
+LATERAL_PM_FLOOR_DEG = 0.5
+#: Most minimum-gain-margin levels in one trade-off curve (each is one tuning).
+MAX_TRADEOFF_LEVELS = 20
+#: Range of a trade-off level (minimum gain margin).
+TRADEOFF_RANGE = (1.0, 20.0)
+_STRUCTURES_LATERAL = ("pd-pd", "pd-pid")
 
 def canonical_loop(name: str) -> str:
     """``roll``, ``pitch``, ``yaw``, ``altitude`` (alias ``z``), ``x`` or ``y``."""
@@ -47,23 +60,238 @@ def canonical_loop(name: str) -> str:
         raise SpecError(msg)
     return found.name
 
-
 def inner_loop_of(loop: str) -> str | None:
     """The inner loop a lateral loop acts through, or ``None`` for an inner loop."""
     return LATERAL_LOOPS.get(loop)
 
+@dataclass(frozen=True)
+class Cost(Result):
+    """Cost of a tuned loop.
 
-def _loop_object(
-    loop: str, process: InnerProcess | LateralProcess, tuning: LoopTuning
-) -> dict[str, Any]:
-    structure = tuning.structure
-    return {
-        "loop": loop,
-        "structure": structure,
-        "process": process.to_dict(),
-        **{k: v for k, v in tuning.to_dict().items() if k != "structure"},
-    }
+    ``ise`` is the ISE for its unit reference; ``ise_increase_pct`` its increase over
+    the optimum without the robustness constraints (percent).
+    """
 
+    ise: float
+    ise_increase_pct: float
+
+@dataclass(frozen=True)
+class Tuning(Result):
+    """One tuned loop (``dnnmrft.tuning/1``); for ``x``/``y`` also its inner loop.
+
+    ``gains`` are in the log's units (``u = kp e + ki integral(e) - kd dy/dt``);
+    ``margins`` are those of this loop (the outer loop with the inner loop closed, for a
+    cascade). ``rule`` holds the homogeneous rule's parameters behind the gains.
+    ``tradeoff`` is the performance-robustness curve when asked for. ``notes`` are
+    remarks for the user (a process outside the seed's domain, a constraint without
+    effect); ``warnings`` flag results that deserve care.
+    """
+
+    SCHEMA = "dnnmrft.tuning/1"
+
+    loop: str
+    structure: str
+    reference: str
+    process: InnerProcess | LateralProcess
+    gains: PidGains
+    rule: Mapping[str, float]
+    margins: StabilityMargins
+    cost: Cost
+    constraints: Constraints
+    inner: Tuning | None = None
+    tradeoff: RobustnessCurve | None = None
+    notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def loops(self) -> tuple[Tuning, ...]:
+        """The inner loop (if any), then this loop: the columns of a table."""
+        return (self.inner, self) if self.inner is not None else (self,)
+
+@dataclass(frozen=True)
+class LoopMargins(Result):
+    """Predicted margins of given gains on one loop's process."""
+
+    loop: str
+    process: InnerProcess | LateralProcess
+    gains: PidGains
+    margins: StabilityMargins
+
+@dataclass(frozen=True)
+class Margins(Result):
+    """Margins of existing gains on (possibly new) dynamics (``dnnmrft.margins/1``).
+
+    For ``x``/``y``, ``inner`` holds the inner loop's margins and the outer margins are
+    those with the inner loop closed. ``stable`` is false when any loop is unstable;
+    ``warnings`` name the loops that are unstable or near instability.
+    """
+
+    SCHEMA = "dnnmrft.margins/1"
+
+    loop: str
+    process: InnerProcess | LateralProcess
+    gains: PidGains
+    margins: StabilityMargins
+    stable: bool
+    inner: LoopMargins | None = None
+    warnings: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    @property
+    def loops(self) -> tuple[LoopMargins | Margins, ...]:
+        """The inner loop (if any), then this loop: the columns of a table."""
+        return (self.inner, self) if self.inner is not None else (self,)
+
+def _domain_notes(loop: str, process: InnerProcess | LateralProcess) -> list[str]:
+    return [
+        f"{loop} process {problem} (the seed's domain); results are extrapolated"
+        for problem in process.outside_domain()
+    ]
+
+def _constraints(
+    gm: float | None, pm: float | None, notes: list[str], *, lateral: bool
+) -> Constraints:
+    floor = LATERAL_PM_FLOOR_DEG if lateral else INNER_PM_FLOOR_DEG
+    if pm is not None and not (math.isfinite(pm) and 0 < pm < 90):
+        msg = f"the minimum phase margin must be between 0 and 90 deg, got {pm:g}"
+        raise ConstraintError(msg)
+    if gm is not None and not (math.isfinite(gm) and gm > 1):
+        msg = (
+            "the minimum gain margin must be greater than 1 (a gain margin of 1 is the "
+            f"stability limit), got {gm:g}"
+        )
+        raise ConstraintError(msg)
+    if pm is not None and pm <= floor:
+        notes.append(
+            f"a minimum phase margin of {pm:g} deg is below the loop's own floor of "
+            f"{floor:g} deg: no effect"
+        )
+        pm = None
+    return Constraints((floor, 90.0), gm, min_phase_margin_deg=pm)
+
+def _levels(tradeoff: Sequence[float] | None) -> list[float] | None:
+    if tradeoff is None:
+        return None
+    levels = [float(v) for v in tradeoff]
+    lo, hi = TRADEOFF_RANGE
+    if not levels or len(levels) > MAX_TRADEOFF_LEVELS:
+        msg = (
+            f"a trade-off curve takes 1 to {MAX_TRADEOFF_LEVELS} minimum gain margins, "
+            f"got {len(levels)}"
+        )
+        raise SpecError(msg)
+    bad = [v for v in levels if not (math.isfinite(v) and lo < v < hi)]
+    if bad:
+        msg = f"trade-off gain margins must lie between {lo:g} and {hi:g}, got {bad[0]:g}"
+        raise SpecError(msg)
+    return levels
+
+def _box_warnings(loop: str, tuned: LoopTuning) -> list[str]:
+    """A warning when the tuned phase margin left the box the tuner promised."""
+    lo, hi = tuned.constraints.box
+    pm = tuned.margins.phase_margin_deg
+    if math.isfinite(pm) and lo - 0.05 <= pm <= hi + 0.05:
+        return []
+    return [
+        (
+            f"{loop} loop: the tuned phase margin {pm:.3g} deg is outside [{lo:g}, {hi:g}] "
+            "deg; these gains are not trustworthy for this process"
+        )
+    ]
+
+def _tuning(
+    loop: str,
+    structure: str,
+    process: InnerProcess | LateralProcess,
+    tuned: LoopTuning,
+    **extra: Any,  # noqa: ANN401 (the optional fields of Tuning)
+) -> Tuning:
+    return Tuning(
+        loop=loop,
+        structure=structure,
+        reference=tuned.reference,
+        process=process,
+        gains=tuned.gains,
+        rule=dict(tuned.rule),
+        margins=tuned.margins,
+        cost=Cost(tuned.ise, tuned.ise_increase_pct),
+        constraints=tuned.constraints,
+        **extra,
+    )
+
+def tune(
+    loop: str,
+    process: InnerProcess | LateralProcess,
+    *,
+    inner: InnerProcess | None = None,
+    structure: str | None = None,
+    gm: float | None = None,
+    pm: float | None = None,
+    tradeoff: Sequence[float] | None = None,
+) -> Tuning:
+    """Optimal (ISE) gains of ``loop`` with their margins.
+
+    Inner loops get an ISE-optimal PD for a step, its phase margin in [20, 90] deg;
+    ``x``/``y`` a ``pd-pd`` (step, the default) or ``pd-pid`` (ramp) cascade on the
+    ``inner`` process. ``gm``/``pm`` are a minimum gain margin / phase margin (deg) of
+    the tuned loop (the outer loop of a cascade); their ISE cost is in ``cost``.
+    ``tradeoff`` lists minimum gain margins for the performance-robustness curve
+    (seed Fig. PerfGM), at most :data:`MAX_TRADEOFF_LEVELS`.
+
+    >>> import dnnmrft_cli as d
+    >>> t = d.tune("roll", d.InnerProcess(K=68, T_prop=0.064, T1=0.2494, tau=0.0009))
+    >>> round(t.margins.phase_margin_deg, 1), t.structure
+    (20.0, 'pd')
+    """
+    name = canonical_loop(loop)
+    notes = _domain_notes(name, process)
+    levels = _levels(tradeoff)
+    inner_name = inner_loop_of(name)
+    if inner_name is not None:
+        if not isinstance(process, LateralProcess) or not isinstance(inner, InnerProcess):
+            msg = (
+                f"the {name} loop needs a lateral process (K, T2, tau) and the inner "
+                f"{inner_name} process (K, T_prop, T1, tau)"
+            )
+            raise SpecError(msg)
+        notes += _domain_notes(inner_name, inner)
+        chosen = "pd-pd" if structure is None else structure
+        if chosen not in _STRUCTURES_LATERAL:
+            msg = f"the structure of a lateral loop must be pd-pd or pd-pid, not '{chosen}'"
+            raise SpecError(msg)
+        constraints = _constraints(gm, pm, notes, lateral=True)
+        cascade_structure: CascadeStructure = "pd-pd" if chosen == "pd-pd" else "pd-pid"
+        result = tune_cascade(inner, process, cascade_structure, constraints)
+        curve = None
+        if levels:
+            cascade = LateralCascade(inner, result.inner.gains, process)
+            curve = robustness_curve(
+                cascade, result.outer.structure, result.outer.reference, levels, constraints
+            )
+        inner_tuning = _tuning(inner_name, "pd", inner, result.inner)
+        warnings = _box_warnings(inner_name, result.inner) + _box_warnings(name, result.outer)
+        return _tuning(
+            name, chosen, process, result.outer, inner=inner_tuning, tradeoff=curve,
+            notes=tuple(notes), warnings=tuple(warnings),
+        )  # fmt: skip
+    if inner is not None:
+        msg = f"an inner process applies to the lateral loops x and y, not to {name}"
+        raise SpecError(msg)
+    if not isinstance(process, InnerProcess):
+        msg = f"the {name} loop needs an inner process (K, T_prop, T1, tau)"
+        raise SpecError(msg)
+    if structure is not None and structure != "pd":
+        msg = f"the structure of the {name} loop must be pd, not '{structure}'"
+        raise SpecError(msg)
+    constraints = _constraints(gm, pm, notes, lateral=False)
+    tuned = tune_inner(process, constraints)
+    curve = None
+    if levels:
+        curve = robustness_curve(process, "pd", "step", levels, constraints or INNER_CONSTRAINTS)
+    return _tuning(
+        name, "pd", process, tuned, tradeoff=curve, notes=tuple(notes),
+        warnings=tuple(_box_warnings(name, tuned)),
+    )  # fmt: skip
 
 def tune_named_loop(
     loop: str,
@@ -71,117 +299,102 @@ def tune_named_loop(
     inner: InnerProcess | None = None,
     structure: str | None = None,
     constraints: Constraints | None = None,
-    tradeoff: list[float] | None = None,
 ) -> dict[str, Any]:
-    """Tune ``loop`` and return its ``dnnmrft.tuning/1`` object.
+    """:func:`tune` as a ``dnnmrft.tuning/1`` dict, with explicit outer ``constraints``.
 
-    Inner loops get an ISE-optimal PD for a step; lateral loops a ``pd-pd`` (step) or
-    ``pd-pid`` (ramp) cascade on ``inner``, with ``constraints`` on the outer loop.
-    With ``tradeoff`` (minimum gain margins), the object also holds the
-    performance-robustness curve of the tuned loop (seed Fig. PerfGM) under ``tradeoff``.
+    For callers that hold a :class:`Constraints` (the simulator's support loops).
     """
-    if loop in LATERAL_LOOPS:
-        if not isinstance(process, LateralProcess) or inner is None:
-            msg = f"the {loop} loop needs a lateral process (K, T2, tau) and its inner process"
-            raise SpecError(msg)
-        chosen = structure or "pd-pd"
-        if chosen not in ("pd-pd", "pd-pid"):
-            msg = f"structure of a lateral loop must be pd-pd or pd-pid, not '{chosen}'"
-            raise SpecError(msg)
-        cascade_structure: CascadeStructure = "pd-pd" if chosen == "pd-pd" else "pd-pid"
-        result = tune_cascade(inner, process, cascade_structure, constraints)
-        out = _loop_object(loop, process, result.outer)
-        out["structure"] = chosen
-        out["inner"] = _loop_object(LATERAL_LOOPS[loop], inner, result.inner)
-        if tradeoff:
-            cascade = LateralCascade(inner, result.inner.gains, process)
-            curve = robustness_curve(
-                cascade, result.outer.structure, result.outer.reference, tradeoff, constraints
-            )
-            out["tradeoff"] = curve.to_dict()
-        return {"schema": TUNING_SCHEMA, **out}
+    name = canonical_loop(loop)
+    inner_name = inner_loop_of(name)
+    if constraints is None or inner_name is not None:
+        gm = None if constraints is None else constraints.min_gain_margin
+        pm = None if constraints is None else constraints.min_phase_margin_deg
+        return tune(name, process, inner=inner, structure=structure, gm=gm, pm=pm).to_dict()
     if not isinstance(process, InnerProcess):
-        msg = f"the {loop} loop needs an inner process (K, T_prop, T1, tau)"
-        raise SpecError(msg)
-    if structure not in (None, "pd"):
-        msg = f"structure of the {loop} loop must be pd, not '{structure}'"
+        msg = f"the {name} loop needs an inner process (K, T_prop, T1, tau)"
         raise SpecError(msg)
     tuned = tune_inner(process, constraints)
-    out = _loop_object(loop, process, tuned)
-    if tradeoff:
-        curve = robustness_curve(process, "pd", "step", tradeoff, constraints or INNER_CONSTRAINTS)
-        out["tradeoff"] = curve.to_dict()
-    return {"schema": TUNING_SCHEMA, **out}
+    return _tuning(name, "pd", process, tuned).to_dict()
 
+def _describe(m: StabilityMargins) -> str:
+    return f"gain margin {m.gain_margin:.3g}, phase margin {m.phase_margin_deg:.3g} deg"
 
-@dataclass(frozen=True)
-class MarginCheck:
-    """Margins of existing gains and the warnings they deserve."""
+def _flag(loop: str, m: StabilityMargins, gm_limit: float, pm_limit: float) -> list[str]:
+    if not m.stable:
+        return [f"{loop} loop is UNSTABLE ({_describe(m)})"]
+    if m.gain_margin < gm_limit or m.phase_margin_deg < pm_limit:
+        return [
+            (
+                f"{loop} loop is near instability ({_describe(m)}; "
+                f"warning below {gm_limit:g} / {pm_limit:g} deg)"
+            )
+        ]
+    if not math.isfinite(m.gain_margin) and not math.isfinite(m.phase_margin_deg):
+        return [f"{loop} loop has no gain or phase crossover"]
+    return []
 
-    result: dict[str, Any]
-    warnings: list[str]
-    stable: bool
-
-
-def _describe(margins: StabilityMargins) -> str:
-    return f"gain margin {margins.gain_margin:.3g}, phase margin {margins.phase_margin_deg:.3g} deg"
-
-
-def check_margins(
+def margins(
     loop: str,
     process: InnerProcess | LateralProcess,
     gains: PidGains,
+    *,
     inner: InnerProcess | None = None,
     inner_gains: PidGains | None = None,
-    warn_gain_margin: float = 1.2,
-    warn_phase_margin_deg: float = 6.0,
-) -> MarginCheck:
+    warn_gm: float = 1.2,
+    warn_pm: float = 6.0,
+) -> Margins:
     """Predict the margins of ``gains`` (and ``inner_gains``) on possibly new dynamics.
 
     The seed's Flight 2 analysis: Gains Set I on the payload dynamics gave GM 1.12 and
-    PM 3.45 deg, and the vehicle crashed. A loop whose gain margin is below
-    ``warn_gain_margin`` or phase margin below ``warn_phase_margin_deg`` is flagged as
-    near instability.
+    PM 3.45 deg, and the vehicle crashed. A loop whose gain margin is below ``warn_gm``
+    or phase margin below ``warn_pm`` (deg) is flagged as near instability.
     """
+    if not (math.isfinite(warn_gm) and warn_gm >= 1):
+        msg = f"the warning gain margin must be a number >= 1, got {warn_gm:g}"
+        raise SpecError(msg)
+    if not (math.isfinite(warn_pm) and 0 <= warn_pm < 90):
+        msg = f"the warning phase margin must be between 0 and 90 deg, got {warn_pm:g}"
+        raise SpecError(msg)
+    name = canonical_loop(loop)
+    for given, what in ((gains, name), (inner_gains, "inner")):
+        if given is not None and given.kp == given.ki == given.kd == 0.0:
+            msg = f"the {what} gains are all zero: there is no feedback to assess"
+            raise SpecError(msg)
+    notes = _domain_notes(name, process)
     warnings: list[str] = []
-    result: dict[str, Any] = {"schema": MARGINS_SCHEMA, "loop": loop}
+    inner_name = inner_loop_of(name)
+    inner_result = None
     stable = True
-    if loop in LATERAL_LOOPS:
-        if not isinstance(process, LateralProcess) or inner is None or inner_gains is None:
-            msg = f"the {loop} loop needs --process (K, T2, tau), --inner and --inner-gains"
+    if inner_name is not None:
+        if not isinstance(process, LateralProcess) or not isinstance(inner, InnerProcess):
+            msg = (
+                f"the {name} loop needs a lateral process (K, T2, tau) and the inner "
+                f"{inner_name} process (K, T_prop, T1, tau)"
+            )
             raise SpecError(msg)
+        if inner_gains is None:
+            msg = f"the {name} loop needs the gains of its inner {inner_name} loop"
+            raise SpecError(msg)
+        notes += _domain_notes(inner_name, inner)
         inner_margins = stability_margins(GriddedLoop(inner), inner_gains)
-        inner_name = LATERAL_LOOPS[loop]
-        result["inner"] = {
-            "loop": inner_name,
-            "process": inner.to_dict(),
-            "gains": inner_gains.to_dict(),
-            "margins": inner_margins.to_dict(),
-        }
+        inner_result = LoopMargins(inner_name, inner, inner_gains, inner_margins)
         stable = inner_margins.stable
-        _flag(warnings, inner_name, inner_margins, warn_gain_margin, warn_phase_margin_deg)
-        margins = stability_margins(GriddedLoop(LateralCascade(inner, inner_gains, process)), gains)
-    else:
-        if not isinstance(process, InnerProcess):
-            msg = f"the {loop} loop needs an inner process (K, T_prop, T1, tau)"
-            raise SpecError(msg)
-        margins = stability_margins(GriddedLoop(process), gains)
-    stable = stable and margins.stable
-    _flag(warnings, loop, margins, warn_gain_margin, warn_phase_margin_deg)
-    result.update(process=process.to_dict(), gains=gains.to_dict(), margins=margins.to_dict())
-    result["warnings"] = warnings
-    return MarginCheck(result, warnings, stable)
-
-
-def _flag(
-    warnings: list[str], loop: str, margins: StabilityMargins, gm_limit: float, pm_limit: float
-) -> None:
-    if not margins.stable:
-        warnings.append(f"{loop} loop is UNSTABLE ({_describe(margins)})")
-    elif margins.gain_margin < gm_limit or margins.phase_margin_deg < pm_limit:
-        warnings.append(
-            f"{loop} loop is near instability ({_describe(margins)}; "
-            f"warning below {gm_limit:g} / {pm_limit:g} deg)"
+        warnings += _flag(inner_name, inner_margins, warn_gm, warn_pm)
+        loop_margins = stability_margins(
+            GriddedLoop(LateralCascade(inner, inner_gains, process)), gains
         )
-    elif not math.isfinite(margins.gain_margin) and not math.isfinite(margins.phase_margin_deg):
-        warnings.append(f"{loop} loop has no gain or phase crossover")
+    else:
+        if inner is not None or inner_gains is not None:
+            msg = f"an inner process and inner gains apply to x and y, not to {name}"
+            raise SpecError(msg)
+        if not isinstance(process, InnerProcess):
+            msg = f"the {name} loop needs an inner process (K, T_prop, T1, tau)"
+            raise SpecError(msg)
+        loop_margins = stability_margins(GriddedLoop(process), gains)
+    stable = stable and loop_margins.stable
+    warnings += _flag(name, loop_margins, warn_gm, warn_pm)
+    return Margins(
+        loop=name, process=process, gains=gains, margins=loop_margins, stable=stable,
+        inner=inner_result, warnings=tuple(warnings), notes=tuple(notes),
+    )  # fmt: skip
+

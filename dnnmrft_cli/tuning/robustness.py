@@ -6,12 +6,13 @@ and its ISE increase over the unconstrained optimum. The report draws it later.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.plant.frequency import FrequencyResponse
+from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure, tune_loop
 
@@ -19,7 +20,7 @@ __all__ = ["RobustnessCurve", "robustness_curve"]
 
 
 @dataclass(frozen=True)
-class RobustnessCurve:
+class RobustnessCurve(Result):
     """``ise_increase_pct[i]`` is the cost of requiring ``gain_margin >= min_gain_margin[i]``.
 
     ``gain_margin`` and ``phase_margin_deg`` are the margins actually reached.
@@ -30,17 +31,8 @@ class RobustnessCurve:
     gain_margin: NDArray[np.float64]
     phase_margin_deg: NDArray[np.float64]
     ise_increase_pct: NDArray[np.float64]
-    unconstrained: LoopTuning
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready."""
-        return {
-            "min_gain_margin": self.min_gain_margin.tolist(),
-            "gain_margin": self.gain_margin.tolist(),
-            "phase_margin_deg": self.phase_margin_deg.tolist(),
-            "ise_increase_pct": self.ise_increase_pct.tolist(),
-            "unconstrained_gain_margin": self.unconstrained.margins.gain_margin,
-        }
+    unconstrained_gain_margin: float
+    unconstrained: LoopTuning = field(metadata={"json": False})
 
 
 def robustness_curve(
@@ -72,5 +64,6 @@ def robustness_curve(
         gain_margin=np.array([r.margins.gain_margin for r in results]),
         phase_margin_deg=np.array([r.margins.phase_margin_deg for r in results]),
         ise_increase_pct=np.array([100.0 * (r.ise / best - 1.0) for r in results]),
+        unconstrained_gain_margin=unconstrained.margins.gain_margin,
         unconstrained=unconstrained,
     )

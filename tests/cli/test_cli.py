@@ -25,6 +25,15 @@ def run(*args, cwd=None, env=None):
     )
 
 
+def run_here(capsys, *args):
+    """The command line in this process (fast): exit code and stderr."""
+    from dnnmrft_cli.cli.app import main
+
+    capsys.readouterr()
+    code = main(list(args))
+    return code, capsys.readouterr().err
+
+
 def test_help_is_fast_and_imports_nothing_heavy():
     code = (
         "import sys, time; t = time.perf_counter(); import dnnmrft_cli.cli.app as a; "
@@ -147,47 +156,168 @@ def test_margins_flight_two(tmp_path):
     assert "near instability" in result.stderr
 
 
+BIG = ",".join(["1.5"] * 21)
+
+
 @pytest.mark.parametrize(
-    "args",
+    ("args", "code", "message"),
     [
-        ["tune", "--loop", "roll", "--process", "K=68,T_prop=0.064"],
-        ["tune", "--loop", "roll", "--process", "K=68,T_prop=-0.064,T1=0.25,tau=0.001"],
-        ["tune", "--loop", "roll", "--process", "K=68;T_prop=0.064"],
-        ["tune", "--loop", "wobble", "--process", QDRONE_ROLL],
-        ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--gm", "0.8"],
-        ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--pm", "120"],
-        ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--pm", "88", "--gm", "19"],
-        ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--structure", "pd-pid"],
-        ["tune", "--loop", "y", "--process", QDRONE_Y],
-        ["tune", "--loop", "roll", "--inner", QDRONE_ROLL, "--process", QDRONE_ROLL],
-        ["tune", "--loop", "roll"],
-        ["tune", "--process", QDRONE_ROLL],
-        ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--gm", "abc"],
-        ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", "0.5"],
-        ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=-1,kd=0.01"],
-        ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=1", "--warn-gm", "nan"],
-        ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=1", "--warn-pm", "-5"],
-        ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=30,kd=0.1"],
-        ["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kd=0.1"],
-        [
-            "margins",
-            "--loop",
-            "y",
-            "--process",
-            QDRONE_Y,
-            "--inner",
-            QDRONE_ROLL,
-            "--gains",
-            "kp=1",
-        ],
+        (["tune", "--loop", "roll", "--process", "K=68,T_prop=0.064"], 2, "--process: missing parameter(s) T1, tau"),
+        (["tune", "--loop", "roll", "--process", "K=68,T_prop=-0.064,T1=0.25,tau=0.001"], 2, "time constant T_prop must lie in [0.0001, 100] s, got -0.064"),
+        (["tune", "--loop", "roll", "--process", "K=68;T_prop=0.064"], 2, "value of 'K' is not a number"),
+        (["tune", "--loop", "wobble", "--process", QDRONE_ROLL], 2, "unknown loop 'wobble'; expected one of roll, pitch, yaw, altitude (z"),
+        (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--gm", "0.8"], 2, "minimum gain margin must be greater than 1"),
+        (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--pm", "120"], 2, "minimum phase margin must be between 0 and 90 deg, got 120"),
+        (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--pm", "88", "--gm", "19"], 2, "no PD meets a gain margin of 19"),
+        (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--structure", "pd-pid"], 2, "structure of the roll loop must be pd, not 'pd-pid'"),
+        (["tune", "--loop", "y", "--inner", QDRONE_ROLL, "--process", QDRONE_Y, "--structure", ""], 2, "structure of a lateral loop must be pd-pd or pd-pid, not ''"),
+        (["tune", "--loop", "y", "--process", QDRONE_Y], 4, "no identification of the roll loop in"),
+        (["tune", "--loop", "roll", "--inner", QDRONE_ROLL, "--process", QDRONE_ROLL], 2, "--inner applies to the lateral loops x and y, not to roll"),
+        (["tune", "--loop", "roll"], 4, "(pass the roll process with --process)"),
+        (["tune", "--process", QDRONE_ROLL], 2, "Missing option '--loop'"),
+        (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--gm", "abc"], 2, "Invalid value for '--gm'"),
+        (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", "0.5"], 2, "trade-off gain margins must lie between 1 and 20, got 0.5"),
+        (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", BIG], 2, "takes 1 to 20 minimum gain margins, got 21"),
+        (["tune", "--loop", "roll", "--process", "K=68,T_prop=1e308,T1=0.2494,tau=0.0009"], 2, "T_prop must lie in [0.0001, 100] s, got 1e+308"),
+        (["tune", "--loop", "roll", "--process", "K=68,T_prop=0.064,T1=5e-324,tau=0.0009"], 2, "T1 must lie in [0.0001, 100] s"),
+        (["tune", "--loop", "roll", "--process", "K=68,T_prop=0.064,T1=0.2494,tau=1e30"], 2, "time delay tau must lie in [0, 1] s, got 1e+30"),
+        (["tune", "--loop", "y", "--inner", "K=68,T_prop=1e-308,T1=0.2494,tau=0.0009", "--process", QDRONE_Y], 2, "T_prop must lie in"),
+        (["tune", "--loop", "y", "--inner", QDRONE_ROLL, "--process", "K=5e-324,T2=0.88,tau=0.05"], 2, "gain K must lie in [1e-06, 1e+06], got 4.94066e-324"),
+        (["margins", "--loop", "roll", "--process", "K=68,T_prop=0.064,T1=1e308,tau=0.0009", "--gains", "kp=1"], 2, "T1 must lie in"),
+        (["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=-1,kd=0.01"], 2, "gains must be >= 0"),
+        (["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=1", "--warn-gm", "nan"], 2, "warning gain margin must be a number >= 1, got nan"),
+        (["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=1", "--warn-pm", "-5"], 2, "warning phase margin must be between 0 and 90 deg, got -5"),
+        (["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=30,kd=0.1"], 2, "the closed loop is unstable with these gains"),
+        (["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kd=0.1"], 2, "--gains: kp is required"),
+        (["margins", "--loop", "y", "--process", QDRONE_Y, "--inner", QDRONE_ROLL, "--gains", "kp=1"], 2, "the y loop needs --inner-gains"),
+        (["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "missing.json"], 2, "gains file missing.json does not exist"),
     ],
 )
-def test_bad_input_is_one_line_and_exit_2(args, tmp_path):
-    result = run(*args, "--workspace", str(tmp_path / "empty"))
-    assert result.returncode == 2, result.stdout
-    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1, result.stderr
-    assert "Traceback" not in result.stderr
+def test_bad_input_is_one_line_with_its_exit_code(args, code, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    got, err = run_here(capsys, *args, "--workspace", str(tmp_path / "empty"))
+    assert got == code, err
+    errors = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1, err
+    assert message in errors[0]
+    assert "Traceback" not in err
+
+
+def test_help_lists_the_exit_codes_and_h_is_help():
+    result = run("-h")
+    assert result.returncode == 0
+    text = " ".join(result.stdout.split())
+    assert "Exit codes: 0 success" in text
+    assert "130 interrupted" in text
+    assert run("tune", "-h").stdout == run("tune", "--help").stdout
+
+
+def test_internal_error_keeps_the_traceback_and_asks_for_a_report(monkeypatch, capsys):
+    from dnnmrft_cli.cli import app as app_module
+
+    def broken(*_args, **_kwargs):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(app_module, "app", broken)
+    assert app_module.main(["tune"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err
+    assert "ZeroDivisionError: boom" in err
+    assert "this is a bug in dnnmrft" in err
+
+
+def test_ctrl_c_says_interrupted_and_exits_130(monkeypatch, capsys):
+    from dnnmrft_cli.cli import app as app_module
+
+    def interrupted(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(app_module, "app", interrupted)
+    assert app_module.main(["tune"]) == 130
+    assert capsys.readouterr().err.strip() == "interrupted"
+
+
+def test_margins_reads_gains_from_a_tuning_file(tmp_path):
+    """A lateral tuning file gives both the outer and the inner gains."""
+    run("tune", "--loop", "y", "--inner", QDRONE_ROLL, "--process", QDRONE_Y,
+        "--workspace", str(tmp_path))  # fmt: skip
+    saved = tmp_path / "tuning" / "y.json"
+    tuned = json.loads(saved.read_text())
+    from_file = run("margins", "--loop", "y", "--inner", QDRONE_ROLL, "--process", QDRONE_Y,
+                    "--gains", str(saved), "--json")  # fmt: skip
+    assert from_file.returncode == 0, from_file.stderr
+    g, gi = tuned["gains"], tuned["inner"]["gains"]
+    from_text = run("margins", "--loop", "y", "--inner", QDRONE_ROLL, "--process", QDRONE_Y,
+                    "--gains", f"kp={g['kp']!r},ki={g['ki']!r},kd={g['kd']!r}",
+                    "--inner-gains", f"kp={gi['kp']!r},kd={gi['kd']!r}", "--json")  # fmt: skip
+    assert json.loads(from_file.stdout) == json.loads(from_text.stdout)
+    # The margins of a file's own gains on its own process are the tuned margins.
+    assert json.loads(from_file.stdout)["margins"]["phase_margin_deg"] == pytest.approx(
+        tuned["margins"]["phase_margin_deg"], abs=0.05
+    )
+    # The inner gains alone, from the same file, for the roll loop.
+    inner = run("margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", str(saved))
+    assert inner.returncode == 0, inner.stderr
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": NaN}}', "gain kp must lie in"),
+        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": -2}}', "gain kp must lie in"),
+        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": 1e999}}', "gain kp must lie in"),
+        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": true}}', "gain kp is not a number"),
+        ('{"schema": "dnnmrft.tuning/1", "loop": "y", "gains": {"kp": 1}}', "holds no gains of the roll loop"),
+        ('{"schema": "other"}', "is not a tuning result"),
+        ("[" * 100000 + "]" * 100000, "nested too deeply"),
+        (b"\xff\xfe{}", "not UTF-8 text"),
+    ],
+)
+def test_bad_gains_files(tmp_path, content, message, capsys):
+    path = tmp_path / "g.json"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content)
+    code, err = run_here(capsys, "margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", str(path))
+    assert code == 2, err
+    assert err.count("error:") == 1
+    assert message in err
+    assert "Traceback" not in err
+
+
+def test_workspace_file_that_is_a_folder_or_nested_too_deeply(tmp_path):
+    (tmp_path / "identification" / "roll.json").mkdir(parents=True)
+    result = run("tune", "--loop", "roll", "--workspace", str(tmp_path))
+    assert result.returncode == 2
+    assert "identification file" in result.stderr
+    assert "is not a regular file" in result.stderr
+    (tmp_path / "identification" / "roll.json").rmdir()
+    (tmp_path / "identification" / "roll.json").write_text("[" * 100000)
+    result = run("tune", "--loop", "roll", "--workspace", str(tmp_path))
+    assert result.returncode == 2
+    assert "nested too deeply" in result.stderr or "not valid JSON" in result.stderr
+    # A tuning target that is a folder: refused with the file named, nothing lost.
+    (tmp_path / "tuning" / "roll.json").mkdir(parents=True)
+    result = run("tune", "--loop", "roll", "--process", QDRONE_ROLL, "--workspace", str(tmp_path))
+    assert result.returncode == 2
+    assert result.stderr.count("error:") == 1
+    assert "roll.json" in result.stderr
+    assert (tmp_path / "tuning" / "roll.json").is_dir()
+
+
+def test_read_only_workspace_is_reported_before_tuning(tmp_path):
+    ws = tmp_path / "ws"
+    ws.mkdir()
+    ws.chmod(0o500)
+    try:
+        if os.access(ws, os.W_OK):
+            pytest.skip("running as a user who can write anywhere (root)")
+        result = run("tune", "--loop", "roll", "--process", QDRONE_ROLL, "--workspace", str(ws))
+        assert result.returncode == 2
+        assert "is not writable" in result.stderr
+    finally:
+        ws.chmod(0o700)
 
 
 def test_non_finite_results_are_null_in_json_and_saved(tmp_path):
@@ -204,7 +334,7 @@ def test_non_finite_results_are_null_in_json_and_saved(tmp_path):
 
 
 def test_numpy_warnings_do_not_reach_the_user():
-    result = run("margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=0,kd=0")
+    result = run("margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=1e-300,kd=0")
     assert "Warning" not in result.stderr
     assert result.stderr.count("error:") <= 1
 
@@ -214,8 +344,8 @@ def test_failed_write_keeps_the_previous_result(tmp_path):
 
     target = tmp_path / "tuning" / "roll.json"
     write_json_atomic(target, {"a": 1})
-    with pytest.raises(ValueError):
-        write_json_atomic(target, {"a": float("nan")})
+    with pytest.raises(TypeError):
+        write_json_atomic(target, {"a": object()})
     assert json.loads(target.read_text()) == {"a": 1}
     assert [p.name for p in target.parent.iterdir()] == ["roll.json"]
 

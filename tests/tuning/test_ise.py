@@ -3,6 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dnnmrft_cli.errors import PhysicalRangeError
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import LateralProcess
@@ -69,8 +70,13 @@ def test_unstable_and_divergent_loops_cost_infinity(qdrone_roll, qdrone_y):
     cascade = LateralCascade(qdrone_roll, INNER_PD, qdrone_y)
     # A PD has a steady-state error to a ramp: the integral diverges.
     assert _ise(cascade, OUTER_PD, "ramp") == np.inf
-    # Negative gain on an integrating process is unstable.
-    assert _ise(qdrone_roll, PidGains(-1.0, 0.0, 0.1)) == np.inf
+    # Negative gain on an integrating process is unstable (the search's arrays may hold
+    # one; a PidGains refuses it).
+    loop = GriddedLoop(qdrone_roll)
+    ise = integral_square_error(loop, np.array([-1.0]), np.array([0.0]), np.array([0.1]), "step")
+    assert float(ise[0]) == np.inf
+    with pytest.raises(PhysicalRangeError, match="gain kp must lie in"):
+        PidGains(-1.0, 0.0, 0.1)
 
 
 def test_nyquist_stability_agrees_with_discrete_eigenvalues(qdrone_roll):

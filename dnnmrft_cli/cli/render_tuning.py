@@ -1,0 +1,100 @@
+"""Tables of ``tune`` and ``margins`` results (the objects of ``tuning.results``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.tuning.margins import StabilityMargins
+from dnnmrft_cli.tuning.results import LoopMargins, Margins, Tuning
+
+__all__ = ["number", "print_margins", "print_tuning", "process_text"]
+
+_UNITS = {"K": "", "T_prop": " s", "T1": " s", "T2": " s", "tau": " s"}
+_GAIN_UNITS = {"kp": "[u/y]", "ki": "[u/(y s)]", "kd": "[u s/y]"}
+_MARGIN_ROWS = (
+    ("stable", "stable", ""),
+    ("gain margin", "gain_margin", "[-]"),
+    ("phase margin", "phase_margin_deg", "[deg]"),
+    ("gain crossover", "gain_crossover_rad_s", "[rad/s]"),
+    ("phase crossover", "phase_crossover_rad_s", "[rad/s]"),
+    ("delay margin", "delay_margin_s", "[s]"),
+)
+
+
+def number(value: object, digits: int = 4) -> str:
+    """A number for a table: ``-`` for none or non-finite, ``yes``/``NO`` for booleans."""
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "NO"
+    if isinstance(value, int | float):
+        text = f"{value:.{digits}g}"
+        return "-" if text in ("nan", "inf", "-inf") else text
+    return str(value)
+
+
+def process_text(process: InnerProcess | LateralProcess) -> str:
+    """``K=68, T_prop=0.064 s, ...``."""
+    values = process.to_dict()
+    parts = [f"{k}={number(v)}{_UNITS.get(k, '')}" for k, v in values.items() if k != "kind"]
+    return ", ".join(parts)
+
+
+def _margin_rows(table: Table, margins: list[StabilityMargins]) -> None:
+    for label, attr, unit in _MARGIN_ROWS:
+        table.add_row(f"{label} {unit}".strip(), *(number(getattr(m, attr)) for m in margins))
+
+
+def print_tuning(result: Tuning, saved: Path | None) -> None:
+    """A table of one tuning result (inner and outer loop side by side for a cascade)."""
+    console = Console()
+    columns = result.loops
+    table = Table(title=f"dnnmrft tune: {result.loop} ({result.structure})")
+    table.add_column("")
+    for c in columns:
+        table.add_column(f"{c.loop} ({c.structure})", justify="right")
+    table.add_row("process", *(process_text(c.process) for c in columns))
+    for gain, unit in _GAIN_UNITS.items():
+        table.add_row(f"{gain} {unit}", *(number(getattr(c.gains, gain), 6) for c in columns))
+    _margin_rows(table, [c.margins for c in columns])
+    table.add_row("reference", *(f"unit {c.reference}" for c in columns))
+    table.add_row("ISE [y^2 s]", *(number(c.cost.ise) for c in columns))
+    table.add_row("ISE increase [%]", *(number(c.cost.ise_increase_pct, 3) for c in columns))
+    console.print(table)
+    curve = result.tradeoff
+    if curve is not None:
+        trade = Table(title="performance-robustness trade-off (tuned loop)")
+        for label in ("min gain margin [-]", "gain margin [-]", "phase margin [deg]"):
+            trade.add_column(label, justify="right")
+        trade.add_column("ISE increase [%]", justify="right")
+        for row in zip(
+            curve.min_gain_margin,
+            curve.gain_margin,
+            curve.phase_margin_deg,
+            curve.ise_increase_pct,
+            strict=True,
+        ):
+            trade.add_row(*(number(float(v)) for v in row))
+        console.print(trade)
+    console.print("gains: u = kp e + ki integral(e) - kd dy/dt, in the log's units")
+    if saved is not None:
+        console.print(f"saved: {saved}")
+
+
+def print_margins(result: Margins) -> None:
+    """A table of predicted margins."""
+    console = Console()
+    columns: tuple[LoopMargins | Margins, ...] = result.loops
+    table = Table(title=f"dnnmrft margins: {result.loop}")
+    table.add_column("")
+    for c in columns:
+        table.add_column(c.loop, justify="right")
+    table.add_row("process", *(process_text(c.process) for c in columns))
+    for gain, unit in _GAIN_UNITS.items():
+        table.add_row(f"{gain} {unit}", *(number(getattr(c.gains, gain), 6) for c in columns))
+    _margin_rows(table, [c.margins for c in columns])
+    console.print(table)

@@ -1,0 +1,142 @@
+"""Bodies of ``dnnmrft tune`` and ``dnnmrft margins``: resolve inputs, call, render, save."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import TypeVar
+
+from dnnmrft_cli.cli.render_tuning import print_margins, print_tuning
+from dnnmrft_cli.errors import MissingResultError, SpecError, UnstableLoopError
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.serialise import to_json
+from dnnmrft_cli.tuning.gains_file import gains_in, read_tuning_file
+from dnnmrft_cli.tuning.results import canonical_loop, inner_loop_of, margins, tune
+from dnnmrft_cli.workspace import Workspace
+
+__all__ = ["run_margins", "run_tune"]
+
+P = TypeVar("P", InnerProcess, LateralProcess)
+
+
+def _say(kind: str, lines: tuple[str, ...]) -> None:
+    for line in lines:
+        print(f"{kind}: {line}", file=sys.stderr)
+
+
+def _process(kind: type[P], spec: str | None, loop: str, workspace: Workspace, option: str) -> P:
+    """The process of ``loop`` from its ``option`` text, else from the workspace."""
+    if spec is not None:
+        return kind.from_spec(spec, option)
+    try:
+        data = workspace.read_identification(loop)
+    except MissingResultError as err:
+        msg = f"{err} (pass the {loop} process with {option})"
+        raise MissingResultError(msg) from err
+    return kind.from_dict(data["process"])
+
+
+def _processes(
+    loop: str, process: str | None, inner: str | None, workspace: Workspace
+) -> tuple[InnerProcess | LateralProcess, InnerProcess | None]:
+    if inner_loop_of(loop) is None:
+        if inner is not None:
+            msg = f"--inner applies to the lateral loops x and y, not to {loop}"
+            raise SpecError(msg)
+        return _process(InnerProcess, process, loop, workspace, "--process"), None
+    inner_name = inner_loop_of(loop) or ""
+    outer = _process(LateralProcess, process, loop, workspace, "--process")
+    return outer, _process(InnerProcess, inner, inner_name, workspace, "--inner")
+
+
+def _levels(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        return [float(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        msg = f"--tradeoff takes gain margins separated by commas, e.g. '1.2,1.5,2', not '{text}'"
+        raise SpecError(msg) from None
+
+
+def run_tune(
+    loop: str,
+    process: str | None,
+    inner: str | None,
+    structure: str | None,
+    gm: float | None,
+    pm: float | None,
+    tradeoff: str | None,
+    workspace_option: str | None,
+    as_json: bool,
+    save: bool,
+) -> None:
+    """``dnnmrft tune``."""
+    name = canonical_loop(loop)
+    workspace = Workspace.resolve(workspace_option)
+    if save:
+        workspace.check_writable()
+    plant, inner_plant = _processes(name, process, inner, workspace)
+    result = tune(
+        name, plant, inner=inner_plant, structure=structure, gm=gm, pm=pm,
+        tradeoff=_levels(tradeoff),
+    )  # fmt: skip
+    _say("note", result.notes)
+    saved = workspace.write_tuning(name, result.to_dict()) if save else None
+    if as_json:
+        print(result.to_json())
+    else:
+        print_tuning(result, saved)
+    _say("warning", result.warnings)
+
+
+def _gains(spec: str, loop: str, option: str) -> PidGains:
+    """Gains from ``kp=..,kd=..`` text, or from a tuning file (``tune``'s JSON)."""
+    path = Path(spec)
+    if spec.lower().endswith(".json") or (path.exists() and "=" not in spec):
+        return gains_in(read_tuning_file(path), loop, f"gains file {path}")
+    return PidGains.from_spec(spec, option)
+
+
+def run_margins(
+    loop: str,
+    gains: str,
+    process: str | None,
+    inner: str | None,
+    inner_gains: str | None,
+    warn_gm: float,
+    warn_pm: float,
+    workspace_option: str | None,
+    as_json: bool,
+) -> None:
+    """``dnnmrft margins``."""
+    name = canonical_loop(loop)
+    workspace = Workspace.resolve(workspace_option)
+    inner_name = inner_loop_of(name)
+    if inner_name is None and inner_gains is not None:
+        msg = f"--inner-gains applies to the lateral loops x and y, not to {name}"
+        raise SpecError(msg)
+    outer_gains = _gains(gains, name, "--gains")
+    parsed_inner = None
+    if inner_name is not None:
+        if inner_gains is None:
+            if not gains.lower().endswith(".json"):
+                msg = f"the {name} loop needs --inner-gains (the inner PD's 'kp=..,kd=..')"
+                raise SpecError(msg)
+            inner_gains = gains  # a lateral tuning file holds its inner loop's gains too
+        parsed_inner = _gains(inner_gains, inner_name, "--inner-gains")
+    plant, inner_plant = _processes(name, process, inner, workspace)
+    result = margins(
+        name, plant, outer_gains, inner=inner_plant, inner_gains=parsed_inner,
+        warn_gm=warn_gm, warn_pm=warn_pm,
+    )  # fmt: skip
+    _say("note", result.notes)
+    if as_json:
+        print(to_json(result))
+    else:
+        print_margins(result)
+    _say("warning", result.warnings)
+    if not result.stable:
+        msg = "the closed loop is unstable with these gains on this process"
+        raise UnstableLoopError(msg)
