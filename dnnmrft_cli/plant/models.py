@@ -101,8 +101,7 @@ class _DelayedProcess(Result):
                     f"got {_worst(value, lo, hi)}"
                 )
                 raise PhysicalRangeError(msg)
-            if value.ndim == 1:
-                object.__setattr__(self, f.name, value)
+            object.__setattr__(self, f.name, value if value.ndim == 1 else float(value))
         sizes = {np.size(getattr(self, f.name)) for f in fields(self)} - {1}
         if len(sizes) > 1:
             msg = "batched parameters must all have the same length"

@@ -216,7 +216,8 @@ def test_internal_error_keeps_the_traceback_and_asks_for_a_report(monkeypatch, c
     from dnnmrft_cli.cli import app as app_module
 
     def broken(*_args, **_kwargs):
-        raise ZeroDivisionError("boom")
+        message = "boom"
+        raise ZeroDivisionError(message)
 
     monkeypatch.setattr(app_module, "app", broken)
     assert app_module.main(["tune"]) == 1
