@@ -50,13 +50,8 @@ from dnnmrft_cli.logs.write import (
 )
 from dnnmrft_cli.sim.flight import MrftInjection
 from dnnmrft_cli.sim.gains import flight_gains
-from dnnmrft_cli.sim.scenario import (
-    Scenario,
-    SimulationResult,
-    build_scenario,
-    mrft_parameters,
-    simulate,
-)
+from dnnmrft_cli.sim.scenario import Scenario, build_scenario, mrft_parameters
+from dnnmrft_cli.sim.simulate import SimulationResult, simulate
 from dnnmrft_cli.sim.trajectories import Hover
 from dnnmrft_cli.sim.vehicle import PRESETS
 

@@ -13,6 +13,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from dnnmrft_cli.errors import SpecError
+
 __all__ = ["Curve", "GeronoCurve", "PointCurve", "PolylineCurve", "plane_axes"]
 
 #: World axes (x = 0, y = 1, z = 2) spanned by each trajectory plane: (long axis, short axis).
@@ -27,10 +29,10 @@ def plane_axes(plane: str) -> tuple[int, int]:
     """
     try:
         return _PLANES[plane]
-    except KeyError:
+    except KeyError as err:
         known = ", ".join(_PLANES)
         msg = f"unknown plane {plane!r} (known: {known})"
-        raise ValueError(msg) from None
+        raise SpecError(msg) from err
 
 
 class Curve(Protocol):

@@ -25,7 +25,7 @@ from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.loops import LOOPS
 from dnnmrft_cli.mrft.law import MrftLaw, MrftParameters
 from dnnmrft_cli.plant.controller import PidGains
-from dnnmrft_cli.sim import kernel
+from dnnmrft_cli.sim import kernel, layout
 from dnnmrft_cli.sim.trajectories import Trajectory
 from dnnmrft_cli.sim.vehicle import GRAVITY, GRAVITY_ESTIMATE, Vehicle
 
@@ -38,6 +38,7 @@ __all__ = [
     "FlightGains",
     "MrftInjection",
     "Wind",
+    "flight_bytes",
     "fly",
     "wind_tables",
 ]
@@ -47,6 +48,10 @@ OVERRIDE_CODES = {loop.name: loop.override_code for loop in LOOPS}
 #: Loops whose controller the kernel steps at the inner-loop rate.
 STEPPED_AT_INNER_RATE = frozenset(loop.name for loop in LOOPS if loop.at_inner_rate)
 _T = TypeVar("_T")
+#: Flight time the kernel runs between checks for an interrupt [s].
+CHUNK_S = 0.5
+#: Interval of the gust table [s]: gust time constants are >= 0.5 s (L / V), far below 25 Hz.
+WIND_DT = 0.02
 
 
 @dataclass(frozen=True)
@@ -66,9 +71,11 @@ class FlightGains:
 
     def vector(self) -> NDArray[np.float64]:
         """The kernel's controller vector (without ``k_b``, ``a_g``)."""
-        out = np.zeros(kernel.NCTL)
-        for i, g in enumerate((self.x, self.y, self.altitude, self.roll, self.pitch, self.yaw)):
-            out[3 * i : 3 * i + 3] = (g.kp, g.ki, g.kd)
+        out = np.zeros(layout.NCTL)
+        slots = (layout.C_X, layout.C_Y, layout.C_Z, layout.C_ROLL, layout.C_PITCH, layout.C_YAW)
+        loops = (self.x, self.y, self.altitude, self.roll, self.pitch, self.yaw)
+        for slot, g in zip(slots, loops, strict=True):
+            out[slot + layout.KP], out[slot + layout.KI], out[slot + layout.KD] = g.kp, g.ki, g.kd
         return out
 
     def to_dict(self) -> dict[str, dict[str, float]]:
@@ -127,8 +134,8 @@ def wind_tables(
     a = np.exp(-dt * np.maximum(speed, 1.0) / length)
     ramp = np.array([w.ramp_s for w in winds], dtype=float) / dt
     seeds = rng.integers(1, 2**63 - 1, size=len(winds), dtype=np.int64).astype(np.uint64)
-    gauss = rng.standard_normal(kernel.GAUSS_TABLE_SIZE)
-    out: NDArray[np.float64] = kernel.gust_tables(mean, sigma, a, ramp, n, seeds, gauss)
+    table = rng.standard_normal(kernel.GAUSS_TABLE_SIZE)
+    out: NDArray[np.float64] = kernel.gust_tables(mean, sigma, a, ramp, n, seeds, table)
     return out
 
 
@@ -202,25 +209,25 @@ class Flight:
 
 
 def _param_vector(v: Vehicle) -> NDArray[np.float64]:
-    p = np.zeros(kernel.NPAR)
-    p[kernel.P_MASS] = v.mass_kg
-    p[kernel.P_MLAT] = v.lateral_mass_kg
-    p[kernel.P_JX : kernel.P_JZ + 1] = v.inertia_kg_m2
-    p[kernel.P_FMAX] = v.max_rotor_thrust_n
-    p[kernel.P_ARM_R] = v.arm_roll_m
-    p[kernel.P_ARM_P] = v.arm_pitch_m
-    p[kernel.P_CTAU] = v.yaw_coefficient_m
-    p[kernel.P_TPROP] = v.motor_time_constant_s
-    p[kernel.P_TAU_MOT] = v.motor_delay_s
-    p[kernel.P_DX : kernel.P_DZ + 1] = v.drag_n_s_m
-    p[kernel.P_LX : kernel.P_LZ + 1] = v.rotational_drag_n_m_s
-    p[kernel.P_TAU_ATT] = v.attitude_delay_s
-    p[kernel.P_TAU_POS] = v.position_delay_s
-    p[kernel.P_N_ATT] = v.attitude_noise_rad
-    p[kernel.P_N_RATE] = v.rate_noise_rad_s
-    p[kernel.P_N_POS] = v.position_noise_m
-    p[kernel.P_N_VEL] = v.velocity_noise_m_s
-    p[kernel.P_G] = GRAVITY
+    p = np.zeros(layout.NPAR)
+    p[layout.P_MASS] = v.mass_kg
+    p[layout.P_MLAT] = v.lateral_mass_kg
+    p[layout.P_JX : layout.P_JZ + 1] = v.inertia_kg_m2
+    p[layout.P_FMAX] = v.max_rotor_thrust_n
+    p[layout.P_ARM_R] = v.arm_roll_m
+    p[layout.P_ARM_P] = v.arm_pitch_m
+    p[layout.P_CTAU] = v.yaw_coefficient_m
+    p[layout.P_TPROP] = v.motor_time_constant_s
+    p[layout.P_TAU_MOT] = v.motor_delay_s
+    p[layout.P_DX : layout.P_DZ + 1] = v.drag_n_s_m
+    p[layout.P_LX : layout.P_LZ + 1] = v.rotational_drag_n_m_s
+    p[layout.P_TAU_ATT] = v.attitude_delay_s
+    p[layout.P_TAU_POS] = v.position_delay_s
+    p[layout.P_N_ATT] = v.attitude_noise_rad
+    p[layout.P_N_RATE] = v.rate_noise_rad_s
+    p[layout.P_N_POS] = v.position_noise_m
+    p[layout.P_N_VEL] = v.velocity_noise_m_s
+    p[layout.P_G] = GRAVITY
     return p
 
 
@@ -264,7 +271,7 @@ def _run_mrft(
         raise SpecError(msg)
     codes[:] = -code  # measure the loop's error, no override yet
     run(k_now, k_start)
-    command = {1: 15, 2: 16, 3: 17, 4: 14, 5: 18, 6: 19}[code]  # log columns
+    command = layout.COMMAND_COLUMN[code]
     written = -(-(k_start // inner_div) // log_every)  # log rows of the ticks before k_start
     window = max(1, round(0.5 / (dt * inner_div * log_every)))
     recent = log[:, max(written - window, 0) : written, command]
@@ -274,7 +281,7 @@ def _run_mrft(
     law = MrftLaw(test.params, len(codes), dt * step)
     codes[:] = code
     for k in range(k_start, k_stop, step):
-        values[:] = trim + law.step(store[:, kernel.S_ERR])
+        values[:] = trim + law.step(store[:, layout.S_ERR])
         run(k, k + step)
     codes[:] = 0
     values[:] = 0.0
@@ -299,7 +306,7 @@ def _drive(
         step = inner_div if mrft.loop in STEPPED_AT_INNER_RATE else steps_per_outer
         k_start = round(mrft.start_s / (dt * step)) * step
         run(0, k_start)
-        codes[:] = 10 + OVERRIDE_CODES[mrft.loop]
+        codes[:] = layout.OV_ADD + OVERRIDE_CODES[mrft.loop]
         amplitude = np.asarray(mrft.amplitude, dtype=float)
         omega = np.asarray(mrft.omega_rad_s, dtype=float)
         for k in range(k_start, k_end, step):
@@ -311,6 +318,38 @@ def _drive(
         for test in tests:
             k = _run_mrft(test, k, run, codes, values, store, log, dims=dims)
         run(k, k_end)
+
+
+def _rings(vehicles: Sequence[Vehicle], dt: float, inner_div: int, pos_div: int) -> tuple[int, int]:
+    """Lengths of the ring of past states (sensor delays) and of past rotor commands."""
+    delay = max(max(v.attitude_delay_s, v.position_delay_s) for v in vehicles)
+    motor = max(v.motor_delay_s for v in vehicles)
+    return math.ceil(delay / dt + pos_div) + 4, math.ceil(motor / (dt * inner_div)) + 4
+
+
+def flight_bytes(
+    vehicles: Sequence[Vehicle], duration_s: float, *, log_every: int = 1, windy: bool = True
+) -> int:
+    """The memory :func:`fly` allocates for ``vehicles`` over ``duration_s`` [bytes].
+
+    The log (every inner tick), the reference (every outer tick, and its samples), the
+    rings of past states and commands, and the gust table.
+    """
+    first = vehicles[0]
+    inner_div, outer_div, pos_div = first.divisions()
+    dt = 1.0 / first.physics_hz
+    nv = len(vehicles)
+    n_ticks = math.ceil(duration_s * first.inner_hz) + 1
+    n_outer = math.ceil(n_ticks / outer_div) + 1
+    hist_len, ring = _rings(vehicles, dt, inner_div, pos_div)
+    n_wind = math.ceil((duration_s + 1.0) / WIND_DT) + 2 if windy else 2
+    floats = (
+        nv * (-(-n_ticks // log_every)) * layout.NLOG
+        + n_outer * (layout.NREF + 4 * 10)  # the reference and the trajectory's samples
+        + nv * (hist_len * layout.NHIST + ring * 4)
+        + nv * n_wind * 3
+    )
+    return 8 * floats
 
 
 def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
@@ -336,6 +375,9 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     vehicles of a batch must share the rates of the first. ``divergence_m``: a position
     error beyond it ends the flight as diverged. ``tilt_limit_deg`` (0 = none) bounds the
     commanded tilt (not in the seed's law; off by default).
+
+    The kernel runs in chunks of :data:`CHUNK_S` of flight time, so that an interrupt
+    (``KeyboardInterrupt``) stops a long flight within one chunk.
     """
     nv = len(vehicles)
     if nv == 0:
@@ -350,7 +392,7 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     dt = 1.0 / first.physics_hz
     total_s = lead_s + trajectory.duration_s + tail_s
     steps_per_outer = inner_div * outer_div
-    n_outer = math.ceil(total_s / (dt * steps_per_outer))
+    n_outer = math.ceil(total_s / (dt * steps_per_outer) - 1e-9)
     k_end = n_outer * steps_per_outer
     t_outer = np.arange(n_outer + 1, dtype=np.float64) * (dt * steps_per_outer)
     r = trajectory.sample(t_outer - lead_s)
@@ -360,9 +402,9 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     payload_list = _broadcast(payload, nv, "payload")
     wind_list = _broadcast(wind if wind is not None else Wind(), nv, "wind")
 
-    params = np.zeros((nv, 2, kernel.NPAR))
+    params = np.zeros((nv, 2, layout.NPAR))
     switch_t = np.full(nv, np.inf)
-    ctl = np.zeros((nv, kernel.NCTL))
+    ctl = np.zeros((nv, layout.NCTL))
     for i, v in enumerate(vehicles):
         params[i, 0] = _param_vector(v)
         after = payload_list[i]
@@ -370,60 +412,66 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
         if after is not None and payload_at_s is not None:
             switch_t[i] = payload_at_s
         ctl[i] = gain_list[i].vector()
-        ctl[i, kernel.C_KB] = v.hover_command / GRAVITY_ESTIMATE  # k_b = u_T0 / a_g
-        ctl[i, kernel.C_AG] = GRAVITY_ESTIMATE
-        ctl[i, kernel.C_TILT] = math.radians(tilt_limit_deg)
+        ctl[i, layout.C_KB] = v.hover_command / GRAVITY_ESTIMATE  # k_b = u_T0 / a_g
+        ctl[i, layout.C_AG] = GRAVITY_ESTIMATE
+        ctl[i, layout.C_TILT] = math.radians(tilt_limit_deg)
 
     rng = np.random.default_rng(seed)
-    wind_dt = 0.02  # gust time constants are >= 0.5 s (L / V), far below 25 Hz
-    wind_tab = wind_tables(wind_list, total_s + 1.0, rng, wind_dt)
+    wind_tab = wind_tables(wind_list, total_s + 1.0, rng, WIND_DT)
     n_fans = max(len(w.fans) for w in wind_list)
-    fans = np.zeros((nv, n_fans, 8))
+    fans = np.zeros((nv, n_fans, layout.NFAN))
     for i, w in enumerate(wind_list):
         for j, f in enumerate(w.fans):
             d = np.asarray(f.direction, dtype=float)
-            fans[i, j] = (*f.centre, *(d / np.linalg.norm(d)), f.speed, f.radius_m)
+            fans[i, j, layout.F_CENTRE : layout.F_CENTRE + 3] = f.centre
+            fans[i, j, layout.F_DIRECTION : layout.F_DIRECTION + 3] = d / np.linalg.norm(d)
+            fans[i, j, layout.F_SPEED] = f.speed
+            fans[i, j, layout.F_RADIUS] = f.radius_m
 
     # initial state: hover at the reference start, rotors at the hover command
-    state = np.zeros((nv, kernel.NSTATE))
-    state[:, 0:3] = ref[0, 0:3]
-    state[:, 6] = 1.0
+    state = np.zeros((nv, layout.NSTATE))
+    state[:, layout.X_PX : layout.X_PX + 3] = ref[0, layout.R_PX : layout.R_PX + 3]
+    state[:, layout.X_QW] = 1.0
     hover = np.array([v.hover_command for v in vehicles])
-    state[:, 13:17] = hover[:, None]
-    hist_len = math.ceil(max(
-        max(v.attitude_delay_s, v.position_delay_s) for v in (*vehicles, *(
-            p for p in payload_list if p is not None))
-    ) / dt + pos_div) + 4
-    hist = np.repeat(state[:, None, : kernel.NHIST], hist_len, axis=1).copy()
-    max_motor_delay = max(
-        v.motor_delay_s for v in (*vehicles, *(p for p in payload_list if p is not None))
-    )
-    ring = math.ceil(max_motor_delay / (dt * inner_div)) + 4
+    state[:, layout.X_ROTOR : layout.X_ROTOR + 4] = hover[:, None]
+    flown = (*vehicles, *(p for p in payload_list if p is not None))
+    hist_len, ring = _rings(flown, dt, inner_div, pos_div)
+    hist = np.repeat(state[:, None, : layout.NHIST], hist_len, axis=1).copy()
     cmd_ring = np.repeat(hover[:, None, None], ring, axis=1).repeat(4, axis=2).copy()
-    store = np.zeros((nv, kernel.NSTORE))
-    store[:, kernel.S_RC : kernel.S_RC + 9] = np.eye(3).ravel()
-    store[:, kernel.S_UT] = hover
-    store[:, kernel.S_UCMD] = hover
-    store[:, kernel.S_MEAS_AT] = -1.0
-    store[:, kernel.S_TS] = -1.0
-    store[:, kernel.S_FAIL_T] = np.nan
-    store[:, kernel.S_HOVER_C] = hover
-    store[:, kernel.S_RB : kernel.S_RB + 9] = np.eye(3).ravel()
+    store = np.zeros((nv, layout.NSTORE))
+    store[:, layout.S_RC : layout.S_RC + 9] = np.eye(3).ravel()
+    store[:, layout.S_UT] = hover
+    store[:, layout.S_UCMD] = hover
+    store[:, layout.S_MEAS_AT] = -1.0
+    store[:, layout.S_TS] = -1.0
+    store[:, layout.S_FAIL_T] = np.nan
+    store[:, layout.S_HOVER_C] = hover
+    store[:, layout.S_RB : layout.S_RB + 9] = np.eye(3).ravel()
     seeds = rng.integers(1, 2**63 - 1, size=nv, dtype=np.int64).astype(np.uint64)
-    gauss = rng.standard_normal(kernel.GAUSS_TABLE_SIZE)
+    table = rng.standard_normal(kernel.GAUSS_TABLE_SIZE)
     status = np.zeros(nv, dtype=np.int64)
     codes = np.zeros(nv, dtype=np.int64)
     values = np.zeros(nv)
     n_ticks = k_end // inner_div
     n_log = -(-n_ticks // log_every)  # rows at ticks 0, log_every, ... below n_ticks
-    log = np.empty((nv, n_log, kernel.NLOG))  # rows after a failure: NaN, below
-    divisions = np.array([inner_div, outer_div, pos_div, log_every], dtype=np.int64)
+    log = np.empty((nv, n_log, layout.NLOG))  # rows after a failure: NaN, below
+    divisions = np.zeros(4, dtype=np.int64)
+    divisions[layout.D_INNER], divisions[layout.D_OUTER] = inner_div, outer_div
+    divisions[layout.D_POSITION], divisions[layout.D_LOG] = pos_div, log_every
+    chunk = steps_per_outer * max(1, round(CHUNK_S / (dt * steps_per_outer)))
 
     def run(k0: int, k1: int) -> None:
-        kernel.advance(
-            k0, k1, dt, divisions, params, switch_t, ctl, ref, wind_tab, wind_dt, fans,
-            state, hist, cmd_ring, store, seeds, gauss, status, codes, values, log, divergence_m,
-        )  # fmt: skip
+        lo = k0
+        while True:  # chunks end on outer ticks; k0 == k1 still measures at k1
+            hi = min(k1, (lo // chunk + 1) * chunk)
+            kernel.advance(
+                lo, hi, dt, divisions, params, switch_t, ctl, ref, wind_tab, WIND_DT, fans,
+                state, hist, cmd_ring, store, seeds, table, status, codes, values, log,
+                divergence_m,
+            )  # fmt: skip
+            if hi >= k1:
+                return
+            lo = hi
 
     # no more threads than vehicles: an idle worker only spins (and, on a busy machine,
     # takes a core from the one that works)
@@ -436,19 +484,19 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
         numba.set_num_threads(threads)
 
     t = np.arange(n_log, dtype=np.float64) * (dt * inner_div * log_every)
-    failed = np.flatnonzero(status != 0)
+    failed = np.flatnonzero(status != layout.ST_OK)
     if failed.size:  # rows the kernel never wrote
-        written = np.floor(store[failed, kernel.S_FAIL_T] / (dt * inner_div * log_every))
+        written = np.floor(store[failed, layout.S_FAIL_T] / (dt * inner_div * log_every))
         for i, last in zip(failed.tolist(), written.astype(np.int64).tolist(), strict=True):
             log[i, last + 1 :] = np.nan
-    columns = {name: log[:, :, i] for i, name in enumerate(kernel.LOG_COLUMNS)}
-    names = [kernel.STATUS[int(s)] for s in status]
+    columns = {name: log[:, :, i] for i, name in enumerate(layout.LOG_COLUMNS)}
+    names = [layout.STATUS[int(s)] for s in status]
     return Flight(
         t=t,
         columns=columns,
         status=names,
-        failure_time_s=store[:, kernel.S_FAIL_T].copy(),
-        saturation_s=store[:, kernel.S_SAT] * dt,
+        failure_time_s=store[:, layout.S_FAIL_T].copy(),
+        saturation_s=store[:, layout.S_SAT] * dt,
         lead_s=lead_s,
         dt_log=dt * inner_div * log_every,
     )

@@ -29,6 +29,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.sim import curve as _curve
 from dnnmrft_cli.sim.curve import Curve, PointCurve, PolylineCurve
 
@@ -53,16 +55,16 @@ def _axes_tuple(axes: Sequence[int]) -> tuple[int, ...]:
     out = tuple(int(a) for a in axes)
     if not out or len(set(out)) != len(out) or any(a not in {0, 1, 2} for a in out):
         msg = f"axes must be distinct world axes among 0, 1, 2 (got {axes!r})"
-        raise ValueError(msg)
+        raise SpecError(msg)
     return out
 
 
 def _positions(name: str, values: ArrayLike) -> _Array:
-    """An ``(n, 3)`` float array, or a :class:`ValueError` naming ``name``."""
+    """An ``(n, 3)`` float array, or a :class:`SpecError` naming ``name``."""
     out = np.asarray(values, dtype=float)
     if out.ndim != 2 or out.shape[1] != 3:
         msg = f"{name} must have shape (n, 3), got {out.shape}"
-        raise ValueError(msg)
+        raise SpecError(msg)
     return out
 
 
@@ -87,14 +89,14 @@ def rmse(p: ArrayLike, p_ref: ArrayLike, axes: Sequence[int] = _SEED_AXES) -> fl
 
     Raises
     ------
-    ValueError
+    SpecError
         On mismatched or empty arrays or invalid axes.
 
     """
     pa, pr = _positions("p", p), _positions("p_ref", p_ref)
     if pa.shape != pr.shape or pa.shape[0] == 0:
         msg = f"p and p_ref must be non-empty and alike, got {pa.shape} and {pr.shape}"
-        raise ValueError(msg)
+        raise SpecError(msg)
     cols = list(_axes_tuple(axes))
     error = pa[:, cols] - pr[:, cols]
     return float(np.sqrt(np.mean(np.sum(error * error, axis=1))))
@@ -352,7 +354,7 @@ def contouring_errors(
 
     Raises
     ------
-    ValueError
+    SpecError
         On a wrong shape, invalid axes or too few samples or seeds.
 
     """
@@ -360,7 +362,7 @@ def contouring_errors(
     cols = list(_axes_tuple((0, 1, 2) if axes is None else axes))
     if samples < 3 or seeds < 1:
         msg = f"need samples >= 3 and seeds >= 1 (got {samples} and {seeds})"
-        raise ValueError(msg)
+        raise SpecError(msg)
     distance = np.full(q_all.shape[0], np.nan)
     u = np.full(q_all.shape[0], np.nan)
     finite = np.all(np.isfinite(q_all), axis=1)
@@ -383,7 +385,7 @@ def contouring_errors(
 
 
 @dataclass(frozen=True)
-class TrackingMetrics:
+class TrackingMetrics(Result):
     """Summary of how a flight tracked its reference (seed section "Performance Assessment").
 
     Attributes
@@ -426,25 +428,6 @@ class TrackingMetrics:
     samples: int
     plane_axes: tuple[int, int] = _SEED_AXES
 
-    def to_dict(self) -> dict[str, float | int | list[int] | None]:
-        """JSON-ready values: floats (``None`` where missing or not finite), ints, a list."""
-
-        def number(value: float | None) -> float | None:
-            return None if value is None or not math.isfinite(value) else float(value)
-
-        return {
-            "rmse_plane": number(self.rmse_plane),
-            "rmse_3d": number(self.rmse_3d),
-            "ce_avg": number(self.ce_avg),
-            "ce_max": number(self.ce_max),
-            "peak_speed": number(self.peak_speed),
-            "peak_acceleration": number(self.peak_acceleration),
-            "saturation_s": number(self.saturation_s),
-            "duration_s": number(self.duration_s),
-            "samples": int(self.samples),
-            "plane_axes": list(self.plane_axes),
-        }
-
 
 def _default_plane(curve: Curve | None) -> tuple[int, int]:
     """The plane of a figure-eight reference (its ``plane``), else the seed's x-y."""
@@ -462,7 +445,7 @@ def _peak_norm(name: str, values: ArrayLike | None, n: int) -> float | None:
     array = _positions(name, values)
     if array.shape[0] != n:
         msg = f"{name} has {array.shape[0]} samples, expected {n}"
-        raise ValueError(msg)
+        raise SpecError(msg)
     return float(np.max(np.sqrt(np.sum(array * array, axis=1))))
 
 
@@ -475,7 +458,7 @@ def _saturated_time(t: _Array, saturated: ArrayLike | None) -> float | None:
         flags = np.any(flags, axis=1)
     if flags.ndim != 1 or flags.shape[0] != t.shape[0]:
         msg = f"saturated must have shape (n,) or (n, motors) with n = {t.shape[0]}"
-        raise ValueError(msg)
+        raise SpecError(msg)
     return float(np.sum(np.diff(t)[flags[:-1]]))
 
 
@@ -518,7 +501,7 @@ def tracking_metrics(
 
     Raises
     ------
-    ValueError
+    SpecError
         On mismatched shapes, no samples, decreasing times or invalid axes.
 
     """
@@ -527,14 +510,14 @@ def tracking_metrics(
     n = pa.shape[0]
     if times.ndim != 1 or times.shape[0] != n or pr.shape[0] != n or n == 0:
         msg = f"t, p and p_ref must hold the same n >= 1 samples ({times.shape}, {pa.shape})"
-        raise ValueError(msg)
+        raise SpecError(msg)
     if np.any(np.diff(times) < 0.0):
         msg = "sample times must be non-decreasing"
-        raise ValueError(msg)
+        raise SpecError(msg)
     axes = _default_plane(curve) if plane_axes is None else plane_axes
     if len(axes) != 2:
         msg = f"plane_axes must name two axes, got {axes!r}"
-        raise ValueError(msg)
+        raise SpecError(msg)
     plane = _axes_tuple(axes)
     ce_avg: float | None = None
     ce_max: float | None = None

@@ -38,6 +38,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from dnnmrft_cli.errors import SpecError
+
 __all__ = ["DEGREE", "PiecewisePolynomial", "hermite7", "min_snap"]
 
 #: Degree of every piece.
@@ -116,13 +118,13 @@ def _check_knots(knot_times: ArrayLike) -> NDArray[np.float64]:
     times = np.asarray(knot_times, dtype=float)
     if times.ndim != 1 or times.size < 2:
         msg = f"need at least two knot times in a 1-D sequence, got shape {times.shape}"
-        raise ValueError(msg)
+        raise SpecError(msg)
     if not np.all(np.isfinite(times)):
         msg = "knot times must be finite"
-        raise ValueError(msg)
+        raise SpecError(msg)
     if not np.all(np.diff(times) > 0.0):
         msg = "knot times must be strictly increasing"
-        raise ValueError(msg)
+        raise SpecError(msg)
     return times
 
 
@@ -155,7 +157,7 @@ class PiecewisePolynomial:
                 f"coefficients must have shape {(breaks.size - 1, _N)} for "
                 f"{breaks.size} breaks, got {coefficients.shape}"
             )
-            raise ValueError(msg)
+            raise SpecError(msg)
         object.__setattr__(self, "breaks", breaks)
         object.__setattr__(self, "coefficients", coefficients)
 
@@ -199,7 +201,7 @@ class PiecewisePolynomial:
         """
         if order < 0:
             msg = f"derivative order must be >= 0, got {order}"
-            raise ValueError(msg)
+            raise SpecError(msg)
         times = np.asarray(t, dtype=float)
         flat = times.ravel()
         inside = (flat >= self.breaks[0]) & (flat <= self.breaks[-1])
@@ -256,15 +258,14 @@ def _pieces_from_end_derivatives(
     Each piece is built from its rise ``x(1) - x(0)`` and then offset by ``x(0)``, so a
     large common value (an altitude, a phase of many laps) costs no accuracy.
     """
-    b = _hermite_matrix()
-    m = times.size - 1
-    coefficients = np.empty((m, _N))
-    for i, duration in enumerate(np.diff(times)):
-        ends = np.concatenate([derivatives[i], derivatives[i + 1]])
-        ends[_ENDS] -= ends[0]
-        ends[0] = 0.0
-        coefficients[i] = b @ (ends * _end_scaling(duration))
-        coefficients[i, 0] += derivatives[i, 0]
+    durations = np.diff(times)
+    ends = np.concatenate([derivatives[:-1], derivatives[1:]], axis=1)
+    ends[:, _ENDS] -= ends[:, 0]
+    ends[:, 0] = 0.0
+    powers = durations[:, None] ** np.arange(_ENDS, dtype=float)
+    scaled = ends * np.concatenate([powers, powers], axis=1)
+    coefficients = scaled @ _hermite_matrix().T
+    coefficients[:, 0] += derivatives[:-1, 0]
     return PiecewisePolynomial(times, coefficients)
 
 
@@ -290,8 +291,67 @@ def hermite7(knot_times: ArrayLike, knot_derivatives: ArrayLike) -> PiecewisePol
     derivatives = np.asarray(knot_derivatives, dtype=float)
     if derivatives.shape != (times.size, _ENDS):
         msg = f"knot_derivatives must have shape {(times.size, _ENDS)}, got {derivatives.shape}"
-        raise ValueError(msg)
+        raise SpecError(msg)
     return _pieces_from_end_derivatives(times, derivatives)
+
+
+#: Upper bandwidth of the reduced system: a knot's 3 unknowns couple to the next knot's.
+_BAND = 2 * (_ENDS - 1) - 1
+
+
+def _solve_interior(times: NDArray[np.float64], rises: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The velocity, acceleration and jerk at the interior knots that minimise the snap.
+
+    Piece ``i`` contributes ``y_i^T Q_i y_i`` with ``y_i`` its two ends' derivatives (time
+    units), ``Q_i = D_i (B^T H B) D_i / T_i^7``. The unknowns of knot ``k`` (``r = 1..3``)
+    couple only to those of knots ``k - 1`` and ``k + 1``, so the normal equations are
+    banded (upper bandwidth :data:`_BAND`): assembled in band storage and solved by a
+    banded Cholesky factorisation after a symmetric diagonal scaling, in time and memory
+    linear in the number of knots. Returns the unknowns knot by knot, ``r`` fastest.
+    """
+    m = times.size - 1
+    durations = np.diff(times)
+    powers = durations[:, None] ** np.arange(_ENDS, dtype=float)
+    d = np.concatenate([powers, powers], axis=1)  # (m, 8): _end_scaling of each piece
+    q = d[:, :, None] * _end_snap_form()[None] * d[:, None, :] / durations[:, None, None] ** 7
+    n = (_ENDS - 1) * (m - 1)
+    band = np.zeros((_BAND + 1, n))
+    rhs = np.zeros(n)
+    pieces = np.arange(m)
+
+    def unknown(end: int, r: int) -> tuple[NDArray[np.intp], NDArray[np.bool_]]:
+        """Global index of derivative ``r`` at end ``end`` of every piece, and if it is free."""
+        knot = pieces + end
+        index = (_ENDS - 1) * (knot - 1) + (r - 1)
+        return index, (knot >= 1) & (knot <= m - 1) & (r >= 1)
+
+    known = (rises[:-1], rises[1:])  # the value (r = 0) at both ends of each piece
+    for a_end in range(2):
+        for a_r in range(_ENDS):
+            ia, fa = unknown(a_end, a_r)
+            if not fa.any():
+                continue
+            la = _ENDS * a_end + a_r
+            contribution = q[:, la, 0] * known[0] + q[:, la, _ENDS] * known[1]
+            np.add.at(rhs, ia[fa], -contribution[fa])
+            for b_end in range(2):
+                for b_r in range(1, _ENDS):
+                    ib, fb = unknown(b_end, b_r)
+                    both = fa & fb & (ia <= ib)
+                    lb = _ENDS * b_end + b_r
+                    np.add.at(band, (_BAND + ia[both] - ib[both], ib[both]), q[both, la, lb])
+    scale = 1.0 / np.sqrt(band[_BAND])
+    rows = np.arange(n)
+    for offset in range(_BAND + 1):  # band[_BAND - offset, j] = A[j - offset, j]
+        j = rows[offset:]
+        band[_BAND - offset, offset:] *= scale[j - offset] * scale[j]
+    try:
+        solution = scipy.linalg.solveh_banded(band, scale * rhs)
+    except np.linalg.LinAlgError as err:  # not positive definite: degenerate knot times
+        msg = "the knot times are too unevenly spaced for a minimum-snap solve"
+        raise SpecError(msg) from err
+    out: NDArray[np.float64] = scale * solution
+    return out
 
 
 def min_snap(knot_times: ArrayLike, knot_values: ArrayLike) -> PiecewisePolynomial:
@@ -313,7 +373,7 @@ def min_snap(knot_times: ArrayLike, knot_values: ArrayLike) -> PiecewisePolynomi
 
     Raises
     ------
-    ValueError
+    SpecError
         On fewer than two knots, non-increasing or non-finite times, non-finite values or a
         length mismatch.
 
@@ -322,34 +382,15 @@ def min_snap(knot_times: ArrayLike, knot_values: ArrayLike) -> PiecewisePolynomi
     values = np.asarray(knot_values, dtype=float)
     if values.shape != times.shape:
         msg = f"knot_values must have shape {times.shape}, got {values.shape}"
-        raise ValueError(msg)
+        raise SpecError(msg)
     if not np.all(np.isfinite(values)):
         msg = "knot values must be finite"
-        raise ValueError(msg)
+        raise SpecError(msg)
     m = times.size - 1
     derivatives = np.zeros((m + 1, _ENDS))
     derivatives[:, 0] = values
     if m > 1:
         # The snap does not see a constant offset: solve for the values less the first one.
-        rises = values - values[0]
-        # Hessian of the snap integral in all knot derivatives x[4 k + r] (time units).
-        size = _ENDS * (m + 1)
-        hessian = np.zeros((size, size))
-        form = _end_snap_form()
-        for i, duration in enumerate(np.diff(times)):
-            d = _end_scaling(duration)
-            block = slice(_ENDS * i, _ENDS * i + _N)
-            hessian[block, block] += (d[:, None] * form * d[None, :]) / duration**7
-        free = np.array([_ENDS * k + r for k in range(1, m) for r in range(1, _ENDS)])
-        fixed = np.setdiff1d(np.arange(size), free)
-        known = np.column_stack([rises, np.zeros((m + 1, _ENDS - 1))]).ravel()[fixed]
-        h_ff = hessian[np.ix_(free, free)]
-        rhs = -hessian[np.ix_(free, fixed)] @ known
-        scale = 1.0 / np.sqrt(np.diag(h_ff))
-        scaled = scipy.linalg.solve(
-            scale[:, None] * h_ff * scale[None, :], scale * rhs, assume_a="pos"
-        )
-        flat = derivatives.ravel()
-        flat[free] = scale * scaled
-        derivatives = flat.reshape(m + 1, _ENDS)
+        free = _solve_interior(times, values - values[0])
+        derivatives[1:m, 1:] = free.reshape(m - 1, _ENDS - 1)
     return _pieces_from_end_derivatives(times, derivatives)

@@ -39,7 +39,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
-from dnnmrft_cli.errors import PhysicalRangeError, SpecError
+from dnnmrft_cli.errors import PhysicalRangeError, ResourceLimitError, SpecError
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 
 _Override = float | str | tuple[float, float, float]
@@ -47,6 +47,9 @@ _Override = float | str | tuple[float, float, float]
 __all__ = [
     "GRAVITY",
     "GRAVITY_ESTIMATE",
+    "MAX_DELAY_S",
+    "MAX_PHYSICS_HZ",
+    "MIN_RATE_HZ",
     "PRESETS",
     "LinearParameters",
     "Vehicle",
@@ -58,6 +61,12 @@ __all__ = [
 GRAVITY = 9.81
 #: The controller's estimate of gravity, ``a_g`` (seed: 9.79 m/s^2).
 GRAVITY_ESTIMATE = 9.79
+#: Fastest physics rate the simulator steps [Hz] (the QDrone's is 1 kHz).
+MAX_PHYSICS_HZ = 20_000.0
+#: Slowest rate of any part of the loop (physics, inner, outer, position sensor) [Hz].
+MIN_RATE_HZ = 1.0
+#: Longest motor or measurement delay [s].
+MAX_DELAY_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -186,6 +195,7 @@ class Vehicle:
             if not (math.isfinite(value) and value >= 0):
                 msg = f"vehicle '{self.name}': {key} must be >= 0, not {value}"
                 raise PhysicalRangeError(msg)
+        self._check_rates_and_delays()
         if self.position_delay_s < self.attitude_delay_s:
             msg = (
                 f"vehicle '{self.name}': position_delay_s ({self.position_delay_s:g}) must be "
@@ -201,6 +211,32 @@ class Vehicle:
         self.divisions()
 
     # -- rates ---------------------------------------------------------------------------
+    def _check_rates_and_delays(self) -> None:
+        """Rates within [MIN_RATE_HZ, MAX_PHYSICS_HZ], delays up to MAX_DELAY_S."""
+        if self.physics_hz > MAX_PHYSICS_HZ:
+            msg = (
+                f"vehicle '{self.name}': physics_hz {self.physics_hz:g} is above the "
+                f"{MAX_PHYSICS_HZ:g} Hz the simulator steps (valid: {MIN_RATE_HZ:g} to "
+                f"{MAX_PHYSICS_HZ:g} Hz)"
+            )
+            raise ResourceLimitError(msg)
+        for key in ("physics_hz", "inner_hz", "outer_hz", "position_hz"):
+            value = getattr(self, key)
+            if value < MIN_RATE_HZ:
+                msg = (
+                    f"vehicle '{self.name}': {key} {value:g} is below {MIN_RATE_HZ:g} Hz "
+                    f"(valid: {MIN_RATE_HZ:g} Hz to physics_hz)"
+                )
+                raise PhysicalRangeError(msg)
+        for key in ("motor_delay_s", "attitude_delay_s", "position_delay_s"):
+            value = getattr(self, key)
+            if value > MAX_DELAY_S:
+                msg = (
+                    f"vehicle '{self.name}': {key} {value:g} s is longer than the simulator "
+                    f"takes (valid: 0 to {MAX_DELAY_S:g} s)"
+                )
+                raise PhysicalRangeError(msg)
+
     def divisions(self) -> tuple[int, int, int]:
         """Physics steps per inner tick, inner ticks per outer tick, steps per position sample.
 
@@ -254,9 +290,7 @@ class Vehicle:
             roll=inner(f4 * self.arm_roll_m / lx, jx / lx, tau_att),
             pitch=inner(f4 * self.arm_pitch_m / ly, jy / ly, tau_att),
             yaw=inner(f4 * self.yaw_coefficient_m / lz, jz / lz, tau_att),
-            altitude=inner(
-                f4 / dz, self.mass_kg / dz, self.motor_delay_s + self.position_delay_s
-            ),
+            altitude=inner(f4 / dz, self.mass_kg / dz, self.motor_delay_s + self.position_delay_s),
             x=lateral(dx),
             y=lateral(dy),
         )
@@ -383,10 +417,10 @@ def preset(name: str) -> Vehicle:
     """A built-in vehicle by name."""
     try:
         return PRESETS[name]
-    except KeyError:
+    except KeyError as err:
         known = ", ".join(PRESETS)
         msg = f"unknown vehicle '{name}' (built-in: {known}; or give a vehicle TOML file)"
-        raise SpecError(msg) from None
+        raise SpecError(msg) from err
 
 
 # -- TOML ----------------------------------------------------------------------------------

@@ -10,7 +10,8 @@ import pytest
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.sim.flight import fly
 from dnnmrft_cli.sim.gains import flight_gains
-from dnnmrft_cli.sim.scenario import build_scenario, make_wind, simulate
+from dnnmrft_cli.sim.scenario import build_scenario, make_wind
+from dnnmrft_cli.sim.simulate import simulate
 from dnnmrft_cli.sim.trajectories import Hover
 from dnnmrft_cli.sim.vehicle import GRAVITY, GRAVITY_ESTIMATE, PRESETS
 
@@ -176,4 +177,4 @@ def test_a_crashed_mrft_reports_no_cycle(gains):
     weak = replace(gains, roll=PidGains(kp=15.0, kd=0.0), pitch=PidGains(kp=15.0, kd=0.0))
     result = simulate(build_scenario("mrft", loop="y"), QDRONE, weak)
     assert result.status != "ok"
-    assert result.mrft == []
+    assert result.mrft == ()

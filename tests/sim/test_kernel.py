@@ -8,12 +8,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from dnnmrft_cli.sim import kernel
+from dnnmrft_cli.sim import control, kernel, rotation
 from dnnmrft_cli.sim.flight import Wind, wind_tables
 
 
 def _rotvec(matrix: np.ndarray) -> np.ndarray:
-    return np.array(kernel._rotation_vector(tuple(matrix.ravel())))
+    return np.array(rotation.rotation_vector(tuple(matrix.ravel())))
 
 
 @settings(max_examples=200, deadline=None)
@@ -62,7 +62,7 @@ def test_rotation_vector_singularities():
 
 def _mix(ut, ur, up, uy):
     out = np.empty(4)
-    sat = kernel._mix(ut, ur, up, uy, out)
+    sat = control.mix(ut, ur, up, uy, out)
     return out, sat
 
 

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.sim import metrics
 from dnnmrft_cli.sim.curve import GeronoCurve, PointCurve, PolylineCurve, plane_axes
 from dnnmrft_cli.sim.metrics import (
@@ -99,16 +100,16 @@ def test_rmse_matches_a_hand_computation() -> None:
 
 @pytest.mark.parametrize("axes", [(), (0, 0), (3,), (0, -1)])
 def test_rmse_rejects_invalid_axes(axes: tuple[int, ...]) -> None:
-    with pytest.raises(ValueError, match="axes"):
+    with pytest.raises(SpecError, match="axes"):
         rmse(np.zeros((2, 3)), np.zeros((2, 3)), axes=axes)
 
 
 def test_rmse_rejects_mismatched_or_empty_arrays() -> None:
-    with pytest.raises(ValueError, match="alike"):
+    with pytest.raises(SpecError, match="alike"):
         rmse(np.zeros((2, 3)), np.zeros((3, 3)))
-    with pytest.raises(ValueError, match="alike"):
+    with pytest.raises(SpecError, match="alike"):
         rmse(np.zeros((0, 3)), np.zeros((0, 3)))
-    with pytest.raises(ValueError, match=r"shape \(n, 3\)"):
+    with pytest.raises(SpecError, match=r"shape \(n, 3\)"):
         rmse(np.zeros((2, 2)), np.zeros((2, 2)))
 
 
@@ -266,13 +267,13 @@ def test_non_finite_points_give_nan_and_empty_input_is_empty() -> None:
 
 
 def test_contouring_errors_validates_its_arguments() -> None:
-    with pytest.raises(ValueError, match=r"shape \(n, 3\)"):
+    with pytest.raises(SpecError, match=r"shape \(n, 3\)"):
         contouring_errors(np.zeros(3), SEED_EIGHT)
-    with pytest.raises(ValueError, match="samples"):
+    with pytest.raises(SpecError, match="samples"):
         contouring_errors(np.zeros((1, 3)), SEED_EIGHT, samples=2)
-    with pytest.raises(ValueError, match="seeds"):
+    with pytest.raises(SpecError, match="seeds"):
         contouring_errors(np.zeros((1, 3)), SEED_EIGHT, seeds=0)
-    with pytest.raises(ValueError, match="axes"):
+    with pytest.raises(SpecError, match="axes"):
         contouring_errors(np.zeros((1, 3)), SEED_EIGHT, axes=(0, 5))
 
 
@@ -552,7 +553,7 @@ def test_tracking_metrics_validates_its_arguments(kwargs: dict[str, object], mat
         "p_ref": np.zeros((3, 3)),
     }
     arguments.update(kwargs)
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(SpecError, match=match):
         tracking_metrics(**arguments)  # type: ignore[arg-type]
 
 

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.sim import min_snap as ms
 from dnnmrft_cli.sim.min_snap import PiecewisePolynomial, hermite7, min_snap
 
@@ -235,15 +236,15 @@ def test_property_interpolates_rests_and_is_smooth(start, durations, data):
     ],
 )
 def test_bad_knots_raise_value_error(times, values):
-    with pytest.raises(ValueError, match="knot"):
+    with pytest.raises(SpecError, match="knot"):
         min_snap(times, values)
 
 
 def test_negative_order_and_bad_shapes_raise():
     pp = min_snap([0.0, 1.0], [0.0, 1.0])
-    with pytest.raises(ValueError, match="order"):
+    with pytest.raises(SpecError, match="order"):
         pp.evaluate([0.5], -1)
-    with pytest.raises(ValueError, match="coefficients"):
+    with pytest.raises(SpecError, match="coefficients"):
         PiecewisePolynomial(np.array([0.0, 1.0]), np.zeros((2, 8)))
-    with pytest.raises(ValueError, match="knot_derivatives"):
+    with pytest.raises(SpecError, match="knot_derivatives"):
         hermite7([0.0, 1.0], np.zeros((2, 3)))
