@@ -21,7 +21,8 @@ from dataclasses import replace
 
 from dnnmrft_cli.sim.flight import Wind
 from dnnmrft_cli.sim.gains import flight_gains
-from dnnmrft_cli.sim.scenario import SimulationResult, build_scenario, make_wind, simulate
+from dnnmrft_cli.sim.scenario import build_scenario, make_wind
+from dnnmrft_cli.sim.simulate import SimulationResult, simulate
 from dnnmrft_cli.sim.vehicle import PRESETS
 
 QDRONE = PRESETS["qdrone"]
