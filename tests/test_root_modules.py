@@ -1,0 +1,191 @@
+"""The package's bottom floor: the loop table, the serialiser, staged writes, exit codes."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from dnnmrft_cli import errors, loops
+from dnnmrft_cli.serialise import Result, jsonable, to_json
+from dnnmrft_cli.staging import file_mode, remove_stale_staging, write_text_atomic
+
+
+# -- loops --------------------------------------------------------------------------
+def test_every_name_and_alias_finds_one_loop():
+    keys = [k for loop in loops.LOOPS for k in (loop.name, *loop.aliases)]
+    assert len(keys) == len(set(keys))
+    for loop in loops.LOOPS:
+        for key in (loop.name, *loop.aliases):
+            assert loops.find_loop(f" {key.upper()} ") is loop
+    assert loops.find_loop("wobble") is None
+
+
+def test_codes_are_unique_and_contiguous():
+    codes = sorted(loop.marker_code for loop in loops.LOOPS)
+    assert codes == list(range(1, len(loops.LOOPS) + 1))
+    assert len({loop.override_code for loop in loops.LOOPS}) == len(loops.LOOPS)
+
+
+def test_lateral_loops_act_through_an_inner_loop():
+    for loop in loops.LOOPS:
+        if loop.is_lateral:
+            inner = loops.find_loop(loop.inner or "")
+            assert inner is not None
+            assert not inner.is_lateral
+        else:
+            assert loop.inner is None
+    assert loops.LATERAL_LOOPS == {"x": "pitch", "y": "roll"}
+
+
+def test_channels_are_canonical_channels_of_the_profiles():
+    from dnnmrft_cli.logs.profiles import CANONICAL_CHANNELS
+
+    for output, command in loops.LOOP_CHANNELS.values():
+        assert output in CANONICAL_CHANNELS
+        assert command in CANONICAL_CHANNELS
+
+
+def test_marker_codes_read_from_logs_agree_with_the_table():
+    from dnnmrft_cli.logs.fields import loop_code
+
+    for loop in loops.LOOPS:
+        assert loop_code(loop.name) == loop.marker_code
+        for alias in loop.aliases:
+            assert loop_code(alias.encode()) == loop.marker_code
+    assert loop_code("none") == 0
+
+
+def test_loops_imports_nothing_of_the_package():
+    code = (
+        "import sys; import dnnmrft_cli.loops; "
+        "print(sorted(m for m in sys.modules if m.startswith('dnnmrft_cli.')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "['dnnmrft_cli.loops']"
+
+
+# -- errors -------------------------------------------------------------------------
+def test_exit_codes_of_the_error_kinds():
+    assert errors.DnnMrftError.exit_code == 2
+    assert errors.PhysicalRangeError.exit_code == 2
+    assert errors.NothingUsableError.exit_code == 3
+    assert errors.MissingResultError.exit_code == 4
+    assert issubclass(errors.MissingResultError, errors.WorkspaceError)
+    assert errors.ModelFileError.exit_code == 5
+
+
+# -- serialiser ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Inner(Result):
+    value: float
+
+
+@dataclass(frozen=True)
+class _Outer(Result):
+    SCHEMA = "demo/1"
+    name: str
+    inner: _Inner
+    series: np.ndarray
+    hidden: np.ndarray = field(default_factory=lambda: np.zeros(3), metadata={"json": False})
+
+
+def test_nested_results_arrays_and_hidden_fields():
+    obj = _Outer("a", _Inner(float("nan")), np.array([1.0, np.inf, 2.0]))
+    assert obj.to_dict() == {
+        "schema": "demo/1",
+        "name": "a",
+        "inner": {"value": None},
+        "series": [1.0, None, 2.0],
+    }
+    assert json.loads(obj.to_json()) == obj.to_dict()
+
+
+def test_unknown_types_are_refused():
+    with pytest.raises(TypeError, match="cannot serialise a object"):
+        jsonable(object())
+
+
+_leaves = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(2**60), 2**60),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=5),
+)
+_trees = st.recursive(
+    _leaves,
+    lambda children: st.lists(children, max_size=4)
+    | st.dictionaries(st.text(max_size=4), children, max_size=4)
+    | st.tuples(children, children),
+    max_leaves=30,
+)
+
+
+def _same(a: object, b: object) -> bool:
+    if isinstance(a, float) and not math.isfinite(a):
+        return b is None
+    if isinstance(a, list | tuple):
+        return isinstance(b, list) and len(a) == len(b) and all(map(_same, a, b))
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return a == b and type(a) is type(b)
+
+
+@given(_trees)
+def test_any_tree_becomes_strict_json_with_non_finite_as_null(tree):
+    text = to_json(tree)  # allow_nan=False: raises on any NaN/inf left
+    assert _same(tree, json.loads(text))
+
+
+# -- staging ------------------------------------------------------------------------
+def test_write_keeps_the_old_file_when_interrupted(tmp_path, monkeypatch):
+    target = tmp_path / "out.json"
+    write_text_atomic(target, "old")
+
+    def boom(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "fsync", boom)
+    with pytest.raises(KeyboardInterrupt):
+        write_text_atomic(target, "new")
+    assert target.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.json"]
+
+
+def test_files_get_the_umask_mode(tmp_path):
+    old = os.umask(0o027)
+    try:
+        write_text_atomic(tmp_path / "a.txt", "x")
+        assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o640
+        assert file_mode() == 0o640
+    finally:
+        os.umask(old)
+
+
+def test_stale_staging_of_dead_runs_is_removed_live_ones_kept(tmp_path):
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+    stale_file = tmp_path / f".out.bag.{dead}.abc.tmp"
+    stale_file.write_text("partial")
+    stale_dir = tmp_path / f".out.bag.{dead}.def.tmp"
+    stale_dir.mkdir()
+    (stale_dir / "out.bag").write_text("partial")
+    live = tmp_path / f".out.bag.{os.getpid()}.ghi.tmp"
+    live.write_text("in progress")
+    other = tmp_path / f".other.bag.{dead}.abc.tmp"
+    other.write_text("another output's")
+    removed = remove_stale_staging(tmp_path / "out.bag")
+    assert sorted(p.name for p in removed) == sorted([stale_file.name, stale_dir.name])
+    assert live.exists()
+    assert other.exists()
+    assert not stale_file.exists()
+    assert not stale_dir.exists()
