@@ -71,6 +71,14 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
+def _bytes_text(count: int) -> str:
+    """``4 GiB``, ``1.5 MiB``, ``1000 bytes``."""
+    for unit, size in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if count >= size:
+            return f"{count / size:.3g} {unit}"
+    return f"{count} bytes"
+
+
 def log_file_size(path: Path, limit: int | None = None) -> int:
     """The size of the log file ``path`` [bytes], checked before anything reads it.
 
@@ -94,10 +102,7 @@ def log_file_size(path: Path, limit: int | None = None) -> int:
         raise LogError(msg)
     limit = MAX_LOG_BYTES if limit is None else limit
     if info.st_size > limit:
-        msg = (
-            f"{path} is {info.st_size / 2**30:.2f} GiB; logs of up to "
-            f"{limit / 2**30:g} GiB are read"
-        )
+        msg = f"{path} is {_bytes_text(info.st_size)}; logs of up to {_bytes_text(limit)} are read"
         raise LogError(msg)
     return info.st_size
 

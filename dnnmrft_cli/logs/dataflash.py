@@ -82,6 +82,20 @@ _CHUNK = 1 << 16
 Series = tuple[NDArray[np.int64], NDArray[np.float64]]
 
 
+class _Formats(dict[int, Any]):
+    """pymavlink's format table, refusing formats shorter than a record header.
+
+    ``DFReader_binary.init_arrays`` steps from record to record by the length its FMT
+    record declares (``ofs += mlen``); a (corrupt) length of 0 never advances, and the
+    indexer loops forever appending offsets. Such a format is left out, so that its
+    records end the indexing as those of an undescribed type do.
+    """
+
+    def __setitem__(self, key: int, value: Any) -> None:
+        if getattr(value, "len", 0) >= 3:
+            super().__setitem__(key, value)
+
+
 def _index(path: Path) -> Any:
     """The file indexed by pymavlink: ``formats``, ``offsets``, ``data_map``."""
     from pymavlink import DFReader  # type: ignore[import-untyped]
@@ -91,10 +105,13 @@ def _index(path: Path) -> Any:
 
         The clock set-up scans the whole log in Python (times come from the TimeUS
         columns here); the Python indexer reports corrupt bytes through ``sys.stderr``,
-        which can be silenced, where the Cython one prints from C.
+        which can be silenced, where the Cython one prints from C. Its format table
+        is a :class:`_Formats`, which keeps the indexer from looping forever.
         """
 
         def init_arrays_fast(self, progress_callback: Any = None) -> None:
+            table: dict[int, Any] = vars(self)["formats"]
+            self.formats = _Formats(table)
             self.init_arrays(progress_callback)
 
         def init_clock(self) -> None:

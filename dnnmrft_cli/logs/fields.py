@@ -190,8 +190,8 @@ def compile_getter(paths: Sequence[str], sample: Any) -> Callable[[Any], Any]:
     :func:`get_field` for that message.
     """
     if not paths:
-        msg = "compile_getter needs at least one path"
-        raise ValueError(msg)
+        msg = "a profile source needs at least one field path to read"
+        raise LogError(msg)
     plain = all(path and all(_NAME.match(part) for part in path.split(".")) for path in paths)
     if plain and not isinstance(sample, Mapping):
         return operator.attrgetter(*paths)

@@ -1,12 +1,16 @@
 from __future__ import annotations
 
+import csv
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dnnmrft_cli.logs import csv_log
 from dnnmrft_cli.logs.base import LogError
 from dnnmrft_cli.logs.extract import read_log
+from dnnmrft_cli.logs.fields import loop_code
 from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.logs.registry import detect_format
 from dnnmrft_cli.loops import MARKER_CODES
@@ -115,3 +119,94 @@ def test_unreadable_inputs(tmp_path, make, message):
         detect_format(path)
     with pytest.raises(LogError, match="no such file"):
         detect_format(tmp_path / "missing.csv")
+
+
+# --- bad cells, options and layouts -------------------------------------------------------
+
+
+def test_a_word_in_a_data_cell_names_line_and_column(tmp_path):
+    path = tmp_path / "flipped.csv"
+    path.write_text("t,roll,u_roll\n0,0.1,1\n0.01,abc,1\n0.02,0.3,1\n")
+    with pytest.raises(LogError, match=r"line 3, column 'roll': 'abc' is not a number") as info:
+        read_log(str(path), PROFILE)
+    assert "\n" not in str(info.value)
+
+
+def test_a_text_column_nobody_reads_is_kept_as_text(tmp_path):
+    path = tmp_path / "notes.csv"
+    path.write_text("t,roll,note\n0,0.1,start\n0.01,0.2,\n0.02,0.3,end\n")
+    data = read_log(str(path), PROFILE)
+    np.testing.assert_array_equal(data.channels["roll"].values, [0.1, 0.2, 0.3])
+    assert {t.name: t.type for t in data.topics} == {"roll": "float", "note": "text"}
+
+
+@pytest.mark.parametrize("delimiter", ["ab", '"', "\n"])
+def test_a_delimiter_of_more_than_one_character_is_refused(tmp_path, delimiter):
+    path = write_csv(tmp_path / "a.csv", {"t": np.arange(3.0), "z": np.arange(3.0)})
+    with pytest.raises(LogError, match="delimiter must be one character") as info:
+        read_log(str(path), PROFILE, delimiter=delimiter)
+    assert "\n" not in str(info.value)
+
+
+def test_quotes_blank_lines_crlf_and_bom(tmp_path):
+    path = tmp_path / "excel.csv"
+    text = '\ufeff"t";"roll";"mrft"\r\n\r\n0;"0.5";"roll"\r\n   \r\n0.5;0.25;""\r\n'
+    path.write_bytes(text.encode("utf-8"))
+    data = read_log(str(path), PROFILE)
+    np.testing.assert_array_equal(data.channels["roll"].values, [0.5, 0.25])
+    np.testing.assert_array_equal(data.channels["mrft"].values, [MARKER_CODES["roll"], 0.0])
+
+
+def test_numeric_marker_codes(tmp_path):
+    path = tmp_path / "codes.csv"
+    path.write_text("t,mrft\n0,0\n1,1\n2,4.0\n3,99\n4,\n")
+    data = read_log(str(path), PROFILE)
+    np.testing.assert_array_equal(data.channels["mrft"].values, [0, 1, 4, 0, 0])
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"t,z\n" + b"0,1\n" * 1200 + b"\xff\xfe,2\n", "line 1202 is not UTF-8 text"),
+        (b"t,z\n" + b"1" * 5000, "longer than"),
+        (b"\n\n  \n", "no header row"),
+        (b"t,z\n0,1\n1,2\n1e300,3\n", "beyond 292 years"),
+    ],
+)
+def test_unreadable_text(tmp_path, monkeypatch, content, message):
+    monkeypatch.setattr(csv_log, "MAX_LINE_BYTES", 1000)
+    monkeypatch.setattr(csv_log, "BLOCK_BYTES", 256)
+    path = tmp_path / "bad.csv"
+    path.write_bytes(content)
+    with pytest.raises(LogError, match=message) as info:
+        read_log(str(path), PROFILE, time_unit="s")
+    assert "\n" not in str(info.value)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    rows=st.lists(
+        st.tuples(
+            st.floats(-1e3, 1e3, allow_nan=False),
+            st.one_of(st.just(""), st.sampled_from(["roll", "pitch", " x "])),
+        ),
+        min_size=1,
+        max_size=60,
+    ),
+    block=st.integers(8, 300),
+    blank=st.booleans(),
+)
+def test_property_blocks_do_not_change_what_is_read(tmp_path_factory, rows, block, blank):
+    """Reading in blocks of any size gives the values of Python's csv module, cell by cell."""
+    path = tmp_path_factory.mktemp("csv") / "log.csv"
+    lines = ["t,z,mrft"] + [f"{k * 0.01!r},{z!r},{m}" for k, (z, m) in enumerate(rows)]
+    if blank:
+        lines.insert(len(lines) // 2 + 1, "")
+    path.write_text("\n".join(lines) + "\n")
+    expected = [row for row in csv.reader(lines[1:]) if row]
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(csv_log, "BLOCK_BYTES", block)
+        data = read_log(str(path), PROFILE)
+    np.testing.assert_array_equal(data.channels["z"].values, [float(r[1]) for r in expected])
+    codes = [float(loop_code(r[2])) if r[2].strip() else 0.0 for r in expected]
+    np.testing.assert_array_equal(data.channels["mrft"].values, codes)

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -9,14 +10,14 @@ from hypothesis import strategies as st
 
 from dnnmrft_cli.logs.base import LogError
 from dnnmrft_cli.logs.dataflash import DataflashReader
-from dnnmrft_cli.logs.registry import MAGIC
-
-DATAFLASH_MAGIC = MAGIC["dataflash"]
 from dnnmrft_cli.logs.extract import _choose, _stream, read_log
 from dnnmrft_cli.logs.profiles import load_profile
-from dnnmrft_cli.logs.registry import detect_format, open_log
+from dnnmrft_cli.logs.registry import MAGIC, detect_format, open_log
 from tests.conftest import real_log
 from tests.logs.binfixtures import df_decoded, write_dataflash
+from tests.logs.guard import time_guard
+
+DATAFLASH_MAGIC = MAGIC["dataflash"]
 
 ARDUPILOT = load_profile("ardupilot")
 DEG = math.pi / 180
@@ -398,3 +399,21 @@ def test_real_excerpt_cut_further_still_reads(tmp_path):
     data = read_log(str(path), ARDUPILOT)
     assert "roll" in data.channels
     assert 0 < data.channels["roll"].samples < 24
+
+
+def test_a_format_of_length_zero_does_not_loop_the_indexer(tmp_path):
+    """pymavlink's Python indexer steps by the FMT length: 0 looped it forever."""
+
+    def fmt(type_id, name, length, chars, columns):
+        return DATAFLASH_MAGIC + struct.pack("<BB4s16s64s", type_id, length, name, chars, columns)
+
+    path = tmp_path / "zero.bin"
+    path.write_bytes(
+        fmt(0x80, b"FMT", 89, b"BBnNZ", b"Type,Length,Name,Format,Columns")
+        + fmt(0x81, b"ATT", 0, b"Qc", b"TimeUS,Roll")
+        + b"\xa3\x95\x81"
+        + bytes(20)
+    )
+    with time_guard(20.0), pytest.raises(LogError, match="no complete DataFlash data record") as err:
+        read_log(str(path), ARDUPILOT)
+    assert "\n" not in str(err.value)

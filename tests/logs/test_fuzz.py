@@ -12,12 +12,10 @@ seed and a copy of the file. The default run reads :data:`FAST_CASES` cases a fo
 
 from __future__ import annotations
 
-import contextlib
 import shutil
-import signal
 import traceback
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -29,9 +27,10 @@ from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.logs.registry import MAGIC
 from dnnmrft_cli.logs.write import Stream, write_flight
 from tests.logs.binfixtures import write_dataflash, write_ulog
+from tests.logs.guard import CaseTimeout, time_guard
 
 CASE_SECONDS = 5.0
-FAST_CASES = 12
+FAST_CASES = 20
 SLOW_CASES = 300
 #: format -> profile it is read with.
 KINDS = {
@@ -44,27 +43,6 @@ KINDS = {
     "ros2-sqlite3": "dnnmrft",
 }
 _MAGIC = {"bag": MAGIC["rosbag1"], "mcap": MAGIC["mcap"], "ros2-mcap": MAGIC["mcap"]}
-
-
-class CaseTimeout(BaseException):  # noqa: N818 - not an error of the code under test
-    """A case ran past its time guard."""
-
-
-@contextlib.contextmanager
-def time_guard(seconds: float) -> Iterator[None]:
-    """Raise :class:`CaseTimeout` in the block after ``seconds`` (wall clock)."""
-
-    def expire(signum: int, frame: object) -> None:
-        del signum, frame
-        raise CaseTimeout
-
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def _flight_stream(n: int = 300, rate: float = 100.0) -> Stream:
@@ -154,7 +132,9 @@ def seeds(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     }
     suffixes = {"csv": ".csv", "bag": ".bag", "mcap": ".mcap"}
     for kind in ("csv", "bag", "mcap", "ros2-mcap", "ros2-sqlite3"):
-        out[kind] = write_flight(folder / f"seed_{kind}{suffixes.get(kind, '')}", kind, [_flight_stream()])
+        out[kind] = write_flight(
+            folder / f"seed_{kind}{suffixes.get(kind, '')}", kind, [_flight_stream()]
+        )
     return out
 
 
@@ -243,7 +223,9 @@ def campaign(kind: str, seed_path: Path, cases: int, seed: int, folder: Path) ->
         except DnnMrftError as err:
             assert "\n" not in str(err), f"{kind} {how}: a message of several lines: {err}"  # noqa: PT017
         except CaseTimeout:
-            failures.append(f"{kind} case {index} ({how}, {path}): still running after {CASE_SECONDS} s")
+            failures.append(
+                f"{kind} case {index} ({how}, {path}): still running after {CASE_SECONDS} s"
+            )
             continue
         except Exception as err:  # noqa: BLE001 - the failure the fuzz looks for
             where = traceback.extract_tb(err.__traceback__)[-1]
@@ -279,7 +261,11 @@ def test_the_seeds_are_read(seeds):
         assert "roll" in data.channels, kind
 
 
+def _spin() -> None:
+    while True:
+        pass
+
+
 def test_the_time_guard_stops_a_python_loop():
     with pytest.raises(CaseTimeout), time_guard(0.05):
-        while True:
-            pass
+        _spin()

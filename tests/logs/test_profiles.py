@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from dnnmrft_cli.logs.base import LogError, Source
+from dnnmrft_cli.logs.base import Channel, LogError, Source
 from dnnmrft_cli.logs.fields import get_field, loop_code, source_value
 from dnnmrft_cli.logs.profiles import builtin_profiles, load_profile
 from dnnmrft_cli.loops import MARKER_CODES
@@ -103,3 +103,42 @@ def test_bad_profiles(tmp_path, text, message):
 def test_unknown_profile_lists_the_builtin_ones():
     with pytest.raises(LogError, match="dnnmrft"):
         load_profile("no-such-profile")
+
+
+@pytest.mark.parametrize(
+    ("source", "label"),
+    [
+        (Source("NKF1", "PD", scale=-1.0), "-NKF1:PD"),
+        (Source("ATT", "Roll", scale=math.pi / 180), "ATT:Roll deg->rad"),
+        (Source("ATT", "Yaw", scale=-math.pi / 180), "-ATT:Yaw deg->rad"),
+        (Source("ATT", "Roll", scale=math.pi / 18000), "ATT:Roll cdeg->rad"),
+        (Source("AETR", "Thr", scale=0.01), "AETR:Thr x0.01"),
+        (Source("RCOU", "C3", scale=0.001, offset=-1.0), "RCOU:C3 x0.001 -1"),
+        (Source("vehicle_attitude", "q", transform="quaternion_roll"), "vehicle_attitude:q quaternion_roll"),
+        (Source("", "roll"), "roll"),
+    ],
+)
+def test_source_label_shows_sign_and_conversion(source, label):
+    assert source.label() == label
+    assert source.path == (f"{source.topic}:{source.field}" if source.topic else source.field)
+
+
+def test_every_builtin_channel_labels_its_conversion():
+    for name in builtin_profiles():
+        for family in load_profile(name).channels.values():
+            for sources in family.values():
+                for source in sources:
+                    label = source.label()
+                    assert label.startswith("-") == (source.scale < 0)
+                    assert ("deg->rad" in label) == math.isclose(abs(source.scale), math.pi / 180)
+
+
+def test_channel_rates_and_duration():
+    t = np.concatenate([np.arange(10) * 0.01, 100 + np.arange(10) * 0.01])  # a long gap
+    channel = Channel("roll", "ATT:Roll deg->rad", t, np.zeros(t.size))
+    assert channel.samples == 20
+    assert channel.duration_s == pytest.approx(100.09)
+    assert channel.rate_hz == pytest.approx(19 / 100.09)
+    assert channel.median_rate_hz == pytest.approx(100.0)
+    single = Channel("z", "z", np.zeros(1), np.zeros(1))
+    assert (single.duration_s, single.rate_hz, single.median_rate_hz) == (0.0, 0.0, 0.0)

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -8,17 +9,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from dnnmrft_cli.logs import ulog_scan
 from dnnmrft_cli.logs.base import LogError, Source
 from dnnmrft_cli.logs.extract import _choose, _stream, read_log
 from dnnmrft_cli.logs.fields import get_field
 from dnnmrft_cli.logs.profiles import load_profile
-from dnnmrft_cli.logs.registry import detect_format, open_log
-from dnnmrft_cli.logs.registry import MAGIC
+from dnnmrft_cli.logs.registry import MAGIC, detect_format, open_log
 from dnnmrft_cli.logs.ulog import UlogReader
-
-ULOG_MAGIC = MAGIC["ulog"]
 from tests.conftest import real_log
 from tests.logs.binfixtures import write_ulog
+from tests.logs.guard import time_guard
+
+ULOG_MAGIC = MAGIC["ulog"]
 
 PX4 = load_profile("px4")
 ATTITUDE = ("roll", "pitch", "yaw")
@@ -375,3 +377,86 @@ def test_real_px4_log_fast_path_matches_streaming():
         np.testing.assert_array_equal(fast[name][0], slow[name][0])
         np.testing.assert_allclose(fast[name][1], slow[name][1], rtol=0, atol=1e-12)
     assert {"actuator_outputs", "actuator_outputs.1", "vehicle_imu.2"} <= names
+
+
+# --- the check of the message chain before pyulog (logs/ulog_scan.py) ---------------------
+
+
+def test_pyulog_endless_loop_reproducer_ends_with_one_line(tmp_path):
+    """A corrupt header of size 15000 within 15000 bytes of the end looped pyulog 1.3 forever."""
+    path = tmp_path / "loop.ulg"
+    path.write_bytes(ULOG_MAGIC + b"\x01" + bytes(8) + bytes(50000) + struct.pack("<H", 15000) + b"Z" + bytes(10))
+    with time_guard(20.0), pytest.raises(LogError, match="holds no data messages") as err:
+        read_log(str(path), PX4)
+    assert_one_line(err)
+
+
+def test_scan_keeps_an_intact_file_as_it_is(tmp_path):
+    topics, stamps = mrft_flight(n_att=50, n_ctl=100, n_pos=10)
+    whole = write_ulog(tmp_path / "whole.ulg", topics, stamps).read_bytes()
+    checked = ulog_scan.scan(whole)
+    assert checked.data is whole
+    assert checked.dropped == 0
+
+
+def test_a_corrupt_region_is_skipped_up_to_the_next_sync(tmp_path):
+    topics, stamps = mrft_flight(n_att=200, n_ctl=400, n_pos=40)
+    whole = write_ulog(tmp_path / "whole.ulg", topics, stamps).read_bytes()
+    data_messages = [offset for offset, kind in ulog_message_offsets(whole) if kind == "D"]
+    at = data_messages[len(data_messages) // 2]
+    garbage = bytes(300) + struct.pack("<H", 60000) + b"Z" + bytes(40)
+    sync = struct.pack("<HB", 8, ord("S")) + ulog_scan.SYNC
+    spliced = tmp_path / "spliced.ulg"
+    spliced.write_bytes(whole[:at] + garbage + sync + whole[at:])
+    checked = ulog_scan.scan(spliced.read_bytes())
+    assert checked.dropped == len(garbage) + len(sync)  # the garbage and the sync message
+    with time_guard(20.0):
+        full, mended = read_log(str(tmp_path / "whole.ulg"), PX4), read_log(str(spliced), PX4)
+    for name, channel in full.channels.items():
+        np.testing.assert_array_equal(mended.channels[name].values, channel.values)
+        np.testing.assert_array_equal(mended.channels[name].t, channel.t)
+
+
+def _message(kind, payload):
+    return struct.pack("<HB", len(payload), ord(kind)) + payload
+
+
+def test_subscriptions_of_impossible_formats_are_dropped():
+    formats = [
+        b"wide:deep[65535] a;",  # 65535 x 65535 fields flattened
+        b"deep:uint8_t[65535] b;",
+        b"loop:loop x;",  # recursive
+        b"fine:uint64_t timestamp;float x;",
+    ]
+    blob = ULOG_MAGIC + b"\x01" + bytes(8) + _message("B", bytes(40))
+    blob += b"".join(_message("F", text) for text in formats)
+    for msg_id, name in enumerate((b"wide", b"loop", b"fine", b"deep")):
+        blob += _message("A", b"\x00" + struct.pack("<H", msg_id) + name)
+    checked = ulog_scan.scan(blob)
+    assert checked.dropped_subscriptions == ["wide", "loop"]
+    kept = [kind for _, kind in ulog_message_offsets(checked.data)]
+    assert kept == ["B", "F", "F", "F", "F", "A", "A"]
+
+
+def test_appended_data_offsets_follow_the_dropped_bytes():
+    fmt = _message("F", b"t:uint64_t timestamp;")
+    sub = _message("A", b"\x00\x00\x00t")
+    data = [_message("D", b"\x00\x00" + struct.pack("<Q", k)) for k in range(1, 7)]
+    head = ULOG_MAGIC + b"\x01" + bytes(8)
+    flags_size = 3 + 40
+    body = fmt + sub + data[0] + bytes(5) + data[1] + data[2]  # zeros: a corrupt header
+    appended_at = len(head) + flags_size + len(body) + 7  # 7 bytes of junk before it
+    flags = _message("B", bytes(8) + b"\x01" + bytes(7) + struct.pack("<3Q", appended_at, 0, 0))
+    appended = sub + data[3] + data[4] + data[5]  # pyulog ends the subscriptions of a segment
+    blob = head + flags + body + b"\x01\x02\x03\x04\x05\x06\x07" + appended
+    assert blob.index(appended) == appended_at
+    checked = ulog_scan.scan(blob)
+    new_offset = struct.unpack_from("<Q", checked.data, len(head) + 3 + 16)[0]
+    assert checked.data[new_offset:] == appended
+    import io
+
+    import pyulog
+
+    parts = pyulog.ULog(io.BytesIO(checked.data)).data_list
+    stamps = np.sort(np.concatenate([part.data["timestamp"] for part in parts]))
+    np.testing.assert_array_equal(stamps, [1, 4, 5, 6])  # 2, 3 follow the corrupt header

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import errno
 import math
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -436,4 +439,51 @@ def test_os_errors_become_log_errors(tmp_path: Path, monkeypatch: pytest.MonkeyP
     with pytest.raises(LogError, match="No space left on device") as err:
         write_flight(tmp_path / "x.csv", "csv", _small())
     assert str(tmp_path / "x.csv") in str(err.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_stale_staging_of_a_killed_run_is_removed(tmp_path: Path) -> None:
+    """A SIGKILL before the rename leaves ``.NAME.<pid>.*.tmp``; the next run removes it."""
+    dead_pid = 2**22 + 12345  # above Linux's default pid_max: no such process
+    stale = tmp_path / f".run.bag.{dead_pid}.abcd.tmp"
+    stale.mkdir()
+    (stale / "run.bag").write_bytes(b"half a bag")
+    mine = tmp_path / f".run.bag.{os.getpid()}.live.tmp"  # a live run's: kept
+    mine.mkdir()
+    write_flight(tmp_path / "run.bag", "bag", _small())
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([mine.name, "run.bag"])
+
+
+@pytest.mark.parametrize("fmt", ["csv", "bag", "ros2-mcap"])
+def test_outputs_get_the_umask_mode(tmp_path: Path, fmt: str) -> None:
+    old = os.umask(0o022)
+    try:
+        path = write_flight(tmp_path / _name(fmt), fmt, _small())
+    finally:
+        os.umask(old)
+    files = [path] if path.is_file() else list(path.iterdir())
+    for file in files:
+        assert stat.S_IMODE(file.stat().st_mode) == 0o644, file
+
+
+def test_a_full_disk_behind_a_library_error_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    class WriterError(Exception):
+        pass
+
+    def disk(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def full(*args: object, **kwargs: object) -> None:
+        try:
+            disk()
+        except OSError as err:
+            msg = "could not write"
+            raise WriterError(msg) from err
+
+    monkeypatch.setattr(writers, "write_bag", full)
+    with pytest.raises(LogError, match=r"cannot write .*run.bag: OSError: \[Errno 28\] No space") as err:
+        write_flight(tmp_path / "run.bag", "bag", _small())
+    assert "\n" not in str(err.value)
     assert list(tmp_path.iterdir()) == []
