@@ -10,10 +10,13 @@ Loops are named as in :mod:`dnnmrft_cli.loops`: inner loops ``roll``, ``pitch``,
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ParamSpec, TypeVar
+
+import numpy as np
 
 from dnnmrft_cli.errors import ConstraintError, SpecError
 from dnnmrft_cli.loops import LATERAL_LOOPS, find_loop, known_loops_text
@@ -51,6 +54,8 @@ MAX_TRADEOFF_LEVELS = 20
 #: Range of a trade-off level (minimum gain margin).
 TRADEOFF_RANGE = (1.0, 20.0)
 _STRUCTURES_LATERAL = ("pd-pd", "pd-pid")
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
 
 def canonical_loop(name: str) -> str:
     """``roll``, ``pitch``, ``yaw``, ``altitude`` (alias ``z``), ``x`` or ``y``."""
@@ -219,6 +224,25 @@ def _tuning(
         **extra,
     )
 
+def _quiet_numerics(func: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Run ``func`` with numpy's floating-point warnings off.
+
+    The frequency-domain numerics meet overflow and log(0) at extreme (but physical)
+    parameters by design: they turn them into inf/NaN and check every result for
+    finiteness (an infinite ISE is an unstable candidate, a NaN margin one without a
+    crossover). The warnings are not messages for a user; this scope replaces a global
+    warnings filter.
+    """
+
+    @functools.wraps(func)
+    def quiet(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
+            return func(*args, **kwargs)
+
+    return quiet
+
+
+@_quiet_numerics
 def tune(
     loop: str,
     process: InnerProcess | LateralProcess,
@@ -293,6 +317,7 @@ def tune(
         warnings=tuple(_box_warnings(name, tuned)),
     )  # fmt: skip
 
+@_quiet_numerics
 def tune_named_loop(
     loop: str,
     process: InnerProcess | LateralProcess,
@@ -333,6 +358,7 @@ def _flag(loop: str, m: StabilityMargins, gm_limit: float, pm_limit: float) -> l
         return [f"{loop} loop has no gain or phase crossover"]
     return []
 
+@_quiet_numerics
 def margins(
     loop: str,
     process: InnerProcess | LateralProcess,
