@@ -1,0 +1,109 @@
+"""The last full steady cycle, resampled at 1 kHz for the network (method-notes section 5).
+
+The logged output over the cycle (with two samples of margin each side) is interpolated
+by a cubic spline with not-a-knot ends (the same curve as
+``scipy.interpolate.CubicSpline``'s default, solved here with numpy alone so that
+reading a log does not import scipy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.serialise import Result
+
+__all__ = ["NETWORK_RATE_HZ", "LastCycle", "last_cycle", "spline"]
+
+Array = NDArray[np.float64]
+
+#: Rate of the network's input [Hz] (method-notes section 5).
+NETWORK_RATE_HZ = 1000.0
+
+
+@dataclass(frozen=True)
+class LastCycle(Result):
+    """The last full steady cycle, resampled for the network (method-notes section 5).
+
+    From one rising edge of ``u`` to the next at ``RATE_HZ`` (``round(period * 1000)``
+    samples): ``y`` is the output centred on the middle of its range and divided by its
+    half peak-to-peak, so its extremes are exactly ``+-1``; ``u`` is the relay signal
+    over ``h`` (``+1`` until the falling edge, ``-1`` after). Time is not normalised:
+    the length is the period. ``t`` [s] is from the cycle's rising edge ``t_start``.
+    """
+
+    RATE_HZ: ClassVar[float] = NETWORK_RATE_HZ
+
+    t_start: float
+    period_s: float
+    t: Array = field(metadata={"json": False})
+    y: Array
+    u: Array
+    centre: float
+    half_range: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: the rate, the scalars and the 1 kHz ``y`` and ``u``."""
+        return {"rate_hz": self.RATE_HZ, **super().to_dict()}
+
+
+def _slopes(x: Array, y: Array) -> Array:
+    """Knot slopes of the not-a-knot cubic spline through ``(x, y)`` (``x.size >= 4``)."""
+    dx = np.diff(x)
+    m = np.diff(y) / dx
+    n = x.size
+    lower, diag, upper, rhs = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    diag[1:-1] = 2 * (dx[:-1] + dx[1:])
+    lower[1:-1] = dx[1:]  # coefficient of s[i - 1] in row i
+    upper[1:-1] = dx[:-1]  # coefficient of s[i + 1] in row i
+    rhs[1:-1] = 3 * (dx[1:] * m[:-1] + dx[:-1] * m[1:])
+    d = x[2] - x[0]
+    diag[0], upper[0] = dx[1], d
+    rhs[0] = ((dx[0] + 2 * d) * dx[1] * m[0] + dx[0] ** 2 * m[1]) / d
+    d = x[-1] - x[-3]
+    diag[-1], lower[-1] = dx[-2], d
+    rhs[-1] = (dx[-1] ** 2 * m[-2] + (2 * d + dx[-1]) * dx[-2] * m[-1]) / d
+    # Thomas algorithm (the system is tridiagonal and diagonally dominant inside).
+    c, r = np.zeros(n), np.zeros(n)
+    c[0], r[0] = upper[0] / diag[0], rhs[0] / diag[0]
+    for i in range(1, n):
+        denom = diag[i] - lower[i] * c[i - 1]
+        c[i] = upper[i] / denom
+        r[i] = (rhs[i] - lower[i] * r[i - 1]) / denom
+    s = np.zeros(n)
+    s[-1] = r[-1]
+    for i in range(n - 2, -1, -1):
+        s[i] = r[i] - c[i] * s[i + 1]
+    return s
+
+
+def spline(x: Array, y: Array, xq: Array) -> Array:
+    """The not-a-knot cubic spline through ``(x, y)`` at ``xq`` (end pieces extended)."""
+    s = _slopes(x, y)
+    k = np.clip(np.searchsorted(x, xq, "right") - 1, 0, x.size - 2)
+    h = x[k + 1] - x[k]
+    u = (xq - x[k]) / h
+    h00, h10 = (1 + 2 * u) * (1 - u) ** 2, u * (1 - u) ** 2
+    h01, h11 = u**2 * (3 - 2 * u), u**2 * (u - 1)
+    return np.asarray(h00 * y[k] + h10 * h * s[k] + h01 * y[k + 1] + h11 * h * s[k + 1])
+
+
+def last_cycle(t: Array, y: Array, rise: float, fall: float, next_rise: float) -> LastCycle | None:
+    """Resample one cycle at 1 kHz with a cubic spline through the logged samples."""
+    period = next_rise - rise
+    n = round(period * NETWORK_RATE_HZ)
+    lo = max(int(np.searchsorted(t, rise, "left")) - 2, 0)
+    hi = min(int(np.searchsorted(t, next_rise, "right")) + 2, t.size)
+    if n < 2 or hi - lo < 4:
+        return None
+    grid = np.arange(n) / NETWORK_RATE_HZ
+    values = spline(t[lo:hi], y[lo:hi], rise + grid)
+    top, bottom = float(values.max()), float(values.min())
+    centre, half = 0.5 * (top + bottom), 0.5 * (top - bottom)
+    if not half > 0:
+        return None
+    relay = np.where(grid < fall - rise, 1.0, -1.0)
+    return LastCycle(rise, period, grid, (values - centre) / half, relay, centre, half)

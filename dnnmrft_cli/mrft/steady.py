@@ -1,0 +1,94 @@
+"""Which cycles of a segment are steady: the run at its end that agrees with itself.
+
+The references are the medians, one per parity of the cycle index (a biased relay may
+settle on a cycle that repeats every two relay cycles: long, short, long, ...), of the
+*reference cycles*: the last half of the measured cycles, at least
+``REFERENCE_CYCLES`` (8). The transient is at the start of a test, so half of any test
+longer than a few cycles is steady. A cycle agrees when its period is within
+``STEADY_TOLERANCE`` (5 %) of its reference plus the larger of three times the scatter
+of the reference cycles about the references and its timing uncertainty (half a sample
+interval per edge, twice that for the reference); likewise its amplitude, with three
+times its fit uncertainty. The scatter is a robust standard deviation: the larger of
+1.4826 median absolute deviations and the 10-90 % range over 2.563 (both equal the
+standard deviation of Gaussian values). The second keeps a loop that wanders between
+two nearby limit cycles (a sampled relay: long runs at one period, then at another,
+their amplitudes some percent apart) steady throughout, where the median absolute
+deviation of a two-valued series is near 0. Going back from the last cycle, the steady
+run ends at the first two consecutive cycles that disagree; one disagreeing cycle
+inside the run (noise, a gap) does not end it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["MIN_STEADY_CYCLES", "REFERENCE_CYCLES", "STEADY_TOLERANCE", "steady_from"]
+
+Array = NDArray[np.float64]
+Mask = NDArray[np.bool_]
+Index = NDArray[np.intp]
+
+#: Relative tolerance of a steady cycle's period and amplitude (module docstring).
+STEADY_TOLERANCE = 0.05
+#: Fewest reference cycles (the last half of the measured cycles when more).
+REFERENCE_CYCLES = 8
+#: Fewer steady cycles than this raise ``too_few_cycles``.
+MIN_STEADY_CYCLES = 3
+#: 10-90 % range of Gaussian values in standard deviations.
+_DECILE_RANGE = 2.563
+
+
+def _scatter(deviations: Array) -> float:
+    """Robust standard deviation of ``deviations`` about 0 (module docstring)."""
+    mad = 1.4826 * float(np.median(np.abs(deviations)))
+    if deviations.size < 10:
+        return mad
+    low, high = np.quantile(deviations, [0.1, 0.9])
+    return max(mad, float(high - low) / _DECILE_RANGE)
+
+
+def agreement(values: Array, errors: Array, tail: Index, error_factor: float) -> Mask:
+    """Which values agree with the per-parity references of ``tail`` (module docstring)."""
+    n = values.size
+    refs = np.empty(n)
+    for parity in (0, 1):
+        same = tail[tail % 2 == parity]
+        refs[parity::2] = np.median(values[same if same.size else tail])
+    scatter = _scatter(values[tail] - refs[tail])
+    ref_err = float(np.median(errors[tail]))
+    allowed = STEADY_TOLERANCE * refs + np.maximum(
+        3 * scatter, error_factor * (errors + 2 * ref_err)
+    )
+    with np.errstate(invalid="ignore"):
+        return np.asarray(np.abs(values - refs) <= allowed)
+
+
+def steady_from(
+    periods: Array,
+    period_err: Array,
+    measured: Mask,
+    amplitude: Array | None = None,
+    amplitude_err: Array | None = None,
+) -> int:
+    """Index of the first cycle of the steady run at the end (module docstring).
+
+    ``measured`` marks the cycles that could be measured; with the amplitudes (and their
+    errors) the amplitude must agree too. Returns ``periods.size`` when nothing is.
+    """
+    n = periods.size
+    good = np.flatnonzero(measured)
+    if good.size < MIN_STEADY_CYCLES:
+        return int(good[0]) if good.size else n
+    tail = good[-max(REFERENCE_CYCLES, good.size // 2) :]
+    agree = agreement(periods, period_err, tail, 1.0)
+    if amplitude is not None and amplitude_err is not None:
+        agree &= agreement(amplitude, amplitude_err, tail, 3.0)
+    flags = agree[good]
+    # The last m with flags[m] and flags[m - 1] both False ends the run there.
+    both = ~flags & np.concatenate([[True], ~flags[:-1]])
+    ends = np.flatnonzero(both)
+    start = int(good[min(int(ends[-1]) + 1, good.size - 1)]) if ends.size else int(good[0])
+    while start < n - 1 and not agree[start]:
+        start += 1
+    return start
