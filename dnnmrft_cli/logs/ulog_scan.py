@@ -61,6 +61,8 @@ _BASE_SIZES = {
     "char": 1,
 }
 _HEADER = struct.Struct("<HB")
+_INSPECTED = frozenset(b"FBA")  # messages whose payload the walk reads
+_PLAIN_DATA = DATA_TYPES - _INSPECTED
 _APPENDED = struct.Struct("<3Q")
 
 
@@ -170,12 +172,18 @@ class _Walk:
 
     def run(self) -> None:
         data, size = self.data, len(self.data)
+        unpack = _HEADER.unpack_from
+        plain = _PLAIN_DATA
         definitions = True
         pos = HEADER_BYTES
+        limit = size
         while pos + 3 <= size:
-            limit = self.boundaries[0] if self.boundaries else size
-            msg_size, msg_type = _HEADER.unpack_from(data, pos)
+            msg_size, msg_type = unpack(data, pos)
             end = pos + 3 + msg_size
+            if msg_type in plain and msg_size and end <= limit and not definitions:
+                pos = end  # the common case: a data message, nothing to check
+                continue
+            limit = self.boundaries[0] if self.boundaries else size
             if definitions and msg_type in SECTION_END:
                 definitions = False
             known = DEFINITION_TYPES if definitions else DATA_TYPES
@@ -183,24 +191,23 @@ class _Walk:
                 boundary = self.boundaries.pop(0)
                 self.drop(pos, boundary)
                 pos = boundary
-                continue
-            if end > size:  # the last message, cut: pyulog stops there too
+            elif end > size:  # the last message, cut: pyulog stops there too
                 self.drop(pos, size)
                 pos = size
-                break
-            if msg_type == 0 or msg_size == 0 or (msg_type not in known and msg_size > 10000):
+            elif msg_type == 0 or msg_size == 0 or (msg_type not in known and msg_size > 10000):
                 found = data.find(SYNC, pos + 1, limit)  # corrupt: resynchronise
                 resume = limit if found < 0 else found + len(SYNC)
                 self.drop(pos, resume)
                 if found < 0 and limit < size:
                     self.boundaries.pop(0)
                 pos = resume
-                continue
-            if msg_type not in known:  # a type pyulog skips in this section
-                self.drop(pos, end)
             else:
-                self._message(msg_type, pos, end, definitions)
-            pos = end
+                if msg_type not in known:  # a type pyulog skips in this section
+                    self.drop(pos, end)
+                elif msg_type in _INSPECTED:
+                    self._message(msg_type, pos, end, definitions)
+                pos = end
+            limit = self.boundaries[0] if self.boundaries else size
         self.runs.append((self.start, min(pos, size)))
 
     def _message(self, msg_type: int, pos: int, end: int, definitions: bool) -> None:
