@@ -347,7 +347,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dnnmrft`` script; returns the exit code."""
     args = sys.argv[1:] if argv is None else argv
     try:
-        app(args=args, prog_name="dnnmrft", standalone_mode=False)
+        code = app(args=args, prog_name="dnnmrft", standalone_mode=False)
+        if code == EXIT_INTERRUPTED:  # typer turns Ctrl-C into Exit(130), returned here
+            print("interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
     except DnnMrftError as err:
         print(f"error: {err}", file=sys.stderr)
         return err.exit_code

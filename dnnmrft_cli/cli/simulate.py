@@ -9,13 +9,12 @@ prints the :class:`~dnnmrft_cli.sim.simulate.SimulationResult` as a table or as 
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.sim.options import DEFAULTS, SimulationOptions, check_range
+from dnnmrft_cli.sim.options import DEFAULTS, SimulationOptions, option_of
 
 if TYPE_CHECKING:
     from dnnmrft_cli.sim.simulate import SimulationResult
@@ -44,6 +43,8 @@ FLAGS = {
     "tilt_limit_deg": "--tilt-limit",
     "seed": "--seed",
     "allow_saturation": "--allow-saturation",
+    "overwrite": "--force",
+    "log_format": "--format",
 }
 #: Options that only some scenarios use, and those scenarios.
 _SCENARIO_OPTIONS = {
@@ -57,8 +58,6 @@ _SCENARIO_OPTIONS = {
     "plane": ("figure8",),
     "waypoints": ("waypoints",),
 }
-#: Numeric options checked here first, so that a refusal names the flag.
-_CHECKED = ("lap_s", "laps", "beta", "wind_m_s", "wind_dir_deg", "seed", "gm", "tilt_limit_deg")
 
 
 @dataclass(frozen=True)
@@ -89,18 +88,13 @@ def _flagged(err: SpecError, flag: str) -> SpecError:
 
 
 def _check_flags(options: SimulationOptions) -> None:
-    for name in _CHECKED:
-        value = getattr(options, name)
-        if value is None:
-            continue
-        try:
-            check_range(name, value)
-        except SpecError as err:
-            raise _flagged(err, FLAGS[name]) from err
-    at = options.payload_at_s
-    if at is not None and not math.isfinite(at):
-        msg = f"the payload time must be a finite number of seconds, not {at} (--payload-at)"
-        raise SpecError(msg)
+    try:
+        options.check()
+    except SpecError as err:
+        option = option_of(err)
+        if option in FLAGS:
+            raise _flagged(err, FLAGS[option]) from err
+        raise
 
 
 def _unused_options(scenario: str, options: SimulationOptions) -> None:
@@ -115,8 +109,8 @@ def _compile_notes() -> None:
     from dnnmrft_cli.sim import jit, kernel
 
     if not jit.CACHED:
-        _note(jit.UNCACHED_NOTE)
-    if jit.will_compile(kernel.advance):
+        _note(f"compiling the simulator (about 30-40 s): {jit.UNCACHED_NOTE}")
+    elif jit.will_compile(kernel.advance):
         _note("compiling the simulator, once (about 30-40 s)")
 
 
@@ -132,15 +126,21 @@ def run_simulate(args: SimulateArgs, options: SimulationOptions) -> None:
     _check_flags(chosen)
     _unused_options(args.scenario, chosen)
     _compile_notes()
-    result = simulate(
-        args.scenario,
-        args.vehicle,
-        list(args.gains),
-        options=chosen,
-        out=args.out,
-        log_format=args.fmt,
-        overwrite=args.force,
-    )
+    try:
+        result = simulate(
+            args.scenario,
+            args.vehicle,
+            list(args.gains),
+            options=chosen,
+            out=args.out,
+            log_format=args.fmt,
+            overwrite=args.force,
+        )
+    except SpecError as err:
+        option = option_of(err)
+        if option in FLAGS:
+            raise _flagged(err, FLAGS[option]) from err
+        raise
     for warning in result.warnings:
         _warn(warning)
     for note in result.notes:

@@ -22,6 +22,9 @@ __all__ = [
     "RANGES",
     "SCENARIOS",
     "SimulationOptions",
+    "check_range",
+    "option_of",
+    "tag",
 ]
 
 #: Scenarios :func:`~dnnmrft_cli.sim.simulate` flies.
@@ -42,11 +45,31 @@ RANGES: dict[str, tuple[float, float, str, str]] = {
     "beta": (-0.99, 0.9, "", "the MRFT beta"),
     "wind_m_s": (0.0, 30.0, "m/s", "the wind speed"),
     "wind_dir_deg": (-360.0, 360.0, "deg", "the wind direction"),
-    "log_rate_hz": (0.1, math.inf, "Hz", "the log rate"),
+    "log_rate_hz": (0.1, 20_000.0, "Hz", "the log rate"),
     "tilt_limit_deg": (0.0, 89.9, "deg", "the tilt limit"),
     "gm": (1.0, 100.0, "", "the minimum gain margin"),
     "seed": (0, 2**63 - 1, "", "the seed"),
+    "payload_at_s": (0.0, MAX_FLIGHT_S, "s", "the payload time"),
 }
+
+
+_OPTION_OF_RANGE = {"hover_s": "duration_s", "mrft_s": "duration_s"}
+
+
+def tag(err: SpecError, option: str) -> SpecError:
+    """``err``, marked as concerning the option ``option`` (see :func:`option_of`)."""
+    vars(err)["option"] = option
+    return err
+
+
+def option_of(err: BaseException) -> str | None:
+    """The option an error of :func:`~dnnmrft_cli.sim.simulate.simulate` concerns, if known."""
+    option = vars(err).get("option")
+    return option if isinstance(option, str) else None
+
+
+def _shown(value: float) -> str:
+    return str(value) if isinstance(value, int) else f"{value:g}"
 
 
 def check_range(name: str, value: float, *, high: float | None = None) -> float:
@@ -57,12 +80,13 @@ def check_range(name: str, value: float, *, high: float | None = None) -> float:
     low, top, unit, what = RANGES[name]
     top = top if high is None else high
     shown_unit = f" {unit}" if unit else ""
+    option = _OPTION_OF_RANGE.get(name, name)
     if isinstance(value, bool) or not isinstance(value, int | float):
         msg = f"{what} must be a number, not {value!r}"
-        raise SpecError(msg)
+        raise tag(SpecError(msg), option)
     if not (math.isfinite(value) and low <= value <= top):
-        msg = f"{what} must be in [{low:g}, {top:g}]{shown_unit}, not {value:g}"
-        raise PhysicalRangeError(msg)
+        msg = f"{what} must be in [{_shown(low)}, {_shown(top)}]{shown_unit}, not {_shown(value)}"
+        raise tag(PhysicalRangeError(msg), option)
     return value
 
 
@@ -131,7 +155,7 @@ class SimulationOptions:
         check_range("lap_s", self.lap_s)
         if isinstance(self.laps, bool) or not isinstance(self.laps, int):
             msg = f"the number of figure-eight laps must be an integer, not {self.laps!r}"
-            raise SpecError(msg)
+            raise tag(SpecError(msg), "laps")
         check_range("laps", self.laps)
         check_range("beta", self.beta)
         check_range("wind_m_s", self.wind_m_s)
@@ -145,10 +169,9 @@ class SimulationOptions:
             check_range("log_rate_hz", self.log_rate_hz)
         if self.structure not in ("pd-pd", "pd-pid"):
             msg = f"the lateral structure must be pd-pd or pd-pid, not '{self.structure}'"
-            raise SpecError(msg)
-        if self.payload_at_s is not None and not math.isfinite(self.payload_at_s):
-            msg = f"the payload time must be a finite number of seconds, not {self.payload_at_s}"
-            raise PhysicalRangeError(msg)
+            raise tag(SpecError(msg), "structure")
+        if self.payload_at_s is not None:
+            check_range("payload_at_s", self.payload_at_s)
 
     @classmethod
     def names(cls) -> tuple[str, ...]:

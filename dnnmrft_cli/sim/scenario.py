@@ -15,7 +15,7 @@ from pathlib import Path
 from dnnmrft_cli.errors import ResourceLimitError, SpecError
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.sim.flight import Fan, MrftInjection, Wind
-from dnnmrft_cli.sim.options import DEFAULTS, MAX_FLIGHT_S, RANGES, SCENARIOS, check_range
+from dnnmrft_cli.sim.options import DEFAULTS, MAX_FLIGHT_S, RANGES, SCENARIOS, check_range, tag
 from dnnmrft_cli.sim.trajectories import (
     FigureEight,
     Hover,
@@ -88,7 +88,7 @@ def mrft_parameters(
     unit = "m/s^2" if loop in ("x", "y") else "(normalised command)"
     if not (math.isfinite(h) and 0.0 < h < limit):
         msg = f"the {loop} MRFT amplitude h must be in (0, {limit:g}) {unit}, not {h:g}"
-        raise SpecError(msg)
+        raise tag(SpecError(msg), "h")
     return MrftParameters(beta=beta, h=h, confirm_samples=confirm)
 
 
@@ -115,10 +115,10 @@ def build_scenario(
     if name == "figure8":
         check_range("lap_s", lap_s)
         check_range("laps", laps)
-        _check_length(laps * lap_s + 4.0)
+        _check_length(laps * lap_s + 4.0, "laps")
     scenario = _scenario(name, loop, size, lap_s, laps, plane, centre, waypoints,
                          duration_s, mrft_h, mrft_beta)  # fmt: skip
-    _check_length(scenario.duration_s)
+    _check_length(scenario.duration_s, "duration_s" if name in ("hover", "mrft") else None)
     lowest = float(dense_sample(scenario.trajectory, 1e-2).p[:, 2].min())
     if lowest <= 0.0:
         msg = f"the reference goes down to z = {lowest:.2f} m, into the ground (z = 0)"
@@ -126,13 +126,14 @@ def build_scenario(
     return scenario
 
 
-def _check_length(duration_s: float) -> None:
+def _check_length(duration_s: float, option: str | None) -> None:
     if duration_s > MAX_FLIGHT_S:
         msg = (
             f"a {duration_s:.0f} s flight is longer than the {MAX_FLIGHT_S:.0f} s the "
-            "simulator holds (fewer laps, or a shorter one)"
+            "simulator holds"
         )
-        raise ResourceLimitError(msg)
+        err = ResourceLimitError(msg)
+        raise tag(err, option) if option else err
 
 
 def _length(key: str, duration_s: float | None, default: float) -> float:
@@ -144,7 +145,7 @@ def _length(key: str, duration_s: float | None, default: float) -> float:
         msg = f"{what} must be a number of seconds, not {duration_s!r}"
         raise SpecError(msg)
     if math.isfinite(duration_s) and duration_s > high:
-        _check_length(duration_s)
+        _check_length(duration_s, "duration_s")
     return float(check_range(key, duration_s))
 
 
@@ -183,7 +184,7 @@ def _scenario(
     if name == "waypoints":
         if waypoints is None:
             msg = "the waypoints scenario needs a waypoint file (CSV: t,x,y,z[,yaw])"
-            raise SpecError(msg)
+            raise tag(SpecError(msg), "waypoints")
         return Scenario(name, Waypoints.from_csv(waypoints), 2.0, 2.0)
     msg = f"unknown scenario '{name}' (scenarios: {', '.join(SCENARIOS)})"
     raise SpecError(msg)

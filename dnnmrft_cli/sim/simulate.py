@@ -41,6 +41,7 @@ from dnnmrft_cli.sim.options import (
     MAX_MEMORY_BYTES,
     SimulationOptions,
     check_range,
+    tag,
 )
 from dnnmrft_cli.sim.outcome import (
     MrftCycle,
@@ -194,7 +195,7 @@ def log_format_for(path: Path, fmt: str | None, warnings: list[str]) -> str:
     if fmt is not None:
         if fmt not in FORMATS:
             msg = f"unknown log format '{fmt}' (formats: {', '.join(FORMATS)})"
-            raise SpecError(msg)
+            raise tag(SpecError(msg), "log_format")
         implied = _SUFFIX.get(suffix)
         if implied is not None and implied != fmt:
             warnings.append(f"writing {fmt} into {path.name}, whose suffix says {implied}")
@@ -204,13 +205,16 @@ def log_format_for(path: Path, fmt: str | None, warnings: list[str]) -> str:
     if suffix == "":
         return "ros2-mcap"
     msg = f"cannot tell the log format from '{path.name}'; name the format ({', '.join(FORMATS)})"
-    raise SpecError(msg)
+    raise tag(SpecError(msg), "log_format")
 
 
 def _check_output(path: Path, *, overwrite: bool) -> None:
     """Refuse an output that cannot be written, before anything is flown."""
     from dnnmrft_cli.logs.write import check_target
 
+    if (path.exists() or path.is_symlink()) and not overwrite:
+        msg = f"{path} exists already; it is replaced only when overwriting is asked for"
+        raise tag(SpecError(msg), "overwrite")
     check_target(path, overwrite=overwrite)
     try:  # a real probe: permissions, read-only mounts, quotas
         fd, probe = tempfile.mkstemp(prefix=f".{path.name}.probe.", dir=path.parent)
@@ -268,13 +272,13 @@ def _preflight(
                 f"the payload must be attached at a time in [0, {scenario.duration_s:g}) s "
                 f"of this flight, not {at}"
             )
-            raise PhysicalRangeError(msg)
+            raise tag(PhysicalRangeError(msg), "payload_at_s")
         payload = vehicle.with_payload(payload)
     for v in (vehicle, payload):
         problem = None if v is None else thrust_problem(v, scenario.trajectory)
         if problem and not options.allow_saturation:
             msg = f"{problem}; allow saturation to fly it anyway"
-            raise SpecError(msg)
+            raise tag(SpecError(msg), "allow_saturation")
         if problem:
             warnings.append(problem)
     return payload, warnings
@@ -290,7 +294,7 @@ def _check_memory(vehicle: Vehicle, scenario: Scenario, wind: Wind) -> None:
             f"{need / 2**30:.1f} GiB; the simulator takes at most "
             f"{MAX_MEMORY_BYTES / 2**30:g} GiB (a shorter flight)"
         )
-        raise ResourceLimitError(msg)
+        raise tag(ResourceLimitError(msg), "duration_s")
 
 
 def _options(options: SimulationOptions, changes: Mapping[str, Any]) -> SimulationOptions:
