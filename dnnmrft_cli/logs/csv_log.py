@@ -31,7 +31,7 @@ from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo, log_fi
 from dnnmrft_cli.logs.fields import loop_code
 from dnnmrft_cli.loops import MARKER_CODES
 
-__all__ = ["BLOCK_BYTES", "MAX_LINE_BYTES", "CsvReader"]
+__all__ = ["BLOCK_BYTES", "MAX_COLUMNS", "MAX_LINE_BYTES", "CsvReader"]
 
 TIME_COLUMNS = (
     "t",
@@ -51,6 +51,8 @@ DELIMITERS = (",", ";", "\t", "|")
 BLOCK_BYTES = 1 << 20
 #: The longest line accepted [bytes] (a file without line breaks is not a CSV log).
 MAX_LINE_BYTES = 1 << 20
+#: The most columns accepted (each costs a little per block, whatever its size).
+MAX_COLUMNS = 4096
 _BOM = b"\xef\xbb\xbf"
 
 
@@ -157,6 +159,9 @@ class CsvReader(LogReader):
 
     def _start(self, header_line: str, delimiter: str) -> None:
         header = [name.strip() for name in next(csv.reader([header_line], delimiter=delimiter))]
+        if len(header) > MAX_COLUMNS:
+            msg = f"{self.path}: {len(header)} columns; CSV logs of up to {MAX_COLUMNS} are read"
+            raise LogError(msg)
         if len(set(header)) != len(header):
             msg = f"{self.path}: repeated column names in the header"
             raise LogError(msg)

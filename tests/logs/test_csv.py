@@ -168,13 +168,14 @@ def test_numeric_marker_codes(tmp_path):
     ("content", "message"),
     [
         (b"t,z\n" + b"0,1\n" * 1200 + b"\xff\xfe,2\n", "line 1202 is not UTF-8 text"),
-        (b"t,z\n" + b"1" * 5000, "longer than"),
+        (b"t,z\n" + b"1" * 50000, "longer than"),
         (b"\n\n  \n", "no header row"),
         (b"t,z\n0,1\n1,2\n1e300,3\n", "beyond 292 years"),
+        (b"t" + b",c" * 5000 + b"\n", "5001 columns; CSV logs of up to 4096 are read"),
     ],
 )
 def test_unreadable_text(tmp_path, monkeypatch, content, message):
-    monkeypatch.setattr(csv_log, "MAX_LINE_BYTES", 1000)
+    monkeypatch.setattr(csv_log, "MAX_LINE_BYTES", 20000)
     monkeypatch.setattr(csv_log, "BLOCK_BYTES", 256)
     path = tmp_path / "bad.csv"
     path.write_bytes(content)
