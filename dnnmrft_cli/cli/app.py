@@ -349,8 +349,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         code = app(args=args, prog_name="dnnmrft", standalone_mode=False)
         if code == EXIT_INTERRUPTED:  # typer turns Ctrl-C into Exit(130), returned here
-            print("interrupted", file=sys.stderr)
-            return EXIT_INTERRUPTED
+            raise KeyboardInterrupt  # noqa: TRY301 - one place says "interrupted"
     except DnnMrftError as err:
         print(f"error: {err}", file=sys.stderr)
         return err.exit_code
