@@ -8,14 +8,14 @@ from __future__ import annotations
 import json
 import sys
 
-from dnnmrft_cli.cli.render import print_inspection
+from dnnmrft_cli.cli.render_inspection import print_inspection
 from dnnmrft_cli.serialise import jsonable
 
 __all__ = ["run_inspect"]
 
 
 def run_inspect(
-    log: str, profile: str, options: dict[str, str], details: bool, as_json: bool
+    log: str, profile: str | None, options: dict[str, str], details: bool, as_json: bool
 ) -> None:
     """``dnnmrft inspect``: print the report; a log without MRFT segments is a finding."""
     from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, inspect_log

@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from rich.console import Console
 from rich.table import Table
 
-if TYPE_CHECKING:
-    from dnnmrft_cli.mrft.inspection import Inspection
-
-__all__ = ["print_inspection", "print_margins", "print_tuning"]
+__all__ = ["print_margins", "print_tuning"]
 
 _PROCESS_UNITS = {"K": "", "T_prop": "s", "T1": "s", "T2": "s", "tau": "s"}
 
@@ -100,50 +97,3 @@ def print_margins(result: dict[str, Any]) -> None:
         table.add_row(gain, *(_num(c["gains"][gain], 6) for c in columns))
     _margin_rows(table, columns)
     console.print(table)
-
-
-def print_inspection(report: Inspection) -> None:
-    """Channels and MRFT segments of a log (``report`` is an ``Inspection``)."""
-    console = Console()
-    console.print(
-        f"{report.path}: {report.format}, {report.duration_s:.1f} s, "
-        f"{len(report.topics)} topics/columns, profile {report.profile}"
-    )
-    channels = Table(title="channels")
-    for label in ("channel", "source", "rate [Hz]", "samples"):
-        channels.add_column(label, justify="left" if label in ("channel", "source") else "right")
-    for c in report.channels:
-        channels.add_row(c.name, c.source, _num(c.rate_hz), str(c.samples))
-    console.print(channels)
-    if report.missing:
-        console.print(f"not in this log: {', '.join(report.missing)}")
-    if not report.segments:
-        console.print("MRFT segments: none")
-        return
-    segments = Table(title="MRFT segments")
-    for label in (
-        "loop",
-        "t [s]",
-        "h",
-        "bias",
-        "beta",
-        "cycles",
-        "period [s]",
-        "amplitude",
-        "flags",
-    ):
-        segments.add_column(label, justify="right")
-    for s in report.segments:
-        flags = [name for name, value in s.quality.to_dict().items() if value is True]
-        segments.add_row(
-            s.loop,
-            f"{s.t_start:.2f}-{s.t_end:.2f}",
-            _num(s.h),
-            _num(s.bias),
-            _num(s.beta, 3),
-            str(s.n_cycles),
-            _num(s.period_s),
-            _num(s.amplitude),
-            ", ".join(flags) or "-",
-        )
-    console.print(segments)

@@ -1,37 +1,85 @@
-"""What a flight log holds: its channels and every MRFT segment in it (``dnnmrft inspect``)."""
+"""What a flight log holds: its channels and every MRFT segment in it (``dnnmrft inspect``).
+
+Without a profile, the profile is picked from the log (:func:`pick_profile`): a ULog is
+read with ``px4``, a DataFlash log with ``ardupilot``, a ROS log (bag, MCAP) with MAVROS
+topics (``/mavros/...``) with ``mavros``, anything else with ``dnnmrft``.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.logs.base import Channel, LogError, TopicInfo
-from dnnmrft_cli.logs.extract import read_log
+from dnnmrft_cli.logs.extract import extract
 from dnnmrft_cli.logs.profiles import builtin_profiles, load_profile
-from dnnmrft_cli.logs.registry import FAMILY
+from dnnmrft_cli.logs.registry import FAMILY, open_log
 from dnnmrft_cli.loops import LOOP_CHANNELS
 from dnnmrft_cli.mrft.segments import MrftSegment, find_log_segments
+from dnnmrft_cli.serialise import Result, jsonable
 
-__all__ = ["INSPECT_SCHEMA", "MIN_STEADY_CYCLES", "Inspection", "inspect_log"]
+__all__ = [
+    "DEFAULT_PROFILE",
+    "INSPECT_SCHEMA",
+    "MIN_STEADY_CYCLES",
+    "Inspection",
+    "inspect_log",
+    "pick_profile",
+]
 
 INSPECT_SCHEMA = "dnnmrft.inspect/1"
 #: Fewer steady cycles than this and a segment cannot identify its loop.
 MIN_STEADY_CYCLES = 3
+#: The profile of logs written by ``dnnmrft simulate`` and of other set-ups.
+DEFAULT_PROFILE = "dnnmrft"
+#: Profile of each log format that has one autopilot's own message set.
+_FORMAT_PROFILES = {
+    "ulog": ("px4", "the ULog format"),
+    "dataflash": ("ardupilot", "the DataFlash format"),
+}
+_MAVROS_PREFIX = "/mavros/"
+
+
+def pick_profile(format_name: str, topics: Sequence[TopicInfo]) -> tuple[str, str]:
+    """The built-in profile for a log of ``format_name`` with ``topics``, and why.
+
+    >>> pick_profile("ulog", [])
+    ('px4', 'picked from the ULog format')
+    >>> pick_profile("mcap", [TopicInfo("/mavros/imu/data", "sensor_msgs/msg/Imu", 10, 50.0)])
+    ('mavros', 'picked from the MAVROS topics')
+    >>> pick_profile("csv", [])
+    ('dnnmrft', 'the default: no autopilot format or MAVROS topics')
+    """
+    if format_name in _FORMAT_PROFILES:
+        name, what = _FORMAT_PROFILES[format_name]
+        return name, f"picked from {what}"
+    if FAMILY.get(format_name) == "ros" and any(t.name.startswith(_MAVROS_PREFIX) for t in topics):
+        return "mavros", "picked from the MAVROS topics"
+    return DEFAULT_PROFILE, "the default: no autopilot format or MAVROS topics"
 
 
 @dataclass(frozen=True)
-class Inspection:
-    """A log's format, channels and MRFT segments."""
+class Inspection(Result):
+    """A log's format, channels and MRFT segments (JSON schema ``dnnmrft.inspect/1``).
+
+    ``profile_picked`` is True when the profile was picked from the log (no profile
+    given); ``profile_reason`` says from what.
+    """
+
+    SCHEMA = INSPECT_SCHEMA
 
     path: str
     format: str
     profile: str
     duration_s: float
-    topics: list[TopicInfo]
-    channels: list[Channel]
-    missing: list[str]
-    segments: list[MrftSegment]
+    topics: tuple[TopicInfo, ...]
+    channels: tuple[Channel, ...] = field(metadata={"json": False})
+    missing: tuple[str, ...]
+    segments: tuple[MrftSegment, ...]
+    profile_picked: bool = False
+    profile_reason: str = ""
 
     @property
     def usable_segments(self) -> list[MrftSegment]:
@@ -46,17 +94,26 @@ class Inspection:
 
     def to_dict(self, details: bool = False) -> dict[str, Any]:
         """The ``dnnmrft.inspect/1`` object (``details``: every cycle and the 1 kHz cycle)."""
-        return {
+        out: dict[str, Any] = {
             "schema": INSPECT_SCHEMA,
             "path": self.path,
             "format": self.format,
             "profile": self.profile,
+            "profile_picked": self.profile_picked,
+            "profile_reason": self.profile_reason,
             "duration_s": self.duration_s,
             "channels": [
-                {"name": c.name, "source": c.source, "rate_hz": c.rate_hz, "samples": c.samples}
+                {
+                    "name": c.name,
+                    "source": c.source,
+                    "rate_hz": c.rate_hz,
+                    "median_rate_hz": c.median_rate_hz,
+                    "samples": c.samples,
+                    "duration_s": c.duration_s,
+                }
                 for c in self.channels
             ],
-            "missing_channels": self.missing,
+            "missing_channels": list(self.missing),
             "topics": [
                 {"name": t.name, "type": t.type, "count": t.count, "rate_hz": t.rate_hz}
                 for t in self.topics
@@ -64,22 +121,39 @@ class Inspection:
             "loops_checked": self.loops_checked,
             "segments": [s.to_dict(details) for s in self.segments],
         }
+        return dict(jsonable(out))
 
 
-def inspect_log(path: str | Path, profile: str = "dnnmrft", **options: str) -> Inspection:
+def _listing(topics: Sequence[TopicInfo]) -> str:
+    have = ", ".join(t.name for t in topics[:40]) or "nothing"
+    return have + (f" (and {len(topics) - 40} more)" if len(topics) > 40 else "")
+
+
+def inspect_log(path: str | Path, profile: str | None = None, **options: str) -> Inspection:
     """Read ``path`` with ``profile`` and find the MRFT segments of every loop.
+
+    ``profile`` is a built-in profile's name or a profile TOML file; ``None`` picks the
+    built-in one for the log (:func:`pick_profile`). ``options`` go to the reader
+    (``msg_dir``, CSV ``delimiter``, ``time_column``, ``time_unit``).
 
     Raises :class:`LogError` when the profile finds none of its channels, or when a
     user's profile file names topics (or CSV columns) the log lacks; the message lists
     what the log has. Built-in profiles cover many set-ups, so a partial match is fine
     for them (the report lists the channels not found).
     """
-    chosen = load_profile(profile)
-    data = read_log(str(path), chosen, **options)
-    have = ", ".join(t.name for t in data.topics[:40]) or "nothing"
-    have += f" (and {len(data.topics) - 40} more)" if len(data.topics) > 40 else ""
+    with open_log(path, **options) as reader:
+        format_name = str(reader.options.get("format", reader.format))
+        picked = profile is None
+        reason = ""
+        if profile is None:
+            profile, reason = pick_profile(format_name, reader.topics())
+        chosen = load_profile(profile)
+        data = extract(reader, chosen)
     if not data.channels:
-        msg = f"profile '{chosen.name}' finds none of its channels in {path}; the log has: {have}"
+        msg = f"profile '{chosen.name}' finds none of its channels in {path}"
+        if picked:
+            msg += f" ({reason})"
+        msg += f"; the log has: {_listing(data.topics)}"
         raise LogError(msg)
     if profile not in builtin_profiles() and data.missing:
         # A user's own profile names what their rig logs: a missing topic is a mistake.
@@ -88,16 +162,17 @@ def inspect_log(path: str | Path, profile: str = "dnnmrft", **options: str) -> I
             {s.topic or s.field for name in data.missing for s in sources.get(name, ())}
         )
         msg = f"profile {profile} names what {path} does not have: {', '.join(absent)}; "
-        msg += f"the log has: {have}"
+        msg += f"the log has: {_listing(data.topics)}"
         raise LogError(msg)
-    segments = find_log_segments(data.channels)
     return Inspection(
         path=str(path),
         format=data.format,
         profile=chosen.name,
         duration_s=data.duration_s,
-        topics=data.topics,
-        channels=sorted(data.channels.values(), key=lambda c: c.name),
-        missing=data.missing,
-        segments=segments,
+        topics=tuple(data.topics),
+        channels=tuple(sorted(data.channels.values(), key=lambda c: c.name)),
+        missing=tuple(data.missing),
+        segments=tuple(find_log_segments(data.channels)),
+        profile_picked=picked,
+        profile_reason=reason,
     )
