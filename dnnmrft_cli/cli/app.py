@@ -188,9 +188,13 @@ def inspect(
         ),
     ],
     profile: Annotated[
-        str,
-        typer.Option(help="Built-in profile (dnnmrft, mavros, px4, ardupilot) or a TOML file."),
-    ] = "dnnmrft",
+        str | None,
+        typer.Option(
+            help="Built-in profile (dnnmrft, mavros, px4, ardupilot) or a TOML file "
+            "(default: picked from the log's format and topics).",
+            show_default=False,
+        ),
+    ] = None,
     msg_dir: Annotated[
         str | None,
         typer.Option(
