@@ -11,6 +11,13 @@ from hypothesis import HealthCheck, settings
 
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 
+# The simulator's kernel on one thread (before numba is imported, here and in the CLI
+# subprocesses the tests start): on a loaded 2-core machine numba's parallel threads mostly
+# wait on each other (tests/sim/test_linearisation.py took 34 s of CPU with two threads,
+# 6.7 s with one). Every vehicle of a batch still flies, one after another; set
+# NUMBA_NUM_THREADS to run the tests with more threads.
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
 QDRONE_ROLL = "K=68,T_prop=0.064,T1=0.2494,tau=0.0009"
 QDRONE_Y = "K=1.1516,T2=1.1629,tau=0.0005"
 PAYLOAD_ROLL = "K=37.46,T_prop=0.0498,T1=0.1938,tau=0.014"
