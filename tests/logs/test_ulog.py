@@ -460,3 +460,10 @@ def test_appended_data_offsets_follow_the_dropped_bytes():
     parts = pyulog.ULog(io.BytesIO(checked.data)).data_list
     stamps = np.sort(np.concatenate([part.data["timestamp"] for part in parts]))
     np.testing.assert_array_equal(stamps, [1, 4, 5, 6])  # 2, 3 follow the corrupt header
+
+
+def test_the_real_px4_log_passes_the_chain_check_unchanged():
+    content = real_log("px4_sample_log_small.ulg").read_bytes()
+    checked = ulog_scan.scan(content)
+    assert checked.data is content
+    assert checked.dropped_subscriptions == []
