@@ -24,7 +24,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, ClassVar
 
-from dnnmrft_cli.logs.base import LogError, LogReader, TopicInfo
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo
 from dnnmrft_cli.logs.rosbag import (
     MISSING_HINT,
     RosbagReader,
@@ -78,27 +81,23 @@ class McapReader(LogReader):
     _index: _Index | None = field(default=None, init=False, repr=False)
     _stores: dict[str, Typestore] = field(default_factory=dict, init=False, repr=False)
 
-    @classmethod
-    def sniff(cls, path: Path) -> bool:
-        """True when the file starts with the MCAP magic."""
-        try:
-            with path.open("rb") as handle:
-                return handle.read(len(MAGIC)) == MAGIC
-        except OSError:
-            return False
-
     @property
-    def via_rosbags(self) -> bool:
-        """True when the file is read through ``rosbags`` (ROS2 CDR only)."""
+    def delegated(self) -> bool:
+        """True when the file is read by :class:`RosbagReader` (ROS2 CDR channels only)."""
         return self._delegate is not None
 
     def open(self) -> None:
-        """Read the header and summary; hand ROS2-only files to ``rosbags``."""
+        """Read the header and summary; hand ROS2-only files to :class:`RosbagReader`."""
         from mcap.reader import make_reader
 
         if self._index is not None or self._delegate is not None:
             return
         check_options(self.options)
+        if _ros2_only(self.path):
+            delegate = RosbagReader(self.path, {**self.options, "format": "mcap"})
+            delegate.open()
+            self._delegate = delegate
+            return
         try:
             stream = self.path.open("rb")
         except OSError as err:
@@ -106,7 +105,6 @@ class McapReader(LogReader):
             raise LogError(msg) from None
         try:
             reader = make_reader(stream)
-            profile = reader.get_header().profile
             index = _read_index(reader, self.path)
         except LogError:
             stream.close()
@@ -114,17 +112,6 @@ class McapReader(LogReader):
         except Exception as err:  # noqa: BLE001 - corrupt input can raise anything from the parser
             stream.close()
             raise self._error(err) from None
-        if profile == "ros2" and index.channels and all(
-            c.message_encoding == "cdr"
-            and c.schema_id in index.schemas
-            and index.schemas[c.schema_id].encoding in {"ros2msg", "ros2idl", "omgidl"}
-            for c in index.channels.values()
-        ):
-            stream.close()
-            delegate = RosbagReader(self.path, {**self.options, "format": "mcap"})
-            delegate.open()
-            self._delegate = delegate
-            return
         self._stream, self._reader, self._index = stream, reader, index
 
     def _error(self, err: BaseException) -> LogError:
@@ -228,6 +215,14 @@ class McapReader(LogReader):
         except Exception as err:  # noqa: BLE001 - corrupt data can raise anything from the decoders
             raise self._error(err) from None
 
+    def extract_sources(
+        self, sources: dict[str, Source]
+    ) -> dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] | None:
+        """ROS2 files: the delegate's bulk decoding; others stream (``None``)."""
+        if self._delegate is not None:
+            return self._delegate.extract_sources(sources)
+        return None
+
     def _decoder(self, channel: Channel) -> Callable[[bytes], Any]:
         """The decoding function of one channel (LogError when it has none)."""
         index = self._require()
@@ -298,11 +293,38 @@ class McapReader(LogReader):
         return typestore
 
 
+def _ros2_only(path: Path) -> bool:
+    """Whether the file has the ``ros2`` profile and only CDR channels with ROS2 schemas.
+
+    Read with the package's record reader; a file it cannot read is left to the ``mcap``
+    package (which then says what is wrong).
+    """
+    from dnnmrft_cli.logs.mcap_records import McapFile
+
+    try:
+        log = McapFile(path)
+    except LogError:
+        return False
+    try:
+        return (
+            log.profile == "ros2"
+            and bool(log.channels)
+            and all(
+                c.message_encoding == "cdr"
+                and c.schema_id in log.schemas
+                and log.schemas[c.schema_id].encoding in {"ros2msg", "ros2idl", "omgidl"}
+                for c in log.channels.values()
+            )
+        )
+    finally:
+        log.close()
+
+
 def _chunk_spans(path: Path, summary: Summary) -> dict[int, tuple[int, int]]:
     """Per-channel first/last log time: exact from the message indexes, else per chunk."""
     try:
         return mcap_index_spans(path, [c.message_index_offsets for c in summary.chunk_indexes])
-    except (OSError, ValueError):
+    except (OSError, LogError):
         spans: dict[int, tuple[int, int]] = {}
         for chunk in summary.chunk_indexes:
             for channel_id in chunk.message_index_offsets:

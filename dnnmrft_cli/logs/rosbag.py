@@ -37,12 +37,16 @@ import tempfile
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError, LogReader, TopicInfo
+from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo
+from dnnmrft_cli.logs.bulk_decode import Unsupported, field_kind
+from dnnmrft_cli.logs.fields import transform_columns
+from dnnmrft_cli.logs.ros_native import NativeLog
 
 if TYPE_CHECKING:
     from rosbags.highlevel import AnyReader
@@ -63,7 +67,8 @@ __all__ = [
     "types_from_msg_dir",
 ]
 
-ROS1_MAGIC = b"#ROSBAG V2.0"
+#: ROS2 bag compression modes whose MCAP storage the package reads itself.
+NATIVE_MODES = frozenset({"none", "file", "storage"})
 #: Default type stores for bags without embedded definitions.
 DEFAULT_STORES = {"ros1": "ros1_noetic", "ros2": "ros2_humble"}
 #: How a missing definition is reported (``{type}`` and ``{topic}`` are filled in).
@@ -113,7 +118,7 @@ def check_options(options: dict[str, Any]) -> None:
     """:class:`LogError` for a ``msg_dir`` that is not a folder or an unknown type store."""
     msg_dir = options.get("msg_dir")
     if msg_dir and not Path(msg_dir).is_dir():
-        msg = f"--msg-dir {msg_dir}: not a directory"
+        msg = f"message definition folder {msg_dir} is not a directory"
         raise LogError(msg)
     if options.get("typestore"):
         _store(str(options["typestore"]).lower())
@@ -150,7 +155,7 @@ def types_from_msg_dir(msg_dir: str | Path, packages: Iterable[str] = ()) -> Typ
 
     root = Path(msg_dir)
     if not root.is_dir():
-        msg = f"--msg-dir {root}: not a directory"
+        msg = f"message definition folder {root} is not a directory"
         raise LogError(msg)
     flat_packages = sorted(set(packages))
     types: Typesdict = {}
@@ -319,26 +324,23 @@ def _link_with_suffix(path: Path, suffix: str) -> tuple[Path, Path | None]:
 class RosbagReader(LogReader):
     """ROS1 ``.bag`` files and ROS2 bag directories (and ``ros2`` single-file MCAP).
 
+    ROS1 bags, plain MCAP files and ROS2 bags with MCAP storage (uncompressed or
+    compressed per file) are read by the package's own record readers and decoded in
+    bulk (:mod:`dnnmrft_cli.logs.ros_native`); ROS2 sqlite3 bags and MCAP storage
+    compressed per message go through ``rosbags``' ``AnyReader``.
+
     Options: ``format`` (``rosbag1``, ``rosbag2`` or ``mcap``; set by the registry),
     ``msg_dir`` (folder of ``.msg`` files), ``typestore`` (default store name).
     """
 
     format: ClassVar[str] = "rosbag"
     _reader: AnyReader | None = field(default=None, init=False, repr=False)
+    _native: NativeLog | None = field(default=None, init=False, repr=False)
+    _typestore: Typestore | None = field(default=None, init=False, repr=False)
     _tmp: Path | None = field(default=None, init=False, repr=False)
+    _types: dict[str, set[str]] = field(default_factory=dict, init=False, repr=False)
     _spans: dict[str, tuple[int, int]] = field(default_factory=dict, init=False, repr=False)
-    _counts: dict[str, tuple[str, int]] = field(default_factory=dict, init=False, repr=False)
-
-    @classmethod
-    def sniff(cls, path: Path) -> bool:
-        """A ROS1 bag by its magic, or a directory with ``metadata.yaml``."""
-        if path.is_dir():
-            return (path / "metadata.yaml").is_file()
-        try:
-            with path.open("rb") as handle:
-                return handle.read(len(ROS1_MAGIC)) == ROS1_MAGIC
-        except OSError:
-            return False
+    _counts: dict[str, int] = field(default_factory=dict, init=False, repr=False)
 
     @property
     def kind(self) -> str:
@@ -353,11 +355,14 @@ class RosbagReader(LogReader):
         """True for a ROS1 bag (ROS1 serialisation)."""
         return self.kind == "rosbag1"
 
+    @property
+    def native(self) -> bool:
+        """True when the log is read by the package's own record readers."""
+        return self._native is not None
+
     def open(self) -> None:
         """Open the bag, build its type store and index its topics."""
-        from rosbags.highlevel import AnyReader
-
-        if self._reader is not None:
+        if self._typestore is not None:
             return
         check_options(self.options)
         if not self.path.exists():
@@ -366,30 +371,71 @@ class RosbagReader(LogReader):
         if self.kind == "rosbag2" and not (self.path / "metadata.yaml").is_file():
             msg = f"{self.path} is not a ROS2 bag directory (it has no metadata.yaml)"
             raise LogError(msg)
+        try:
+            if self.kind == "rosbag2":
+                self._open_rosbag2()
+            else:
+                self._open_native([self.path])
+        except LogError as err:
+            self.close()
+            if str(err).startswith(str(self.path)):
+                raise
+            raise self._error(err) from None
         ros = "ros1" if self.is_ros1 else "ros2"
-        suffix = ".bag" if self.is_ros1 else ".mcap"
-        target, self._tmp = _link_with_suffix(self.path, suffix)
+        types = {t for found in self._types.values() for t in found}
         try:
-            reader = AnyReader([target], default_typestore=default_typestore(ros, self.options))
+            register_missing(self._require(), types, ros, self.options)
+        except LogError:
+            self.close()
+            raise
+
+    def _open_native(self, paths: list[Path]) -> None:
+        from rosbags.typesys import Stores, TypesysError, get_typestore
+
+        store = get_typestore(Stores.EMPTY)
+        try:
+            if self.is_ros1:
+                native = NativeLog.ros1_bag(paths[0], store)
+            else:
+                native = NativeLog.mcap_files(paths, store)
+        except TypesysError as err:
+            msg = f"bad message definitions ({one_line(err)})"
+            raise LogError(msg) from None
+        self._native, self._typestore = native, store
+        self._types, self._counts, self._spans = native.topic_types(), native.counts, native.spans
+
+    def _open_rosbag2(self) -> None:
+        """A ROS2 bag: MCAP storage natively where it can be; else ``rosbags``."""
+        meta = _bag_metadata(self.path)
+        storage = meta.get("storage_identifier")
+        mode = str(meta.get("compression_mode") or "none").lower()
+        names = meta.get("relative_file_paths") or []
+        files = [self.path / PurePath(str(name)).name for name in names]
+        if storage == "mcap" and mode in NATIVE_MODES and files and all(f.is_file() for f in files):
+            if mode == "file":
+                self._tmp = Path(tempfile.mkdtemp(prefix="dnnmrft-log-"))
+                files = [_unzstd(f, self._tmp) for f in files]
+            self._open_native(files)
+            return
+        self._open_anyreader()
+        if storage == "sqlite3":
+            self._spans = _sqlite_spans(files)
+        elif storage == "mcap":
+            self._spans = _mcap_spans(files)
+
+    def _open_anyreader(self) -> None:
+        from rosbags.highlevel import AnyReader
+
+        target, self._tmp = _link_with_suffix(self.path, ".mcap")
+        try:
+            reader = AnyReader([target], default_typestore=default_typestore("ros2", self.options))
             reader.open()
-        except LogError:
-            self._cleanup()
-            raise
         except Exception as err:  # noqa: BLE001 - corrupt input can raise anything from the parsers
-            self._cleanup()
             raise self._error(err) from None
-        self._reader = reader
-        try:
-            register_missing(
-                reader.typestore, {c.msgtype for c in reader.connections}, ros, self.options
-            )
-            self._index()
-        except LogError:
-            self.close()
-            raise
-        except Exception as err:  # noqa: BLE001 - a damaged index can raise anything
-            self.close()
-            raise self._error(err) from None
+        self._reader, self._typestore = reader, reader.typestore
+        for name, info in reader.topics.items():
+            self._types[name] = {c.msgtype for c in info.connections}
+            self._counts[name] = int(info.msgcount)
 
     def _error(self, err: BaseException) -> LogError:
         what = {"rosbag1": "ROS1 bag", "rosbag2": "ROS2 bag", "mcap": "MCAP file"}[self.kind]
@@ -398,63 +444,54 @@ class RosbagReader(LogReader):
             why = f"it embeds no message definitions; {MISSING_HINT}"
         return LogError(f"{self.path}: cannot read the {what} (truncated or corrupt?): {why}")
 
-    def _cleanup(self) -> None:
-        if self._tmp is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = None
-
     def close(self) -> None:
-        """Close the bag (and remove a temporary link)."""
+        """Close the bag (and remove temporary files)."""
         reader, self._reader = self._reader, None
+        native, self._native = self._native, None
+        self._typestore = None
         try:
             if reader is not None:
                 reader.close()
+            if native is not None:
+                native.close()
         finally:
-            self._cleanup()
+            if self._tmp is not None:
+                shutil.rmtree(self._tmp, ignore_errors=True)
+                self._tmp = None
 
-    def _require(self) -> AnyReader:
-        if self._reader is None:
+    def _require(self) -> Typestore:
+        if self._typestore is None:
             msg = f"{self.path}: the reader is not open"
             raise LogError(msg)
-        return self._reader
-
-    def _index(self) -> None:
-        reader = self._require()
-        counts: dict[str, tuple[str, int]] = {}
-        for name, info in reader.topics.items():
-            types = sorted({c.msgtype for c in info.connections})
-            counts[name] = (info.msgtype or ",".join(types), int(info.msgcount))
-        self._counts = counts
-        try:
-            self._spans = _topic_spans(reader)
-        except Exception:  # noqa: BLE001 - reads rosbags' internals; rates fall back to the bag's span
-            self._spans = {}
+        return self._typestore
 
     def topics(self) -> list[TopicInfo]:
         """Every topic with its type, message count and mean rate."""
         self._require()
         out = []
-        for name, (msgtype, count) in sorted(self._counts.items()):
+        for name, types in sorted(self._types.items()):
+            count = self._counts.get(name, 0)
             first, last = self._spans.get(name, self._whole_span())
             rate = (count - 1) / ((last - first) * 1e-9) if count > 1 and last > first else 0.0
-            out.append(TopicInfo(name, msgtype, count, rate))
+            out.append(TopicInfo(name, ",".join(sorted(types)), count, rate))
         return out
 
     def _whole_span(self) -> tuple[int, int]:
-        reader = self._require()
-        if reader.message_count == 0:
-            return 0, 0
+        self._require()
         if self._spans:
             return min(s[0] for s in self._spans.values()), max(s[1] for s in self._spans.values())
+        reader = self._reader
+        if reader is None or reader.message_count == 0:
+            return 0, 0
         return reader.start_time, max(reader.start_time, reader.end_time - 1)
 
     def has_field(self, topic: str, path: str) -> bool | None:
         """Whether ``topic``'s message type has ``path`` (from the type store, no reading)."""
-        reader = self._require()
-        types = {c.msgtype for c in reader.connections if c.topic == topic}
+        typestore = self._require()
+        types = self._types.get(topic)
         if not types:
             return False
-        answers = {type_has_field(reader.typestore, t, path) for t in types}
+        answers = {type_has_field(typestore, t, path) for t in types}
         return True if answers == {True} else (False if answers == {False} else None)
 
     def start_ns(self) -> int:
@@ -466,68 +503,153 @@ class RosbagReader(LogReader):
         first, last = self._whole_span()
         return (last - first) * 1e-9
 
+    def _check_definitions(self, topics: set[str] | None) -> None:
+        typestore = self._require()
+        for topic, types in sorted(self._types.items()):
+            if topics is not None and topic not in topics:
+                continue
+            for msgtype in sorted(types):
+                missing = missing_definition(typestore, msgtype)
+                if missing is not None:
+                    what = "" if missing == msgtype else f" (needed by {msgtype})"
+                    msg = (
+                        f"{self.path}: no definition of message type {missing}{what} on topic "
+                        f"{topic}; {MISSING_HINT}"
+                    )
+                    raise LogError(msg)
+
     def messages(self, topics: set[str] | None = None) -> Iterator[tuple[str, int, Any]]:
         """Yield ``(topic, t_ns, message)`` in time order for ``topics`` (all if ``None``)."""
-        reader = self._require()
-        connections = [c for c in reader.connections if topics is None or c.topic in topics]
-        typestore = reader.typestore
-        for connection in connections:
-            missing = missing_definition(typestore, connection.msgtype)
-            if missing is not None:
-                what = "" if missing == connection.msgtype else f" (needed by {connection.msgtype})"
-                msg = (
-                    f"{self.path}: no definition of message type {missing}{what} on topic "
-                    f"{connection.topic}; {MISSING_HINT}"
-                )
-                raise LogError(msg)
-        if not connections:
-            return
-        deserialize: Callable[[bytes, str], object] = (
+        typestore = self._require()
+        self._check_definitions(topics)
+        deserialize: Callable[[bytes | memoryview, str], object] = (
             typestore.deserialize_ros1 if self.is_ros1 else typestore.deserialize_cdr
         )
+        from rosbags.serde import SerdeError
+
+        if self._native is not None:
+            try:
+                for wire, t_ns, raw in self._native.messages(topics):
+                    yield wire.topic, t_ns, deserialize(raw, wire.msgtype)
+            except LogError as err:
+                raise self._error(err) from None
+            except SerdeError as err:
+                raise self._error(err) from None
+            return
+        reader = self._reader
+        if reader is None:  # pragma: no cover - one of the two is set while open
+            msg = f"{self.path}: the reader is not open"
+            raise LogError(msg)
+        connections = [c for c in reader.connections if topics is None or c.topic in topics]
+        if not connections:
+            return
         try:
-            for connection, t_ns, raw in reader.messages(connections):
-                yield connection.topic, t_ns, deserialize(raw, connection.msgtype)
+            for connection, t_ns, data in reader.messages(connections):
+                yield connection.topic, t_ns, deserialize(data, connection.msgtype)
         except Exception as err:  # noqa: BLE001 - corrupt data can raise anything from the parsers
             raise self._error(err) from None
 
+    def extract_sources(
+        self, sources: dict[str, Source]
+    ) -> dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] | None:
+        """The sources of topics whose type decodes in bulk; the others are left to the stream."""
+        native = self._native
+        if native is None:
+            return None
+        typestore = self._require()
+        by_topic: dict[str, list[tuple[str, Source]]] = {}
+        for name, source in sources.items():
+            by_topic.setdefault(source.topic, []).append((name, source))
+        out: dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+        for topic, items in by_topic.items():
+            types = self._types.get(topic, set())
+            if len(types) != 1:
+                continue
+            (msgtype,) = types
+            self._check_definitions({topic})
+            plans = [_columns_plan(typestore, msgtype, source) for _, source in items]
+            if any(plan is None for plan in plans):
+                continue
+            paths = sorted({path for plan in plans if plan for path in plan})
+            try:
+                stamps, values = native.series(topic, paths)
+            except Unsupported:
+                continue
+            except LogError as err:
+                raise self._error(err) from None
+            for (name, source), plan in zip(items, plans, strict=True):
+                columns: list[Any] = [values[path] for path in plan or []]
+                try:
+                    out[name] = (stamps, transform_columns(columns, source))
+                except (TypeError, ValueError):
+                    continue  # the stream names the value that is not a number
+        return out
 
-def _topic_spans(reader: AnyReader) -> dict[str, tuple[int, int]]:
-    """First and last timestamp of each topic, where the bag's index tells them cheaply.
 
-    ROS1: the per-connection index; ROS2 sqlite3: the timestamp index; MCAP storage: the
-    message index records. Topics missing here fall back to the whole bag's span.
-    """
+def _columns_plan(typestore: Typestore, msgtype: str, source: Source) -> list[str] | None:
+    """The field paths whose columns :func:`transform_columns` takes for ``source``."""
+    kind = field_kind(typestore, msgtype, source.field)
+    if source.transform in {"quaternion_roll", "quaternion_pitch", "quaternion_yaw"}:
+        if kind != "message":
+            return None
+        prefix = f"{source.field}." if source.field else ""
+        paths = [prefix + part for part in "wxyz"]
+        kinds = {field_kind(typestore, msgtype, path) for path in paths}
+        return paths if kinds == {"number"} else None
+    if kind == "number" and source.transform is None:
+        return [source.field]
+    if kind in {"number", "string"} and source.transform == "loop_name":
+        return [source.field]
+    return None
+
+
+def _bag_metadata(path: Path) -> dict[str, Any]:
+    """``rosbag2_bagfile_information`` of a ROS2 bag's ``metadata.yaml`` (empty when unreadable)."""
+    from ruamel.yaml import YAML
+    from ruamel.yaml.error import YAMLError
+
+    try:
+        info = YAML(typ="safe").load((path / "metadata.yaml").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, YAMLError):
+        return {}
+    meta = info.get("rosbag2_bagfile_information") if isinstance(info, dict) else None
+    return meta if isinstance(meta, dict) else {}
+
+
+def _unzstd(path: Path, folder: Path) -> Path:
+    """A zstd-compressed storage file decompressed into ``folder``."""
+    import zstandard
+
+    target = folder / path.with_suffix("").name
+    try:
+        with path.open("rb") as source, target.open("wb") as sink:
+            zstandard.ZstdDecompressor().copy_stream(source, sink)
+    except (OSError, zstandard.ZstdError) as err:
+        msg = f"{path.name} does not decompress ({one_line(err)})"
+        raise LogError(msg) from None
+    return target
+
+
+def _mcap_spans(files: list[Path]) -> dict[str, tuple[int, int]]:
+    """Per-topic first and last log time of MCAP storage files (message indexes, records)."""
+    from dnnmrft_cli.logs.mcap_records import McapFile
+
     spans: dict[str, tuple[int, int]] = {}
-    for sub in reader.readers:
-        indexes = getattr(sub, "indexes", None)
-        if isinstance(indexes, dict):  # ROS1
-            found = [
-                (c.topic, int(indexes[c.id][0].time), int(indexes[c.id][-1].time))
-                for c in sub.connections
-                if indexes.get(c.id)
-            ]
-        else:
-            storage = getattr(sub, "storage", None)
-            parts = getattr(storage, "storages", [storage])
-            found = [span for part in parts for span in _storage_spans(part)]
-        for topic, start, end in found:
-            old = spans.get(topic, (start, end))
-            spans[topic] = (min(start, old[0]), max(end, old[1]))
+    for path in files:
+        try:
+            log = McapFile(path)
+        except LogError:
+            continue  # rosbags reported what it could read; rates fall back to the bag's span
+        try:
+            for ident, (first, last) in log.spans.items():
+                channel = log.channels.get(ident)
+                if channel is None:
+                    continue
+                old = spans.get(channel.topic, (first, last))
+                spans[channel.topic] = (min(first, old[0]), max(last, old[1]))
+        finally:
+            log.close()
     return spans
-
-
-def _storage_spans(part: Any) -> list[tuple[str, int, int]]:
-    """``(topic, first, last)`` of one rosbag2 storage file (sqlite3 or MCAP)."""
-    by_id = {c.id: c.topic for c in getattr(part, "connections", [])}
-    dbconn = getattr(part, "dbconn", None)
-    if dbconn is not None:
-        return [(by_id[i], first, last) for i, first, last in _sqlite_spans(dbconn, list(by_id))]
-    chunks = getattr(part, "chunks", None) or []
-    if not chunks:
-        return []
-    exact = mcap_index_spans(Path(part.path), [c.message_index_offsets for c in chunks])
-    return [(by_id[i], first, last) for i, (first, last) in exact.items() if i in by_id]
 
 
 def mcap_index_spans(path: Path, chunks: Iterable[dict[int, int]]) -> dict[int, tuple[int, int]]:
@@ -535,19 +657,24 @@ def mcap_index_spans(path: Path, chunks: Iterable[dict[int, int]]) -> dict[int, 
 
     ``chunks`` are the chunk indexes' ``message_index_offsets`` (channel -> file offset of
     its MessageIndex record: opcode 0x07, length, channel id, then ``(log_time, offset)``
-    pairs). Reads 16 bytes per message, not the messages.
+    pairs). Reads 16 bytes per message, not the messages. :class:`LogError` where an
+    offset does not hold a message index.
     """
     spans: dict[int, tuple[int, int]] = {}
+    size = path.stat().st_size
     with path.open("rb") as handle:
         for offsets in chunks:
             for channel_id, offset in offsets.items():
                 handle.seek(offset)
                 head = handle.read(15)
                 if len(head) < 15 or head[0] != 0x07:
-                    msg = f"no message index at offset {offset}"
-                    raise ValueError(msg)
-                (size,) = struct.unpack_from("<I", head, 11)
-                pairs = np.frombuffer(handle.read(size), dtype="<u8")
+                    msg = f"{path}: no message index at offset {offset}"
+                    raise LogError(msg)
+                (length,) = struct.unpack_from("<I", head, 11)
+                if length > size - offset - 15:
+                    msg = f"{path}: the message index at offset {offset} runs past the end"
+                    raise LogError(msg)
+                pairs = np.frombuffer(handle.read(length), dtype="<u8")
                 times = pairs[: pairs.size - pairs.size % 2 : 2]
                 if times.size == 0:
                     continue
@@ -558,26 +685,48 @@ def mcap_index_spans(path: Path, chunks: Iterable[dict[int, int]]) -> dict[int, 
     return spans
 
 
-def _sqlite_spans(dbconn: Any, topic_ids: list[int]) -> list[tuple[int, int, int]]:
-    """``(topic_id, first, last)`` from a rosbag2 sqlite3 database.
+def _sqlite_spans(files: list[Path]) -> dict[str, tuple[int, int]]:
+    """Per-topic first and last timestamp of rosbag2 sqlite3 databases.
 
     rosbag2 indexes the timestamps (``timestamp_idx``): walking it from either end finds
-    a topic's first and last message at once, where a ``GROUP BY`` reads every row.
+    a topic's first and last message at once, where a ``GROUP BY`` reads every row. A
+    database without that index is read with one ``GROUP BY``.
     """
+    import sqlite3
+
+    spans: dict[str, tuple[int, int]] = {}
     query = (
         "SELECT timestamp FROM messages INDEXED BY timestamp_idx WHERE topic_id = ? "
         "ORDER BY timestamp {} LIMIT 1"
     )
-    try:
-        out = []
-        for topic_id in topic_ids:
-            first = list(dbconn.execute(query.format("ASC"), (topic_id,)))
-            last = list(dbconn.execute(query.format("DESC"), (topic_id,)))
-            if first and last:
-                out.append((topic_id, int(first[0][0]), int(last[0][0])))
-    except Exception:  # noqa: BLE001 - no such index (another writer): one full scan
-        rows = dbconn.execute(
-            "SELECT topic_id, MIN(timestamp), MAX(timestamp) FROM messages GROUP BY topic_id"
-        )
-        return [(int(i), int(a), int(b)) for i, a, b in rows if i in topic_ids and a is not None]
-    return out
+    for path in files:
+        try:
+            connection = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
+        except sqlite3.Error:
+            continue
+        try:
+            topics = list(connection.execute("SELECT id, name FROM topics"))
+            found: list[tuple[str, int, int]] = []
+            try:
+                for ident, name in topics:
+                    head = list(connection.execute(query.format("ASC"), (ident,)))
+                    tail = list(connection.execute(query.format("DESC"), (ident,)))
+                    if head and tail:
+                        found.append((name, int(head[0][0]), int(tail[0][0])))
+            except sqlite3.OperationalError:  # no timestamp index (another writer)
+                names = dict(topics)
+                rows = connection.execute(
+                    "SELECT topic_id, MIN(timestamp), MAX(timestamp) FROM messages "
+                    "GROUP BY topic_id"
+                )
+                found = [
+                    (names[i], int(a), int(b)) for i, a, b in rows if i in names and a is not None
+                ]
+        except sqlite3.Error:
+            continue  # rosbags reported what it could read; rates fall back to the bag's span
+        finally:
+            connection.close()
+        for name, first, last in found:
+            old = spans.get(name, (first, last))
+            spans[name] = (min(first, old[0]), max(last, old[1]))
+    return spans

@@ -40,14 +40,14 @@ def test_dnnmrft_profile_round_trip(tmp_path: Path, kind: str, compression: str 
     check_round_trip(path, t, channels, "mcap")
     with open_log(path) as reader:
         assert isinstance(reader, McapReader)
-        assert reader.via_rosbags == (kind == "mcap-ros2")
+        assert reader.delegated == (kind == "mcap-ros2")
 
 
 def test_decoded_message_kinds(tmp_path: Path) -> None:
     t, channels = flight(n=5)
     path = write_dnnmrft_bag(tmp_path / "mixed.mcap", "mcap-mixed", t, channels, MARKER)
     with open_log(path) as reader:
-        assert not reader.via_rosbags
+        assert not reader.delegated
         first = {}
         for topic, _, message in reader.messages():
             first.setdefault(topic, message)
@@ -85,7 +85,6 @@ def test_ros2_mcap_renamed_is_read_through_rosbags(tmp_path: Path) -> None:
     path = write_dnnmrft_bag(tmp_path / "x.mcap", "mcap-ros2", t, channels, MARKER)
     renamed = path.rename(tmp_path / "recording.log")
     assert detect_format(renamed) == "mcap"
-    assert McapReader.sniff(renamed)
     check_round_trip(renamed, t, channels, "mcap")
 
 
@@ -172,7 +171,16 @@ def test_truncated_mcap(tmp_path: Path, kind: str, fraction: float) -> None:
     t, channels = flight(n=300)
     path = write_dnnmrft_bag(tmp_path / "t.mcap", kind, t, channels, MARKER)
     data = path.read_bytes()
+    whole = read_log(str(path), load_profile("dnnmrft"))
     path.write_bytes(data[: int(len(data) * fraction)])
+    if kind == "mcap-ros2" and fraction > 0.9:
+        # Cut inside the summary: the package's record reader scans the complete data
+        # section (the mcap package and rosbags refuse the file).
+        cut = read_log(str(path), load_profile("dnnmrft"))
+        assert set(cut.channels) == set(whole.channels)
+        for name, channel in whole.channels.items():
+            np.testing.assert_array_equal(cut.channels[name].values, channel.values)
+        return
     assert str(path) in _one_line_error(path)
 
 
@@ -223,7 +231,6 @@ def test_mcap_reader_bad_files(tmp_path: Path) -> None:
     with pytest.raises(LogError) as err, McapReader(fake, {"format": "mcap"}):
         pass
     assert "\n" not in str(err.value)
-    assert not McapReader.sniff(tmp_path / "missing.mcap")
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(b"\x89MCAP0\r\n" + bytes(range(256)) * 4)
     with pytest.raises(LogError), McapReader(garbage, {}):

@@ -130,22 +130,17 @@ def test_format_from_content_not_name(tmp_path: Path, kind: str, suffix: str) ->
     path = write_dnnmrft_bag(tmp_path / "real.bag", kind, t, channels, [(0.05, "roll"), (0.15, "")])
     renamed = path.rename(tmp_path / f"renamed{suffix}")
     assert detect_format(renamed) == "rosbag1"
-    assert RosbagReader.sniff(renamed)
     check_round_trip(renamed, t, channels, "rosbag1")
-    reader = open_log(renamed)
-    with reader:
-        link = reader._tmp
-        assert (link is None) == (suffix == ".bag")
-    if link is not None:
-        assert not link.exists()  # the temporary link is removed on close
+    with open_log(renamed) as reader:
+        assert isinstance(reader, RosbagReader)
+        assert reader.native  # read by the package's record reader, whatever the name
 
 
 @pytest.mark.parametrize("name", ["run", "run.bag"])
 def test_rosbag2_directory_detected(tmp_path: Path, name: str) -> None:
     path = write_dnnmrft_bag(tmp_path / name, "rosbag2-mcap", [0.0, 0.01], {"z": [1.0, 2.0]})
     assert detect_format(path) == "rosbag2"
-    assert RosbagReader.sniff(path)
-    assert not RosbagReader.sniff(next(path.glob("*.mcap")))
+    assert detect_format(next(path.glob("*.mcap"))) == "mcap"
     data = read_log(str(path), load_profile("dnnmrft"))
     np.testing.assert_array_equal(data.channels["z"].values, [1.0, 2.0])
 
