@@ -23,9 +23,7 @@ from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
-import scipy.optimize
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 from dnnmrft_cli.errors import ConstraintError, UnstableLoopError
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
@@ -36,6 +34,8 @@ from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, pm_rule
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference, grid_margins
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
+from dnnmrft_cli.tuning.nelder_mead import nelder_mead
+from dnnmrft_cli.tuning.spline import CubicSpline
 
 __all__ = ["Constraints", "LoopTuning", "Structure", "tune_loop"]
 
@@ -112,7 +112,6 @@ class Constraints(Result):
         return gm is None or margins.gain_margin >= gm * (1 - 1e-3)
 
 
-
 @dataclass(frozen=True)
 class LoopTuning:
     """Result of one optimal tuning: gains, the rule behind them, margins and cost."""
@@ -181,8 +180,8 @@ class _Problem:
         return omega0, magnitude
 
     @functools.cached_property
-    def _test_point_table(self) -> tuple[CubicSpline, CubicSpline] | None:
-        """Splines of ``log Omega_0`` and ``log |P(j Omega_0)|`` over the beta box.
+    def _test_point_table(self) -> CubicSpline | None:
+        """Spline of ``log Omega_0`` and ``log |P(j Omega_0)|`` (two columns) over the beta box.
 
         The optimiser only needs a smooth map from the rule's variables to gains; the
         final result is recomputed with the exact test point. ``None`` when the process
@@ -193,7 +192,7 @@ class _Problem:
         omega0, magnitude = self.test_point(nodes)
         if not np.all(np.isfinite(omega0)):
             return None
-        return CubicSpline(nodes, np.log(omega0)), CubicSpline(nodes, np.log(magnitude))
+        return CubicSpline.fit(nodes, np.log(np.stack([omega0, magnitude], axis=1)))
 
     def gains(
         self, params: Array, exact: bool = True
@@ -204,7 +203,7 @@ class _Problem:
         if table is None:
             omega0, magnitude = self.test_point(params[:, 0])
         else:
-            omega0, magnitude = np.exp(table[0](params[:, 0])), np.exp(table[1](params[:, 0]))
+            omega0, magnitude = np.exp(table(params[:, 0])).T
         kp, ki, kd = rule.gains(np.where(np.isfinite(omega0), omega0, 1.0), magnitude)
         bad = ~rule.valid | ~np.isfinite(omega0)
         kp = np.where(bad, np.nan, kp)
@@ -256,14 +255,15 @@ def _optimise(problem: _Problem) -> Array:
         simplex = np.clip(np.vstack([start, start + np.diag(size)]), lower, upper)
         # A vertex pushed back onto a bound would collapse the simplex: step inwards.
         simplex[1:] = np.where(simplex[1:] == simplex[0], simplex[0] - np.diag(size), simplex[1:])
-        result = scipy.optimize.minimize(
+        result = nelder_mead(
             lambda x: float(problem.cost(x[None, :])[0]) / scale,
-            start,
-            method="Nelder-Mead",
-            bounds=bounds,
-            options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-7, "maxfev": 300},
+            simplex,
+            np.array(bounds),
+            xatol=1e-4,
+            fatol=1e-7,
+            maxfev=300,
         )
-        return np.asarray(result.x), float(result.fun)
+        return result.x, result.fun
 
     for start in starts:
         x, f = refine(start, step)

@@ -165,3 +165,39 @@ def test_search_beats_brute_force_across_the_domain(seed):
     outer = LateralProcess(K=1.0, T2=log_uniform(0.2, 6), tau=log_uniform(0.0005, 0.15))
     cascade = LateralCascade(inner, tuned.gains, outer)
     assert tune_loop(cascade, "pd", "step").ise <= _dense_minimum(cascade, Constraints()) * (1 + 1e-4)
+
+
+SCIPY_CHECK = """
+import sys
+import dnnmrft_cli as d
+roll = d.InnerProcess(K=68, T_prop=0.064, T1=0.2494, tau=0.0009)
+y = d.LateralProcess(K=1.1516, T2=1.1629, tau=0.0005)
+d.tune("roll", roll)
+d.tune("y", y, inner=roll, structure="pd-pid", gm=1.5)
+d.margins("roll", roll, d.PidGains(1.5, 0.0, 0.17))
+print(sorted(m for m in sys.modules if m.split(".")[0] == "scipy"))
+"""
+
+
+@pytest.mark.slow
+def test_tuning_does_not_import_scipy():
+    """scipy.optimize/interpolate cost ~0.5 s of a cold start: tuning runs on numpy alone."""
+    import subprocess
+    import sys
+
+    from tests.conftest import QDRONE_ROLL
+
+    done = subprocess.run(
+        [sys.executable, "-c", SCIPY_CHECK], capture_output=True, text=True, check=True
+    )
+    assert done.stdout.strip() == "[]"
+    command = ["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--no-save"]
+    cli = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "dnnmrft_cli", *command],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    imported = [line.rsplit("|", 1)[-1].strip() for line in cli.stderr.splitlines()]
+    assert "numpy" in imported
+    assert [m for m in imported if m.split(".")[0] == "scipy"] == []
