@@ -228,8 +228,9 @@ class CsvReader(LogReader):
             )
             raise LogError(msg)
         scale = _time_scale(self._time_name, self.options.get("time_unit"))
-        stamps = np.round(seconds * scale)
-        if np.any(np.abs(stamps) >= 2.0**63):
+        with np.errstate(over="ignore"):
+            stamps = np.round(seconds * scale)
+        if not np.all(np.abs(stamps) < 2.0**63):
             msg = f"{self.path}: time column '{self._time_name}' holds times beyond 292 years"
             raise LogError(msg)
         self._t_ns = stamps.astype(np.int64)
