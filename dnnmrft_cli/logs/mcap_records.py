@@ -86,7 +86,8 @@ class _Cursor:
     """Reads little-endian fields of one record, inside ``[pos, end)`` only."""
 
     def __init__(self, raw: Any, pos: int, end: int, what: str) -> None:
-        self.raw, self.pos, self.end, self.what = raw, pos, end, what
+        self.raw = raw.data if isinstance(raw, np.ndarray) else raw
+        self.pos, self.end, self.what = pos, end, what
 
     def take(self, size: int) -> int:
         if size < 0 or self.pos + size > self.end:
@@ -97,13 +98,13 @@ class _Cursor:
         return start
 
     def u16(self) -> int:
-        return int(_U16.unpack_from(self.raw.data, self.take(2))[0])
+        return int(_U16.unpack_from(self.raw, self.take(2))[0])
 
     def u32(self) -> int:
-        return int(_U32.unpack_from(self.raw.data, self.take(4))[0])
+        return int(_U32.unpack_from(self.raw, self.take(4))[0])
 
     def u64(self) -> int:
-        return int(_U64.unpack_from(self.raw.data, self.take(8))[0])
+        return int(_U64.unpack_from(self.raw, self.take(8))[0])
 
     def blob(self, size: int) -> bytes:
         start = self.take(size)

@@ -190,7 +190,7 @@ class NativeLog:
                 every = [value for column in columns for value in column]
                 out[path] = [every[i] for i in rank.tolist()]
             else:
-                out[path] = np.concatenate(columns)[order]
+                out[path] = np.concatenate(columns)[rank]
         return stamps[rank], out
 
 
