@@ -68,38 +68,86 @@ def test_table_output(tmp_path):
     result = run("inspect", str(mrft_csv(tmp_path / "f.csv", 4.0)))
     assert result.returncode == 0, result.stderr
     assert "MRFT segments" in result.stdout
-    assert "roll" in result.stdout
+    for row in ("start [s]", "period [s]", "beta [-]", "steady cycles [count]", "h [command"):
+        assert row in result.stdout
+    assert " rad" in result.stdout  # the roll amplitude's unit
 
 
 @pytest.mark.parametrize(
-    ("name", "profile", "expected"),
+    ("name", "profile", "reason", "expected"),
     [
         (
             "px4_sample_log_small.ulg",
             "px4",
+            "picked from the ULog format",
             {"roll", "pitch", "yaw", "x", "y", "z", "u_roll", "u_thrust"},
         ),
         (
             "ardupilot_test.BIN",
             "ardupilot",
+            "picked from the DataFlash format",
             {"roll", "pitch", "yaw", "x", "y", "z", "u_roll", "u_thrust"},
         ),
     ],
 )
-def test_real_logs_hold_no_mrft_segment(name, profile, expected):
-    result = run("inspect", str(real_log(name)), "--profile", profile, "--json")
-    assert result.returncode == 2
-    assert "no MRFT segment" in _one_error(result)
+def test_real_logs_without_a_profile(name, profile, reason, expected):
+    # No --profile: the profile is picked from the format; no segment is a finding (0).
+    result = run("inspect", str(real_log(name)), "--json")
+    assert result.returncode == 0, result.stderr
+    assert "note: no MRFT segment in" in result.stderr
     data = json.loads(result.stdout)
+    assert (data["profile"], data["profile_picked"], data["profile_reason"]) == (
+        profile,
+        True,
+        reason,
+    )
     assert {c["name"] for c in data["channels"]} >= expected
     assert data["segments"] == []
+    table = run("inspect", str(real_log(name)))
+    assert table.returncode == 0, table.stderr
+    assert f"profile {profile} ({reason})" in " ".join(table.stdout.split())
+    assert "MRFT segments: none" in table.stdout
+
+
+def test_ardupilot_sources_show_sign_and_unit_conversion():
+    result = run("inspect", str(real_log("ardupilot_test.BIN")), "--json")
+    sources = {c["name"]: c["source"] for c in json.loads(result.stdout)["channels"]}
+    assert sources["z"] == "-NKF1:PD"
+    assert sources["roll"] == "ATT:Roll deg->rad"
+    table = run("inspect", str(real_log("ardupilot_test.BIN"))).stdout
+    assert "-NKF1:PD" in table
+    assert "ATT:Roll deg->rad" in table
+
+
+def test_rate_column_is_the_median_rate_beside_samples_over_span(tmp_path):
+    # roll at 250 Hz for 3 s; its set-point only every 0.5 s: 7 samples over 3 s, median 2 Hz
+    # (a mean rate over the log's span would read as 2.3 Hz; a set-point's NaN is no sample).
+    t = np.arange(0, 3.0 + 1e-9, 0.004)
+    lines = ["t,roll,u_roll,roll_ref"]
+    for k, a in enumerate(t):
+        ref = f"{a:.3f}" if k % 125 == 0 else "nan"
+        lines.append(f"{a:.4f},{0.01 * np.sin(a):.6f},{0.02 * np.cos(a):.6f},{ref}")
+    path = tmp_path / "sparse.csv"
+    path.write_text("\n".join(lines) + "\n")
+    result = run("inspect", str(path), "--json")
+    assert result.returncode == 0, result.stderr
+    channels = {c["name"]: c for c in json.loads(result.stdout)["channels"]}
+    assert channels["roll_ref"]["samples"] == 7
+    assert channels["roll_ref"]["median_rate_hz"] == pytest.approx(2.0)
+    assert channels["roll_ref"]["duration_s"] == pytest.approx(3.0)
+    assert channels["roll"]["median_rate_hz"] == pytest.approx(250.0)
+    table = run("inspect", str(path)).stdout
+    assert "median rate [Hz]" in table
+    assert "samples/span [s]" in table
+    assert "7 / 3.0" in table
+    assert "751 / 3.0" in table
 
 
 def test_too_few_cycles(tmp_path):
     path = mrft_csv(tmp_path / "short.csv", 0.6)
     result = run("inspect", str(path), "--json")
-    assert result.returncode == 2
-    assert "steady cycles" in _one_error(result)
+    assert result.returncode == 0, result.stderr
+    assert "note: no MRFT segment has 3 steady cycles (roll" in result.stderr
     (segment,) = json.loads(result.stdout)["segments"]
     assert segment["quality"]["too_few_cycles"] is True
 
@@ -112,8 +160,15 @@ def test_normal_flight_has_no_segment(tmp_path):
         + "\n".join(f"{a:.4f},{0.01 * np.sin(a):.6f},{0.02 * np.cos(3 * a):.6f}" for a in t)
     )
     result = run("inspect", str(path))
-    assert result.returncode == 2
-    assert "no MRFT segment" in _one_error(result)
+    assert result.returncode == 0, result.stderr
+    assert "MRFT segments: none" in result.stdout
+    assert "note: no MRFT segment in" in result.stderr
+    assert "profile dnnmrft (the default: no autopilot format or MAVROS topics)" in " ".join(
+        result.stdout.split()
+    )
+    data = json.loads(run("inspect", str(path), "--json").stdout)
+    assert data["segments"] == []
+    assert data["profile"] == "dnnmrft"
 
 
 @pytest.mark.parametrize(

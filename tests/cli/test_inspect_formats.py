@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from dnnmrft_cli.mrft.inspection import inspect_log
+from dnnmrft_cli.logs.base import TopicInfo
+from dnnmrft_cli.mrft.inspection import inspect_log, pick_profile
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.models import InnerProcess
@@ -75,4 +76,42 @@ def test_cli_on_a_bag(tmp_path, flight):
     data = json.loads(result.stdout)
     assert data["format"] == "rosbag1"
     assert [s["loop"] for s in data["segments"]] == ["roll"]
-    assert {c["source"] for c in data["channels"] if c["name"] == "roll"} == {"/uav/pose:pose.orientation"}
+    roll = {c["source"] for c in data["channels"] if c["name"] == "roll"}
+    assert roll == {"/uav/pose:pose.orientation quaternion_roll"}
+    assert (data["profile"], data["profile_picked"]) == ("dnnmrft", True)
+
+
+@pytest.mark.parametrize(("kind", "profile"), [("ulog", "px4"), ("dataflash", "ardupilot")])
+def test_profile_picked_from_the_format(kind, profile, tmp_path, flight):
+    t, roll, u, truth = flight
+    path, _ = _write(kind, tmp_path, t, roll, u)
+    report = inspect_log(path)
+    assert (report.profile, report.profile_picked) == (profile, True)
+    (segment,) = report.segments
+    assert segment.period_s == pytest.approx(truth.period_s, rel=0.01)
+    given = inspect_log(path, profile)
+    assert given.profile_picked is False
+    assert given.to_dict()["segments"] == report.to_dict()["segments"]
+
+
+def test_mavros_topics_pick_the_mavros_profile(tmp_path):
+    from tests.logs.rosfixtures import typestore_for, write_records
+    from tests.logs.test_rosbag import MAVROS_MSGS, mavros_records
+
+    records, _ = mavros_records()
+    path = write_records(
+        tmp_path / "mavros.bag", "rosbag1", records, typestore=typestore_for("rosbag1", MAVROS_MSGS)
+    )
+    report = inspect_log(path)
+    assert (report.profile, report.profile_picked) == ("mavros", True)
+    assert report.profile_reason == "picked from the MAVROS topics"
+    assert {"u_roll", "roll"} <= {c.name for c in report.channels}
+
+
+def test_pick_profile_needs_a_ros_log_for_mavros():
+    topic = [TopicInfo("/mavros/local_position/pose", "geometry_msgs/msg/PoseStamped", 5, 50.0)]
+    assert pick_profile("rosbag2", topic)[0] == "mavros"
+    assert pick_profile("rosbag2", [TopicInfo("/uav/pose", "x", 5, 50.0)])[0] == "dnnmrft"
+    assert pick_profile("csv", topic)[0] == "dnnmrft"  # a CSV column so named is no MAVROS
+    assert pick_profile("ulog", topic)[0] == "px4"
+    assert pick_profile("dataflash", [])[0] == "ardupilot"

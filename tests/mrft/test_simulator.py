@@ -62,11 +62,11 @@ def deviation(measured: object, predicted: object) -> np.ndarray:
 
 @pytest.mark.parametrize("beta", [0.0, -0.5, -0.73, 0.4])
 def test_integrator_with_delay_matches_its_exact_cycle(beta: float) -> None:
-    # K e^{-Ls}/s: the output is a triangle with slopes +-Kh, so the MRFT cycle is exact:
-    # amplitude K h L / (1 - beta), period 4 L / (1 - beta). Sampling adds at most one
-    # step of delay per switch.
+    # K e^{-Ls}/s (T2 at its physical floor, 0.1 ms, a tenth of a step): the output is a
+    # triangle with slopes +-Kh, so the MRFT cycle is exact: amplitude K h L / (1 - beta),
+    # period 4 L / (1 - beta). Sampling adds at most one step of delay per switch.
     gain, delay, h = 2.0, 0.1, 0.5
-    process = LateralProcess(K=gain, T2=1e-6, tau=delay)
+    process = LateralProcess(K=gain, T2=1e-4, tau=delay)  # T2 at its physical floor
     cycle = simulate_mrft(process, MrftParameters(beta=beta, h=h), DT, 6.0).limit_cycle()
     period, amplitude = 4 * delay / (1 - beta), gain * h * delay / (1 - beta)
     assert 0 <= cycle.period_s - period <= 4 * DT / (1 - beta) + 1e-9
