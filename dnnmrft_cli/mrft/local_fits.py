@@ -133,7 +133,7 @@ def _inverse(gram: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np
 
 def _solve(
     t: Array, y: Array, t0: Array, omega: Array, half_width: Array
-) -> tuple[Array, Array, Array]:
+) -> tuple[Array, Array, NDArray[np.bool_]]:
     """Coefficients ``(M, 3)``, standard error of ``a + b`` and a validity mask."""
     m = t0.size
     coef = np.full((m, 3), np.nan)
