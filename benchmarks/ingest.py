@@ -10,21 +10,31 @@ pose, command and attitude set-point at 200 Hz, reference and acceleration comma
 (b) ours: ``read_log(path, load_profile("dnnmrft"))`` (open, topics, every profile
     channel as float arrays),
 
-both over the same messages, interleaved, best of ``--repeats``. It prints both rates
-[msg/s], the ratio ours/rosbags and PASS/FAIL against the target ratio >= 0.8. Exit
-status 0, or with ``--check`` 1 when a bag misses the target.
+both over the same messages, interleaved, best of ``--repeats``. It prints the machine
+(CPU model, load), both rates [msg/s] and wall times, the ratio ours/rosbags and
+PASS/FAIL against the target ratio: >= 3 for the ROS1 bag and the ROS2 MCAP bag (read by
+the package's own record readers and bulk decoder), >= 0.8 for ROS2 sqlite3 (read
+through rosbags). ``--log PATH`` (repeatable) times existing logs the same way, e.g. a
+600 s log from ``dnnmrft simulate --scenario mrft --loop roll --duration 600 -o r.ros2
+--format ros2-mcap`` (target >= 3 for ROS1 and MCAP logs). Exit status 0, or with
+``--check`` 1 when a log misses its target.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import platform
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-TARGET = 0.8
+#: Target ratio ours/rosbags per kind of log.
+TARGETS = {"ROS1 bag": 3.0, "ROS2 sqlite3": 0.8, "ROS2 mcap": 3.0}
 #: topic -> (type, rate [Hz]).
 TOPICS = {
     "/uav/pose": ("geometry_msgs/msg/PoseStamped", 200),
@@ -130,10 +140,48 @@ def ours_pass(path, profile):
     return elapsed, sum(c.samples for c in data.channels.values())
 
 
+def machine():
+    """CPU model and load average, for the wall times printed."""
+    model = platform.processor() or platform.machine()
+    lscpu = shutil.which("lscpu")
+    if lscpu:
+        out = subprocess.run([lscpu], capture_output=True, text=True, check=False).stdout
+        model = next((line.split(":", 1)[1].strip() for line in out.splitlines()
+                      if line.startswith("Model name")), model)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return f"{model}, {os.cpu_count()} CPUs, load {load:.2f}"
+
+
+def target_of(path):
+    """The target ratio of an existing log: 3 for ROS1 bags and MCAP, 0.8 for sqlite3 bags."""
+    path = Path(path)
+    if path.is_dir():
+        return 3.0 if any(path.glob("*.mcap")) else 0.8
+    return 3.0
+
+
+def compare(label, path, profile, repeats, target):
+    """Time (a) and (b) on one log; print one row; True when the target is met."""
+    rosbags_pass(path), ours_pass(path, profile)  # warm-up (imports, caches)
+    raw_times, our_times = [], []
+    for _ in range(repeats):
+        seconds, raw_count = rosbags_pass(path)
+        raw_times.append(seconds)
+        seconds, _ = ours_pass(path, profile)
+        our_times.append(seconds)
+    raw_best, our_best = min(raw_times), min(our_times)
+    ratio = raw_best / our_best
+    verdict = "PASS" if ratio >= target else "FAIL"
+    print(f"{label:<22}{raw_count:>10,}{raw_count / raw_best:>12,.0f}{raw_count / our_best:>12,.0f}"
+          f"{raw_best:>9.2f}{our_best:>8.2f}{ratio:>7.2f}  >= {target:g} {verdict}")
+    return ratio >= target
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--duration", type=float, default=200.0, help="seconds of flight")
     parser.add_argument("--repeats", type=int, default=3, help="timed passes of each (best counts)")
+    parser.add_argument("--log", action="append", default=[], help="also time this existing log")
     parser.add_argument("--check", action="store_true", help="exit 1 when a target is missed")
     args = parser.parse_args(argv)
 
@@ -141,26 +189,19 @@ def main(argv=None):
 
     profile = load_profile("dnnmrft")
     ok = True
+    print("machine:", machine())
+    header = (f"{'log':<22}{'messages':>10}{'rosbags/s':>12}{'ours/s':>12}"
+              f"{'rosbags':>9}{'ours':>8}{'ratio':>7}  target")
     with tempfile.TemporaryDirectory(prefix="dnnmrft-ingest-") as tmp:
         start = time.perf_counter()
         paths, count = write_bags(Path(tmp), args.duration)
         print(f"wrote 3 bags of {count} messages ({args.duration:g} s of dnnmrft topics) "
-              f"in {time.perf_counter() - start:.1f} s")
-        print(f"{'bag':<14}{'rosbags msg/s':>15}{'ours msg/s':>13}{'ratio':>8}  target >= {TARGET}")
+              f"in {time.perf_counter() - start:.1f} s; times [s] are the best of {args.repeats}")
+        print(header)
         for label, path in paths.items():
-            rosbags_pass(path), ours_pass(path, profile)  # warm-up (imports, caches)
-            raw_times, our_times = [], []
-            for _ in range(args.repeats):
-                seconds, raw_count = rosbags_pass(path)
-                raw_times.append(seconds)
-                seconds, _ = ours_pass(path, profile)
-                our_times.append(seconds)
-            raw_rate = raw_count / min(raw_times)
-            our_rate = raw_count / min(our_times)
-            ratio = our_rate / raw_rate
-            verdict = "PASS" if ratio >= TARGET else "FAIL"
-            ok = ok and ratio >= TARGET
-            print(f"{label:<14}{raw_rate:>15,.0f}{our_rate:>13,.0f}{ratio:>8.2f}  {verdict}")
+            ok = compare(label, path, profile, args.repeats, TARGETS[label]) and ok
+    for log in args.log:
+        ok = compare(Path(log).name[:21], Path(log), profile, args.repeats, target_of(log)) and ok
     print("overall:", "PASS" if ok else "FAIL")
     return 0 if ok or not args.check else 1
 
