@@ -145,7 +145,7 @@ def machine():
     model = platform.processor() or platform.machine()
     lscpu = shutil.which("lscpu")
     if lscpu:
-        out = subprocess.run([lscpu], capture_output=True, text=True, check=False).stdout
+        out = subprocess.run([lscpu], capture_output=True, text=True, check=False).stdout  # noqa: S603 - a fixed tool
         model = next((line.split(":", 1)[1].strip() for line in out.splitlines()
                       if line.startswith("Model name")), model)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
