@@ -25,6 +25,9 @@ the exit code is 0 unless ``--check`` is given and a target is missed.
 from __future__ import annotations
 
 import os
+import platform
+import shutil
+import subprocess
 
 # One BLAS thread: the loops here are tiny, and an idle OpenBLAS thread that spins would
 # take the second core (and inflate the CPU times) for nothing. Set before numpy loads.
@@ -299,6 +302,23 @@ def exact_ise(process: FrequencyResponse, gains: PidGains, reference: Reference)
     return float(integral_square_error(GriddedLoop(process), kp, ki, kd, reference)[0])
 
 
+def machine() -> str:
+    """``lscpu``'s model name (else the platform's processor) and the number of cores."""
+    model = platform.processor() or "unknown CPU"
+    lscpu = shutil.which("lscpu")
+    if lscpu is not None:
+        out = subprocess.run([lscpu], capture_output=True, text=True, check=False).stdout  # noqa: S603
+        model = next(
+            (
+                line.split(":", 1)[1].strip()
+                for line in out.splitlines()
+                if line.startswith("Model name:")
+            ),
+            model,
+        )
+    return f"{model}, {os.cpu_count()} cores"
+
+
 def verdict(ok: bool) -> str:
     return "PASS" if ok else "FAIL"
 
@@ -429,6 +449,7 @@ def main(argv: list[str] | None = None) -> int:
     print("rel. = exact ISE / ours - 1 (each on the cascade its own inner tuning gives);")
     print("sim. ISE = the baseline's cost, sum(e^2) dt over T_sim, at that row's gains.")
     print("Checks use wall time; cpu is this process's CPU time (the same on an idle machine).")
+    print(f"machine: {machine()}")
     print(f"load average (1 min) at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     began = time.perf_counter()
     results: list[bool] = []

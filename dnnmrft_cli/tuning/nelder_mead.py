@@ -12,8 +12,7 @@ linear-programming and linear-algebra modules); the tests check it against scipy
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,8 +27,7 @@ Array = NDArray[np.float64]
 RHO, CHI, PSI, SIGMA = 1.0, 2.0, 0.5, 0.5
 
 
-@dataclass(frozen=True)
-class Minimum:
+class Minimum(NamedTuple):
     """The best vertex ``x``, its value ``fun`` and the number of evaluations ``nfev``."""
 
     x: Array

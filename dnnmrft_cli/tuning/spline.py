@@ -11,8 +11,6 @@ pieces are extrapolated. It lives here so that tuning does not import
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -40,17 +38,21 @@ def _solve_tridiagonal(lower: Array, diag: Array, upper: Array, rhs: Array) -> A
     return d
 
 
-@dataclass(frozen=True)
 class CubicSpline:
     """Not-a-knot cubic spline through ``(x[i], y[i])``; ``y`` may have columns.
 
     ``x`` must be strictly increasing with at least four nodes. Calling the spline on an
     array of shape ``S`` gives shape ``S`` (``y`` 1-D) or ``S + (k,)`` (``y`` of shape
-    ``(n, k)``).
+    ``(n, k)``). Build it with :meth:`fit`. (A plain class: a dataclass costs about a
+    millisecond of every cold start.)
     """
 
-    x: Array
-    coefficients: Array  # (4, n - 1, k): c3, c2, c1, c0 of each piece in (t - x[i])
+    __slots__ = ("coefficients", "x")
+
+    def __init__(self, x: Array, coefficients: Array) -> None:
+        self.x = x
+        #: ``(4, n - 1[, k])``: ``c3, c2, c1, c0`` of each piece in ``(t - x[i])``.
+        self.coefficients = coefficients
 
     @classmethod
     def fit(cls, x: ArrayLike, y: ArrayLike) -> CubicSpline:
