@@ -105,13 +105,13 @@ def _unused_options(scenario: str, options: SimulationOptions) -> None:
 
 
 def _compile_notes() -> None:
-    """Say so when numba will compile the kernel now (the run then waits ~30-40 s)."""
+    """Say so when numba will compile the kernel now (the run then waits 30 s to 2 min)."""
     from dnnmrft_cli.sim import jit, kernel
 
     if not jit.CACHED:
-        _note(f"compiling the simulator (about 30-40 s): {jit.UNCACHED_NOTE}")
+        _note(f"compiling the simulator (30 s to 2 min): {jit.UNCACHED_NOTE}")
     elif jit.will_compile(kernel.advance):
-        _note("compiling the simulator, once (about 30-40 s)")
+        _note("compiling the simulator, once (30 s to 2 min)")
 
 
 def run_simulate(args: SimulateArgs, options: SimulationOptions) -> None:

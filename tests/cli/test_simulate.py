@@ -9,7 +9,7 @@ import pytest
 
 from dnnmrft_cli.logs.extract import read_log
 from dnnmrft_cli.logs.profiles import load_profile
-from tests.cli.test_cli import run
+from tests.cli.test_cli import run, run_here
 
 
 def _one_error(result, *words):
@@ -180,3 +180,161 @@ def test_steps_and_waypoints(tmp_path):
     _one_error(run("simulate", "--scenario", "waypoints", "-o", str(tmp_path / "x.csv")),
                "--waypoints")  # fmt: skip
     _one_error(run("simulate", "--tilt-limit", "95", "-o", str(tmp_path / "y.csv")), "tilt")
+
+
+# -- bad values: each refused with its valid range, exit 2, before anything is flown ---------
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--laps", "1000000"], ["number of figure-eight laps must be in [1, 1000]", "--laps"]),
+        (["--lap", "1e-6"], ["lap time must be in [1, 900] s", "--lap"]),
+        (["--wind", "1e30"], ["wind speed must be in [0, 30] m/s", "--wind"]),
+        (["--wind", "nan"], ["wind speed must be in [0, 30] m/s, not nan", "--wind"]),
+        (["--log-rate", "inf"], ["log rate must be in [0.1, 20000] Hz, not inf", "--log-rate"]),
+        (["--log-rate", "1e4"], ["log rate must be in [0.1, 500] Hz", "--log-rate"]),
+        (["--log-rate", "0"], ["log rate must be in [0.1,", "--log-rate"]),
+        (["--scenario", "hover", "--duration", "1e-9"],
+         ["hover length must be in [2, 900] s, not 1e-09", "--duration"]),
+        (["--scenario", "mrft", "--duration", "3"],
+         ["MRFT flight length must be in [6, 900] s, not 3", "--duration"]),
+        (["--scenario", "hover", "--duration", "1e7"], ["longer than the 900 s", "--duration"]),
+        (["--beta", "2"], ["MRFT beta must be in [-0.99, 0.9]", "--beta"]),
+        (["--gm", "nan"], ["minimum gain margin must be in [1, 100], not nan", "--gm"]),
+        (["--tilt-limit", "-1"], ["tilt limit must be in [0, 89.9] deg", "--tilt-limit"]),
+        (["--seed", "-1"], ["seed must be in [0, 9223372036854775807], not -1", "--seed"]),
+        (["--payload-at", "inf"], ["payload time must be in [0, 900] s, not inf", "--payload-at"]),
+        (["--structure", "pid"], ["structure must be pd-pd or pd-pid, not 'pid'", "--structure"]),
+        (["--lap", "3"], ["g of thrust at its peak", "--allow-saturation"]),
+        (["--scenario", "waypoints"], ["needs a waypoint file", "--waypoints"]),
+    ],
+)  # fmt: skip
+def test_bad_values_are_refused_with_their_range(capsys, tmp_path, args, words):
+    out = tmp_path / "o.csv"
+    code, err = run_here(capsys, "simulate", *args, "-o", str(out))
+    assert code == 2, err
+    errors = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1, err
+    for word in words:
+        assert word in errors[0], errors[0]
+    assert not out.exists()
+
+
+_VEHICLE = """name = "v"
+mass_kg = 1.125
+thrust_to_weight = 1.9
+inertia_kg_m2 = [0.0077, 0.0077, 0.0138]
+arm_roll_m = 0.1
+arm_pitch_m = 0.1
+yaw_coefficient_m = 0.016
+motor_time_constant_s = 0.064
+motor_delay_s = 0.0005
+drag_n_s_m = [1.0, 1.0, 1.0]
+rotational_drag_n_m_s = [0.03, 0.03, 0.05]
+"""
+
+
+@pytest.mark.parametrize(
+    ("extra", "words"),
+    [
+        ("position_hz = 1e-9\n", ["position_hz 1e-09 is below 1 Hz"]),
+        ("physics_hz = 1e9\n", ["physics_hz 1e+09 is above the 20000 Hz"]),
+        ("motor_delay_s = 1e6\n", ["motor_delay_s 1e+06 s", "0 to 1 s"]),
+    ],
+)
+def test_vehicle_sizes_are_bounded(capsys, tmp_path, extra, words):
+    path = tmp_path / "v.toml"
+    text = _VEHICLE if "motor_delay_s" not in extra else _VEHICLE.replace(
+        "motor_delay_s = 0.0005\n", ""
+    )
+    path.write_text(text + extra)
+    code, err = run_here(capsys, "simulate", "--vehicle", str(path), "-o", str(tmp_path / "o.csv"))
+    assert code == 2, err
+    (line,) = [line for line in err.splitlines() if line.startswith("error:")]
+    for word in words:
+        assert word in line, line
+
+
+@pytest.mark.parametrize(
+    ("kp", "words"),
+    [
+        ("NaN", ["gain kp must be in [0, 1e+09], not nan"]),
+        ("-1.0", ["gain kp must be in [0, 1e+09], not -1"]),
+        ("1e999", ["gain kp must be in [0, 1e+09], not inf"]),
+        ("true", ["gain kp must be a number, not True"]),
+    ],
+)
+def test_gains_files_with_unusable_gains(capsys, tmp_path, kp, words):
+    path = tmp_path / "roll.json"
+    path.write_text(
+        '{"schema": "dnnmrft.tuning/1", "loop": "roll", '
+        f'"gains": {{"kp": {kp}, "ki": 0.0, "kd": 0.01}}}}'
+    )
+    code, err = run_here(capsys, "simulate", "--gains", str(path), "-o", str(tmp_path / "o.csv"))
+    assert code == 2, err
+    (line,) = [line for line in err.splitlines() if line.startswith("error:")]
+    assert str(path) in line
+    for word in words:
+        assert word in line, line
+
+
+def test_hover_log_is_as_long_as_asked_and_reports_its_offset(tmp_path):
+    out = tmp_path / "h.csv"
+    result = run("simulate", "--scenario", "hover", "--duration", "14", "--wind", "1",
+                 "--wind-dir", "90", "-o", str(out), "--json")  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["duration_s"] == 14.0
+    assert report["log"]["samples"] == 7000  # 14 s at the 500 Hz inner rate
+    data = read_log(str(out), load_profile("dnnmrft"))
+    t = data.channels["x"].t
+    assert t[-1] - t[0] == pytest.approx(14.0 - 1.0 / 500.0, abs=1e-6)
+    # Table ess: d w a_g / (m g Kp), 13.96 mm for the QDrone (docs/simulation.md)
+    assert report["hover_offset_m"][1] == pytest.approx(0.01396, rel=0.02)
+    table = run("simulate", "--scenario", "hover", "--duration", "4", "-o", str(tmp_path / "t.csv"))
+    assert table.returncode == 0, table.stderr
+    assert "steady-state offset x, y, z (mm)" in table.stdout
+
+
+def test_read_only_output_folder_is_reported_before_flying(capsys, tmp_path, monkeypatch):
+    import tempfile
+
+    from dnnmrft_cli.sim import flight, simulate
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    def never(*args, **kwargs):
+        msg = "flew before checking the output"
+        raise AssertionError(msg)
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(simulate, "fly", never)
+    monkeypatch.setattr(flight, "fly", never)
+    code, err = run_here(capsys, "simulate", "-o", str(tmp_path / "o.csv"))
+    assert code == 2, err
+    assert f"error: cannot write into the folder {tmp_path}: Permission denied" in err
+
+
+@pytest.mark.slow
+def test_interrupt_stops_promptly_and_keeps_the_old_log(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "h.csv"
+    out.write_text("the old log\n")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "dnnmrft_cli", "simulate", "--scenario", "hover",
+         "--duration", "900", "-o", str(out), "--force"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    time.sleep(4.0)  # imported, flying
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "interrupted"
+    assert out.read_text() == "the old log\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["h.csv"]  # no staging left
