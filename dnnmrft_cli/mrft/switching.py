@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.mrft.local_fits import range_max
+from dnnmrft_cli.serialise import Result
 
 __all__ = ["HIDDEN_STATE", "Switches", "Timing", "cycle_timing", "fit_edges"]
 
@@ -30,7 +31,7 @@ HIDDEN_STATE = 0.75
 
 
 @dataclass(frozen=True)
-class Switches:
+class Switches(Result):
     """Relay switches of one segment, in time order, alternating in direction.
 
     Attributes
