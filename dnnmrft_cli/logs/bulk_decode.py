@@ -21,10 +21,12 @@ Serialisations
 
 Each message is checked as ``rosbags`` checks it (lengths within the payload, string
 terminators, sequence counts, the size at the end); a message that fails is a
-:class:`LogError` naming its index. Types the walk does not take (a sequence of strings
-or messages whose count differs between messages, ``wstring``, ``float128``) raise
-:class:`Unsupported`: the caller then decodes with ``rosbags``. Strings that are not
-wanted (a header's ``frame_id``) are skipped without decoding their UTF-8.
+:class:`LogError` naming its index. Where a sequence of strings or messages has a
+different count in different messages, each count is walked apart. Types the walk does
+not take (``wstring``, ``float128``) and indices past a sequence's end in some message
+raise :class:`Unsupported`: the caller then decodes with ``rosbags``. Strings that are not
+wanted (a header's ``frame_id``) are not decoded, only checked for valid UTF-8 where they
+hold non-ASCII bytes.
 """
 
 from __future__ import annotations
@@ -63,6 +65,14 @@ Pos = int | NDArray[np.int64]
 
 class Unsupported(Exception):  # noqa: N818 - a signal to fall back, not an error to report
     """The type (or a wanted field) cannot be decoded in bulk: use ``rosbags``."""
+
+
+class _Split(Exception):  # noqa: N818 - a signal inside the walk
+    """A sequence of strings or messages has different counts: walk each count apart."""
+
+    def __init__(self, counts: NDArray[np.int64]) -> None:
+        super().__init__("split")
+        self.counts = counts
 
 
 @dataclass(frozen=True)
@@ -168,7 +178,9 @@ class _Walk:
         if definition is None:
             raise Unsupported(msgtype)
         for name, desc in definition[1]:
-            if not self.cdr and name == _PLACEHOLDER:
+            if not self.cdr and name == _PLACEHOLDER:  # not serialised in ROS1
+                if f"{path}.{name}" if path else name in self.wanted:
+                    raise Unsupported(name)
                 continue
             pos = self.field(desc, pos, f"{path}.{name}" if path else name)
         return pos
@@ -195,7 +207,7 @@ class _Walk:
             if _kind(sub) == _BASE and not _is_string(sub):
                 return self.numbers(sub[1][0], count, pos, path)
             if not isinstance(count, int):
-                raise Unsupported(path)  # strings or messages, a different count per message
+                raise _Split(count)  # strings or messages, a different count per message
             return self.items(sub, count, pos, path)
         raise Unsupported(path)
 
@@ -224,18 +236,38 @@ class _Walk:
             if np.any(self.data[ends] != 0):
                 msg = "a message has a string without its terminator"
                 raise LogError(msg)
+        text = length - (1 if self.cdr else 0)
+        begin = self.origin + pos + 4
         if path in self.wanted:
-            starts = (self.origin + pos + 4).tolist()
-            sizes = np.broadcast_to(length - (1 if self.cdr else 0), self.origin.shape).tolist()
-            raw: Any = self.data.tobytes() if self.data.size < 1 << 16 else self.data.data
-            try:
-                self.strings[path] = [
-                    bytes(raw[a : a + n]).decode() for a, n in zip(starts, sizes, strict=True)
-                ]
-            except UnicodeDecodeError as err:
-                msg = f"a message has a string that is not UTF-8 ({err.reason})"
-                raise LogError(msg) from None
+            self.strings[path] = self.decode(begin, np.broadcast_to(text, begin.shape))
+        else:
+            self.check_utf8(begin, text)
         return pos + 4 + length
+
+    def decode(self, begin: NDArray[np.int64], sizes: NDArray[np.int64]) -> list[str]:
+        """The strings at ``begin`` (UTF-8, as rosbags decodes them)."""
+        raw: Any = self.data.tobytes() if self.data.size < 1 << 16 else self.data.data
+        try:
+            return [
+                bytes(raw[a : a + n]).decode()
+                for a, n in zip(begin.tolist(), sizes.tolist(), strict=True)
+            ]
+        except UnicodeDecodeError as err:
+            msg = f"a message has a string that is not UTF-8 ({err.reason})"
+            raise LogError(msg) from None
+
+    def check_utf8(self, begin: NDArray[np.int64], sizes: Pos) -> None:
+        """Strings not wanted are checked, not decoded: only those with non-ASCII bytes."""
+        if isinstance(sizes, int):
+            if sizes == 0:
+                return
+            wide = np.any(self.data[begin[:, None] + np.arange(sizes)] >= 0x80, axis=1)
+            suspects = np.flatnonzero(wide)
+        else:
+            suspects = np.arange(begin.size)
+        if suspects.size:
+            every = np.broadcast_to(sizes, begin.shape)
+            self.decode(begin[suspects], every[suspects])
 
     def items(self, sub: Any, count: int, pos: Pos, path: str) -> Pos:
         """A fixed number of elements (an array, or a sequence of one count for all)."""
@@ -292,7 +324,10 @@ def _values(walk: _Walk, path: str) -> NDArray[np.float64] | list[str]:
         return walk.strings[path]
     pos, base = walk.found[path]
     values = walk.gather(pos, base)
-    numbers: NDArray[np.float64] = (values != 0 if base == "bool" else values).astype(np.float64)
+    with np.errstate(invalid="ignore"):  # a signalling NaN of float32 stays NaN
+        numbers: NDArray[np.float64] = (values != 0 if base == "bool" else values).astype(
+            np.float64
+        )
     return numbers
 
 
@@ -329,11 +364,20 @@ def _mixed(
     flag: NDArray[np.uint8],
 ) -> dict[str, NDArray[np.float64] | list[str]]:
     """Messages of both byte orders: each order decoded apart, the values put back in place."""
-    count = len(payloads)
-    out: dict[str, Any] = {}
+    parts = []
     for big in (False, True):
         index = np.flatnonzero(flag == (0 if big else 1))
-        part = _decode_group(typestore, msgtype, payloads.take(index), wanted, cdr=True, big=big)
+        group = payloads.take(index)
+        parts.append((index, _decode_group(typestore, msgtype, group, wanted, cdr=True, big=big)))
+    return _merge(parts, len(payloads))
+
+
+def _merge(
+    parts: list[tuple[NDArray[np.intp], dict[str, NDArray[np.float64] | list[str]]]], count: int
+) -> dict[str, NDArray[np.float64] | list[str]]:
+    """Values decoded for groups of messages (``index`` each) back in message order."""
+    out: dict[str, Any] = {}
+    for index, part in parts:
         for path, values in part.items():
             if isinstance(values, list):
                 merged = out.setdefault(path, [""] * count)
@@ -369,6 +413,16 @@ def _decode_group(
     big: bool,
 ) -> dict[str, NDArray[np.float64] | list[str]]:
     walk = _Walk(typestore, payloads, wanted, cdr=cdr, big=big)
-    end = walk.message(msgtype, 0, "")
+    try:
+        end = walk.message(msgtype, 0, "")
+    except _Split as split:
+        parts = []
+        for count in np.unique(split.counts).tolist():
+            index = np.flatnonzero(split.counts == count)
+            group = payloads.take(index)
+            parts.append(
+                (index, _decode_group(typestore, msgtype, group, wanted, cdr=cdr, big=big))
+            )
+        return _merge(parts, len(payloads))
     walk.finish(end)
     return {path: _values(walk, path) for path in wanted}
