@@ -190,7 +190,8 @@ def inner(
     ut = store[v, S_UT]
     store[v, S_UCMD], store[v, S_UCMD + 1] = ut, u_roll
     store[v, S_UCMD + 2], store[v, S_UCMD + 3] = u_pitch, u_yaw
-    return mix(ut, u_roll, u_pitch, u_yaw, cmd_out)
+    saturated: bool = mix(ut, u_roll, u_pitch, u_yaw, cmd_out)
+    return saturated
 
 
 @jit(inline="always")

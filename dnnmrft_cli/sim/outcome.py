@@ -92,7 +92,8 @@ def mrft_cycle(
     lin = vehicle.linear_parameters()
     if loop in ("x", "y"):
         inner_name = LATERAL_LOOPS[loop]
-        inner, outer = lin.loop(inner_name), lin.loop(loop)
+        inner = lin.roll if inner_name == "roll" else lin.pitch
+        outer = lin.y if loop == "y" else lin.x
         # the MRFT simulator runs a cascade at one rate: 1 kHz, as the seed's reference
         # code, so that the sampled tilt driving the lateral model is close to continuous
         process: Any = LateralCascade(inner, getattr(gains, inner_name), outer)

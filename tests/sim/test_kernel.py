@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from dnnmrft_cli.sim import control, kernel, rotation
+from dnnmrft_cli.sim import control, rotation
 from dnnmrft_cli.sim.flight import Wind, wind_tables
 
 
