@@ -48,8 +48,10 @@ OVERRIDE_CODES = {loop.name: loop.override_code for loop in LOOPS}
 #: Loops whose controller the kernel steps at the inner-loop rate.
 STEPPED_AT_INNER_RATE = frozenset(loop.name for loop in LOOPS if loop.at_inner_rate)
 _T = TypeVar("_T")
-#: Flight time the kernel runs between checks for an interrupt [s].
+#: The kernel runs a batch in chunks of flight time between checks for an interrupt: at
+#: least CHUNK_S, and CHUNK_VEHICLE_S vehicle-seconds (about 5 ms of wall time per chunk).
 CHUNK_S = 0.5
+CHUNK_VEHICLE_S = 50.0
 #: Interval of the gust table [s]: gust time constants are >= 0.5 s (L / V), far below 25 Hz.
 WIND_DT = 0.02
 
@@ -376,8 +378,8 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     error beyond it ends the flight as diverged. ``tilt_limit_deg`` (0 = none) bounds the
     commanded tilt (not in the seed's law; off by default).
 
-    The kernel runs in chunks of :data:`CHUNK_S` of flight time, so that an interrupt
-    (``KeyboardInterrupt``) stops a long flight within one chunk.
+    The kernel runs in chunks of flight time (:data:`CHUNK_S`, :data:`CHUNK_VEHICLE_S`),
+    so that an interrupt (``KeyboardInterrupt``) stops a long flight within one chunk.
     """
     nv = len(vehicles)
     if nv == 0:
@@ -458,7 +460,8 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     divisions = np.zeros(4, dtype=np.int64)
     divisions[layout.D_INNER], divisions[layout.D_OUTER] = inner_div, outer_div
     divisions[layout.D_POSITION], divisions[layout.D_LOG] = pos_div, log_every
-    chunk = steps_per_outer * max(1, round(CHUNK_S / (dt * steps_per_outer)))
+    chunk_s = max(CHUNK_S, CHUNK_VEHICLE_S / nv)
+    chunk = steps_per_outer * max(1, round(chunk_s / (dt * steps_per_outer)))
 
     def run(k0: int, k1: int) -> None:
         lo = k0

@@ -104,10 +104,11 @@ def test_flights_run_in_chunks_and_an_interrupt_stops_them(monkeypatch, tmp_path
     monkeypatch.setattr(kernel, "advance", recording)
     out = tmp_path / "h.csv"
     with pytest.raises(KeyboardInterrupt):
-        simulate("hover", duration_s=60.0, out=out)
+        simulate("hover", duration_s=600.0, out=out)
     assert len(calls) == 4
     dt = 1.0 / 1000.0
-    assert all((k1 - k0) * dt <= flight_module.CHUNK_S + 1e-12 for k0, k1 in calls)
+    longest = max(flight_module.CHUNK_S, flight_module.CHUNK_VEHICLE_S)  # one vehicle
+    assert all((k1 - k0) * dt <= longest + 1e-12 for k0, k1 in calls)
     assert [k0 for k0, _ in calls[1:]] == [k1 for _, k1 in calls[:-1]]  # contiguous
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
@@ -116,6 +117,7 @@ def test_flights_run_in_chunks_and_an_interrupt_stops_them(monkeypatch, tmp_path
 def test_chunks_do_not_change_the_flight(monkeypatch):
     whole = simulate("hover", duration_s=4.0, seed=3).flight.column("x")
     monkeypatch.setattr(flight_module, "CHUNK_S", 0.004)  # one outer tick per call
+    monkeypatch.setattr(flight_module, "CHUNK_VEHICLE_S", 0.0)
     chunked = simulate("hover", duration_s=4.0, seed=3).flight.column("x")
     # the same arithmetic in the same order: only the call boundaries differ
     np.testing.assert_allclose(chunked, whole, rtol=0.0, atol=1e-12)
