@@ -1,6 +1,6 @@
 """``dnnmrft inspect`` speed: a long log against rosbags, and a cold start against numpy.
 
-``python benchmarks/inspect.py`` times, in this run, on this machine:
+``python benchmarks/inspection.py`` times, in this run, on this machine:
 
 (a) *long log*: ``python -m dnnmrft_cli inspect LOG --json`` (a fresh process: start-up,
     reading, segment search, JSON) on a 600 s, 500 Hz ROS2 MCAP log of the roll MRFT
@@ -13,6 +13,9 @@
 (b) *cold start*: ``python -m dnnmrft_cli inspect`` on the sample bag
     ``samples/flights/qdrone_mrft.bag`` in a fresh process, against ``python -c
     "import numpy"`` (the floor of any numpy program). Target: <= 1.0 s wall.
+
+(The file is not called ``inspect.py``: as a script in ``benchmarks/`` that name would
+shadow the standard library's ``inspect`` for every benchmark, numpy's import included.)
 
 Each is the best of ``--repeats`` runs, interleaved with its baseline. Printed: the
 machine (CPU model, load), wall times, the ratios, PASS/FAIL. Exit status 0, or with
@@ -30,10 +33,6 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-
-# Run as a script, this file's folder leads sys.path, and its name would shadow the
-# standard library's ``inspect`` (which none of the imports above needs) for rosbags.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "samples" / "flights" / "qdrone_mrft.bag"
