@@ -14,13 +14,9 @@ Detection works on the logged samples as they are (any rate, uneven, with gaps):
    ``MIN_SWITCHES`` (4) jumps is a candidate, unless the command outside every
    candidate moves in whole multiples of ``2h`` (a quantised controller output).
 4. *Cycles.* The candidate's cycles are measured (:func:`~dnnmrft_cli.mrft.cycles.
-   analyse_cycles`) and it is kept when (:func:`_is_mrft`) its periods are resolved
-   (timing uncertainty at most ``TIMING_NOISE``, 20 %), regular over its steady cycles
-   (robust period spread at most ``REGULARITY``, 10 %, plus twice the timing
-   uncertainty), and, with the output: the output comes back after each cycle (median
-   change over a cycle at most ``OUTPUT_RETURN``, 30 %, of its peak-to-peak) and the
-   betas the switches imply agree (standard deviation at most ``BETA_SPREAD``, 0.2) and
-   lie in ``(-1, 1)``. Without the output, three regular steady cycles are needed.
+   analyse_cycles`) and it is kept when they are resolved, regular and, with the
+   output, follow it with one beta in ``(-1, 1)`` (:mod:`.acceptance`, thresholds
+   there). Without the output, three regular steady cycles are needed.
 
 With an ``mrft`` marker (the loop under MRFT, logged), the search is restricted to the
 spans where the marker names this loop (:func:`marker_spans`).
@@ -47,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from dnnmrft_cli.errors import DnnMrftError
 from dnnmrft_cli.logs.base import Channel
 from dnnmrft_cli.loops import LOOP_CHANNELS, MARKER_CODES
+from dnnmrft_cli.mrft.acceptance import BETA_SPREAD, INVERTED_BETA, follows_output, is_mrft
 from dnnmrft_cli.mrft.cycles import (
     CycleAnalysis,
     LastCycle,
@@ -80,17 +77,6 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-
-#: Largest relative timing uncertainty of a period.
-TIMING_NOISE = 0.2
-#: Largest robust spread of the steady periods (beyond the timing uncertainty).
-REGULARITY = 0.1
-#: Largest median change of the output over a cycle, over its peak-to-peak.
-OUTPUT_RETURN = 0.3
-#: Largest standard deviation of the per-cycle betas of an MRFT segment.
-BETA_SPREAD = 0.2
-#: Implied betas from this value up mean the output is logged with the opposite sign.
-INVERTED_BETA = 0.98
 
 
 class MrftInputError(DnnMrftError):
@@ -162,32 +148,6 @@ class MrftSegment(Result):
             out["cycles"] = self.cycles.cycles_dict()
             out["last_cycle"] = None if self.last_cycle is None else self.last_cycle.to_dict()
         return out
-
-
-def _regular(cycles: CycleAnalysis, with_output: bool) -> bool:
-    """Resolved and regular switching (module docstring, step 4)."""
-    if cycles.n_steady == 0 or not cycles.timing_noise <= TIMING_NOISE:
-        return False
-    if cycles.n_steady >= 3:
-        return bool(cycles.period_scatter <= REGULARITY + 2 * cycles.timing_noise)
-    return with_output
-
-
-def _follows_output(cycles: CycleAnalysis, highest: float = 1.0) -> bool:
-    """The output oscillates with the relay and every switch implies one beta < ``highest``."""
-    if not cycles.output_return <= OUTPUT_RETURN:
-        return False
-    betas = cycles.betas[cycles.steady_from :]
-    betas = betas[np.isfinite(betas)]
-    if betas.size == 0:
-        return False
-    spread = float(np.std(betas)) if betas.size > 1 else 0.0
-    return bool(-1 < np.median(betas) < highest and spread <= BETA_SPREAD)
-
-
-def _is_mrft(cycles: CycleAnalysis, with_output: bool) -> bool:
-    """Whether a candidate's cycles make it an MRFT segment (module docstring, step 4)."""
-    return _regular(cycles, with_output) and (not with_output or _follows_output(cycles))
 
 
 # --- public API -----------------------------------------------------------------------
@@ -341,18 +301,18 @@ def _segment(
     t_command = t[start : stop + 1]
     cycles = analyse_cycles(switches, h, bias, ty, yy, ref, command_limits, t_command)
     inverted = False
-    if yy is not None and not _follows_output(cycles, INVERTED_BETA):
+    if yy is not None and not follows_output(cycles, INVERTED_BETA):
         # The output may be logged with the opposite sign (e.g. a z axis pointing down).
         flipped = analyse_cycles(
             switches, h, bias, ty, -yy, None if ref is None else -ref, command_limits, t_command
         )
-        if _follows_output(flipped, INVERTED_BETA):
+        if follows_output(flipped, INVERTED_BETA):
             cycles, inverted = flipped, True
     if yy is not None and cycles.n_steady == 0:
         # The output does not cover the segment's cycles: timing from the command only.
         yy = None
         cycles = analyse_cycles(switches, h, bias, None, None, None, command_limits, t_command)
-    if not _is_mrft(cycles, yy is not None):
+    if not is_mrft(cycles, yy is not None):
         return None
     return MrftSegment(
         loop=loop,
