@@ -281,9 +281,7 @@ class McapReader(LogReader):
             try:
                 text = schema.data.decode("utf-8")
                 types = types_from_definition(ROS_SCHEMAS[schema.encoding], text, schema.name)
-                typestore.register(
-                    {k: v for k, v in types.items() if k not in typestore.fielddefs}
-                )
+                typestore.register({k: v for k, v in types.items() if k not in typestore.fielddefs})
             except (TypesysError, UnicodeDecodeError, ValueError) as err:
                 what = f"bad {schema.encoding} schema for {schema.name}"
                 msg = f"{self.path}: {what} ({one_line(err)})"

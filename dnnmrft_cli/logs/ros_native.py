@@ -138,60 +138,68 @@ class NativeLog:
             yield by_key[number, ident], t, raw
 
     def series(
-        self, topic: str, paths: list[str]
-    ) -> tuple[NDArray[np.int64], dict[str, NDArray[np.float64] | list[str]]]:
-        """Times and the values of ``paths`` of every message of ``topic``, in log order.
+        self, requests: dict[str, list[str]]
+    ) -> dict[str, tuple[NDArray[np.int64], dict[str, NDArray[np.float64] | list[str]]] | None]:
+        """Per topic: times and the values of its paths for every message, in log order.
 
-        Raises :class:`~dnnmrft_cli.logs.bulk_decode.Unsupported` where the topic's type
-        (or its several types) cannot be decoded in bulk.
+        One pass over the chunks for all topics. ``None`` for a topic whose type (or
+        several types) cannot be decoded in bulk
+        (:class:`~dnnmrft_cli.logs.bulk_decode.Unsupported`): the caller streams it.
         """
         from dnnmrft_cli.logs.bulk_decode import Unsupported
 
-        wires = [w for w in self.wires if w.topic == topic]
-        types = {w.msgtype for w in wires}
-        if len(types) != 1:
-            raise Unsupported(topic)
-        (msgtype,) = types
-        times: list[NDArray[np.int64]] = []
-        keys: list[NDArray[np.int64]] = []
-        parts: list[dict[str, Any]] = []
+        wires = {(w.file, w.ident): w for w in self.wires if w.topic in requests}
+        types: dict[str, set[str]] = {}
+        for wire in wires.values():
+            types.setdefault(wire.topic, set()).add(wire.msgtype)
+        skipped = {topic for topic in requests if len(types.get(topic, ())) != 1}
+        parts: dict[str, list[tuple[NDArray[np.int64], NDArray[np.int64], dict[str, Any]]]] = {}
         for number, log in enumerate(self.files):
-            idents = {w.ident for w in wires if w.file == number}
-            if not idents:
-                continue
+            idents = {ident for (file, ident), w in wires.items() if file == number}
             for order, batch in log.batches(idents):
-                for stamps, payloads in batch.values():
+                for ident, (stamps, payloads) in batch.items():
+                    wire = wires[number, ident]
+                    if wire.topic in skipped:
+                        continue
                     try:
-                        parts.append(
-                            decode_fields(self.typestore, msgtype, payloads, paths, ros1=self.ros1)
-                        )
+                        values = decode_fields(
+                            self.typestore, wire.msgtype, payloads, requests[wire.topic],
+                            ros1=self.ros1,
+                        )  # fmt: skip
+                    except Unsupported:
+                        skipped.add(wire.topic)
+                        continue
                     except LogError as err:
-                        msg = f"topic {topic}: {err}"
+                        msg = f"topic {wire.topic}: {err}"
                         raise LogError(msg) from None
-                    times.append(stamps)
-                    keys.append(
-                        np.stack(
-                            [
-                                np.full(stamps.size, number),
-                                np.full(stamps.size, order),
-                                payloads.starts,
-                            ]
-                        )
+                    key = np.stack(
+                        [np.full(stamps.size, number), np.full(stamps.size, order), payloads.starts]
                     )
-        if not times:
-            return np.empty(0, dtype=np.int64), {p: np.empty(0) for p in paths}
-        stamps = np.concatenate(times)
-        key = np.concatenate(keys, axis=1)
-        rank = np.lexsort((key[2], key[1], key[0], stamps))
-        out: dict[str, NDArray[np.float64] | list[str]] = {}
-        for path in paths:
-            columns = [part[path] for part in parts]
-            if isinstance(columns[0], list):
-                every = [value for column in columns for value in column]
-                out[path] = [every[i] for i in rank.tolist()]
-            else:
-                out[path] = np.concatenate(columns)[rank]
-        return stamps[rank], out
+                    parts.setdefault(wire.topic, []).append((stamps, key, values))
+        return {
+            topic: None if topic in skipped else _in_order(parts.get(topic, []), paths)
+            for topic, paths in requests.items()
+        }
+
+
+def _in_order(
+    parts: list[tuple[NDArray[np.int64], NDArray[np.int64], dict[str, Any]]], paths: list[str]
+) -> tuple[NDArray[np.int64], dict[str, NDArray[np.float64] | list[str]]]:
+    """Decoded batches joined and sorted as ``rosbags`` orders them (time, file, chunk, offset)."""
+    if not parts:
+        return np.empty(0, dtype=np.int64), {path: np.empty(0) for path in paths}
+    stamps = np.concatenate([part[0] for part in parts])
+    key = np.concatenate([part[1] for part in parts], axis=1)
+    rank = np.lexsort((key[2], key[1], key[0], stamps))
+    out: dict[str, NDArray[np.float64] | list[str]] = {}
+    for path in paths:
+        columns = [part[2][path] for part in parts]
+        if isinstance(columns[0], list):
+            every = [value for column in columns for value in column]
+            out[path] = [every[i] for i in rank.tolist()]
+        else:
+            out[path] = np.concatenate(columns)[rank]
+    return stamps[rank], out
 
 
 def _channels(log: Ros1Bag | McapFile) -> list[tuple[int, str, str]]:

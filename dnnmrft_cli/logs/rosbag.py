@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo
-from dnnmrft_cli.logs.bulk_decode import Unsupported, field_kind
+from dnnmrft_cli.logs.bulk_decode import field_kind
 from dnnmrft_cli.logs.fields import transform_columns
 from dnnmrft_cli.logs.ros_native import NativeLog
 
@@ -556,34 +556,51 @@ class RosbagReader(LogReader):
         native = self._native
         if native is None:
             return None
+        plans = self._plans(sources)
+        requests = {
+            topic: sorted({path for _, _, plan in planned for path in plan})
+            for topic, planned in plans.items()
+        }
+        try:
+            series = native.series(requests)
+        except LogError as err:
+            raise self._error(err) from None
+        out: dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+        for topic, planned in plans.items():
+            found = series.get(topic)
+            if found is None:
+                continue
+            stamps, values = found
+            for name, source, plan in planned:
+                columns: list[Any] = [values[path] for path in plan]
+                try:
+                    out[name] = (stamps, transform_columns(columns, source))
+                except (TypeError, ValueError):
+                    continue  # the stream names the value that is not a number
+        return out
+
+    def _plans(self, sources: dict[str, Source]) -> dict[str, list[tuple[str, Source, list[str]]]]:
+        """Per topic of one type: the columns of each of its sources (all must have them)."""
         typestore = self._require()
         by_topic: dict[str, list[tuple[str, Source]]] = {}
         for name, source in sources.items():
             by_topic.setdefault(source.topic, []).append((name, source))
-        out: dict[str, tuple[NDArray[np.int64], NDArray[np.float64]]] = {}
+        plans: dict[str, list[tuple[str, Source, list[str]]]] = {}
         for topic, items in by_topic.items():
             types = self._types.get(topic, set())
             if len(types) != 1:
                 continue
             (msgtype,) = types
             self._check_definitions({topic})
-            plans = [_columns_plan(typestore, msgtype, source) for _, source in items]
-            if any(plan is None for plan in plans):
-                continue
-            paths = sorted({path for plan in plans if plan for path in plan})
-            try:
-                stamps, values = native.series(topic, paths)
-            except Unsupported:
-                continue
-            except LogError as err:
-                raise self._error(err) from None
-            for (name, source), plan in zip(items, plans, strict=True):
-                columns: list[Any] = [values[path] for path in plan or []]
-                try:
-                    out[name] = (stamps, transform_columns(columns, source))
-                except (TypeError, ValueError):
-                    continue  # the stream names the value that is not a number
-        return out
+            planned = []
+            for name, source in items:
+                plan = _columns_plan(typestore, msgtype, source)
+                if plan is None:
+                    break
+                planned.append((name, source, plan))
+            else:
+                plans[topic] = planned
+        return plans
 
 
 def _columns_plan(typestore: Typestore, msgtype: str, source: Source) -> list[str] | None:
