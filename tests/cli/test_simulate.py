@@ -42,6 +42,7 @@ def test_figure_eight_log_reads_back(tmp_path, name, fmt):
     assert np.ptp(data.channels["y_ref"].values) == pytest.approx(3.0, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_mrft_log_is_found_by_inspect(tmp_path):
     out = tmp_path / "roll.bag"
     result = run("simulate", "--scenario", "mrft", "--loop", "roll", "-o", str(out), "--json")
@@ -55,6 +56,7 @@ def test_mrft_log_is_found_by_inspect(tmp_path):
     assert segments[0]["beta"] == pytest.approx(-0.73, abs=0.03)
 
 
+@pytest.mark.slow
 def test_table_output_and_existing_output(tmp_path):
     out = tmp_path / "hover.csv"
     first = run("simulate", "--scenario", "hover", "--duration", "3", "-o", str(out))
@@ -82,6 +84,7 @@ def test_payload_and_wind_run(tmp_path):
     assert report["wind"]["gust_intensity"] > 0
 
 
+@pytest.mark.slow
 def test_gains_file_is_used_and_checked(tmp_path):
     ws = tmp_path / "ws"
     tuned = run("tune", "--loop", "y", "--process", "K=1.1516,T2=1.1629,tau=0.0005",
@@ -139,6 +142,7 @@ def test_malformed_vehicle_file(tmp_path):
     _one_error(run("simulate", "--vehicle", str(bad), "-o", str(tmp_path / "o.csv")), "TOML")
 
 
+@pytest.mark.slow
 def test_outputs_that_are_never_replaced(tmp_path):
     folder = tmp_path / "plain"
     folder.mkdir()
@@ -163,6 +167,7 @@ def test_beyond_thrust_with_allow_saturation_warns_with_the_saturation_time(tmp_
     assert "saturated for" in result.stderr
 
 
+@pytest.mark.slow
 def test_steps_and_waypoints(tmp_path):
     steps = run("simulate", "--scenario", "steps", "-o", str(tmp_path / "s.csv"), "--json")
     assert steps.returncode == 0, steps.stderr

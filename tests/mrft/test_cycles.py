@@ -106,6 +106,7 @@ def steady_truth(response: MrftResponse, segment: MrftSegment, index: int) -> tu
     return period, float(np.mean(halves))
 
 
+@pytest.mark.slow
 @settings(
     max_examples=40,
     deadline=None,

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
@@ -9,6 +10,7 @@ from dnnmrft_cli.tuning.robustness import robustness_curve
 INNER_PD = PidGains(1.5102, 0.0, 0.17045)
 
 
+@pytest.mark.slow
 def test_pid_trade_off_is_steep_and_pd_flat(qdrone_roll, qdrone_y):
     """Seed Fig. PerfGM: the PD_in/PD_out curve is flat, the PD_in/PID_out one is not."""
     cascade = LateralCascade(qdrone_roll, INNER_PD, qdrone_y)
