@@ -15,8 +15,10 @@ median and the difference over it, and PASS/FAIL against the absolute targets
 (``tune`` <= 0.8 s, ``inspect`` <= 1.0 s, on the median) of issue 8, which are times on
 the project's 2-core machine: so it prints the machine (``lscpu`` model name, cores) and
 the load average at the start and at the end. On a loaded machine the medians are
-inflated; the differences over the baseline say what the command itself costs. The
-exit code is 0 unless ``--check`` is given and a target is missed.
+inflated; the differences over the baseline say what the command itself costs. With
+``--other-tree FOLDER`` it also times ``tune`` on the ``dnnmrft_cli`` package in FOLDER
+(an older commit, say) in the same rounds: a before/after comparison. The exit code is 0
+unless ``--check`` is given and a target is missed.
 """
 
 from __future__ import annotations
@@ -49,6 +51,39 @@ def cli() -> list[str]:
 class Command:
     name: str
     argv: list[str]
+    #: Where it runs, and a folder put first on ``PYTHONPATH`` (another package tree).
+    cwd: Path = ROOT
+    tree: Path | None = None
+
+    def environment(self) -> dict[str, str] | None:
+        if self.tree is None:
+            return None
+        return {**os.environ, "PYTHONPATH": str(self.tree)}
+
+
+def other_tree(tree: Path) -> Command:
+    """``tune`` run on the ``dnnmrft_cli`` package in ``tree`` (e.g. an older commit's).
+
+    The installed ``dnnmrft`` script with ``tree`` first on ``PYTHONPATH``, run from
+    ``tree``; refused unless that process really imports the package from ``tree``.
+    """
+    tree = tree.resolve()
+    if not tree.is_dir():
+        msg = f"{tree} is not a folder"
+        raise SystemExit(msg)
+    probe = subprocess.run(
+        [sys.executable, "-c", "import dnnmrft_cli; print(dnnmrft_cli.__file__)"],
+        cwd=tree,
+        env={**os.environ, "PYTHONPATH": str(tree)},
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if not probe.stdout.strip().startswith(str(tree)):
+        msg = f"{tree} holds no dnnmrft_cli package that Python imports ({probe.stderr.strip()})"
+        raise SystemExit(msg)
+    argv = [*cli(), "tune", "--loop", "roll", "--process", ROLL, "--no-save"]
+    return Command(f"tune ({tree.name})", argv, cwd=tree, tree=tree)
 
 
 def commands() -> list[Command]:
@@ -70,7 +105,12 @@ def run_once(command: Command) -> float:
     """Wall time of one fresh process; raises :class:`CommandFailedError` when it fails."""
     start = time.perf_counter()
     done = subprocess.run(  # noqa: S603 - our own interpreter and CLI
-        command.argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, check=False
+        command.argv,
+        cwd=command.cwd,
+        env=command.environment(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        check=False,
     )
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
@@ -123,9 +163,17 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--runs", type=int, default=9, help="timed rounds (9)")
     parser.add_argument("--check", action="store_true", help="exit 1 if a target is missed")
+    parser.add_argument(
+        "--other-tree",
+        type=Path,
+        help="also time tune on the dnnmrft_cli package in this folder, in the same rounds"
+        " (e.g. an older commit: git archive COMMIT dnnmrft_cli | tar -x -C FOLDER)",
+    )
     args = parser.parse_args(argv)
 
     todo = commands()
+    if args.other_tree is not None:
+        todo.append(other_tree(args.other_tree))
     print("Cold start: each command a fresh process, wall time including Python start.")
     print(f"machine: {machine()}; Python {sys.version.split()[0]}")
     print(f"load average at start: {load()}")

@@ -365,8 +365,10 @@ def run_case(
     print(row("ours", ours_params(outer_o), outer_o.gains, ours_cells))
     rels: dict[str, float] = {}
     t_base: dict[str, float] = {}
+    cpu_of: dict[str, float] = {}
     for name, (times, (inner_b, outer_b)) in baselines.items():
         t_base[name], cpu_base = times.median
+        cpu_of[name] = cpu_base
         ise_b = exact_ise(case.process(inner_b.gains), outer_b.gains, case.reference)
         rels[name] = ise_b / ise_o - 1.0
         sims = (
@@ -388,9 +390,14 @@ def run_case(
             )
     fastest = min(t_base, key=lambda name: t_base[name])
     ratio = t_base[fastest] / t_ours
+    cpu_ratio = cpu_of[fastest] / cpu_ours
     print(
         f"  ours: median of {len(times_ours.wall)} (after a warm-up); baseline: median of "
         f"{baseline_repeats}; sims = simulations (inner+outer)"
+    )
+    print(
+        f"  CPU-time ratio (NM {fastest} / ours, informative: less sensitive to load than"
+        f" wall time): {cpu_ratio:.1f}x"
     )
     speed_label = (
         f"speed-up {ratio:.1f}x >= {SPEEDUP_TARGET:g}x (against the faster baseline, NM {fastest})"
