@@ -49,9 +49,10 @@ OVERRIDE_CODES = {loop.name: loop.override_code for loop in LOOPS}
 STEPPED_AT_INNER_RATE = frozenset(loop.name for loop in LOOPS if loop.at_inner_rate)
 _T = TypeVar("_T")
 #: The kernel runs a batch in chunks of flight time between checks for an interrupt: at
-#: least CHUNK_S, and CHUNK_VEHICLE_S vehicle-seconds (about 5 ms of wall time per chunk).
+#: least CHUNK_S, and CHUNK_VEHICLE_S vehicle-seconds (about 0.5 s of wall time on two
+#: cores; each chunk ends in a barrier of the parallel loop, so fewer is faster).
 CHUNK_S = 0.5
-CHUNK_VEHICLE_S = 50.0
+CHUNK_VEHICLE_S = 5000.0
 #: Interval of the gust table [s]: gust time constants are >= 0.5 s (L / V), far below 25 Hz.
 WIND_DT = 0.02
 

@@ -102,12 +102,13 @@ def test_flights_run_in_chunks_and_an_interrupt_stops_them(monkeypatch, tmp_path
         real(k0, k1, *args)
 
     monkeypatch.setattr(kernel, "advance", recording)
+    monkeypatch.setattr(flight_module, "CHUNK_VEHICLE_S", 50.0)
     out = tmp_path / "h.csv"
     with pytest.raises(KeyboardInterrupt):
         simulate("hover", duration_s=600.0, out=out)
     assert len(calls) == 4
     dt = 1.0 / 1000.0
-    longest = max(flight_module.CHUNK_S, flight_module.CHUNK_VEHICLE_S)  # one vehicle
+    longest = max(flight_module.CHUNK_S, 50.0)  # one vehicle
     assert all((k1 - k0) * dt <= longest + 1e-12 for k0, k1 in calls)
     assert [k0 for k0, _ in calls[1:]] == [k1 for _, k1 in calls[:-1]]  # contiguous
     assert not out.exists()
