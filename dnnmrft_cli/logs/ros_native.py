@@ -1,6 +1,7 @@
 """ROS logs read with the package's own record readers and bulk decoder.
 
-:class:`NativeLog` holds one ROS1 bag (:class:`~dnnmrft_cli.logs.ros1_records.Ros1Bag`)
+:class:`NativeLog` holds one ROS1 bag (:class:`~dnnmrft_cli.logs.ros1_records.Ros1Bag`),
+the sqlite3 databases of a ROS2 bag (:class:`~dnnmrft_cli.logs.sqlite_records.SqliteFile`),
 or one or more MCAP files with ROS2 CDR messages
 (:class:`~dnnmrft_cli.logs.mcap_records.McapFile`: a plain ``.mcap`` file, or the
 storage files of a ROS2 bag), the type store of their message definitions, and per
@@ -25,6 +26,9 @@ from dnnmrft_cli.logs.base import LogError
 from dnnmrft_cli.logs.bulk_decode import decode_fields
 from dnnmrft_cli.logs.mcap_records import McapFile
 from dnnmrft_cli.logs.ros1_records import Ros1Bag
+from dnnmrft_cli.logs.sqlite_records import SqliteFile
+
+Records = Ros1Bag | McapFile | SqliteFile
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -46,11 +50,9 @@ class Wire:
 
 
 class NativeLog:
-    """A ROS1 bag or ROS2 MCAP files, read by the package (see the module's docstring)."""
+    """A ROS1 bag, ROS2 sqlite3 or MCAP files, read by the package (see the module's docstring)."""
 
-    def __init__(
-        self, files: list[Ros1Bag | McapFile], typestore: Typestore, *, ros1: bool
-    ) -> None:
+    def __init__(self, files: list[Records], typestore: Typestore, *, ros1: bool) -> None:
         self.files = files
         self.typestore = typestore
         self.ros1 = ros1
@@ -85,11 +87,23 @@ class NativeLog:
         return cls([bag], typestore, ros1=True)
 
     @classmethod
+    def sqlite_files(cls, paths: list[Path], typestore: Typestore) -> NativeLog:
+        """rosbag2 sqlite3 databases (their types: ``typestore``, completed by the caller)."""
+        files: list[Records] = []
+        try:
+            files.extend(SqliteFile(path) for path in paths)
+        except LogError:
+            for log in files:
+                log.close()
+            raise
+        return cls(files, typestore, ros1=False)
+
+    @classmethod
     def mcap_files(cls, paths: list[Path], typestore: Typestore) -> NativeLog:
         """MCAP files of ROS2 CDR channels; their schemas are registered into ``typestore``."""
         from dnnmrft_cli.logs.rosbag import types_from_definition
 
-        files: list[Ros1Bag | McapFile] = []
+        files: list[Records] = []
         types: dict[str, Any] = {}
         try:
             for path in paths:
@@ -202,10 +216,12 @@ def _in_order(
     return stamps[rank], out
 
 
-def _channels(log: Ros1Bag | McapFile) -> list[tuple[int, str, str]]:
-    """``(id, topic, message type)`` of a file's connections or channels."""
+def _channels(log: Records) -> list[tuple[int, str, str]]:
+    """``(id, topic, message type)`` of a file's connections, channels or topics."""
     if isinstance(log, Ros1Bag):
         return [(c.id, c.topic, c.msgtype) for c in log.connections.values()]
+    if isinstance(log, SqliteFile):
+        return [(ident, topic, msgtype) for ident, (topic, msgtype) in log.topics.items()]
     out = []
     for channel in log.channels.values():
         schema = log.schemas.get(channel.schema_id)

@@ -418,10 +418,25 @@ class RosbagReader(LogReader):
             self._open_native(files)
             return
         self._open_anyreader()
-        if storage == "sqlite3":
+        if storage == "sqlite3" and mode in NATIVE_MODES - {"storage"} and files:
+            self._open_sqlite(files, compressed=mode == "file")
+        elif storage == "sqlite3":
             self._spans = _sqlite_spans(files)
         elif storage == "mcap":
             self._spans = _mcap_spans(files)
+
+    def _open_sqlite(self, files: list[Path], *, compressed: bool) -> None:
+        """sqlite3 storage read with SQL, with the type store rosbags built from the bag."""
+        reader = self._reader
+        if reader is None:  # pragma: no cover - opened just before
+            return
+        if compressed:
+            folder = self._tmp or Path(tempfile.mkdtemp(prefix="dnnmrft-log-"))
+            self._tmp = folder
+            files = [_unzstd(f, folder) for f in files]
+        native = NativeLog.sqlite_files(files, reader.typestore)
+        self._native = native
+        self._types, self._counts, self._spans = native.topic_types(), native.counts, native.spans
 
     def _open_anyreader(self) -> None:
         from rosbags.highlevel import AnyReader

@@ -1,4 +1,4 @@
-"""The package's own MCAP and ROS1 record readers against rosbags and the mcap library.
+"""The package's own MCAP, ROS1 and sqlite3 record readers against rosbags and mcap.
 
 Oracles: ``rosbags``' ``AnyReader`` (iterate + deserialize) and ``mcap``'s reader give the
 same messages, with the same timestamps, in the same order, as the native readers
@@ -37,6 +37,7 @@ MARKER = [(0.05, "roll"), (0.15, "")]
 WRITTEN = [
     ("rosbag1", None), ("rosbag1", "bz2"), ("rosbag1", "lz4"),
     ("rosbag2-mcap", None), ("rosbag2-mcap", "file"), ("rosbag2-mcap", "storage"),
+    ("rosbag2-sqlite3", None), ("rosbag2-sqlite3", "file"),
     ("mcap-ros2", None), ("mcap-ros2", "zstd"), ("mcap-ros2", "lz4"),
 ]  # fmt: skip
 
