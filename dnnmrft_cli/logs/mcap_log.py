@@ -1,9 +1,9 @@
 """Plain ``.mcap`` files: ROS2 (CDR), ROS1, JSON and protobuf channels, mixed freely.
 
-A file with the ``ros2`` profile whose channels are all CDR with ROS2 schemas is read
-through ``rosbags`` (:class:`~dnnmrft_cli.logs.rosbag.RosbagReader`, several times faster
-than the generic path). Any other file is read with the ``mcap`` package, and each
-channel is decoded by its message encoding:
+A file with the ``ros2`` profile whose channels are all CDR with ROS2 schemas is read by
+:class:`~dnnmrft_cli.logs.rosbag.RosbagReader` (the package's own record reader and bulk
+decoding, many times faster than the generic path). Any other file is read with the
+``mcap`` package, and each channel is decoded by its message encoding:
 
 - ``cdr`` (schema ``ros2msg``, ``ros2idl`` or ``omgidl``) and ``ros1`` (schema
   ``ros1msg``): ``rosbags`` message objects, types from the schemas, completed from

@@ -1,10 +1,20 @@
-"""ROS1 bags and ROS2 bags (sqlite3 and MCAP storage) through ``rosbags``' ``AnyReader``.
+"""ROS1 bags and ROS2 bags (sqlite3 and MCAP storage), and ``ros2`` single-file MCAP.
 
 :class:`RosbagReader` opens a ROS1 ``.bag`` file, a ROS2 bag directory (``metadata.yaml``
 with ``.db3`` or ``.mcap`` storage files, uncompressed or zstd-compressed per file or per
 message), or, for :class:`dnnmrft_cli.logs.mcap_log.McapReader`, a single ``.mcap`` file
 with the ``ros2`` profile. Messages are the ``rosbags`` message objects; timestamps are
 the bag's (receive) timestamps in integer nanoseconds.
+
+Reading
+-------
+The records are read by the package (:mod:`dnnmrft_cli.logs.ros_native`: ROS1 bags, MCAP
+files and storage, sqlite3 databases) and the profile's channels decoded in bulk
+(:meth:`RosbagReader.extract_sources`, :mod:`dnnmrft_cli.logs.bulk_decode`); topics whose
+type or field the bulk decoder does not take are left to the message stream, which
+deserialises with ``rosbags``. Only bags compressed per message are read through
+``rosbags``' ``AnyReader`` (as is the type store of ROS2 bags: their definitions, the
+default store, ``--msg-dir``). No private attribute of ``rosbags`` is read.
 
 Message definitions
 -------------------
