@@ -13,7 +13,7 @@ files and storage, sqlite3 databases) and the profile's channels decoded in bulk
 (:meth:`RosbagReader.extract_sources`, :mod:`dnnmrft_cli.logs.bulk_decode`); topics whose
 type or field the bulk decoder does not take are left to the message stream, which
 deserialises with ``rosbags``. Only bags compressed per message are read through
-``rosbags``' ``AnyReader`` (as is the type store of ROS2 bags: their definitions, the
+``rosbags``' ``AnyReader`` (as is the type store of sqlite3 bags: their definitions, the
 default store, ``--msg-dir``). No private attribute of ``rosbags`` is read.
 
 Message definitions
