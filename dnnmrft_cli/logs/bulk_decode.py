@@ -261,7 +261,14 @@ class _Walk:
         if isinstance(sizes, int):
             if sizes == 0:
                 return
-            wide = np.any(self.data[begin[:, None] + np.arange(sizes)] >= 0x80, axis=1)
+            rows = max(1, (1 << 22) // sizes)  # bounded index arrays, however long the strings
+            offsets = np.arange(sizes)
+            wide = np.concatenate(
+                [
+                    np.any(self.data[begin[i : i + rows, None] + offsets] >= 0x80, axis=1)
+                    for i in range(0, begin.size, rows)
+                ]
+            )
             suspects = np.flatnonzero(wide)
         else:
             suspects = np.arange(begin.size)

@@ -34,6 +34,8 @@ __all__ = ["MAGIC", "Connection", "Ros1Bag", "normalize_msgtype"]
 
 MAGIC = b"#ROSBAG V2.0\n"
 _U32 = struct.Struct("<I")
+#: Longest message data record header compared in bulk [bytes] (writers make about 40).
+_MAX_HEADER = 4096
 _OP_MESSAGE, _OP_HEADER, _OP_INDEX, _OP_CHUNK, _OP_INFO, _OP_CONNECTION = 2, 3, 4, 5, 6, 7
 
 
@@ -326,6 +328,8 @@ def _payloads(
     header_sizes[inside] = u32[offsets[inside]]
     inside &= offsets + 8 + header_sizes <= size
     for header_size in np.unique(header_sizes[inside]).tolist():
+        if header_size > _MAX_HEADER:
+            continue  # not a header a writer makes: read field by field below
         group = np.flatnonzero(inside & (header_sizes == header_size))
         template = _template(data, int(offsets[group[0]]), int(header_size), where)
         if template is None:
