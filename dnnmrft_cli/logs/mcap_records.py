@@ -482,7 +482,9 @@ def _decompress(chunk: Chunk, compressed: bytes, where: str) -> bytes:
         import lz4.frame  # type: ignore[import-untyped]
 
         try:
-            return bytes(lz4.frame.decompress(compressed))
+            return bytes(
+                lz4.frame.LZ4FrameDecompressor().decompress(compressed, max_length=chunk.size + 1)
+            )
         except RuntimeError as err:
             msg = f"{where} does not decompress ({err})"
             raise LogError(msg) from None

@@ -218,7 +218,9 @@ class Ros1Bag:
             import lz4.frame  # type: ignore[import-untyped]
 
             try:
-                out = lz4.frame.decompress(raw.tobytes())
+                out = lz4.frame.LZ4FrameDecompressor().decompress(
+                    raw.tobytes(), max_length=chunk.size + 1
+                )
             except RuntimeError as err:
                 msg = f"{where} does not decompress ({err})"
                 raise LogError(msg) from None
