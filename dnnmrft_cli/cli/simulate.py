@@ -104,13 +104,14 @@ def _unused_options(scenario: str, options: SimulationOptions) -> None:
             _warn(f"{FLAGS[name]} has no effect on the {scenario} scenario")
 
 
-def _compile_notes() -> None:
+def _compile_notes(options: SimulationOptions) -> None:
     """Say so when numba will compile the kernel now (the run then waits 30 s to 2 min)."""
     from dnnmrft_cli.sim import jit, kernel
 
+    windy = options.wind_m_s > 0.0
     if not jit.CACHED:
         _note(f"compiling the simulator (30 s to 2 min): {jit.UNCACHED_NOTE}")
-    elif jit.will_compile(kernel.advance):
+    elif jit.will_compile(kernel.advance) or (windy and jit.will_compile(kernel.gust_tables)):
         _note("compiling the simulator, once (30 s to 2 min)")
 
 
@@ -125,7 +126,7 @@ def run_simulate(args: SimulateArgs, options: SimulationOptions) -> None:
     chosen = dataclasses.replace(options, size_m=parse_size(args.size))
     _check_flags(chosen)
     _unused_options(args.scenario, chosen)
-    _compile_notes()
+    _compile_notes(chosen)
     try:
         result = simulate(
             args.scenario,

@@ -216,13 +216,17 @@ def _check_output(path: Path, *, overwrite: bool) -> None:
         msg = f"{path} exists already; it is replaced only when overwriting is asked for"
         raise tag(SpecError(msg), "overwrite")
     check_target(path, overwrite=overwrite)
-    try:  # a real probe: permissions, read-only mounts, quotas
-        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.probe.", dir=path.parent)
+    try:  # a real probe (permissions, read-only mounts), named as staging entries are
+        fd, probe = tempfile.mkstemp(
+            prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent
+        )
     except OSError as err:
         msg = f"cannot write into the folder {path.parent}: {err.strerror or err}"
         raise SpecError(msg) from err
-    os.close(fd)
-    Path(probe).unlink(missing_ok=True)
+    try:
+        os.close(fd)
+    finally:
+        Path(probe).unlink(missing_ok=True)
 
 
 def _payload_vehicle(options: SimulationOptions, vehicle: Vehicle) -> Vehicle | None:
