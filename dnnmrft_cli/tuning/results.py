@@ -57,6 +57,7 @@ _STRUCTURES_LATERAL = ("pd-pd", "pd-pid")
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
 
+
 def canonical_loop(name: str) -> str:
     """``roll``, ``pitch``, ``yaw``, ``altitude`` (alias ``z``), ``x`` or ``y``."""
     found = find_loop(name)
@@ -65,9 +66,11 @@ def canonical_loop(name: str) -> str:
         raise SpecError(msg)
     return found.name
 
+
 def inner_loop_of(loop: str) -> str | None:
     """The inner loop a lateral loop acts through, or ``None`` for an inner loop."""
     return LATERAL_LOOPS.get(loop)
+
 
 @dataclass(frozen=True)
 class Cost(Result):
@@ -79,6 +82,7 @@ class Cost(Result):
 
     ise: float
     ise_increase_pct: float
+
 
 @dataclass(frozen=True)
 class Tuning(Result):
@@ -113,6 +117,7 @@ class Tuning(Result):
         """The inner loop (if any), then this loop: the columns of a table."""
         return (self.inner, self) if self.inner is not None else (self,)
 
+
 @dataclass(frozen=True)
 class LoopMargins(Result):
     """Predicted margins of given gains on one loop's process."""
@@ -121,6 +126,7 @@ class LoopMargins(Result):
     process: InnerProcess | LateralProcess
     gains: PidGains
     margins: StabilityMargins
+
 
 @dataclass(frozen=True)
 class Margins(Result):
@@ -147,11 +153,13 @@ class Margins(Result):
         """The inner loop (if any), then this loop: the columns of a table."""
         return (self.inner, self) if self.inner is not None else (self,)
 
+
 def _domain_notes(loop: str, process: InnerProcess | LateralProcess) -> list[str]:
     return [
         f"{loop} process {problem} (the seed's domain); results are extrapolated"
         for problem in process.outside_domain()
     ]
+
 
 def _constraints(
     gm: float | None, pm: float | None, notes: list[str], *, lateral: bool
@@ -174,6 +182,7 @@ def _constraints(
         pm = None
     return Constraints((floor, 90.0), gm, min_phase_margin_deg=pm)
 
+
 def _levels(tradeoff: Sequence[float] | None) -> list[float] | None:
     if tradeoff is None:
         return None
@@ -191,6 +200,7 @@ def _levels(tradeoff: Sequence[float] | None) -> list[float] | None:
         raise SpecError(msg)
     return levels
 
+
 def _box_warnings(loop: str, tuned: LoopTuning) -> list[str]:
     """A warning when the tuned phase margin left the box the tuner promised."""
     lo, hi = tuned.constraints.box
@@ -203,6 +213,7 @@ def _box_warnings(loop: str, tuned: LoopTuning) -> list[str]:
             "deg; these gains are not trustworthy for this process"
         )
     ]
+
 
 def _tuning(
     loop: str,
@@ -223,6 +234,7 @@ def _tuning(
         constraints=tuned.constraints,
         **extra,
     )
+
 
 def _quiet_numerics(func: Callable[_P, _R]) -> Callable[_P, _R]:
     """Run ``func`` with numpy's floating-point warnings off.
@@ -317,6 +329,7 @@ def tune(
         warnings=tuple(_box_warnings(name, tuned)),
     )  # fmt: skip
 
+
 @_quiet_numerics
 def tune_named_loop(
     loop: str,
@@ -341,8 +354,10 @@ def tune_named_loop(
     tuned = tune_inner(process, constraints)
     return _tuning(name, "pd", process, tuned).to_dict()
 
+
 def _describe(m: StabilityMargins) -> str:
     return f"gain margin {m.gain_margin:.3g}, phase margin {m.phase_margin_deg:.3g} deg"
+
 
 def _flag(loop: str, m: StabilityMargins, gm_limit: float, pm_limit: float) -> list[str]:
     if not m.stable:
@@ -357,6 +372,7 @@ def _flag(loop: str, m: StabilityMargins, gm_limit: float, pm_limit: float) -> l
     if not math.isfinite(m.gain_margin) and not math.isfinite(m.phase_margin_deg):
         return [f"{loop} loop has no gain or phase crossover"]
     return []
+
 
 @_quiet_numerics
 def margins(
@@ -423,4 +439,3 @@ def margins(
         loop=name, process=process, gains=gains, margins=loop_margins, stable=stable,
         inner=inner_result, warnings=tuple(warnings), notes=tuple(notes),
     )  # fmt: skip
-
