@@ -80,8 +80,11 @@ class NativeLog:
 
         bag = Ros1Bag(path)
         types: dict[str, Any] = {}
+        parsed: set[tuple[str, str]] = set()
         for connection in bag.connections.values():
-            if connection.msgdef:
+            key = (connection.msgtype, connection.msgdef)
+            if connection.msgdef and key not in parsed:  # topics of one type: parsed once
+                parsed.add(key)
                 types.update(types_from_definition("msg", connection.msgdef, connection.msgtype))
         _register(typestore, types)
         return cls([bag], typestore, ros1=True)
@@ -105,12 +108,15 @@ class NativeLog:
 
         files: list[Records] = []
         types: dict[str, Any] = {}
+        parsed: set[tuple[str, str, bytes]] = set()
         try:
             for path in paths:
                 mcap = McapFile(path)
                 files.append(mcap)
                 for schema in mcap.schemas.values():
-                    if schema.encoding in ROS2_SCHEMAS and schema.name:
+                    key = (schema.name, schema.encoding, schema.data)
+                    if schema.encoding in ROS2_SCHEMAS and schema.name and key not in parsed:
+                        parsed.add(key)
                         text = schema.data.decode("utf-8", errors="replace")
                         types.update(
                             types_from_definition(ROS2_SCHEMAS[schema.encoding], text, schema.name)
