@@ -54,7 +54,14 @@ from dnnmrft_cli.sim.outcome import (
 from dnnmrft_cli.sim.scenario import Scenario, build_scenario, make_wind
 from dnnmrft_cli.sim.vehicle import PRESETS, Vehicle, load_vehicle
 
-__all__ = ["LOG_CHANNELS", "LogFile", "SimulationResult", "log_format_for", "simulate"]
+__all__ = [
+    "LOG_CHANNELS",
+    "LogFile",
+    "SimulationResult",
+    "log_format_for",
+    "memory_bytes",
+    "simulate",
+]
 
 #: Channels of the written log (the ``dnnmrft`` profile).
 LOG_CHANNELS = (
@@ -63,9 +70,23 @@ LOG_CHANNELS = (
     "a_x", "a_y", "a_z", "mrft",
 )  # fmt: skip
 _SUFFIX = {".bag": "bag", ".mcap": "mcap", ".csv": "csv"}
-#: Bytes per logged sample of the steps after the flight (metrics, the log's channels and
-#: the writer's messages), measured with ``tracemalloc`` on an 899 s hover.
-_BYTES_PER_LOG_ROW = 4096
+#: Memory of the process before the flight (Python, numpy, numba, the package) [bytes].
+_BASE_BYTES = 192 << 20
+#: Bytes per inner tick of the flight beyond :func:`flight_bytes` (metrics, channels).
+_BYTES_PER_TICK = 256
+#: Bytes per logged row the log writer of each format takes (none: no log written).
+#: Measured as peak resident memory (``/usr/bin/time -f %M``) of 300 s and 899 s hovers
+#: at 500 Hz: csv 0.53 / 1.22 GB, mcap 1.04 / 2.73 GB, ros2-mcap 1.04 / 2.73 GB, bag
+#: 1.08 GB at 300 s, ros2-sqlite3 1.04 GB at 300 s, no log 0.24 / 0.38 GB; the slopes
+#: less the flight's own, rounded up.
+_WRITER_BYTES_PER_ROW = {
+    None: 0,
+    "csv": 1792,
+    "mcap": 5632,
+    "ros2-mcap": 5632,
+    "ros2-sqlite3": 5632,
+    "bag": 6144,
+}
 
 
 @dataclass(frozen=True)
@@ -288,15 +309,40 @@ def _preflight(
     return payload, warnings
 
 
-def _check_memory(vehicle: Vehicle, scenario: Scenario, wind: Wind) -> None:
+def memory_bytes(
+    vehicle: Vehicle,
+    scenario: Scenario,
+    wind: Wind,
+    log_format: str | None = None,
+    log_rate_hz: float | None = None,
+) -> int:
+    """The memory :func:`simulate` will take for this flight and log [bytes], estimated."""
     windy = bool(any(wind.mean) or wind.gust_intensity)
-    need = flight_bytes([vehicle], scenario.duration_s, windy=windy)
-    need += _BYTES_PER_LOG_ROW * round(scenario.duration_s * vehicle.inner_hz)
+    ticks = round(scenario.duration_s * vehicle.inner_hz)
+    every = 1 if log_rate_hz is None else _log_every(1.0 / vehicle.inner_hz, log_rate_hz)
+    need = _BASE_BYTES + flight_bytes([vehicle], scenario.duration_s, windy=windy)
+    need += _BYTES_PER_TICK * ticks
+    need += _WRITER_BYTES_PER_ROW.get(log_format, max(_WRITER_BYTES_PER_ROW.values())) * (
+        -(-ticks // every)
+    )
+    return need
+
+
+def _check_memory(
+    vehicle: Vehicle,
+    scenario: Scenario,
+    wind: Wind,
+    log_format: str | None,
+    log_rate_hz: float | None,
+) -> None:
+    need = memory_bytes(vehicle, scenario, wind, log_format, log_rate_hz)
     if need > MAX_MEMORY_BYTES:
+        rate = vehicle.inner_hz if log_rate_hz is None else log_rate_hz
+        written = "" if log_format is None else f" logged at {rate:g} Hz as {log_format}"
         msg = (
-            f"a {scenario.duration_s:g} s flight at {vehicle.inner_hz:g} Hz would take about "
+            f"a {scenario.duration_s:g} s flight{written} would take about "
             f"{need / 2**30:.1f} GiB; the simulator takes at most "
-            f"{MAX_MEMORY_BYTES / 2**30:g} GiB (a shorter flight)"
+            f"{MAX_MEMORY_BYTES / 2**30:g} GiB (a shorter flight or a lower log rate)"
         )
         raise tag(ResourceLimitError(msg), "duration_s")
 
@@ -378,7 +424,7 @@ def simulate(
     air = wind if wind is not None else make_wind(opts.wind_m_s, opts.wind_model, opts.wind_dir_deg)
     payload, more = _preflight(plan, flown, payload, opts)
     warnings += more
-    _check_memory(flown, plan, air)
+    _check_memory(flown, plan, air, fmt, opts.log_rate_hz)
     result = _fly(plan, flown, payload, air, chosen_gains, sources, opts, warnings)
     if target is None or fmt is None:
         return result

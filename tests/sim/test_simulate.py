@@ -84,11 +84,30 @@ def test_memory_is_estimated_before_anything_is_allocated(monkeypatch):
         simulate("hover", duration_s=600.0)
 
 
-def test_the_longest_flight_fits_the_memory_limit():
+@pytest.mark.parametrize(
+    ("fmt", "duration_s", "fits"),
+    [(None, 900.0, True), ("csv", 900.0, True), ("mcap", 600.0, True), ("mcap", 899.0, False),
+     ("ros2-mcap", 899.0, False), ("bag", 899.0, False)],
+)  # fmt: skip
+def test_memory_estimate_against_the_measured_peaks(fmt, duration_s, fits):
+    """The 899 s hover to MCAP peaked at 2.73 GB resident, to CSV at 1.22 GB (docstring)."""
     vehicle = simulate_module.load_vehicle("qdrone")
-    need = flight_module.flight_bytes([vehicle], options.MAX_FLIGHT_S, windy=True)
-    need += simulate_module._BYTES_PER_LOG_ROW * round(options.MAX_FLIGHT_S * vehicle.inner_hz)
+    scenario = simulate_module.build_scenario("hover", duration_s=duration_s)
+    need = simulate_module.memory_bytes(vehicle, scenario, simulate_module.Wind(), fmt)
+    assert (need <= options.MAX_MEMORY_BYTES) is fits
+    measured = {("csv", 900.0): 1.22e9, ("mcap", 899.0): 2.73e9, ("ros2-mcap", 899.0): 2.73e9}
+    if (fmt, duration_s) in measured:  # an estimate, from above, within 15 %
+        assert measured[fmt, duration_s] <= need <= 1.15 * measured[fmt, duration_s]
+
+
+def test_a_lower_log_rate_fits_a_long_ros_log(tmp_path):
+    vehicle = simulate_module.load_vehicle("qdrone")
+    scenario = simulate_module.build_scenario("hover", duration_s=899.0)
+    need = simulate_module.memory_bytes(vehicle, scenario, simulate_module.Wind(), "mcap", 100.0)
     assert need <= options.MAX_MEMORY_BYTES
+    with pytest.raises(ResourceLimitError, match=r"logged at 500 Hz as mcap .* lower log rate"):
+        simulate("hover", duration_s=899.0, out=tmp_path / "h.mcap")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_flights_run_in_chunks_and_an_interrupt_stops_them(monkeypatch, tmp_path):
