@@ -18,9 +18,14 @@ def run_inspect(
     log: str, profile: str | None, options: dict[str, str], details: bool, as_json: bool
 ) -> None:
     """``dnnmrft inspect``: print the report; a log without MRFT segments is a finding."""
+    from dnnmrft_cli.logs.base import MissingDefinitionError
     from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, inspect_log
 
-    report = inspect_log(log, profile, **options)
+    try:
+        report = inspect_log(log, profile, **options)
+    except MissingDefinitionError as err:
+        msg = f"{err} (--msg-dir FOLDER)"
+        raise MissingDefinitionError(msg) from err
     if as_json:
         print(json.dumps(jsonable(report.to_dict(details)), indent=2, allow_nan=False))
     else:

@@ -31,6 +31,7 @@ __all__ = [
     "Channel",
     "LogError",
     "LogReader",
+    "MissingDefinitionError",
     "Source",
     "TopicInfo",
     "error_text",
@@ -59,6 +60,10 @@ def error_text(err: BaseException) -> str:
 
 class LogError(DnnMrftError):
     """A log cannot be read: missing, truncated, corrupt, or not what the profile needs."""
+
+
+class MissingDefinitionError(LogError):
+    """A ROS message type in the log has no definition (neither embedded nor given)."""
 
 
 def _kind(mode: int) -> str:
@@ -266,22 +271,6 @@ class LogReader:
         """Whether ``topic`` has field ``path``; ``None`` when the reader cannot tell."""
         del topic, path
         return None
-
-    def source_series(self, source: Source) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-        """One source read message by message (the fallback of array fast paths)."""
-        from dnnmrft_cli.logs.fields import get_field, source_value
-
-        times: list[int] = []
-        values: list[float] = []
-        for _, t_ns, row in self.messages({source.topic}):
-            try:
-                values.append(source_value(row, source))
-            except (TypeError, ValueError) as err:
-                raw = get_field(row, source.field)
-                msg = f"{source.path}: value {raw!r} is not a number"
-                raise LogError(msg) from err
-            times.append(t_ns)
-        return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=np.float64)
 
     def extract_sources(
         self, sources: dict[str, Source]

@@ -43,6 +43,7 @@ from dnnmrft_cli.logs.base import (
     log_file_size,
     silenced,
 )
+from dnnmrft_cli.logs.fields import stream_source_series
 
 __all__ = ["PID_OUTPUT", "DataflashReader"]
 
@@ -321,7 +322,7 @@ class DataflashReader(LogReader):
                 continue
             values = None if source.transform else self._numbers(topic.kind, source.field)
             if values is None:
-                out[name] = self.source_series(source)
+                out[name] = stream_source_series(self, source)
                 continue
             out[name] = (topic.t_ns.copy(), values[topic.rows] * source.scale + source.offset)
         return out

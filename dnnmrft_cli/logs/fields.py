@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError, Source
+from dnnmrft_cli.logs.base import LogError, LogReader, Source
 from dnnmrft_cli.loops import MARKER_CODES, find_loop
 
 __all__ = [
@@ -21,6 +21,7 @@ __all__ = [
     "loop_code",
     "read_plan",
     "source_value",
+    "stream_source_series",
     "transform_columns",
 ]
 
@@ -234,3 +235,20 @@ def transform_columns(columns: Sequence[Sequence[Any]], source: Source) -> NDArr
     if source.scale != 1.0 or source.offset != 0.0:
         numbers = numbers * source.scale + source.offset
     return numbers
+
+
+def stream_source_series(
+    reader: LogReader, source: Source
+) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """One source of ``reader`` read message by message (the fallback of array fast paths)."""
+    times: list[int] = []
+    values: list[float] = []
+    for _, t_ns, row in reader.messages({source.topic}):
+        try:
+            values.append(source_value(row, source))
+        except (TypeError, ValueError) as err:
+            raw = get_field(row, source.field)
+            msg = f"{source.path}: value {raw!r} is not a number"
+            raise LogError(msg) from err
+        times.append(t_ns)
+    return np.asarray(times, dtype=np.int64), np.asarray(values, dtype=np.float64)

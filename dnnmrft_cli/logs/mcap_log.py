@@ -27,18 +27,20 @@ from typing import IO, TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError, LogReader, Source, TopicInfo
-from dnnmrft_cli.logs.rosbag import (
+from dnnmrft_cli.logs.base import LogError, LogReader, MissingDefinitionError, Source, TopicInfo
+from dnnmrft_cli.logs.ros_types import (
     MISSING_HINT,
-    RosbagReader,
     check_options,
-    mcap_index_spans,
     missing_definition,
     one_line,
     reason,
     register_missing,
     type_has_field,
     types_from_definition,
+)
+from dnnmrft_cli.logs.rosbag import (
+    RosbagReader,
+    mcap_index_spans,
 )
 
 if TYPE_CHECKING:
@@ -241,7 +243,7 @@ class McapReader(LogReader):
             missing = missing_definition(typestore, schema.name)
             if missing is not None:
                 msg = f"{where}: no definition of message type {missing}; {MISSING_HINT}"
-                raise LogError(msg)
+                raise MissingDefinitionError(msg)
             typename = schema.name
             if encoding == "ros1":
                 return lambda data: typestore.deserialize_ros1(data, typename)

@@ -123,7 +123,7 @@ def typestore_for(fmt: str) -> Typestore:
 
     Register nothing into it; build a store of your own for other types.
     """
-    from dnnmrft_cli.logs.rosbag import default_typestore
+    from dnnmrft_cli.logs.ros_types import default_typestore
 
     return default_typestore(ROS_VERSION.get(fmt, "ros2"), {})
 

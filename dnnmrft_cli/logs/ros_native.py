@@ -76,7 +76,7 @@ class NativeLog:
     @classmethod
     def ros1_bag(cls, path: Path, typestore: Typestore) -> NativeLog:
         """A ROS1 bag; its definitions are registered into ``typestore`` (an empty store)."""
-        from dnnmrft_cli.logs.rosbag import types_from_definition
+        from dnnmrft_cli.logs.ros_types import types_from_definition
 
         bag = Ros1Bag(path)
         types: dict[str, Any] = {}
@@ -104,7 +104,7 @@ class NativeLog:
     @classmethod
     def mcap_files(cls, paths: list[Path], typestore: Typestore) -> NativeLog:
         """MCAP files of ROS2 CDR channels; their schemas are registered into ``typestore``."""
-        from dnnmrft_cli.logs.rosbag import types_from_definition
+        from dnnmrft_cli.logs.ros_types import types_from_definition
 
         files: list[Records] = []
         types: dict[str, Any] = {}

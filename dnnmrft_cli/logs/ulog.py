@@ -35,6 +35,7 @@ from dnnmrft_cli.logs.base import (
     log_file_size,
     silenced,
 )
+from dnnmrft_cli.logs.fields import stream_source_series
 from dnnmrft_cli.logs.ulog_scan import scan
 
 __all__ = ["UlogReader", "quaternion_angles"]
@@ -256,7 +257,7 @@ class UlogReader(LogReader):
                 if not self.has_field(source.topic, source.field):
                     out[name] = (np.empty(0, dtype=np.int64), np.empty(0))
                     continue
-                out[name] = self.source_series(source)
+                out[name] = stream_source_series(self, source)
                 continue
             out[name] = (topic.t_ns.copy(), values * source.scale + source.offset)
         return out

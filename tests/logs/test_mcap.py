@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from dnnmrft_cli.logs.base import MissingDefinitionError
 from mcap.writer import CompressionType, IndexType, Writer
 
 from dnnmrft_cli.logs.base import LogError
@@ -216,7 +218,9 @@ def test_cdr_without_schema_and_missing_definitions(tmp_path: Path) -> None:
             list(reader.messages({"/my_pkg/Holder"}))
     text = str(err.value)
     assert "my_pkg/msg/Thing" in text
-    assert "--msg-dir" in text
+    assert "message definition folder" in text
+    assert isinstance(err.value, MissingDefinitionError)
+    assert "--msg-dir" not in text  # flag names live in the command line only
     assert "\n" not in text
 
 

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from dnnmrft_cli.logs.base import MissingDefinitionError
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -15,7 +17,8 @@ from dnnmrft_cli.logs.base import LogError
 from dnnmrft_cli.logs.extract import read_log
 from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.logs.registry import detect_format, open_log
-from dnnmrft_cli.logs.rosbag import RosbagReader, types_from_msg_dir
+from dnnmrft_cli.logs.ros_types import types_from_msg_dir
+from dnnmrft_cli.logs.rosbag import RosbagReader
 from tests.logs.rosfixtures import (
     COMPRESSIONS,
     T0_NS,
@@ -302,7 +305,9 @@ def test_unknown_type_without_definitions_is_one_line(tmp_path: Path) -> None:
     text = str(err.value)
     assert "\n" not in text
     assert "mavros_msgs/msg/" in text
-    assert "--msg-dir" in text
+    assert "message definition folder" in text
+    assert isinstance(err.value, MissingDefinitionError)
+    assert "--msg-dir" not in text  # flag names live in the command line only
 
 
 def _write_msgs(folder: Path, layout: str) -> Path:
