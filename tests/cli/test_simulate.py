@@ -43,6 +43,7 @@ def test_figure_eight_log_reads_back(tmp_path, name, fmt):
 
 
 @pytest.mark.slow
+@pytest.mark.slow
 def test_mrft_log_is_found_by_inspect(tmp_path):
     out = tmp_path / "roll.bag"
     result = run("simulate", "--scenario", "mrft", "--loop", "roll", "-o", str(out), "--json")
@@ -56,6 +57,7 @@ def test_mrft_log_is_found_by_inspect(tmp_path):
     assert segments[0]["beta"] == pytest.approx(-0.73, abs=0.03)
 
 
+@pytest.mark.slow
 @pytest.mark.slow
 def test_table_output_and_existing_output(tmp_path):
     out = tmp_path / "hover.csv"
@@ -84,6 +86,7 @@ def test_payload_and_wind_run(tmp_path):
     assert report["wind"]["gust_intensity"] > 0
 
 
+@pytest.mark.slow
 @pytest.mark.slow
 def test_gains_file_is_used_and_checked(tmp_path):
     ws = tmp_path / "ws"
@@ -143,6 +146,7 @@ def test_malformed_vehicle_file(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.slow
 def test_outputs_that_are_never_replaced(tmp_path):
     folder = tmp_path / "plain"
     folder.mkdir()
@@ -167,6 +171,7 @@ def test_beyond_thrust_with_allow_saturation_warns_with_the_saturation_time(tmp_
     assert "saturated for" in result.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.slow
 def test_steps_and_waypoints(tmp_path):
     steps = run("simulate", "--scenario", "steps", "-o", str(tmp_path / "s.csv"), "--json")
@@ -284,6 +289,7 @@ def test_gains_files_with_unusable_gains(capsys, tmp_path, kp, words):
         assert word in line, line
 
 
+@pytest.mark.slow
 def test_hover_log_is_as_long_as_asked_and_reports_its_offset(tmp_path):
     out = tmp_path / "h.csv"
     result = run("simulate", "--scenario", "hover", "--duration", "14", "--wind", "1",
