@@ -220,7 +220,10 @@ def test_property_interpolates_rests_and_is_smooth(start, durations, data):
             pp.evaluate(times[[0, -1]], order), 0.0, atol=1e-10 * scale + 1e-12
         )
     for order in range(1, 5):
-        jump, scale = _jumps(pp, order)
+        # Relative to the derivative's largest value anywhere, not only at the knots: where
+        # it is ~0 at every knot (values 0, 2, 0) the jumps are rounding of the interior size.
+        jump, ends = _jumps(pp, order)
+        scale = max(ends, float(np.max(np.abs(pp.evaluate(dense, order)))))
         assert jump <= 1e-9 * scale + 1e-12, (order, jump, scale)
 
 
