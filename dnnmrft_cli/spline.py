@@ -5,8 +5,9 @@ piecewise cubic through every node whose third derivative is also continuous at 
 second and the second-to-last node. The node slopes solve a tridiagonal system (Thomas
 algorithm; the not-a-knot end rows keep it tridiagonal and every pivot positive for any
 increasing nodes), and each piece is evaluated in Horner form; outside the nodes the end
-pieces are extrapolated. It lives here so that tuning does not import
-``scipy.interpolate``; the tests check it against scipy.
+pieces are extrapolated. One implementation serves the tuner (a smooth map of the test
+point over beta) and the MRFT stage (the last cycle resampled at 1 kHz), without
+importing ``scipy.interpolate``; the tests check it against scipy.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from dnnmrft_cli.tuning.spline import CubicSpline
+from dnnmrft_cli.spline import CubicSpline
 
 spacings = arrays(np.float64, st.integers(3, 40), elements=st.floats(0.02, 3.0))
 

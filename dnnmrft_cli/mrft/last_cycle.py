@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.spline import CubicSpline
 
 __all__ = ["NETWORK_RATE_HZ", "LastCycle", "last_cycle", "spline"]
 
@@ -50,45 +51,9 @@ class LastCycle(Result):
         return {"rate_hz": self.RATE_HZ, **super().to_dict()}
 
 
-def _slopes(x: Array, y: Array) -> Array:
-    """Knot slopes of the not-a-knot cubic spline through ``(x, y)`` (``x.size >= 4``)."""
-    dx = np.diff(x)
-    m = np.diff(y) / dx
-    n = x.size
-    lower, diag, upper, rhs = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-    diag[1:-1] = 2 * (dx[:-1] + dx[1:])
-    lower[1:-1] = dx[1:]  # coefficient of s[i - 1] in row i
-    upper[1:-1] = dx[:-1]  # coefficient of s[i + 1] in row i
-    rhs[1:-1] = 3 * (dx[1:] * m[:-1] + dx[:-1] * m[1:])
-    d = x[2] - x[0]
-    diag[0], upper[0] = dx[1], d
-    rhs[0] = ((dx[0] + 2 * d) * dx[1] * m[0] + dx[0] ** 2 * m[1]) / d
-    d = x[-1] - x[-3]
-    diag[-1], lower[-1] = dx[-2], d
-    rhs[-1] = (dx[-1] ** 2 * m[-2] + (2 * d + dx[-1]) * dx[-2] * m[-1]) / d
-    # Thomas algorithm (the system is tridiagonal and diagonally dominant inside).
-    c, r = np.zeros(n), np.zeros(n)
-    c[0], r[0] = upper[0] / diag[0], rhs[0] / diag[0]
-    for i in range(1, n):
-        denom = diag[i] - lower[i] * c[i - 1]
-        c[i] = upper[i] / denom
-        r[i] = (rhs[i] - lower[i] * r[i - 1]) / denom
-    s = np.zeros(n)
-    s[-1] = r[-1]
-    for i in range(n - 2, -1, -1):
-        s[i] = r[i] - c[i] * s[i + 1]
-    return s
-
-
 def spline(x: Array, y: Array, xq: Array) -> Array:
     """The not-a-knot cubic spline through ``(x, y)`` at ``xq`` (end pieces extended)."""
-    s = _slopes(x, y)
-    k = np.clip(np.searchsorted(x, xq, "right") - 1, 0, x.size - 2)
-    h = x[k + 1] - x[k]
-    u = (xq - x[k]) / h
-    h00, h10 = (1 + 2 * u) * (1 - u) ** 2, u * (1 - u) ** 2
-    h01, h11 = u**2 * (3 - 2 * u), u**2 * (u - 1)
-    return np.asarray(h00 * y[k] + h10 * h * s[k] + h01 * y[k + 1] + h11 * h * s[k + 1])
+    return CubicSpline.fit(x, y)(xq)
 
 
 def last_cycle(t: Array, y: Array, rise: float, fall: float, next_rise: float) -> LastCycle | None:

@@ -30,12 +30,12 @@ from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
 from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.spline import CubicSpline
 from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, pm_rule
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference, grid_margins
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
 from dnnmrft_cli.tuning.nelder_mead import nelder_mead
-from dnnmrft_cli.tuning.spline import CubicSpline
 
 __all__ = ["Constraints", "LoopTuning", "Structure", "tune_loop"]
 

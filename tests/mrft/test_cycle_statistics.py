@@ -31,11 +31,13 @@ def sine_relay(
     return t, u, y
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=int(__import__("os").environ.get("DNNMRFT_EXAMPLES", "40")), deadline=None)
 @given(
     period=st.floats(0.1, 2.0),
     amplitude=st.floats(1e-3, 10.0),
-    lag=st.floats(0.1, 1.2),
+    # beta down to -0.84: nearer -1 a coarse log can switch on the far side of the
+    # peak, and such cycles carry no beta (docs/mrft.md).
+    lag=st.floats(0.1, 1.0),
     offset=st.floats(-100.0, 100.0),
     samples_per_cycle=st.floats(20.0, 400.0),
     cycles=st.integers(5, 60),
@@ -58,7 +60,10 @@ def test_known_relay_cycle_gives_its_period_amplitude_and_beta(
     # A sinusoid is fitted exactly (the fit's frequency is the measured one).
     assert segment.amplitude == pytest.approx(amplitude, rel=2e-3)
     assert segment.beta == pytest.approx(-np.sin(lag), abs=0.02 + 4 / samples_per_cycle)
-    assert segment.setpoint == pytest.approx(offset, abs=0.02 * amplitude + 1e-9 * abs(offset))
+    # The setpoint comes from y at the logged switching samples: within one sample's
+    # change of the sinusoid (A 2 pi / samples per cycle).
+    slack = amplitude * (0.02 + 2 * np.pi / samples_per_cycle) + 1e-9 * abs(offset)
+    assert segment.setpoint == pytest.approx(offset, abs=slack)
     assert not segment.quality.saturation
     assert not segment.quality.drift
     assert not segment.quality.asymmetry
