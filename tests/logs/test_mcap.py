@@ -7,11 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from dnnmrft_cli.logs.base import MissingDefinitionError
 from mcap.writer import CompressionType, IndexType, Writer
 
-from dnnmrft_cli.logs.base import LogError
+from dnnmrft_cli.logs.base import LogError, MissingDefinitionError
 from dnnmrft_cli.logs.extract import read_log
 from dnnmrft_cli.logs.mcap_log import McapReader
 from dnnmrft_cli.logs.profiles import load_profile

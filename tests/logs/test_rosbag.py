@@ -8,12 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from dnnmrft_cli.logs.base import MissingDefinitionError
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dnnmrft_cli.logs.base import LogError
+from dnnmrft_cli.logs.base import LogError, MissingDefinitionError
 from dnnmrft_cli.logs.extract import read_log
 from dnnmrft_cli.logs.profiles import load_profile
 from dnnmrft_cli.logs.registry import detect_format, open_log
