@@ -46,8 +46,8 @@ class PidGains(Result):
                 raise PhysicalRangeError(msg)
             if not (math.isfinite(value) and 0.0 <= value <= self.MAX_GAIN):
                 msg = (
-                    f"gain {name} must lie in [0, {self.MAX_GAIN:g}] "
-                    f"(u = kp e + ki integral(e) - kd dy/dt), got {float(value):g}"
+                    f"gain {name} must be in [0, {self.MAX_GAIN:g}], not {float(value):g} "
+                    "(u = kp e + ki integral(e) - kd dy/dt)"
                 )
                 raise PhysicalRangeError(msg)
             object.__setattr__(self, name, float(value))

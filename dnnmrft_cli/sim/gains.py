@@ -16,22 +16,22 @@ dynamics is exactly such a deliberate mismatch).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from dnnmrft_cli.errors import PhysicalRangeError, SpecError
+from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.loops import LATERAL_LOOPS
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.flight import FlightGains
 from dnnmrft_cli.sim.vehicle import LinearParameters, Vehicle
+from dnnmrft_cli.tuning.gains_file import pid_gains, read_tuning_file
 from dnnmrft_cli.tuning.optimal import Constraints
 from dnnmrft_cli.tuning.results import tune_named_loop
 
-__all__ = ["MATCH_FACTOR", "MAX_GAIN", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_files"]
+__all__ = ["MATCH_FACTOR", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_files"]
 
 #: Phase-margin box of the altitude and yaw loops when tuned here. The seed tunes only
 #: x/y and roll/pitch; with its 20 deg inner bound for these too, the payload figure-eight,
@@ -41,54 +41,13 @@ SUPPORT_CONSTRAINTS = Constraints(phase_margin_deg=(45.0, 90.0))
 #: Largest ratio between a file's process parameter and the vehicle's (gain, lags).
 MATCH_FACTOR = 1.5
 _DELAY_SLACK_S = 0.005
-#: Largest gain a file may set, in any unit (far beyond any multirotor loop).
-MAX_GAIN = 1e9
 _LOOPS = ("x", "y", "altitude", "roll", "pitch", "yaw")
 _MIRROR = {"x": "y", "y": "x", "roll": "pitch", "pitch": "roll"}
 
 
-def _pid(obj: Mapping[str, Any], where: str) -> PidGains:
-    g = obj.get("gains")
-    if not isinstance(g, Mapping) or "kp" not in g:
-        msg = f"{where}: no usable gains (a 'gains' object with kp, ki, kd)"
-        raise SpecError(msg)
-    values = {name: g.get(name, 0.0) for name in ("kp", "ki", "kd")}
-    for name, value in values.items():
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            msg = f"{where}: gain {name} must be a number, not {value!r}"
-            raise SpecError(msg)
-        if not (math.isfinite(value) and 0.0 <= value <= MAX_GAIN):
-            msg = f"{where}: gain {name} must be in [0, {MAX_GAIN:g}], not {value:g}"
-            raise PhysicalRangeError(msg)
-    try:
-        return PidGains(float(values["kp"]), float(values["ki"]), float(values["kd"]))
-    except SpecError as err:
-        msg = f"{where}: {err}"
-        raise type(err)(msg) from err
-
-
 def read_tuning_files(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
-    """The ``dnnmrft.tuning/1`` objects in ``paths``."""
-    out = []
-    for path in paths:
-        p = Path(path)
-        try:
-            obj = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError as err:
-            msg = f"gains file {p} does not exist"
-            raise SpecError(msg) from err
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-            msg = f"gains file {p} is not a readable JSON file: {err}"
-            raise SpecError(msg) from err
-        if not isinstance(obj, dict) or obj.get("schema") != "dnnmrft.tuning/1":
-            msg = f"gains file {p} is not a 'dnnmrft tune' result (schema dnnmrft.tuning/1)"
-            raise SpecError(msg)
-        if obj.get("loop") not in _LOOPS:
-            msg = f"gains file {p}: unknown loop {obj.get('loop')!r}"
-            raise SpecError(msg)
-        obj["_path"] = str(p)
-        out.append(obj)
-    return out
+    """The ``dnnmrft.tuning/1`` objects in ``paths`` (each with its ``_path``)."""
+    return [{**read_tuning_file(path), "_path": str(path)} for path in paths]
 
 
 def _mismatch(data: Mapping[str, Any], own: InnerProcess | LateralProcess) -> str | None:
@@ -129,7 +88,7 @@ def _from_files(
                     f"'{vehicle.name}' has ({why})"
                 )
                 raise SpecError(msg)
-        chosen[loop] = _pid(obj, where)
+        chosen[loop] = pid_gains(obj, where)
         source[loop] = f"file:{where}"
         inner = obj.get("inner")
         if loop in LATERAL_LOOPS and isinstance(inner, Mapping):
@@ -141,7 +100,7 @@ def _from_files(
                         f"loop) than vehicle '{vehicle.name}' has ({why})"
                     )
                     raise SpecError(msg)
-            chosen[LATERAL_LOOPS[loop]] = _pid(inner, where)
+            chosen[LATERAL_LOOPS[loop]] = pid_gains(inner, where)
             source[LATERAL_LOOPS[loop]] = f"file:{where}"
     return chosen, source
 
@@ -176,10 +135,10 @@ def flight_gains(
                 loop, lin.loop(loop), inner, structure=lateral_structure, constraints=constraints
             )
             if LATERAL_LOOPS[loop] not in chosen:
-                chosen[LATERAL_LOOPS[loop]] = _pid(obj["inner"], loop)
+                chosen[LATERAL_LOOPS[loop]] = pid_gains(obj["inner"], loop)
                 source[LATERAL_LOOPS[loop]] = "tuned"
         else:
             obj = tune_named_loop(loop, lin.loop(loop), constraints=SUPPORT_CONSTRAINTS)
-        chosen[loop] = _pid(obj, loop)
+        chosen[loop] = pid_gains(obj, loop)
         source[loop] = "tuned"
     return FlightGains(**{loop: chosen[loop] for loop in _LOOPS}), source

@@ -16,7 +16,7 @@ from dnnmrft_cli.loops import find_loop
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.tuning.results import Tuning
 
-__all__ = ["gains_in", "read_tuning_file"]
+__all__ = ["gains_in", "pid_gains", "read_tuning_file"]
 
 
 def read_tuning_file(path: str | Path) -> dict[str, Any]:
@@ -33,29 +33,30 @@ def read_tuning_file(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def _pid(obj: Mapping[str, Any], where: str) -> PidGains:
+def pid_gains(obj: Mapping[str, Any], where: str) -> PidGains:
+    """The ``gains`` object of a tuning object (or of its ``inner``) as checked gains."""
     gains = obj.get("gains")
     if not isinstance(gains, Mapping) or "kp" not in gains:
-        msg = f"{where}: no gains object with kp"
+        msg = f"{where}: no usable gains (a 'gains' object with kp, ki, kd)"
         raise SpecError(msg)
     values = {k: gains.get(k, 0.0) for k in ("kp", "ki", "kd")}
     for name, value in values.items():
         if isinstance(value, bool) or not isinstance(value, int | float):
-            msg = f"{where}: gain {name} is not a number ({value!r})"
+            msg = f"{where}: gain {name} must be a number, not {value!r}"
             raise SpecError(msg)
     try:
         return PidGains(float(values["kp"]), float(values["ki"]), float(values["kd"]))
     except SpecError as err:
         msg = f"{where}: {err}"
-        raise SpecError(msg) from err
+        raise type(err)(msg) from err
 
 
 def gains_in(data: Mapping[str, Any], loop: str, where: str) -> PidGains:
     """The gains of ``loop`` in a tuning object: its own, or its ``inner`` loop's."""
     if data.get("loop") == loop:
-        return _pid(data, where)
+        return pid_gains(data, where)
     inner = data.get("inner")
     if isinstance(inner, Mapping) and inner.get("loop") == loop:
-        return _pid(inner, f"{where} (inner {loop})")
+        return pid_gains(inner, f"{where} (inner {loop})")
     msg = f"{where} holds no gains of the {loop} loop (it is a tuning of {data.get('loop')})"
     raise SpecError(msg)

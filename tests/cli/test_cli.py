@@ -264,10 +264,10 @@ def test_margins_reads_gains_from_a_tuning_file(tmp_path):
 @pytest.mark.parametrize(
     ("content", "message"),
     [
-        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": NaN}}', "gain kp must lie in"),
-        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": -2}}', "gain kp must lie in"),
-        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": 1e999}}', "gain kp must lie in"),
-        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": true}}', "gain kp is not a number"),
+        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": NaN}}', "gain kp must be in [0, 1e+09]"),
+        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": -2}}', "gain kp must be in [0, 1e+09]"),
+        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": 1e999}}', "gain kp must be in [0, 1e+09]"),
+        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": true}}', "gain kp must be a number, not True"),
         ('{"schema": "dnnmrft.tuning/1", "loop": "y", "gains": {"kp": 1}}', "holds no gains of the roll loop"),
         ('{"schema": "other"}', "is not a tuning result"),
         ("[" * 100000 + "]" * 100000, "nested too deeply"),

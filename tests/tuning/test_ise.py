@@ -75,7 +75,7 @@ def test_unstable_and_divergent_loops_cost_infinity(qdrone_roll, qdrone_y):
     loop = GriddedLoop(qdrone_roll)
     ise = integral_square_error(loop, np.array([-1.0]), np.array([0.0]), np.array([0.1]), "step")
     assert float(ise[0]) == np.inf
-    with pytest.raises(PhysicalRangeError, match="gain kp must lie in"):
+    with pytest.raises(PhysicalRangeError, match=r"gain kp must be in \[0, 1e\+09\], not -1"):
         PidGains(-1.0, 0.0, 0.1)
 
 
