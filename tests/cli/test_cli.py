@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import subprocess
@@ -23,6 +25,20 @@ def run(*args, cwd=None, env=None):
         env=full_env,
         check=False,
     )
+
+
+def run_in_process(*args):
+    """The command line in this process, as :func:`run` reports it (no interpreter start).
+
+    For the many tests that check what a command prints and returns; the tests of
+    start-up, signals and installation keep real subprocesses.
+    """
+    from dnnmrft_cli.cli.app import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
 
 
 def run_here(capsys, *args):

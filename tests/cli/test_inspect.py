@@ -10,7 +10,7 @@ import pytest
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.models import InnerProcess
-from tests.cli.test_cli import run
+from tests.cli.test_cli import run_in_process as run
 from tests.conftest import real_log
 
 ROLL = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009)

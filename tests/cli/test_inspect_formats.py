@@ -12,7 +12,7 @@ from dnnmrft_cli.mrft.inspection import inspect_log, pick_profile
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.models import InnerProcess
-from tests.cli.test_cli import run
+from tests.cli.test_cli import run_in_process as run
 from tests.logs.binfixtures import write_dataflash, write_ulog
 from tests.logs.rosfixtures import write_dnnmrft_bag
 

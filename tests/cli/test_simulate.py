@@ -9,7 +9,8 @@ import pytest
 
 from dnnmrft_cli.logs.extract import read_log
 from dnnmrft_cli.logs.profiles import load_profile
-from tests.cli.test_cli import run, run_here
+from tests.cli.test_cli import run_here
+from tests.cli.test_cli import run_in_process as run
 
 
 def _one_error(result, *words):
@@ -111,6 +112,17 @@ def test_gains_file_is_used_and_checked(tmp_path):
                    "-o", str(tmp_path / "c.csv")), "roll process")  # fmt: skip
 
 
+def _one_error_here(capsys, *args, words):
+    """As :func:`_one_error`, with the command run in this process (no interpreter start)."""
+    code, err = run_here(capsys, *args)
+    assert code == 2, err
+    errors = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1, err
+    assert "Traceback" not in err
+    for word in words:
+        assert word in errors[0], errors[0]
+
+
 @pytest.mark.parametrize(
     ("args", "words"),
     [
@@ -134,15 +146,16 @@ def test_gains_file_is_used_and_checked(tmp_path):
         (["--gains", "/nonexistent/y.json"], ["does not exist"]),
     ],
 )
-def test_bad_input_is_one_line(tmp_path, args, words):
-    _one_error(run("simulate", *args, "-o", str(tmp_path / "o.csv")), *words)
+def test_bad_input_is_one_line(capsys, tmp_path, args, words):
+    _one_error_here(capsys, "simulate", *args, "-o", str(tmp_path / "o.csv"), words=words)
     assert not (tmp_path / "o.csv").exists()
 
 
-def test_malformed_vehicle_file(tmp_path):
+def test_malformed_vehicle_file(capsys, tmp_path):
     bad = tmp_path / "v.toml"
     bad.write_text("mass_kg = [1,\n")
-    _one_error(run("simulate", "--vehicle", str(bad), "-o", str(tmp_path / "o.csv")), "TOML")
+    _one_error_here(capsys, "simulate", "--vehicle", str(bad), "-o", str(tmp_path / "o.csv"),
+                    words=["TOML"])  # fmt: skip
 
 
 @pytest.mark.slow
