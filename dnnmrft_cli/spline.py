@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from dnnmrft_cli.errors import SpecError
+
 __all__ = ["CubicSpline"]
 
 Array = NDArray[np.float64]
@@ -63,11 +65,11 @@ class CubicSpline:
         n = nodes.size
         if nodes.ndim != 1 or n < MIN_NODES or values.shape[0] != n:
             msg = f"need at least {MIN_NODES} nodes and one value row per node"
-            raise ValueError(msg)
+            raise SpecError(msg)
         dx = np.diff(nodes)
         if not np.all(dx > 0):
             msg = "spline nodes must be strictly increasing"
-            raise ValueError(msg)
+            raise SpecError(msg)
         table = values.reshape(n, -1)
         h = dx[:, None]
         slope = np.diff(table, axis=0) / h

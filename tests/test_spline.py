@@ -9,6 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.spline import CubicSpline
 
 spacings = arrays(np.float64, st.integers(3, 40), elements=st.floats(0.02, 3.0))
@@ -74,5 +75,5 @@ def test_test_point_table_nodes():
     ],
 )
 def test_refuses_bad_nodes(x, y):
-    with pytest.raises(ValueError, match="nodes"):
+    with pytest.raises(SpecError, match="nodes"):
         CubicSpline.fit(x, y)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.discretisation import zoh_discretise
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -101,7 +102,7 @@ def sampled_loop(
         return SampledLoop(dt, a, b_r, b_d, c_y)
     if inner_gains is None:
         msg = "a cascade needs the inner loop's gains"
-        raise ValueError(msg)
+        raise SpecError(msg)
     a_i, b_i = _delayed(inner, dt)
     size_i = a_i.shape[0]
     size = size_i + size_o + 1

@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from dnnmrft_cli.errors import SpecError
+
 if TYPE_CHECKING:
     from collections.abc import Callable
 
@@ -60,7 +62,7 @@ def nelder_mead(
     lower, upper = np.asarray(bounds, dtype=float).T
     if sim.shape != (n + 1, n) or lower.shape != (n,) or np.any(lower > upper):
         msg = f"need an (N + 1, N) simplex and N ordered bounds, got {sim.shape} and {lower.shape}"
-        raise ValueError(msg)
+        raise SpecError(msg)
     f = _Counted(func, 200 * n if maxfev is None else maxfev)
     max_iterations = 200 * n if maxfev is None else None
 

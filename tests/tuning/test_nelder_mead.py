@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import scipy.optimize
 
+from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.tuning.nelder_mead import nelder_mead
 
 
@@ -178,5 +179,5 @@ def test_follows_scipy(name):
 
 
 def test_refuses_a_bad_simplex():
-    with pytest.raises(ValueError, match="simplex"):
+    with pytest.raises(SpecError, match="simplex"):
         nelder_mead(rosenbrock, np.zeros((2, 2)), np.array([[-1.0, 1.0]] * 2))
