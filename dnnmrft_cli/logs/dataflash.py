@@ -295,7 +295,8 @@ class DataflashReader(LogReader):
         column = kind.columns.get(name)
         if column is None or column.char in "anNZ":
             return None
-        values = self._column(kind, name).astype(np.float64)
+        with np.errstate(invalid="ignore", over="ignore"):  # corrupt values become NaN/inf
+            values = self._column(kind, name).astype(np.float64)
         return values / column.divisor if column.divisor is not None else values
 
     def _pid_output(self, kind: _Type) -> NDArray[np.float64]:

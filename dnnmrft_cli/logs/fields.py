@@ -223,12 +223,13 @@ def transform_columns(columns: Sequence[Sequence[Any]], source: Source) -> NDArr
         else:
             q = np.array([_quaternion(v, source.order) for v in columns[0]], dtype=float)
             w, x, y, z = q.reshape(len(columns[0]), 4).T
-        if source.transform == "quaternion_roll":
-            numbers = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-        elif source.transform == "quaternion_pitch":
-            numbers = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-        else:
-            numbers = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        with np.errstate(over="ignore", invalid="ignore"):  # a corrupt quaternion: NaN/inf
+            if source.transform == "quaternion_roll":
+                numbers = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+            elif source.transform == "quaternion_pitch":
+                numbers = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+            else:
+                numbers = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     else:
         msg = f"unknown transform '{source.transform}'; expected one of {', '.join(TRANSFORMS)}"
         raise LogError(msg)

@@ -273,7 +273,8 @@ class UlogReader(LogReader):
             parts = [data.get(f"{source.field}[{i}]") for i in range(4)]
             if any(p is None for p in parts) or f"{source.field}[4]" in data:
                 return None
-            q = [np.asarray(p, dtype=np.float64) for p in parts]
+            with np.errstate(invalid="ignore", over="ignore"):  # corrupt values become NaN/inf
+                q = [np.asarray(p, dtype=np.float64) for p in parts]
             w, x, y, z = q if source.order == "wxyz" else (q[3], q[0], q[1], q[2])
             return quaternion_angles(source.transform, w, x, y, z)
         return None

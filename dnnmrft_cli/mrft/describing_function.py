@@ -25,6 +25,7 @@ from dnnmrft_cli.plant.frequency import (
     process_grid,
 )
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.serialise import Result
 
 __all__ = [
     "LimitCycle",
@@ -37,7 +38,7 @@ FloatOrArray = float | NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class LimitCycle:
+class LimitCycle(Result):
     """A periodic MRFT motion: predicted by the DF or measured in a response.
 
     Floats for one process, ``(N,)`` arrays for a batch; ``nan`` where there is none.
@@ -56,21 +57,6 @@ class LimitCycle:
     frequency_rad_s: FloatOrArray
     period_s: FloatOrArray
     amplitude: FloatOrArray
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready; arrays become lists, ``nan`` becomes ``None``."""
-        return {
-            "frequency_rad_s": _jsonable(self.frequency_rad_s),
-            "period_s": _jsonable(self.period_s),
-            "amplitude": _jsonable(self.amplitude),
-        }
-
-
-def _jsonable(value: FloatOrArray) -> object:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        return float(arr) if np.isfinite(arr) else None
-    return [float(v) if np.isfinite(v) else None for v in arr.ravel()]
 
 
 def _check_beta_h(beta: ArrayLike, h: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -49,12 +49,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli.errors import PhysicalRangeError
+from dnnmrft_cli.serialise import Result
 
 __all__ = ["MrftLaw", "MrftParameters", "run_mrft_law"]
 
 
 @dataclass(frozen=True)
-class MrftParameters:
+class MrftParameters(Result):
     """Parameters of one MRFT experiment.
 
     Attributes
@@ -105,18 +106,6 @@ class MrftParameters:
     def hold_steps(self, dt: float) -> int:
         """Samples at step ``dt`` [s] the relay stays put after a switch."""
         return math.ceil(self.hold_time_s / dt - 1e-9)
-
-    def to_dict(self) -> dict[str, float | int]:
-        """JSON-ready fields."""
-        return {
-            "beta": float(self.beta),
-            "h": float(self.h),
-            "bias": float(self.bias),
-            "hold_time_s": float(self.hold_time_s),
-            "confirm_samples": int(self.confirm_samples),
-        }
-
-
 class MrftLaw:
     """The MRFT law running on ``size`` loops in lock step at sample time ``dt`` [s].
 

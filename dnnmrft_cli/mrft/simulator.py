@@ -34,6 +34,7 @@ from dnnmrft_cli.mrft.law import MrftLaw, MrftParameters
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.discretisation import DiscreteProcess, zoh_discretise
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.serialise import Result
 
 __all__ = ["MrftResponse", "simulate_mrft"]
 
@@ -42,7 +43,7 @@ Simulated = InnerProcess | LateralProcess | LateralCascade
 
 
 @dataclass(frozen=True)
-class MrftResponse:
+class MrftResponse(Result):
     """Sampled response of an MRFT experiment.
 
     ``t (K,)`` [s]; ``y``, ``u``, ``e`` are ``(K,)`` for one process and ``(N, K)`` for a
@@ -79,19 +80,6 @@ class MrftResponse:
         if self.y.ndim == 1:
             return LimitCycle(2 * np.pi / period[0], float(period[0]), float(amplitude[0]))
         return LimitCycle(2 * np.pi / period, period, amplitude)
-
-    def to_dict(self) -> dict[str, object]:
-        """JSON-ready arrays (lists) and parameters."""
-        return {
-            "dt": self.dt,
-            "params": self.params.to_dict(),
-            "t": self.t.tolist(),
-            "y": self.y.tolist(),
-            "u": self.u.tolist(),
-            "e": self.e.tolist(),
-        }
-
-
 class _DelayedBank:
     """N discretised processes with input ring buffers, advanced one sample at a time.
 

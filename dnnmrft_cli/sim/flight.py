@@ -25,6 +25,7 @@ from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.loops import LOOPS
 from dnnmrft_cli.mrft.law import MrftLaw, MrftParameters
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.sim import kernel, layout
 from dnnmrft_cli.sim.trajectories import Trajectory
 from dnnmrft_cli.sim.vehicle import GRAVITY, GRAVITY_ESTIMATE, Vehicle
@@ -58,7 +59,7 @@ WIND_DT = 0.02
 
 
 @dataclass(frozen=True)
-class FlightGains:
+class FlightGains(Result):
     """Gains of every loop of the flight controller.
 
     Outer x, y: commanded acceleration per metre; altitude: ``u_thrust`` per metre;
@@ -80,15 +81,6 @@ class FlightGains:
         for slot, g in zip(slots, loops, strict=True):
             out[slot + layout.KP], out[slot + layout.KI], out[slot + layout.KD] = g.kp, g.ki, g.kd
         return out
-
-    def to_dict(self) -> dict[str, dict[str, float]]:
-        """Loop name to gains."""
-        return {
-            name: getattr(self, name).to_dict()
-            for name in ("x", "y", "altitude", "roll", "pitch", "yaw")
-        }
-
-
 @dataclass(frozen=True)
 class Fan:
     """A fan's jet: from ``centre`` along ``direction``, ``speed`` [m/s] on its axis.

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.frequency import frequency_at_phase, process_grid
+from dnnmrft_cli.serialise import Result, jsonable
 from dnnmrft_cli.sim.errors import SimulationError
 from dnnmrft_cli.sim.flight import Excitation, FlightGains, fly
 from dnnmrft_cli.sim.trajectories import Hover
@@ -83,7 +84,7 @@ def _model(vehicle: Vehicle, gains: FlightGains, loop: str) -> tuple[ComplexFn, 
 
 
 @dataclass(frozen=True)
-class ResponseCheck:
+class ResponseCheck(Result):
     """Measured against predicted response of one loop.
 
     Attributes
@@ -114,13 +115,9 @@ class ResponseCheck:
     def to_dict(self) -> dict[str, object]:
         """JSON-ready."""
         return {
-            "loop": self.loop,
-            "omega_rad_s": self.omega_rad_s.tolist(),
-            "magnitude_error": self.magnitude_error.tolist(),
-            "phase_error_deg": self.phase_error_deg.tolist(),
-            "omega_mrft_rad_s": self.omega_mrft_rad_s,
-            "max_magnitude_error": float(np.max(np.abs(self.magnitude_error))),
-            "max_phase_error_deg": float(np.max(np.abs(self.phase_error_deg))),
+            **super().to_dict(),
+            "max_magnitude_error": jsonable(np.max(np.abs(self.magnitude_error))),
+            "max_phase_error_deg": jsonable(np.max(np.abs(self.phase_error_deg))),
         }
 
 

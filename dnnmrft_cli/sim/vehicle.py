@@ -35,12 +35,13 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.errors import PhysicalRangeError, ResourceLimitError, SpecError
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.serialise import Result
 
 _Override = float | str | tuple[float, float, float]
 
@@ -70,7 +71,7 @@ MAX_DELAY_S = 1.0
 
 
 @dataclass(frozen=True)
-class LinearParameters:
+class LinearParameters(Result):
     """The vehicle's linearisation around hover, as DNN-MRFT would identify it.
 
     Attributes
@@ -93,14 +94,8 @@ class LinearParameters:
         """The process of loop ``name`` (roll, pitch, yaw, altitude, x, y)."""
         process: InnerProcess | LateralProcess = getattr(self, name)
         return process
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: loop name to process dict."""
-        return {f.name: getattr(self, f.name).to_dict() for f in fields(self)}
-
-
 @dataclass(frozen=True, kw_only=True)
-class Vehicle:
+class Vehicle(Result):
     """Physical parameters of one multirotor (quadrotor, X mixing of the seed's matrix).
 
     Attributes
@@ -370,12 +365,6 @@ class Vehicle:
             outer_hz=self.outer_hz,
             position_hz=self.position_hz,
         )
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON/TOML-ready values (tuples as lists)."""
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-
-
 # -- presets -----------------------------------------------------------------------------
 def _qdrone(name: str, inner: InnerProcess, outer: LateralProcess, mass_kg: float) -> Vehicle:
     # The QDrone's motors: thrust-to-weight 1.9 at its own 1125 g (seed section Results).
