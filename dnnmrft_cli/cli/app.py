@@ -15,9 +15,9 @@ from typing import Annotated
 
 import typer
 
-from dnnmrft_cli import __version__
 from dnnmrft_cli.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, DnnMrftError
 from dnnmrft_cli.sim import options as SIM  # noqa: N812 - defaults of simulate
+from dnnmrft_cli.version import __version__
 
 __all__ = ["app", "main"]
 

@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli import __version__
 from dnnmrft_cli.logs.messages import Message, ros2_schema
 from dnnmrft_cli.logs.profiles import CANONICAL_CHANNELS
 from dnnmrft_cli.logs.stream import LOOP_NAMES, Stream
+from dnnmrft_cli.version import __version__
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
