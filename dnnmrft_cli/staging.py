@@ -17,7 +17,13 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["file_mode", "remove_stale_staging", "staging_folder", "write_text_atomic"]
+__all__ = [
+    "apply_umask",
+    "file_mode",
+    "remove_stale_staging",
+    "staging_folder",
+    "write_text_atomic",
+]
 
 
 def file_mode() -> int:
@@ -25,6 +31,25 @@ def file_mode() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return 0o666 & ~mask
+
+
+def apply_umask(path: Path) -> None:
+    """Give a fresh output the modes the umask gives new files and folders.
+
+    For a file, or a folder such as a ROS2 bag and all in it: the libraries that write
+    them (sqlite, rosbags) may have used fixed modes.
+    """
+    mode = file_mode()
+    folder_mode = mode | ((mode & 0o444) >> 2)  # x wherever r: 0o644 -> 0o755, 0o600 -> 0o700
+    if path.is_symlink():
+        return
+    if path.is_dir():
+        for entry in path.rglob("*"):
+            if not entry.is_symlink():
+                entry.chmod(folder_mode if entry.is_dir() else mode)
+        path.chmod(folder_mode)
+    elif path.is_file():
+        path.chmod(mode)
 
 
 def _prefix(path: Path) -> str:

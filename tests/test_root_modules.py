@@ -65,12 +65,19 @@ def test_marker_codes_read_from_logs_agree_with_the_table():
 
 
 def test_loops_imports_nothing_of_the_package():
+    """Beyond what the package root itself loads (its version), loops.py loads only itself."""
     code = (
-        "import sys; import dnnmrft_cli.loops; "
-        "print(sorted(m for m in sys.modules if m.startswith('dnnmrft_cli.')))"
+        "import sys; import dnnmrft_cli; before = set(sys.modules); import dnnmrft_cli.loops; "
+        "print(sorted(m for m in set(sys.modules) - before if m.startswith('dnnmrft_cli')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "['dnnmrft_cli.loops']"
+
+
+def test_the_package_root_loads_nothing_heavy():
+    code = "import sys; import dnnmrft_cli; print(sorted(m for m in sys.modules if m.startswith(('dnnmrft_cli', 'numpy', 'scipy'))))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "['dnnmrft_cli', 'dnnmrft_cli.version']"
 
 
 # -- errors -------------------------------------------------------------------------
@@ -189,3 +196,22 @@ def test_stale_staging_of_dead_runs_is_removed_live_ones_kept(tmp_path):
     assert other.exists()
     assert not stale_file.exists()
     assert not stale_dir.exists()
+
+
+@pytest.mark.parametrize(("umask", "file", "folder"), [(0o022, 0o644, 0o755), (0o002, 0o664, 0o775), (0o077, 0o600, 0o700)])
+def test_a_written_folder_takes_the_umask(tmp_path, umask, file, folder):
+    from dnnmrft_cli.staging import apply_umask
+
+    bag = tmp_path / "bag"
+    (bag / "sub").mkdir(parents=True)
+    (bag / "a.db3").write_text("x")
+    bag.chmod(0o700)
+    (bag / "a.db3").chmod(0o600)
+    old = os.umask(umask)
+    try:
+        apply_umask(bag)
+    finally:
+        os.umask(old)
+    assert bag.stat().st_mode & 0o777 == folder
+    assert (bag / "sub").stat().st_mode & 0o777 == folder
+    assert (bag / "a.db3").stat().st_mode & 0o777 == file

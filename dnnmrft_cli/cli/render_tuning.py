@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -46,7 +47,8 @@ def process_text(process: InnerProcess | LateralProcess) -> str:
 
 def _margin_rows(table: Table, margins: list[StabilityMargins]) -> None:
     for label, attr, unit in _MARGIN_ROWS:
-        table.add_row(f"{label} {unit}".strip(), *(number(getattr(m, attr)) for m in margins))
+        label_text = escape(f"{label} {unit}".strip())
+        table.add_row(label_text, *(number(getattr(m, attr)) for m in margins))
 
 
 def print_tuning(result: Tuning, saved: Path | None) -> None:
@@ -57,20 +59,22 @@ def print_tuning(result: Tuning, saved: Path | None) -> None:
     table.add_column("")
     for c in columns:
         table.add_column(f"{c.loop} ({c.structure})", justify="right")
-    table.add_row("process", *(process_text(c.process) for c in columns))
+    table.add_row("process", *(escape(process_text(c.process)) for c in columns))
     for gain, unit in _GAIN_UNITS.items():
-        table.add_row(f"{gain} {unit}", *(number(getattr(c.gains, gain), 6) for c in columns))
+        gains = (number(getattr(c.gains, gain), 6) for c in columns)
+        table.add_row(escape(f"{gain} {unit}"), *gains)
     _margin_rows(table, [c.margins for c in columns])
     table.add_row("reference", *(f"unit {c.reference}" for c in columns))
-    table.add_row("ISE [y^2 s]", *(number(c.cost.ise) for c in columns))
-    table.add_row("ISE increase [%]", *(number(c.cost.ise_increase_pct, 3) for c in columns))
+    table.add_row(escape("ISE [y^2 s]"), *(number(c.cost.ise) for c in columns))
+    increase = (number(c.cost.ise_increase_pct, 3) for c in columns)
+    table.add_row(escape("ISE increase [%]"), *increase)
     console.print(table)
     curve = result.tradeoff
     if curve is not None:
         trade = Table(title="performance-robustness trade-off (tuned loop)")
         for label in ("min gain margin [-]", "gain margin [-]", "phase margin [deg]"):
-            trade.add_column(label, justify="right")
-        trade.add_column("ISE increase [%]", justify="right")
+            trade.add_column(escape(label), justify="right")
+        trade.add_column(escape("ISE increase [%]"), justify="right")
         for row in zip(
             curve.min_gain_margin,
             curve.gain_margin,
@@ -93,8 +97,9 @@ def print_margins(result: Margins) -> None:
     table.add_column("")
     for c in columns:
         table.add_column(c.loop, justify="right")
-    table.add_row("process", *(process_text(c.process) for c in columns))
+    table.add_row("process", *(escape(process_text(c.process)) for c in columns))
     for gain, unit in _GAIN_UNITS.items():
-        table.add_row(f"{gain} {unit}", *(number(getattr(c.gains, gain), 6) for c in columns))
+        gains = (number(getattr(c.gains, gain), 6) for c in columns)
+        table.add_row(escape(f"{gain} {unit}"), *gains)
     _margin_rows(table, [c.margins for c in columns])
     console.print(table)

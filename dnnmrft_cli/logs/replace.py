@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from dnnmrft_cli.logs.base import LogError, error_text
-from dnnmrft_cli.staging import staging_folder
+from dnnmrft_cli.staging import apply_umask, staging_folder
 
 __all__ = ["check_target", "replacing"]
 
@@ -69,6 +69,7 @@ def replacing(path: Path, *, overwrite: bool) -> Iterator[Path]:
             new = staging / path.name
             yield new
             check_target(path, overwrite=overwrite)  # again: something may have appeared
+            apply_umask(new)
             _install(new, path, staging)
     except LogError:
         raise

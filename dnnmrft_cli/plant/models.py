@@ -230,10 +230,15 @@ class _DelayedProcess(Result):
         return float(np.max(self.lags()))
 
     def fast_scale(self) -> float:
-        """Fastest time constant or positive delay (seconds), over the whole batch."""
+        """Fastest time constant or positive delay (seconds), over the whole batch.
+
+        A delay below ``1e-9`` of the fastest lag (``tau=1e-308``, say) changes no phase
+        the numerics resolve, and is left out here so that the grids stay finite.
+        """
         tau = self._column("tau")
         lags = self.lags().min(axis=1)
-        return float(np.min(np.where(tau > 0, np.minimum(lags, tau), lags)))
+        counts = tau > 1e-9 * lags
+        return float(np.min(np.where(counts, np.minimum(lags, tau), lags)))
 
     def member(self, index: int) -> Self:
         """Process ``index`` of a batch (the process itself when it is single)."""

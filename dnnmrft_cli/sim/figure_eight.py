@@ -32,6 +32,10 @@ __all__ = ["FigureEight", "parse_size"]
 _SIZE = re.compile(r"^\s*([^\sxX×*]+)\s*[xX×*]\s*([^\sxX×*]+?)\s*m?\s*$")
 
 
+#: Largest figure-eight length or width [m]: beyond any motion-capture or test field.
+MAX_SIZE_M = 1000.0
+
+
 def parse_size(text: str) -> tuple[float, float]:
     """Parse a figure-eight size ``"LENGTHxWIDTH"`` in metres, e.g. ``"3x1.5"``.
 
@@ -61,8 +65,10 @@ def parse_size(text: str) -> tuple[float, float]:
         except ValueError as err:
             msg = f"figure-eight size {text!r}: {part!r} is not a number; {hint}"
             raise SpecError(msg) from err
-        if not (math.isfinite(number) and number > 0.0):
-            msg = f"figure-eight size {text!r}: sizes must be positive and finite; {hint}"
+        if not (math.isfinite(number) and 0.0 < number <= MAX_SIZE_M):
+            msg = (
+                f"figure-eight size {text!r}: each size must be in (0, {MAX_SIZE_M:g}] m; {hint}"
+            )
             raise SpecError(msg)
         numbers.append(number)
     return numbers[0], numbers[1]

@@ -18,7 +18,7 @@ from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 
-from dnnmrft_cli.errors import ConstraintError, SpecError
+from dnnmrft_cli.errors import ConstraintError, PhysicalRangeError, SpecError
 from dnnmrft_cli.loops import LATERAL_LOOPS, find_loop, known_loops_text
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
@@ -254,6 +254,15 @@ def _quiet_numerics(func: Callable[_P, _R]) -> Callable[_P, _R]:
     return quiet
 
 
+def _optimal(what: str, compute: Callable[[], _R]) -> _R:
+    """``compute()``; gains of the optimum outside their range are a ConstraintError."""
+    try:
+        return compute()
+    except PhysicalRangeError as err:  # the optimum's gains, not the caller's input
+        msg = f"no usable controller for this {what}: the optimal gains leave the range ({err})"
+        raise ConstraintError(msg) from err
+
+
 @_quiet_numerics
 def tune(
     loop: str,
@@ -297,7 +306,10 @@ def tune(
             raise SpecError(msg)
         constraints = _constraints(gm, pm, notes, lateral=True)
         cascade_structure: CascadeStructure = "pd-pd" if chosen == "pd-pd" else "pd-pid"
-        result = tune_cascade(inner, process, cascade_structure, constraints)
+        result = _optimal(
+            f"{name} cascade",
+            lambda: tune_cascade(inner, process, cascade_structure, constraints),
+        )
         curve = None
         if levels:
             cascade = LateralCascade(inner, result.inner.gains, process)
@@ -320,7 +332,7 @@ def tune(
         msg = f"the structure of the {name} loop must be pd, not '{structure}'"
         raise SpecError(msg)
     constraints = _constraints(gm, pm, notes, lateral=False)
-    tuned = tune_inner(process, constraints)
+    tuned = _optimal(f"{name} process", lambda: tune_inner(process, constraints))
     curve = None
     if levels:
         curve = robustness_curve(process, "pd", "step", levels, constraints or INNER_CONSTRAINTS)

@@ -200,6 +200,7 @@ BIG = ",".join(["1.5"] * 21)
         (["tune", "--loop", "y", "--inner", "K=68,T_prop=1e-308,T1=0.2494,tau=0.0009", "--process", QDRONE_Y], 2, "T_prop must lie in"),
         (["tune", "--loop", "y", "--inner", QDRONE_ROLL, "--process", "K=5e-324,T2=0.88,tau=0.05"], 2, "gain K must lie in [1e-06, 1e+06], got 4.94066e-324"),
         (["margins", "--loop", "roll", "--process", "K=68,T_prop=0.064,T1=1e308,tau=0.0009", "--gains", "kp=1"], 2, "T1 must lie in"),
+        (["tune", "--loop", "roll", "--process", "K=1e-6,T_prop=100,T1=0.0001,tau=0.0001"], 2, "no usable controller for this roll process: the optimal gains leave the range"),
         (["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=-1,kd=0.01"], 2, "gains must be >= 0"),
         (["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=1", "--warn-gm", "nan"], 2, "warning gain margin must be a number >= 1, got nan"),
         (["margins", "--loop", "roll", "--process", QDRONE_ROLL, "--gains", "kp=1", "--warn-pm", "-5"], 2, "warning phase margin must be between 0 and 90 deg, got -5"),
@@ -217,6 +218,37 @@ def test_bad_input_is_one_line_with_its_exit_code(args, code, message, tmp_path,
     assert len(errors) == 1, err
     assert message in errors[0]
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["tune", "--loop", "roll", "--process", "K=68,T_prop=0.064,T1=0.2494,tau=1e-308"],
+        ["tune", "--loop", "roll", "--process", "K=68,T_prop=0.064,T1=0.2494,tau=5e-324"],
+        ["tune", "--loop", "y", "--inner", "K=68,T_prop=0.064,T1=0.2494,tau=1e-308", "--process", "K=1,T2=1,tau=1e-308"],
+        ["margins", "--loop", "roll", "--process", "K=68,T_prop=0.064,T1=0.2494,tau=1e-305", "--gains", "kp=1.5,kd=0.17"],
+    ],
+)
+def test_a_vanishing_delay_is_no_delay(capsys, args):
+    """A delay far below every lag (1e-308 s) tunes like none (it once overflowed a grid)."""
+    code, err = run_here(capsys, *args, "--no-save") if args[0] == "tune" else run_here(capsys, *args)
+    assert code == 0, err
+    assert "Traceback" not in err
+
+
+def test_table_rows_keep_their_units(capsys):
+    """Units in square brackets are text, not console markup."""
+    capsys.readouterr()
+    from dnnmrft_cli.cli.app import main
+
+    main(["tune", "--loop", "y", "--inner", QDRONE_ROLL, "--process", QDRONE_Y,
+          "--structure", "pd-pid", "--tradeoff", "1.5", "--no-save"])  # fmt: skip
+    out = capsys.readouterr().out
+    for label in ("kp [u/y]", "ki [u/(y s)]", "kd [u s/y]", "phase margin [deg]",
+                  "gain crossover [rad/s]", "delay margin [s]", "ISE [y^2 s]", "ISE increase [%]"):  # fmt: skip
+        assert label in out, label
+    assert "unit step" in out
+    assert "unit ramp" in out
 
 
 def test_help_lists_the_exit_codes_and_h_is_help():

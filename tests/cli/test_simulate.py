@@ -140,6 +140,7 @@ def _one_error_here(capsys, *args, words):
         (["--scenario", "mrft", "--loop", "y", "--h", "50"], ["amplitude"]),
         (["--format", "ulog"], ["unknown log format"]),
         (["--size", "3by2"], ["size"]),
+        (["--size", "1e30x1", "--allow-saturation"], ["each size must be in (0, 1000] m"]),
         (["--scenario", "mrft", "--loop", "spin"], ["loop"]),
         (["--wind", "-1"], ["wind"]),
         (["--plane", "xz"], ["plane"]),
