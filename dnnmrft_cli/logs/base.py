@@ -36,6 +36,7 @@ __all__ = [
     "TopicInfo",
     "error_text",
     "log_file_size",
+    "map_file",
     "silenced",
 ]
 
@@ -110,6 +111,16 @@ def log_file_size(path: Path, limit: int | None = None) -> int:
         msg = f"{path} is {_bytes_text(info.st_size)}; logs of up to {_bytes_text(limit)} are read"
         raise LogError(msg)
     return info.st_size
+
+
+
+def map_file(path: Path) -> NDArray[np.uint8]:
+    """The bytes of ``path`` as a read-only memory map; :class:`LogError` if it cannot be."""
+    try:
+        return np.memmap(path, dtype=np.uint8, mode="r")
+    except (OSError, ValueError) as err:
+        msg = f"cannot read {path}: {err}"
+        raise LogError(msg) from None
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError
+from dnnmrft_cli.logs.base import LogError, map_file
 from dnnmrft_cli.logs.bulk_decode import Payloads
 
 __all__ = ["MAGIC", "Channel", "Chunk", "McapFile", "Schema"]
@@ -133,11 +133,7 @@ class McapFile:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        try:
-            self.raw: NDArray[np.uint8] = np.memmap(path, dtype=np.uint8, mode="r")
-        except (OSError, ValueError) as err:
-            msg = f"cannot read {path}: {err}"
-            raise LogError(msg) from None
+        self.raw: NDArray[np.uint8] = map_file(path)
         self.size = int(self.raw.size)
         self.profile = ""
         self.schemas: dict[int, Schema] = {}

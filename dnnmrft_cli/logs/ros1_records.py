@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import LogError
+from dnnmrft_cli.logs.base import LogError, map_file
 from dnnmrft_cli.logs.bulk_decode import Payloads
 
 __all__ = ["MAGIC", "Connection", "Ros1Bag", "normalize_msgtype"]
@@ -73,11 +73,7 @@ class Ros1Bag:
 
     def __init__(self, path: Path) -> None:
         self.path = path
-        try:
-            self.raw: NDArray[np.uint8] = np.memmap(path, dtype=np.uint8, mode="r")
-        except (OSError, ValueError) as err:
-            msg = f"cannot read {path}: {err}"
-            raise LogError(msg) from None
+        self.raw: NDArray[np.uint8] = map_file(path)
         self.size = int(self.raw.size)
         if self.raw[: len(MAGIC)].tobytes() != MAGIC:
             msg = "not a ROS1 bag (no '#ROSBAG V2.0' at its start)"
