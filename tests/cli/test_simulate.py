@@ -9,6 +9,7 @@ import pytest
 
 from dnnmrft_cli.logs.extract import read_log
 from dnnmrft_cli.logs.profiles import load_profile
+from tests.cli.test_cli import run as run_process
 from tests.cli.test_cli import run_here
 from tests.cli.test_cli import run_in_process as run
 
@@ -30,7 +31,10 @@ def _one_error(result, *words):
 def test_figure_eight_log_reads_back(tmp_path, name, fmt):
     out = tmp_path / name
     args = ["simulate", "--scenario", "figure8", "-o", str(out), "--json", "--log-rate", "100"]
-    result = run(*args, *(["--format", fmt] if fmt else []))
+    # A real process, as a user runs it. It is also the suite's first flight: numba's
+    # first compile of the kernel took 35 s in a fresh process here but 110-150 s inside
+    # the pytest process (mostly system time in mmap/munmap), so it happens here.
+    result = run_process(*args, *(["--format", fmt] if fmt else []))
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert report["status"] == "ok"
