@@ -15,7 +15,9 @@ two nearby limit cycles (a sampled relay: long runs at one period, then at anoth
 their amplitudes some percent apart) steady throughout, where the median absolute
 deviation of a two-valued series is near 0. Going back from the last cycle, the steady
 run ends at the first two consecutive cycles that disagree; one disagreeing cycle
-inside the run (noise, a gap) does not end it.
+inside the run (noise, a gap) does not end it, and neither does a pair preceded by
+``REFERENCE_CYCLES`` agreeing cycles (a disturbance inside a long steady run, such as a
+brief rotor saturation, rather than the transient).
 """
 
 from __future__ import annotations
@@ -85,10 +87,19 @@ def steady_from(
     if amplitude is not None and amplitude_err is not None:
         agree &= agreement(amplitude, amplitude_err, tail, 3.0)
     flags = agree[good]
-    # The last m with flags[m] and flags[m - 1] both False ends the run there.
+    # The last m with flags[m] and flags[m - 1] both False ends the run there, unless
+    # the REFERENCE_CYCLES cycles before that pair all agree: then the pair is a
+    # disturbance inside a long steady run (a brief rotor saturation), not the
+    # transient, and the run goes on past it.
     both = ~flags & np.concatenate([[True], ~flags[:-1]])
-    ends = np.flatnonzero(both)
-    start = int(good[min(int(ends[-1]) + 1, good.size - 1)]) if ends.size else int(good[0])
+    agreed = np.concatenate([[0], np.cumsum(flags)])
+    ends = [
+        int(m)
+        for m in np.flatnonzero(both)
+        if m < REFERENCE_CYCLES + 1
+        or agreed[m - 1] - agreed[m - 1 - REFERENCE_CYCLES] < REFERENCE_CYCLES
+    ]
+    start = int(good[min(ends[-1] + 1, good.size - 1)]) if ends else int(good[0])
     while start < n - 1 and not agree[start]:
         start += 1
     return start
