@@ -1,0 +1,122 @@
+"""Discretising a domain into classes by joint cost (seed "Identification Steps" 2-6).
+
+A set of classes *covers* a set of processes at ``J*`` when every process has a class
+whose symmetrised joint cost with it is at most ``J*`` (1.10 in the seed): identifying
+that class and tuning with its controller then costs at most 10 % ISE over the
+process's own optimum. :func:`discretise` chooses the classes among candidate processes
+by a greedy set cover on their joint-cost matrix (each step adds the candidate that
+covers most of the still uncovered ones, ties to the lowest index), which covers every
+candidate by construction; :func:`coverage` measures the guarantee on other processes
+of the domain (random points, say), which the candidates only sample.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.identification.joint_cost import MRFT_BETA, JointCost, joint_cost, normalised
+from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
+from dnnmrft_cli.tuning.ise import integral_square_error
+from dnnmrft_cli.tuning.loop import GriddedLoop
+
+__all__ = ["J_STAR", "Classes", "Coverage", "coverage", "discretise", "domain_classes"]
+
+#: The seed's target joint cost between a process and its class.
+J_STAR = 1.10
+
+
+@dataclass(frozen=True)
+class Classes(Result):
+    """Classes chosen among candidates.
+
+    ``members[k]`` is the candidate index of class ``k``; ``assignment[c]`` the class
+    that covers candidate ``c`` (its lowest cost).
+    """
+
+    j_star: float
+    beta: float
+    members: tuple[int, ...]
+    assignment: NDArray[np.intp]
+    candidates: JointCost
+
+    @property
+    def processes(self) -> tuple[InnerProcess, ...]:
+        """The classes' (normalised) processes."""
+        return tuple(self.candidates.processes[m] for m in self.members)
+
+
+def discretise(candidates: JointCost, j_star: float = J_STAR) -> Classes:
+    """Greedy set cover of ``candidates`` at ``j_star`` (module docstring)."""
+    if not j_star >= 1.0:
+        msg = f"the target joint cost must be at least 1, got {j_star:g}"
+        raise SpecError(msg)
+    within = candidates.symmetric <= j_star  # within[i, j]: class i covers process j
+    uncovered = np.ones(within.shape[0], dtype=bool)
+    members: list[int] = []
+    while uncovered.any():
+        gain = (within & uncovered).sum(axis=1)
+        best = int(np.argmax(gain))  # a candidate always covers itself: gain >= 1
+        members.append(best)
+        uncovered &= ~within[best]
+    chosen = candidates.symmetric[members]
+    assignment = np.asarray(np.argmin(chosen, axis=0), dtype=np.intp)
+    return Classes(j_star, candidates.beta, tuple(members), assignment, candidates)
+
+
+@dataclass(frozen=True)
+class Coverage(Result):
+    """How well classes serve other processes.
+
+    ``cost[s]`` is the lowest symmetrised joint cost of sample ``s`` with any class,
+    ``covered`` the fraction of samples within ``J*``.
+    """
+
+    j_star: float
+    cost: NDArray[np.float64]
+    covered: float
+
+
+def coverage(classes: Classes, samples: Sequence[InnerProcess]) -> Coverage:
+    """The joint cost of each of ``samples`` with its best class (module docstring)."""
+    if not samples:
+        msg = "coverage needs at least one sample process"
+        raise SpecError(msg)
+    beta = classes.beta
+    class_gains = [classes.candidates.gains[m] for m in classes.members]
+    class_loops = [GriddedLoop(p) for p in classes.processes]
+    kp, ki, kd = (np.array([getattr(g, n) for g in class_gains]) for n in ("kp", "ki", "kd"))
+    best = np.empty(len(samples))
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        class_ise = np.array([
+            _ise(loop, kp[k : k + 1], ki[k : k + 1], kd[k : k + 1])[0]
+            for k, loop in enumerate(class_loops)
+        ])
+        for s, process in enumerate(samples):
+            unit = normalised(process, beta)
+            own = tune_inner(unit, INNER_CONSTRAINTS).gains
+            mine = (np.array([own.kp]), np.array([own.ki]), np.array([own.kd]))
+            loop = GriddedLoop(unit)
+            forward = _ise(loop, kp, ki, kd) / _ise(loop, *mine)[0]
+            backward = np.array([_ise(cl, *mine)[0] for cl in class_loops]) / class_ise
+            best[s] = float(np.min(np.maximum(forward, backward)))
+    return Coverage(classes.j_star, best, float(np.mean(best <= classes.j_star)))
+
+
+def _ise(
+    loop: GriddedLoop, kp: NDArray[np.float64], ki: NDArray[np.float64], kd: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    return integral_square_error(loop, kp, ki, kd, "step")
+
+
+def domain_classes(
+    candidates: Sequence[InnerProcess], beta: float = MRFT_BETA, j_star: float = J_STAR
+) -> Classes:
+    """Classes of ``candidates``: their joint cost, then :func:`discretise`."""
+    return discretise(joint_cost(candidates, beta), j_star)
