@@ -1,0 +1,99 @@
+"""The MRFT beta of a domain by min-max over its optimal rules (method notes section 4).
+
+Each process's ISE-optimal PD comes from a homogeneous rule: constants ``(beta, c1, c3)``
+that turn the MRFT test point ``(W0, |G(j W0)|)`` at that ``beta`` into gains
+(:mod:`dnnmrft_cli.tuning.homogeneous_rules`). Rule ``i`` applied to process ``j`` is
+what the tool does with ``j`` if it flies the MRFT at rule ``i``'s beta: it measures
+``j``'s test point there and applies the constants. The deterioration is the ISE of
+those gains on ``j`` over ``j``'s optimum. The min-max rule is the one whose worst
+deterioration over the domain is smallest; its beta is the domain's MRFT beta.
+:func:`choose_beta` also reports the best rule with beta fixed at the seed's -0.73, so
+that the choice can be kept at -0.73 where that is as good.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.identification.joint_cost import MRFT_BETA, mrft_frequency
+from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
+from dnnmrft_cli.tuning.homogeneous_rules import TuningRule
+from dnnmrft_cli.tuning.ise import integral_square_error
+from dnnmrft_cli.tuning.loop import GriddedLoop
+from dnnmrft_cli.tuning.optimal import LoopTuning
+
+__all__ = ["BetaChoice", "choose_beta", "rule_deterioration"]
+
+Array = NDArray[np.float64]
+#: Most processes in one min-max (each rule is tried on every process).
+MAX_PROCESSES = 500
+
+
+def _rule(tuned: LoopTuning) -> TuningRule:
+    r = tuned.rule
+    return TuningRule(*(np.array([float(r[k])]) for k in ("beta", "c1", "c2", "c3")))
+
+
+def rule_deterioration(
+    rules: Sequence[TuningRule], processes: Sequence[InnerProcess], optimum: Array
+) -> Array:
+    """``[i, j]``: ISE of rule ``i`` applied to process ``j`` over ``optimum[j]``."""
+    out = np.empty((len(rules), len(processes)))
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        for j, process in enumerate(processes):
+            loop = GriddedLoop(process)
+            for i, rule in enumerate(rules):
+                omega0 = mrft_frequency(process, float(rule.beta[0]))
+                magnitude = np.abs(process.frequency_response(np.array([omega0])))
+                kp, ki, kd = rule.gains(np.array([omega0]), magnitude)
+                out[i, j] = float(integral_square_error(loop, kp, ki, kd, "step")[0]) / optimum[j]
+    return out
+
+
+@dataclass(frozen=True)
+class BetaChoice(Result):
+    """The min-max rule's beta and worst deterioration, and the same with beta = -0.73.
+
+    ``worst[i]`` is rule ``i``'s worst deterioration over the processes; ``betas[i]`` its
+    beta. ``fixed_beta``/``fixed_worst`` are the min-max among the rules tuned with beta
+    held at ``fixed_beta``.
+    """
+
+    beta: float
+    worst_case: float
+    betas: Array
+    worst: Array
+    fixed_beta: float
+    fixed_worst: float
+
+
+def choose_beta(processes: Sequence[InnerProcess], fixed_beta: float = MRFT_BETA) -> BetaChoice:
+    """Min-max beta over ``processes`` (module docstring)."""
+    if not 1 <= len(processes) <= MAX_PROCESSES:
+        msg = f"the beta min-max takes 1 to {MAX_PROCESSES} processes, got {len(processes)}"
+        raise SpecError(msg)
+    free = [tune_inner(p, INNER_CONSTRAINTS) for p in processes]
+    held = replace(INNER_CONSTRAINTS, beta_range=(fixed_beta - 1e-6, fixed_beta + 1e-6))
+    fixed = [tune_inner(p, held) for p in processes]
+    optimum = np.array([t.ise for t in free])
+    free_cost = rule_deterioration([_rule(t) for t in free], processes, optimum)
+    fixed_cost = rule_deterioration([_rule(t) for t in fixed], processes, optimum)
+    worst = free_cost.max(axis=1)
+    best = int(np.argmin(worst))
+    return BetaChoice(
+        beta=float(free[best].rule["beta"]),
+        worst_case=float(worst[best]),
+        betas=np.array([float(t.rule["beta"]) for t in free]),
+        worst=worst,
+        fixed_beta=fixed_beta,
+        fixed_worst=float(fixed_cost.max(axis=1).min()),
+    )
+
+
