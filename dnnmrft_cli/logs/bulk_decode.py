@@ -31,7 +31,9 @@ hold non-ASCII bytes.
 
 from __future__ import annotations
 
+import heapq
 import re
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -43,7 +45,7 @@ from dnnmrft_cli.logs.base import LogError
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
-__all__ = ["Payloads", "Unsupported", "decode_fields", "field_kind"]
+__all__ = ["Payloads", "Unsupported", "decode_fields", "field_kind", "merged_messages"]
 
 _SIZES = {
     "bool": 1, "byte": 1, "char": 1, "octet": 1, "int8": 1, "uint8": 1, "int16": 2,
@@ -89,6 +91,30 @@ class Payloads:
     def take(self, index: NDArray[np.intp]) -> Payloads:
         """The messages at ``index`` (same buffer)."""
         return Payloads(self.data, self.starts[index], self.sizes[index])
+
+
+def merged_messages(
+    batches: Iterable[tuple[int, dict[int, tuple[NDArray[np.int64], Payloads]]]],
+) -> Iterator[tuple[int, int, memoryview]]:
+    """``(ident, time, payload)`` of per-chunk batches, in time, then chunk, then offset order.
+
+    ``batches`` yields ``(order, {ident: (times, payloads)})`` with ``order`` the chunk's
+    place in the file (what the MCAP and ROS1 record readers' ``batches`` give).
+    """
+    lists = []
+    for order, batch in batches:
+        rows: list[tuple[int, int, int, int, memoryview]] = []
+        for ident, (times, payloads) in batch.items():
+            view = payloads.data.data
+            starts, sizes = payloads.starts.tolist(), payloads.sizes.tolist()
+            rows.extend(
+                (t, order, s, ident, view[s : s + n])
+                for t, s, n in zip(times.tolist(), starts, sizes, strict=True)
+            )
+        rows.sort(key=lambda row: (row[0], row[2]))
+        lists.append(rows)
+    for t, _, _, ident, payload in heapq.merge(*lists, key=lambda row: row[:3]):
+        yield ident, t, payload
 
 
 def _kind(desc: Any) -> int:

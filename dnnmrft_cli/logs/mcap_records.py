@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.logs.base import LogError, map_file
-from dnnmrft_cli.logs.bulk_decode import Payloads
+from dnnmrft_cli.logs.bulk_decode import Payloads, merged_messages
 
 __all__ = ["MAGIC", "Channel", "Chunk", "McapFile", "Schema"]
 
@@ -436,23 +436,7 @@ class McapFile:
 
     def messages(self, idents: set[int]) -> Iterator[tuple[int, int, memoryview]]:
         """``(channel, log time, payload)`` of the channels' messages in log-time order."""
-        import heapq
-
-        def chunk_messages(order: int, batch: dict[int, tuple[Any, Payloads]]) -> list[Any]:
-            rows: list[tuple[int, int, int, int, memoryview]] = []
-            for ident, (times, payloads) in batch.items():
-                view = payloads.data.data
-                starts, sizes = payloads.starts.tolist(), payloads.sizes.tolist()
-                rows.extend(
-                    (t, order, s, ident, view[s : s + n])
-                    for t, s, n in zip(times.tolist(), starts, sizes, strict=True)
-                )
-            rows.sort(key=lambda row: (row[0], row[2]))
-            return rows
-
-        lists = [chunk_messages(order, batch) for order, batch in self.batches(idents)]
-        for t, _, _, ident, payload in heapq.merge(*lists, key=lambda row: (row[0], row[1])):
-            yield ident, t, payload
+        return merged_messages(self.batches(idents))
 
 
 def _log_times(values: NDArray[np.uint64]) -> NDArray[np.int64]:

@@ -17,7 +17,6 @@ bag is a :class:`LogError`. A bag without an index (a recording cut off) is refu
 from __future__ import annotations
 
 import bz2
-import heapq
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -28,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.logs.base import LogError, map_file
-from dnnmrft_cli.logs.bulk_decode import Payloads
+from dnnmrft_cli.logs.bulk_decode import Payloads, merged_messages
 
 __all__ = ["MAGIC", "Connection", "Ros1Bag", "normalize_msgtype"]
 
@@ -245,20 +244,7 @@ class Ros1Bag:
 
     def messages(self, idents: set[int]) -> Iterator[tuple[int, int, memoryview]]:
         """``(connection, time, payload)`` of the connections' messages in time order."""
-        lists = []
-        for order, batch in self.batches(idents):
-            rows: list[tuple[int, int, int, int, memoryview]] = []
-            for ident, (times, payloads) in batch.items():
-                view = payloads.data.data
-                starts, sizes = payloads.starts.tolist(), payloads.sizes.tolist()
-                rows.extend(
-                    (t, order, s, ident, view[s : s + n])
-                    for t, s, n in zip(times.tolist(), starts, sizes, strict=True)
-                )
-            rows.sort(key=lambda row: (row[0], row[2]))
-            lists.append(rows)
-        for t, _, _, ident, payload in heapq.merge(*lists, key=lambda row: row[:3]):
-            yield ident, t, payload
+        return merged_messages(self.batches(idents))
 
 
 def _fields(raw: Any, start: int, end: int, what: str) -> dict[str, bytes]:
