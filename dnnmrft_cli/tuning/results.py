@@ -24,7 +24,7 @@ from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import Result
-from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, CascadeStructure, tune_cascade, tune_inner
+from dnnmrft_cli.tuning.cascade import CascadeStructure, tune_cascade, tune_inner
 from dnnmrft_cli.tuning.loop import GriddedLoop
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning
@@ -254,6 +254,14 @@ def _quiet_numerics(func: Callable[_P, _R]) -> Callable[_P, _R]:
     return quiet
 
 
+def _inner_process(name: str, process: InnerProcess | LateralProcess) -> InnerProcess:
+    """``process`` if it is an inner (SOIPTD) process, else SpecError for loop ``name``."""
+    if not isinstance(process, InnerProcess):
+        msg = f"the {name} loop needs an inner process (K, T_prop, T1, tau)"
+        raise SpecError(msg)
+    return process
+
+
 def _optimal(what: str, compute: Callable[[], _R]) -> _R:
     """``compute()``; gains of the optimum outside their range are a ConstraintError."""
     try:
@@ -325,19 +333,17 @@ def tune(
     if inner is not None:
         msg = f"an inner process applies to the lateral loops x and y, not to {name}"
         raise SpecError(msg)
-    if not isinstance(process, InnerProcess):
-        msg = f"the {name} loop needs an inner process (K, T_prop, T1, tau)"
-        raise SpecError(msg)
+    plant = _inner_process(name, process)
     if structure is not None and structure != "pd":
         msg = f"the structure of the {name} loop must be pd, not '{structure}'"
         raise SpecError(msg)
     constraints = _constraints(gm, pm, notes, lateral=False)
-    tuned = _optimal(f"{name} process", lambda: tune_inner(process, constraints))
+    tuned = _optimal(f"{name} process", lambda: tune_inner(plant, constraints))
     curve = None
     if levels:
-        curve = robustness_curve(process, "pd", "step", levels, constraints or INNER_CONSTRAINTS)
+        curve = robustness_curve(plant, "pd", "step", levels, constraints)
     return _tuning(
-        name, "pd", process, tuned, tradeoff=curve, notes=tuple(notes),
+        name, "pd", plant, tuned, tradeoff=curve, notes=tuple(notes),
         warnings=tuple(_box_warnings(name, tuned)),
     )  # fmt: skip
 
@@ -360,11 +366,8 @@ def tune_named_loop(
         gm = None if constraints is None else constraints.min_gain_margin
         pm = None if constraints is None else constraints.min_phase_margin_deg
         return tune(name, process, inner=inner, structure=structure, gm=gm, pm=pm).to_dict()
-    if not isinstance(process, InnerProcess):
-        msg = f"the {name} loop needs an inner process (K, T_prop, T1, tau)"
-        raise SpecError(msg)
-    tuned = tune_inner(process, constraints)
-    return _tuning(name, "pd", process, tuned).to_dict()
+    plant = _inner_process(name, process)
+    return _tuning(name, "pd", plant, tune_inner(plant, constraints)).to_dict()
 
 
 def _describe(m: StabilityMargins) -> str:
@@ -441,10 +444,7 @@ def margins(
         if inner is not None or inner_gains is not None:
             msg = f"an inner process and inner gains apply to x and y, not to {name}"
             raise SpecError(msg)
-        if not isinstance(process, InnerProcess):
-            msg = f"the {name} loop needs an inner process (K, T_prop, T1, tau)"
-            raise SpecError(msg)
-        loop_margins = stability_margins(GriddedLoop(process), gains)
+        loop_margins = stability_margins(GriddedLoop(_inner_process(name, process)), gains)
     stable = stable and loop_margins.stable
     warnings += _flag(name, loop_margins, warn_gm, warn_pm)
     return Margins(
