@@ -8,23 +8,33 @@ by a greedy set cover on their joint-cost matrix (each step adds the candidate t
 covers most of the still uncovered ones, ties to the lowest index), which covers every
 candidate by construction; :func:`coverage` measures the guarantee on other processes
 of the domain (random points, say), which the candidates only sample.
+
+Both domains use the same code: inner (SOIPTD) processes with their inner PDs, and
+lateral cascades (one inner class's closed loop times a lateral process) with the outer
+controllers of the joint-cost matrix (:mod:`.joint_cost`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Generic
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.identification.joint_cost import MRFT_BETA, JointCost, joint_cost, normalised
-from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.identification.joint_cost import (
+    MRFT_BETA,
+    JointCost,
+    P,
+    joint_cost,
+    normalised,
+    optimal_tuning,
+)
 from dnnmrft_cli.serialise import Result
-from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
 from dnnmrft_cli.tuning.ise import integral_square_error
-from dnnmrft_cli.tuning.loop import GriddedLoop
+from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 
 __all__ = ["J_STAR", "Classes", "Coverage", "coverage", "discretise", "domain_classes"]
 
@@ -33,7 +43,7 @@ J_STAR = 1.10
 
 
 @dataclass(frozen=True)
-class Classes(Result):
+class Classes(Result, Generic[P]):
     """Classes chosen among candidates.
 
     ``members[k]`` is the candidate index of class ``k``; ``assignment[c]`` the class
@@ -44,15 +54,15 @@ class Classes(Result):
     beta: float
     members: tuple[int, ...]
     assignment: NDArray[np.intp]
-    candidates: JointCost
+    candidates: JointCost[P]
 
     @property
-    def processes(self) -> tuple[InnerProcess, ...]:
+    def processes(self) -> tuple[P, ...]:
         """The classes' (normalised) processes."""
         return tuple(self.candidates.processes[m] for m in self.members)
 
 
-def discretise(candidates: JointCost, j_star: float = J_STAR) -> Classes:
+def discretise(candidates: JointCost[P], j_star: float = J_STAR) -> Classes[P]:
     """Greedy set cover of ``candidates`` at ``j_star`` (module docstring)."""
     if not j_star >= 1.0:
         msg = f"the target joint cost must be at least 1, got {j_star:g}"
@@ -83,40 +93,51 @@ class Coverage(Result):
     covered: float
 
 
-def coverage(classes: Classes, samples: Sequence[InnerProcess]) -> Coverage:
-    """The joint cost of each of ``samples`` with its best class (module docstring)."""
+def coverage(classes: Classes[P], samples: Sequence[P]) -> Coverage:
+    """The joint cost of each of ``samples`` with its best class (module docstring).
+
+    Samples are normalised at the classes' beta and tuned as the candidates were.
+    """
     if not samples:
         msg = "coverage needs at least one sample process"
         raise SpecError(msg)
     beta = classes.beta
+    tuning = classes.candidates
+    reference = tuning.reference
     class_gains = [classes.candidates.gains[m] for m in classes.members]
     class_loops = [GriddedLoop(p) for p in classes.processes]
     kp, ki, kd = (np.array([getattr(g, n) for g in class_gains]) for n in ("kp", "ki", "kd"))
     best = np.empty(len(samples))
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        class_ise = np.array([
-            _ise(loop, kp[k : k + 1], ki[k : k + 1], kd[k : k + 1])[0]
-            for k, loop in enumerate(class_loops)
-        ])
+        class_ise = np.array(
+            [
+                _ise(loop, kp[k : k + 1], ki[k : k + 1], kd[k : k + 1], reference)[0]
+                for k, loop in enumerate(class_loops)
+            ]
+        )
         for s, process in enumerate(samples):
             unit = normalised(process, beta)
-            own = tune_inner(unit, INNER_CONSTRAINTS).gains
+            own = optimal_tuning(unit, tuning.structure, reference, tuning.constraints).gains
             mine = (np.array([own.kp]), np.array([own.ki]), np.array([own.kd]))
             loop = GriddedLoop(unit)
-            forward = _ise(loop, kp, ki, kd) / _ise(loop, *mine)[0]
-            backward = np.array([_ise(cl, *mine)[0] for cl in class_loops]) / class_ise
+            forward = _ise(loop, kp, ki, kd, reference) / _ise(loop, *mine, reference)[0]
+            backward = np.array([_ise(cl, *mine, reference)[0] for cl in class_loops]) / class_ise
             best[s] = float(np.min(np.maximum(forward, backward)))
     return Coverage(classes.j_star, best, float(np.mean(best <= classes.j_star)))
 
 
 def _ise(
-    loop: GriddedLoop, kp: NDArray[np.float64], ki: NDArray[np.float64], kd: NDArray[np.float64]
+    loop: GriddedLoop,
+    kp: NDArray[np.float64],
+    ki: NDArray[np.float64],
+    kd: NDArray[np.float64],
+    reference: Reference,
 ) -> NDArray[np.float64]:
-    return integral_square_error(loop, kp, ki, kd, "step")
+    return integral_square_error(loop, kp, ki, kd, reference)
 
 
 def domain_classes(
-    candidates: Sequence[InnerProcess], beta: float = MRFT_BETA, j_star: float = J_STAR
-) -> Classes:
+    candidates: Sequence[P], beta: float = MRFT_BETA, j_star: float = J_STAR
+) -> Classes[P]:
     """Classes of ``candidates``: their joint cost, then :func:`discretise`."""
     return discretise(joint_cost(candidates, beta), j_star)

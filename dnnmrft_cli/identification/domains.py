@@ -127,7 +127,7 @@ class Box(Result):
 
 
 def _most_per_axis(dimension: int) -> int:
-    return math.floor(MAX_POINTS ** (1.0 / dimension) + 1e-9)
+    return math.floor(math.pow(MAX_POINTS, 1.0 / dimension) + 1e-9)
 
 
 def _box(domain: DomainName, table: dict[str, tuple[float, float]]) -> Box:

@@ -13,6 +13,12 @@ that every process is within ``J* = 1.10`` of some class.
 Each optimal controller is the ISE-optimal PD of ``dnnmrft tune`` (phase margin in
 [20, 90] deg). ``J(i, j)`` can fall below 1 only where ``C_i`` leaves ``G_j``'s
 phase-margin box, which ``C_j`` must respect.
+
+The lateral (outer) loop is the same with :class:`LateralCascade` processes: the outer
+controller sees ``G_in,cl G_out`` (the inner process closed by its PD), the *outer* gain
+``K`` is scaled so that ``|G_in,cl G_out (j W0)| = 1`` at the lateral beta's test phase,
+and the controllers are the outer loop's of ``dnnmrft tune`` (phase margin in
+[0.5, 90] deg): a PD for a unit step, or a PID for a unit ramp.
 """
 
 from __future__ import annotations
@@ -20,30 +26,48 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Generic, TypeVar, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
+from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
-from dnnmrft_cli.plant.frequency import frequency_at_phase
+from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.serialise import Result
-from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 from dnnmrft_cli.tuning.ise import integral_square_error
-from dnnmrft_cli.tuning.loop import GriddedLoop
-from dnnmrft_cli.tuning.optimal import Constraints
+from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
+from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure, tune_loop
+from dnnmrft_cli.tuning.results import LATERAL_PM_FLOOR_DEG
 
-__all__ = ["MRFT_BETA", "JointCost", "joint_cost", "mrft_frequency", "normalised"]
+__all__ = [
+    "MRFT_BETA",
+    "OUTER_CONSTRAINTS",
+    "JointCost",
+    "Normalisable",
+    "joint_cost",
+    "mrft_frequency",
+    "normalised",
+    "optimal_tuning",
+]
+
+#: A process a class can be: an inner (SOIPTD) process or a lateral cascade.
+P = TypeVar("P", InnerProcess, LateralCascade)
+Normalisable = InnerProcess | LateralCascade
 
 #: The MRFT beta of the seed's inner-loop tests.
 MRFT_BETA = -0.73
 #: Most processes in one joint-cost matrix (each adds a tuning and a row of ISEs).
 MAX_PROCESSES = 2000
+#: The outer loop's phase-margin box in a cascade, as ``dnnmrft tune`` tunes it.
+OUTER_CONSTRAINTS = Constraints(phase_margin_deg=(LATERAL_PM_FLOOR_DEG, 90.0))
 
 
-def mrft_frequency(process: InnerProcess, beta: float = MRFT_BETA) -> float:
+def mrft_frequency(process: FrequencyResponse, beta: float = MRFT_BETA) -> float:
     """``W0`` [rad/s]: the lowest frequency where the process phase is ``-pi + arcsin(beta)``."""
     loop = GriddedLoop(process)
     omega = frequency_at_phase(
@@ -60,27 +84,60 @@ def mrft_frequency(process: InnerProcess, beta: float = MRFT_BETA) -> float:
     return value
 
 
-def normalised(process: InnerProcess, beta: float = MRFT_BETA) -> InnerProcess:
-    """``process`` with its gain scaled so that ``|G(j W0)| = 1`` (module docstring)."""
+@overload
+def normalised(process: InnerProcess, beta: float = MRFT_BETA) -> InnerProcess: ...
+@overload
+def normalised(process: LateralCascade, beta: float = MRFT_BETA) -> LateralCascade: ...
+def normalised(process: Normalisable, beta: float = MRFT_BETA) -> Normalisable:
+    """``process`` with its gain scaled so that ``|G(j W0)| = 1`` (module docstring).
+
+    For a cascade the outer process's ``K`` is scaled; the inner loop is left as it is.
+    """
     omega = mrft_frequency(process, beta)
-    magnitude = float(np.abs(process.frequency_response(omega)))
+    magnitude = float(np.abs(process.frequency_response(np.array(omega))))
+    if isinstance(process, LateralCascade):
+        outer = replace(process.outer, K=float(process.outer.K) / magnitude)
+        return replace(process, outer=outer)
     return replace(process, K=float(process.K) / magnitude)
 
 
+def optimal_tuning(
+    process: Normalisable,
+    structure: Structure = "pd",
+    reference: Reference = "step",
+    constraints: Constraints | None = None,
+) -> LoopTuning:
+    """The optimal controller of ``dnnmrft tune`` for ``process``.
+
+    An inner process gets the PD of the inner loop (phase margin in [20, 90] deg), a
+    cascade the outer loop's controller (phase margin in [0.5, 90] deg) unless
+    ``constraints`` say otherwise.
+    """
+    if constraints is None:
+        constraints = (
+            OUTER_CONSTRAINTS if isinstance(process, LateralCascade) else INNER_CONSTRAINTS
+        )
+    return tune_loop(process, structure, reference, constraints)
+
+
 @dataclass(frozen=True)
-class JointCost(Result):
+class JointCost(Result, Generic[P]):
     """Deteriorations between processes (module docstring).
 
     ``deterioration[i, j]`` is ``J(i, j)``: the ISE of controller ``i`` on process ``j``
     over that of controller ``j``; ``inf`` where controller ``i`` makes process ``j``
     unstable. ``processes`` are normalised (``|G(j W0)| = 1``) and ``gains`` are their
-    optimal PDs, in the normalised units.
+    optimal controllers (``structure`` for a unit ``reference``), in the normalised
+    units; ``constraints`` the phase-margin box they were tuned in.
     """
 
     beta: float
-    processes: tuple[InnerProcess, ...]
+    processes: tuple[P, ...]
     gains: tuple[PidGains, ...]
     deterioration: NDArray[np.float64]
+    structure: Structure = "pd"
+    reference: Reference = "step"
+    constraints: Constraints = INNER_CONSTRAINTS
 
     @property
     def symmetric(self) -> NDArray[np.float64]:
@@ -89,21 +146,30 @@ class JointCost(Result):
 
 
 def joint_cost(
-    processes: Sequence[InnerProcess],
+    processes: Sequence[P],
     beta: float = MRFT_BETA,
-    constraints: Constraints = INNER_CONSTRAINTS,
-) -> JointCost:
-    """The joint-cost matrix of ``processes`` at MRFT ``beta`` (module docstring)."""
+    constraints: Constraints | None = None,
+    structure: Structure = "pd",
+    reference: Reference = "step",
+) -> JointCost[P]:
+    """The joint-cost matrix of ``processes`` at MRFT ``beta`` (module docstring).
+
+    ``constraints`` default to those of :func:`optimal_tuning`.
+    """
     if not 1 <= len(processes) <= MAX_PROCESSES:
         msg = f"a joint-cost matrix takes 1 to {MAX_PROCESSES} processes, got {len(processes)}"
         raise SpecError(msg)
     normal = tuple(normalised(p, beta) for p in processes)
-    gains = tuple(tune_inner(p, constraints).gains for p in normal)
+    if constraints is None:
+        lateral = isinstance(normal[0], LateralCascade)
+        constraints = OUTER_CONSTRAINTS if lateral else INNER_CONSTRAINTS
+    tuned = [optimal_tuning(p, structure, reference, constraints) for p in normal]
+    gains = tuple(t.gains for t in tuned)
     kp, ki, kd = (np.array([getattr(g, name) for g in gains]) for name in ("kp", "ki", "kd"))
     n = len(normal)
     cost = np.empty((n, n))
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         for j, process in enumerate(normal):
-            ise = integral_square_error(GriddedLoop(process), kp, ki, kd, "step")
+            ise = integral_square_error(GriddedLoop(process), kp, ki, kd, reference)
             cost[:, j] = ise / ise[j]
-    return JointCost(beta, normal, gains, cost)
+    return JointCost(beta, normal, gains, cost, structure, reference, constraints)

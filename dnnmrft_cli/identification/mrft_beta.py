@@ -95,5 +95,3 @@ def choose_beta(processes: Sequence[InnerProcess], fixed_beta: float = MRFT_BETA
         fixed_beta=fixed_beta,
         fixed_worst=float(fixed_cost.max(axis=1).min()),
     )
-
-
