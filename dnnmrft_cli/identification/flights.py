@@ -1,0 +1,211 @@
+"""Simulated MRFT tests as a flight log records them: the network's training data.
+
+A batch of processes is flown by the package's batched MRFT simulator
+(:func:`dnnmrft_cli.mrft.simulator.simulate_mrft`) under one set of
+:class:`Conditions` (the nuisances a real test has), then each process's log is read
+back by the same segment finder ``dnnmrft inspect`` uses, so that training and run time
+see the same cycles:
+
+* the law runs at the controller rate with the real-time guards (hold time,
+  confirmation samples) and a relay bias (a trim error, ``u = bias +- h``);
+* the controller sees white measurement noise (``loop_noise``, a fraction of the
+  describing-function amplitude ``4 h / pi``; at most 0.2 %: at a 1 kHz controller
+  with 5 confirmation samples, 0.3 % already breaks up the test of 7 in 48 random
+  domain processes (noise switches the relay early on slow cycles), 1 % a fifth of them
+  at 500 Hz), and the log records the output with further
+  zero-mean noise (``log_noise``; both together up to 10 % of the amplitude);
+* the log keeps every ``decimation``-th sample (logging rates 120 Hz to 1 kHz), and the
+  segment finder resamples the last steady cycle at 1 kHz with its spline.
+
+A sensor delay is part of the process delay ``tau`` (the loop cannot tell them apart).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.mrft.law import MrftParameters
+from dnnmrft_cli.mrft.segments import MrftSegment, find_segments
+from dnnmrft_cli.mrft.simulator import simulate_mrft
+from dnnmrft_cli.plant.cascade import ClosedInnerLoop, LateralCascade
+from dnnmrft_cli.plant.frequency import FrequencyResponse
+from dnnmrft_cli.plant.models import InnerProcess
+
+__all__ = [
+    "RATES",
+    "Conditions",
+    "fly",
+    "predicted_period",
+    "random_conditions",
+]
+
+Array = NDArray[np.float64]
+
+#: (controller rate, log rate) pairs [Hz] flown: controllers at 240 Hz to 1 kHz, logs at
+#: 120 Hz to 1 kHz, each log an integer decimation of its controller.
+RATES: tuple[tuple[float, float], ...] = (
+    (1000.0, 1000.0),
+    (1000.0, 500.0),
+    (1000.0, 250.0),
+    (1000.0, 200.0),
+    (1000.0, 125.0),
+    (500.0, 500.0),
+    (500.0, 250.0),
+    (500.0, 125.0),
+    (480.0, 120.0),
+    (250.0, 250.0),
+    (250.0, 125.0),
+    (240.0, 120.0),
+)
+#: Largest in-loop noise [fraction of the amplitude] and largest noise in all.
+MAX_LOOP_NOISE = 0.002
+MAX_NOISE = 0.10
+#: Steady cycles flown after the transient, and the transient allowed for [cycles].
+CYCLES_FLOWN = 10
+TRANSIENT_CYCLES = 3
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """Nuisances of one simulated test (module docstring); ``bias`` is a fraction of ``h``."""
+
+    beta: float
+    confirm_samples: int
+    controller_hz: float
+    log_hz: float
+    bias: float = 0.0
+    loop_noise: float = 0.0
+    log_noise: float = 0.0
+    hold_time_s: float = 0.02
+
+    @property
+    def decimation(self) -> int:
+        """Controller samples per logged sample."""
+        return max(round(self.controller_hz / self.log_hz), 1)
+
+    def law(self, h: float = 1.0) -> MrftParameters:
+        """The MRFT law flown with relay amplitude ``h``."""
+        return MrftParameters(
+            beta=self.beta,
+            h=h,
+            bias=self.bias * h,
+            hold_time_s=self.hold_time_s,
+            confirm_samples=self.confirm_samples,
+        )
+
+
+def random_conditions(
+    rng: np.random.Generator, beta: float, confirm: Sequence[int], *, clean: bool = False
+) -> Conditions:
+    """Conditions drawn uniformly: a rate pair, bias in +-0.5 h, noise up to 10 %.
+
+    ``clean`` draws the rates and guards only (no bias, no noise).
+    """
+    controller, log = RATES[int(rng.integers(len(RATES)))]
+    count = int(confirm[int(rng.integers(len(confirm)))])
+    if clean:
+        return Conditions(beta, count, controller, log)
+    total = float(rng.uniform(0.0, MAX_NOISE))
+    loop = min(total, float(rng.uniform(0.0, MAX_LOOP_NOISE)))
+    extra = float(np.sqrt(max(total**2 - loop**2, 0.0)))
+    return Conditions(beta, count, controller, log, float(rng.uniform(-0.5, 0.5)), loop, extra)
+
+
+def predicted_period(process: FrequencyResponse, beta: float, points: int = 2000) -> Array:
+    """The describing function's period [s] (phase ``-pi + arcsin(beta)``) of each process.
+
+    Found on a log grid from 0.01 to 1e4 rad/s, linearly interpolated; a batch gives
+    ``(N,)``, a single process ``(1,)``.
+    """
+    omega = np.logspace(-2, 4, points)
+    response = np.atleast_2d(process.frequency_response(omega))
+    # One integrator: the phase starts just below -pi/2 at 0.01 rad/s and falls.
+    phase = np.unwrap(np.angle(response), axis=-1)
+    target = -np.pi + np.arcsin(beta)
+    below = phase <= target
+    first = np.argmax(below, axis=1)
+    found = below[np.arange(below.shape[0]), first] & (first > 0)
+    i = np.maximum(first, 1)
+    rows = np.arange(phase.shape[0])
+    p0, p1 = phase[rows, i - 1], phase[rows, i]
+    frac = (p0 - target) / np.where(p0 != p1, p0 - p1, 1.0)
+    log_w = np.log(omega[i - 1]) + frac * (np.log(omega[i]) - np.log(omega[i - 1]))
+    return np.where(found, 2 * np.pi / np.exp(log_w), np.nan)
+
+
+def unit_gain(process: InnerProcess | LateralCascade, beta: float) -> InnerProcess | LateralCascade:
+    """The batch with each gain scaled so that ``|G(j W0)| = 1`` at its predicted ``W0``.
+
+    Then every process's cycle has about the describing function's amplitude ``4 h / pi``
+    and the noise fractions mean the same for all; the cycle's shape does not depend on
+    the gain.
+    """
+    omega = 2 * np.pi / predicted_period(process, beta)
+    omega = np.where(np.isfinite(omega), omega, 1.0)
+    if isinstance(process, LateralCascade):
+        outer = process.outer
+        inner_loop = ClosedInnerLoop(process.inner, process.inner_gains)
+        magnitude = np.abs(
+            inner_loop.frequency_response(omega) * outer.frequency_response_each(omega)
+        )
+        return replace(process, outer=replace(outer, K=_scaled(outer.K, magnitude)))
+    magnitude = np.abs(process.frequency_response_each(omega))
+    return replace(process, K=_scaled(process.K, magnitude))
+
+
+def _scaled(gain: float | Array, magnitude: Array) -> float | Array:
+    if np.ndim(gain) == 0:
+        return float(gain) / float(np.reshape(magnitude, -1)[0])
+    return np.asarray(gain) / magnitude
+
+
+def fly(
+    process: InnerProcess | LateralCascade,
+    conditions: Conditions,
+    seed: int,
+    *,
+    loop: str = "",
+    h: float = 1.0,
+) -> list[MrftSegment | None]:
+    """Fly one MRFT test per process of the batch and read each log back (module docstring).
+
+    The test lasts ``TRANSIENT_CYCLES + CYCLES_FLOWN`` periods of the slowest process's
+    predicted cycle. Each entry is the segment with the most steady cycles found in that
+    process's log, ``None`` where the finder found none or no full last cycle.
+    """
+    process = unit_gain(process, conditions.beta)
+    period = float(np.nanmax(predicted_period(process, conditions.beta)))
+    if not np.isfinite(period):
+        period = 5.0
+    dt = 1.0 / conditions.controller_hz
+    duration = (TRANSIENT_CYCLES + CYCLES_FLOWN) * period + 0.2
+    amplitude = 4.0 * h / np.pi
+    response = simulate_mrft(
+        process,
+        conditions.law(h),
+        dt=dt,
+        duration=duration,
+        noise_std=conditions.loop_noise * amplitude,
+        seed=seed,
+    )
+    rng = np.random.default_rng(seed + 1)
+    step = conditions.decimation
+    t = response.t[::step]
+    # The logged output is what the controller measured (r - e), plus the log's noise.
+    measured = np.atleast_2d(-response.e)[:, ::step]
+    if conditions.log_noise:
+        measured = measured + conditions.log_noise * amplitude * rng.standard_normal(measured.shape)
+    command = np.atleast_2d(response.u)[:, ::step]
+    found: list[MrftSegment | None] = []
+    for u_row, y_row in zip(command, measured, strict=True):
+        segments = [
+            s
+            for s in find_segments(t, u_row, y_row, reference=np.zeros_like(t), loop=loop)
+            if s.last_cycle is not None
+        ]
+        found.append(max(segments, key=lambda s: s.n_cycles) if segments else None)
+    return found
