@@ -80,7 +80,15 @@ def _root(
 
 @app.command()
 def tune(
-    loop: LoopOpt,
+    loop: Annotated[
+        str | None,
+        typer.Option(
+            "--loop",
+            help="Loop to tune (as for margins). Default: every loop identified in the "
+            "workspace, inner loops first.",
+            show_default=False,
+        ),
+    ] = None,
     process: Annotated[
         str | None,
         typer.Option(
@@ -134,7 +142,7 @@ def tune(
     as_json: JsonOpt = False,
     save: Annotated[bool, typer.Option(help="Write the result to the workspace.")] = True,
 ) -> None:
-    """Optimal (ISE) PD/PID gains with their margins, for one loop or a lateral cascade."""
+    """Optimal (ISE) PD/PID gains with their margins: one loop, or every identified loop."""
     from dnnmrft_cli.cli.tune_commands import run_tune
 
     run_tune(loop, process, inner, structure, gm, pm, tradeoff, workspace, as_json, save)

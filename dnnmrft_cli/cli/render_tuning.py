@@ -10,9 +10,9 @@ from rich.table import Table
 
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.tuning.margins import StabilityMargins
-from dnnmrft_cli.tuning.results import LoopMargins, Margins, Tuning
+from dnnmrft_cli.tuning.results import LoopMargins, Margins, Tuning, WorkspaceTuning
 
-__all__ = ["number", "print_margins", "print_tuning", "process_text"]
+__all__ = ["number", "print_margins", "print_tuning", "print_workspace_tuning", "process_text"]
 
 _UNITS = {"K": "", "T_prop": " s", "T1": " s", "T2": " s", "tau": " s"}
 _GAIN_UNITS = {"kp": "[u/y]", "ki": "[u/(y s)]", "kd": "[u s/y]"}
@@ -103,3 +103,30 @@ def print_margins(result: Margins) -> None:
         table.add_row(escape(f"{gain} {unit}"), *gains)
     _margin_rows(table, [c.margins for c in columns])
     console.print(table)
+
+
+def print_workspace_tuning(result: WorkspaceTuning, saved: list[Path]) -> None:
+    """One row per tuned loop of a workspace (a cascade's inner loop on the row above it)."""
+    console = Console()
+    table = Table(title=f"dnnmrft tune: every loop identified in {escape(result.workspace)}")
+    table.add_column("loop")
+    table.add_column("structure")
+    for label in (*_GAIN_UNITS, "GM", "PM [deg]", "ISE +%"):
+        table.add_column(escape(label), justify="right")
+    for tuning in result.loops:
+        for column in tuning.loops:
+            name = column.loop if column is tuning else f"{column.loop} (in {tuning.loop})"
+            table.add_row(
+                name,
+                column.structure,
+                *(number(getattr(column.gains, g), 5) for g in _GAIN_UNITS),
+                number(column.margins.gain_margin),
+                number(column.margins.phase_margin_deg),
+                number(column.cost.ise_increase_pct, 3),
+            )
+    console.print(table)
+    units = ", ".join(f"{g} {u}" for g, u in _GAIN_UNITS.items())
+    console.print(escape(f"gains: u = kp e + ki integral(e) - kd dy/dt ({units}, log units)"))
+    console.print("GM, PM: gain and phase margin; ISE +%: cost of the margin constraints")
+    for path in saved:
+        console.print(f"saved: {escape(str(path))}")

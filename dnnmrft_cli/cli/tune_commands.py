@@ -6,13 +6,19 @@ import sys
 from pathlib import Path
 from typing import TypeVar
 
-from dnnmrft_cli.cli.render_tuning import print_margins, print_tuning
+from dnnmrft_cli.cli.render_tuning import print_margins, print_tuning, print_workspace_tuning
 from dnnmrft_cli.errors import MissingResultError, SpecError, UnstableLoopError
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import to_json
 from dnnmrft_cli.tuning.gains_file import gains_in, read_tuning_file
-from dnnmrft_cli.tuning.results import canonical_loop, inner_loop_of, margins, tune
+from dnnmrft_cli.tuning.results import (
+    canonical_loop,
+    inner_loop_of,
+    margins,
+    tune,
+    tune_workspace,
+)
 from dnnmrft_cli.workspace import Workspace
 
 __all__ = ["run_margins", "run_tune"]
@@ -60,8 +66,30 @@ def _levels(text: str | None) -> list[float] | None:
         raise SpecError(msg) from None
 
 
+def _tune_all(
+    structure: str | None,
+    gm: float | None,
+    pm: float | None,
+    workspace: Workspace,
+    as_json: bool,
+    save: bool,
+) -> None:
+    """``dnnmrft tune`` without ``--loop``: every identified loop, stored once all are tuned."""
+    result = tune_workspace(workspace, structure=structure, gm=gm, pm=pm)
+    _say("note", result.notes)
+    for tuning in result.loops:
+        _say("note", tuning.notes)
+    saved = [workspace.write_tuning(t.loop, t.to_dict()) for t in result.loops] if save else []
+    if as_json:
+        print(result.to_json())
+    else:
+        print_workspace_tuning(result, saved)
+    for tuning in result.loops:
+        _say("warning", tuning.warnings)
+
+
 def run_tune(
-    loop: str,
+    loop: str | None,
     process: str | None,
     inner: str | None,
     structure: str | None,
@@ -72,9 +100,22 @@ def run_tune(
     as_json: bool,
     save: bool,
 ) -> None:
-    """``dnnmrft tune``."""
-    name = canonical_loop(loop)
+    """``dnnmrft tune``: one loop (``--loop``), else every loop identified in the workspace."""
     workspace = Workspace.resolve(workspace_option)
+    if loop is None:
+        given = [
+            f
+            for f, v in (("--process", process), ("--inner", inner), ("--tradeoff", tradeoff))
+            if v is not None
+        ]
+        if given:
+            msg = f"{given[0]} applies to one loop: give it with --loop"
+            raise SpecError(msg)
+        if save:
+            workspace.check_writable()
+        _tune_all(structure, gm, pm, workspace, as_json, save)
+        return
+    name = canonical_loop(loop)
     if save:
         workspace.check_writable()
     plant, inner_plant = _processes(name, process, inner, workspace)

@@ -18,8 +18,14 @@ from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 
-from dnnmrft_cli.errors import ConstraintError, PhysicalRangeError, SpecError
-from dnnmrft_cli.loops import LATERAL_LOOPS, find_loop, known_loops_text
+from dnnmrft_cli.errors import (
+    ConstraintError,
+    MissingResultError,
+    PhysicalRangeError,
+    SpecError,
+    WorkspaceError,
+)
+from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_NAMES, find_loop, known_loops_text
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -29,6 +35,7 @@ from dnnmrft_cli.tuning.loop import GriddedLoop
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning
 from dnnmrft_cli.tuning.robustness import RobustnessCurve, robustness_curve
+from dnnmrft_cli.workspace import Workspace
 
 __all__ = [
     "INNER_PM_FLOOR_DEG",
@@ -38,11 +45,14 @@ __all__ = [
     "LoopMargins",
     "Margins",
     "Tuning",
+    "WorkspaceTuning",
     "canonical_loop",
+    "identified_loops",
     "inner_loop_of",
     "margins",
     "tune",
     "tune_named_loop",
+    "tune_workspace",
 ]
 
 #: Phase-margin floor (deg) of an inner loop tuned alone: the reference code's box.
@@ -56,6 +66,7 @@ TRADEOFF_RANGE = (1.0, 20.0)
 _STRUCTURES_LATERAL = ("pd-pd", "pd-pid")
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
+_Proc = TypeVar("_Proc", InnerProcess, LateralProcess)
 
 
 def canonical_loop(name: str) -> str:
@@ -451,3 +462,98 @@ def margins(
         loop=name, process=process, gains=gains, margins=loop_margins, stable=stable,
         inner=inner_result, warnings=tuple(warnings), notes=tuple(notes),
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class WorkspaceTuning(Result):
+    """Every loop identified in a workspace, tuned (``dnnmrft.tunings/1``).
+
+    ``loops`` holds one :class:`Tuning` per identified loop, inner loops first (in the
+    order of :data:`dnnmrft_cli.loops.LOOPS`), then the lateral cascades; each is what
+    :func:`tune` gives for that loop alone. ``notes`` are remarks on the workspace
+    (files that name no loop).
+    """
+
+    SCHEMA = "dnnmrft.tunings/1"
+
+    workspace: str
+    loops: tuple[Tuning, ...]
+    notes: tuple[str, ...] = ()
+
+
+def identified_loops(workspace: Workspace) -> tuple[list[str], list[str]]:
+    """The loops with an ``identification/<loop>.json`` in ``workspace``, and notes.
+
+    Loops come in the order of :data:`dnnmrft_cli.loops.LOOPS` (inner loops first); a
+    JSON file whose name is not a loop is left out with a note.
+    """
+    folder = workspace.identification_path("roll").parent
+    try:
+        names = sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
+    except OSError as err:
+        msg = f"cannot list {folder}: {err.strerror or err}"
+        raise WorkspaceError(msg) from err
+    found: set[str] = set()
+    notes: list[str] = []
+    for name in names:
+        if not name.endswith(".json") or name.startswith("."):
+            continue
+        loop = find_loop(name.removesuffix(".json"))
+        if loop is None or loop.name != name.removesuffix(".json"):
+            notes.append(f"{folder / name} does not name a loop; left out")
+            continue
+        found.add(loop.name)
+    return [name for name in LOOP_NAMES if name in found], notes
+
+
+def _identified_process(workspace: Workspace, loop: str, kind: type[_Proc]) -> _Proc:
+    data = workspace.read_identification(loop)
+    try:
+        return kind.from_dict(data["process"])
+    except SpecError as err:
+        path = workspace.identification_path(loop)
+        msg = f"{path}: the {loop} process is not usable ({err})"
+        raise WorkspaceError(msg) from err
+
+
+def tune_workspace(
+    workspace: Workspace,
+    *,
+    structure: str | None = None,
+    gm: float | None = None,
+    pm: float | None = None,
+) -> WorkspaceTuning:
+    """:func:`tune` for every loop identified in ``workspace``, inner loops first.
+
+    Each inner loop is tuned alone and each lateral loop as a cascade on its identified
+    inner process, exactly as :func:`tune` does for that one loop: ``gm``/``pm`` constrain
+    each inner loop tuned alone and the outer loop of each cascade. ``structure`` is that
+    of the lateral cascades (``pd-pd`` or ``pd-pid``; ``pd`` is the inner loops' only
+    structure). Nothing is written: the caller stores the tunings once all succeeded.
+    :class:`MissingResultError` when nothing is identified, or when a lateral loop's inner
+    loop is not.
+    """
+    loops, notes = identified_loops(workspace)
+    if not loops:
+        folder = workspace.identification_path("roll").parent
+        msg = f"nothing to tune: no loop is identified in {folder}/ (no <loop>.json there)"
+        raise MissingResultError(msg)
+    if structure is not None and structure not in ("pd", *_STRUCTURES_LATERAL):
+        msg = f"the structure must be pd (inner loops), pd-pd or pd-pid (x, y), not '{structure}'"
+        raise SpecError(msg)
+    lateral_structure = None if structure == "pd" else structure
+    tunings: list[Tuning] = []
+    for loop in loops:
+        inner_name = inner_loop_of(loop)
+        if inner_name is None:
+            plant = _identified_process(workspace, loop, InnerProcess)
+            tunings.append(tune(loop, plant, gm=gm, pm=pm))
+            continue
+        outer = _identified_process(workspace, loop, LateralProcess)
+        try:
+            inner = _identified_process(workspace, inner_name, InnerProcess)
+        except MissingResultError as err:
+            msg = f"the {loop} loop acts through the {inner_name} loop: {err}"
+            raise MissingResultError(msg) from err
+        tunings.append(tune(loop, outer, inner=inner, structure=lateral_structure, gm=gm, pm=pm))
+    return WorkspaceTuning(str(workspace.root), tuple(tunings), tuple(notes))

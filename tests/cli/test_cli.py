@@ -190,7 +190,7 @@ BIG = ",".join(["1.5"] * 21)
         (["tune", "--loop", "y", "--process", QDRONE_Y], 4, "no identification of the roll loop in"),
         (["tune", "--loop", "roll", "--inner", QDRONE_ROLL, "--process", QDRONE_ROLL], 2, "--inner applies to the lateral loops x and y, not to roll"),
         (["tune", "--loop", "roll"], 4, "(pass the roll process with --process)"),
-        (["tune", "--process", QDRONE_ROLL], 2, "Missing option '--loop'"),
+        (["tune", "--process", QDRONE_ROLL], 2, "--process applies to one loop: give it with --loop"),
         (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--gm", "abc"], 2, "Invalid value for '--gm'"),
         (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", "0.5"], 2, "trade-off gain margins must lie between 1 and 20, got 0.5"),
         (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", BIG], 2, "takes 1 to 20 minimum gain margins, got 21"),
