@@ -8,7 +8,9 @@ For ``x' = A x + B u(t - tau)`` with ``u`` held over each step ``dt`` and
 with ``Phi = e^{A dt}``, ``Gamma_now = int_0^{dt-eps} e^{As} ds B`` and
 ``Gamma_prev = e^{A (dt-eps)} int_0^{eps} e^{As} ds B``: exact for piecewise-constant
 inputs, fractional delays included. All matrices are computed for a whole batch of
-processes with one batched matrix exponential.
+processes with one batched matrix exponential (:func:`expm_batch`: scaling and squaring
+of a Taylor series, vectorised over the batch; the state matrices here are at most 6 x 6,
+where a Python-level loop over the batch would cost more than the arithmetic).
 """
 
 from __future__ import annotations
@@ -16,13 +18,38 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import PhysicalRangeError
 from dnnmrft_cli.plant.models import Process
 
-__all__ = ["DiscreteProcess", "zoh_discretise"]
+__all__ = ["DiscreteProcess", "expm_batch", "zoh_discretise"]
+
+#: Taylor terms after scaling to a 1-norm <= 0.5: truncation below 1e-17 relative.
+_TAYLOR_TERMS = 16
+
+
+def expm_batch(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``e^M`` of each matrix of ``m (N, k, k)``: scaling and squaring of a Taylor series.
+
+    Each matrix is scaled by ``2^-s`` to a 1-norm of at most 0.5, its series summed to
+    ``_TAYLOR_TERMS`` terms, and squared back ``s`` times (each matrix its own ``s``).
+    """
+    norm = np.abs(m).sum(axis=1).max(axis=1)
+    with np.errstate(divide="ignore"):
+        s = np.where(norm > 0.5, np.ceil(np.log2(np.where(norm > 0, norm, 1.0) / 0.5)), 0.0)
+    s = s.astype(np.intp)
+    scaled = m / np.ldexp(1.0, s)[:, None, None]
+    eye = np.broadcast_to(np.eye(m.shape[1]), m.shape)
+    result = eye.copy()
+    term = eye.copy()
+    for k in range(1, _TAYLOR_TERMS + 1):
+        term = term @ scaled / k
+        result = result + term
+    for i in range(int(s.max(initial=0))):
+        more = s > i
+        result[more] = result[more] @ result[more]
+    return np.asarray(result)
 
 
 @dataclass(frozen=True)
@@ -80,7 +107,7 @@ def _input_integral(
     m = np.zeros((n_batch, n + 1, n + 1))
     m[:, :n, :n] = a
     m[:, :n, n] = b
-    e = scipy.linalg.expm(m * t[:, None, None])
+    e = expm_batch(m * t[:, None, None])
     return e[:, :n, :n], e[:, :n, n]
 
 

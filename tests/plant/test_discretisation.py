@@ -72,3 +72,27 @@ def test_batch_equals_single():
 def test_bad_step():
     with pytest.raises(PhysicalRangeError):
         zoh_discretise(LateralProcess(K=1.0, T2=1.0, tau=0.0), 0.0)
+
+
+def test_expm_batch_matches_scipy_on_stiff_and_mixed_matrices():
+    import scipy.linalg
+
+    from dnnmrft_cli.plant.discretisation import expm_batch
+
+    rng = np.random.default_rng(3)
+    # Companion matrices of the SOIPTD domain (lags 0.015..2 s) at steps 1e-4..1 s, and
+    # random dense ones with norms from 1e-6 to 50.
+    mats = []
+    for _ in range(40):
+        t_prop, t1 = np.exp(rng.uniform(np.log([0.015, 0.2]), np.log([0.3, 2.0])))
+        a = np.array([[0, 1, 0], [0, 0, 1], [0, -1 / (t_prop * t1), -(t_prop + t1) / (t_prop * t1)]])
+        m = np.zeros((4, 4))
+        m[:3, :3] = a
+        m[2, 3] = 1.0
+        mats.append(m * 10 ** rng.uniform(-4, 0))
+    mats += [rng.standard_normal((4, 4)) * 10 ** rng.uniform(-6, 1.7) for _ in range(40)]
+    batch = np.stack(mats)
+    got = expm_batch(batch)
+    for m, e in zip(batch, got, strict=True):
+        want = scipy.linalg.expm(m)
+        assert np.allclose(e, want, rtol=1e-11, atol=1e-13 * np.abs(want).max())
