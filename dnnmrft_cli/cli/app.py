@@ -355,6 +355,53 @@ def simulate(
     run_simulate(args, options)
 
 
+@app.command()
+def plan(
+    loop: Annotated[
+        str,
+        typer.Option(
+            help="all, or loops separated by commas: roll, pitch, yaw, altitude (z), x, y."
+        ),
+    ] = "all",
+    amplitude: Annotated[
+        float | None,
+        typer.Option(
+            help="Target oscillation amplitude of the loop's output (rad for roll, pitch, "
+            "yaw; m for altitude, x, y). Default per loop (docs/plan.md).",
+            show_default=False,
+        ),
+    ] = None,
+    log_rate: Annotated[
+        float | None,
+        typer.Option(
+            help="Log rate [Hz] for the confirmation's sample count (default: the "
+            "controller rate).",
+            show_default=False,
+        ),
+    ] = None,
+    rate: Annotated[
+        float | None,
+        typer.Option(
+            help="Controller rate [Hz] of the firmware's MRFT (default: the QDrone's, "
+            "500 Hz attitude, 250 Hz altitude and position).",
+            show_default=False,
+        ),
+    ] = None,
+    models: Annotated[
+        str | None,
+        typer.Option(
+            help="Folder of the class tables (default: the installed models).", show_default=False
+        ),
+    ] = None,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """What to fly: each loop's MRFT beta, relay amplitude h, hold, confirmation, test length."""
+    from dnnmrft_cli.cli.plan_command import run_plan
+
+    run_plan(loop, amplitude, log_rate, rate, models, workspace, as_json)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dnnmrft`` script; returns the exit code."""
     args = sys.argv[1:] if argv is None else argv

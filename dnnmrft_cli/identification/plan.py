@@ -1,0 +1,532 @@
+"""What to fly: the MRFT test of each loop (``dnnmrft plan``).
+
+Per loop the plan gives the law's parameters and the test's length:
+
+* ``beta``: inner loops fly the inner class table's beta (-0.73, the seed's value, when
+  no table is installed); a lateral loop flies the beta of the class its inner loop was
+  identified as (``class_id`` of ``identification/<inner>.json``), from the lateral class
+  table's group of that inner class.
+* ``h``, the relay amplitude for a target output amplitude ``a0``: the MRFT oscillates
+  where the phase of the process it sees is ``-pi + arcsin(beta)`` (Eq. hb), and the
+  amplitude there is ``a0 = h |G(j W0)| / s``. The describing function gives
+  ``s = pi / 4`` (``h = pi a0 / (4 |G(j W0)|)``); a class of the tables has its exact
+  ``s_k`` (the simulated cycle of the class under the planned law), used when the loop's
+  identification names its class. ``|G(j W0)|`` is that of the identified process in the
+  workspace, else of a typical one (the built-in QDrone's linearisation); a lateral loop
+  sees its process through the inner loop closed with the inner process's optimal PD.
+* ``hold_s``: no switching within 20 ms of a switch (:class:`~dnnmrft_cli.mrft.law.
+  MrftParameters`); ``confirm_s``: an extremum counts after this long (5 samples of the
+  inner attitude loops, 10 of altitude, x and y, at the QDrone's controller rates, as the
+  simulator's MRFT flights; the class table's law when one is installed), given as a time
+  and as sample counts at the controller and the log rates.
+* ``min_cycles``: :data:`TRANSIENT_CYCLES` of transient and the
+  :data:`~dnnmrft_cli.mrft.steady.REFERENCE_CYCLES` steady cycles against which
+  ``inspect`` decides which cycles are steady.
+
+Parameter lines name the values for an MRFT-capable firmware in the style of PX4
+(``param set MRFT_ROLL_BETA -0.73``) and ArduPilot (``MRFT_RLL_BETA,-0.73``). Neither
+firmware ships an MRFT: these names are our suggestion, not stock parameters.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from dnnmrft_cli.errors import (
+    MissingResultError,
+    ModelFileError,
+    PhysicalRangeError,
+    SpecError,
+    WorkspaceError,
+)
+from dnnmrft_cli.identification.joint_cost import MRFT_BETA
+from dnnmrft_cli.json_files import read_json_object
+from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_NAMES, find_loop, known_loops_text
+from dnnmrft_cli.mrft.law import MrftParameters
+from dnnmrft_cli.mrft.steady import REFERENCE_CYCLES
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.workspace import Workspace
+
+__all__ = [
+    "AMPLITUDE_RANGE",
+    "CLASS_SCHEMA",
+    "COMMAND_LIMITS",
+    "CONFIRM_SAMPLES",
+    "DEFAULT_MODELS",
+    "DEFAULT_TARGET",
+    "DF_SCALE",
+    "RATE_RANGE_HZ",
+    "TRANSIENT_CYCLES",
+    "LoopPlan",
+    "Plan",
+    "parameter_lines",
+    "plan",
+]
+
+#: Schema of the class tables (models/inner_classes.json, models/lateral_classes.json).
+CLASS_SCHEMA = "dnnmrft.classes/1"
+#: The checkout's model folder (class tables); a call may name another.
+DEFAULT_MODELS = Path(__file__).resolve().parents[2] / "models"
+#: ``s`` of the describing function: ``a0 = 4 h |G| / pi``.
+DF_SCALE = math.pi / 4.0
+#: Cycles before the steady run: at most 3 in the simulated QDrone flights of
+#: samples/flights (10 cycles flown per inner loop, 7-9 of them steady).
+TRANSIENT_CYCLES = 3
+#: Extremum confirmation samples at the controller rate (sim/scenario.py MRFT_DEFAULTS).
+CONFIRM_SAMPLES: dict[str, int] = {
+    "roll": 5, "pitch": 5, "yaw": 5, "altitude": 10, "x": 10, "y": 10,
+}  # fmt: skip
+#: Default target amplitude of each loop's output: rad for attitude, m for the others.
+DEFAULT_TARGET: dict[str, float] = {
+    "roll": 0.03, "pitch": 0.03, "yaw": 0.015, "altitude": 0.01, "x": 0.02, "y": 0.02,
+}  # fmt: skip
+#: Output unit of each loop.
+OUTPUT_UNIT: dict[str, str] = {
+    "roll": "rad", "pitch": "rad", "yaw": "rad", "altitude": "m", "x": "m", "y": "m",
+}  # fmt: skip
+#: Largest target amplitude per output unit: 20 deg (the linearisation's small angles), 1 m.
+AMPLITUDE_RANGE: dict[str, float] = {"rad": math.radians(20.0), "m": 1.0}
+#: The command range h must stay inside (as the simulator's MRFT flights): a normalised
+#: rotor command spans 0..1, a lateral command is an acceleration [m/s^2].
+COMMAND_LIMITS: dict[str, tuple[float, str]] = {
+    "roll": (0.5, "normalised command"),
+    "pitch": (0.5, "normalised command"),
+    "yaw": (0.5, "normalised command"),
+    "altitude": (0.5, "normalised command"),
+    "x": (5.0, "m/s^2"),
+    "y": (5.0, "m/s^2"),
+}
+#: Accepted controller and log rates [Hz].
+RATE_RANGE_HZ = (10.0, 100_000.0)
+#: Length of the simulation that measures a loop's cycle, in predicted periods, and its
+#: most steps (a finer controller rate is simulated at a coarser step, same law in time).
+_SIMULATED_PERIODS = 16
+_MAX_SIMULATED_STEPS = 100_000
+#: Log samples per cycle below which a cycle is poorly resolved.
+_MIN_SAMPLES_PER_CYCLE = 20
+_PX4_AXIS = {"roll": "ROLL", "pitch": "PTCH", "yaw": "YAW", "altitude": "ALT", "x": "X", "y": "Y"}
+_ARDUPILOT_AXIS = {
+    "roll": "RLL", "pitch": "PIT", "yaw": "YAW", "altitude": "POSZ", "x": "POSX", "y": "POSY",
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class LoopPlan(Result):
+    """The MRFT test of one loop (module docstring).
+
+    ``h`` is in ``h_unit``, ``target_amplitude`` in ``unit``. ``gain`` is ``|G(j W0)|``
+    of the process the law sees (``process_source``: ``identified`` or ``typical``),
+    ``scale`` the ``s`` used (``scale_source``), ``period_s`` the predicted cycle.
+    ``confirm_samples`` counts the confirmation at ``controller_rate_hz``,
+    ``confirm_log_samples`` at ``log_rate_hz``. ``min_test_s`` is ``min_cycles``
+    predicted periods.
+    """
+
+    loop: str
+    beta: float
+    h: float
+    hold_s: float
+    confirm_s: float
+    min_cycles: int
+    h_unit: str
+    target_amplitude: float
+    unit: str
+    period_s: float
+    min_test_s: float
+    gain: float
+    scale: float
+    confirm_samples: int
+    controller_rate_hz: float
+    confirm_log_samples: float
+    log_rate_hz: float
+    process_source: str
+    process: InnerProcess | LateralProcess
+    beta_source: str
+    scale_source: str
+    warnings: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Plan(Result):
+    """What to fly (``dnnmrft.plan/1``): one :class:`LoopPlan` per loop, and notes."""
+
+    SCHEMA = "dnnmrft.plan/1"
+
+    loops: tuple[LoopPlan, ...]
+    notes: tuple[str, ...] = ()
+
+
+def parameter_lines(loop: LoopPlan, style: str) -> list[str]:
+    """The loop's law as parameter lines of ``style`` ``px4`` or ``ardupilot``.
+
+    Suggested names for an MRFT-capable firmware (module docstring), not stock ones:
+    ``BETA``, ``H`` (command units), ``HOLD`` (s) and ``CONF`` (samples at the
+    controller rate).
+    """
+    values = (
+        ("BETA", f"{loop.beta:.4g}"),
+        ("H", f"{loop.h:.4g}"),
+        ("HOLD", f"{loop.hold_s:g}"),
+        ("CONF", str(loop.confirm_samples)),
+    )
+    if style == "px4":
+        return [f"param set MRFT_{_PX4_AXIS[loop.loop]}_{k} {v}" for k, v in values]
+    if style == "ardupilot":
+        return [f"MRFT_{_ARDUPILOT_AXIS[loop.loop]}_{k},{v}" for k, v in values]
+    msg = f"unknown parameter style '{style}'; expected px4 or ardupilot"
+    raise SpecError(msg)
+
+
+# -- inputs ---------------------------------------------------------------------------------
+def _loops(loops: str | Sequence[str]) -> tuple[list[str], bool]:
+    """The canonical loop names asked for, in table order; whether ``all`` was asked."""
+    names = [loops] if isinstance(loops, str) else list(loops)
+    if any(n.strip().lower() == "all" for n in names):
+        return list(LOOP_NAMES), True
+    chosen = set()
+    for name in names:
+        found = find_loop(name)
+        if found is None:
+            msg = f"unknown loop '{name}'; expected all or one of {known_loops_text()}"
+            raise SpecError(msg)
+        chosen.add(found.name)
+    if not chosen:
+        msg = f"no loop to plan; expected all or one of {known_loops_text()}"
+        raise SpecError(msg)
+    return [n for n in LOOP_NAMES if n in chosen], False
+
+
+def _rate(value: float | None, what: str) -> float | None:
+    if value is None:
+        return None
+    lo, hi = RATE_RANGE_HZ
+    if not (math.isfinite(value) and lo <= value <= hi):
+        msg = f"the {what} must lie in [{lo:g}, {hi:g}] Hz, got {value:g}"
+        raise SpecError(msg)
+    return float(value)
+
+
+def _target(loop: str, target: float | Mapping[str, float] | None) -> float:
+    value = target.get(loop) if isinstance(target, Mapping) else target
+    if value is None:
+        return DEFAULT_TARGET[loop]
+    unit = OUTPUT_UNIT[loop]
+    top = AMPLITUDE_RANGE[unit]
+    if not (math.isfinite(value) and 0.0 < value <= top):
+        msg = (
+            f"the target amplitude of the {loop} loop must lie in (0, {top:.3g}] {unit}, "
+            f"got {value:g}"
+        )
+        raise SpecError(msg)
+    return float(value)
+
+
+# -- class tables ----------------------------------------------------------------------------
+def _table(models: Path, domain: str) -> dict[str, Any] | None:
+    """The ``domain`` class table in ``models``; None if the file does not exist."""
+    path = models / f"{domain}_classes.json"
+    if not (path.exists() or path.is_symlink()):
+        return None
+    data = read_json_object(path, f"{domain} class table", ModelFileError)
+    if data.get("schema") != CLASS_SCHEMA or data.get("domain") != domain:
+        msg = f"{path} is not a {CLASS_SCHEMA} table of the {domain} domain"
+        raise ModelFileError(msg)
+    return data
+
+
+def _number(obj: Mapping[str, Any], key: str, where: str) -> float:
+    value = obj.get(key)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        msg = f"{where}: '{key}' is not a finite number"
+        raise ModelFileError(msg)
+    return float(value)
+
+
+def _entries(obj: Mapping[str, Any], key: str, where: str) -> list[Mapping[str, Any]]:
+    value = obj.get(key)
+    if not isinstance(value, list) or not all(isinstance(v, Mapping) for v in value):
+        msg = f"{where}: '{key}' is not a list of objects"
+        raise ModelFileError(msg)
+    return value
+
+
+def _beta(value: float, where: str) -> float:
+    if not -1.0 < value < 1.0:
+        msg = f"{where}: beta must lie in (-1, 1), got {value:g}"
+        raise ModelFileError(msg)
+    return value
+
+
+def _law_confirm_s(table: Mapping[str, Any] | None, where: str) -> float | None:
+    law = None if table is None else table.get("law")
+    if not isinstance(law, Mapping):
+        return None
+    samples = _number(law, "confirm_samples", f"{where} law")
+    rate = _number(law, "rate_hz", f"{where} law")
+    if samples < 1 or rate <= 0:
+        msg = f"{where} law: confirm_samples must be >= 1 and rate_hz > 0"
+        raise ModelFileError(msg)
+    return samples / rate
+
+
+# -- the workspace --------------------------------------------------------------------------
+def _identification(workspace: Workspace | None, loop: str) -> dict[str, Any] | None:
+    if workspace is None:
+        return None
+    try:
+        return workspace.read_identification(loop)
+    except MissingResultError:
+        return None
+
+
+def _class_id(data: Mapping[str, Any] | None, where: str) -> int | None:
+    value = None if data is None else data.get("class_id")
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        msg = f"{where}: class_id must be an integer >= 0, got {value!r}"
+        raise WorkspaceError(msg)
+    return value
+
+
+def _process(
+    kind: type[InnerProcess | LateralProcess], data: Mapping[str, Any], where: str
+) -> InnerProcess | LateralProcess:
+    try:
+        return kind.from_dict(data["process"])
+    except SpecError as err:
+        msg = f"{where}: the process is not usable ({err})"
+        raise WorkspaceError(msg) from err
+
+
+# -- one loop ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Context:
+    workspace: Workspace | None
+    models: Path
+    controller_rate_hz: float | None
+    log_rate_hz: float | None
+
+
+def _typical(loop: str) -> InnerProcess | LateralProcess:
+    from dnnmrft_cli.sim.vehicle import PRESETS
+
+    return PRESETS["qdrone"].linear_parameters().loop(loop)
+
+
+def _default_rate(loop: str) -> float:
+    from dnnmrft_cli.sim.vehicle import PRESETS
+
+    vehicle = PRESETS["qdrone"]
+    found = find_loop(loop)
+    return float(
+        vehicle.inner_hz if found is not None and found.at_inner_rate else vehicle.outer_hz
+    )
+
+
+def _inner_beta(ctx: _Context, loop: str) -> tuple[float, str, dict[str, Any] | None]:
+    table = _table(ctx.models, "inner")
+    if table is None:
+        return MRFT_BETA, "the seed's -0.73 (no inner class table installed)", None
+    where = str(ctx.models / "inner_classes.json")
+    return _beta(_number(table, "beta", where), where), f"inner class table ({loop})", table
+
+
+def _lateral_beta(ctx: _Context, loop: str, inner: str) -> tuple[float, str, InnerProcess]:
+    """Beta of lateral ``loop`` from its inner loop's class (and where from); the inner process."""
+    data = _identification(ctx.workspace, inner)
+    where = "the workspace" if ctx.workspace is None else f"{ctx.workspace.root}/"
+    if data is None:
+        msg = (
+            f"the {loop} beta depends on the class of the {inner} loop, and {where} holds "
+            f"no identification of the {inner} loop: identify it first"
+        )
+        raise MissingResultError(msg)
+    assert ctx.workspace is not None  # noqa: S101 (data came from it)
+    path = ctx.workspace.identification_path(inner)
+    class_id = _class_id(data, str(path))
+    if class_id is None:
+        msg = (
+            f"the {loop} beta depends on the class of the {inner} loop, and {path} names "
+            "none (no class_id): identify the inner loop from an MRFT log first"
+        )
+        raise MissingResultError(msg)
+    inner_process = _process(InnerProcess, data, str(path))
+    assert isinstance(inner_process, InnerProcess)  # noqa: S101 (built as one)
+    table_path = ctx.models / "lateral_classes.json"
+    table = _table(ctx.models, "lateral")
+    if table is None:
+        msg = f"the lateral class table {table_path} is missing: the {loop} beta comes from it"
+        raise ModelFileError(msg)
+    for group in _entries(table, "groups", str(table_path)):
+        if group.get("inner_class") == class_id:
+            where_group = f"{table_path}, inner class {class_id}"
+            beta = _beta(_number(group, "beta", where_group), where_group)
+            return beta, f"lateral class table, {inner} class {class_id}", inner_process
+    msg = f"{table_path} has no group for inner class {class_id} (the {inner} loop's class)"
+    raise ModelFileError(msg)
+
+
+@dataclass(frozen=True)
+class _Seen:
+    """What the law of one loop sees: the process (and the inner loop), beta, law table."""
+
+    process: InnerProcess | LateralProcess
+    source: str
+    model: InnerProcess | LateralProcess | LateralCascade  # a cascade: through the inner loop
+    beta: float
+    beta_source: str
+    law_table: Mapping[str, Any] | None
+
+
+def _seen(ctx: _Context, loop: str) -> _Seen:
+    from dnnmrft_cli.tuning.results import tune
+
+    inner = LATERAL_LOOPS.get(loop)
+    data = _identification(ctx.workspace, loop)
+    where = "" if ctx.workspace is None else str(ctx.workspace.identification_path(loop))
+    kind: type[InnerProcess | LateralProcess] = InnerProcess if inner is None else LateralProcess
+    process = _typical(loop) if data is None else _process(kind, data, where)
+    source = "typical" if data is None else "identified"
+    if inner is None:
+        beta, beta_source, table = _inner_beta(ctx, loop)
+        return _Seen(process, source, process, beta, beta_source, table)
+    beta, beta_source, inner_process = _lateral_beta(ctx, loop, inner)
+    assert isinstance(process, LateralProcess)  # noqa: S101 (built as one)
+    cascade = LateralCascade(inner_process, tune(inner, inner_process).gains, process)
+    return _Seen(process, source, cascade, beta, beta_source, _table(ctx.models, "lateral"))
+
+
+def _simulated_cycle(
+    seen: _Seen, h: float, confirm_s: float, rate: float, period: float
+) -> tuple[float, float]:
+    """``(amplitude, period)`` of the model's cycle under the planned law (nan: none)."""
+    from dnnmrft_cli.mrft.simulator import simulate_mrft
+
+    duration = _SIMULATED_PERIODS * period
+    dt = max(1.0 / rate, duration / _MAX_SIMULATED_STEPS)
+    params = MrftParameters(beta=seen.beta, h=h, confirm_samples=max(1, round(confirm_s / dt)))
+    cycle = simulate_mrft(seen.model, params, dt=dt, duration=duration).limit_cycle()
+    return float(cycle.amplitude), float(cycle.period_s)
+
+
+def _plan_loop(ctx: _Context, loop: str, target: float) -> LoopPlan:
+    from dnnmrft_cli.mrft.describing_function import predict_limit_cycle
+
+    seen = _seen(ctx, loop)
+    predicted = predict_limit_cycle(seen.model, seen.beta, 1.0)
+    gain = float(predicted.amplitude) * math.pi / 4.0  # a0 = 4 h |G| / pi at h = 1
+    if not (math.isfinite(gain) and gain > 0):
+        msg = f"the {loop} process never reaches the MRFT test phase of beta {seen.beta:g}"
+        raise SpecError(msg)
+    law_confirm = _law_confirm_s(seen.law_table, "class table")
+    default_rate = _default_rate(loop)
+    confirm_s = CONFIRM_SAMPLES[loop] / default_rate if law_confirm is None else law_confirm
+    rate = ctx.controller_rate_hz or default_rate
+    log_rate = ctx.log_rate_hz or rate
+    h_df = DF_SCALE * target / gain
+    amplitude, period = _simulated_cycle(seen, h_df, confirm_s, rate, float(predicted.period_s))
+    notes: list[str] = []
+    if math.isfinite(amplitude) and amplitude > 0 and math.isfinite(period):
+        scale, scale_source = DF_SCALE * target / amplitude, f"simulated at {rate:g} Hz"
+    else:  # no cycle in the simulation: the describing function alone
+        scale, scale_source, period = DF_SCALE, "describing function", float(predicted.period_s)
+        notes.append(f"{loop}: no limit cycle in the simulation; h from the describing function")
+    h = scale * target / gain
+    params = _law(loop, seen.beta, h, confirm_s, rate)
+    min_cycles = TRANSIENT_CYCLES + REFERENCE_CYCLES
+    warnings = notes + _warnings(loop, h, params.hold_time_s, confirm_s, period, log_rate)
+    return LoopPlan(
+        loop=loop, beta=seen.beta, h=h, hold_s=params.hold_time_s, confirm_s=confirm_s,
+        min_cycles=min_cycles, h_unit=COMMAND_LIMITS[loop][1], target_amplitude=target,
+        unit=OUTPUT_UNIT[loop], period_s=period, min_test_s=min_cycles * period, gain=gain,
+        scale=scale, confirm_samples=params.confirm_samples, controller_rate_hz=rate,
+        confirm_log_samples=confirm_s * log_rate, log_rate_hz=log_rate,
+        process_source=seen.source, process=seen.process, beta_source=seen.beta_source,
+        scale_source=scale_source, warnings=tuple(warnings),
+    )  # fmt: skip
+
+
+def _law(loop: str, beta: float, h: float, confirm_s: float, rate: float) -> MrftParameters:
+    samples = max(1, round(confirm_s * rate))
+    try:
+        return MrftParameters(beta=beta, h=h, confirm_samples=samples)
+    except PhysicalRangeError as err:
+        msg = f"no MRFT law for the {loop} loop: {err}"
+        raise SpecError(msg) from err
+
+
+def _warnings(
+    loop: str, h: float, hold_s: float, confirm_s: float, period: float, log_rate: float
+) -> list[str]:
+    out: list[str] = []
+    limit, unit = COMMAND_LIMITS[loop]
+    if h >= limit:
+        out.append(
+            f"{loop}: h = {h:.3g} {unit} is beyond the command range (below {limit:g}); "
+            "aim at a smaller amplitude"
+        )
+    if hold_s >= period / 2:
+        out.append(
+            f"{loop}: the hold time {hold_s:g} s is not below half the predicted period "
+            f"{period:.3g} s; the relay would switch late"
+        )
+    if confirm_s * log_rate < 1:
+        out.append(
+            f"{loop}: a log at {log_rate:g} Hz cannot resolve the {confirm_s * 1e3:.3g} ms "
+            "confirmation"
+        )
+    if period * log_rate < _MIN_SAMPLES_PER_CYCLE:
+        out.append(
+            f"{loop}: a log at {log_rate:g} Hz samples the predicted {period:.3g} s cycle "
+            f"fewer than {_MIN_SAMPLES_PER_CYCLE} times"
+        )
+    return out
+
+
+def plan(
+    loops: str | Sequence[str] = "all",
+    workspace: Workspace | None = None,
+    *,
+    target_amplitude: float | Mapping[str, float] | None = None,
+    log_rate_hz: float | None = None,
+    controller_rate_hz: float | None = None,
+    models: Path | None = None,
+) -> Plan:
+    """The MRFT test of each of ``loops`` (``"all"`` or loop names; module docstring).
+
+    ``workspace`` supplies identified processes and classes; ``target_amplitude`` is the
+    output amplitude to aim at (one value for every loop, in each loop's output unit, or
+    per loop; default :data:`DEFAULT_TARGET`). ``controller_rate_hz`` (default: the
+    QDrone's rate of each loop) turns the confirmation time into samples for the
+    firmware, ``log_rate_hz`` (default: the controller rate) into samples of the log.
+    ``models`` holds the class tables (default :data:`DEFAULT_MODELS`).
+
+    A lateral loop needs its inner loop's class: asked for by name, its absence is a
+    :class:`MissingResultError` (a missing table a :class:`ModelFileError`); under
+    ``"all"`` the loop is left out with a note saying why.
+    """
+    names, every = _loops(loops)
+    ctx = _Context(
+        workspace=workspace,
+        models=DEFAULT_MODELS if models is None else Path(models),
+        controller_rate_hz=_rate(controller_rate_hz, "controller rate"),
+        log_rate_hz=_rate(log_rate_hz, "log rate"),
+    )
+    targets = {name: _target(name, target_amplitude) for name in names}
+    planned: list[LoopPlan] = []
+    notes: list[str] = []
+    for name in names:
+        try:
+            planned.append(_plan_loop(ctx, name, targets[name]))
+        except (MissingResultError, ModelFileError) as err:
+            if not every or name not in LATERAL_LOOPS:
+                raise
+            notes.append(f"{name} left out: {err}")
+    return Plan(tuple(planned), tuple(notes))
