@@ -36,7 +36,7 @@ from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 from dnnmrft_cli.tuning.optimal import Constraints, tune_loop
 
-__all__ = ["COST_CLIP", "Dataset", "class_costs", "flight_samples"]
+__all__ = ["COST_CLIP", "Dataset", "class_costs", "flight_samples", "parallel_costs"]
 
 Array = NDArray[np.float64]
 Process = InnerProcess | LateralCascade
@@ -83,6 +83,32 @@ def class_costs(
             ise = integral_square_error(GriddedLoop(unit), kp, ki, kd, reference)
             out[p] = ise / own.ise
     return np.clip(np.nan_to_num(out, nan=COST_CLIP, posinf=COST_CLIP), 1.0, COST_CLIP)
+
+
+def _costs_job(
+    job: tuple[list[Process], list[PidGains], float, Constraints, str, Reference],
+) -> Array:
+    return class_costs(*job)
+
+
+def parallel_costs(
+    processes: Sequence[Process],
+    gains: Sequence[PidGains],
+    beta: float,
+    constraints: Constraints,
+    structure: str = "pd",
+    reference: Reference = "step",
+    workers: int | None = None,
+) -> Array:
+    """:func:`class_costs` over a pool of worker processes (chunks of ``BATCH``)."""
+    jobs = [
+        (list(processes[i : i + BATCH]), list(gains), beta, constraints, structure, reference)
+        for i in range(0, len(processes), BATCH)
+    ]
+    count = workers or min(os.cpu_count() or 1, 2)
+    with ProcessPoolExecutor(max_workers=count) as pool:
+        parts = list(pool.map(_costs_job, jobs))
+    return np.concatenate(parts) if parts else np.zeros((0, len(gains)))
 
 
 def _batch_of(processes: Sequence[Process]) -> Process:

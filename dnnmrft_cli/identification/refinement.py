@@ -1,0 +1,233 @@
+"""Refinement beyond the classes: fit the candidate model's simulated cycle to the measured one.
+
+A class is at best within ``J*`` of the truth. Starting from the network's top classes,
+a few damped Gauss-Newton (Levenberg-Marquardt) steps on the logarithms of the time
+constants and delay fit the steady MRFT cycle that each candidate model produces to the
+measured cycle:
+
+* the model is flown in simulation by the ideal law at the beta *measured* from the
+  log's switching points and with the measured relay bias (the real-time guards of the
+  flight act through that switching; at ``STEPS_PER_PERIOD`` steps per measured period),
+  its gain scaled so that ``|G(j W0)| = 1``;
+* the residual is the output shape over the cycle's phase (the measured shape fitted by
+  an affine map of the simulated one, so that noise on the logged extremes does not bias
+  it) and ``WEIGHT_PERIOD`` times the log-ratio of the periods, plus a weak pull
+  (``PRIOR``) towards the starting class that settles directions the cycle cannot see;
+* every candidate and its finite-difference Jacobian are one batch of the simulator.
+
+The best candidate replaces the best class only where its fit error is lower. Time
+constants stay within ``BOUND_FACTOR`` of the domain's box; a fit that ends outside the
+box itself is reported, not hidden.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.identification.features import PHASE_POINTS
+from dnnmrft_cli.identification.flights import predicted_period, unit_gain
+from dnnmrft_cli.mrft.last_cycle import last_cycle
+from dnnmrft_cli.mrft.law import MrftParameters
+from dnnmrft_cli.mrft.segments import find_segments
+from dnnmrft_cli.mrft.simulator import simulate_mrft
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.serialise import Result
+
+__all__ = ["Fit", "MeasuredCycle", "Model", "fit_cycle", "recover_gain"]
+
+Array = NDArray[np.float64]
+#: Builds the (batched) process of parameter rows ``(M, P)`` (seconds), gains unset.
+Model = Callable[[Array], InnerProcess | LateralCascade]
+
+STEPS_PER_PERIOD = 100
+#: Cycles simulated before the one compared.
+SETTLE_CYCLES = 4
+WEIGHT_PERIOD = 3.0
+PRIOR = 0.02
+BOUND_FACTOR = 1.5
+ITERATIONS = 5
+#: Relative step of the finite differences (in log parameters).
+DIFF_STEP = 0.02
+
+
+@dataclass(frozen=True)
+class MeasuredCycle:
+    """What the fit compares against: the normalised cycle shape, period, beta and bias."""
+
+    shape: Array
+    period_s: float
+    beta: float
+    bias: float
+
+    @classmethod
+    def from_features(cls, features: Array, bias: float) -> MeasuredCycle:
+        """From a feature vector (:mod:`.features`) and the bias as a fraction of ``h``."""
+        return cls(
+            np.asarray(features[:PHASE_POINTS], dtype=float),
+            math.exp(float(features[PHASE_POINTS])),
+            float(features[PHASE_POINTS + 2]),
+            bias,
+        )
+
+
+@dataclass(frozen=True)
+class Fit(Result):
+    """The best parameters found, their fit error and that of the best start."""
+
+    parameters: Array
+    error: float
+    start_error: float
+    start_index: int
+    refined: bool
+    iterations: int
+
+
+def _simulate(model: Model, rows: Array, cycle: MeasuredCycle) -> tuple[Array, Array]:
+    """Shapes ``(M, PHASE_POINTS)`` and periods ``(M,)`` of the cycles of ``rows``."""
+    beta = float(np.clip(cycle.beta, -0.95, 0.95))
+    process = unit_gain(model(rows), beta)
+    longest = float(np.nanmax(predicted_period(process, beta), initial=cycle.period_s))
+    dt = cycle.period_s / STEPS_PER_PERIOD
+    duration = (SETTLE_CYCLES + 2.2) * min(max(longest, cycle.period_s), 3 * cycle.period_s)
+    law = MrftParameters(beta=beta, h=1.0, bias=cycle.bias, hold_time_s=0.0, confirm_samples=1)
+    response = simulate_mrft(process, law, dt=dt, duration=duration)
+    t = response.t
+    shapes = np.full((rows.shape[0], PHASE_POINTS), np.nan)
+    periods = np.full(rows.shape[0], np.nan)
+    rows_u, rows_e = np.atleast_2d(response.u), np.atleast_2d(response.e)
+    for m, (u, e) in enumerate(zip(rows_u, rows_e, strict=True)):
+        rises = np.flatnonzero(u[1:] > u[:-1]) + 1
+        falls = np.flatnonzero(u[1:] < u[:-1]) + 1
+        if rises.size < 3:
+            continue
+        rise, next_rise = t[rises[-2]], t[rises[-1]]
+        fall = falls[(t[falls] > rise) & (t[falls] < next_rise)]
+        if fall.size == 0:
+            continue
+        found = last_cycle(t, -e, rise, t[fall[0]], next_rise)
+        if found is None:
+            continue
+        n = found.y.size
+        shapes[m] = np.interp(np.arange(PHASE_POINTS) * (n / PHASE_POINTS), np.arange(n), found.y)
+        periods[m] = found.period_s
+    return shapes, periods
+
+
+def _residuals(shapes: Array, periods: Array, cycle: MeasuredCycle, prior: Array) -> Array:
+    """``(M, R)`` residual vectors (module docstring); rows of failed cycles are ``nan``."""
+    design = np.stack([shapes, np.ones_like(shapes)], axis=-1)  # (M, P, 2)
+    out = np.full((shapes.shape[0], PHASE_POINTS + 1 + prior.shape[1]), np.nan)
+    for m in range(shapes.shape[0]):
+        if not np.all(np.isfinite(shapes[m])):
+            continue
+        coef, *_ = np.linalg.lstsq(design[m], cycle.shape, rcond=None)
+        shape_error = (cycle.shape - design[m] @ coef) / math.sqrt(PHASE_POINTS)
+        period_error = WEIGHT_PERIOD * math.log(periods[m] / cycle.period_s)
+        out[m] = np.concatenate([shape_error, [period_error], PRIOR * prior[m]])
+    return out
+
+
+def fit_cycle(
+    model: Model,
+    cycle: MeasuredCycle,
+    starts: Sequence[Array],
+    box: tuple[Array, Array],
+    iterations: int = ITERATIONS,
+) -> Fit:
+    """Levenberg-Marquardt from each of ``starts`` (parameter rows, seconds); the best fit.
+
+    ``box`` is the domain's ``(low, high)``; parameters stay within ``BOUND_FACTOR`` of it.
+    Each iteration is one simulation: every start's trial point and its finite-difference
+    probes; a rejected trial falls back to the start's previous point and Jacobian.
+    """
+    low = np.log(np.asarray(box[0], dtype=float) / BOUND_FACTOR)
+    high = np.log(np.asarray(box[1], dtype=float) * BOUND_FACTOR)
+    origin = np.clip(np.log(np.asarray(starts, dtype=float)), low, high)
+    k, p = origin.shape
+    scale = (high - low) / (2 * math.log(BOUND_FACTOR) + 1.0)
+    probe = DIFF_STEP * np.eye(p)
+
+    def evaluate(points: Array) -> tuple[Array, Array]:
+        """Residuals at ``points (K, P)`` and their Jacobians ``(K, R, P)``, one simulation."""
+        rows = np.concatenate([points[:, None, :], points[:, None, :] + probe[None]], axis=1)
+        shapes, periods = _simulate(model, np.exp(rows.reshape(-1, p)), cycle)
+        anchors = np.repeat(origin, p + 1, axis=0)
+        res = _residuals(shapes, periods, cycle, (rows.reshape(-1, p) - anchors) / scale)
+        res = res.reshape(k, p + 1, -1)
+        jac = np.moveaxis((res[:, 1:, :] - res[:, :1, :]) / DIFF_STEP, 1, 2)
+        return res[:, 0, :], jac
+
+    def total(res: Array) -> Array:
+        return np.where(np.isfinite(res).all(axis=1), np.sum(res**2, axis=1), np.inf)
+
+    theta = origin.copy()
+    current, jac = evaluate(theta)
+    cost = total(current)
+    start_cost = cost.copy()
+    damping = np.full(k, 1e-2)
+    steps = 0
+    for _ in range(iterations):
+        trial = theta.copy()
+        for j in range(k):
+            jj = jac[j]
+            if not (np.isfinite(cost[j]) and np.all(np.isfinite(jj))):
+                continue
+            normal = jj.T @ jj
+            lhs = normal + damping[j] * np.diag(np.diag(normal) + 1e-9)
+            trial[j] = np.clip(theta[j] + np.linalg.solve(lhs, -jj.T @ current[j]), low, high)
+        if np.array_equal(trial, theta):
+            break
+        steps += 1
+        res, trial_jac = evaluate(trial)
+        new_cost = total(res)
+        better = new_cost < cost
+        theta[better], current[better], cost[better] = trial[better], res[better], new_cost[better]
+        jac[better] = trial_jac[better]
+        damping = np.where(better, damping / 3, damping * 10)
+    best = int(np.argmin(cost))
+    best_start = int(np.argmin(start_cost))
+    refined = bool(cost[best] < start_cost[best_start])
+    chosen = theta[best] if refined else origin[best_start]
+    return Fit(
+        parameters=np.exp(chosen),
+        error=float(math.sqrt(cost[best] if refined else start_cost[best_start])),
+        start_error=float(math.sqrt(start_cost[best_start])),
+        start_index=best if refined else best_start,
+        refined=refined,
+        iterations=steps,
+    )
+
+
+def recover_gain(
+    model: Model, parameters: Array, cycle: MeasuredCycle, amplitude: float, h: float
+) -> float:
+    """The process gain from the measured amplitude: exact for the fitted model.
+
+    The fitted model (gain scaled to ``|G(j W0)| = 1``) is flown once more with the
+    relay at ``h = 1``, and its cycle is measured by the same segment finder as the
+    log's; the gain is that model's times ``(amplitude / h) / a_sim``.
+    """
+    beta = float(np.clip(cycle.beta, -0.95, 0.95))
+    process = unit_gain(model(np.asarray(parameters, dtype=float)[None]), beta)
+    dt = cycle.period_s / STEPS_PER_PERIOD
+    law = MrftParameters(beta=beta, h=1.0, bias=cycle.bias, hold_time_s=0.0, confirm_samples=1)
+    duration = (SETTLE_CYCLES + 6) * cycle.period_s * 1.3
+    response = simulate_mrft(process, law, dt=dt, duration=duration)
+    u, y = np.atleast_2d(response.u)[0], -np.atleast_2d(response.e)[0]
+    segments = find_segments(response.t, u, y, reference=np.zeros_like(response.t))
+    if not segments or not math.isfinite(segments[-1].amplitude):
+        return math.nan
+    a_sim = max(segments, key=lambda s: s.n_cycles).amplitude
+    gain = _unit_gain_value(process)
+    return gain * (amplitude / h) / a_sim
+
+
+def _unit_gain_value(process: InnerProcess | LateralCascade) -> float:
+    value = process.outer.K if isinstance(process, LateralCascade) else process.K
+    return float(np.reshape(np.asarray(value, dtype=float), -1)[0])

@@ -1,0 +1,245 @@
+"""``dnnmrft train``: the class tables, the training data and both networks, from scratch.
+
+1. The class tables (:func:`.class_table.build_tables`): inner classes by joint cost,
+   the lateral beta and classes per inner class, each class's optimal controllers and
+   amplitude scale.
+2. Inner data: every inner class and ``inner_offgrid`` random processes of the box,
+   each flown ``runs`` times (:mod:`.flights`), labelled with their lowest-cost class.
+3. The inner network (:func:`.training.train_classifier`, modified softmax loss).
+4. Lateral data per inner class: its lateral classes and random lateral processes seen
+   through that inner class's closed loop; the input is the cycle's features and the
+   inner class (one-hot), the output every lateral class of every group, the classes of
+   other groups weighted at the clip value (never the answer).
+5. The lateral network, then the model card and the manifest of sha256 sums.
+
+Everything is seeded: the same command gives the same files on the same machine.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.identification.class_table import (
+    ClassTable,
+    build_tables,
+    class_cascade,
+    write_class_table,
+)
+from dnnmrft_cli.identification.dataset import COST_CLIP, flight_samples, parallel_costs
+from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
+from dnnmrft_cli.identification.features import FEATURE_VERSION
+from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
+from dnnmrft_cli.identification.network import NETWORK_SCHEMA, write_safetensors
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.serialise import Result
+
+__all__ = ["FULL", "QUICK", "TrainingPlan", "TrainingRun", "lateral_input", "train_models"]
+
+Array = NDArray[np.float64]
+Note = Callable[[str], None]
+INNER_CONFIRM = (5, 10)
+LATERAL_CONFIRM = (10, 14)
+INNER_TABLE = "inner_classes.json"
+LATERAL_TABLE = "lateral_classes.json"
+
+
+@dataclass(frozen=True)
+class TrainingPlan(Result):
+    """Sizes of one training run."""
+
+    quick: bool
+    inner_offgrid: int
+    inner_runs: int
+    lateral_offgrid: int
+    lateral_runs: int
+    epochs: int
+    hidden: tuple[int, ...]
+    seed: int = 0
+
+
+FULL = TrainingPlan(quick=False, inner_offgrid=1500, inner_runs=6, lateral_offgrid=150,
+                    lateral_runs=5, epochs=100, hidden=(256, 128))  # fmt: skip
+QUICK = TrainingPlan(quick=True, inner_offgrid=24, inner_runs=2, lateral_offgrid=6,
+                     lateral_runs=2, epochs=8, hidden=(32,))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class DomainReport(Result):
+    """What one domain's training produced and cost."""
+
+    domain: str
+    classes: int
+    processes: int
+    samples: int
+    lost: int
+    train_accuracy: float
+    seconds: float
+
+
+@dataclass(frozen=True)
+class TrainingRun(Result):
+    """The outcome of :func:`train_models`."""
+
+    SCHEMA = "dnnmrft.train/1"
+
+    folder: str
+    plan: TrainingPlan
+    tables_seconds: float
+    inner: DomainReport
+    lateral: DomainReport
+    seconds: float
+
+
+def lateral_input(features: Array, inner_class: int, inner_classes: int) -> Array:
+    """The lateral network's input: the cycle's features and the inner class, one-hot."""
+    one_hot = np.zeros(inner_classes)
+    one_hot[inner_class] = 1.0
+    return np.concatenate([np.asarray(features, dtype=float), one_hot])
+
+
+def _inner_data(
+    table: ClassTable, plan: TrainingPlan, rng: np.random.Generator, note: Note
+) -> tuple[NDArray[np.float32], NDArray[np.intp], NDArray[np.float32], int, int]:
+    beta = float(table.beta or -0.73)
+    processes: list[InnerProcess] = [
+        e.process for e in table.classes if isinstance(e.process, InnerProcess)
+    ]
+    processes += list(INNER_BOX.inner_processes(INNER_BOX.sample(rng, plan.inner_offgrid)))
+    gains = [e.gains["pd"] for e in table.classes]
+    note(f"inner data: costs of {len(gains)} classes on {len(processes)} processes")
+    costs = parallel_costs(processes, gains, beta, INNER_CONSTRAINTS)
+    note(f"inner data: flying {len(processes)} processes x {plan.inner_runs} tests")
+    x, index = flight_samples(
+        processes,
+        beta=beta,
+        confirm=INNER_CONFIRM,
+        runs=plan.inner_runs,
+        seed=int(rng.integers(2**31)),
+        loop="roll",
+    )
+    labels = np.argmin(costs, axis=1)[index]
+    lost = len(processes) * plan.inner_runs - x.shape[0]
+    return x, labels, costs[index].astype(np.float32), len(processes), lost
+
+
+def _lateral_data(
+    inner: ClassTable, lateral: ClassTable, plan: TrainingPlan, rng: np.random.Generator, note: Note
+) -> tuple[NDArray[np.float32], NDArray[np.intp], NDArray[np.float32], int, int]:
+    total = len(lateral.classes)
+    inner_count = len(inner.classes)
+    xs: list[NDArray[np.float32]] = []
+    labels: list[NDArray[np.intp]] = []
+    costs: list[NDArray[np.float32]] = []
+    flown = lost = 0
+    for group in lateral.groups:
+        k = int(group.inner_class or 0)
+        ids = [c.id for c in group.classes]
+        cascades: list[LateralCascade] = [class_cascade(lateral, inner, i) for i in ids]
+        closed = cascades[0]
+        outers = LATERAL_BOX.lateral_processes(LATERAL_BOX.sample(rng, plan.lateral_offgrid))
+        cascades += [LateralCascade(closed.inner, closed.inner_gains, o) for o in outers]
+        note(f"lateral data, inner class {k}: {len(cascades)} processes")
+        group_costs = parallel_costs(
+            cascades, [c.gains["pd"] for c in group.classes], group.beta, OUTER_CONSTRAINTS
+        )
+        x, index = flight_samples(
+            cascades,
+            beta=group.beta,
+            confirm=LATERAL_CONFIRM,
+            runs=plan.lateral_runs,
+            seed=int(rng.integers(2**31)),
+            loop="y",
+        )
+        full = np.full((len(cascades), total), COST_CLIP)
+        full[:, ids] = group_costs
+        one_hot = np.zeros((x.shape[0], inner_count), dtype=np.float32)
+        one_hot[:, k] = 1.0
+        xs.append(np.concatenate([x, one_hot], axis=1))
+        labels.append(np.asarray(ids)[np.argmin(group_costs, axis=1)][index])
+        costs.append(full[index].astype(np.float32))
+        flown += len(cascades)
+        lost += len(cascades) * plan.lateral_runs - x.shape[0]
+    return np.concatenate(xs), np.concatenate(labels), np.concatenate(costs), flown, lost
+
+
+def _train(
+    domain: str,
+    data: tuple[NDArray[np.float32], NDArray[np.intp], NDArray[np.float32], int, int],
+    classes: int,
+    plan: TrainingPlan,
+    folder: Path,
+    note: Note,
+    start: float,
+) -> DomainReport:
+    from dnnmrft_cli.identification.network import Network
+    from dnnmrft_cli.identification.training import train_classifier
+
+    x, labels, costs, processes, lost = data
+    note(f"{domain} network: {x.shape[0]} samples, {classes} classes, {plan.epochs} epochs")
+
+    def epoch(done: int, total: int, loss: float) -> None:
+        if done == total or done % max(total // 10, 1) == 0:
+            note(f"{domain} network: epoch {done}/{total}, loss {loss:.4f}")
+
+    tensors = train_classifier(
+        x, labels, costs, hidden=plan.hidden, epochs=plan.epochs, seed=plan.seed, progress=epoch
+    )
+    metadata = {
+        "schema": NETWORK_SCHEMA,
+        "domain": domain,
+        "features": str(x.shape[1]),
+        "classes": str(classes),
+        "feature_version": FEATURE_VERSION,
+        "seed": str(plan.seed),
+        "samples": str(x.shape[0]),
+    }
+    path = folder / f"{domain}.safetensors"
+    write_safetensors(path, tensors, metadata)
+    network = Network.from_tensors(tensors, metadata, str(path))
+    hits = np.argmax(network.logits(x), axis=1) == labels
+    accuracy = float(np.mean(hits)) if x.size else math.nan
+    return DomainReport(
+        domain, classes, processes, int(x.shape[0]), lost, accuracy, time.perf_counter() - start
+    )
+
+
+def train_models(folder: Path, plan: TrainingPlan = FULL, note: Note | None = None) -> TrainingRun:
+    """Regenerate the class tables, both networks and the manifest in ``folder``."""
+    from dnnmrft_cli.identification.model_files import write_manifest
+
+    say = note or (lambda _text: None)
+    folder.mkdir(parents=True, exist_ok=True)
+    begin = time.perf_counter()
+    inner_table, lateral_table = build_tables(plan.quick, progress=say)
+    write_class_table(inner_table, folder / INNER_TABLE)
+    write_class_table(lateral_table, folder / LATERAL_TABLE)
+    tables_seconds = time.perf_counter() - begin
+    rng = np.random.default_rng(plan.seed)
+    start = time.perf_counter()
+    inner = _train(
+        "inner", _inner_data(inner_table, plan, rng, say), len(inner_table.classes), plan,
+        folder, say, start,
+    )  # fmt: skip
+    start = time.perf_counter()
+    lateral = _train(
+        "lateral", _lateral_data(inner_table, lateral_table, plan, rng, say),
+        len(lateral_table.classes), plan, folder, say, start,
+    )  # fmt: skip
+    run = TrainingRun(
+        str(folder), plan, tables_seconds, inner, lateral, time.perf_counter() - begin
+    )
+    from dnnmrft_cli.identification.model_card import write_card
+
+    write_card(folder, run, inner_table, lateral_table)
+    write_manifest(folder)
+    return run
+
