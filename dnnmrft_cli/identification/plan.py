@@ -411,7 +411,9 @@ def _simulated_cycle(
 
     duration = _SIMULATED_PERIODS * period
     dt = max(1.0 / rate, duration / _MAX_SIMULATED_STEPS)
-    params = MrftParameters(beta=seen.beta, h=h, confirm_samples=max(1, round(confirm_s / dt)))
+    params = MrftParameters(
+        beta=seen.beta, h=h, confirm_samples=max(1, math.ceil(confirm_s / dt - 1e-9))
+    )
     cycle = simulate_mrft(seen.model, params, dt=dt, duration=duration).limit_cycle()
     return float(cycle.amplitude), float(cycle.period_s)
 
@@ -454,7 +456,7 @@ def _plan_loop(ctx: _Context, loop: str, target: float) -> LoopPlan:
 
 
 def _law(loop: str, beta: float, h: float, confirm_s: float, rate: float) -> MrftParameters:
-    samples = max(1, round(confirm_s * rate))
+    samples = max(1, math.ceil(confirm_s * rate - 1e-9))
     try:
         return MrftParameters(beta=beta, h=h, confirm_samples=samples)
     except PhysicalRangeError as err:
