@@ -125,3 +125,30 @@ def test_refuses_bad_training_settings():
         train_classifier(x, labels, J, epochs=0)
     with pytest.raises(SpecError, match="hidden layer widths"):
         train_classifier(x, labels, J, hidden=(8, 0))
+
+
+@pytest.mark.slow
+def test_numpy_logits_equal_a_trained_torch_model():
+    """After real training (weights and batch norm statistics of a fit), within 1e-5."""
+    torch = require_torch()
+    from dnnmrft_cli.identification.training import _fit, export_tensors
+
+    x, labels, J = _problem(2, 600, classes=8, features=67)  # the shipped feature width
+    mean, std = standardisation(x)
+    torch.manual_seed(0)
+    inputs = torch.from_numpy((x - mean) / std)
+    model = _fit(
+        inputs,
+        torch.from_numpy(labels.astype(np.int64)),
+        torch.from_numpy(J.astype(np.float32)),
+        hidden=(256, 128),
+        epochs=20,
+        batch=100,
+        dropout=0.2,
+        progress=None,
+    )
+    with torch.no_grad():
+        expected = model(inputs).numpy()
+    logits = _network(export_tensors(model, mean, std)).logits(x)
+    assert np.abs(expected).max() > 3.0
+    np.testing.assert_allclose(logits, expected, rtol=0, atol=1e-5)
