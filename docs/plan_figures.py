@@ -1,0 +1,82 @@
+"""The figures of docs/plan.md: plan checked against a flown MRFT test and the law.
+
+Run: python docs/plan_figures.py
+1. The simulated QDrone MRFT flight of samples/flights/qdrone_mrft.bag (nonlinear
+   simulator, h and beta -0.73 known) is inspected; plan is asked for the amplitude each
+   loop oscillated at and gives back an h and a period, printed beside the flown ones
+   (x and y through the QDrone's roll and pitch, identified as class 0 of a lateral table
+   whose beta is -0.73, the flight's).
+2. Each inner loop's planned test is flown for min_test_s on the linear process under the
+   planned law, and the segment finder measures its amplitude and steady cycles.
+3. The scale s against the describing function's pi/4, and the time of one plan.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+
+from dnnmrft_cli.identification.plan import plan
+from dnnmrft_cli.mrft.inspection import inspect_log
+from dnnmrft_cli.mrft.law import MrftParameters
+from dnnmrft_cli.mrft.segments import find_segments
+from dnnmrft_cli.mrft.simulator import simulate_mrft
+from dnnmrft_cli.sim.vehicle import PRESETS
+from dnnmrft_cli.workspace import Workspace
+
+FLIGHT = Path(__file__).resolve().parents[1] / "samples" / "flights" / "qdrone_mrft.bag"
+
+
+def _workspace(folder: Path) -> tuple[Workspace, Path]:
+    linear = PRESETS["qdrone"].linear_parameters()
+    ws = Workspace(folder / "ws")
+    for inner in ("roll", "pitch"):
+        ws.write_identification(inner, {"process": linear.loop(inner).to_dict(), "class_id": 0})
+    models = folder / "models"
+    models.mkdir()
+    table = {"schema": "dnnmrft.classes/1", "domain": "lateral", "j_star": 1.1,
+             "groups": [{"inner_class": 0, "beta": -0.73, "classes": []}]}  # fmt: skip
+    (models / "lateral_classes.json").write_text(json.dumps(table))
+    return ws, models
+
+
+def main() -> None:
+    """Print the three figures."""
+    with tempfile.TemporaryDirectory() as tmp:
+        ws, models = _workspace(Path(tmp))
+        print("1. loop: flown h -> planned h (error); flown period -> planned period (error)")
+        for s in inspect_log(str(FLIGHT)).usable_segments:
+            (p,) = plan(s.loop, ws, target_amplitude=s.amplitude, models=models).loops
+            print(
+                f"   {s.loop:8s} h {s.h:.4g} -> {p.h:.4g} ({100 * (p.h / s.h - 1):+.1f} %); "
+                f"period {s.period_s:.4f} -> {p.period_s:.4f} s "
+                f"({100 * (p.period_s / s.period_s - 1):+.1f} %)"
+            )
+    print("2. loop: planned test through the segment finder (amplitude / target, cycles)")
+    for loop in ("roll", "pitch", "yaw", "altitude"):
+        (p,) = plan(loop).loops
+        law = MrftParameters(p.beta, p.h, hold_time_s=p.hold_s, confirm_samples=p.confirm_samples)
+        response = simulate_mrft(p.process, law, 1 / p.controller_rate_hz, p.min_test_s)
+        (segment,) = find_segments(response.t, response.u, response.y)
+        print(
+            f"   {loop:8s} {p.min_cycles} cycles, {p.min_test_s:.2f} s: amplitude "
+            f"{segment.amplitude / p.target_amplitude:.4f} of the target, "
+            f"{segment.n_cycles} steady cycles of {segment.cycles.n_cycles}"
+        )
+    (roll,) = plan("roll").loops
+    print(
+        f"3. roll at {roll.controller_rate_hz:g} Hz: s = {roll.scale:.4f}, pi/4 = "
+        f"{math.pi / 4:.4f}: the sampled cycle is {100 * (math.pi / 4 / roll.scale - 1):.1f} % "
+        "larger than the describing function predicts"
+    )
+    plan("all")  # warm
+    start = time.perf_counter()
+    plan("all")
+    print(f"   plan('all') (4 inner loops): {time.perf_counter() - start:.2f} s")
+
+
+if __name__ == "__main__":
+    main()
