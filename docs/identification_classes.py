@@ -1,65 +1,101 @@
-"""Classes of the seed's SOIPTD domain by joint cost, and how well they cover it.
+"""The class tables of both domains: classes by joint cost, their coverage, the betas, timing.
 
-Run: python docs/identification_classes.py [--per-axis N] [--samples M] [--seed S] [--beta-per-axis B]
-Candidates: N log-spaced values per axis of T_prop [0.015, 0.3] s, T1 [0.2, 2] s and
-tau [0.0005, 0.03] s; the classes are their greedy set cover at J* = 1.10; coverage is
-measured on M processes drawn log-uniformly over the same box. Then the MRFT beta by
-min-max over the optimal rules of a B-per-axis grid, against rules held at -0.73.
+Run: python docs/identification_classes.py [--inner-per-axis N] [--lateral-per-axis L]
+     [--beta-per-axis B] [--samples M] [--lateral-samples S] [--seed SEED] [--quick]
+Inner candidates: N log-spaced values per axis of T_prop [0.015, 0.3] s, T1 [0.2, 2] s,
+tau [0.0005, 0.03] s, covered greedily at J* = 1.10; coverage on M processes drawn
+log-uniformly over the box. The inner MRFT beta by min-max over a 3-per-axis grid's
+optimal rules, against rules held at -0.73. Lateral, per inner class: the beta by
+min-max over a B-per-axis grid of T2 [0.2, 6] s, tau [0.0005, 0.15] s (or -0.73 where
+as good), L per axis candidates covered at 1.05, coverage at J* = 1.10 on S random
+lateral processes. Times are those of build_inner_table / build_lateral_table (the
+class tables `dnnmrft train` builds, simulation of s_k included); coverage is timed apart.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import time
 
 import numpy as np
 
-from dnnmrft_cli.identification.classes import J_STAR, coverage, domain_classes
+from dnnmrft_cli.identification.class_table import (
+    QUICK,
+    build_inner_table,
+    build_lateral_table,
+)
+from dnnmrft_cli.identification.classes import J_STAR, Classes, coverage
+from dnnmrft_cli.identification.domains import INNER_BOX
+from dnnmrft_cli.identification.lateral_classes import LateralGroup, group_coverage
 from dnnmrft_cli.identification.mrft_beta import choose_beta
-from dnnmrft_cli.plant.models import InnerProcess
-
-BOX = {"T_prop": (0.015, 0.3), "T1": (0.2, 2.0), "tau": (0.0005, 0.03)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--per-axis", type=int, default=6)
-    parser.add_argument("--samples", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--inner-per-axis", type=int, default=6)
+    parser.add_argument("--lateral-per-axis", type=int, default=8)
     parser.add_argument("--beta-per-axis", type=int, default=3)
+    parser.add_argument("--samples", type=int, default=200)
+    parser.add_argument("--lateral-samples", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--quick", action="store_true", help="the quick tables of train --quick")
+    parser.add_argument("--skip-inner-beta", action="store_true")
     args = parser.parse_args()
-    axes = [np.geomspace(lo, hi, args.per_axis) for lo, hi in BOX.values()]
-    candidates = [
-        InnerProcess(K=1.0, T_prop=float(a), T1=float(b), tau=float(c))
-        for a, b, c in itertools.product(*axes)
-    ]
+    np.seterr(all="ignore")
+    if args.quick:
+        args.inner_per_axis, args.lateral_per_axis = QUICK["inner"], QUICK["lateral"]
     rng = np.random.default_rng(args.seed)
-    draws = {k: np.exp(rng.uniform(np.log(lo), np.log(hi), args.samples)) for k, (lo, hi) in BOX.items()}
-    samples = [
-        InnerProcess(K=1.0, T_prop=float(draws["T_prop"][i]), T1=float(draws["T1"][i]), tau=float(draws["tau"][i]))
-        for i in range(args.samples)
-    ]
+
     start = time.perf_counter()
-    classes = domain_classes(candidates)
-    middle = time.perf_counter()
-    measured = coverage(classes, samples)
-    end = time.perf_counter()
-    print(f"candidates: {len(candidates)} ({args.per_axis} per axis); classes at J* = {J_STAR}: {len(classes.members)}")
-    print(f"coverage on {args.samples} random processes (seed {args.seed}): {100 * measured.covered:.1f} % within J*")
-    print(f"worst joint cost to the best class: {measured.cost.max():.3f}; median {np.median(measured.cost):.3f}")
-    print(f"time: classes {middle - start:.1f} s, coverage {end - middle:.1f} s")
-    for k, p in enumerate(classes.processes):
-        print(f"  class {k}: T_prop={p.T_prop:.4g} s, T1={p.T1:.4g} s, tau={p.tau:.4g} s")
-    coarse = [np.geomspace(lo, hi, args.beta_per_axis) for lo, hi in BOX.values()]
-    grid = [
-        InnerProcess(K=1.0, T_prop=float(a), T1=float(b), tau=float(c))
-        for a, b, c in itertools.product(*coarse)
-    ]
-    choice = choose_beta(grid)
-    print(f"MRFT beta by min-max over {len(grid)} optimal rules: {choice.beta:.3f} "
-          f"(worst deterioration {choice.worst_case:.3f}); rules held at {choice.fixed_beta}: "
-          f"worst {choice.fixed_worst:.3f}")
+    inner = build_inner_table(per_axis=args.inner_per_axis)
+    t_inner = time.perf_counter() - start
+    found = inner.groups[0].found
+    assert isinstance(found, Classes)
+    print(f"inner: {args.inner_per_axis ** 3} candidates ({args.inner_per_axis} per axis); "
+          f"classes at J* = {J_STAR}: {len(inner.classes)}; build {t_inner:.1f} s")
+    start = time.perf_counter()
+    measured = coverage(found, INNER_BOX.inner_processes(INNER_BOX.sample(rng, args.samples)))
+    print(f"  coverage on {args.samples} random inner processes (seed {args.seed}): "
+          f"{100 * measured.covered:.1f} % within J*, worst {measured.cost.max():.3f}, "
+          f"median {np.median(measured.cost):.3f} ({time.perf_counter() - start:.1f} s)")
+    for c in inner.classes:
+        p = c.process
+        print(f"  class {c.id}: T_prop={p.T_prop:.4g} T1={p.T1:.4g} tau={p.tau:.4g} "  # type: ignore[union-attr]
+              f"W0={c.W0:.4g} rad/s period={c.period_s:.4g} s s={c.s:.4f}")
+    if not args.skip_inner_beta:
+        choice = choose_beta(INNER_BOX.inner_processes(INNER_BOX.grid(3)))
+        print(f"  inner beta by min-max over 27 optimal rules: {choice.beta:.3f} (worst "
+              f"{choice.worst_case:.3f}); rules held at -0.73: worst {choice.fixed_worst:.3f}")
+
+    beta = -0.73 if args.quick else None
+    start = time.perf_counter()
+    lateral = build_lateral_table(
+        inner, per_axis=args.lateral_per_axis, beta_per_axis=args.beta_per_axis, beta=beta
+    )
+    t_lateral = time.perf_counter() - start
+    print(f"lateral: {args.lateral_per_axis ** 2} candidates per inner class; "
+          f"{len(lateral.classes)} classes in all; build {t_lateral:.1f} s")
+    covered, total = 0.0, 0
+    for group in lateral.groups:
+        g = group.found
+        assert isinstance(g, LateralGroup)
+        b = g.beta
+        start = time.perf_counter()
+        cov = group_coverage(g, rng, args.lateral_samples, J_STAR)
+        covered += cov.covered * args.lateral_samples
+        total += args.lateral_samples
+        print(f"  inner class {group.inner_class}: beta {b.beta:.3f} "
+              f"({'kept -0.73' if b.kept_fixed else 'min-max'}; min-max {b.choice.beta:.3f} worst "
+              f"{b.choice.worst_case:.3f}, held -0.73 worst {b.choice.fixed_worst:.3f}); "
+              f"{len(group.classes)} classes; coverage {100 * cov.covered:.0f} % within J*, worst "
+              f"{cov.cost.max():.3f}, median {np.median(cov.cost):.3f} "
+              f"({time.perf_counter() - start:.1f} s)")
+    print(f"lateral coverage over all inner classes: {100 * covered / total:.1f} % of {total}")
+    s_values = np.array([c.s for c in (*inner.classes, *lateral.classes)])
+    print(f"s_k: inner {min(c.s for c in inner.classes):.3f}..{max(c.s for c in inner.classes):.3f}, "
+          f"lateral {min(c.s for c in lateral.classes):.3f}..{max(c.s for c in lateral.classes):.3f} "
+          f"(describing function pi/4 = {np.pi / 4:.3f}); all {s_values.size}")
+    print(f"class tables: inner {t_inner:.1f} s + lateral {t_lateral:.1f} s = {t_inner + t_lateral:.1f} s")
 
 
 if __name__ == "__main__":

@@ -85,6 +85,8 @@ STEADY_CYCLES = 8
 SETTLE_CYCLES = 6
 #: Largest spread (max - min over the mean) of the measured cycles' amplitudes.
 SETTLED_SPREAD = 0.01
+#: The joint cost at which the lateral candidates are covered (the table promises J*).
+LATERAL_COVER = 1.05
 #: Shortest simulation [s].
 MIN_SIMULATION_S = 2.0
 #: Longest simulation of one group [s] (bounded time for a mistaken class).
@@ -158,6 +160,11 @@ class ClassGroup(Result):
     inner_gains: PidGains | None
     classes: tuple[ClassEntry, ...]
     joint_cost: Array
+    #: What the classes came from (built tables only; not in the JSON): the inner cover,
+    #: or the lateral group with its beta choice.
+    found: Classes[Any] | LateralGroup | None = field(
+        default=None, compare=False, metadata={"json": False}
+    )
 
 
 @dataclass(frozen=True)
@@ -395,7 +402,7 @@ def build_inner_table(
         scales = amplitude_scales(processes, beta, law)
     gains = [{"pd": classes.candidates.gains[m]} for m in members]
     cost = classes.candidates.deterioration[np.ix_(members, members)]
-    group = ClassGroup(None, beta, None, _entries(0, processes, gains, scales), cost)
+    group = ClassGroup(None, beta, None, _entries(0, processes, gains, scales), cost, classes)
     return ClassTable("inner", j_star, law, (group,), time.perf_counter() - start)
 
 
@@ -407,10 +414,13 @@ def build_lateral_table(
     law: Law = LATERAL_LAW,
     progress: Progress | None = None,
     beta: float | None = None,
+    cover: float = LATERAL_COVER,
 ) -> ClassTable:
     """The lateral class table: one group per inner class (:mod:`.lateral_classes`).
 
-    ``beta`` given holds every group's lateral beta there instead of the min-max.
+    ``beta`` given holds every group's lateral beta there instead of the min-max. The
+    candidates are covered at ``cover`` (tighter than ``j_star``: between the grid
+    points the lateral joint cost rises faster than the inner one).
     """
     if inner_table.domain != "inner":
         msg = "the lateral class table is built on the inner class table"
@@ -427,7 +437,7 @@ def build_lateral_table(
         with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
             found = lateral_group(
                 k, inner, inner_gains, per_axis=per_axis, beta_per_axis=beta_per_axis,
-                j_star=j_star, beta=beta,
+                j_star=cover, beta=beta,
             )  # fmt: skip
             groups.append(_lateral_group(found, next_id, law))
         next_id += len(groups[-1].classes)
@@ -450,7 +460,7 @@ def _lateral_group(found: LateralGroup, first_id: int, law: Law) -> ClassGroup:
     outer = [c.outer for c in cascades]
     cost = classes.candidates.deterioration[np.ix_(members, members)]
     entries = _entries(first_id, outer, gains, scales)
-    return ClassGroup(found.inner_class, beta, found.inner_gains, entries, cost)
+    return ClassGroup(found.inner_class, beta, found.inner_gains, entries, cost, found)
 
 
 #: Grids of the full build and of the quick one (tests): inner per axis, lateral per

@@ -93,10 +93,11 @@ class Coverage(Result):
     covered: float
 
 
-def coverage(classes: Classes[P], samples: Sequence[P]) -> Coverage:
+def coverage(classes: Classes[P], samples: Sequence[P], j_star: float | None = None) -> Coverage:
     """The joint cost of each of ``samples`` with its best class (module docstring).
 
-    Samples are normalised at the classes' beta and tuned as the candidates were.
+    Samples are normalised at the classes' beta and tuned as the candidates were;
+    ``covered`` counts those within ``j_star`` (default: the classes' own).
     """
     if not samples:
         msg = "coverage needs at least one sample process"
@@ -123,7 +124,8 @@ def coverage(classes: Classes[P], samples: Sequence[P]) -> Coverage:
             forward = _ise(loop, kp, ki, kd, reference) / _ise(loop, *mine, reference)[0]
             backward = np.array([_ise(cl, *mine, reference)[0] for cl in class_loops]) / class_ise
             best[s] = float(np.min(np.maximum(forward, backward)))
-    return Coverage(classes.j_star, best, float(np.mean(best <= classes.j_star)))
+    target = classes.j_star if j_star is None else j_star
+    return Coverage(target, best, float(np.mean(best <= target)))
 
 
 def _ise(

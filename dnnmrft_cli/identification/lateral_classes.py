@@ -131,11 +131,13 @@ def lateral_group(
     return LateralGroup(inner_class, inner, inner_gains, chosen, classes)
 
 
-def group_coverage(group: LateralGroup, rng: np.random.Generator, n: int) -> Coverage:
+def group_coverage(
+    group: LateralGroup, rng: np.random.Generator, n: int, j_star: float | None = None
+) -> Coverage:
     """The joint cost of ``n`` random lateral processes with their best class of ``group``.
 
     The processes are drawn log-uniformly over the lateral box and seen through the
     group's inner loop.
     """
     samples = cascades(group.inner, group.inner_gains, LATERAL_BOX.sample(rng, n))
-    return coverage(group.classes, samples)
+    return coverage(group.classes, samples, j_star)
