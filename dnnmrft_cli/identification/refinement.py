@@ -66,13 +66,19 @@ class MeasuredCycle:
     bias: float
 
     @classmethod
-    def from_features(cls, features: Array, bias: float) -> MeasuredCycle:
-        """From a feature vector (:mod:`.features`) and the bias as a fraction of ``h``."""
+    def from_features(cls, features: Array) -> MeasuredCycle:
+        """From a feature vector (:mod:`.features`).
+
+        The relay bias that matters is the command's offset from the process's trim,
+        which a log does not record; over a steady cycle of an integrating process the
+        mean input is zero, so it follows from the duty cycle ``d``: ``bias / h = 1 - 2 d``.
+        """
+        duty = float(features[PHASE_POINTS + 1])
         return cls(
             np.asarray(features[:PHASE_POINTS], dtype=float),
             math.exp(float(features[PHASE_POINTS])),
             float(features[PHASE_POINTS + 2]),
-            bias,
+            1.0 - 2.0 * duty,
         )
 
 

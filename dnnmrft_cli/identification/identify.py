@@ -1,0 +1,338 @@
+"""DNN-MRFT identification of one MRFT segment: class, refined parameters, gain, tuning.
+
+For a segment of an inner loop (roll, pitch, altitude; yaw with the same network):
+
+1. the last steady cycle's features (:mod:`.features`) go through the inner network:
+   class probabilities, the top classes and their joint cost with the first;
+2. the refinement (:mod:`.refinement`) fits the cycle from the top three classes and
+   keeps the fit only where it beats the best class's own cycle;
+3. the gain ``K`` comes from the measured amplitude and relay amplitude through the
+   fitted model's simulated cycle (the exact amplitude scale of that model);
+4. ``dnnmrft tune`` tunes the identified process (default structure), margins included.
+
+A lateral segment (x, y) needs the inner loop it acts through (identified from the
+same log, or from the workspace): its inner class selects the lateral classes, and the
+lateral model is the identified inner process, closed by the PD that ``dnnmrft tune``
+gives it, times the lateral process.
+
+The cycle is *in domain* unless a check below fails; each failure is a warning:
+the period outside the domain's range, a low network confidence, a poor fit, fitted
+parameters outside the box, or a measured beta the planned law would not give.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import MissingResultError, NothingUsableError, SpecError
+from dnnmrft_cli.identification.class_table import ClassEntry, ClassGroup, ClassTable
+from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, Box
+from dnnmrft_cli.identification.features import cycle_features
+from dnnmrft_cli.identification.flights import Conditions, fly, predicted_period
+from dnnmrft_cli.identification.refinement import (
+    Fit,
+    MeasuredCycle,
+    Model,
+    fit_cycle,
+    recover_gain,
+)
+from dnnmrft_cli.loops import LOOPS, Loop, find_loop
+from dnnmrft_cli.mrft.segments import MrftSegment
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.tuning.results import Tuning, tune
+
+__all__ = [
+    "BETA_TOLERANCE",
+    "Alternative",
+    "IdentificationModels",
+    "LoopIdentification",
+    "identify_segment",
+]
+
+Array = NDArray[np.float64]
+#: Largest difference between the measured beta and what the planned law gives.
+BETA_TOLERANCE = 0.06
+#: Lowest top-class probability that is not flagged.
+MIN_CONFIDENCE = 0.25
+#: Largest fit error (RMS shape residual, see :mod:`.refinement`) that is not flagged.
+MAX_FIT_ERROR = 0.12
+#: Margin on the domain's period range [fraction].
+PERIOD_MARGIN = 0.15
+#: Confirmation samples of the planned law per loop, and the controller rate assumed
+#: for the beta check where the log is slower [Hz].
+PLANNED_CONFIRM = {"roll": 5, "pitch": 5, "yaw": 5, "altitude": 10, "x": 10, "y": 10}
+PLANNED_RATE_HZ = {"inner": 500.0, "lateral": 250.0}
+TOP = 3
+
+
+@dataclass(frozen=True)
+class IdentificationModels:
+    """What identification runs on: both class tables and both networks."""
+
+    inner_table: ClassTable
+    lateral_table: ClassTable
+    inner_network: Any = field(repr=False)
+    lateral_network: Any = field(repr=False)
+
+    @classmethod
+    def load(cls, folder: Any = None) -> IdentificationModels:  # noqa: ANN401 - Path or None
+        """The shipped models (or those in ``folder``), every file checked."""
+        from dnnmrft_cli.identification.class_table import load_class_table
+        from dnnmrft_cli.identification.model_files import Models
+        from dnnmrft_cli.identification.train import INNER_TABLE, LATERAL_TABLE
+
+        models = Models.load(folder)
+        return cls(
+            load_class_table(models.path(INNER_TABLE), "inner"),
+            load_class_table(models.path(LATERAL_TABLE), "lateral"),
+            models.network("inner"),
+            models.network("lateral"),
+        )
+
+
+@dataclass(frozen=True)
+class Alternative(Result):
+    """A candidate class: its probability and its joint cost with the top class."""
+
+    class_id: int
+    probability: float
+    joint_cost: float
+
+
+@dataclass(frozen=True)
+class LoopIdentification(Result):
+    """One identified loop (an entry of ``dnnmrft.identify/1``'s ``loops``)."""
+
+    loop: str
+    process: InnerProcess | LateralProcess
+    class_id: int
+    confidence: float
+    alternatives: tuple[Alternative, ...]
+    mrft: MrftSegment
+    in_domain: bool
+    tuning: Tuning
+    refined: bool
+    fit_error: float
+    class_fit_error: float
+    planned_beta: float
+    expected_beta: float
+    inner_loop: str | None = None
+    inner_source: str | None = None
+    warnings: tuple[str, ...] = ()
+
+
+def _model_inner(rows: Array) -> InnerProcess:
+    rows = np.atleast_2d(rows)
+    return InnerProcess(K=np.ones(rows.shape[0]), T_prop=rows[:, 0], T1=rows[:, 1], tau=rows[:, 2])
+
+
+def _model_lateral(inner: InnerProcess, gains: PidGains) -> Model:
+    def model(rows: Array) -> LateralCascade:
+        rows = np.atleast_2d(rows)
+        outer = LateralProcess(K=np.ones(rows.shape[0]), T2=rows[:, 0], tau=rows[:, 1])
+        return LateralCascade(inner, gains, outer)
+
+    return model
+
+
+def _point(process: InnerProcess | LateralProcess) -> Array:
+    if isinstance(process, InnerProcess):
+        return np.array([float(process.T_prop), float(process.T1), float(process.tau)])
+    return np.array([float(process.T2), float(process.tau)])
+
+
+def _softmax(logits: Array) -> Array:
+    z = logits - np.max(logits)
+    e = np.exp(z)
+    return np.asarray(e / e.sum())
+
+
+def _period_range(box: Box, model: Model, beta: float) -> tuple[float, float]:
+    corners = np.array([box.lows, box.highs], dtype=float)
+    periods = predicted_period(model(corners), beta)
+    return float(np.nanmin(periods)), float(np.nanmax(periods))
+
+
+def _expected_beta(
+    model: Model, parameters: Array, loop: str, kind: str, beta: float, log_hz: float
+) -> float:
+    rate = max(log_hz, PLANNED_RATE_HZ[kind])
+    conditions = Conditions(beta, PLANNED_CONFIRM.get(loop, 5), rate, rate)
+    found = fly(model(parameters[None]), conditions, seed=0)  # type: ignore[arg-type]
+    return float(found[0].beta) if found and found[0] is not None else math.nan
+
+
+def _loop(name: str) -> Loop:
+    found = find_loop(name)
+    if found is None:
+        msg = f"unknown loop '{name}' (loops: {', '.join(loop.name for loop in LOOPS)})"
+        raise SpecError(msg)
+    return found
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """What differs between the domains: table group, network input, model, box."""
+
+    group: ClassGroup
+    network: Any
+    x: Array
+    model: Model
+    box: Box
+    inner_loop: str | None
+    source: str | None
+
+
+def _setup(
+    loop: Loop,
+    features: Array,
+    models: IdentificationModels,
+    inner: LoopIdentification | None,
+    inner_process: InnerProcess | None,
+    inner_class: int | None,
+) -> _Setup:
+    if loop.kind == "inner":
+        group = models.inner_table.groups[0]
+        return _Setup(group, models.inner_network, features, _model_inner, INNER_BOX, None, None)
+    from dnnmrft_cli.identification.train import lateral_input
+
+    source = "workspace"
+    if inner is not None:
+        source = "log"
+        inner_class = inner.class_id
+        inner_process = inner.process if isinstance(inner.process, InnerProcess) else None
+    if inner_process is None or inner_class is None:
+        msg = f"the {loop.name} loop needs an identified inner loop"
+        raise MissingResultError(msg)
+    inner_gains = tune(str(loop.inner), inner_process).gains
+    x = lateral_input(features, inner_class, len(models.inner_table.classes))
+    group = models.lateral_table.group(inner_class)
+    model = _model_lateral(inner_process, inner_gains)
+    return _Setup(group, models.lateral_network, x, model, LATERAL_BOX, loop.inner, source)
+
+
+def _classify(setup: _Setup) -> tuple[list[ClassEntry], tuple[Alternative, ...], float]:
+    """The top classes of the group, their alternatives entry and the top probability."""
+    x = np.asarray(setup.x, dtype=np.float32)[None]
+    logits = np.asarray(setup.network.logits(x)[0], dtype=float)
+    ids = [c.id for c in setup.group.classes]
+    probabilities = _softmax(logits[ids])
+    order = [int(i) for i in np.argsort(-probabilities)[:TOP]]
+    cost = np.asarray(setup.group.joint_cost, dtype=float)
+    top = order[0]
+    alternatives = tuple(
+        Alternative(
+            setup.group.classes[i].id,
+            float(probabilities[i]),
+            float(max(cost[top, i], cost[i, top])),
+        )
+        for i in order
+    )
+    return [setup.group.classes[i] for i in order], alternatives, float(probabilities[top])
+
+
+def _warnings(
+    setup: _Setup,
+    measured: MeasuredCycle,
+    fit: Fit,
+    confidence: float,
+    beta: tuple[float, float, float],
+) -> list[str]:
+    """The in-domain checks of the module docstring; each failure is one warning."""
+    warnings: list[str] = []
+    planned, flown, expected = beta
+    low, high = _period_range(setup.box, setup.model, planned)
+    if not low * (1 - PERIOD_MARGIN) <= measured.period_s <= high * (1 + PERIOD_MARGIN):
+        warnings.append(
+            f"the cycle's period {measured.period_s:.3g} s is outside the domain's"
+            f" {low:.3g}-{high:.3g} s"
+        )
+    if confidence < MIN_CONFIDENCE:
+        warnings.append(f"low confidence: the top class has probability {confidence:.2f}")
+    if fit.error > MAX_FIT_ERROR:
+        warnings.append(
+            f"the cycle's shape fits the model poorly (error {fit.error:.3f} > {MAX_FIT_ERROR})"
+        )
+    if not bool(setup.box.contains(np.asarray(fit.parameters)[None], rtol=0.05)[0]):
+        warnings.append("the fitted parameters lie outside the training domain")
+    if math.isfinite(flown) and math.isfinite(expected) and abs(flown - expected) > BETA_TOLERANCE:
+        warnings.append(
+            f"the test's measured beta {flown:.3f} is not what beta {planned:.3f} with the"
+            f" planned guards gives ({expected:.3f} +- {BETA_TOLERANCE}): fly beta {planned:.3f}"
+        )
+    return warnings
+
+
+def identify_segment(
+    segment: MrftSegment,
+    models: IdentificationModels,
+    *,
+    loop: str | None = None,
+    inner: LoopIdentification | None = None,
+    inner_process: InnerProcess | None = None,
+    inner_class: int | None = None,
+    log_rate_hz: float = 500.0,
+) -> LoopIdentification:
+    """Identify one segment (module docstring).
+
+    ``loop`` defaults to the segment's. A lateral loop needs its inner loop: ``inner``
+    (identified now) or ``inner_process`` with ``inner_class`` (from the workspace).
+    ``log_rate_hz`` is the log's rate (for the beta check).
+    """
+    spec = _loop(loop or segment.loop)
+    cycle = segment.last_cycle
+    if cycle is None:
+        msg = f"the {spec.name} MRFT segment has no full steady cycle to identify"
+        raise NothingUsableError(msg)
+    features = cycle_features(cycle, segment.beta)
+    measured = MeasuredCycle.from_features(features)
+    setup = _setup(spec, features, models, inner, inner_process, inner_class)
+    entries, alternatives, confidence = _classify(setup)
+    starts = [_point(e.process) for e in entries]
+    box = (np.asarray(setup.box.lows), np.asarray(setup.box.highs))
+    fit = fit_cycle(setup.model, measured, starts, box)
+    p = fit.parameters
+    gain = recover_gain(setup.model, p, measured, segment.amplitude, segment.h)
+    if not (math.isfinite(gain) and gain > 0):
+        msg = f"the {spec.name} cycle could not be reproduced by any model of the domain"
+        raise NothingUsableError(msg)
+    process: InnerProcess | LateralProcess
+    if spec.kind == "inner":
+        process = InnerProcess(K=gain, T_prop=float(p[0]), T1=float(p[1]), tau=float(p[2]))
+    else:
+        process = LateralProcess(K=gain, T2=float(p[0]), tau=float(p[1]))
+    planned = setup.group.beta
+    expected = _expected_beta(setup.model, p, spec.name, spec.kind, planned, log_rate_hz)
+    warnings = _warnings(setup, measured, fit, confidence, (planned, segment.beta, expected))
+    inner_model = inner.process if inner is not None else inner_process
+    tuning = (
+        tune(spec.name, process)
+        if spec.kind == "inner"
+        else tune(spec.name, process, inner=inner_model)  # type: ignore[arg-type]
+    )
+    return LoopIdentification(
+        loop=spec.name,
+        process=process,
+        class_id=entries[0].id,
+        confidence=confidence,
+        alternatives=alternatives,
+        mrft=segment,
+        in_domain=not warnings,
+        tuning=tuning,
+        refined=fit.refined,
+        fit_error=fit.error,
+        class_fit_error=fit.start_error,
+        planned_beta=planned,
+        expected_beta=expected,
+        inner_loop=setup.inner_loop,
+        inner_source=setup.source,
+        warnings=tuple(warnings),
+    )

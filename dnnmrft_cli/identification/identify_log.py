@@ -1,0 +1,218 @@
+"""``dnnmrft identify``: every MRFT segment of a log identified, and the workspace updated.
+
+Inner loops are identified first, so that a lateral loop (x, y) uses the inner loop it
+acts through from the same log; without one there, the workspace's latest
+identification of that inner loop is used (the result says which), and without either
+the lateral loop cannot be identified (:class:`MissingResultError`, exit 4).
+
+The workspace keeps one identification per loop (``identification/<loop>.json``, the
+last segment of that loop in the log). Nothing is written unless every segment asked
+for was identified: a failed run never replaces good results.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dnnmrft_cli.errors import MissingResultError, NothingUsableError, SpecError, WorkspaceError
+from dnnmrft_cli.identification.identify import (
+    IdentificationModels,
+    LoopIdentification,
+    identify_segment,
+)
+from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop
+from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, Inspection, inspect_log
+from dnnmrft_cli.mrft.segments import MrftSegment
+from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.workspace import Workspace
+
+__all__ = ["IDENTIFY_SCHEMA", "Identification", "LogReference", "identify", "log_sha256"]
+
+IDENTIFY_SCHEMA = "dnnmrft.identify/1"
+#: Lateral loop -> the inner loop it acts through.
+INNER_OF = {loop.name: loop.inner for loop in LOOPS if loop.inner is not None}
+#: Chunk read at a time while hashing a log [bytes].
+_CHUNK = 1 << 20
+
+
+@dataclass(frozen=True)
+class LogReference(Result):
+    """The log identified: its path and the sha256 of its bytes (a folder: of its files)."""
+
+    path: str
+    sha256: str
+
+
+@dataclass(frozen=True)
+class Identification(Result):
+    """``dnnmrft.identify/1``: every loop identified in one log."""
+
+    SCHEMA = IDENTIFY_SCHEMA
+
+    log: LogReference
+    loops: tuple[LoopIdentification, ...]
+    notes: tuple[str, ...] = ()
+
+
+def log_sha256(path: Path) -> str:
+    """sha256 of a log file, or of a folder's files (relative name and bytes, sorted)."""
+    digest = hashlib.sha256()
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    for file in files:
+        if path.is_dir():
+            digest.update(str(file.relative_to(path)).encode() + b"\0")
+        with file.open("rb") as stream:
+            while chunk := stream.read(_CHUNK):
+                digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _wanted(loops: str | Sequence[str]) -> list[str]:
+    if isinstance(loops, str):
+        loops = [loops]
+    names: list[str] = []
+    for item in loops:
+        if item == "all":
+            names.extend(loop.name for loop in LOOPS)
+        else:
+            found = find_loop(item)
+            if found is None:
+                known = ", ".join(loop.name for loop in LOOPS)
+                msg = f"unknown loop '{item}' (loops: all, {known})"
+                raise SpecError(msg)
+            names.append(found.name)
+    return list(dict.fromkeys(names))
+
+
+def _log_rate(inspection: Inspection, loop: str) -> float:
+    command = LOOP_CHANNELS[loop][1]
+    for channel in inspection.channels:
+        if channel.name == command and channel.samples >= 2:
+            return float(channel.median_rate_hz)
+    return math.nan
+
+
+def _workspace_inner(workspace: Workspace, loop: str, models: IdentificationModels) -> tuple[
+    InnerProcess, int
+]:
+    data = workspace.read_identification(loop)
+    try:
+        process = InnerProcess.from_dict(dict(data["process"]))
+    except (SpecError, KeyError, TypeError, ValueError) as err:
+        msg = f"the workspace's {loop} identification holds no SOIPTD process: {err}"
+        raise WorkspaceError(msg) from err
+    class_id = data.get("class_id")
+    if isinstance(class_id, int) and 0 <= class_id < len(models.inner_table.classes):
+        return process, class_id
+    return process, _lowest_cost_class(process, models)
+
+
+def _lowest_cost_class(process: InnerProcess, models: IdentificationModels) -> int:
+    from dnnmrft_cli.identification.dataset import class_costs
+    from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
+
+    table = models.inner_table
+    costs = class_costs(
+        [process], [c.gains["pd"] for c in table.classes], float(table.beta or -0.73),
+        INNER_CONSTRAINTS,
+    )  # fmt: skip
+    return int(table.classes[int(np.argmin(costs[0]))].id)
+
+
+def _segments(inspection: Inspection, wanted: list[str], log: str) -> list[MrftSegment]:
+    if not inspection.segments:
+        checked = ", ".join(inspection.loops_checked) or "none: no command channel found"
+        msg = f"no MRFT segment in {log} (loops searched: {checked})"
+        raise NothingUsableError(msg)
+    chosen = [s for s in inspection.usable_segments if s.loop in wanted]
+    if not chosen:
+        found = [s for s in inspection.segments if s.loop in wanted]
+        if not found:
+            present = ", ".join(sorted({s.loop for s in inspection.segments}))
+            msg = f"no MRFT segment of {', '.join(wanted)} in {log} (segments of: {present})"
+            raise NothingUsableError(msg)
+        short = ", ".join(
+            f"{s.loop} {s.t_start:.1f}-{s.t_end:.1f} s has {s.n_cycles}" for s in found
+        )
+        msg = f"too few steady cycles to identify (need {MIN_STEADY_CYCLES}; {short})"
+        raise NothingUsableError(msg)
+    return sorted(chosen, key=lambda s: (s.loop in LATERAL_LOOPS, s.t_start))
+
+
+def identify(
+    source: str | Path | Inspection,
+    *,
+    loops: str | Sequence[str] = "all",
+    profile: str | None = None,
+    workspace: Workspace | None = None,
+    models: IdentificationModels | None = None,
+    write: bool = True,
+) -> Identification:
+    """Identify every usable MRFT segment of a log (module docstring).
+
+    ``source`` is a log path or an :class:`Inspection` of one. ``workspace`` (default:
+    the usual one) supplies inner loops for lateral segments and receives the results
+    when ``write``.
+    """
+    space = workspace or Workspace.resolve(None)
+    if write:
+        space.check_writable()
+    inspection = source if isinstance(source, Inspection) else inspect_log(source, profile)
+    path = Path(inspection.path)
+    wanted = _wanted(loops)
+    chosen = _segments(inspection, wanted, str(path))
+    loaded = models or IdentificationModels.load()
+    done: dict[str, LoopIdentification] = {}
+    results: list[LoopIdentification] = []
+    notes: list[str] = []
+    for segment in chosen:
+        rate = _log_rate(inspection, segment.loop)
+        rate = rate if math.isfinite(rate) else 500.0
+        if segment.loop in LATERAL_LOOPS:
+            inner_name = str(INNER_OF[segment.loop])
+            if inner_name in done:
+                result = identify_segment(segment, loaded, inner=done[inner_name], log_rate_hz=rate)
+            else:
+                try:
+                    process, class_id = _workspace_inner(space, inner_name, loaded)
+                except MissingResultError as err:
+                    msg = (
+                        f"the {segment.loop} loop acts through {inner_name}, which is neither in"
+                        f" this log nor identified in the workspace {space.root}/: identify"
+                        f" {inner_name} first"
+                    )
+                    raise MissingResultError(msg) from err
+                result = identify_segment(
+                    segment, loaded, inner_process=process, inner_class=class_id,
+                    log_rate_hz=rate,
+                )  # fmt: skip
+        else:
+            result = identify_segment(segment, loaded, log_rate_hz=rate)
+        done[segment.loop] = result
+        results.append(result)
+    skipped = [s for s in inspection.segments if s.loop in wanted and s not in chosen]
+    notes.extend(
+        f"{s.loop} segment {s.t_start:.1f}-{s.t_end:.1f} s skipped: {s.n_cycles} steady cycles"
+        f" (need {MIN_STEADY_CYCLES})"
+        for s in skipped
+    )
+    reference = LogReference(str(path), log_sha256(path))
+    identification = Identification(reference, tuple(results), tuple(notes))
+    if write:
+        for loop, result in done.items():
+            space.write_identification(loop, _workspace_record(result, reference))
+    return identification
+
+
+def _workspace_record(result: LoopIdentification, log: LogReference) -> dict[str, Any]:
+    record = result.to_dict()
+    record.pop("loop", None)
+    return {**record, "log": log.to_dict(), "source": f"dnnmrft identify {log.path}"}
