@@ -402,6 +402,69 @@ def plan(
     run_plan(loop, amplitude, log_rate, rate, models, workspace, as_json)
 
 
+@app.command()
+def identify(
+    log: Annotated[
+        str,
+        typer.Argument(
+            help="Flight log with MRFT tests: ROS1 .bag, ROS2 bag folder, MCAP, CSV, ULog, "
+            "DataFlash .bin."
+        ),
+    ],
+    loop: Annotated[
+        str,
+        typer.Option(
+            help="all, or loops separated by commas: roll, pitch, yaw, altitude (z), x, y."
+        ),
+    ] = "all",
+    profile: Annotated[
+        str | None,
+        typer.Option(
+            help="Built-in profile (dnnmrft, mavros, px4, ardupilot) or a TOML file "
+            "(default: picked from the log's format and topics).",
+            show_default=False,
+        ),
+    ] = None,
+    models: Annotated[
+        str | None,
+        typer.Option(
+            help="Folder of the networks and class tables (default: the installed models).",
+            show_default=False,
+        ),
+    ] = None,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Identify each MRFT-tested loop (DNN-MRFT): class, process, tuned gains and margins."""
+    from dnnmrft_cli.cli.identify_command import run_identify
+
+    run_identify(log, loop, profile, models, workspace, as_json)
+
+
+@app.command()
+def train(
+    loop: Annotated[
+        str,
+        typer.Option(help="Domain to train: all, inner (SOIPTD) or lateral (x/y)."),
+    ] = "all",
+    quick: Annotated[
+        bool, typer.Option(help="Coarse classes and little data: a check in about a minute.")
+    ] = False,
+    output: Annotated[
+        str | None,
+        typer.Option(
+            help="Folder to write the models to (default: the package's models/).",
+            show_default=False,
+        ),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the data and the training.")] = 0,
+) -> None:
+    """Regenerate the class tables, training data and networks from scratch (CPU; needs torch)."""
+    from dnnmrft_cli.cli.identify_command import run_train
+
+    run_train(loop, quick, output, seed)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dnnmrft`` script; returns the exit code."""
     args = sys.argv[1:] if argv is None else argv

@@ -39,6 +39,8 @@ def _machine() -> str:
 def write_card(folder: Path, run: TrainingRun, inner: ClassTable, lateral: ClassTable) -> None:
     """Write ``card.md`` for a training run (the evaluation section left to evaluate)."""
     plan = run.plan
+    if run.inner is None or run.lateral is None:
+        return
     command = "dnnmrft train --quick" if plan.quick else "dnnmrft train"
     betas = sorted({round(g.beta, 4) for g in lateral.groups})
     lines = [

@@ -36,11 +36,11 @@ from dnnmrft_cli.identification.dataset import COST_CLIP, flight_samples, parall
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
 from dnnmrft_cli.identification.features import FEATURE_VERSION
 from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
-from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 from dnnmrft_cli.identification.network import NETWORK_SCHEMA, write_safetensors
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 
 __all__ = ["FULL", "QUICK", "TrainingPlan", "TrainingRun", "lateral_input", "train_models"]
 
@@ -94,8 +94,8 @@ class TrainingRun(Result):
     folder: str
     plan: TrainingPlan
     tables_seconds: float
-    inner: DomainReport
-    lateral: DomainReport
+    inner: DomainReport | None
+    lateral: DomainReport | None
     seconds: float
 
 
@@ -212,34 +212,84 @@ def _train(
     )
 
 
-def train_models(folder: Path, plan: TrainingPlan = FULL, note: Note | None = None) -> TrainingRun:
-    """Regenerate the class tables, both networks and the manifest in ``folder``."""
+def _tables(
+    folder: Path, quick: bool, domains: tuple[str, ...], say: Note
+) -> tuple[ClassTable, ClassTable | None]:
+    """The class tables to train on: built anew for ``domains``, else read from ``folder``."""
+    from dnnmrft_cli.identification.class_table import (
+        FULL as FULL_GRIDS,
+    )
+    from dnnmrft_cli.identification.class_table import (
+        QUICK as QUICK_GRIDS,
+    )
+    from dnnmrft_cli.identification.class_table import (
+        build_inner_table,
+        build_lateral_table,
+        load_class_table,
+    )
+
+    if domains == ("inner", "lateral"):
+        inner_table, lateral_table = build_tables(quick, progress=say)
+        write_class_table(inner_table, folder / INNER_TABLE)
+        write_class_table(lateral_table, folder / LATERAL_TABLE)
+        return inner_table, lateral_table
+    grids = QUICK_GRIDS if quick else FULL_GRIDS
+    if domains == ("inner",):
+        inner_table = build_inner_table(per_axis=int(grids["inner"] or 2), progress=say)
+        write_class_table(inner_table, folder / INNER_TABLE)
+        return inner_table, None
+    inner_table = load_class_table(folder / INNER_TABLE, "inner")
+    beta_axis = grids["beta"]
+    lateral_table = build_lateral_table(
+        inner_table,
+        per_axis=int(grids["lateral"] or 2),
+        beta_per_axis=int(beta_axis or 2),
+        progress=say,
+        beta=-0.73 if beta_axis is None else None,
+    )
+    write_class_table(lateral_table, folder / LATERAL_TABLE)
+    return inner_table, lateral_table
+
+
+def train_models(
+    folder: Path,
+    plan: TrainingPlan = FULL,
+    note: Note | None = None,
+    domains: tuple[str, ...] = ("inner", "lateral"),
+) -> TrainingRun:
+    """Regenerate the class tables, the networks of ``domains`` and the manifest in ``folder``.
+
+    ``("lateral",)`` alone trains on the inner class table already in ``folder``;
+    ``("inner",)`` alone leaves the lateral files as they are (their groups belong to
+    the previous inner classes: train the lateral domain again after it).
+    """
     from dnnmrft_cli.identification.model_files import write_manifest
 
     say = note or (lambda _text: None)
     folder.mkdir(parents=True, exist_ok=True)
     begin = time.perf_counter()
-    inner_table, lateral_table = build_tables(plan.quick, progress=say)
-    write_class_table(inner_table, folder / INNER_TABLE)
-    write_class_table(lateral_table, folder / LATERAL_TABLE)
+    inner_table, lateral_table = _tables(folder, plan.quick, domains, say)
     tables_seconds = time.perf_counter() - begin
     rng = np.random.default_rng(plan.seed)
-    start = time.perf_counter()
-    inner = _train(
-        "inner", _inner_data(inner_table, plan, rng, say), len(inner_table.classes), plan,
-        folder, say, start,
-    )  # fmt: skip
-    start = time.perf_counter()
-    lateral = _train(
-        "lateral", _lateral_data(inner_table, lateral_table, plan, rng, say),
-        len(lateral_table.classes), plan, folder, say, start,
-    )  # fmt: skip
+    inner = lateral = None
+    if "inner" in domains:
+        start = time.perf_counter()
+        inner = _train(
+            "inner", _inner_data(inner_table, plan, rng, say), len(inner_table.classes), plan,
+            folder, say, start,
+        )  # fmt: skip
+    if lateral_table is not None:
+        start = time.perf_counter()
+        lateral = _train(
+            "lateral", _lateral_data(inner_table, lateral_table, plan, rng, say),
+            len(lateral_table.classes), plan, folder, say, start,
+        )  # fmt: skip
     run = TrainingRun(
         str(folder), plan, tables_seconds, inner, lateral, time.perf_counter() - begin
     )
-    from dnnmrft_cli.identification.model_card import write_card
+    if inner is not None and lateral is not None and lateral_table is not None:
+        from dnnmrft_cli.identification.model_card import write_card
 
-    write_card(folder, run, inner_table, lateral_table)
+        write_card(folder, run, inner_table, lateral_table)
     write_manifest(folder)
     return run
-
