@@ -152,7 +152,8 @@ class ClassGroup(Result):
     """Classes sharing one MRFT beta: the whole inner table, or one inner class's lateral ones.
 
     ``inner_class`` and ``inner_gains`` (the inner class's normalised PD) are ``None``
-    for the inner domain. ``joint_cost[i, j]`` is ``J(i, j)`` between the group's classes.
+    for the inner domain. ``joint_cost[i, j]`` is ``J(i, j)`` between the group's classes
+    (clipped to :data:`COST_CLIP` in built and loaded tables).
     """
 
     inner_class: int | None
@@ -401,7 +402,7 @@ def build_inner_table(
     with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
         scales = amplitude_scales(processes, beta, law)
     gains = [{"pd": classes.candidates.gains[m]} for m in members]
-    cost = classes.candidates.deterioration[np.ix_(members, members)]
+    cost = _clipped(classes.candidates.deterioration[np.ix_(members, members)])
     group = ClassGroup(None, beta, None, _entries(0, processes, gains, scales), cost, classes)
     return ClassTable("inner", j_star, law, (group,), time.perf_counter() - start)
 
@@ -458,7 +459,7 @@ def _lateral_group(found: LateralGroup, first_id: int, law: Law) -> ClassGroup:
     ]
     scales = amplitude_scales(cascades, beta, law)
     outer = [c.outer for c in cascades]
-    cost = classes.candidates.deterioration[np.ix_(members, members)]
+    cost = _clipped(classes.candidates.deterioration[np.ix_(members, members)])
     entries = _entries(first_id, outer, gains, scales)
     return ClassGroup(found.inner_class, beta, found.inner_gains, entries, cost, found)
 

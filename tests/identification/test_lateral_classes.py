@@ -43,7 +43,9 @@ def test_cascades_are_normalised_through_the_outer_gain(matrix):
         response = complex(unit.frequency_response(np.array(omega)))
         assert abs(response) == pytest.approx(1.0, rel=1e-9)
         target = -math.pi + math.asin(-0.73)
-        assert math.remainder(np.angle(response) - target, 2 * math.pi) == pytest.approx(0, abs=1e-6)
+        assert math.remainder(np.angle(response) - target, 2 * math.pi) == pytest.approx(
+            0, abs=1e-6
+        )
         # only the outer K moves; the inner loop is the class's own
         assert unit.inner == original.inner
         assert unit.inner_gains == original.inner_gains
@@ -58,8 +60,10 @@ def test_lateral_joint_cost_is_a_joint_cost(matrix):
     assert np.all(sym >= 1.0 - 1e-9)  # the outer box [0.5, 90] deg holds every optimum
     assert np.all(sym[~np.eye(len(CORNERS), dtype=bool)] > 1.0)  # distinct corners differ
     # the outer K does not matter
-    scaled = [replace(c, outer=replace(c.outer, K=10.0 ** k)) for k, c in enumerate(CORNERS)]
-    np.testing.assert_allclose(joint_cost(scaled, -0.73).deterioration, matrix.deterioration, rtol=1e-6)
+    scaled = [replace(c, outer=replace(c.outer, K=10.0**k)) for k, c in enumerate(CORNERS)]
+    np.testing.assert_allclose(
+        joint_cost(scaled, -0.73).deterioration, matrix.deterioration, rtol=1e-6
+    )
 
 
 def test_each_entry_is_the_ise_ratio(matrix):
@@ -81,7 +85,9 @@ def test_class_controllers_are_what_dnnmrft_tune_gives():
     for structure, reference, name in (("pd", "step", "pd-pd"), ("pid", "ramp", "pd-pid")):
         mine = tune_loop(cascade, structure, reference, OUTER_CONSTRAINTS).gains
         theirs = tune("y", outer, inner=inner, structure=name).gains
-        assert (mine.kp, mine.ki, mine.kd) == pytest.approx((theirs.kp, theirs.ki, theirs.kd), rel=1e-9)
+        assert (mine.kp, mine.ki, mine.kd) == pytest.approx(
+            (theirs.kp, theirs.ki, theirs.kd), rel=1e-9
+        )
 
 
 def test_lateral_beta_min_max_reproduces_each_rule_and_picks_the_min_max():
