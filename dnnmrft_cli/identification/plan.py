@@ -43,8 +43,10 @@ from dnnmrft_cli.errors import (
     SpecError,
     WorkspaceError,
 )
+from dnnmrft_cli.identification.class_table import ClassTable, load_class_table
+from dnnmrft_cli.identification.domains import DomainName
 from dnnmrft_cli.identification.joint_cost import MRFT_BETA
-from dnnmrft_cli.json_files import read_json_object
+from dnnmrft_cli.identification.model_files import MANIFEST, Models, models_folder
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_NAMES, find_loop, known_loops_text
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.steady import REFERENCE_CYCLES
@@ -55,10 +57,8 @@ from dnnmrft_cli.workspace import Workspace
 
 __all__ = [
     "AMPLITUDE_RANGE",
-    "CLASS_SCHEMA",
     "COMMAND_LIMITS",
     "CONFIRM_SAMPLES",
-    "DEFAULT_MODELS",
     "DEFAULT_TARGET",
     "DF_SCALE",
     "RATE_RANGE_HZ",
@@ -69,10 +69,6 @@ __all__ = [
     "plan",
 ]
 
-#: Schema of the class tables (models/inner_classes.json, models/lateral_classes.json).
-CLASS_SCHEMA = "dnnmrft.classes/1"
-#: The checkout's model folder (class tables); a call may name another.
-DEFAULT_MODELS = Path(__file__).resolve().parents[2] / "models"
 #: ``s`` of the describing function: ``a0 = 4 h |G| / pi``.
 DF_SCALE = math.pi / 4.0
 #: Cycles before the steady run: at most 3 in the simulated QDrone flights of
@@ -228,51 +224,41 @@ def _target(loop: str, target: float | Mapping[str, float] | None) -> float:
 
 
 # -- class tables ----------------------------------------------------------------------------
-def _table(models: Path, domain: str) -> dict[str, Any] | None:
-    """The ``domain`` class table in ``models``; None if the file does not exist."""
-    path = models / f"{domain}_classes.json"
-    if not (path.exists() or path.is_symlink()):
-        return None
-    data = read_json_object(path, f"{domain} class table", ModelFileError)
-    if data.get("schema") != CLASS_SCHEMA or data.get("domain") != domain:
-        msg = f"{path} is not a {CLASS_SCHEMA} table of the {domain} domain"
-        raise ModelFileError(msg)
-    return data
+class _Tables:
+    """The installed class tables, read once (their files checked against the manifest).
 
+    A folder without a manifest has no models: the inner beta is then the seed's; a
+    manifest whose files are missing or tampered with is a :class:`ModelFileError`.
+    """
 
-def _number(obj: Mapping[str, Any], key: str, where: str) -> float:
-    value = obj.get(key)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        msg = f"{where}: '{key}' is not a finite number"
-        raise ModelFileError(msg)
-    return float(value)
+    def __init__(self, folder: Path | None) -> None:
+        self._folder = folder
+        self._models: Models | None = None
+        self._loaded = False
+        self._tables: dict[str, ClassTable | None] = {}
 
+    def _load(self) -> Models | None:
+        if not self._loaded:
+            folder = models_folder() if self._folder is None else self._folder
+            self._models = Models.load(folder) if (folder / MANIFEST).exists() else None
+            self._loaded = True
+        return self._models
 
-def _entries(obj: Mapping[str, Any], key: str, where: str) -> list[Mapping[str, Any]]:
-    value = obj.get(key)
-    if not isinstance(value, list) or not all(isinstance(v, Mapping) for v in value):
-        msg = f"{where}: '{key}' is not a list of objects"
-        raise ModelFileError(msg)
-    return value
+    def table(self, domain: DomainName) -> ClassTable | None:
+        """The ``domain`` table; None when no models, or none of this domain, are installed."""
+        if domain not in self._tables:
+            models = self._load()
+            name = f"{domain}_classes.json"
+            table = None
+            if models is not None and name in models.files:
+                table = load_class_table(models.path(name), domain)
+            self._tables[domain] = table
+        return self._tables[domain]
 
-
-def _beta(value: float, where: str) -> float:
-    if not -1.0 < value < 1.0:
-        msg = f"{where}: beta must lie in (-1, 1), got {value:g}"
-        raise ModelFileError(msg)
-    return value
-
-
-def _law_confirm_s(table: Mapping[str, Any] | None, where: str) -> float | None:
-    law = None if table is None else table.get("law")
-    if not isinstance(law, Mapping):
-        return None
-    samples = _number(law, "confirm_samples", f"{where} law")
-    rate = _number(law, "rate_hz", f"{where} law")
-    if samples < 1 or rate <= 0:
-        msg = f"{where} law: confirm_samples must be >= 1 and rate_hz > 0"
-        raise ModelFileError(msg)
-    return samples / rate
+    def where(self, domain: str) -> str:
+        """The table's path, for messages."""
+        folder = self._folder if self._folder is not None else models_folder()
+        return str(folder / f"{domain}_classes.json")
 
 
 # -- the workspace --------------------------------------------------------------------------
@@ -309,7 +295,7 @@ def _process(
 @dataclass(frozen=True)
 class _Context:
     workspace: Workspace | None
-    models: Path
+    tables: _Tables
     controller_rate_hz: float | None
     log_rate_hz: float | None
 
@@ -330,12 +316,11 @@ def _default_rate(loop: str) -> float:
     )
 
 
-def _inner_beta(ctx: _Context, loop: str) -> tuple[float, str, dict[str, Any] | None]:
-    table = _table(ctx.models, "inner")
-    if table is None:
+def _inner_beta(ctx: _Context) -> tuple[float, str, ClassTable | None]:
+    table = ctx.tables.table("inner")
+    if table is None or table.beta is None:
         return MRFT_BETA, "the seed's -0.73 (no inner class table installed)", None
-    where = str(ctx.models / "inner_classes.json")
-    return _beta(_number(table, "beta", where), where), f"inner class table ({loop})", table
+    return table.beta, "the inner class table", table
 
 
 def _lateral_beta(ctx: _Context, loop: str, inner: str) -> tuple[float, str, InnerProcess]:
@@ -359,17 +344,20 @@ def _lateral_beta(ctx: _Context, loop: str, inner: str) -> tuple[float, str, Inn
         raise MissingResultError(msg)
     inner_process = _process(InnerProcess, data, str(path))
     assert isinstance(inner_process, InnerProcess)  # noqa: S101 (built as one)
-    table_path = ctx.models / "lateral_classes.json"
-    table = _table(ctx.models, "lateral")
+    table = ctx.tables.table("lateral")
     if table is None:
-        msg = f"the lateral class table {table_path} is missing: the {loop} beta comes from it"
+        msg = (
+            f"the lateral class table {ctx.tables.where('lateral')} is not installed: the "
+            f"{loop} beta comes from it"
+        )
         raise ModelFileError(msg)
-    for group in _entries(table, "groups", str(table_path)):
-        if group.get("inner_class") == class_id:
-            where_group = f"{table_path}, inner class {class_id}"
-            beta = _beta(_number(group, "beta", where_group), where_group)
-            return beta, f"lateral class table, {inner} class {class_id}", inner_process
-    msg = f"{table_path} has no group for inner class {class_id} (the {inner} loop's class)"
+    for group in table.groups:
+        if group.inner_class == class_id:
+            return group.beta, f"lateral class table, {inner} class {class_id}", inner_process
+    msg = (
+        f"{ctx.tables.where('lateral')} has no group for inner class {class_id} (the {inner} "
+        "loop's class)"
+    )
     raise ModelFileError(msg)
 
 
@@ -382,7 +370,7 @@ class _Seen:
     model: InnerProcess | LateralProcess | LateralCascade  # a cascade: through the inner loop
     beta: float
     beta_source: str
-    law_table: Mapping[str, Any] | None
+    law_table: ClassTable | None
 
 
 def _seen(ctx: _Context, loop: str) -> _Seen:
@@ -395,12 +383,12 @@ def _seen(ctx: _Context, loop: str) -> _Seen:
     process = _typical(loop) if data is None else _process(kind, data, where)
     source = "typical" if data is None else "identified"
     if inner is None:
-        beta, beta_source, table = _inner_beta(ctx, loop)
+        beta, beta_source, table = _inner_beta(ctx)
         return _Seen(process, source, process, beta, beta_source, table)
     beta, beta_source, inner_process = _lateral_beta(ctx, loop, inner)
     assert isinstance(process, LateralProcess)  # noqa: S101 (built as one)
     cascade = LateralCascade(inner_process, tune(inner, inner_process).gains, process)
-    return _Seen(process, source, cascade, beta, beta_source, _table(ctx.models, "lateral"))
+    return _Seen(process, source, cascade, beta, beta_source, ctx.tables.table("lateral"))
 
 
 def _simulated_cycle(
@@ -427,9 +415,11 @@ def _plan_loop(ctx: _Context, loop: str, target: float) -> LoopPlan:
     if not (math.isfinite(gain) and gain > 0):
         msg = f"the {loop} process never reaches the MRFT test phase of beta {seen.beta:g}"
         raise SpecError(msg)
-    law_confirm = _law_confirm_s(seen.law_table, "class table")
     default_rate = _default_rate(loop)
-    confirm_s = CONFIRM_SAMPLES[loop] / default_rate if law_confirm is None else law_confirm
+    law = None if seen.law_table is None else seen.law_table.law
+    confirm_s = (
+        CONFIRM_SAMPLES[loop] / default_rate if law is None else law.confirm_samples / law.rate_hz
+    )
     rate = ctx.controller_rate_hz or default_rate
     log_rate = ctx.log_rate_hz or rate
     h_df = DF_SCALE * target / gain
@@ -508,7 +498,8 @@ def plan(
     per loop; default :data:`DEFAULT_TARGET`). ``controller_rate_hz`` (default: the
     QDrone's rate of each loop) turns the confirmation time into samples for the
     firmware, ``log_rate_hz`` (default: the controller rate) into samples of the log.
-    ``models`` holds the class tables (default :data:`DEFAULT_MODELS`).
+    ``models`` is the folder of the class tables (default: the installed models,
+    :func:`~dnnmrft_cli.identification.model_files.models_folder`).
 
     A lateral loop needs its inner loop's class: asked for by name, its absence is a
     :class:`MissingResultError` (a missing table a :class:`ModelFileError`); under
@@ -517,7 +508,7 @@ def plan(
     names, every = _loops(loops)
     ctx = _Context(
         workspace=workspace,
-        models=DEFAULT_MODELS if models is None else Path(models),
+        tables=_Tables(None if models is None else Path(models)),
         controller_rate_hz=_rate(controller_rate_hz, "controller rate"),
         log_rate_hz=_rate(log_rate_hz, "log rate"),
     )

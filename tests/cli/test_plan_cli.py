@@ -30,15 +30,17 @@ def test_json_plans_every_loop_it_can(tmp_path):
     assert [p["loop"] for p in data["loops"]] == ["roll", "pitch", "yaw", "altitude", "y"]
     y = data["loops"][-1]
     assert y["beta"] == -0.65
-    assert y["confirm_s"] == pytest.approx(0.04)
-    assert y["confirm_log_samples"] == pytest.approx(40)
+    assert y["confirm_s"] == pytest.approx(0.01)  # the lateral table's law: 10 samples at 1 kHz
+    assert y["confirm_log_samples"] == pytest.approx(10)
     assert result.stderr.startswith(
         "note: x left out: the x beta depends on the class of the pitch"
     )
 
 
 def test_table_with_parameter_lines(tmp_path):
-    result = run_in_process("plan", "--loop", "roll,altitude", "--workspace", tmp_path)
+    result = run_in_process(
+        "plan", "--loop", "roll,altitude", "--workspace", tmp_path, "--models", tmp_path / "none"
+    )
     assert result.returncode == 0, result.stderr
     out = " ".join(result.stdout.split())  # the console wraps long lines
     assert "dnnmrft plan" in out
@@ -84,7 +86,7 @@ def test_a_missing_inner_class_exits_4_and_a_missing_table_5(tmp_path):
     assert result.returncode == 5
     assert len(result.stderr.strip().splitlines()) == 1
     assert "lateral class table" in result.stderr
-    assert "is missing" in result.stderr
+    assert "is not installed" in result.stderr
 
 
 def test_help_lists_plan():

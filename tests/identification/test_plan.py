@@ -6,6 +6,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dnnmrft_cli.errors import MissingResultError, ModelFileError, SpecError, WorkspaceError
@@ -22,6 +23,7 @@ from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import find_segments
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.mrft.steady import REFERENCE_CYCLES
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.workspace import Workspace
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,24 +31,46 @@ FLIGHT = ROOT / "samples" / "flights" / "qdrone_mrft.bag"
 QDRONE_ROLL = {"kind": "soiptd", "K": 68.0, "T_prop": 0.064, "T1": 0.2494, "tau": 0.0009}
 
 
-def _law(**law):
-    return {"hold_time_s": 0.02, "confirm_samples": 10, "rate_hz": 1000, **law}
-
-
 def write_tables(folder: Path, *, inner_beta=None, lateral=None, law=None) -> Path:
-    """Class tables in the issue-9 format with only what plan reads (betas, law)."""
+    """Valid class tables (one class per group) with the given betas, and their manifest.
+
+    ``lateral`` maps an inner class to its group's beta; ``law`` is (confirm samples,
+    rate) of both tables (default: the class tables' own laws).
+    """
+    from dnnmrft_cli.identification.class_table import (
+        INNER_LAW,
+        LATERAL_LAW,
+        ClassEntry,
+        ClassGroup,
+        ClassTable,
+        Law,
+        write_class_table,
+    )
+    from dnnmrft_cli.identification.model_files import write_manifest
+    from dnnmrft_cli.plant.controller import PidGains
+
     folder.mkdir(parents=True, exist_ok=True)
+    pd = PidGains(1.0, 0.0, 0.1)
+    one = np.ones((1, 1))
+    inner_law, lateral_law = (INNER_LAW, LATERAL_LAW) if law is None else (Law(0.02, *law),) * 2
     if inner_beta is not None:
-        inner = {"schema": "dnnmrft.classes/1", "domain": "inner", "beta": inner_beta,
-                 "j_star": 1.1, "classes": [], "joint_cost": []}  # fmt: skip
-        if law is not None:
-            inner["law"] = law
-        (folder / "inner_classes.json").write_text(json.dumps(inner))
+        entry = ClassEntry(
+            0, InnerProcess(K=1.0, T_prop=0.05, T1=0.5, tau=0.005), 20.0, 0.3, 0.65, {"pd": pd}
+        )
+        table = ClassTable(
+            "inner", 1.1, inner_law, (ClassGroup(None, inner_beta, None, (entry,), one),)
+        )
+        write_class_table(table, folder / "inner_classes.json")
     if lateral is not None:
-        groups = [{"inner_class": k, "beta": b, "classes": []} for k, b in lateral.items()]
-        table = {"schema": "dnnmrft.classes/1", "domain": "lateral", "j_star": 1.1,
-                 "groups": groups}  # fmt: skip
-        (folder / "lateral_classes.json").write_text(json.dumps(table))
+        groups = tuple(
+            ClassGroup(k, b, pd, (ClassEntry(i, LateralProcess(K=1.0, T2=1.0, tau=0.01), 5.0, 1.2, 0.7,
+                                             {"pd": pd, "pid": pd}),), one)
+            for i, (k, b) in enumerate(sorted(lateral.items()))
+        )  # fmt: skip
+        write_class_table(
+            ClassTable("lateral", 1.1, lateral_law, groups), folder / "lateral_classes.json"
+        )
+    write_manifest(folder)
     return folder
 
 
@@ -77,7 +101,7 @@ def qdrone_workspace(tmp_path_factory):
         roll={"process": linear.roll.to_dict(), "class_id": 0},
         pitch={"process": linear.pitch.to_dict(), "class_id": 0},
     )
-    return ws, write_tables(tmp / "models", lateral={0: -0.73})
+    return ws, write_tables(tmp / "models", lateral={0: -0.73}, law=(10, 250.0))  # as flown
 
 
 @pytest.mark.parametrize(
@@ -140,7 +164,7 @@ def test_the_describing_function_underestimates_the_sampled_cycle():
     assert 0.55 < p.scale < math.pi / 4
 
 
-def test_confirmation_and_hold_are_the_simulators_law():
+def test_confirmation_and_hold_are_the_simulators_law(tmp_path):
     """Without tables: MRFT_DEFAULTS' samples at the QDrone's rates, 20 ms hold."""
     from dnnmrft_cli.sim.scenario import MAX_LATERAL_H, MRFT_DEFAULTS
 
@@ -148,33 +172,36 @@ def test_confirmation_and_hold_are_the_simulators_law():
     assert {k: v[0] for k, v in COMMAND_LIMITS.items()} == {
         loop: MAX_LATERAL_H if loop in ("x", "y") else 0.5 for loop in LOOP_NAMES
     }
-    result = plan(["roll", "altitude"])
+    result = plan(["roll", "altitude"], models=tmp_path / "no-models")
     roll, altitude = result.loops
     assert (roll.hold_s, roll.confirm_s, roll.confirm_samples) == (0.02, 5 / 500, 5)
     assert (altitude.confirm_s, altitude.confirm_samples) == (10 / 250, 10)
     assert altitude.confirm_log_samples == 10  # the log at the controller rate
 
 
-def test_rates_turn_the_confirmation_time_into_samples():
-    p = plan("roll", controller_rate_hz=1000, log_rate_hz=200).loops[0]
+def test_rates_turn_the_confirmation_time_into_samples(tmp_path):
+    none = tmp_path / "no-models"  # the simulator's law: 10 ms
+    p = plan("roll", controller_rate_hz=1000, log_rate_hz=200, models=none).loops[0]
     assert p.confirm_s == 0.01
     assert p.confirm_samples == 10
     assert p.confirm_log_samples == pytest.approx(2.0)
-    slow = plan("roll", controller_rate_hz=250, log_rate_hz=50).loops[0]
+    slow = plan("roll", controller_rate_hz=250, log_rate_hz=50, models=none).loops[0]
     assert slow.confirm_samples == 3  # 2.5 rounds up: never shorter than planned
     assert any("fewer than 20 times" in w for w in slow.warnings)
 
 
 def test_betas_and_law_come_from_the_class_tables(tmp_path):
-    models = write_tables(tmp_path / "models", inner_beta=-0.75, lateral={3: -0.6},
-                          law=_law(confirm_samples=5))  # fmt: skip
+    models = write_tables(tmp_path / "models", inner_beta=-0.75, lateral={1: -0.5, 3: -0.6})
     ws = workspace(tmp_path, roll={"process": QDRONE_ROLL, "class_id": 3})
     roll, y = plan(["y", "roll"], ws, models=models).loops
     assert (roll.loop, roll.beta, y.loop, y.beta) == ("roll", -0.75, "y", -0.6)
-    assert "inner class table" in roll.beta_source
+    assert roll.beta_source == "the inner class table"
     assert y.beta_source == "lateral class table, roll class 3"
-    assert roll.confirm_s == 5 / 1000  # the table's law
-    assert y.confirm_s == 10 / 250  # the lateral table has no law here: the simulator's
+    assert roll.confirm_s == 5 / 1000  # the tables' laws: 5 and 10 samples at 1 kHz
+    assert y.confirm_s == 10 / 1000
+    assert (roll.confirm_samples, y.confirm_samples) == (3, 3)  # at 500 and 250 Hz, rounded up
+    other = write_tables(tmp_path / "other", inner_beta=-0.75, law=(8, 400.0))
+    assert plan("roll", models=other).loops[0].confirm_s == 8 / 400
 
 
 def test_without_tables_the_inner_beta_is_the_seeds(tmp_path):
@@ -195,8 +222,11 @@ def test_a_lateral_loop_needs_its_inner_class(tmp_path):
     ws = workspace(tmp_path / "c", roll={"process": QDRONE_ROLL, "class_id": 5})
     with pytest.raises(ModelFileError, match="no group for inner class 5"):
         plan("y", ws, models=models)
-    with pytest.raises(ModelFileError, match=r"lateral class table .* is missing"):
+    with pytest.raises(ModelFileError, match=r"lateral class table .* is not installed"):
         plan("y", ws, models=tmp_path / "none")
+    inner_only = write_tables(tmp_path / "inner_only", inner_beta=-0.73)
+    with pytest.raises(ModelFileError, match=r"lateral class table .* is not installed"):
+        plan("y", ws, models=inner_only)
     bad = workspace(tmp_path / "d", roll={"process": QDRONE_ROLL, "class_id": "1"})
     with pytest.raises(WorkspaceError, match="class_id must be an integer"):
         plan("y", bad, models=models)
@@ -211,21 +241,27 @@ def test_all_leaves_out_lateral_loops_it_cannot_plan_with_a_note(tmp_path):
     assert result.notes[0].startswith("x left out: the x beta depends on the class of the pitch")
 
 
-def test_corrupt_tables_are_model_file_errors(tmp_path):
-    folder = tmp_path / "models"
-    folder.mkdir()
-    (folder / "inner_classes.json").write_text("{not json")
+def test_corrupt_or_tampered_tables_are_model_file_errors(tmp_path):
+    from dnnmrft_cli.identification.model_files import write_manifest
+
+    folder = write_tables(tmp_path / "models", inner_beta=-0.73)
+    table = folder / "inner_classes.json"
+    table.write_text(table.read_text().replace("-0.73", "-0.5"))
+    with pytest.raises(ModelFileError, match="does not match the manifest"):
+        plan("roll", models=folder)
+    table.write_text("{not json")
+    write_manifest(folder)
     with pytest.raises(ModelFileError, match="not valid JSON"):
         plan("roll", models=folder)
-    (folder / "inner_classes.json").write_text(json.dumps({"schema": "x", "domain": "inner"}))
-    with pytest.raises(ModelFileError, match=r"is not a dnnmrft\.classes/1 table"):
+    table.write_text(json.dumps({"schema": "dnnmrft.classes/1", "domain": "inner", "beta": 1.5}))
+    write_manifest(folder)
+    with pytest.raises(ModelFileError, match=r"class table .* is not valid"):
         plan("roll", models=folder)
-    write_tables(folder, inner_beta=1.5)
-    with pytest.raises(ModelFileError, match=r"beta must lie in \(-1, 1\)"):
-        plan("roll", models=folder)
-    write_tables(folder, inner_beta=-0.73, law=_law(rate_hz="fast"))
-    with pytest.raises(ModelFileError, match="'rate_hz' is not a finite number"):
-        plan("roll", models=folder)
+    (folder / "lateral_classes.json").unlink(missing_ok=True)
+    write_tables(folder, lateral={0: -0.7})
+    (folder / "inner_classes.json").unlink()
+    with pytest.raises(ModelFileError, match=r"inner_classes\.json"):
+        plan("roll", models=folder)  # listed in the manifest but gone
 
 
 @pytest.mark.parametrize(
