@@ -323,6 +323,19 @@ def _inner_beta(ctx: _Context) -> tuple[float, str, ClassTable | None]:
     return table.beta, "the inner class table", table
 
 
+def _lowest_cost_class(ctx: _Context, process: InnerProcess) -> int | None:
+    """The inner class whose controller costs ``process`` least (as ``identify`` picks it)."""
+    from dnnmrft_cli.identification.dataset import class_costs
+    from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
+
+    table = ctx.tables.table("inner")
+    if table is None or table.beta is None:
+        return None
+    gains = [c.gains["pd"] for c in table.classes]
+    costs = class_costs([process], gains, table.beta, INNER_CONSTRAINTS)
+    return int(table.classes[int(costs[0].argmin())].id)
+
+
 def _lateral_beta(ctx: _Context, loop: str, inner: str) -> tuple[float, str, InnerProcess]:
     """Beta of lateral ``loop`` from its inner loop's class (and where from); the inner process."""
     data = _identification(ctx.workspace, inner)
@@ -336,14 +349,19 @@ def _lateral_beta(ctx: _Context, loop: str, inner: str) -> tuple[float, str, Inn
     assert ctx.workspace is not None  # noqa: S101 (data came from it)
     path = ctx.workspace.identification_path(inner)
     class_id = _class_id(data, str(path))
-    if class_id is None:
-        msg = (
-            f"the {loop} beta depends on the class of the {inner} loop, and {path} names "
-            "none (no class_id): identify the inner loop from an MRFT log first"
-        )
-        raise MissingResultError(msg)
     inner_process = _process(InnerProcess, data, str(path))
     assert isinstance(inner_process, InnerProcess)  # noqa: S101 (built as one)
+    chosen = f"{inner} class {class_id}"
+    if class_id is None:
+        class_id = _lowest_cost_class(ctx, inner_process)
+        if class_id is None:
+            msg = (
+                f"the {loop} beta depends on the class of the {inner} loop, and {path} names "
+                "none (no class_id) and no inner class table is installed to find it: "
+                "identify the inner loop from an MRFT log first"
+            )
+            raise MissingResultError(msg)
+        chosen = f"{inner} class {class_id}, the lowest joint cost for its process"
     table = ctx.tables.table("lateral")
     if table is None:
         msg = (
@@ -353,7 +371,7 @@ def _lateral_beta(ctx: _Context, loop: str, inner: str) -> tuple[float, str, Inn
         raise ModelFileError(msg)
     for group in table.groups:
         if group.inner_class == class_id:
-            return group.beta, f"lateral class table, {inner} class {class_id}", inner_process
+            return group.beta, f"lateral class table, {chosen}", inner_process
     msg = (
         f"{ctx.tables.where('lateral')} has no group for inner class {class_id} (the {inner} "
         "loop's class)"

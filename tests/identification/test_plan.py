@@ -31,11 +31,14 @@ FLIGHT = ROOT / "samples" / "flights" / "qdrone_mrft.bag"
 QDRONE_ROLL = {"kind": "soiptd", "K": 68.0, "T_prop": 0.064, "T1": 0.2494, "tau": 0.0009}
 
 
-def write_tables(folder: Path, *, inner_beta=None, lateral=None, law=None) -> Path:
-    """Valid class tables (one class per group) with the given betas, and their manifest.
+def write_tables(
+    folder: Path, *, inner_beta=None, lateral=None, law=None, inner_gains=None
+) -> Path:
+    """Valid class tables with the given betas, and their manifest.
 
-    ``lateral`` maps an inner class to its group's beta; ``law`` is (confirm samples,
-    rate) of both tables (default: the class tables' own laws).
+    ``lateral`` maps an inner class to its group's beta (one class per group); ``law`` is
+    (confirm samples, rate) of both tables (default: the class tables' own laws);
+    ``inner_gains`` are the normalised PDs of the inner classes (default: one class).
     """
     from dnnmrft_cli.identification.class_table import (
         INNER_LAW,
@@ -54,11 +57,15 @@ def write_tables(folder: Path, *, inner_beta=None, lateral=None, law=None) -> Pa
     one = np.ones((1, 1))
     inner_law, lateral_law = (INNER_LAW, LATERAL_LAW) if law is None else (Law(0.02, *law),) * 2
     if inner_beta is not None:
-        entry = ClassEntry(
-            0, InnerProcess(K=1.0, T_prop=0.05, T1=0.5, tau=0.005), 20.0, 0.3, 0.65, {"pd": pd}
+        process = InnerProcess(K=1.0, T_prop=0.05, T1=0.5, tau=0.005)
+        entries = tuple(
+            ClassEntry(i, process, 20.0, 0.3, 0.65, {"pd": g})
+            for i, g in enumerate(inner_gains or [pd])
         )
+        cost = np.full((len(entries), len(entries)), 2.0)
+        np.fill_diagonal(cost, 1.0)
         table = ClassTable(
-            "inner", 1.1, inner_law, (ClassGroup(None, inner_beta, None, (entry,), one),)
+            "inner", 1.1, inner_law, (ClassGroup(None, inner_beta, None, entries, cost),)
         )
         write_class_table(table, folder / "inner_classes.json")
     if lateral is not None:
@@ -217,8 +224,8 @@ def test_a_lateral_loop_needs_its_inner_class(tmp_path):
     with pytest.raises(MissingResultError, match="no identification of the pitch loop"):
         plan("x", None, models=models)
     ws = workspace(tmp_path / "b", roll={"process": QDRONE_ROLL})
-    with pytest.raises(MissingResultError, match=r"roll\.json names none \(no class_id\)"):
-        plan("y", ws, models=models)
+    with pytest.raises(MissingResultError, match=r"roll\.json names none \(no class_id\) and no"):
+        plan("y", ws, models=models)  # no inner table to find the class in
     ws = workspace(tmp_path / "c", roll={"process": QDRONE_ROLL, "class_id": 5})
     with pytest.raises(ModelFileError, match="no group for inner class 5"):
         plan("y", ws, models=models)
@@ -230,6 +237,33 @@ def test_a_lateral_loop_needs_its_inner_class(tmp_path):
     bad = workspace(tmp_path / "d", roll={"process": QDRONE_ROLL, "class_id": "1"})
     with pytest.raises(WorkspaceError, match="class_id must be an integer"):
         plan("y", bad, models=models)
+
+
+@pytest.mark.parametrize("order", [(0, 1), (1, 0)])
+def test_an_inner_identification_without_class_takes_its_lowest_cost_class(tmp_path, order):
+    """As identify does: the class whose controller is the process's own optimum wins.
+
+    One class holds the optimal normalised PD of the QDrone roll (its own optimum, cost
+    1 by construction), the other a PD at a tenth of it; the lateral beta is that of the
+    first class's group, wherever it stands in the table.
+    """
+    from dnnmrft_cli.identification.joint_cost import normalised
+    from dnnmrft_cli.plant.controller import PidGains
+    from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
+
+    roll = InnerProcess.from_dict(QDRONE_ROLL)
+    best = tune_inner(normalised(roll, -0.73), INNER_CONSTRAINTS).gains
+    poor = PidGains(best.kp / 10, 0.0, best.kd / 10)
+    gains = [best, poor] if order == (0, 1) else [poor, best]
+    models = write_tables(tmp_path / "m", inner_beta=-0.73, inner_gains=gains,
+                          lateral={0: -0.61, 1: -0.52})  # fmt: skip
+    ws = workspace(tmp_path, roll={"process": QDRONE_ROLL})  # no class_id: the paper's table
+    (y,) = plan("y", ws, models=models).loops
+    winner = order.index(0)
+    assert y.beta == (-0.61, -0.52)[winner]
+    assert y.beta_source == (
+        f"lateral class table, roll class {winner}, the lowest joint cost for its process"
+    )
 
 
 def test_all_leaves_out_lateral_loops_it_cannot_plan_with_a_note(tmp_path):
