@@ -93,6 +93,8 @@ def _parse_header(raw: bytes, name: str) -> dict[str, object]:
         )
     except (UnicodeDecodeError, ValueError) as err:  # JSONDecodeError is a ValueError
         raise _error(name, f"the header is not valid JSON ({err})") from err
+    except RecursionError as err:
+        raise _error(name, "the header nests too deeply") from err
     if not isinstance(header, dict):
         raise _error(name, "the header is not a JSON object")
     return header

@@ -158,7 +158,30 @@ def test_refuses_a_listed_network_that_is_not_one(models):
         Models.load(models).network("inner")
 
 
+def test_loading_the_models_imports_neither_torch_nor_scipy():
+    script = (
+        "import sys\n"
+        "import dnnmrft_cli.identification.model_files, dnnmrft_cli.identification.training\n"
+        "print(sorted(m for m in ('torch', 'scipy', 'numba', 'control') if m in sys.modules))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script], check=True, capture_output=True, text=True, timeout=60
+    )
+    assert result.stdout.strip() == "[]"
+
+
 # --- packaging ---------------------------------------------------------------------------
+
+
+def test_refuses_a_missing_model_package(monkeypatch):
+    from dnnmrft_cli.identification import model_files
+
+    monkeypatch.setattr(model_files, "MODELS_PACKAGE", "dnnmrft_cli.no_such_models")
+    with pytest.raises(ModelFileError) as info:
+        Models.load()
+    assert str(info.value) == (
+        f"the model package dnnmrft_cli.no_such_models is not installed; {FIX_HINT}"
+    )
 
 
 def test_the_models_folder_of_a_checkout_is_models():

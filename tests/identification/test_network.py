@@ -179,6 +179,7 @@ MALFORMED = [
         "the header is not valid JSON (duplicate key 'a' in the header)",
     ),
     (struct.pack("<Q", 9) + b'{"a":NaN}', "the header is not valid JSON (NaN is not JSON)"),
+    (struct.pack("<Q", 200_000) + b"[" * 100_000 + b"]" * 100_000, "the header nests too deeply"),
 ]
 
 
@@ -190,6 +191,39 @@ def test_refuses_malformed_files_with_one_line(tmp_path, data, message):
         read_safetensors(path)
     assert str(info.value) == f"model file {path}: {message}"
     assert info.value.exit_code == EXIT_MODEL
+
+
+VALID = encode_safetensors({"a": np.eye(3), "b": [1.0, 2.0]}, {"k": "v"})
+
+
+def _edited(edits: list[tuple[int, int]]) -> bytes:
+    data = bytearray(VALID)
+    for index, value in edits:
+        data[index] = value
+    return bytes(data)
+
+
+@given(
+    st.one_of(
+        st.binary(max_size=200),
+        st.lists(st.tuples(st.integers(0, len(VALID) - 1), st.integers(0, 255)), max_size=4).map(
+            _edited
+        ),
+        st.integers(0, len(VALID) - 1).map(lambda n: VALID[:n]),
+    )
+)
+def test_any_bytes_give_tensors_or_one_model_file_error(data):
+    """Random bytes, valid files with a few bytes changed, and truncations of them."""
+    message = ""
+    try:
+        tensors, _ = decode_safetensors(data, "fuzz")
+    except ModelFileError as err:
+        message = str(err)
+    else:
+        assert all(t.dtype == np.float32 for t in tensors.values())
+    if message:
+        assert message.startswith("model file fuzz: ")
+        assert "\n" not in message
 
 
 def test_refuses_a_file_over_the_size_limit_without_reading_it(tmp_path):
