@@ -40,10 +40,11 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--quick", action="store_true", help="the quick tables of train --quick")
     parser.add_argument("--skip-inner-beta", action="store_true")
+    parser.add_argument("--workers", type=int, default=2, help="processes for the lateral groups")
     args = parser.parse_args()
     np.seterr(all="ignore")
     if args.quick:
-        args.inner_per_axis, args.lateral_per_axis = QUICK["inner"], QUICK["lateral"]
+        args.inner_per_axis, args.lateral_per_axis = QUICK.inner_per_axis, QUICK.lateral_per_axis
     rng = np.random.default_rng(args.seed)
 
     start = time.perf_counter()
@@ -70,7 +71,8 @@ def main() -> None:
     beta = -0.73 if args.quick else None
     start = time.perf_counter()
     lateral = build_lateral_table(
-        inner, per_axis=args.lateral_per_axis, beta_per_axis=args.beta_per_axis, beta=beta
+        inner, per_axis=args.lateral_per_axis, beta_per_axis=args.beta_per_axis, beta=beta,
+        workers=args.workers,
     )
     t_lateral = time.perf_counter() - start
     print(f"lateral: {args.lateral_per_axis ** 2} candidates per inner class; "

@@ -33,7 +33,7 @@ import itertools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +67,7 @@ __all__ = [
     "ClassEntry",
     "ClassGroup",
     "ClassTable",
+    "Grids",
     "Law",
     "amplitude_scales",
     "build_inner_table",
@@ -87,6 +88,8 @@ SETTLE_CYCLES = 6
 SETTLED_SPREAD = 0.01
 #: The joint cost at which the lateral candidates are covered (the table promises J*).
 LATERAL_COVER = 1.05
+#: Most worker processes of a lateral build.
+MAX_WORKERS = 64
 #: Shortest simulation [s].
 MIN_SIMULATION_S = 2.0
 #: Longest simulation of one group [s] (bounded time for a mistaken class).
@@ -416,33 +419,78 @@ def build_lateral_table(
     progress: Progress | None = None,
     beta: float | None = None,
     cover: float = LATERAL_COVER,
+    workers: int = 1,
 ) -> ClassTable:
     """The lateral class table: one group per inner class (:mod:`.lateral_classes`).
 
     ``beta`` given holds every group's lateral beta there instead of the min-max. The
     candidates are covered at ``cover`` (tighter than ``j_star``: between the grid
-    points the lateral joint cost rises faster than the inner one).
+    points the lateral joint cost rises faster than the inner one). ``workers`` > 1
+    builds the groups in that many processes (the result is the same).
     """
     if inner_table.domain != "inner":
         msg = "the lateral class table is built on the inner class table"
         raise SpecError(msg)
+    if not 1 <= workers <= MAX_WORKERS:
+        msg = f"the lateral classes take 1 to {MAX_WORKERS} worker processes, got {workers}"
+        raise SpecError(msg)
     start = time.perf_counter()
-    groups: list[ClassGroup] = []
-    next_id = 0
+    jobs: list[_GroupJob] = []
     for k, entry in enumerate(inner_table.classes):
-        inner, inner_gains = entry.process, entry.gains["pd"]
+        inner = entry.process
         if not isinstance(inner, InnerProcess):
             msg = "the inner class table holds a lateral process"
             raise SpecError(msg)
-        _note(progress, f"lateral classes of inner class {k} of {len(inner_table.classes)}")
+        jobs.append(
+            _GroupJob(k, inner, entry.gains["pd"], per_axis, beta_per_axis, cover, beta, law)
+        )
+    n = len(jobs)
+    if workers == 1 or n == 1:
+        built = []
+        for job in jobs:
+            _note(progress, f"lateral classes of inner class {job.inner_class} of {n}")
+            built.append(job())
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        context = multiprocessing.get_context("spawn")
+        results: dict[int, ClassGroup] = {}
+        with ProcessPoolExecutor(min(workers, n), mp_context=context) as pool:
+            futures = {pool.submit(job): job.inner_class for job in jobs}
+            for future in as_completed(futures):
+                results[futures[future]] = future.result()
+                _note(progress, f"lateral classes: {len(results)} of {n} inner classes done")
+        built = [results[k] for k in range(n)]
+    groups: list[ClassGroup] = []
+    next_id = 0
+    for group in built:
+        entries = tuple(replace(c, id=next_id + i) for i, c in enumerate(group.classes))
+        groups.append(replace(group, classes=entries))
+        next_id += len(entries)
+    return ClassTable("lateral", j_star, law, tuple(groups), time.perf_counter() - start)
+
+
+@dataclass(frozen=True)
+class _GroupJob:
+    """The lateral group of one inner class, as a picklable call (ids from 0)."""
+
+    inner_class: int
+    inner: InnerProcess
+    inner_gains: PidGains
+    per_axis: int
+    beta_per_axis: int
+    cover: float
+    beta: float | None
+    law: Law
+
+    def __call__(self) -> ClassGroup:
         with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
             found = lateral_group(
-                k, inner, inner_gains, per_axis=per_axis, beta_per_axis=beta_per_axis,
-                j_star=cover, beta=beta,
+                self.inner_class, self.inner, self.inner_gains, per_axis=self.per_axis,
+                beta_per_axis=self.beta_per_axis, j_star=self.cover, beta=self.beta,
             )  # fmt: skip
-            groups.append(_lateral_group(found, next_id, law))
-        next_id += len(groups[-1].classes)
-    return ClassTable("lateral", j_star, law, tuple(groups), time.perf_counter() - start)
+            return _lateral_group(found, 0, self.law)
 
 
 def _lateral_group(found: LateralGroup, first_id: int, law: Law) -> ClassGroup:
@@ -464,23 +512,40 @@ def _lateral_group(found: LateralGroup, first_id: int, law: Law) -> ClassGroup:
     return ClassGroup(found.inner_class, beta, found.inner_gains, entries, cost, found)
 
 
-#: Grids of the full build and of the quick one (tests): inner per axis, lateral per
-#: axis, lateral beta grid per axis (``None``: the lateral beta held at -0.73).
-FULL = {"inner": 6, "lateral": 8, "beta": 3}
-QUICK = {"inner": 2, "lateral": 2, "beta": None}
+@dataclass(frozen=True)
+class Grids(Result):
+    """Points per axis of a build: inner candidates, lateral candidates, lateral beta grid.
+
+    ``lateral_beta_per_axis`` ``None`` holds every lateral beta at -0.73 (no min-max).
+    """
+
+    inner_per_axis: int
+    lateral_per_axis: int
+    lateral_beta_per_axis: int | None
 
 
-def build_tables(quick: bool, progress: Progress | None = None) -> tuple[ClassTable, ClassTable]:
-    """The inner and lateral class tables of ``dnnmrft train`` (``quick``: coarse grids)."""
+#: The class tables of ``dnnmrft train`` and of ``train --quick`` (tests).
+FULL = Grids(8, 8, 3)
+QUICK = Grids(2, 2, None)
+
+
+def build_tables(
+    quick: bool, progress: Progress | None = None, workers: int = 2
+) -> tuple[ClassTable, ClassTable]:
+    """The inner and lateral class tables of ``dnnmrft train`` (``quick``: coarse grids).
+
+    The lateral groups are built in ``workers`` processes (both cores by default).
+    """
     grids = QUICK if quick else FULL
-    inner = build_inner_table(per_axis=int(grids["inner"] or 2), progress=progress)
-    beta_axis = grids["beta"]
+    inner = build_inner_table(per_axis=grids.inner_per_axis, progress=progress)
+    beta_axis = grids.lateral_beta_per_axis
     lateral = build_lateral_table(
         inner,
-        per_axis=int(grids["lateral"] or 2),
-        beta_per_axis=int(beta_axis or 2),
+        per_axis=grids.lateral_per_axis,
+        beta_per_axis=beta_axis or 1,
         progress=progress,
         beta=MRFT_BETA if beta_axis is None else None,
+        workers=workers,
     )
     return inner, lateral
 

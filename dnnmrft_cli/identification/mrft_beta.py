@@ -20,14 +20,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.identification.joint_cost import MRFT_BETA, mrft_frequency
-from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.identification.joint_cost import (
+    MRFT_BETA,
+    OUTER_CONSTRAINTS,
+    Normalisable,
+    mrft_frequency,
+    optimal_tuning,
+)
+from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.serialise import Result
-from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 from dnnmrft_cli.tuning.homogeneous_rules import TuningRule
 from dnnmrft_cli.tuning.ise import integral_square_error
-from dnnmrft_cli.tuning.loop import GriddedLoop
-from dnnmrft_cli.tuning.optimal import LoopTuning
+from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
+from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure
 
 __all__ = ["BetaChoice", "choose_beta", "rule_deterioration"]
 
@@ -42,7 +48,10 @@ def _rule(tuned: LoopTuning) -> TuningRule:
 
 
 def rule_deterioration(
-    rules: Sequence[TuningRule], processes: Sequence[InnerProcess], optimum: Array
+    rules: Sequence[TuningRule],
+    processes: Sequence[Normalisable],
+    optimum: Array,
+    reference: Reference = "step",
 ) -> Array:
     """``[i, j]``: ISE of rule ``i`` applied to process ``j`` over ``optimum[j]``."""
     out = np.empty((len(rules), len(processes)))
@@ -53,7 +62,9 @@ def rule_deterioration(
                 omega0 = mrft_frequency(process, float(rule.beta[0]))
                 magnitude = np.abs(process.frequency_response(np.array([omega0])))
                 kp, ki, kd = rule.gains(np.array([omega0]), magnitude)
-                out[i, j] = float(integral_square_error(loop, kp, ki, kd, "step")[0]) / optimum[j]
+                out[i, j] = (
+                    float(integral_square_error(loop, kp, ki, kd, reference)[0]) / optimum[j]
+                )
     return out
 
 
@@ -74,17 +85,30 @@ class BetaChoice(Result):
     fixed_worst: float
 
 
-def choose_beta(processes: Sequence[InnerProcess], fixed_beta: float = MRFT_BETA) -> BetaChoice:
-    """Min-max beta over ``processes`` (module docstring)."""
+def choose_beta(
+    processes: Sequence[Normalisable],
+    fixed_beta: float = MRFT_BETA,
+    structure: Structure = "pd",
+    reference: Reference = "step",
+    constraints: Constraints | None = None,
+) -> BetaChoice:
+    """Min-max beta over ``processes`` (module docstring).
+
+    ``constraints`` default to the inner loop's for inner processes and the outer loop's
+    for cascades.
+    """
     if not 1 <= len(processes) <= MAX_PROCESSES:
         msg = f"the beta min-max takes 1 to {MAX_PROCESSES} processes, got {len(processes)}"
         raise SpecError(msg)
-    free = [tune_inner(p, INNER_CONSTRAINTS) for p in processes]
-    held = replace(INNER_CONSTRAINTS, beta_range=(fixed_beta - 1e-6, fixed_beta + 1e-6))
-    fixed = [tune_inner(p, held) for p in processes]
+    if constraints is None:
+        lateral = isinstance(processes[0], LateralCascade)
+        constraints = OUTER_CONSTRAINTS if lateral else INNER_CONSTRAINTS
+    free = [optimal_tuning(p, structure, reference, constraints) for p in processes]
+    held = replace(constraints, beta_range=(fixed_beta - 1e-6, fixed_beta + 1e-6))
+    fixed = [optimal_tuning(p, structure, reference, held) for p in processes]
     optimum = np.array([t.ise for t in free])
-    free_cost = rule_deterioration([_rule(t) for t in free], processes, optimum)
-    fixed_cost = rule_deterioration([_rule(t) for t in fixed], processes, optimum)
+    free_cost = rule_deterioration([_rule(t) for t in free], processes, optimum, reference)
+    fixed_cost = rule_deterioration([_rule(t) for t in fixed], processes, optimum, reference)
     worst = free_cost.max(axis=1)
     best = int(np.argmin(worst))
     return BetaChoice(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -252,3 +253,22 @@ def test_missing_truncated_and_non_json_files_are_model_file_errors(inner_table,
     listing.write_text("[1, 2]")
     with pytest.raises(ModelFileError, match="JSON object"):
         load_class_table(listing)
+
+
+@pytest.mark.slow
+def test_a_parallel_lateral_build_is_the_serial_one(inner_table):
+    """Two worker processes give the same table, ids renumbered over the groups."""
+    group = inner_table.groups[0]
+    fast = tuple(replace(c, id=i) for i, c in enumerate(group.classes[:2]))
+    two = ClassTable(
+        "inner",
+        1.1,
+        INNER_LAW,
+        (replace(group, classes=fast, joint_cost=group.joint_cost[:2, :2]),),
+    )
+    serial = build_lateral_table(two, per_axis=2, beta=-0.73)
+    parallel = build_lateral_table(two, per_axis=2, beta=-0.73, workers=2)
+    assert parallel.to_dict() == serial.to_dict()
+    assert [c.id for c in parallel.classes] == list(range(len(serial.classes)))
+    with pytest.raises(SpecError, match="worker processes"):
+        build_lateral_table(two, workers=0)
