@@ -4,14 +4,17 @@ Per loop the plan gives the law's parameters and the test's length:
 
 * ``beta``: inner loops fly the inner class table's beta (-0.73, the seed's value, when
   no table is installed); a lateral loop flies the beta of the class its inner loop was
-  identified as (``class_id`` of ``identification/<inner>.json``), from the lateral class
-  table's group of that inner class.
+  identified as (``class_id`` of ``identification/<inner>.json``; without one, the inner
+  class of lowest cost for the identified process), from the lateral class table's group
+  of that inner class.
 * ``h``, the relay amplitude for a target output amplitude ``a0``: the MRFT oscillates
   where the phase of the process it sees is ``-pi + arcsin(beta)`` (Eq. hb), and the
   amplitude there is ``a0 = h |G(j W0)| / s``. The describing function gives
-  ``s = pi / 4`` (``h = pi a0 / (4 |G(j W0)|)``); a class of the tables has its exact
-  ``s_k`` (the simulated cycle of the class under the planned law), used when the loop's
-  identification names its class. ``|G(j W0)|`` is that of the identified process in the
+  ``s = pi / 4`` (``h = pi a0 / (4 |G(j W0)|)``); the sampled law with its guards gives
+  a larger cycle, so ``s`` is measured for the process itself: one simulation under the
+  planned law at the controller rate (the MRFT of a linear process is homogeneous in
+  ``h``, so this is exact for the model; the class tables' ``s_k`` is the same quantity
+  for a class's process at 1 kHz). ``|G(j W0)|`` is that of the identified process in the
   workspace, else of a typical one (the built-in QDrone's linearisation); a lateral loop
   sees its process through the inner loop closed with the inner process's optimal PD.
 * ``hold_s``: no switching within 20 ms of a switch (:class:`~dnnmrft_cli.mrft.law.
