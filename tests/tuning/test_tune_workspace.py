@@ -81,8 +81,11 @@ def test_structure_applies_to_the_cascades(tmp_path):
 
 
 def test_an_empty_workspace_is_missing_results(tmp_path):
-    for ws in (Workspace(tmp_path / "none"), _workspace(tmp_path / "empty", {})):
-        (tmp_path / "empty" / "ws" / "identification").mkdir(parents=True, exist_ok=True)
+    """No folder at all, or an identification folder without a loop's file."""
+    empty = Workspace(tmp_path / "empty")
+    (empty.root / "identification").mkdir(parents=True)
+    (empty.root / "identification" / "notes.json").write_text("{}")
+    for ws in (Workspace(tmp_path / "none"), empty):
         with pytest.raises(MissingResultError, match="nothing to tune: no loop is identified"):
             tune_workspace(ws)
 
