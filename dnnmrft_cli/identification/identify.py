@@ -33,7 +33,7 @@ from dnnmrft_cli.errors import MissingResultError, NothingUsableError, SpecError
 from dnnmrft_cli.identification.class_table import ClassEntry, ClassGroup, ClassTable
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, Box
 from dnnmrft_cli.identification.features import cycle_features
-from dnnmrft_cli.identification.flights import Conditions, fly, predicted_period
+from dnnmrft_cli.identification.flights import predicted_period, unit_gain
 from dnnmrft_cli.identification.refinement import (
     Fit,
     MeasuredCycle,
@@ -42,7 +42,9 @@ from dnnmrft_cli.identification.refinement import (
     recover_gain,
 )
 from dnnmrft_cli.loops import LOOPS, Loop, find_loop
-from dnnmrft_cli.mrft.segments import MrftSegment
+from dnnmrft_cli.mrft.kernel import simulate_mrft_compiled
+from dnnmrft_cli.mrft.law import MrftParameters
+from dnnmrft_cli.mrft.segments import MrftSegment, find_segments
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -164,10 +166,22 @@ def _period_range(box: Box, model: Model, beta: float) -> tuple[float, float]:
 def _expected_beta(
     model: Model, parameters: Array, loop: str, kind: str, beta: float, log_hz: float
 ) -> float:
+    """The beta the log would show if the planned law flew the fitted model.
+
+    The model runs at the log's rate or the typical controller rate, whichever is
+    faster, with the planned guards, for eight of its cycles; the beta is measured
+    from the switching points by the segment finder, as in the log.
+    """
     rate = max(log_hz, PLANNED_RATE_HZ[kind])
-    conditions = Conditions(beta, PLANNED_CONFIRM.get(loop, 5), rate, rate)
-    found = fly(model(parameters[None]), conditions, seed=0)  # type: ignore[arg-type]
-    return float(found[0].beta) if found and found[0] is not None else math.nan
+    law = MrftParameters(beta=beta, h=1.0, confirm_samples=PLANNED_CONFIRM.get(loop, 5))
+    process = unit_gain(model(parameters[None]), beta)
+    period = float(predicted_period(process, beta)[0])
+    if not math.isfinite(period):
+        return math.nan
+    response = simulate_mrft_compiled(process, law, dt=1.0 / rate, duration=10 * period)
+    t, u, y = response.t, np.atleast_2d(response.u)[0], -np.atleast_2d(response.e)[0]
+    found = find_segments(t, u, y, reference=np.zeros_like(t))
+    return float(found[-1].beta) if found else math.nan
 
 
 def _loop(name: str) -> Loop:

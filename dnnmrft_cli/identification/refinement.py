@@ -31,10 +31,9 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.identification.features import PHASE_POINTS
 from dnnmrft_cli.identification.flights import predicted_period, unit_gain
-from dnnmrft_cli.mrft.last_cycle import last_cycle
+from dnnmrft_cli.mrft.kernel import simulate_mrft_compiled
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import find_segments
-from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.serialise import Result
@@ -102,26 +101,27 @@ def _simulate(model: Model, rows: Array, cycle: MeasuredCycle) -> tuple[Array, A
     dt = cycle.period_s / STEPS_PER_PERIOD
     duration = (SETTLE_CYCLES + 2.2) * min(max(longest, cycle.period_s), 3 * cycle.period_s)
     law = MrftParameters(beta=beta, h=1.0, bias=cycle.bias, hold_time_s=0.0, confirm_samples=1)
-    response = simulate_mrft(process, law, dt=dt, duration=duration)
+    response = simulate_mrft_compiled(process, law, dt=dt, duration=duration)
     t = response.t
     shapes = np.full((rows.shape[0], PHASE_POINTS), np.nan)
     periods = np.full(rows.shape[0], np.nan)
     rows_u, rows_e = np.atleast_2d(response.u), np.atleast_2d(response.e)
     for m, (u, e) in enumerate(zip(rows_u, rows_e, strict=True)):
         rises = np.flatnonzero(u[1:] > u[:-1]) + 1
-        falls = np.flatnonzero(u[1:] < u[:-1]) + 1
         if rises.size < 3:
             continue
-        rise, next_rise = t[rises[-2]], t[rises[-1]]
-        fall = falls[(t[falls] > rise) & (t[falls] < next_rise)]
-        if fall.size == 0:
+        first, last = int(rises[-2]), int(rises[-1])
+        # The cycle from one rising edge to the next, linearly interpolated at the phase
+        # points, normalised like the log's cycle (extremes at +-1).
+        y = -e[first : last + 1]
+        top, bottom = float(y.max()), float(y.min())
+        if not top > bottom:
             continue
-        found = last_cycle(t, -e, rise, t[fall[0]], next_rise)
-        if found is None:
-            continue
-        n = found.y.size
-        shapes[m] = np.interp(np.arange(PHASE_POINTS) * (n / PHASE_POINTS), np.arange(n), found.y)
-        periods[m] = found.period_s
+        phase = np.arange(PHASE_POINTS) * ((last - first) / PHASE_POINTS)
+        shapes[m] = (np.interp(phase, np.arange(y.size), y) - 0.5 * (top + bottom)) / (
+            0.5 * (top - bottom)
+        )
+        periods[m] = t[last] - t[first]
     return shapes, periods
 
 
@@ -224,7 +224,7 @@ def recover_gain(
     dt = cycle.period_s / STEPS_PER_PERIOD
     law = MrftParameters(beta=beta, h=1.0, bias=cycle.bias, hold_time_s=0.0, confirm_samples=1)
     duration = (SETTLE_CYCLES + 6) * cycle.period_s * 1.3
-    response = simulate_mrft(process, law, dt=dt, duration=duration)
+    response = simulate_mrft_compiled(process, law, dt=dt, duration=duration)
     u, y = np.atleast_2d(response.u)[0], -np.atleast_2d(response.e)[0]
     segments = find_segments(response.t, u, y, reference=np.zeros_like(response.t))
     if not segments or not math.isfinite(segments[-1].amplitude):

@@ -235,15 +235,15 @@ def _tables(
         return inner_table, lateral_table
     grids = QUICK_GRIDS if quick else FULL_GRIDS
     if domains == ("inner",):
-        inner_table = build_inner_table(per_axis=int(grids["inner"] or 2), progress=say)
+        inner_table = build_inner_table(per_axis=grids.inner_per_axis, progress=say)
         write_class_table(inner_table, folder / INNER_TABLE)
         return inner_table, None
     inner_table = load_class_table(folder / INNER_TABLE, "inner")
-    beta_axis = grids["beta"]
+    beta_axis = grids.lateral_beta_per_axis
     lateral_table = build_lateral_table(
         inner_table,
-        per_axis=int(grids["lateral"] or 2),
-        beta_per_axis=int(beta_axis or 2),
+        per_axis=grids.lateral_per_axis,
+        beta_per_axis=beta_axis or 1,
         progress=say,
         beta=-0.73 if beta_axis is None else None,
     )

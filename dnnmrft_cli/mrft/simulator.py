@@ -36,7 +36,7 @@ from dnnmrft_cli.plant.discretisation import DiscreteProcess, zoh_discretise
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import Result
 
-__all__ = ["MrftResponse", "simulate_mrft"]
+__all__ = ["MrftResponse", "check_run", "simulate_mrft", "size_of"]
 
 Array = NDArray[np.float64]
 Simulated = InnerProcess | LateralProcess | LateralCascade
@@ -127,7 +127,8 @@ class _DelayedBank:
         self._k += 1
 
 
-def _batch(process: Simulated) -> int | None:
+def size_of(process: Simulated) -> int | None:
+    """The batch size of ``process`` (``None`` for a single one); cascades must agree."""
     if isinstance(process, LateralCascade):
         sizes = {s for s in (process.inner.batch_size, process.outer.batch_size) if s}
         if len(sizes) > 1:
@@ -137,7 +138,8 @@ def _batch(process: Simulated) -> int | None:
     return process.batch_size
 
 
-def _check(dt: float, duration: float, noise_std: float) -> None:
+def check_run(dt: float, duration: float, noise_std: float) -> None:
+    """Refuse a step, duration or noise level that cannot be simulated."""
     if not (np.isfinite(dt) and dt > 0):
         msg = f"time step must be > 0 s, got {dt:g}"
         raise PhysicalRangeError(msg)
@@ -183,8 +185,8 @@ def simulate_mrft(
         ``(K,)`` signals for one process, ``(N, K)`` for a batch.
 
     """
-    _check(dt, duration, noise_std)
-    batch = _batch(process)
+    check_run(dt, duration, noise_std)
+    batch = size_of(process)
     size = batch or 1
     steps = int(np.floor(duration / dt + 1e-9)) + 1
     r = np.broadcast_to(np.asarray(setpoint, dtype=float), (size,)).copy()
