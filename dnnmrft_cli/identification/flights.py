@@ -157,6 +157,14 @@ def unit_gain(process: InnerProcess | LateralCascade, beta: float) -> InnerProce
     return replace(process, K=_scaled(process.K, magnitude))
 
 
+def _times_gain(
+    process: InnerProcess | LateralCascade, gain: float
+) -> InnerProcess | LateralCascade:
+    if isinstance(process, LateralCascade):
+        return replace(process, outer=replace(process.outer, K=process.outer.K * gain))
+    return replace(process, K=process.K * gain)
+
+
 def _scaled(gain: float | Array, magnitude: Array) -> float | Array:
     if np.ndim(gain) == 0:
         return float(gain) / float(np.reshape(magnitude, -1)[0])
@@ -170,20 +178,26 @@ def fly(
     *,
     loop: str = "",
     h: float = 1.0,
+    gain: float = 1.0,
 ) -> list[MrftSegment | None]:
     """Fly one MRFT test per process of the batch and read each log back (module docstring).
+
+    Each process flies with its gain scaled so that ``|G(j W0)| = gain`` (1: the unit
+    gain of :func:`unit_gain`); the noise fractions are of that cycle's amplitude.
 
     The test lasts ``TRANSIENT_CYCLES + CYCLES_FLOWN`` periods of the slowest process's
     predicted cycle. Each entry is the segment with the most steady cycles found in that
     process's log, ``None`` where the finder found none or no full last cycle.
     """
     process = unit_gain(process, conditions.beta)
+    if gain != 1.0:
+        process = _times_gain(process, gain)
     period = float(np.nanmax(predicted_period(process, conditions.beta)))
     if not np.isfinite(period):
         period = 5.0
     dt = 1.0 / conditions.controller_hz
     duration = (TRANSIENT_CYCLES + CYCLES_FLOWN) * period + 0.2
-    amplitude = 4.0 * h / np.pi
+    amplitude = 4.0 * h * gain / np.pi
     response = simulate_mrft(
         process,
         conditions.law(h),

@@ -1,0 +1,100 @@
+"""DNN-MRFT identification against the non-parametric baseline, in one run.
+
+``python benchmarks/identification.py [--loop inner|lateral|both] [--processes N]
+[--seed S] [--models DIR] [--workers W] [--check]`` runs
+:func:`dnnmrft_cli.identification.evaluation.evaluate` on N held-out random processes
+(default 200; ``--processes 1000`` for the issue's figure) and prints each figure for
+DNN-MRFT beside the baseline's (MRFT + describing function + fixed rule), the issue's
+target with PASS/FAIL, whether DNN-MRFT beats the baseline, and the ratio of the wall
+time of identification (network, refinement, tuning) over the baseline's (describing
+function and rule), both measured on the same samples in this run. ``--check`` exits 1
+on a FAIL.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+from dnnmrft_cli.identification.evaluation import EVALUATION_SEED, Evaluation, evaluate
+
+
+def _machine() -> str:
+    try:
+        text = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout  # noqa: S607
+        name = next(
+            line.split(":", 1)[1].strip() for line in text.splitlines() if "Model name" in line
+        )
+    except (OSError, StopIteration):
+        name = platform.processor() or "unknown"
+    return f"{name}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}"
+
+
+def _value(value: float | None) -> str:
+    if value is None or math.isnan(value):
+        return "n/a"
+    return f"{value:.4g}"
+
+
+def _print(result: Evaluation) -> bool:
+    """Print one domain's figures; whether every target passed."""
+    print(
+        f"\n{result.domain}: {result.read_back} of {result.processes} tests read back "
+        f"(seed {result.seed}, models {result.models}); DNN-MRFT refused or lost "
+        f"{result.dnnmrft.failed}, baseline {result.baseline.failed}; in domain "
+        f"{_value(result.in_domain_fraction)}"
+    )
+    print(f"{'figure':38s} {'DNN-MRFT':>10s} {'baseline':>10s} {'target':>8s}  result  beats")
+    ok = True
+    for check in result.checks():
+        verdict = "" if check.passed is None else ("PASS" if check.passed else "FAIL")
+        ok = ok and check.passed is not False
+        beats = "" if check.beats_baseline is None else ("yes" if check.beats_baseline else "no")
+        target = "" if check.target is None else f"<= {check.target:g}"
+        print(
+            f"{check.figure:38s} {_value(check.value):>10s} {_value(check.baseline):>10s} "
+            f"{target:>8s}  {verdict:6s}  {beats}"
+        )
+    print(
+        f"wall time, identification / baseline: {result.time_ratio:.4g} (sums over the "
+        f"samples, compilation included), {result.median_time_ratio:.4g} (medians per "
+        f"sample: {result.identify_median_s * 1e3:.4g} ms / "
+        f"{result.baseline_median_s * 1e6:.4g} us)"
+    )
+    return ok
+
+
+def main() -> int:
+    """Run the benchmark (module docstring)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--loop", choices=("inner", "lateral", "both"), default="both")
+    parser.add_argument("--processes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=EVALUATION_SEED)
+    parser.add_argument("--models", type=Path, default=None)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--check", action="store_true")
+    args = parser.parse_args()
+    print(f"machine: {_machine()}")
+    domains = ("inner", "lateral") if args.loop == "both" else (args.loop,)
+    ok = True
+    for domain in domains:
+
+        def progress(done: int, total: int, domain: str = domain) -> None:
+            if done == total or done % max(total // 20, 1) == 0:
+                print(f"  {domain}: {done}/{total}", file=sys.stderr, flush=True)
+
+        result = evaluate(
+            domain, args.processes, args.seed, args.models, args.workers, progress=progress
+        )
+        ok = _print(result) and ok
+        print(f"({result.seconds:.0f} s)")
+    return 1 if args.check and not ok else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

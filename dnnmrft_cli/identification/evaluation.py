@@ -1,0 +1,809 @@
+"""What DNN-MRFT identification achieves on held-out processes, beside the baseline.
+
+``dnnmrft evaluate`` and ``benchmarks/identification.py`` (issue "What it must show").
+
+Samples: ``processes`` random processes, log-uniform over the domain's box (not class
+points), each with a random gain ``K = c K1`` (``K1`` gives ``|G(j W0)| = 1`` at beta
+-0.73, ``c`` log-uniform over :data:`GAIN_RANGE`), a random relay amplitude ``h``
+(:data:`RELAY_RANGE`) and random conditions (rates, guards, relay bias, noise:
+:func:`.flights.random_conditions`). Each sample draws from its own generator
+``default_rng([seed, index])``: the figures do not depend on the workers. The training
+data come from seed 0; the default :data:`EVALUATION_SEED` is another.
+
+Inner loop (flown as roll): one simulated MRFT test at the inner table's beta, read back
+by the segment finder; DNN-MRFT identifies it (:func:`.identify.identify_segment`), the
+baseline (:mod:`.baseline`) reads it by the describing function. Then, for each:
+
+* joint cost ``J`` = ISE of its gains on the TRUE process / ISE of ``dnnmrft tune``'s
+  optimum for the true process (gains in true units, so a gain error counts); gains that
+  destabilise the true loop, or no gains at all (identification refused), count as
+  ``J = inf``;
+* ``|G(j W0)|`` error: ``|G_model(j Wm)| / |G_true(j Wm)| - 1`` at the measured test
+  frequency ``Wm = 2 pi / T0`` (the baseline's ``G_model`` is the describing function's
+  ``pi a0 / (4 h)``);
+* class accuracy: the identified class is the lowest-cost class of the true process
+  (:func:`.dataset.class_costs`, as the training labels);
+* margins: those predicted (``dnnmrft tune`` on the identified model) against those the
+  same gains have on the true process (:func:`~dnnmrft_cli.tuning.margins.stability_margins`):
+  ``|dPM|`` [deg] and ``|dGM| / GM``. The baseline predicts only the rule's nominal
+  phase margin.
+
+Lateral loop (flown as y, through roll), on cascades with IDENTIFIED inner loops: each
+sample draws a true inner and a true lateral process; the inner test is flown and
+identified; the lateral test is flown on the true inner process closed by the PD tuned
+from that identification (what a user flies) at the beta of the identified inner
+class's group, and identified with that inner identification. ``J`` is the ISE of the
+outer gains on that true cascade over the ISE of ``dnnmrft tune``'s optimum for the true
+inner and lateral processes (both loops tuned on the truth); the ``|G|`` error, class
+(the lowest-cost class of the identified inner class's group on the flown cascade) and
+margins are those of the outer loop. The baseline does the same with its own inner gains
+and its lateral rule, at that rule's beta.
+
+Percentiles are order statistics (the smallest value with at least the fraction ``q`` of
+the samples at or below it), so infinite values stay infinite; samples whose (inner)
+test the segment finder cannot read back are left out of every figure and counted.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol, cast
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import DnnMrftError, SpecError
+from dnnmrft_cli.identification.baseline import (
+    INNER_RULE,
+    LATERAL_RULE,
+    FixedRule,
+    baseline_tuning,
+)
+from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, DomainName
+from dnnmrft_cli.identification.flights import Conditions, fly, random_conditions, unit_gain
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.tuning.results import INNER_PM_FLOOR_DEG, LATERAL_PM_FLOOR_DEG
+
+if TYPE_CHECKING:
+    from dnnmrft_cli.identification.class_table import ClassGroup, ClassTable
+    from dnnmrft_cli.identification.identify import IdentificationModels
+    from dnnmrft_cli.mrft.segments import MrftSegment
+    from dnnmrft_cli.tuning.margins import StabilityMargins
+    from dnnmrft_cli.tuning.results import Tuning
+
+__all__ = [
+    "EVALUATION_SEED",
+    "GAIN_RANGE",
+    "MAX_PROCESSES",
+    "RELAY_RANGE",
+    "SCHEMA",
+    "TARGETS",
+    "Check",
+    "Evaluation",
+    "Figures",
+    "Sample",
+    "SampleSpec",
+    "Targets",
+    "draw_samples",
+    "evaluate",
+    "evaluate_sample",
+    "figures",
+    "lowest_cost_class",
+    "magnitude_error",
+    "margin_errors",
+    "relative_ise",
+]
+
+SCHEMA = "dnnmrft.evaluate/1"
+Array = NDArray[np.float64]
+Progress = Callable[[int, int], None]
+#: Most processes one evaluation may take (bounded time).
+MAX_PROCESSES = 5000
+#: Default seed of the held-out samples (training draws from seed 0).
+EVALUATION_SEED = 9
+#: Range of ``c = |G(j W0)|`` at beta -0.73 (log-uniform): the random gain.
+GAIN_RANGE = (1e-2, 1e2)
+#: Range of the relay amplitude ``h`` (log-uniform).
+RELAY_RANGE = (1e-2, 10.0)
+#: The beta the gain is normalised at.
+NORMALISING_BETA = -0.73
+INNER_LOOP = "roll"
+LATERAL_LOOP = "y"
+INNER_CONFIRM = (5, 10)
+LATERAL_CONFIRM = (10, 14)
+_DOMAINS: tuple[DomainName, ...] = ("inner", "lateral")
+
+
+@dataclass(frozen=True)
+class Targets(Result):
+    """The issue's targets for DNN-MRFT."""
+
+    j_median: float = 1.02
+    j_p95: float = 1.06
+    magnitude_error_median: float = 0.03
+    phase_margin_error_p95_deg: float = 2.0
+    gain_margin_error_p95: float = 0.05
+
+
+TARGETS = Targets()
+
+
+class Identified(Protocol):
+    """What the evaluation reads of an identified loop (a ``LoopIdentification``)."""
+
+    @property
+    def process(self) -> InnerProcess | LateralProcess:
+        """The identified process, its gain included."""
+        ...
+
+    @property
+    def class_id(self) -> int:
+        """The top class."""
+        ...
+
+    @property
+    def tuning(self) -> Tuning:
+        """``dnnmrft tune`` on the identified process (gains and predicted margins)."""
+        ...
+
+    @property
+    def in_domain(self) -> bool:
+        """No in-domain check failed."""
+        ...
+
+
+#: ``(segment, loop, inner identification or None, log rate [Hz]) -> identified loop``.
+Identifier = Callable[["MrftSegment", str, Identified | None, float], Identified]
+
+
+@dataclass(frozen=True)
+class SampleSpec:
+    """One drawn sample: the true processes and the tests' conditions (module docstring)."""
+
+    index: int
+    inner: InnerProcess
+    inner_conditions: Conditions
+    inner_h: float
+    inner_seed: int
+    outer: LateralProcess | None = None
+    outer_conditions: Conditions | None = None
+    outer_h: float = 1.0
+    outer_seed: int = 0
+
+
+@dataclass(frozen=True)
+class Sample(Result):
+    """The outcome of one sample for DNN-MRFT and for the baseline; ``nan`` where none."""
+
+    index: int
+    read_back: bool
+    identified: bool = False
+    in_domain: bool = False
+    j: float = math.nan
+    j_baseline: float = math.nan
+    magnitude_error: float = math.nan
+    magnitude_error_baseline: float = math.nan
+    class_correct: bool | None = None
+    phase_margin_error_deg: float = math.nan
+    gain_margin_error: float = math.nan
+    phase_margin_error_baseline_deg: float = math.nan
+    phase_margin_deg: float = math.nan
+    phase_margin_baseline_deg: float = math.nan
+    identify_s: float = 0.0
+    baseline_s: float = 0.0
+    failure: str = ""
+
+
+@dataclass(frozen=True)
+class Figures(Result):
+    """One method's figures over the samples read back."""
+
+    method: str
+    samples: int
+    failed: int
+    j_median: float
+    j_p95: float
+    j_worst: float
+    magnitude_error_median: float
+    class_accuracy: float
+    phase_margin_error_p95_deg: float
+    gain_margin_error_p95: float
+    below_floor: float
+
+
+@dataclass(frozen=True)
+class Check(Result):
+    """One figure against its target, beside the baseline's."""
+
+    figure: str
+    value: float
+    target: float | None
+    baseline: float
+    passed: bool | None
+    beats_baseline: bool | None
+
+
+@dataclass(frozen=True)
+class Evaluation(Result):
+    """``dnnmrft.evaluate/1``: the figures of DNN-MRFT and the baseline on one domain."""
+
+    SCHEMA = SCHEMA
+
+    domain: DomainName
+    processes: int
+    seed: int
+    models: str
+    read_back: int
+    dnnmrft: Figures
+    baseline: Figures
+    targets: Targets
+    in_domain_fraction: float
+    identify_seconds: float
+    baseline_seconds: float
+    identify_median_s: float
+    baseline_median_s: float
+    seconds: float
+    samples: tuple[Sample, ...] = field(default=(), repr=False, metadata={"json": False})
+
+    @property
+    def time_ratio(self) -> float:
+        """Wall time of DNN-MRFT identification over the baseline's, summed over samples.
+
+        The sums include each worker's first identification (its numba compilation).
+        """
+        if self.baseline_seconds <= 0:
+            return math.inf
+        return self.identify_seconds / self.baseline_seconds
+
+    @property
+    def median_time_ratio(self) -> float:
+        """The same ratio of the median times per sample (compilation left out)."""
+        if not self.baseline_median_s > 0:
+            return math.inf
+        return self.identify_median_s / self.baseline_median_s
+
+    def checks(self) -> tuple[Check, ...]:
+        """Every figure: DNN-MRFT, its target (if any), the baseline, PASS and beat."""
+        d, b, t = self.dnnmrft, self.baseline, self.targets
+        rows: list[tuple[str, float, float | None, float, bool]] = [
+            ("joint cost J, median", d.j_median, t.j_median, b.j_median, True),
+            ("joint cost J, 95th percentile", d.j_p95, t.j_p95, b.j_p95, True),
+            ("joint cost J, worst", d.j_worst, None, b.j_worst, True),
+            ("|G(jW0)| error, median", d.magnitude_error_median, t.magnitude_error_median,
+             b.magnitude_error_median, True),
+            ("class accuracy", d.class_accuracy, None, b.class_accuracy, False),
+            ("|dPM| deg, 95th percentile", d.phase_margin_error_p95_deg,
+             t.phase_margin_error_p95_deg, b.phase_margin_error_p95_deg, True),
+            ("|dGM|/GM, 95th percentile", d.gain_margin_error_p95, t.gain_margin_error_p95,
+             b.gain_margin_error_p95, True),
+            ("true PM below the floor, fraction", d.below_floor, None, b.below_floor, False),
+        ]  # fmt: skip
+        out = []
+        for name, value, target, base, lower_better in rows:
+            passed = None if target is None else bool(value <= target)
+            beats = None
+            if lower_better and not math.isnan(base) and not math.isnan(value):
+                beats = bool(value < base or value == base == 0)
+            out.append(Check(name, value, target, base, passed, beats))
+        return tuple(out)
+
+
+# --------------------------------------------------------------------------- scoring
+
+
+def relative_ise(
+    process: InnerProcess | LateralCascade, gains: PidGains, optimum_ise: float, reference: str
+) -> float:
+    """ISE of ``gains`` on ``process`` over ``optimum_ise``; ``inf`` if unstable."""
+    from dnnmrft_cli.tuning.ise import integral_square_error
+    from dnnmrft_cli.tuning.loop import GriddedLoop
+
+    kp, ki, kd = (np.array([v]) for v in (gains.kp, gains.ki, gains.kd))
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        ise = integral_square_error(GriddedLoop(process), kp, ki, kd, reference)  # type: ignore[arg-type]
+    return float(ise[0]) / optimum_ise
+
+
+def magnitude_error(model: complex, true: complex) -> float:
+    """``|model| / |true| - 1`` (absolute value) of two frequency-response values."""
+    return abs(abs(model) / abs(true) - 1.0)
+
+
+def _relative_gap(predicted: float, actual: float) -> float:
+    if math.isnan(predicted) or math.isnan(actual):
+        return math.nan
+    if math.isinf(predicted) or math.isinf(actual):
+        return 0.0 if predicted == actual else math.inf
+    return abs(predicted - actual) / abs(actual)
+
+
+def _gap(predicted: float, actual: float) -> float:
+    if math.isinf(predicted) and predicted == actual:
+        return 0.0
+    return abs(predicted - actual)
+
+
+def margin_errors(predicted: StabilityMargins, actual: StabilityMargins) -> tuple[float, float]:
+    """``(|dPM| deg, |dGM| / GM)`` of predicted margins against the true ones.
+
+    A loop the prediction calls stable that is unstable has both errors ``inf``.
+    """
+    if predicted.stable != actual.stable:
+        return math.inf, math.inf
+    return (
+        _gap(predicted.phase_margin_deg, actual.phase_margin_deg),
+        _relative_gap(predicted.gain_margin, actual.gain_margin),
+    )
+
+
+def lowest_cost_class(
+    process: InnerProcess | LateralCascade,
+    group: ClassGroup,
+    constraints: Any,  # noqa: ANN401 - a tuning.optimal.Constraints
+) -> int:
+    """The id of the group's class whose controller costs ``process`` the least."""
+    from dnnmrft_cli.identification.dataset import class_costs
+
+    gains = [c.gains["pd"] for c in group.classes]
+    costs = class_costs([process], gains, group.beta, constraints)
+    return group.classes[int(np.argmin(costs[0]))].id
+
+
+def _flight_gain(process: InnerProcess | LateralCascade, beta: float) -> float:
+    """``|G(j W0)|`` of ``process`` at ``beta``: the gain :func:`.flights.fly` must fly."""
+    unit = unit_gain(process, beta)
+    if isinstance(process, LateralCascade) and isinstance(unit, LateralCascade):
+        return float(process.outer.K) / float(unit.outer.K)
+    assert isinstance(unit, InnerProcess)  # noqa: S101 - unit_gain keeps the kind
+    assert isinstance(process, InnerProcess)  # noqa: S101
+    return float(process.K) / float(unit.K)
+
+
+def _fly_one(
+    process: InnerProcess | LateralCascade, conditions: Conditions, h: float, seed: int, loop: str
+) -> MrftSegment | None:
+    gain = _flight_gain(process, conditions.beta)
+    found = fly(process, conditions, seed, loop=loop, h=h, gain=gain)[0]
+    return found if found is not None and found.last_cycle is not None else None
+
+
+def _response(process: Any, omega: float) -> complex:  # noqa: ANN401 - any FrequencyResponse
+    return complex(np.asarray(process.frequency_response(np.array([omega]))).reshape(-1)[0])
+
+
+def _stable(process: InnerProcess, gains: PidGains) -> bool:
+    from dnnmrft_cli.tuning.loop import GriddedLoop
+
+    loop = GriddedLoop(process)
+    kp, ki, kd = (np.array([v]) for v in (gains.kp, gains.ki, gains.kd))
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        return bool(loop.is_stable(loop.loop_response(kp, ki, kd), ki)[0])
+
+
+def _true_margins(process: InnerProcess | LateralCascade, gains: PidGains) -> StabilityMargins:
+    from dnnmrft_cli.tuning.loop import GriddedLoop
+    from dnnmrft_cli.tuning.margins import stability_margins
+
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        return stability_margins(GriddedLoop(process), gains)
+
+
+@dataclass(frozen=True)
+class _Scores:
+    """DNN-MRFT's figures on one sample (``J = inf``: no gains)."""
+
+    j: float = math.inf
+    magnitude: float = math.nan
+    class_correct: bool | None = None
+    pm: float = math.nan
+    gm: float = math.nan
+    in_domain: bool = False
+    true_pm: float = math.nan
+
+
+def _score_identified(
+    process: InnerProcess | LateralCascade,
+    model: Any,  # noqa: ANN401 - the identified model (InnerProcess or LateralCascade)
+    identified: Identified,
+    segment: MrftSegment,
+    optimum_ise: float,
+    true_class: int,
+) -> _Scores:
+    """The identified loop's figures on the true ``process`` (module docstring)."""
+    tuning = identified.tuning
+    j = relative_ise(process, tuning.gains, optimum_ise, tuning.reference)
+    omega = 2 * math.pi / segment.period_s
+    magnitude = magnitude_error(_response(model, omega), _response(process, omega))
+    actual = _true_margins(process, tuning.gains)
+    pm, gm = margin_errors(tuning.margins, actual)
+    correct = identified.class_id == true_class
+    return _Scores(j, magnitude, correct, pm, gm, identified.in_domain, _pm_of(actual))
+
+
+def _pm_of(margins: StabilityMargins) -> float:
+    """The true phase margin; ``-inf`` for an unstable loop."""
+    return margins.phase_margin_deg if margins.stable else -math.inf
+
+
+@dataclass(frozen=True)
+class _Baseline:
+    """The baseline's figures on one sample, its gains and its time."""
+
+    j: float = math.inf
+    magnitude: float = math.nan
+    pm: float = math.nan
+    gains: PidGains | None = None
+    seconds: float = 0.0
+    true_pm: float = math.nan
+
+
+def _score_baseline(
+    process: InnerProcess | LateralCascade,
+    segment: MrftSegment | None,
+    rule: FixedRule,
+    optimum_ise: float,
+) -> _Baseline:
+    """The baseline on one segment; ``J = inf`` and no gains when its test gave none."""
+    if segment is None:
+        return _Baseline()
+    start = time.perf_counter()
+    try:
+        base = baseline_tuning(segment, rule)
+    except DnnMrftError:
+        return _Baseline(seconds=time.perf_counter() - start)
+    seconds = time.perf_counter() - start
+    j = relative_ise(process, base.gains, optimum_ise, "step")
+    omega = 2 * math.pi / segment.period_s
+    magnitude = abs(base.magnitude / abs(_response(process, omega)) - 1.0)
+    actual = _true_margins(process, base.gains)
+    pm = abs(base.nominal_phase_margin_deg - actual.phase_margin_deg) if actual.stable else math.inf
+    return _Baseline(j, magnitude, pm, base.gains, seconds, _pm_of(actual))
+
+
+# --------------------------------------------------------------------------- samples
+
+
+def _unit_gain_of(process: InnerProcess | LateralCascade) -> float:
+    """``K1``: the gain (outer gain of a cascade) giving ``|G(j W0)| = 1`` at beta -0.73."""
+    unit = unit_gain(process, NORMALISING_BETA)
+    if isinstance(unit, LateralCascade):
+        return float(unit.outer.K)
+    return float(unit.K)
+
+
+def _log_uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
+    return float(np.exp(rng.uniform(math.log(bounds[0]), math.log(bounds[1]))))
+
+
+def draw_samples(
+    domain: DomainName, processes: int, seed: int, inner_beta: float
+) -> list[SampleSpec]:
+    """The held-out samples (module docstring)."""
+    from dnnmrft_cli.tuning.results import tune
+
+    specs = []
+    for index in range(processes):
+        rng = np.random.default_rng([seed, index])
+        point = INNER_BOX.sample(rng, 1)[0]
+        shape = INNER_BOX.inner_processes(point)[0]
+        inner = replace(shape, K=_log_uniform(rng, GAIN_RANGE) * _unit_gain_of(shape))
+        conditions = random_conditions(rng, inner_beta, INNER_CONFIRM)
+        h = _log_uniform(rng, RELAY_RANGE)
+        flight_seed = int(rng.integers(2**31))
+        if domain == "inner":
+            specs.append(SampleSpec(index, inner, conditions, h, flight_seed))
+            continue
+        outer_shape = LATERAL_BOX.lateral_processes(LATERAL_BOX.sample(rng, 1)[0])[0]
+        typical = LateralCascade(inner, tune(INNER_LOOP, inner).gains, outer_shape)
+        k_outer = _log_uniform(rng, GAIN_RANGE) * _unit_gain_of(typical)
+        outer = replace(outer_shape, K=k_outer)
+        outer_conditions = random_conditions(rng, NORMALISING_BETA, LATERAL_CONFIRM)
+        specs.append(
+            SampleSpec(
+                index, inner, conditions, h, flight_seed, outer, outer_conditions,
+                _log_uniform(rng, RELAY_RANGE), int(rng.integers(2**31)),
+            )
+        )  # fmt: skip
+    return specs
+
+
+def _identify(
+    identifier: Identifier,
+    segment: MrftSegment,
+    loop: str,
+    inner: Identified | None,
+    log_hz: float,
+) -> tuple[Identified | None, float, str]:
+    start = time.perf_counter()
+    try:
+        found = identifier(segment, loop, inner, log_hz)
+    except DnnMrftError as err:
+        return None, time.perf_counter() - start, f"{loop}: {err}"
+    return found, time.perf_counter() - start, ""
+
+
+def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -> Sample:
+    from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
+    from dnnmrft_cli.tuning.results import tune
+
+    true = spec.inner
+    conditions = spec.inner_conditions
+    segment = _fly_one(true, conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
+    if segment is None:
+        return Sample(spec.index, read_back=False, failure="the test was not read back")
+    optimum = tune(INNER_LOOP, true).cost.ise
+    base_segment: MrftSegment | None = segment
+    if conditions.beta != INNER_RULE.beta:
+        base_conditions = replace(conditions, beta=INNER_RULE.beta)
+        base_segment = _fly_one(true, base_conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
+    base = _score_baseline(true, base_segment, INNER_RULE, optimum)
+    found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
+    if found is None:
+        return _sample(spec.index, None, base, seconds, failure)
+    true_class = lowest_cost_class(true, table.groups[0], INNER_CONSTRAINTS)
+    scores = _score_identified(true, found.process, found, segment, optimum, true_class)
+    return _sample(spec.index, scores, base, seconds, "")
+
+
+def _sample(
+    index: int, scores: _Scores | None, base: _Baseline, seconds: float, failure: str
+) -> Sample:
+    own = scores or _Scores()
+    return Sample(
+        index=index,
+        read_back=True,
+        identified=scores is not None,
+        in_domain=own.in_domain,
+        j=own.j,
+        j_baseline=base.j,
+        magnitude_error=own.magnitude,
+        magnitude_error_baseline=base.magnitude,
+        class_correct=own.class_correct,
+        phase_margin_error_deg=own.pm,
+        gain_margin_error=own.gm,
+        phase_margin_error_baseline_deg=base.pm,
+        phase_margin_deg=own.true_pm,
+        phase_margin_baseline_deg=base.true_pm,
+        identify_s=seconds,
+        baseline_s=base.seconds,
+        failure=failure,
+    )
+
+
+@dataclass(frozen=True)
+class _LateralTest:
+    """The true cascade of one lateral sample and how its lateral test is flown."""
+
+    spec: SampleSpec
+    outer: LateralProcess
+    conditions: Conditions
+
+    def fly(self, gains: PidGains, beta: float) -> tuple[LateralCascade, MrftSegment | None]:
+        """The true cascade closed by the inner ``gains``, and its test at ``beta``.
+
+        No segment when the inner gains destabilise the true inner loop.
+        """
+        spec = self.spec
+        cascade = LateralCascade(spec.inner, gains, self.outer)
+        if not _stable(spec.inner, gains):
+            return cascade, None
+        flown = replace(self.conditions, beta=beta)
+        return cascade, _fly_one(cascade, flown, spec.outer_h, spec.outer_seed, LATERAL_LOOP)
+
+
+def _lateral_baseline(test: _LateralTest, segment: MrftSegment, optimum: float) -> _Baseline:
+    """The baseline's inner gains close the inner loop it flies its lateral test on."""
+    start = time.perf_counter()
+    try:
+        inner_gains = baseline_tuning(segment, INNER_RULE).gains
+    except DnnMrftError:
+        return _Baseline(seconds=time.perf_counter() - start)
+    seconds = time.perf_counter() - start
+    cascade, lateral_segment = test.fly(inner_gains, LATERAL_RULE.beta)
+    base = _score_baseline(cascade, lateral_segment, LATERAL_RULE, optimum)
+    return replace(base, seconds=base.seconds + seconds)
+
+
+def _lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: ClassTable) -> Sample:
+    from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
+    from dnnmrft_cli.tuning.results import tune
+
+    if spec.outer is None or spec.outer_conditions is None:
+        msg = "a lateral sample needs its lateral process"
+        raise SpecError(msg)
+    test = _LateralTest(spec, spec.outer, spec.outer_conditions)
+    conditions = spec.inner_conditions
+    segment = _fly_one(spec.inner, conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
+    if segment is None:
+        return Sample(spec.index, read_back=False, failure="the inner test was not read back")
+    optimum = tune(LATERAL_LOOP, spec.outer, inner=spec.inner).cost.ise
+    base = _lateral_baseline(test, segment, optimum)
+    found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
+    if found is None:
+        return _sample(spec.index, None, base, seconds, failure)
+    group = lateral_table.group(found.class_id)
+    flown_gains = found.tuning.gains
+    cascade, lateral_segment = test.fly(flown_gains, group.beta)
+    if lateral_segment is None:
+        return _sample(spec.index, None, base, seconds, "the lateral test was not read back")
+    lateral, more, failure = _identify(
+        identifier, lateral_segment, LATERAL_LOOP, found, test.conditions.log_hz
+    )
+    seconds += more
+    if lateral is None:
+        return _sample(spec.index, None, base, seconds, failure)
+    if not isinstance(found.process, InnerProcess) or not isinstance(
+        lateral.process, LateralProcess
+    ):
+        msg = "the identified loops are not an inner and a lateral process"
+        raise SpecError(msg)
+    model = LateralCascade(found.process, flown_gains, lateral.process)
+    true_class = lowest_cost_class(cascade, group, OUTER_CONSTRAINTS)
+    scores = _score_identified(cascade, model, lateral, lateral_segment, optimum, true_class)
+    in_domain = found.in_domain and lateral.in_domain
+    return _sample(spec.index, replace(scores, in_domain=in_domain), base, seconds, "")
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _order_statistic(values: Array, q: float) -> float:
+    """The smallest value with at least the fraction ``q`` at or below it (nan ignored)."""
+    v = np.sort(values[~np.isnan(values)])
+    if v.size == 0:
+        return math.nan
+    return float(v[min(max(math.ceil(q * v.size) - 1, 0), v.size - 1)])
+
+
+def figures(samples: tuple[Sample, ...], method: str, floor_deg: float) -> Figures:
+    """One method's figures (``"dnnmrft"`` or ``"baseline"``) over the samples read back.
+
+    ``below_floor`` is the fraction whose gains give the true loop a phase margin below
+    the loop's floor ``floor_deg`` (the phase-margin box ``dnnmrft tune`` keeps): where
+    ``J < 1``, that is why.
+    """
+    read = [s for s in samples if s.read_back]
+    base = method == "baseline"
+
+    def column(name: str) -> Array:
+        return np.array([float(getattr(s, name)) for s in read], dtype=float)
+
+    j = column("j_baseline" if base else "j")
+    magnitude = column("magnitude_error_baseline" if base else "magnitude_error")
+    pm = column("phase_margin_error_baseline_deg" if base else "phase_margin_error_deg")
+    gm = np.full(len(read), np.nan) if base else column("gain_margin_error")
+    classes = [s.class_correct for s in read if s.class_correct is not None]
+    accuracy = math.nan if base or not classes else float(np.mean(classes))
+    failed = int(np.sum(~np.isfinite(j)))
+    true_pm = column("phase_margin_baseline_deg" if base else "phase_margin_deg")
+    known = true_pm[~np.isnan(true_pm)]
+    below = float(np.mean(known < floor_deg - 0.05)) if known.size else math.nan
+    return Figures(
+        method=method,
+        samples=len(read),
+        failed=failed,
+        j_median=_order_statistic(j, 0.5),
+        j_p95=_order_statistic(j, 0.95),
+        j_worst=float(np.max(j)) if j.size else math.nan,
+        magnitude_error_median=_order_statistic(magnitude, 0.5),
+        class_accuracy=accuracy,
+        phase_margin_error_p95_deg=_order_statistic(pm, 0.95),
+        gain_margin_error_p95=_order_statistic(gm, 0.95),
+        below_floor=below,
+    )
+
+
+# --------------------------------------------------------------------------- running
+
+#: Models loaded in this process, by folder (each worker loads its own once).
+_LOADED: dict[str, IdentificationModels] = {}
+
+
+def _models(folder: str | None) -> IdentificationModels:
+    from dnnmrft_cli.identification.identify import IdentificationModels
+
+    key = folder or ""
+    if key not in _LOADED:
+        _LOADED[key] = IdentificationModels.load(None if folder is None else Path(folder))
+    return _LOADED[key]
+
+
+def _identifier(models: IdentificationModels) -> Identifier:
+    from dnnmrft_cli.identification.identify import LoopIdentification, identify_segment
+
+    def identify(
+        segment: MrftSegment, loop: str, inner: Identified | None, log_hz: float
+    ) -> Identified:
+        known = cast("LoopIdentification | None", inner)
+        return identify_segment(segment, models, loop=loop, inner=known, log_rate_hz=log_hz)
+
+    return identify
+
+
+def evaluate_sample(
+    spec: SampleSpec, identifier: Identifier, tables: tuple[ClassTable, ClassTable]
+) -> Sample:
+    """One sample (module docstring) with ``identifier`` and the (inner, lateral) tables."""
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
+        if spec.outer is None:
+            return _inner_sample(spec, identifier, tables[0])
+        return _lateral_sample(spec, identifier, tables[1])
+
+
+def _job(job: tuple[SampleSpec, str | None]) -> Sample:
+    spec, folder = job
+    models = _models(folder)
+    return evaluate_sample(spec, _identifier(models), (models.inner_table, models.lateral_table))
+
+
+def evaluate(
+    domain: str = "inner",
+    processes: int = 1000,
+    seed: int = EVALUATION_SEED,
+    models: Path | None = None,
+    workers: int = 2,
+    progress: Progress | None = None,
+) -> Evaluation:
+    """DNN-MRFT and the baseline on ``processes`` held-out samples of ``domain`` (module docstring).
+
+    ``models`` is a folder of models (default: the installed ones); ``workers`` worker
+    processes fly and identify the samples; ``progress(done, total)`` after each.
+    """
+    if domain not in _DOMAINS:
+        msg = f"the evaluation domain is inner or lateral, not '{domain}'"
+        raise SpecError(msg)
+    if not 1 <= processes <= MAX_PROCESSES:
+        msg = f"an evaluation takes 1 to {MAX_PROCESSES} processes, got {processes}"
+        raise SpecError(msg)
+    if not 1 <= workers <= max(os.cpu_count() or 1, 2):
+        most = max(os.cpu_count() or 1, 2)
+        msg = f"an evaluation runs on 1 to {most} worker processes, got {workers}"
+        raise SpecError(msg)
+    begin = time.perf_counter()
+    folder = None if models is None else str(models)
+    loaded = _models(folder)  # every file checked before any work
+    beta = float(loaded.inner_table.beta or NORMALISING_BETA)
+    name: DomainName = "inner" if domain == "inner" else "lateral"
+    specs = draw_samples(name, processes, seed, beta)
+    jobs = [(spec, folder) for spec in specs]
+    results: list[Sample] = []
+    if workers == 1:
+        for job in jobs:
+            results.append(_job(job))
+            if progress is not None:
+                progress(len(results), len(jobs))
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for sample in pool.map(_job, jobs):
+                results.append(sample)
+                if progress is not None:
+                    progress(len(results), len(jobs))
+    samples = tuple(results)
+    read = [s for s in samples if s.read_back]
+    floor = INNER_PM_FLOOR_DEG if name == "inner" else LATERAL_PM_FLOOR_DEG
+    return Evaluation(
+        domain=name,
+        processes=processes,
+        seed=seed,
+        models=folder or "installed",
+        read_back=len(read),
+        dnnmrft=figures(samples, "dnnmrft", floor),
+        baseline=figures(samples, "baseline", floor),
+        targets=TARGETS,
+        in_domain_fraction=float(np.mean([s.in_domain for s in read])) if read else math.nan,
+        identify_seconds=float(sum(s.identify_s for s in read)),
+        baseline_seconds=float(sum(s.baseline_s for s in read)),
+        identify_median_s=_order_statistic(np.array([s.identify_s for s in read]), 0.5),
+        baseline_median_s=_order_statistic(np.array([s.baseline_s for s in read]), 0.5),
+        seconds=time.perf_counter() - begin,
+        samples=samples,
+    )
