@@ -465,6 +465,31 @@ def train(
     run_train(loop, quick, output, seed)
 
 
+@app.command()
+def evaluate(
+    loop: Annotated[str, typer.Option(help="Domain: inner (as roll) or lateral (as y).")] = "inner",
+    processes: Annotated[int, typer.Option(help="Held-out random processes (1 to 5000).")] = 1000,
+    seed: Annotated[int, typer.Option(help="Seed of the samples (training uses 0).")] = 9,
+    models: Annotated[
+        str | None,
+        typer.Option(
+            help="Folder of the networks and class tables (default: the installed models).",
+            show_default=False,
+        ),
+    ] = None,
+    workers: Annotated[int, typer.Option(help="Worker processes.")] = 2,
+    as_json: JsonOpt = False,
+    write_card: Annotated[
+        bool,
+        typer.Option(help="Put the figures in the models' card.md and refresh the manifest."),
+    ] = False,
+) -> None:
+    """DNN-MRFT identification against the MRFT + describing-function baseline."""
+    from dnnmrft_cli.cli.evaluate_command import run_evaluate
+
+    run_evaluate(loop, processes, seed, models, workers, as_json, write_card)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dnnmrft`` script; returns the exit code."""
     args = sys.argv[1:] if argv is None else argv

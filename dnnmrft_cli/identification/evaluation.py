@@ -93,14 +93,18 @@ __all__ = [
     "Sample",
     "SampleSpec",
     "Targets",
+    "card_block",
     "draw_samples",
     "evaluate",
     "evaluate_sample",
     "figures",
+    "format_value",
     "lowest_cost_class",
     "magnitude_error",
     "margin_errors",
+    "merged_card_section",
     "relative_ise",
+    "write_card_evaluation",
 ]
 
 SCHEMA = "dnnmrft.evaluate/1"
@@ -807,3 +811,77 @@ def evaluate(
         seconds=time.perf_counter() - begin,
         samples=samples,
     )
+
+
+# --------------------------------------------------------------------------- model card
+
+
+def format_value(value: float | None) -> str:
+    """A figure for a table: ``n/a`` for none, ``inf`` kept, 4 significant digits."""
+    if value is None or math.isnan(value):
+        return "n/a"
+    return f"{value:.4g}"
+
+
+def card_block(result: Evaluation, command: str) -> str:
+    """The model card's markdown block of one domain's evaluation."""
+    lines = [
+        f"### {result.domain}",
+        "",
+        (
+            f"`{command}`: {result.read_back} of {result.processes} held-out random processes"
+            f" read back (seed {result.seed}); DNN-MRFT refused {result.dnnmrft.failed}"
+            f" (counted as J = inf), in domain {format_value(result.in_domain_fraction)};"
+            f" identification / baseline wall time {result.median_time_ratio:.3g}"
+            " (medians per sample)."
+        ),
+        "",
+        "| figure | DNN-MRFT | baseline | target |",
+        "|---|---|---|---|",
+    ]
+    for check in result.checks():
+        target = "" if check.target is None else f"<= {check.target:g}"
+        verdict = "" if check.passed is None else (" PASS" if check.passed else " FAIL")
+        lines.append(
+            f"| {check.figure} | {format_value(check.value)} | {format_value(check.baseline)}"
+            f" | {target}{verdict} |"
+        )
+    return "\n".join(lines)
+
+
+def merged_card_section(existing: str, block: str, domain: str) -> str:
+    """The card's evaluation section with ``block`` in place of ``domain``'s (others kept)."""
+    blocks: dict[str, str] = {}
+    for part in existing.split("### ")[1:]:
+        name = part.split("\n", 1)[0].strip()
+        if name in _DOMAINS:
+            blocks[name] = "### " + part.strip()
+    blocks[domain] = block.strip()
+    return "\n\n".join(blocks[d] for d in _DOMAINS if d in blocks)
+
+
+def write_card_evaluation(folder: Path, result: Evaluation, command: str) -> None:
+    """Put ``result`` in the card of ``folder`` (other domain's block kept), then the manifest."""
+    from dnnmrft_cli.errors import ModelFileError
+    from dnnmrft_cli.identification.model_card import (
+        CARD,
+        EVALUATION_END,
+        EVALUATION_START,
+        replace_evaluation,
+    )
+    from dnnmrft_cli.identification.model_files import write_manifest
+
+    path = folder / CARD
+    try:
+        card = path.read_text(encoding="utf-8")
+    except OSError as err:
+        msg = f"cannot read the model card {path}: {err.strerror or err}"
+        raise ModelFileError(msg) from err
+    if EVALUATION_START not in card or EVALUATION_END not in card:
+        msg = f"the model card {path} has no evaluation section"
+        raise ModelFileError(msg)
+    existing = card.partition(EVALUATION_START)[2].partition(EVALUATION_END)[0]
+    replace_evaluation(
+        folder, merged_card_section(existing, card_block(result, command), result.domain)
+    )
+    write_manifest(folder)

@@ -1,0 +1,89 @@
+"""Body of ``dnnmrft evaluate``: DNN-MRFT against the baseline on held-out processes."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from dnnmrft_cli.errors import SpecError
+
+__all__ = ["run_evaluate"]
+
+LOOPS = ("inner", "lateral")
+
+
+def run_evaluate(
+    loop: str,
+    processes: int,
+    seed: int,
+    models: str | None,
+    workers: int,
+    as_json: bool,
+    write_card: bool,
+) -> None:
+    """``dnnmrft evaluate``: evaluate, render, and optionally write the model card."""
+    from dnnmrft_cli.identification.evaluation import MAX_PROCESSES, evaluate
+    from dnnmrft_cli.identification.model_files import models_folder
+
+    if loop not in LOOPS:
+        msg = f"--loop takes inner or lateral, not '{loop}'"
+        raise SpecError(msg)
+    if not 1 <= processes <= MAX_PROCESSES:
+        msg = f"--processes takes 1 to {MAX_PROCESSES}, got {processes}"
+        raise SpecError(msg)
+    folder = Path(models) if models else None
+
+    def progress(done: int, total: int) -> None:
+        if done == total or done % max(total // 20, 1) == 0:
+            print(f"evaluate {loop}: {done}/{total}", file=sys.stderr, flush=True)
+
+    result = evaluate(loop, processes, seed, folder, workers, progress=progress)
+    if as_json:
+        print(result.to_json())
+    else:
+        _print_evaluation(result)
+    if write_card:
+        from dnnmrft_cli.identification.evaluation import write_card_evaluation
+
+        target = folder or models_folder()
+        command = f"dnnmrft evaluate --loop {loop} --processes {processes} --seed {seed}"
+        write_card_evaluation(target, result, command)
+        print(f"note: the evaluation is in {target / 'card.md'}", file=sys.stderr)
+
+
+def _print_evaluation(result: object) -> None:
+    from dnnmrft_cli.identification.evaluation import Evaluation, format_value
+
+    if not isinstance(result, Evaluation):
+        return
+    console = Console()
+    table = Table(
+        title=escape(
+            f"dnnmrft evaluate: {result.domain} loop, {result.read_back} of "
+            f"{result.processes} held-out processes read back (seed {result.seed})"
+        )
+    )
+    for column in ("figure", "DNN-MRFT", "baseline", "target", "result", "beats baseline"):
+        table.add_column(escape(column), justify="left" if column == "figure" else "right")
+    for check in result.checks():
+        table.add_row(
+            escape(check.figure),
+            format_value(check.value),
+            format_value(check.baseline),
+            "" if check.target is None else f"<= {check.target:g}",
+            "" if check.passed is None else ("PASS" if check.passed else "FAIL"),
+            "" if check.beats_baseline is None else ("yes" if check.beats_baseline else "no"),
+        )
+    console.print(table)
+    console.print(
+        escape(
+            f"DNN-MRFT refused {result.dnnmrft.failed} (J = inf), in domain "
+            f"{format_value(result.in_domain_fraction)}; wall time identification / "
+            f"baseline {result.median_time_ratio:.3g} (medians per sample); models "
+            f"{result.models}; {result.seconds:.0f} s"
+        )
+    )
