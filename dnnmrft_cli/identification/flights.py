@@ -33,7 +33,7 @@ from dnnmrft_cli.mrft.segments import MrftSegment, find_segments
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.cascade import ClosedInnerLoop, LateralCascade
 from dnnmrft_cli.plant.frequency import FrequencyResponse
-from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 
 __all__ = [
     "RATES",
@@ -115,16 +115,36 @@ def random_conditions(
     return Conditions(beta, count, controller, log, float(rng.uniform(-0.5, 0.5)), loop, extra)
 
 
-def predicted_period(process: FrequencyResponse, beta: float, points: int = 2000) -> Array:
+def _phase(process: FrequencyResponse, omega: Array) -> Array:
+    """Unwrapped phase ``(N, F)`` of each process of the batch on ``omega``.
+
+    SOIPTD and lateral processes are written out (``-pi/2 - sum atan(w T) - w tau``);
+    a cascade adds its closed inner loop's phase, computed once (one inner loop per
+    batch), to its lateral processes'.
+    """
+    if isinstance(process, LateralCascade):
+        closed = ClosedInnerLoop(process.inner, process.inner_gains).frequency_response(omega)
+        inner = np.unwrap(np.angle(np.atleast_2d(closed)), axis=-1)
+        return np.asarray(inner + _phase(process.outer, omega))
+    if isinstance(process, InnerProcess | LateralProcess):
+        lags = process.lags()  # (N, L)
+        tau = np.atleast_1d(np.asarray(process.tau, dtype=float))[:, None]
+        phase = -np.pi / 2 - omega[None, :] * tau
+        for i in range(lags.shape[1]):
+            phase = phase - np.arctan(omega[None, :] * lags[:, i : i + 1])
+        return np.asarray(phase)
+    response = np.atleast_2d(process.frequency_response(omega))
+    return np.asarray(np.unwrap(np.angle(response), axis=-1))
+
+
+def predicted_period(process: FrequencyResponse, beta: float, points: int = 800) -> Array:
     """The describing function's period [s] (phase ``-pi + arcsin(beta)``) of each process.
 
-    Found on a log grid from 0.01 to 1e4 rad/s, linearly interpolated; a batch gives
-    ``(N,)``, a single process ``(1,)``.
+    Found on a log grid from 0.01 to 1e4 rad/s, interpolated linearly in ``log omega``;
+    a batch gives ``(N,)``, a single process ``(1,)``.
     """
     omega = np.logspace(-2, 4, points)
-    response = np.atleast_2d(process.frequency_response(omega))
-    # One integrator: the phase starts just below -pi/2 at 0.01 rad/s and falls.
-    phase = np.unwrap(np.angle(response), axis=-1)
+    phase = _phase(process, omega)
     target = -np.pi + np.arcsin(beta)
     below = phase <= target
     first = np.argmax(below, axis=1)

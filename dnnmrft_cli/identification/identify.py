@@ -73,6 +73,8 @@ PERIOD_MARGIN = 0.15
 PLANNED_CONFIRM = {"roll": 5, "pitch": 5, "yaw": 5, "altitude": 10, "x": 10, "y": 10}
 PLANNED_RATE_HZ = {"inner": 500.0, "lateral": 250.0}
 TOP = 3
+#: Points per axis of the refinement's grid of starts, per domain.
+GRID = {"inner": 6, "lateral": 10}
 
 
 @dataclass(frozen=True)
@@ -312,7 +314,7 @@ def identify_segment(
     entries, alternatives, confidence = _classify(setup)
     starts = [_point(e.process) for e in entries]
     box = (np.asarray(setup.box.lows), np.asarray(setup.box.highs))
-    fit = fit_cycle(setup.model, measured, starts, box)
+    fit = fit_cycle(setup.model, measured, starts, box, grid=GRID[spec.kind])
     p = fit.parameters
     gain = recover_gain(setup.model, p, measured, segment.amplitude, segment.h)
     if not (math.isfinite(gain) and gain > 0):

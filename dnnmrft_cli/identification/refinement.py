@@ -45,12 +45,16 @@ Array = NDArray[np.float64]
 Model = Callable[[Array], InnerProcess | LateralCascade]
 
 STEPS_PER_PERIOD = 100
+#: Longest step of a cascade's simulation [s] (the inner loop runs at 500 Hz or faster).
+CASCADE_STEP_S = 0.002
 #: Cycles simulated before the one compared.
 SETTLE_CYCLES = 4
 WEIGHT_PERIOD = 3.0
 PRIOR = 0.02
 BOUND_FACTOR = 1.5
-ITERATIONS = 5
+ITERATIONS = 8
+#: Grid points added to the starts.
+GRID_STARTS = 2
 #: Relative step of the finite differences (in log parameters).
 DIFF_STEP = 0.02
 
@@ -98,7 +102,7 @@ def _simulate(model: Model, rows: Array, cycle: MeasuredCycle) -> tuple[Array, A
     beta = float(np.clip(cycle.beta, -0.95, 0.95))
     process = unit_gain(model(rows), beta)
     longest = float(np.nanmax(predicted_period(process, beta), initial=cycle.period_s))
-    dt = cycle.period_s / STEPS_PER_PERIOD
+    dt = _step(process, cycle)
     duration = (SETTLE_CYCLES + 2.2) * min(max(longest, cycle.period_s), 3 * cycle.period_s)
     law = MrftParameters(beta=beta, h=1.0, bias=cycle.bias, hold_time_s=0.0, confirm_samples=1)
     response = simulate_mrft_compiled(process, law, dt=dt, duration=duration)
@@ -125,18 +129,49 @@ def _simulate(model: Model, rows: Array, cycle: MeasuredCycle) -> tuple[Array, A
     return shapes, periods
 
 
+def _step(process: InnerProcess | LateralCascade, cycle: MeasuredCycle) -> float:
+    """The simulation step: ``STEPS_PER_PERIOD`` per measured period.
+
+    A cascade's is at most ``CASCADE_STEP_S``, so that its inner loop is closed as
+    finely as in flight.
+    """
+    dt = cycle.period_s / STEPS_PER_PERIOD
+    return min(dt, CASCADE_STEP_S) if isinstance(process, LateralCascade) else dt
+
+
 def _residuals(shapes: Array, periods: Array, cycle: MeasuredCycle, prior: Array) -> Array:
-    """``(M, R)`` residual vectors (module docstring); rows of failed cycles are ``nan``."""
-    design = np.stack([shapes, np.ones_like(shapes)], axis=-1)  # (M, P, 2)
-    out = np.full((shapes.shape[0], PHASE_POINTS + 1 + prior.shape[1]), np.nan)
-    for m in range(shapes.shape[0]):
-        if not np.all(np.isfinite(shapes[m])):
-            continue
-        coef, *_ = np.linalg.lstsq(design[m], cycle.shape, rcond=None)
-        shape_error = (cycle.shape - design[m] @ coef) / math.sqrt(PHASE_POINTS)
-        period_error = WEIGHT_PERIOD * math.log(periods[m] / cycle.period_s)
-        out[m] = np.concatenate([shape_error, [period_error], PRIOR * prior[m]])
-    return out
+    """``(M, R)`` residual vectors (module docstring); rows of failed cycles are ``nan``.
+
+    The affine map ``a s + c`` of each simulated shape ``s`` closest to the measured one
+    is solved in closed form (least squares on two unknowns).
+    """
+    target = cycle.shape
+    mean_s = shapes.mean(axis=1, keepdims=True)
+    centred = shapes - mean_s
+    variance = np.sum(centred**2, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = np.sum(centred * (target - target.mean()), axis=1, keepdims=True) / variance
+        fitted = target.mean() + slope * centred
+        shape_error = (target - fitted) / math.sqrt(PHASE_POINTS)
+        period_error = WEIGHT_PERIOD * np.log(periods / cycle.period_s)
+    out = np.concatenate([shape_error, period_error[:, None], PRIOR * prior], axis=1)
+    bad = ~(np.all(np.isfinite(shapes), axis=1) & np.isfinite(periods) & (variance[:, 0] > 0))
+    out[bad] = np.nan
+    return np.asarray(out)
+
+
+def _grid_starts(
+    model: Model, cycle: MeasuredCycle, box: tuple[Array, Array], per_axis: int, keep: int
+) -> Array:
+    """The ``keep`` best points (log parameters) of a log grid of the box, one simulation."""
+    low, high = np.log(np.asarray(box[0], dtype=float)), np.log(np.asarray(box[1], dtype=float))
+    axes = [np.linspace(lo, hi, per_axis) for lo, hi in zip(low, high, strict=True)]
+    points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, low.size)
+    shapes, periods = _simulate(model, np.exp(points), cycle)
+    res = _residuals(shapes, periods, cycle, np.zeros_like(points))
+    cost = np.where(np.isfinite(res).all(axis=1), np.sum(res**2, axis=1), np.inf)
+    best = np.argsort(cost)[:keep]
+    return np.asarray(points[best[np.isfinite(cost[best])]])
 
 
 def fit_cycle(
@@ -145,16 +180,23 @@ def fit_cycle(
     starts: Sequence[Array],
     box: tuple[Array, Array],
     iterations: int = ITERATIONS,
+    grid: int = 0,
 ) -> Fit:
     """Levenberg-Marquardt from each of ``starts`` (parameter rows, seconds); the best fit.
 
     ``box`` is the domain's ``(low, high)``; parameters stay within ``BOUND_FACTOR`` of it.
+    ``grid`` > 0 adds the ``GRID_STARTS`` best points of a ``grid``-per-axis log grid of
+    the box to the starts (the fit has local minima; the grid costs one simulation).
     Each iteration is one simulation: every start's trial point and its finite-difference
     probes; a rejected trial falls back to the start's previous point and Jacobian.
+    The weak pull of each start is towards its own starting point.
     """
     low = np.log(np.asarray(box[0], dtype=float) / BOUND_FACTOR)
     high = np.log(np.asarray(box[1], dtype=float) * BOUND_FACTOR)
     origin = np.clip(np.log(np.asarray(starts, dtype=float)), low, high)
+    n_starts = origin.shape[0]
+    if grid > 0:
+        origin = np.concatenate([origin, _grid_starts(model, cycle, box, grid, GRID_STARTS)])
     k, p = origin.shape
     scale = (high - low) / (2 * math.log(BOUND_FACTOR) + 1.0)
     probe = DIFF_STEP * np.eye(p)
@@ -197,7 +239,7 @@ def fit_cycle(
         jac[better] = trial_jac[better]
         damping = np.where(better, damping / 3, damping * 10)
     best = int(np.argmin(cost))
-    best_start = int(np.argmin(start_cost))
+    best_start = int(np.argmin(start_cost[:n_starts]))
     refined = bool(cost[best] < start_cost[best_start])
     chosen = theta[best] if refined else origin[best_start]
     return Fit(
@@ -221,7 +263,7 @@ def recover_gain(
     """
     beta = float(np.clip(cycle.beta, -0.95, 0.95))
     process = unit_gain(model(np.asarray(parameters, dtype=float)[None]), beta)
-    dt = cycle.period_s / STEPS_PER_PERIOD
+    dt = _step(process, cycle)
     law = MrftParameters(beta=beta, h=1.0, bias=cycle.bias, hold_time_s=0.0, confirm_samples=1)
     duration = (SETTLE_CYCLES + 6) * cycle.period_s * 1.3
     response = simulate_mrft_compiled(process, law, dt=dt, duration=duration)
