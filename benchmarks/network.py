@@ -11,6 +11,11 @@ Python process (median of the repeats):
 It prints both, their ratio, the in-process times of ``Models.load`` + ``network()`` and of
 ``logits`` for 1 and 1000 inputs, and PASS/FAIL against the targets: ours <= 0.5 s and at
 least 3x faster than importing torch. ``--check`` exits 1 on a FAIL.
+
+``--training`` also times training steps of that network (2000 samples, batches of 100)
+with one and with two torch threads, in the same run, and prints their ratio: on the
+shared 2-core machine two threads can wait on each other (``train_classifier`` defaults
+to one).
 """
 
 from __future__ import annotations
@@ -72,10 +77,34 @@ def _in_process(fn, repeats: int = 20) -> float:
     return statistics.median(times)
 
 
+def _training(epochs: int = 2) -> None:
+    from dnnmrft_cli.identification.training import train_classifier
+
+    rng = np.random.default_rng(1)
+    samples = 2000
+    x = rng.normal(size=(samples, FEATURES)).astype(np.float32)
+    labels = rng.integers(0, CLASSES, samples)
+    costs = rng.uniform(1.0, 3.0, size=(samples, CLASSES))
+    train_classifier(x[:200], labels[:200], costs[:200], epochs=1)  # torch's first-use set-up
+    steps = epochs * samples // 100
+    per_step = {}
+    for threads in (1, 2):
+        start = time.perf_counter()
+        train_classifier(x, labels, costs, hidden=HIDDEN, epochs=epochs, threads=threads)
+        per_step[threads] = (time.perf_counter() - start) / steps
+        print(f"training, {threads} thread(s): {per_step[threads] * 1e3:.1f} ms per step")
+    print(f"ratio 2 threads / 1 thread: {per_step[2] / per_step[1]:.2f} (load {_load()})")
+
+
+def _load() -> str:
+    return f"{os.getloadavg()[0]:.2f}"
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--check", action="store_true")
+    parser.add_argument("--training", action="store_true")
     options = parser.parse_args()
     rng = np.random.default_rng(0)
     widths = (FEATURES, *HIDDEN, CLASSES)
@@ -110,6 +139,8 @@ def main() -> int:
     print(f"in process: Models.load + network():  {load_s * 1e3:.2f} ms")
     print(f"in process: logits of 1 input:        {one_s * 1e6:.0f} us")
     print(f"in process: logits of 1000 inputs:    {many_s * 1e3:.2f} ms")
+    if options.training:
+        _training()
     passed = ours_s <= 0.5 and not torch_s / ours_s < 3.0
     print(f"{'PASS' if passed else 'FAIL'}: ours <= 0.5 s and >= 3x faster than import torch")
     return 0 if passed or not options.check else 1

@@ -7,8 +7,12 @@ logits z and ``J`` the deterioration of every class's controller on the sample's
 (clipped to [1, 1000]), ``p = softmax(J * z)`` and ``loss = -log p_k``, so a confusion
 costs what it costs in control, not in label distance. Adam, learning rate 0.01 times
 0.7 every 20 epochs, batches of 100. Runs are seeded and deterministic: the same seed,
-data and thread count give the same bits. At export batch norm is folded into the linear
-layers, so the float32 tensors are those :class:`~dnnmrft_cli.identification.network.Network`
+data and thread count give the same bits (another thread count gives other bits: the sums
+split differently). One thread by default: the matrices are small (batches of 100), and
+on the shared 2-core machine two threads wait on each other (at a load of 8, 334 ms per
+step against 11 ms for one thread, 67-256-128-48 network; ``python benchmarks/network.py
+--training`` measures both). At export batch norm is folded into the linear layers, so
+the float32 tensors are those :class:`~dnnmrft_cli.identification.network.Network`
 reads (numpy only, no torch at run time).
 
 torch is imported inside the functions: the package imports without it.
@@ -165,7 +169,7 @@ def train_classifier(
     seed: int = 0,
     batch: int = 100,
     dropout: float = 0.2,
-    threads: int = 2,
+    threads: int = 1,
     progress: Progress | None = None,
 ) -> dict[str, NDArray[np.float32]]:
     """Train the classifier; return its float32 tensors, batch norm folded.
@@ -173,7 +177,8 @@ def train_classifier(
     ``x`` (S, F) are the inputs, ``labels`` (S,) each sample's lowest-cost class, ``J``
     (S, N) the deterioration of every class's controller on the sample's process. The
     inputs are standardised by their own mean and std (returned as ``input.mean`` and
-    ``input.std``). ``progress`` is called after each epoch. torch's global settings
+    ``input.std``). ``threads`` is torch's intra-op thread count for the run (part of
+    what makes it reproducible). ``progress`` is called after each epoch. torch's global settings
     (deterministic algorithms, thread count, random state) are restored afterwards.
     """
     xs, ys, js = _checked(x, labels, J)
