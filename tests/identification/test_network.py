@@ -328,6 +328,7 @@ def test_write_network_never_writes_a_network_that_would_be_refused(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow  # imports torch (2-6 s here)
 def test_numpy_logits_equal_the_torch_model_in_eval_mode(tmp_path):
     """The exported (batch norm folded) numpy network against the torch model, float32."""
     torch = require_torch()

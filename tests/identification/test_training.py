@@ -35,6 +35,7 @@ def _network(tensors) -> Network:
     return Network.from_tensors(tensors, {**META, **widths}, "trained")
 
 
+@pytest.mark.slow  # imports torch (2-6 s here)
 def test_modified_loss_equals_a_hand_computation():
     torch = require_torch()
     from dnnmrft_cli.identification.training import modified_softmax_loss
