@@ -97,6 +97,9 @@ MAX_SIMULATION_S = 600.0
 #: Controller structures stored per domain.
 STRUCTURES: dict[DomainName, tuple[str, ...]] = {"inner": ("pd",), "lateral": ("pd", "pid")}
 Progress = Callable[[str], None]
+#: An MRFT simulator with the signature of :func:`simulate_mrft` (called with ``dt`` and
+#: ``duration`` as keywords), e.g. its compiled twin for small batches.
+Simulator = Callable[..., MrftResponse]
 Array = NDArray[np.float64]
 
 
@@ -270,6 +273,7 @@ def amplitude_scales(
     beta: float,
     law: Law,
     h: float = 1.0,
+    simulator: Simulator = simulate_mrft,
 ) -> tuple[Array, Array, Array]:
     """``(s, period_s, W0)`` of each process from one batched simulation of the law.
 
@@ -300,7 +304,7 @@ def amplitude_scales(
                 f"({duration:.0f} s > {MAX_SIMULATION_S:g} s)"
             )
             raise SpecError(msg)
-        response = simulate_mrft(
+        response = simulator(
             batch, law.parameters(beta, h), dt=1.0 / law.rate_hz, duration=duration
         )
         period, amplitude, settled = _steady(response)
@@ -394,6 +398,7 @@ def build_inner_table(
     beta: float = MRFT_BETA,
     law: Law = INNER_LAW,
     progress: Progress | None = None,
+    simulator: Simulator = simulate_mrft,
 ) -> ClassTable:
     """The inner class table from a ``per_axis`` grid of the inner box (module docstring)."""
     start = time.perf_counter()
@@ -403,7 +408,7 @@ def build_inner_table(
     processes = classes.processes
     _note(progress, f"inner classes: {len(members)}; simulating their MRFT cycles")
     with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
-        scales = amplitude_scales(processes, beta, law)
+        scales = amplitude_scales(processes, beta, law, simulator=simulator)
     gains = [{"pd": classes.candidates.gains[m]} for m in members]
     cost = _clipped(classes.candidates.deterioration[np.ix_(members, members)])
     group = ClassGroup(None, beta, None, _entries(0, processes, gains, scales), cost, classes)
@@ -420,6 +425,7 @@ def build_lateral_table(
     beta: float | None = None,
     cover: float = LATERAL_COVER,
     workers: int = 1,
+    simulator: Simulator = simulate_mrft,
 ) -> ClassTable:
     """The lateral class table: one group per inner class (:mod:`.lateral_classes`).
 
@@ -441,8 +447,9 @@ def build_lateral_table(
         if not isinstance(inner, InnerProcess):
             msg = "the inner class table holds a lateral process"
             raise SpecError(msg)
+        gains = entry.gains["pd"]
         jobs.append(
-            _GroupJob(k, inner, entry.gains["pd"], per_axis, beta_per_axis, cover, beta, law)
+            _GroupJob(k, inner, gains, per_axis, beta_per_axis, cover, beta, law, simulator)
         )
     n = len(jobs)
     if workers == 1 or n == 1:
@@ -483,6 +490,7 @@ class _GroupJob:
     cover: float
     beta: float | None
     law: Law
+    simulator: Simulator
 
     def __call__(self) -> ClassGroup:
         with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
@@ -490,10 +498,12 @@ class _GroupJob:
                 self.inner_class, self.inner, self.inner_gains, per_axis=self.per_axis,
                 beta_per_axis=self.beta_per_axis, j_star=self.cover, beta=self.beta,
             )  # fmt: skip
-            return _lateral_group(found, 0, self.law)
+            return _lateral_group(found, 0, self.law, self.simulator)
 
 
-def _lateral_group(found: LateralGroup, first_id: int, law: Law) -> ClassGroup:
+def _lateral_group(
+    found: LateralGroup, first_id: int, law: Law, simulator: Simulator = simulate_mrft
+) -> ClassGroup:
     classes = found.classes
     members = list(classes.members)
     cascades = classes.processes
@@ -505,7 +515,7 @@ def _lateral_group(found: LateralGroup, first_id: int, law: Law) -> ClassGroup:
         }
         for m, c in zip(members, cascades, strict=True)
     ]
-    scales = amplitude_scales(cascades, beta, law)
+    scales = amplitude_scales(cascades, beta, law, simulator=simulator)
     outer = [c.outer for c in cascades]
     cost = _clipped(classes.candidates.deterioration[np.ix_(members, members)])
     entries = _entries(first_id, outer, gains, scales)
@@ -525,19 +535,23 @@ class Grids(Result):
 
 
 #: The class tables of ``dnnmrft train`` and of ``train --quick`` (tests).
-FULL = Grids(8, 8, 3)
-QUICK = Grids(2, 2, None)
+FULL = Grids(8, 12, 3)
+QUICK = Grids(2, 1, None)
 
 
 def build_tables(
-    quick: bool, progress: Progress | None = None, workers: int = 2
+    quick: bool,
+    progress: Progress | None = None,
+    workers: int = 2,
+    simulator: Simulator = simulate_mrft,
 ) -> tuple[ClassTable, ClassTable]:
     """The inner and lateral class tables of ``dnnmrft train`` (``quick``: coarse grids).
 
-    The lateral groups are built in ``workers`` processes (both cores by default).
+    The lateral groups are built in ``workers`` processes (both cores by default);
+    ``simulator`` measures the amplitude scales.
     """
     grids = QUICK if quick else FULL
-    inner = build_inner_table(per_axis=grids.inner_per_axis, progress=progress)
+    inner = build_inner_table(per_axis=grids.inner_per_axis, progress=progress, simulator=simulator)
     beta_axis = grids.lateral_beta_per_axis
     lateral = build_lateral_table(
         inner,
@@ -546,6 +560,7 @@ def build_tables(
         progress=progress,
         beta=MRFT_BETA if beta_axis is None else None,
         workers=workers,
+        simulator=simulator,
     )
     return inner, lateral
 
