@@ -36,28 +36,38 @@ from dnnmrft_cli.identification.mrft_beta import choose_beta
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 
 
-def inner_part(args: argparse.Namespace, rng: np.random.Generator, simulator: Simulator) -> tuple[ClassTable, float]:
+def inner_part(
+    args: argparse.Namespace, rng: np.random.Generator, simulator: Simulator
+) -> tuple[ClassTable, float]:
     start = time.perf_counter()
     inner = build_inner_table(per_axis=args.inner_per_axis, simulator=simulator)
     seconds = time.perf_counter() - start
     found = inner.groups[0].found
     if not isinstance(found, Classes):
         raise TypeError(found)
-    print(f"inner: {args.inner_per_axis ** 3} candidates ({args.inner_per_axis} per axis); "
-          f"classes at J* = {J_STAR}: {len(inner.classes)}; build {seconds:.1f} s")
+    print(
+        f"inner: {args.inner_per_axis**3} candidates ({args.inner_per_axis} per axis); "
+        f"classes at J* = {J_STAR}: {len(inner.classes)}; build {seconds:.1f} s"
+    )
     start = time.perf_counter()
     measured = coverage(found, INNER_BOX.inner_processes(INNER_BOX.sample(rng, args.samples)))
-    print(f"  coverage on {args.samples} random inner processes (seed {args.seed}): "
-          f"{100 * measured.covered:.1f} % within J*, worst {measured.cost.max():.3f}, "
-          f"median {np.median(measured.cost):.3f} ({time.perf_counter() - start:.1f} s)")
+    print(
+        f"  coverage on {args.samples} random inner processes (seed {args.seed}): "
+        f"{100 * measured.covered:.1f} % within J*, worst {measured.cost.max():.3f}, "
+        f"median {np.median(measured.cost):.3f} ({time.perf_counter() - start:.1f} s)"
+    )
     for c in inner.classes:
         p = c.process
         lags = ", ".join(f"{n}={float(getattr(p, n)):.4g}" for n in ("T_prop", "T1", "tau"))
-        print(f"  class {c.id}: {lags}; W0={c.W0:.4g} rad/s, period {c.period_s:.4g} s, s={c.s:.4f}")
+        print(
+            f"  class {c.id}: {lags}; W0={c.W0:.4g} rad/s, period {c.period_s:.4g} s, s={c.s:.4f}"
+        )
     if not args.skip_inner_beta:
         choice = choose_beta(INNER_BOX.inner_processes(INNER_BOX.grid(3)))
-        print(f"  inner beta by min-max over 27 optimal rules: {choice.beta:.3f} (worst "
-              f"{choice.worst_case:.3f}); rules held at -0.73: worst {choice.fixed_worst:.3f}")
+        print(
+            f"  inner beta by min-max over 27 optimal rules: {choice.beta:.3f} (worst "
+            f"{choice.worst_case:.3f}); rules held at -0.73: worst {choice.fixed_worst:.3f}"
+        )
     return inner, seconds
 
 
@@ -66,12 +76,18 @@ def lateral_part(
 ) -> tuple[ClassTable, float]:
     start = time.perf_counter()
     lateral = build_lateral_table(
-        inner, per_axis=args.lateral_per_axis, beta_per_axis=args.beta_per_axis,
-        beta=-0.73 if args.quick else None, workers=args.workers, simulator=simulator,
+        inner,
+        per_axis=args.lateral_per_axis,
+        beta_per_axis=args.beta_per_axis,
+        beta=-0.73 if args.quick else None,
+        workers=args.workers,
+        simulator=simulator,
     )
     seconds = time.perf_counter() - start
-    print(f"lateral: {args.lateral_per_axis ** 2} candidates per inner class; "
-          f"{len(lateral.classes)} classes in all; build {seconds:.1f} s")
+    print(
+        f"lateral: {args.lateral_per_axis**2} candidates per inner class; "
+        f"{len(lateral.classes)} classes in all; build {seconds:.1f} s"
+    )
     worst, covered, total = [], 0.0, 0
     for group in lateral.groups:
         found = group.found
@@ -83,14 +99,18 @@ def lateral_part(
         covered += cov.covered * args.lateral_samples
         total += args.lateral_samples
         worst.append(cov.cost.max())
-        print(f"  inner class {group.inner_class}: beta {b.beta:.3f} "
-              f"({'kept -0.73' if b.kept_fixed else 'min-max'}; min-max {b.choice.beta:.3f} worst "
-              f"{b.choice.worst_case:.3f}, held -0.73 worst {b.choice.fixed_worst:.3f}); "
-              f"{len(group.classes)} classes; coverage {100 * cov.covered:.0f} % within J*, worst "
-              f"{cov.cost.max():.3f}, median {np.median(cov.cost):.3f} "
-              f"({time.perf_counter() - start:.1f} s)")
-    print(f"lateral coverage over all inner classes: {100 * covered / total:.1f} % of {total}, "
-          f"worst {max(worst):.3f}")
+        print(
+            f"  inner class {group.inner_class}: beta {b.beta:.3f} "
+            f"({'kept -0.73' if b.kept_fixed else 'min-max'}; min-max {b.choice.beta:.3f} worst "
+            f"{b.choice.worst_case:.3f}, held -0.73 worst {b.choice.fixed_worst:.3f}); "
+            f"{len(group.classes)} classes; coverage {100 * cov.covered:.0f} % within J*, worst "
+            f"{cov.cost.max():.3f}, median {np.median(cov.cost):.3f} "
+            f"({time.perf_counter() - start:.1f} s)"
+        )
+    print(
+        f"lateral coverage over all inner classes: {100 * covered / total:.1f} % of {total}, "
+        f"worst {max(worst):.3f}"
+    )
     return lateral, seconds
 
 
@@ -120,9 +140,13 @@ def main() -> None:
     lateral, t_lateral = lateral_part(args, inner, rng, simulator)
     s_in = [c.s for c in inner.classes]
     s_lat = [c.s for c in lateral.classes]
-    print(f"s_k: inner {min(s_in):.3f}..{max(s_in):.3f}, lateral {min(s_lat):.3f}..{max(s_lat):.3f} "
-          f"(describing function pi/4 = {np.pi / 4:.3f})")
-    print(f"class tables: inner {t_inner:.1f} s + lateral {t_lateral:.1f} s = {t_inner + t_lateral:.1f} s")
+    print(
+        f"s_k: inner {min(s_in):.3f}..{max(s_in):.3f}, lateral {min(s_lat):.3f}..{max(s_lat):.3f} "
+        f"(describing function pi/4 = {np.pi / 4:.3f})"
+    )
+    print(
+        f"class tables: inner {t_inner:.1f} s + lateral {t_lateral:.1f} s = {t_inner + t_lateral:.1f} s"
+    )
 
 
 if __name__ == "__main__":
