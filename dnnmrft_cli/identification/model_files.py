@@ -153,16 +153,33 @@ class Models:
             msg = f"model file {self.folder / name}: not UTF-8 text"
             raise _refused(msg) from err
 
-    def network(self, domain: str) -> Network:
-        """The network of ``domain`` (``inner`` or ``lateral``): ``<domain>.safetensors``."""
+    def network(
+        self, domain: str, *, feature_version: str | None = None, classes: int | None = None
+    ) -> Network:
+        """The network of ``domain`` (``inner`` or ``lateral``): ``<domain>.safetensors``.
+
+        Where given, the network must have been trained on ``feature_version`` (the
+        features this code computes) and have ``classes`` outputs (its class table's).
+        """
         name = f"{domain}.safetensors"
+        path = self.folder / name
         data = self.read_bytes(name)
         try:
-            network = Network.from_bytes(data, str(self.folder / name))
+            network = Network.from_bytes(data, str(path))
         except ModelFileError as err:
             raise _refused(str(err)) from err
+        found = network.metadata["feature_version"]
         if network.domain != domain:
-            msg = f"model file {self.folder / name}: trained for domain {network.domain!r}"
+            msg = f"model file {path}: trained for domain {network.domain!r}, not {domain!r}"
+            raise _refused(msg)
+        if feature_version is not None and found != feature_version:
+            msg = (
+                f"model file {path}: trained on features {found!r}, "
+                f"this version computes {feature_version!r}"
+            )
+            raise _refused(msg)
+        if classes is not None and network.classes != classes:
+            msg = f"model file {path}: {network.classes} classes, its class table has {classes}"
             raise _refused(msg)
         return network
 

@@ -147,8 +147,21 @@ def test_refuses_a_network_of_another_domain(models):
         models / "inner.safetensors", _tiny_tensors(), {"domain": "lateral", "feature_version": "t"}
     )
     write_manifest(models)
-    with pytest.raises(ModelFileError, match="trained for domain 'lateral'"):
+    with pytest.raises(ModelFileError, match="trained for domain 'lateral', not 'inner'"):
         Models.load(models).network("inner")
+
+
+def test_refuses_a_network_of_other_features_or_classes(models):
+    loaded = Models.load(models)
+    assert loaded.network("inner", feature_version="t", classes=3).classes == 3
+    path = models / "inner.safetensors"
+    with pytest.raises(ModelFileError) as info:
+        loaded.network("inner", feature_version="phase64/2")
+    assert str(info.value) == (
+        f"model file {path}: trained on features 't', this version computes 'phase64/2'; {FIX_HINT}"
+    )
+    with pytest.raises(ModelFileError, match="3 classes, its class table has 5"):
+        loaded.network("inner", classes=5)
 
 
 def test_refuses_a_listed_network_that_is_not_one(models):
