@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from dnnmrft_cli.errors import ModelFileError, SpecError
 from dnnmrft_cli.identification.class_table import (
@@ -272,3 +274,54 @@ def test_a_parallel_lateral_build_is_the_serial_one(inner_table):
     assert [c.id for c in parallel.classes] == list(range(len(serial.classes)))
     with pytest.raises(SpecError, match="worker processes"):
         build_lateral_table(two, workers=0)
+
+
+def _leaves(data, path=()):
+    if isinstance(data, dict):
+        for k, v in data.items():
+            yield from _leaves(v, (*path, k))
+    elif isinstance(data, list):
+        for i, v in enumerate(data):
+            yield from _leaves(v, (*path, i))
+    else:
+        yield path
+
+
+_JSON_VALUES = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**12), 10**12),
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.text(max_size=5),
+    st.lists(st.integers(-3, 3), max_size=3),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
+
+
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(data=st.data())
+def test_any_edited_value_loads_or_is_one_model_file_error(
+    data, inner_table, lateral_table, tmp_path
+):
+    table = data.draw(st.sampled_from([inner_table, lateral_table]))
+    original = table.to_dict()
+    leaves = list(_leaves(original))
+    path = data.draw(st.sampled_from(leaves))
+    value = data.draw(_JSON_VALUES)
+    edited = json.loads(json.dumps(original))
+    target = edited
+    for k in path[:-1]:
+        target = target[k]
+    target[path[-1]] = value
+    file = tmp_path / "edited.json"
+    file.write_text(json.dumps(edited))
+    message = ""
+    try:
+        loaded = load_class_table(file)
+    except ModelFileError as err:
+        message = str(err)
+    else:
+        assert loaded.domain == table.domain
+    assert "\n" not in message
