@@ -44,9 +44,9 @@ Array = NDArray[np.float64]
 #: Builds the (batched) process of parameter rows ``(M, P)`` (seconds), gains unset.
 Model = Callable[[Array], InnerProcess | LateralCascade]
 
-STEPS_PER_PERIOD = 100
-#: Longest step of a cascade's simulation [s] (the inner loop runs at 500 Hz or faster).
-CASCADE_STEP_S = 0.002
+STEPS_PER_PERIOD = 400
+#: Longest simulation step [s].
+MAX_STEP_S = 2.5e-4
 #: Cycles simulated before the one compared.
 SETTLE_CYCLES = 4
 WEIGHT_PERIOD = 3.0
@@ -130,13 +130,15 @@ def _simulate(model: Model, rows: Array, cycle: MeasuredCycle) -> tuple[Array, A
 
 
 def _step(process: InnerProcess | LateralCascade, cycle: MeasuredCycle) -> float:
-    """The simulation step: ``STEPS_PER_PERIOD`` per measured period.
+    """The simulation step: ``STEPS_PER_PERIOD`` per measured period, at most ``MAX_STEP_S``.
 
-    A cascade's is at most ``CASCADE_STEP_S``, so that its inner loop is closed as
-    finely as in flight.
+    The model stands for the continuous process: a coarse step would add its own hold
+    delay (half a step) to the loop, which for a fast attitude loop is as long as the
+    process delay itself (at 3 ms the QDrone roll cycle lengthens by 4 %). The
+    controller's sampling in flight is part of the delay the fit finds.
     """
-    dt = cycle.period_s / STEPS_PER_PERIOD
-    return min(dt, CASCADE_STEP_S) if isinstance(process, LateralCascade) else dt
+    del process
+    return min(cycle.period_s / STEPS_PER_PERIOD, MAX_STEP_S)
 
 
 def _residuals(shapes: Array, periods: Array, cycle: MeasuredCycle, prior: Array) -> Array:

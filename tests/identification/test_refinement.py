@@ -1,0 +1,69 @@
+"""The refinement: a cycle of a known model is fitted back, and its gain recovered."""
+
+import numpy as np
+import pytest
+
+from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
+from dnnmrft_cli.identification.features import cycle_features
+from dnnmrft_cli.identification.flights import Conditions, fly, predicted_period, unit_gain
+from dnnmrft_cli.identification.identify import _model_inner, _model_lateral
+from dnnmrft_cli.identification.refinement import MeasuredCycle, fit_cycle, recover_gain
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess
+
+BOX = (np.asarray(INNER_BOX.lows), np.asarray(INNER_BOX.highs))
+
+
+def _measured(process, conditions, h=1.0):
+    segment = fly(process, conditions, seed=3, h=h)[0]
+    assert segment is not None
+    return segment, MeasuredCycle.from_features(cycle_features(segment.last_cycle, segment.beta))
+
+
+@pytest.mark.slow
+def test_fit_reproduces_the_cycle_of_a_domain_process_from_poor_starts():
+    true = np.array([0.05, 0.6, 0.008])
+    process = InnerProcess(K=3.0, T_prop=true[0], T1=true[1], tau=true[2])
+    _, cycle = _measured(process, Conditions(-0.73, 1, 1000.0, 1000.0, hold_time_s=0.0))
+    starts = [true * np.array([2.0, 0.5, 2.5]), true * np.array([0.5, 2.0, 0.4])]
+    fit = fit_cycle(_model_inner, cycle, starts, BOX, grid=4)
+    assert fit.refined
+    assert fit.error < 0.2 * fit.start_error
+    assert fit.error < 0.02
+    # The fitted model oscillates at the measured period.
+    model = unit_gain(_model_inner(fit.parameters[None]), cycle.beta)
+    assert predicted_period(model, cycle.beta)[0] == pytest.approx(cycle.period_s, rel=0.05)
+
+
+def test_a_start_on_the_truth_is_kept_or_improved():
+    true = np.array([0.064, 0.2494, 0.0009])
+    process = InnerProcess(K=68.0, T_prop=true[0], T1=true[1], tau=true[2])
+    _, cycle = _measured(process, Conditions(-0.73, 1, 4000.0, 1000.0, hold_time_s=0.0))
+    fit = fit_cycle(_model_inner, cycle, [true], BOX, iterations=3)
+    assert fit.error <= fit.start_error
+    assert fit.start_error < 0.05
+
+
+def test_gain_recovered_from_the_amplitude_is_exact_for_the_true_model():
+    """Flown at h = 0.06 with |G(jW0)| = 1 (at the model's own step), the true gain returns."""
+    true = np.array([0.064, 0.2494, 0.0009])
+    process = InnerProcess(K=68.0, T_prop=true[0], T1=true[1], tau=true[2])
+    flown = Conditions(-0.73, 1, 4000.0, 1000.0, hold_time_s=0.0)
+    segment, cycle = _measured(process, flown, h=0.06)
+    gain = recover_gain(_model_inner, true, cycle, segment.amplitude, segment.h)
+    expected = float(unit_gain(process, cycle.beta).K)
+    assert gain == pytest.approx(expected, rel=0.01)
+
+
+@pytest.mark.slow
+def test_lateral_fit_through_a_known_inner_loop():
+    inner = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009)
+    gains = PidGains(1.44, 0.0, 0.164)
+    model = _model_lateral(inner, gains)
+    true = np.array([1.16, 0.02])
+    cascade = model(true[None])
+    _, cycle = _measured(cascade, Conditions(-0.73, 1, 1000.0, 1000.0, hold_time_s=0.0))
+    box = (np.asarray(LATERAL_BOX.lows), np.asarray(LATERAL_BOX.highs))
+    fit = fit_cycle(model, cycle, [np.array([0.3, 0.1])], box, grid=8)
+    assert fit.error < 0.02
+    assert np.all(np.isfinite(fit.parameters))
