@@ -29,10 +29,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import MissingResultError, NothingUsableError, SpecError
+from dnnmrft_cli.errors import MissingResultError, ModelFileError, NothingUsableError, SpecError
 from dnnmrft_cli.identification.class_table import ClassEntry, ClassGroup, ClassTable
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, Box
-from dnnmrft_cli.identification.features import cycle_features
+from dnnmrft_cli.identification.features import FEATURE_VERSION, cycle_features
 from dnnmrft_cli.identification.flights import predicted_period, unit_gain
 from dnnmrft_cli.identification.refinement import (
     Fit,
@@ -94,11 +94,22 @@ class IdentificationModels:
         from dnnmrft_cli.identification.train import INNER_TABLE, LATERAL_TABLE
 
         models = Models.load(folder)
+        inner = load_class_table(models.path(INNER_TABLE), "inner")
+        lateral = load_class_table(models.path(LATERAL_TABLE), "lateral")
+        if len(lateral.groups) != len(inner.classes):
+            msg = (
+                f"model files in {models.folder}: the lateral class table has"
+                f" {len(lateral.groups)} groups for {len(inner.classes)} inner classes"
+                " (trained on other inner classes; run the training again)"
+            )
+            raise ModelFileError(msg)
         return cls(
-            load_class_table(models.path(INNER_TABLE), "inner"),
-            load_class_table(models.path(LATERAL_TABLE), "lateral"),
-            models.network("inner"),
-            models.network("lateral"),
+            inner,
+            lateral,
+            models.network("inner", feature_version=FEATURE_VERSION, classes=len(inner.classes)),
+            models.network(
+                "lateral", feature_version=FEATURE_VERSION, classes=len(lateral.classes)
+            ),
         )
 
 

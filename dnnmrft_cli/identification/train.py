@@ -36,7 +36,7 @@ from dnnmrft_cli.identification.dataset import COST_CLIP, flight_samples, parall
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
 from dnnmrft_cli.identification.features import FEATURE_VERSION
 from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
-from dnnmrft_cli.identification.network import NETWORK_SCHEMA, write_safetensors
+from dnnmrft_cli.identification.network import NETWORK_SCHEMA, write_network
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.serialise import Result
@@ -180,7 +180,6 @@ def _train(
     note: Note,
     start: float,
 ) -> DomainReport:
-    from dnnmrft_cli.identification.network import Network
     from dnnmrft_cli.identification.training import train_classifier
 
     x, labels, costs, processes, lost = data
@@ -200,11 +199,10 @@ def _train(
         "classes": str(classes),
         "feature_version": FEATURE_VERSION,
         "seed": str(plan.seed),
+        "torch_threads": "1",
         "samples": str(x.shape[0]),
     }
-    path = folder / f"{domain}.safetensors"
-    write_safetensors(path, tensors, metadata)
-    network = Network.from_tensors(tensors, metadata, str(path))
+    network = write_network(folder / f"{domain}.safetensors", tensors, metadata)
     hits = np.argmax(network.logits(x), axis=1) == labels
     accuracy = float(np.mean(hits)) if x.size else math.nan
     return DomainReport(
