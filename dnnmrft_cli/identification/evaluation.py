@@ -33,11 +33,14 @@ sample draws a true inner and a true lateral process; the inner test is flown an
 identified; the lateral test is flown on the true inner process closed by the PD tuned
 from that identification (what a user flies) at the beta of the identified inner
 class's group, and identified with that inner identification. ``J`` is the ISE of the
-outer gains on that true cascade over the ISE of ``dnnmrft tune``'s optimum for the true
-inner and lateral processes (both loops tuned on the truth); the ``|G|`` error, class
-(the lowest-cost class of the identified inner class's group on the flown cascade) and
-margins are those of the outer loop. The baseline does the same with its own inner gains
-and its lateral rule, at that rule's beta.
+outer gains on that true cascade (the true processes, the inner loop closed by the gains
+flown) over the ISE of ``dnnmrft tune``'s optimal outer PD for the same true cascade;
+the ``|G|`` error, class (the lowest-cost class of the identified inner class's group
+on that cascade) and margins are those of the outer loop. The baseline does the same
+with its own inner gains and its lateral rule, at that rule's beta. (Against the
+optimum of both loops tuned on the truth, the ratio also carries the inner loop's error
+and falls below 1 wherever the flown inner gains leave the inner phase-margin box, a
+faster inner loop than ``dnnmrft tune`` allows: that is why it is not the figure.)
 
 Percentiles are order statistics (the smallest value with at least the fraction ``q`` of
 the samples at or below it), so infinite values stay infinite; samples whose (inner)
@@ -604,7 +607,15 @@ class _LateralTest:
         return cascade, _fly_one(cascade, flown, spec.outer_h, spec.outer_seed, LATERAL_LOOP)
 
 
-def _lateral_baseline(test: _LateralTest, segment: MrftSegment, optimum: float) -> _Baseline:
+def _outer_optimum(cascade: LateralCascade) -> float:
+    """ISE of ``dnnmrft tune``'s optimal outer PD (unit step) on ``cascade``."""
+    from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
+    from dnnmrft_cli.tuning.optimal import tune_loop
+
+    return tune_loop(cascade, "pd", "step", OUTER_CONSTRAINTS).ise
+
+
+def _lateral_baseline(test: _LateralTest, segment: MrftSegment) -> _Baseline:
     """The baseline's inner gains close the inner loop it flies its lateral test on."""
     start = time.perf_counter()
     try:
@@ -613,13 +624,14 @@ def _lateral_baseline(test: _LateralTest, segment: MrftSegment, optimum: float) 
         return _Baseline(seconds=time.perf_counter() - start)
     seconds = time.perf_counter() - start
     cascade, lateral_segment = test.fly(inner_gains, LATERAL_RULE.beta)
-    base = _score_baseline(cascade, lateral_segment, LATERAL_RULE, optimum)
+    if lateral_segment is None:
+        return _Baseline(seconds=seconds)
+    base = _score_baseline(cascade, lateral_segment, LATERAL_RULE, _outer_optimum(cascade))
     return replace(base, seconds=base.seconds + seconds)
 
 
 def _lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: ClassTable) -> Sample:
     from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
-    from dnnmrft_cli.tuning.results import tune
 
     if spec.outer is None or spec.outer_conditions is None:
         msg = "a lateral sample needs its lateral process"
@@ -629,8 +641,7 @@ def _lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: Cla
     segment = _fly_one(spec.inner, conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
     if segment is None:
         return Sample(spec.index, read_back=False, failure="the inner test was not read back")
-    optimum = tune(LATERAL_LOOP, spec.outer, inner=spec.inner).cost.ise
-    base = _lateral_baseline(test, segment, optimum)
+    base = _lateral_baseline(test, segment)
     found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
     if found is None:
         return _sample(spec.index, None, base, seconds, failure)
@@ -652,6 +663,7 @@ def _lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: Cla
         raise SpecError(msg)
     model = LateralCascade(found.process, flown_gains, lateral.process)
     true_class = lowest_cost_class(cascade, group, OUTER_CONSTRAINTS)
+    optimum = _outer_optimum(cascade)
     scores = _score_identified(cascade, model, lateral, lateral_segment, optimum, true_class)
     in_domain = found.in_domain and lateral.in_domain
     return _sample(spec.index, replace(scores, in_domain=in_domain), base, seconds, "")

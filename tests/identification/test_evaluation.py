@@ -1,0 +1,311 @@
+"""The evaluation: scoring against the truth, the baseline's J, figures, the card, bad input.
+
+The scoring is checked where its answer is known: an identification that returns the
+true process must give J = 1 and zero errors; one with the gain doubled must give a
+``|G|`` error of exactly 1 and a gain-margin error of exactly 0.5 (the true loop is the
+model's halved); the baseline's J on a flown test must equal an independent time-domain
+simulation of its gains (computed here by hand from the segment).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dnnmrft_cli.errors import NothingUsableError, SpecError
+from dnnmrft_cli.identification.class_table import (
+    INNER_LAW,
+    LATERAL_LAW,
+    ClassEntry,
+    ClassGroup,
+    ClassTable,
+)
+from dnnmrft_cli.identification.evaluation import (
+    TARGETS,
+    Evaluation,
+    Sample,
+    SampleSpec,
+    draw_samples,
+    evaluate,
+    evaluate_sample,
+    figures,
+    lowest_cost_class,
+    merged_card_section,
+    write_card_evaluation,
+)
+from dnnmrft_cli.identification.flights import fly, unit_gain
+from dnnmrft_cli.identification.joint_cost import (
+    OUTER_CONSTRAINTS,
+    mrft_frequency,
+    normalised,
+    optimal_tuning,
+)
+from dnnmrft_cli.identification.model_card import EVALUATION_END, EVALUATION_START
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
+from dnnmrft_cli.tuning.results import tune
+
+from .test_baseline import simulated_ise
+
+BETA = -0.73
+SEED = 9
+
+
+def _entry(index: int, process: InnerProcess | LateralProcess, model: Any) -> ClassEntry:
+    omega = mrft_frequency(model, BETA)
+    gains = optimal_tuning(model).gains
+    return ClassEntry(index, process, omega, 2 * math.pi / omega, 1.0, {"pd": gains})
+
+
+@pytest.fixture(scope="module")
+def tables() -> tuple[ClassTable, ClassTable]:
+    """Hand-made tables: three inner classes, and two lateral classes per inner class."""
+    inner_points = [(0.03, 0.3, 0.001), (0.1, 0.8, 0.005), (0.25, 1.8, 0.02)]
+    inner_entries = []
+    for i, (a, b, tau) in enumerate(inner_points):
+        unit = normalised(InnerProcess(K=1.0, T_prop=a, T1=b, tau=tau), BETA)
+        inner_entries.append(_entry(i, unit, unit))
+    inner = ClassGroup(None, BETA, None, tuple(inner_entries), np.ones((3, 3)))
+    groups = []
+    for k, entry in enumerate(inner_entries):
+        assert isinstance(entry.process, InnerProcess)
+        gains = entry.gains["pd"]
+        lateral_entries = []
+        for j, (t2, tau) in enumerate([(0.4, 0.002), (3.0, 0.08)]):
+            cascade = normalised(
+                LateralCascade(entry.process, gains, LateralProcess(K=1.0, T2=t2, tau=tau)), BETA
+            )
+            lateral_entries.append(_entry(2 * k + j, cascade.outer, cascade))
+        groups.append(ClassGroup(k, BETA, gains, tuple(lateral_entries), np.ones((2, 2))))
+    return (
+        ClassTable("inner", 1.1, INNER_LAW, (inner,)),
+        ClassTable("lateral", 1.1, LATERAL_LAW, tuple(groups)),
+    )
+
+
+class Oracle:
+    """An identifier that returns the truth, or the truth with its gain times ``factor``.
+
+    ``factor`` applies to the inner loop, ``lateral_factor`` to the lateral one.
+    """
+
+    def __init__(
+        self,
+        spec: SampleSpec,
+        tables: tuple[ClassTable, ClassTable],
+        factor: float = 1.0,
+        lateral_factor: float = 1.0,
+    ):
+        self.spec, self.tables = spec, tables
+        self.factor, self.lateral_factor = factor, lateral_factor
+
+    def __call__(self, segment: Any, loop: str, inner: Any, log_hz: float) -> Any:
+        spec = self.spec
+        if loop == "roll":
+            process = replace(spec.inner, K=float(spec.inner.K) * self.factor)
+            group = self.tables[0].groups[0]
+            class_id = lowest_cost_class(spec.inner, group, INNER_CONSTRAINTS)
+            tuning = tune("roll", process)
+        else:
+            assert spec.outer is not None
+            assert inner is not None
+            process = replace(spec.outer, K=float(spec.outer.K) * self.lateral_factor)
+            cascade = LateralCascade(spec.inner, inner.tuning.gains, spec.outer)
+            group = self.tables[1].group(inner.class_id)
+            class_id = lowest_cost_class(cascade, group, OUTER_CONSTRAINTS)
+            tuning = tune("y", process, inner=inner.process)
+        return SimpleNamespace(process=process, class_id=class_id, tuning=tuning, in_domain=True)
+
+
+def _refuse(segment: Any, loop: str, inner: Any, log_hz: float) -> Any:
+    msg = "refused"
+    raise NothingUsableError(msg)
+
+
+def _first_read_back(
+    domain: str, tables: tuple[ClassTable, ClassTable]
+) -> tuple[SampleSpec, Sample]:
+    for spec in draw_samples(domain, 6, SEED, BETA):  # type: ignore[arg-type]
+        sample = evaluate_sample(spec, Oracle(spec, tables), tables)
+        if sample.read_back and sample.identified:
+            return spec, sample
+    pytest.fail("no test of six was read back")
+
+
+@pytest.mark.slow
+def test_a_perfect_inner_identification_gives_j_one_and_no_error(tables):
+    _, sample = _first_read_back("inner", tables)
+    assert sample.j == pytest.approx(1.0, abs=1e-12)
+    assert sample.magnitude_error == 0.0
+    assert sample.phase_margin_error_deg == pytest.approx(0.0, abs=1e-9)
+    assert sample.gain_margin_error == pytest.approx(0.0, abs=1e-9)
+    assert sample.class_correct is True
+    assert sample.phase_margin_deg == pytest.approx(20.0, abs=0.1)  # tune's floor
+
+
+@pytest.mark.slow
+def test_an_inner_identification_with_twice_the_gain_is_scored_as_wrong(tables):
+    spec, _ = _first_read_back("inner", tables)
+    sample = evaluate_sample(spec, Oracle(spec, tables, factor=2.0), tables)
+    assert sample.magnitude_error == pytest.approx(1.0, abs=1e-9)
+    # The true loop is the predicted one halved: its gain margin is twice the predicted.
+    assert sample.gain_margin_error == pytest.approx(0.5, abs=1e-6)
+    assert sample.j > 1.05
+    assert sample.phase_margin_error_deg > 1.0
+
+
+@pytest.mark.slow
+def test_a_perfect_lateral_identification_gives_j_one_and_no_error(tables):
+    _, sample = _first_read_back("lateral", tables)
+    assert sample.j == pytest.approx(1.0, abs=1e-9)
+    assert sample.magnitude_error == pytest.approx(0.0, abs=1e-12)
+    assert sample.phase_margin_error_deg == pytest.approx(0.0, abs=1e-9)
+    assert sample.gain_margin_error == pytest.approx(0.0, abs=1e-9)
+    assert sample.class_correct is True
+
+
+@pytest.mark.slow
+def test_a_wrong_lateral_gain_is_scored_as_wrong(tables):
+    spec, _ = _first_read_back("lateral", tables)
+    sample = evaluate_sample(spec, Oracle(spec, tables, lateral_factor=2.0), tables)
+    assert sample.magnitude_error == pytest.approx(1.0, abs=1e-9)
+    assert sample.gain_margin_error == pytest.approx(0.5, abs=1e-6)
+    assert sample.j > 1.05
+
+
+@pytest.mark.slow
+def test_the_baseline_j_equals_an_independent_simulation(tables):
+    spec = next(s for s in draw_samples("inner", 6, SEED, BETA) if float(s.inner.T1) < 1.2)
+    sample = evaluate_sample(spec, _refuse, tables)
+    assert sample.read_back
+    assert not sample.identified
+    assert sample.j == math.inf  # no gains: counted as the worst
+    # The same test flown here, read by the describing function and the rule by hand.
+    true = spec.inner
+    gain = float(true.K) / float(unit_gain(true, BETA).K)
+    segment = fly(
+        true, spec.inner_conditions, spec.inner_seed, loop="roll", h=spec.inner_h, gain=gain
+    )[0]
+    assert segment is not None
+    magnitude = math.pi * segment.amplitude / (4 * segment.h)
+    kp = 0.3849 / magnitude
+    gains = PidGains(kp=kp, kd=kp * 0.3817 * segment.period_s)
+    expected = simulated_ise(true, gains) / simulated_ise(true, tune("roll", true).gains)
+    assert sample.j_baseline == pytest.approx(expected, rel=5e-3)
+    omega = 2 * math.pi / segment.period_s
+    g_true = abs(complex(true.frequency_response(np.array([omega]))[0]))
+    assert sample.magnitude_error_baseline == pytest.approx(abs(magnitude / g_true - 1), rel=1e-9)
+
+
+def test_fly_scales_the_cycle_by_the_given_gain():
+    process = InnerProcess(K=1.0, T_prop=0.08, T1=0.6, tau=0.004)
+    from dnnmrft_cli.identification.flights import Conditions
+
+    conditions = Conditions(BETA, 5, 500.0, 250.0, bias=0.2, loop_noise=0.001, log_noise=0.02)
+    one = fly(process, conditions, 3, h=0.5)[0]
+    many = fly(process, conditions, 3, h=0.5, gain=37.0)[0]
+    assert one is not None
+    assert many is not None
+    assert many.amplitude == pytest.approx(37.0 * one.amplitude, rel=1e-9)
+    assert many.period_s == pytest.approx(one.period_s, rel=1e-12)
+    assert many.h == pytest.approx(one.h, rel=1e-12)
+
+
+def _sample(
+    index: int, j: float, base: float, *, read_back: bool = True, correct: bool = True
+) -> Sample:
+    return Sample(
+        index, read_back, identified=math.isfinite(j), j=j, j_baseline=base,
+        magnitude_error=0.01 * index, magnitude_error_baseline=0.1, class_correct=correct,
+        phase_margin_error_deg=0.5, gain_margin_error=0.02, phase_margin_error_baseline_deg=3.0,
+        phase_margin_deg=20.0, phase_margin_baseline_deg=19.0,
+    )  # fmt: skip
+
+
+def test_figures_are_order_statistics_that_keep_inf_and_skip_lost_tests():
+    samples = (
+        _sample(0, 1.0, 1.1),
+        _sample(1, 1.01, 1.0),
+        _sample(2, 1.02, 1.2, correct=False),
+        _sample(3, math.inf, 1.05),
+        _sample(4, 5.0, 9.0, read_back=False),
+    )
+    ours = figures(samples, "dnnmrft", 20.0)
+    assert (ours.samples, ours.failed) == (4, 1)
+    assert ours.j_median == 1.01  # the 2nd of 4
+    assert ours.j_p95 == math.inf
+    assert ours.j_worst == math.inf
+    assert ours.magnitude_error_median == pytest.approx(0.01)
+    assert ours.class_accuracy == 0.75
+    assert ours.below_floor == 0.0
+    base = figures(samples, "baseline", 20.0)
+    assert (base.j_median, base.j_worst, base.failed) == (1.05, 1.2, 0)
+    assert math.isnan(base.class_accuracy)
+    assert math.isnan(base.gain_margin_error_p95)
+    assert base.below_floor == 1.0  # 19 deg < 20 deg
+
+
+def _evaluation(samples: tuple[Sample, ...]) -> Evaluation:
+    return Evaluation(
+        "inner", len(samples), SEED, "test", len(samples), figures(samples, "dnnmrft", 20.0),
+        figures(samples, "baseline", 20.0), TARGETS, 1.0, 1.0, 1e-4, 0.5, 5e-5, 2.0, samples,
+    )  # fmt: skip
+
+
+def test_checks_pass_fail_and_beat():
+    good = _evaluation(tuple(_sample(i, 1.001, 1.1) for i in range(3)))
+    checks = {c.figure: c for c in good.checks()}
+    assert checks["joint cost J, median"].passed is True
+    assert checks["joint cost J, median"].beats_baseline is True
+    assert checks["|G(jW0)| error, median"].passed is True
+    assert checks["|dGM|/GM, 95th percentile"].beats_baseline is None  # the baseline has none
+    bad = _evaluation(tuple(_sample(i, 1.2, 1.1) for i in range(3)))
+    checks = {c.figure: c for c in bad.checks()}
+    assert checks["joint cost J, 95th percentile"].passed is False
+    assert checks["joint cost J, 95th percentile"].beats_baseline is False
+    assert good.time_ratio == pytest.approx(1e4)
+    assert "dnnmrft.evaluate/1" in good.to_json()
+
+
+def test_the_card_keeps_the_other_domain(tmp_path: Path):
+    from dnnmrft_cli.identification.model_files import MANIFEST, sha256
+
+    (tmp_path / "card.md").write_text(
+        f"# card\n\n{EVALUATION_START}\n### lateral\n\nold lateral\n{EVALUATION_END}\n",
+        encoding="utf-8",
+    )
+    (tmp_path / "inner_classes.json").write_text("{}", encoding="utf-8")
+    write_card_evaluation(tmp_path, _evaluation((_sample(0, 1.0, 1.1),)), "dnnmrft evaluate")
+    card = (tmp_path / "card.md").read_text(encoding="utf-8")
+    assert card.index("### inner") < card.index("### lateral")
+    assert "old lateral" in card
+    assert "| joint cost J, median | 1 | 1.1 | <= 1.02 PASS |" in card
+    import json
+
+    manifest = json.loads((tmp_path / MANIFEST).read_text(encoding="utf-8"))
+    assert manifest["files"]["card.md"] == sha256(card.encode("utf-8"))
+    again = merged_card_section(card.partition(EVALUATION_START)[2], "### lateral\nnew", "lateral")
+    assert "old lateral" not in again
+    assert "new" in again
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"processes": 0}, "1 to 5000 processes, got 0"),
+        ({"processes": 5001}, "1 to 5000 processes"),
+        ({"domain": "yaw"}, "inner or lateral"),
+        ({"workers": 0}, "worker processes"),
+    ],
+)
+def test_bad_input_is_one_line_before_any_model_is_read(kwargs, message):
+    with pytest.raises(SpecError, match=message):
+        evaluate(models=Path("/nonexistent/models"), **kwargs)
