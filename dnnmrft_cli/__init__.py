@@ -10,13 +10,15 @@ these functions and renders the frozen result object it returns (as a table or, 
     >>> tuning.to_dict()["schema"]
     'dnnmrft.tuning/1'
 
-Public names (see ``docs/api.md``): ``inspect_log``, ``tune``, ``margins``,
-``simulate`` and their results ``Inspection``, ``Tuning``, ``Margins``,
+Public names (see ``docs/api.md``): ``inspect_log``, ``identify``, ``plan``, ``tune``,
+``tune_workspace``, ``margins``, ``simulate`` and their results ``Inspection``,
+``Identification``, ``Plan``, ``Tuning``, ``WorkspaceTuning``, ``Margins``,
 ``SimulationResult``; the process and gain types ``InnerProcess``, ``LateralProcess``,
 ``PidGains``; the loop table ``LOOPS``; the error root ``DnnMrftError``.
 
 The package follows the pipeline of the paper it implements, one subpackage per stage:
-``logs`` (formats in) -> ``mrft`` (limit cycles) -> ``tuning`` -> ``sim``, with
+``logs`` (formats in) -> ``mrft`` (limit cycles) -> ``identification`` (DNN-MRFT) ->
+``tuning`` -> ``sim``, with
 ``plant`` (process models) underneath and ``cli`` on top. Imports flow downwards only.
 Names load on first use, so ``import dnnmrft_cli`` (and ``dnnmrft --help``) stays instant.
 """
@@ -31,6 +33,12 @@ from dnnmrft_cli.version import __version__
 #: Public name -> the module that defines it.
 _EXPORTS: dict[str, str] = {
     "DnnMrftError": "dnnmrft_cli.errors",
+    "Identification": "dnnmrft_cli.identification.identify_log",
+    "Plan": "dnnmrft_cli.identification.plan",
+    "WorkspaceTuning": "dnnmrft_cli.tuning.results",
+    "identify": "dnnmrft_cli.identification.identify_log",
+    "plan": "dnnmrft_cli.identification.plan",
+    "tune_workspace": "dnnmrft_cli.tuning.results",
     "InnerProcess": "dnnmrft_cli.plant.models",
     "Inspection": "dnnmrft_cli.mrft.inspection",
     "LOOPS": "dnnmrft_cli.loops",
@@ -48,22 +56,32 @@ _EXPORTS: dict[str, str] = {
 __all__ = [
     "LOOPS",
     "DnnMrftError",
+    "Identification",
     "InnerProcess",
     "Inspection",
     "LateralProcess",
     "Margins",
     "PidGains",
+    "Plan",
     "SimulationResult",
     "Tuning",
+    "WorkspaceTuning",
     "__version__",
+    "identify",
     "inspect_log",
     "margins",
+    "plan",
     "simulate",
     "tune",
+    "tune_workspace",
 ]
 
 if TYPE_CHECKING:
     from dnnmrft_cli.errors import DnnMrftError as DnnMrftError
+    from dnnmrft_cli.identification.identify_log import Identification as Identification
+    from dnnmrft_cli.identification.identify_log import identify as identify
+    from dnnmrft_cli.identification.plan import Plan as Plan
+    from dnnmrft_cli.identification.plan import plan as plan
     from dnnmrft_cli.loops import LOOPS as LOOPS
     from dnnmrft_cli.mrft.inspection import Inspection as Inspection
     from dnnmrft_cli.mrft.inspection import inspect_log as inspect_log
@@ -74,8 +92,10 @@ if TYPE_CHECKING:
     from dnnmrft_cli.sim.simulate import simulate as simulate
     from dnnmrft_cli.tuning.results import Margins as Margins
     from dnnmrft_cli.tuning.results import Tuning as Tuning
+    from dnnmrft_cli.tuning.results import WorkspaceTuning as WorkspaceTuning
     from dnnmrft_cli.tuning.results import margins as margins
     from dnnmrft_cli.tuning.results import tune as tune
+    from dnnmrft_cli.tuning.results import tune_workspace as tune_workspace
 
 
 def __getattr__(name: str) -> Any:  # noqa: ANN401 (any public object)

@@ -148,7 +148,7 @@ def _segments(inspection: Inspection, wanted: list[str], log: str) -> list[MrftS
 
 
 def identify(
-    source: str | Path | Inspection,
+    source: str | Path | Inspection | MrftSegment,
     *,
     loops: str | Sequence[str] = "all",
     profile: str | None = None,
@@ -158,58 +158,72 @@ def identify(
 ) -> Identification:
     """Identify every usable MRFT segment of a log (module docstring).
 
-    ``source`` is a log path or an :class:`Inspection` of one. ``workspace`` (default:
-    the usual one) supplies inner loops for lateral segments and receives the results
-    when ``write``.
+    ``source`` is a log path, an :class:`Inspection` of one, or one
+    :class:`MrftSegment` (its ``loop`` named; the result's log is then empty).
+    ``workspace`` (default: the usual one) supplies inner loops for lateral segments and
+    receives the results when ``write``.
     """
     space = workspace or Workspace.resolve(None)
     if write:
         space.check_writable()
-    inspection = source if isinstance(source, Inspection) else inspect_log(source, profile)
-    path = Path(inspection.path)
-    wanted = _wanted(loops)
-    chosen = _segments(inspection, wanted, str(path))
     loaded = models or IdentificationModels.load()
+    if isinstance(source, MrftSegment):
+        chosen = [source]
+        reference = LogReference("", "")
+        rates = {source.loop: 500.0}
+        inspection = None
+    else:
+        inspection = source if isinstance(source, Inspection) else inspect_log(source, profile)
+        path = Path(inspection.path)
+        chosen = _segments(inspection, _wanted(loops), str(path))
+        reference = LogReference(str(path), log_sha256(path))
+        rates = {s.loop: _log_rate(inspection, s.loop) for s in chosen}
     done: dict[str, LoopIdentification] = {}
     results: list[LoopIdentification] = []
-    notes: list[str] = []
     for segment in chosen:
-        rate = _log_rate(inspection, segment.loop)
-        rate = rate if math.isfinite(rate) else 500.0
-        if segment.loop in LATERAL_LOOPS:
-            inner_name = str(INNER_OF[segment.loop])
-            if inner_name in done:
-                result = identify_segment(segment, loaded, inner=done[inner_name], log_rate_hz=rate)
-            else:
-                try:
-                    process, class_id = _workspace_inner(space, inner_name, loaded)
-                except MissingResultError as err:
-                    msg = (
-                        f"the {segment.loop} loop acts through {inner_name}, which is neither in"
-                        f" this log nor identified in the workspace {space.root}/: identify"
-                        f" {inner_name} first"
-                    )
-                    raise MissingResultError(msg) from err
-                result = identify_segment(
-                    segment, loaded, inner_process=process, inner_class=class_id,
-                    log_rate_hz=rate,
-                )  # fmt: skip
-        else:
-            result = identify_segment(segment, loaded, log_rate_hz=rate)
+        rate = rates.get(segment.loop, math.nan)
+        result = _identify_one(segment, loaded, done, space, rate if math.isfinite(rate) else 500.0)
         done[segment.loop] = result
         results.append(result)
-    skipped = [s for s in inspection.segments if s.loop in wanted and s not in chosen]
-    notes.extend(
-        f"{s.loop} segment {s.t_start:.1f}-{s.t_end:.1f} s skipped: {s.n_cycles} steady cycles"
-        f" (need {MIN_STEADY_CYCLES})"
-        for s in skipped
-    )
-    reference = LogReference(str(path), log_sha256(path))
+    notes = []
+    if inspection is not None:
+        wanted = _wanted(loops)
+        notes = [
+            f"{s.loop} segment {s.t_start:.1f}-{s.t_end:.1f} s skipped: {s.n_cycles} steady"
+            f" cycles (need {MIN_STEADY_CYCLES})"
+            for s in inspection.segments
+            if s.loop in wanted and s not in chosen
+        ]
     identification = Identification(reference, tuple(results), tuple(notes))
     if write:
         for loop, result in done.items():
             space.write_identification(loop, _workspace_record(result, reference))
     return identification
+
+
+def _identify_one(
+    segment: MrftSegment,
+    models: IdentificationModels,
+    done: dict[str, LoopIdentification],
+    space: Workspace,
+    rate: float,
+) -> LoopIdentification:
+    if segment.loop not in LATERAL_LOOPS:
+        return identify_segment(segment, models, log_rate_hz=rate)
+    inner_name = str(INNER_OF[segment.loop])
+    if inner_name in done:
+        return identify_segment(segment, models, inner=done[inner_name], log_rate_hz=rate)
+    try:
+        process, class_id = _workspace_inner(space, inner_name, models)
+    except MissingResultError as err:
+        msg = (
+            f"the {segment.loop} loop acts through {inner_name}, which is neither in this log"
+            f" nor identified in the workspace {space.root}/: identify {inner_name} first"
+        )
+        raise MissingResultError(msg) from err
+    return identify_segment(
+        segment, models, inner_process=process, inner_class=class_id, log_rate_hz=rate
+    )
 
 
 def _workspace_record(result: LoopIdentification, log: LogReference) -> dict[str, Any]:
