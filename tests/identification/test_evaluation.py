@@ -83,7 +83,11 @@ def tables() -> tuple[ClassTable, ClassTable]:
             cascade = normalised(
                 LateralCascade(entry.process, gains, LateralProcess(K=1.0, T2=t2, tau=tau)), BETA
             )
-            lateral_entries.append(_entry(2 * k + j, cascade.outer, cascade))
+            entry_j = _entry(2 * k + j, cascade.outer, cascade)
+            pd = entry_j.gains["pd"]
+            # A PID stored as a table needs one (the evaluation judges the PD only).
+            pid = PidGains(kp=pd.kp, ki=0.01 * pd.kp, kd=pd.kd)
+            lateral_entries.append(replace(entry_j, gains={"pd": pd, "pid": pid}))
         groups.append(ClassGroup(k, BETA, gains, tuple(lateral_entries), np.ones((2, 2))))
     return (
         ClassTable("inner", 1.1, INNER_LAW, (inner,)),
@@ -309,3 +313,83 @@ def test_the_card_keeps_the_other_domain(tmp_path: Path):
 def test_bad_input_is_one_line_before_any_model_is_read(kwargs, message):
     with pytest.raises(SpecError, match=message):
         evaluate(models=Path("/nonexistent/models"), **kwargs)
+
+
+@pytest.fixture(scope="module")
+def models_folder(tables, tmp_path_factory) -> Path:
+    """A working models folder: the hand-made tables, one-layer networks, a card, a manifest."""
+    from dnnmrft_cli.identification.class_table import write_class_table
+    from dnnmrft_cli.identification.features import FEATURE_VERSION, FEATURES
+    from dnnmrft_cli.identification.model_card import CARD
+    from dnnmrft_cli.identification.model_files import write_manifest
+    from dnnmrft_cli.identification.network import write_network
+    from dnnmrft_cli.identification.train import INNER_TABLE, LATERAL_TABLE
+
+    folder = tmp_path_factory.mktemp("models")
+    inner, lateral = tables
+    write_class_table(inner, folder / INNER_TABLE)
+    write_class_table(lateral, folder / LATERAL_TABLE)
+    rng = np.random.default_rng(0)
+    for domain, features, classes in (
+        ("inner", FEATURES, len(inner.classes)),
+        ("lateral", FEATURES + len(inner.classes), len(lateral.classes)),
+    ):
+        tensors = {
+            "input.mean": np.zeros(features),
+            "input.std": np.ones(features),
+            "layer0.weight": rng.normal(size=(classes, features)),
+            "layer0.bias": np.zeros(classes),
+        }
+        write_network(
+            folder / f"{domain}.safetensors",
+            tensors,
+            {"domain": domain, "feature_version": FEATURE_VERSION},
+        )
+    (folder / CARD).write_text(
+        f"# test card\n\n{EVALUATION_START}\nnot yet\n{EVALUATION_END}\n", encoding="utf-8"
+    )
+    write_manifest(folder)
+    return folder
+
+
+@pytest.mark.slow
+def test_the_command_evaluates_prints_json_and_writes_the_card(models_folder):
+    import json
+
+    from dnnmrft_cli.identification.model_files import Models
+    from tests.cli.test_cli import run_in_process
+
+    result = run_in_process(
+        "evaluate", "--processes", "2", "--workers", "1", "--models", models_folder,
+        "--json", "--write-card",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["schema"] == "dnnmrft.evaluate/1"
+    assert data["processes"] == 2
+    assert 0 <= data["read_back"] <= 2
+    assert set(data["dnnmrft"]) >= {"j_median", "j_p95", "j_worst", "class_accuracy"}
+    card = (models_folder / "card.md").read_text(encoding="utf-8")
+    assert "### inner" in card
+    assert "not yet" not in card
+    Models.load(models_folder)  # the manifest was refreshed: every file checks
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "message"),
+    [
+        (["--processes", "0"], 2, "--processes takes 1 to 5000, got 0"),
+        (["--processes", "6000"], 2, "--processes takes 1 to 5000"),
+        (["--loop", "x"], 2, "--loop takes inner or lateral"),
+        (["--models", "/nonexistent/models"], 5, "manifest.json"),
+    ],
+)
+def test_the_command_refuses_bad_input_in_one_line(args, code, message):
+    from tests.cli.test_cli import run_in_process
+
+    result = run_in_process("evaluate", *args)
+    assert result.returncode == code
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error: ")
+    assert message in lines[0]
