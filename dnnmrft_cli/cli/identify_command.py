@@ -23,14 +23,12 @@ def run_identify(
     as_json: bool,
 ) -> None:
     """``dnnmrft identify``: identify every MRFT segment, store, render."""
-    from dnnmrft_cli.identification.identify import IdentificationModels
     from dnnmrft_cli.identification.identify_log import identify
     from dnnmrft_cli.workspace import Workspace
 
     space = Workspace.resolve(workspace)
-    loaded = IdentificationModels.load(Path(models) if models else None)
     loops = [part.strip() for part in loop.split(",") if part.strip()] or ["all"]
-    result = identify(log, loops=loops, profile=profile, workspace=space, models=loaded)
+    result = identify(log, loops=loops, profile=profile, workspace=space, models=models)
     if as_json:
         print(result.to_json())
     else:

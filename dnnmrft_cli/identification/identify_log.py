@@ -153,7 +153,7 @@ def identify(
     loops: str | Sequence[str] = "all",
     profile: str | None = None,
     workspace: Workspace | None = None,
-    models: IdentificationModels | None = None,
+    models: IdentificationModels | str | Path | None = None,
     write: bool = True,
 ) -> Identification:
     """Identify every usable MRFT segment of a log (module docstring).
@@ -161,12 +161,12 @@ def identify(
     ``source`` is a log path, an :class:`Inspection` of one, or one
     :class:`MrftSegment` (its ``loop`` named; the result's log is then empty).
     ``workspace`` (default: the usual one) supplies inner loops for lateral segments and
-    receives the results when ``write``.
+    receives the results when ``write``. ``models`` are loaded models or their folder
+    (default: the installed models), read only once the log has segments to identify.
     """
     space = workspace or Workspace.resolve(None)
     if write:
         space.check_writable()
-    loaded = models or IdentificationModels.load()
     if isinstance(source, MrftSegment):
         chosen = [source]
         reference = LogReference("", "")
@@ -178,6 +178,11 @@ def identify(
         chosen = _segments(inspection, _wanted(loops), str(path))
         reference = LogReference(str(path), log_sha256(path))
         rates = {s.loop: _log_rate(inspection, s.loop) for s in chosen}
+    loaded = (
+        models
+        if isinstance(models, IdentificationModels)
+        else IdentificationModels.load(None if models is None else Path(models))
+    )
     done: dict[str, LoopIdentification] = {}
     results: list[LoopIdentification] = []
     for segment in chosen:
