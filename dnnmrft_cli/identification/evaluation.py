@@ -107,6 +107,7 @@ __all__ = [
     "margin_errors",
     "merged_card_section",
     "relative_ise",
+    "true_outer",
     "write_card_evaluation",
 ]
 
@@ -185,6 +186,8 @@ class SampleSpec:
     outer_conditions: Conditions | None = None
     outer_h: float = 1.0
     outer_seed: int = 0
+    #: ``c`` of the lateral process: its ``K`` is ``c K1`` (:func:`true_outer`).
+    outer_gain: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -491,12 +494,26 @@ def _log_uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float
     return float(np.exp(rng.uniform(math.log(bounds[0]), math.log(bounds[1]))))
 
 
+def true_outer(spec: SampleSpec) -> LateralProcess:
+    """The true lateral process of a lateral sample: ``K = c K1``.
+
+    ``K1`` gives ``|G(j W0)| = 1`` at beta -0.73 through the true inner process closed by
+    its optimal PD (computed by the worker, not when drawing).
+    """
+    from dnnmrft_cli.tuning.results import tune
+
+    if spec.outer is None:
+        msg = "an inner sample has no lateral process"
+        raise SpecError(msg)
+    shape = replace(spec.outer, K=1.0)
+    typical = LateralCascade(spec.inner, tune(INNER_LOOP, spec.inner).gains, shape)
+    return replace(shape, K=spec.outer_gain * _unit_gain_of(typical))
+
+
 def draw_samples(
     domain: DomainName, processes: int, seed: int, inner_beta: float
 ) -> list[SampleSpec]:
     """The held-out samples (module docstring)."""
-    from dnnmrft_cli.tuning.results import tune
-
     specs = []
     for index in range(processes):
         rng = np.random.default_rng([seed, index])
@@ -509,15 +526,13 @@ def draw_samples(
         if domain == "inner":
             specs.append(SampleSpec(index, inner, conditions, h, flight_seed))
             continue
-        outer_shape = LATERAL_BOX.lateral_processes(LATERAL_BOX.sample(rng, 1)[0])[0]
-        typical = LateralCascade(inner, tune(INNER_LOOP, inner).gains, outer_shape)
-        k_outer = _log_uniform(rng, GAIN_RANGE) * _unit_gain_of(typical)
-        outer = replace(outer_shape, K=k_outer)
+        outer = LATERAL_BOX.lateral_processes(LATERAL_BOX.sample(rng, 1)[0])[0]
+        outer_gain = _log_uniform(rng, GAIN_RANGE)
         outer_conditions = random_conditions(rng, NORMALISING_BETA, LATERAL_CONFIRM)
         specs.append(
             SampleSpec(
                 index, inner, conditions, h, flight_seed, outer, outer_conditions,
-                _log_uniform(rng, RELAY_RANGE), int(rng.integers(2**31)),
+                _log_uniform(rng, RELAY_RANGE), int(rng.integers(2**31)), outer_gain,
             )
         )  # fmt: skip
     return specs
@@ -636,7 +651,7 @@ def _lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: Cla
     if spec.outer is None or spec.outer_conditions is None:
         msg = "a lateral sample needs its lateral process"
         raise SpecError(msg)
-    test = _LateralTest(spec, spec.outer, spec.outer_conditions)
+    test = _LateralTest(spec, true_outer(spec), spec.outer_conditions)
     conditions = spec.inner_conditions
     segment = _fly_one(spec.inner, conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
     if segment is None:

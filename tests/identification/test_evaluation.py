@@ -37,6 +37,7 @@ from dnnmrft_cli.identification.evaluation import (
     figures,
     lowest_cost_class,
     merged_card_section,
+    true_outer,
     write_card_evaluation,
 )
 from dnnmrft_cli.identification.flights import fly, unit_gain
@@ -119,10 +120,10 @@ class Oracle:
             class_id = lowest_cost_class(spec.inner, group, INNER_CONSTRAINTS)
             tuning = tune("roll", process)
         else:
-            assert spec.outer is not None
             assert inner is not None
-            process = replace(spec.outer, K=float(spec.outer.K) * self.lateral_factor)
-            cascade = LateralCascade(spec.inner, inner.tuning.gains, spec.outer)
+            outer = true_outer(spec)
+            process = replace(outer, K=float(outer.K) * self.lateral_factor)
+            cascade = LateralCascade(spec.inner, inner.tuning.gains, outer)
             group = self.tables[1].group(inner.class_id)
             class_id = lowest_cost_class(cascade, group, OUTER_CONSTRAINTS)
             tuning = tune("y", process, inner=inner.process)
