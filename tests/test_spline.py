@@ -49,10 +49,11 @@ def test_matches_scipy(gaps, start, data):
     # Uneven nodes make the spline overshoot (to 100x the data): compare on its own scale.
     scale = max(1.0, float(np.max(np.abs(theirs(at)))))
     np.testing.assert_allclose(ours(at), theirs(at), rtol=0, atol=1e-10 * scale)
-    np.testing.assert_allclose(ours(x), y, rtol=0, atol=1e-12)
+    # At the nodes the spline is the data up to rounding of its own (overshooting) scale.
+    np.testing.assert_allclose(ours(x), y, rtol=0, atol=1e-12 * scale)
     for column in range(2):
         np.testing.assert_allclose(
-            CubicSpline.fit(x, y[:, column])(at), ours(at)[:, column], atol=1e-12
+            CubicSpline.fit(x, y[:, column])(at), ours(at)[:, column], atol=1e-12 * scale
         )
 
 
