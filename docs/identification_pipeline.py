@@ -1,0 +1,523 @@
+"""The seed's pipeline with DNN-MRFT identification: identify, tune, fly the figure-eight.
+
+Run: python docs/identification_pipeline.py [--models DIR] [--json]
+
+``--models`` is a folder of models written by ``dnnmrft train`` (default: the installed
+models, ``models/``). For each QDrone preset (``qdrone``: no payload; ``qdrone-payload``:
+the re-identification of the seed's Flight 3):
+
+1. **Identification.** ``dnnmrft identify samples/flights/<vehicle>_mrft.bag`` (every loop
+   of the simulated MRFT flight: roll, pitch, altitude, x, y) into a fresh workspace,
+   then ``dnnmrft tune --workspace`` (every identified loop, the tool's default
+   structures: PD inner loops, PD_in/PD_out for x and y). The identified parameters are
+   printed beside the true ones (the preset's hover linearisation, which for roll and y
+   is the seed's Table MRFT_OAC_results).
+2. **Joint cost** ``J`` of the identified gains on the TRUE linear process: their ISE
+   over that of the optimal gains ``dnnmrft tune`` gives for the true process (unit
+   step; the gains in the log's units, so a gain error counts). For x and y on the true
+   cascade with the inner loop as flown (the true attitude process closed by the
+   identified inner PD) against the optimal outer PD for that same cascade (as
+   ``dnnmrft evaluate`` scores lateral loops); ``J_casc`` is the whole cascade (both
+   identified PDs) against both loops tuned on the truth, which can fall below 1 where
+   the identified inner PD leaves the inner phase-margin box.
+   ``J`` is computed on two truths: the preset's *nominal* linearisation, and the
+   *effective* process as the flight controller sees it. The nominal delays already
+   hold the vehicle's measurement delays (inner: motor + attitude delay; lateral:
+   position - attitude delay; altitude: motor + position delay); the effective process
+   adds the controller's sampling, a command held for one controller period ``T``
+   (zero-order hold) modelled as a delay ``T / 2``: +1 ms for roll and pitch (500 Hz
+   inner loop), +2 ms for altitude, x and y (250 Hz outer loop). The script checks the
+   approximation against the exact ZOH aliasing sum of
+   :func:`dnnmrft_cli.sim.linearisation.sampled_model_response` at each loop's gain
+   crossover.
+3. **Flight.** The 3 x 1.5 m figure-eight in 8 s (one lap, the sample figure-eight's seed,
+   so the reference flight is ``samples/flights/<vehicle>_figure8``), once with the
+   identified gains and once with gains tuned on the true parameters
+   (:func:`dnnmrft_cli.sim.gains.flight_gains`, what the samples flew); the RMSE ratio
+   is the pipeline's figure. Altitude is tuned from its identification in the phase-margin
+   box the reference flight's altitude has (``dnnmrft tune --loop altitude --pm 45``, the
+   simulator's :data:`~dnnmrft_cli.sim.gains.SUPPORT_CONSTRAINTS`), so that the two
+   flights differ by the identification only; yaw is not in the MRFT flights and flies
+   the same gains (tuned on the truth) in both.
+
+Targets (issue 9): ``J <= 1.05`` for every loop, on the effective process (what the
+controller flies); the nominal ``J`` is printed beside it with the ``J`` that gains tuned
+on the effective process score on the nominal one (a perfect identification cannot do
+better there); RMSE within 10 % of the reference. ``--attribute`` also flies the
+reference gains with the identified ones put in for one group of loops at a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # one vehicle: the threads only wait
+
+from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.identification.identify import IdentificationModels
+from dnnmrft_cli.identification.identify_log import Identification, identify
+from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
+from dnnmrft_cli.loops import LATERAL_LOOPS
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.sim.flight import FlightGains
+from dnnmrft_cli.sim.gains import SUPPORT_CONSTRAINTS, flight_gains
+from dnnmrft_cli.sim.scenario import build_scenario
+from dnnmrft_cli.sim.simulate import SimulationResult, simulate
+from dnnmrft_cli.sim.vehicle import PRESETS, LinearParameters, Vehicle
+from dnnmrft_cli.tuning.ise import integral_square_error
+from dnnmrft_cli.tuning.loop import GriddedLoop
+from dnnmrft_cli.tuning.optimal import tune_loop
+from dnnmrft_cli.tuning.results import Tuning, tune, tune_workspace
+from dnnmrft_cli.workspace import Workspace
+
+ROOT = Path(__file__).resolve().parents[1]
+FLIGHTS = ROOT / "samples" / "flights"
+VEHICLES = ("qdrone", "qdrone-payload")
+#: Loops of the sample MRFT flights, in the order identified.
+LOOPS = ("roll", "pitch", "altitude", "x", "y")
+#: Seed of each vehicle's sample figure-eight (samples/make_samples.py).
+FIGURE8_SEED = {"qdrone": 102, "qdrone-payload": 202}
+#: The seed's Table MRFT_OAC_results (roll and y loops), per vehicle.
+PAPER: dict[str, dict[str, dict[str, float]]] = {
+    "qdrone": {
+        "roll": {"K": 68.0, "T_prop": 0.064, "T1": 0.2494, "tau": 0.0009},
+        "y": {"K": 1.1516, "T2": 1.1629, "tau": 0.0005},
+    },
+    "qdrone-payload": {
+        "roll": {"K": 37.46, "T_prop": 0.0498, "T1": 0.1938, "tau": 0.014},
+        "y": {"K": 5.01, "T2": 6.0, "tau": 0.0005},
+    },
+}
+J_TARGET = 1.05
+RMSE_TARGET = 1.10
+#: The altitude loop's phase-margin floor in the flights (the simulator's support loops).
+ALTITUDE_PM_DEG = SUPPORT_CONSTRAINTS.phase_margin_deg[0]
+#: Figure-eight of the seed's flights: size [m], lap [s], laps.
+FIGURE8_SIZE_M = (3.0, 1.5)
+FIGURE8_LAP_S = 8.0
+FIGURE8_LAPS = 1
+
+
+# ----------------------------------------------------------------------- the truths
+
+
+def effective_parameters(vehicle: Vehicle) -> LinearParameters:
+    """The hover linearisation with the controller's hold as a half-period delay.
+
+    Roll, pitch and yaw run at ``inner_hz``, altitude, x and y at ``outer_hz``.
+    """
+    lin = vehicle.linear_parameters()
+    inner_half = 0.5 / vehicle.inner_hz
+    outer_half = 0.5 / vehicle.outer_hz
+
+    def delayed(process: Any, extra: float) -> Any:  # noqa: ANN401 - either process kind
+        return replace(process, tau=float(process.tau) + extra)
+
+    return LinearParameters(
+        roll=delayed(lin.roll, inner_half),
+        pitch=delayed(lin.pitch, inner_half),
+        yaw=delayed(lin.yaw, inner_half),
+        altitude=delayed(lin.altitude, outer_half),
+        x=delayed(lin.x, outer_half),
+        y=delayed(lin.y, outer_half),
+    )
+
+
+def truths(vehicle: Vehicle) -> dict[str, LinearParameters]:
+    """``nominal`` (the preset's linearisation) and ``effective`` (with the hold)."""
+    return {"nominal": vehicle.linear_parameters(), "effective": effective_parameters(vehicle)}
+
+
+def hold_check(vehicle: Vehicle, loop: str, omega: float) -> tuple[float, float]:
+    """Half-period delay against the exact ZOH aliasing sum of the nominal process.
+
+    Returns ``(phase error [deg], magnitude ratio - 1)`` of ``G e^{-j w T / 2}`` against
+    ``(1/T) sum_m G(j w_m) (1 - e^{-j w_m T}) / (j w_m)`` at ``omega``.
+    """
+    from dnnmrft_cli.sim.linearisation import sampled_model_response
+
+    period = 1.0 / (vehicle.inner_hz if loop in ("roll", "pitch", "yaw") else vehicle.outer_hz)
+    process = vehicle.linear_parameters().loop(loop)
+    w = np.array([omega])
+    exact = sampled_model_response(process.frequency_response, w, period)[0]
+    delayed = process.frequency_response(w)[0] * np.exp(-0.5j * omega * period)
+    ratio = complex(delayed / exact)
+    return math.degrees(math.atan2(ratio.imag, ratio.real)), abs(ratio) - 1.0
+
+
+# ----------------------------------------------------------------------- joint cost
+
+
+def ise(process: InnerProcess | LateralCascade, gains: PidGains) -> float:
+    """ISE of ``gains`` on ``process`` for a unit step (``inf`` if unstable)."""
+    kp, ki, kd = (np.array([v]) for v in (gains.kp, gains.ki, gains.kd))
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        return float(integral_square_error(GriddedLoop(process), kp, ki, kd, "step")[0])
+
+
+@dataclass(frozen=True)
+class LoopCost:
+    """One loop's gains scored on a truth.
+
+    ``j``: their ISE over the optimum's (module docstring); ``cascade``: for x/y, the
+    whole cascade against both loops tuned on the truth; ``pm_deg``: the phase margin
+    the gains have there (for x/y that of the outer loop on the flown cascade). ``j`` can
+    fall below 1 only where the gains leave the phase-margin box the optimum respects.
+    """
+
+    j: float
+    pm_deg: float
+    cascade: float | None = None
+
+
+def _phase_margin(process: InnerProcess | LateralCascade, gains: PidGains) -> float:
+    from dnnmrft_cli.tuning.margins import stability_margins
+
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        margins = stability_margins(GriddedLoop(process), gains)
+    return float(margins.phase_margin_deg) if margins.stable else math.nan
+
+
+def loop_cost(loop: str, tuning: Tuning, truth: LinearParameters) -> LoopCost:
+    """The joint cost of one identified loop's gains on ``truth`` (module docstring)."""
+    if loop not in LATERAL_LOOPS:
+        process = truth.loop(loop)
+        assert isinstance(process, InnerProcess)  # noqa: S101 - an inner loop's process
+        optimum = tune(loop, process)
+        j = ise(process, tuning.gains) / ise(process, optimum.gains)
+        return LoopCost(j, _phase_margin(process, tuning.gains))
+    inner_name = LATERAL_LOOPS[loop]
+    inner, outer = truth.loop(inner_name), truth.loop(loop)
+    assert isinstance(inner, InnerProcess)  # noqa: S101
+    assert isinstance(outer, LateralProcess)  # noqa: S101
+    assert tuning.inner is not None  # noqa: S101 - a cascade's tuning holds its inner loop
+    flown = LateralCascade(inner, tuning.inner.gains, outer)
+    best_outer = tune_loop(flown, "pd", "step", OUTER_CONSTRAINTS)
+    j = ise(flown, tuning.gains) / ise(flown, best_outer.gains)
+    both = tune(loop, outer, inner=inner)
+    assert both.inner is not None  # noqa: S101
+    optimal = LateralCascade(inner, both.inner.gains, outer)
+    cascade = ise(flown, tuning.gains) / ise(optimal, both.gains)
+    return LoopCost(j, _phase_margin(flown, tuning.gains), cascade)
+
+
+def true_tuning(loop: str, truth: LinearParameters) -> Tuning:
+    """``dnnmrft tune`` of ``loop`` on ``truth`` (x/y: the cascade on its inner process)."""
+    if loop in LATERAL_LOOPS:
+        inner = truth.loop(LATERAL_LOOPS[loop])
+        assert isinstance(inner, InnerProcess)  # noqa: S101
+        return tune(loop, truth.loop(loop), inner=inner)
+    return tune(loop, truth.loop(loop))
+
+
+# ----------------------------------------------------------------------- the pipeline
+
+
+@dataclass(frozen=True)
+class VehicleIdentification:
+    """One vehicle's sample MRFT flight identified and tuned."""
+
+    vehicle: str
+    identification: Identification
+    tunings: dict[str, Tuning]
+
+
+def identify_vehicle(
+    name: str, models: IdentificationModels, workspace: Path
+) -> VehicleIdentification:
+    """``dnnmrft identify`` of the vehicle's MRFT sample, then ``dnnmrft tune --workspace``."""
+    space = Workspace(workspace)
+    found = identify(FLIGHTS / f"{name}_mrft.bag", workspace=space, models=models)
+    tuned = tune_workspace(space)
+    return VehicleIdentification(name, found, {t.loop: t for t in tuned.loops})
+
+
+def pipeline_tunings(identified: VehicleIdentification) -> list[dict[str, Any]]:
+    """The tuning objects flown: the workspace's, altitude in the flights' PM box."""
+    out = []
+    for loop, tuning in identified.tunings.items():
+        chosen = tuning
+        if loop == "altitude":
+            assert isinstance(tuning.process, InnerProcess)  # noqa: S101
+            chosen = tune(loop, tuning.process, pm=ALTITUDE_PM_DEG)
+        out.append({**chosen.to_dict(), "_path": f"identified {loop}"})
+    return out
+
+
+def vehicle_check(vehicle: Vehicle, tunings: list[dict[str, Any]]) -> str | None:
+    """What ``dnnmrft simulate --gains`` says of the identified files (None: accepted)."""
+    try:
+        flight_gains(vehicle, tunings)
+    except SpecError as err:
+        return str(err)
+    return None
+
+
+def fly_figure8(vehicle: Vehicle, gains: FlightGains, sources: dict[str, str]) -> SimulationResult:
+    """The seed's figure-eight (3 x 1.5 m, 8 s, one lap) with the sample's seed."""
+    scenario = build_scenario(
+        "figure8", size=FIGURE8_SIZE_M, lap_s=FIGURE8_LAP_S, laps=FIGURE8_LAPS
+    )
+    return simulate(scenario, vehicle, gains, gain_sources=sources, seed=FIGURE8_SEED[vehicle.name])
+
+
+@dataclass(frozen=True)
+class FlightComparison:
+    """The figure-eight with identified gains against gains tuned on the truth."""
+
+    identified: SimulationResult
+    reference: SimulationResult
+    check: str | None
+
+    @staticmethod
+    def rmse(result: SimulationResult) -> float:
+        """Plane RMSE [m] (``inf`` for a failed flight)."""
+        m = result.metrics
+        return math.inf if m is None or result.status != "ok" else float(m.rmse_plane)
+
+    @property
+    def ratio(self) -> float:
+        """RMSE with identified gains over RMSE with the true-parameter gains."""
+        return self.rmse(self.identified) / self.rmse(self.reference)
+
+
+def compare_flights(identified: VehicleIdentification) -> FlightComparison:
+    """Fly the figure-eight with the identified and with the true-parameter gains."""
+    vehicle = PRESETS[identified.vehicle]
+    tunings = pipeline_tunings(identified)
+    gains, sources = flight_gains(vehicle, tunings, check_vehicle=False)
+    reference_gains, reference_sources = flight_gains(vehicle)
+    return FlightComparison(
+        fly_figure8(vehicle, gains, sources),
+        fly_figure8(vehicle, reference_gains, reference_sources),
+        vehicle_check(vehicle, tunings),
+    )
+
+
+# ----------------------------------------------------------------------- printing
+
+
+def _process_text(process: InnerProcess | LateralProcess | dict[str, float]) -> str:
+    values = process if isinstance(process, dict) else process.to_dict()
+    keys = ("K", "T_prop", "T1", "tau") if "T1" in values else ("K", "T2", "tau")
+    return ", ".join(f"{k} {float(values[k]):.4g}" for k in keys)
+
+
+def _f(value: float | None, digits: int = 4) -> str:
+    if value is None:
+        return "-"
+    return "inf" if math.isinf(value) else f"{value:.{digits}f}"
+
+
+def cost_rows(identified: VehicleIdentification) -> list[dict[str, Any]]:
+    """Per loop: identified and true parameters, and J on both truths."""
+    vehicle = PRESETS[identified.vehicle]
+    worlds = truths(vehicle)
+    rows = []
+    by_loop = {r.loop: r for r in identified.identification.loops}
+    for loop in LOOPS:
+        result = by_loop[loop]
+        tuning = identified.tunings[loop]
+        costs = {name: loop_cost(loop, tuning, truth) for name, truth in worlds.items()}
+        rows.append(
+            {
+                "loop": loop,
+                "identified": result.process.to_dict(),
+                "nominal": worlds["nominal"].loop(loop).to_dict(),
+                "effective": worlds["effective"].loop(loop).to_dict(),
+                "paper": PAPER[identified.vehicle].get(loop),
+                "class_id": result.class_id,
+                "in_domain": result.in_domain,
+                "warnings": list(result.warnings),
+                "gains": tuning.gains.to_dict(),
+                "j_nominal": costs["nominal"].j,
+                "j_effective": costs["effective"].j,
+                "pm_predicted_deg": tuning.margins.phase_margin_deg,
+                "pm_effective_deg": costs["effective"].pm_deg,
+                "j_nominal_of_effective_optimum": loop_cost(
+                    loop, true_tuning(loop, worlds["effective"]), worlds["nominal"]
+                ).j,
+                "j_cascade_nominal": costs["nominal"].cascade,
+                "j_cascade_effective": costs["effective"].cascade,
+                "gain_crossover_rad_s": tuning.margins.gain_crossover_rad_s,
+            }
+        )
+    return rows
+
+
+def print_costs(name: str, rows: list[dict[str, Any]]) -> None:
+    """Markdown tables: parameters, then joint costs."""
+    print(f"### {name}: `samples/flights/{name}_mrft.bag`")
+    print()
+    print("| loop | identified | true (preset, nominal) | seed table | class |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        paper = _process_text(r["paper"]) if r["paper"] else "-"
+        domain = "" if r["in_domain"] else " (out of domain)"
+        print(
+            f"| {r['loop']} | {_process_text(r['identified'])} | "
+            f"{_process_text(r['nominal'])} | {paper} | {r['class_id']}{domain} |"
+        )
+    print()
+    print(
+        "| loop | J nominal | J effective | J_casc nominal | J_casc effective "
+        "| PM predicted / effective [deg] | J nominal of the effective optimum "
+        "| J effective <= 1.05 |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        ok = r["j_effective"] <= J_TARGET
+        print(
+            f"| {r['loop']} | {_f(r['j_nominal'])} | {_f(r['j_effective'])} | "
+            f"{_f(r['j_cascade_nominal'])} | {_f(r['j_cascade_effective'])} | "
+            f"{r['pm_predicted_deg']:.2f} / {r['pm_effective_deg']:.2f} | "
+            f"{_f(r['j_nominal_of_effective_optimum'])} | {'PASS' if ok else 'FAIL'} |"
+        )
+    for r in rows:
+        for warning in r["warnings"]:
+            print(f"* {r['loop']}: {warning}")
+    print()
+
+
+def flight_row(name: str, flights: FlightComparison) -> dict[str, Any]:
+    """The figure-eight figures of one vehicle."""
+
+    def facts(result: SimulationResult) -> dict[str, Any]:
+        m = result.metrics
+        return {
+            "status": result.status,
+            "rmse_plane_m": FlightComparison.rmse(result),
+            "rmse_3d_m": None if m is None else m.rmse_3d,
+            "ce_max_m": None if m is None else m.ce_max,
+            "saturation_s": float(result.flight.saturation_s[0]),
+        }
+
+    return {
+        "vehicle": name,
+        "identified": facts(flights.identified),
+        "reference": facts(flights.reference),
+        "ratio": flights.ratio,
+        "vehicle_check": flights.check,
+    }
+
+
+def print_flights(rows: list[dict[str, Any]]) -> None:
+    """Markdown table of the figure-eights."""
+    print("### Figure-eight 3 x 1.5 m, 8 s lap")
+    print()
+    print("| vehicle | RMSE identified [cm] | RMSE true-parameter gains [cm] | ratio | <= 1.10 |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        ident, ref = r["identified"], r["reference"]
+
+        def cm(facts: dict[str, Any]) -> str:
+            text = f"{100 * facts['rmse_plane_m']:.2f}"
+            if facts["status"] != "ok":
+                text = facts["status"]
+            if facts["saturation_s"] > 0:
+                text += f" (rotors saturated {facts['saturation_s']:.2f} s)"
+            return text
+
+        ok = r["ratio"] <= RMSE_TARGET
+        print(
+            f"| {r['vehicle']} | {cm(ident)} | {cm(ref)} | {r['ratio']:.3f} | "
+            f"{'PASS' if ok else 'FAIL'} |"
+        )
+    for r in rows:
+        if r["vehicle_check"]:
+            print(f"* {r['vehicle']}: `dnnmrft simulate --gains` refuses: {r['vehicle_check']}")
+    print()
+
+
+def print_hold_checks(rows_by_vehicle: dict[str, list[dict[str, Any]]]) -> None:
+    """The half-period delay against the exact ZOH sum, at each loop's gain crossover."""
+    print("### The hold as a half-period delay, against the exact ZOH aliasing sum")
+    print()
+    print("| vehicle | loop | w_c [rad/s] | phase error [deg] | magnitude error |")
+    print("|---|---|---|---|---|")
+    for name, rows in rows_by_vehicle.items():
+        vehicle = PRESETS[name]
+        for r in rows:
+            omega = float(r["gain_crossover_rad_s"])
+            phase, mag = hold_check(vehicle, r["loop"], omega)
+            print(f"| {name} | {r['loop']} | {omega:.2f} | {phase:+.5f} | {mag:+.2e} |")
+    print()
+
+
+#: Loop groups whose identified gains ``--attribute`` flies alone.
+GROUPS = (("roll", "pitch"), ("altitude",), ("x",), ("y",), ("x", "y"))
+
+
+def attribution(identified: VehicleIdentification) -> dict[str, float]:
+    """RMSE ratio with the identified gains of one group of loops, the others true."""
+    vehicle = PRESETS[identified.vehicle]
+    ours, _ = flight_gains(vehicle, pipeline_tunings(identified), check_vehicle=False)
+    reference, _ = flight_gains(vehicle)
+    base = FlightComparison.rmse(fly_figure8(vehicle, reference, {}))
+    out = {}
+    for group in GROUPS:
+        mixed = replace(reference, **{loop: getattr(ours, loop) for loop in group})
+        out["+".join(group)] = FlightComparison.rmse(fly_figure8(vehicle, mixed, {})) / base
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Identify, score and fly both vehicles; print the tables (or JSON)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--models", type=Path, default=None, help="models folder")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--attribute", action="store_true", help="RMSE per loop group")
+    args = parser.parse_args(argv)
+    models = IdentificationModels.load(args.models)
+    costs: dict[str, list[dict[str, Any]]] = {}
+    flights: list[dict[str, Any]] = []
+    groups: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory(prefix="dnnmrft-pipeline-") as tmp:
+        for name in VEHICLES:
+            identified = identify_vehicle(name, models, Path(tmp) / name)
+            costs[name] = cost_rows(identified)
+            flights.append(flight_row(name, compare_flights(identified)))
+            if args.attribute:
+                groups[name] = attribution(identified)
+    if args.json:
+        out = {
+            "models": str(args.models or "installed"),
+            "costs": costs,
+            "flights": flights,
+            "attribution": groups,
+        }
+        print(json.dumps(out, indent=1, default=float))
+        return 0
+    print(f"models: {args.models or 'installed (models/)'}")
+    print()
+    for name, rows in costs.items():
+        print_costs(name, rows)
+    print_flights(flights)
+    for name, ratios in groups.items():
+        text = ", ".join(f"{group} {ratio:.3f}" for group, ratio in ratios.items())
+        print(f"* {name}: RMSE ratio with the identified gains of one group only: {text}")
+    if groups:
+        print()
+    print_hold_checks(costs)
+    worst = max(r["j_effective"] for rows in costs.values() for r in rows)
+    ratio = max(r["ratio"] for r in flights)
+    verdict = "PASS" if worst <= J_TARGET and ratio <= RMSE_TARGET else "FAIL"
+    print(f"worst J (effective) {worst:.4f} (target {J_TARGET}), worst RMSE ratio {ratio:.3f} "
+          f"(target {RMSE_TARGET}): {verdict}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
