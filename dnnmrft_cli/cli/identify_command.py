@@ -9,7 +9,12 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from dnnmrft_cli.cli.render_tuning import number, process_text
+from dnnmrft_cli.cli.render_tuning import number
+from dnnmrft_cli.identification.dataset import COST_CLIP
+from dnnmrft_cli.identification.identify import LoopIdentification
+from dnnmrft_cli.identification.identify_log import Identification
+
+_UNITS = {"T_prop": " [s]", "T1": " [s]", "T2": " [s]", "tau": " [s]"}
 
 __all__ = ["run_identify", "run_train"]
 
@@ -40,33 +45,55 @@ def run_identify(
         print(f"note: {note}", file=sys.stderr)
 
 
-def _print_identification(result: object, root: Path) -> None:
-    from dnnmrft_cli.identification.identify_log import Identification
+def _alternatives(entry: LoopIdentification) -> str:
+    def cost(value: float) -> str:
+        return "unstable" if value >= COST_CLIP else f"J {value:.3g}"
 
-    if not isinstance(result, Identification):
-        return
+    return ", ".join(
+        f"{a.class_id} ({a.probability:.2f}, {cost(a.joint_cost)})" for a in entry.alternatives[1:]
+    )
+
+
+def _rows(entry: LoopIdentification) -> dict[str, str]:
+    values = entry.process.to_dict()
+    process = {k: values.get(k) for k in ("K", "T_prop", "T1", "T2", "tau")}
+    gains, margins = entry.tuning.gains, entry.tuning.margins
+    via = f"{entry.inner_loop} ({entry.inner_source})" if entry.inner_loop else "-"
+    return {
+        "class (p)": f"{entry.class_id} ({entry.confidence:.2f})",
+        "next classes": _alternatives(entry) or "-",
+        **{f"{k}{_UNITS.get(k, '')}": number(v) for k, v in process.items()},
+        "refined (fit error)": f"{'yes' if entry.refined else 'no'} ({entry.fit_error:.3f})",
+        "inner loop": via,
+        "structure": entry.tuning.structure,
+        "kp": number(gains.kp),
+        "ki": number(gains.ki),
+        "kd": number(gains.kd),
+        "gain margin": number(margins.gain_margin, 3),
+        "phase margin [deg]": number(margins.phase_margin_deg, 3),
+        "beta flown (expected)": f"{number(entry.mrft.beta, 3)} ({number(entry.expected_beta, 3)})",
+        "in domain": "yes" if entry.in_domain else "NO",
+    }
+
+
+def _print_identification(result: Identification, root: Path) -> None:
+    """One column per identified loop; the rows every loop has."""
     console = Console()
     table = Table(title=escape(f"dnnmrft identify: {result.log.path}"))
-    for column in ("loop", "class (p)", "process", "gains", "GM", "PM [deg]", "in domain"):
-        table.add_column(escape(column))
+    table.add_column("")
+    columns = [_rows(entry) for entry in result.loops]
     for entry in result.loops:
-        gains = entry.tuning.gains
-        margins = entry.tuning.margins
-        alternatives = ", ".join(
-            f"{a.class_id} ({a.probability:.2f}, J {a.joint_cost:.3g})" for a in entry.alternatives
-        )
-        via = f" via {entry.inner_loop} ({entry.inner_source})" if entry.inner_loop else ""
-        table.add_row(
-            escape(entry.loop + via),
-            escape(alternatives),
-            escape(process_text(entry.process) + (" (refined)" if entry.refined else "")),
-            escape(f"kp={number(gains.kp)} ki={number(gains.ki)} kd={number(gains.kd)}"),
-            number(margins.gain_margin, 3),
-            number(margins.phase_margin_deg, 3),
-            "yes" if entry.in_domain else "NO",
-        )
+        table.add_column(escape(entry.loop), justify="right")
+    labels = list(dict.fromkeys(label for column in columns for label in column))
+    for label in labels:
+        table.add_row(escape(label), *(escape(c.get(label, "-")) for c in columns))
     console.print(table)
-    console.print(escape(f"saved: {root}/identification/<loop>.json"))
+    console.print(
+        escape(
+            f"gains in log units (u = kp e + ki integral(e) - kd dy/dt); saved:"
+            f" {root}/identification/<loop>.json"
+        )
+    )
 
 
 def run_train(loop: str, quick: bool, output: str | None, seed: int) -> None:
