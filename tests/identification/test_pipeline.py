@@ -1,0 +1,243 @@
+"""The seed's pipeline with DNN-MRFT identification (``docs/identification_pipeline.py``).
+
+With the shipped models (``models/``; skipped with the reason while it has no
+``manifest.json``, a failure under ``CI=true``; ``DNNMRFT_TEST_MODELS=DIR`` runs them on
+another folder written by ``dnnmrft train``): identifying the sample MRFT flights gives
+gains within ``J <= 1.05`` of the optimum on the true process as the controller flies it,
+and the figure-eight flown with the identified gains is within 10 % of the RMSE with
+gains tuned on the true parameters, without and with the payload.
+
+Without models: the script's scoring, against independent oracles (a true tuning scores
+1, the hold model against a time-domain simulation of the sampled controller, the
+reference flight against the sample figure-eight's manifest).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import os
+import sys
+from dataclasses import replace
+from functools import cache
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+import pytest
+
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.sim.vehicle import PRESETS
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "docs" / "identification_pipeline.py"
+MODELS = ROOT / "models"
+#: A models folder to run the model tests on instead of the shipped one.
+MODELS_ENV = "DNNMRFT_TEST_MODELS"
+
+
+@cache
+def pipeline() -> ModuleType:
+    """``docs/identification_pipeline.py`` as a module."""
+    spec = importlib.util.spec_from_file_location("identification_pipeline", SCRIPT)
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def models_folder(shipped: Path = MODELS) -> Path | None:
+    """The models to test: ``$DNNMRFT_TEST_MODELS``, else ``shipped`` (None: installed).
+
+    Skips while the shipped folder has no manifest (fails under CI, which needs them).
+    """
+    chosen = os.environ.get(MODELS_ENV)
+    if chosen:
+        return Path(chosen)
+    if not (shipped / "manifest.json").is_file():
+        reason = f"{shipped} has no manifest.json: the shipped models are not there yet"
+        if os.environ.get("CI", "").strip().lower() == "true":
+            pytest.fail(f"{reason}; CI needs it", pytrace=False)
+        pytest.skip(reason)
+    return None
+
+
+@cache
+def _identified(name: str, folder: str | None) -> Any:  # the script's record
+    import tempfile
+
+    from dnnmrft_cli.identification.identify import IdentificationModels
+
+    models = IdentificationModels.load(None if folder is None else Path(folder))
+    workspace = Path(tempfile.mkdtemp(prefix="dnnmrft-test-pipeline-")) / name
+    return pipeline().identify_vehicle(name, models, workspace)
+
+
+def identified(name: str) -> Any:
+    """The vehicle's sample MRFT flight identified and tuned (once per session)."""
+    folder = models_folder()
+    return _identified(name, None if folder is None else str(folder))
+
+
+# --------------------------------------------------------------------- with the models
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["qdrone", "qdrone-payload"])
+def test_the_identified_gains_are_within_j_of_the_optimum(name: str) -> None:
+    p = pipeline()
+    rows = p.cost_rows(identified(name))
+    assert [r["loop"] for r in rows] == list(p.LOOPS)  # every loop of the flight identified
+    table = {r["loop"]: (round(r["j_effective"], 4), round(r["j_nominal"], 4)) for r in rows}
+    worst = max(r["j_effective"] for r in rows)
+    assert worst <= p.J_TARGET, f"J (effective, nominal) per loop: {table}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["qdrone", "qdrone-payload"])
+def test_the_figure_eight_with_identified_gains_is_within_ten_percent(name: str) -> None:
+    p = pipeline()
+    flights = p.compare_flights(identified(name))
+    assert flights.reference.status == "ok"
+    assert flights.identified.status == "ok"
+    rmse = (p.FlightComparison.rmse(flights.identified), p.FlightComparison.rmse(flights.reference))
+    assert flights.ratio <= p.RMSE_TARGET, f"RMSE identified / true-parameter gains: {rmse} m"
+
+
+# --------------------------------------------------------------------- without models
+
+
+def test_the_models_are_required_under_ci(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(MODELS_ENV, raising=False)
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI needs it"):
+        models_folder(tmp_path)
+    monkeypatch.delenv("CI")
+    with pytest.raises(pytest.skip.Exception, match=r"no manifest\.json"):
+        models_folder(tmp_path)
+    (tmp_path / "manifest.json").write_text("{}", encoding="utf-8")
+    assert models_folder(tmp_path) is None  # the installed models
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("truth", ["nominal", "effective"])
+def test_a_tuning_on_the_truth_scores_one_and_a_halved_one_more(truth: str) -> None:
+    p = pipeline()
+    world = p.truths(PRESETS["qdrone"])[truth]
+    for loop in ("roll", "altitude", "y"):
+        own = p.true_tuning(loop, world)
+        cost = p.loop_cost(loop, own, world)
+        assert cost.j == pytest.approx(1.0, abs=1e-9)
+        assert cost.cascade is None or cost.cascade == pytest.approx(1.0, abs=1e-9)
+        assert cost.pm_deg == pytest.approx(own.margins.phase_margin_deg, abs=0.05)
+        g = own.gains
+        halved = PidGains(kp=0.5 * g.kp, ki=0.5 * g.ki, kd=0.5 * g.kd)
+        slower = p.loop_cost(loop, replace(own, gains=halved), world)
+        assert slower.j > 1.05  # slower gains inside the box cost more
+
+
+def test_the_effective_process_adds_half_a_controller_period() -> None:
+    p = pipeline()
+    vehicle = PRESETS["qdrone"]
+    nominal, effective = (p.truths(vehicle)[k] for k in ("nominal", "effective"))
+    assert effective.roll.tau - nominal.roll.tau == pytest.approx(0.5 / vehicle.inner_hz)
+    assert effective.altitude.tau - nominal.altitude.tau == pytest.approx(0.5 / vehicle.outer_hz)
+    assert effective.y.tau - nominal.y.tau == pytest.approx(0.5 / vehicle.outer_hz)
+    assert effective.y.K == nominal.y.K
+    assert effective.roll.T1 == nominal.roll.T1
+
+
+@pytest.mark.parametrize("loop", ["roll", "altitude", "y"])
+def test_the_hold_is_a_half_period_delay_at_the_crossover(loop: str) -> None:
+    """Against the exact ZOH aliasing sum: far closer than the hold's own phase lag."""
+    p = pipeline()
+    vehicle = PRESETS["qdrone"]
+    omega = 27.0 if loop == "roll" else 15.0
+    phase, magnitude = p.hold_check(vehicle, loop, omega)
+    rate = vehicle.inner_hz if loop == "roll" else vehicle.outer_hz
+    lag_deg = math.degrees(0.5 * omega / rate)  # what leaving the hold out would miss
+    assert lag_deg > 0.7
+    assert abs(phase) < 0.01 * lag_deg
+    assert abs(magnitude) < 1e-3
+
+
+def sampled_ise(
+    process: InnerProcess, gains: PidGains, rate_hz: float, dt: float = 1e-4, end: float = 4.0
+) -> float:
+    """ISE of a unit step with the PD sampled at ``rate_hz`` and its output held.
+
+    An oracle independent of ``tuning.ise`` and of the half-period model: the SOIPTD
+    ``T_prop T1 y''' + (T_prop + T1) y'' + y' = K u(t - tau)`` integrated exactly over
+    steps of ``dt`` (matrix exponential), ``u = kp (1 - y) - kd y'`` computed from the
+    state at each controller tick and held until the next one (as the simulator's
+    controller: rates measured, not differenced).
+    """
+    from scipy.linalg import expm
+
+    k, a, b, tau = float(process.K), float(process.T_prop), float(process.T1), float(process.tau)
+    system = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0 / (a * b), -(a + b) / (a * b)]])
+    block = np.zeros((4, 4))
+    block[:3, :3] = system * dt
+    block[:3, 3] = np.array([0.0, 0.0, k / (a * b)]) * dt
+    exact = expm(block)
+    step, kick = exact[:3, :3], exact[:3, 3]
+    lag, every = round(tau / dt), round(1.0 / (rate_hz * dt))
+    assert abs(lag * dt - tau) < 1e-12
+    assert abs(every * dt * rate_hz - 1.0) < 1e-12
+    delayed = [0.0] * lag
+    x = np.zeros(3)
+    total = 0.0
+    u = 0.0
+    for n in range(round(end / dt)):
+        e = 1.0 - x[0]
+        total += e * e * dt
+        if n % every == 0:
+            u = gains.kp * e - gains.kd * x[1]
+        delayed.append(u)
+        x = step @ x + kick * delayed.pop(0)
+    return total
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "loop"), [("qdrone", "roll"), ("qdrone-payload", "roll")])
+def test_the_effective_joint_cost_is_that_of_the_sampled_controller(name: str, loop: str) -> None:
+    """Gains tuned on the nominal process, against those tuned on the effective one.
+
+    The sampled loop's ISE ratio (time-domain oracle) is the effective J, not the
+    nominal one (which is exactly 1 for the nominal optimum).
+    """
+    p = pipeline()
+    vehicle = PRESETS[name]
+    worlds = p.truths(vehicle)
+    on_nominal = p.true_tuning(loop, worlds["nominal"])
+    on_effective = p.true_tuning(loop, worlds["effective"])
+    j_effective = p.loop_cost(loop, on_nominal, worlds["effective"]).j
+    plant = worlds["nominal"].loop(loop)
+    oracle = sampled_ise(plant, on_nominal.gains, vehicle.inner_hz) / sampled_ise(
+        plant, on_effective.gains, vehicle.inner_hz
+    )
+    assert oracle == pytest.approx(j_effective, abs=3e-3)
+    assert abs(oracle - 1.0) > 3 * abs(oracle - j_effective)  # the nominal J (1) is further
+
+
+@pytest.mark.slow
+def test_the_reference_flight_is_the_sample_figure_eight() -> None:
+    """``flight_gains`` with the sample's seed flies what samples/flights recorded."""
+    from dnnmrft_cli.sim.gains import flight_gains
+
+    p = pipeline()
+    manifest = json.loads((ROOT / "samples" / "flights" / "manifest.json").read_text("utf-8"))
+    recorded = {f["name"]: f for f in manifest["flights"]}
+    for name in ("qdrone",):
+        entry = recorded[f"{name}_figure8"]
+        assert entry["seed"] == p.FIGURE8_SEED[name]
+        vehicle = PRESETS[name]
+        gains, sources = flight_gains(vehicle)
+        result = p.fly_figure8(vehicle, gains, sources)
+        rmse = p.FlightComparison.rmse(result)
+        assert rmse == pytest.approx(entry["metrics"]["rmse_plane_m"], rel=1e-4)
