@@ -130,6 +130,7 @@ def main() -> None:
     np.seterr(all="ignore")
     if args.quick:
         args.inner_per_axis, args.lateral_per_axis = QUICK.inner_per_axis, QUICK.lateral_per_axis
+        args.workers = 1  # as build_tables(quick=True)
     rng = np.random.default_rng(args.seed)
     simulator: Simulator = simulate_mrft
     if args.compiled:

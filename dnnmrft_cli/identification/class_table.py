@@ -542,14 +542,17 @@ QUICK = Grids(2, 1, None)
 def build_tables(
     quick: bool,
     progress: Progress | None = None,
-    workers: int = 2,
+    workers: int | None = None,
     simulator: Simulator = simulate_mrft,
 ) -> tuple[ClassTable, ClassTable]:
     """The inner and lateral class tables of ``dnnmrft train`` (``quick``: coarse grids).
 
-    The lateral groups are built in ``workers`` processes (both cores by default);
+    The lateral groups are built in ``workers`` processes (default: both cores for the
+    full build, one for the quick one, where starting workers costs more than it saves);
     ``simulator`` measures the amplitude scales.
     """
+    if workers is None:
+        workers = 1 if quick else 2
     grids = QUICK if quick else FULL
     inner = build_inner_table(per_axis=grids.inner_per_axis, progress=progress, simulator=simulator)
     beta_axis = grids.lateral_beta_per_axis
