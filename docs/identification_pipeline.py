@@ -53,6 +53,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import sys
 import tempfile
 from dataclasses import dataclass, replace
@@ -71,10 +72,11 @@ from dnnmrft_cli.loops import LATERAL_LOOPS
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.sim.flight import FlightGains
+from dnnmrft_cli.sim.flight import FlightGains, MrftInjection
 from dnnmrft_cli.sim.gains import SUPPORT_CONSTRAINTS, flight_gains
-from dnnmrft_cli.sim.scenario import build_scenario
+from dnnmrft_cli.sim.scenario import Scenario, build_scenario, mrft_parameters
 from dnnmrft_cli.sim.simulate import SimulationResult, simulate
+from dnnmrft_cli.sim.trajectories import Hover
 from dnnmrft_cli.sim.vehicle import PRESETS, LinearParameters, Vehicle
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop
@@ -87,8 +89,14 @@ FLIGHTS = ROOT / "samples" / "flights"
 VEHICLES = ("qdrone", "qdrone-payload")
 #: Loops of the sample MRFT flights, in the order identified.
 LOOPS = ("roll", "pitch", "altitude", "x", "y")
-#: Seed of each vehicle's sample figure-eight (samples/make_samples.py).
+#: Seed of each vehicle's sample figure-eight and MRFT flight (samples/make_samples.py).
 FIGURE8_SEED = {"qdrone": 102, "qdrone-payload": 202}
+MRFT_SEED = {"qdrone": 101, "qdrone-payload": 201}
+#: Length of each lateral MRFT test [s], and the hover around them, as the samples fly.
+LATERAL_TEST_S = {"qdrone": 7.5, "qdrone-payload": 10.0}
+HOVER_S = 1.5
+#: Log rate of the samples [Hz].
+LOG_RATE_HZ = 125.0
 #: The seed's Table MRFT_OAC_results (roll and y loops), per vehicle.
 PAPER: dict[str, dict[str, dict[str, float]]] = {
     "qdrone": {
@@ -306,6 +314,54 @@ def compare_flights(identified: VehicleIdentification) -> FlightComparison:
     )
 
 
+def lateral_scenario(name: str) -> Scenario:
+    """Hover at (0, 0, 1) m with the x and y MRFT tests of the sample flight."""
+    tests = []
+    t = HOVER_S
+    for loop in ("x", "y"):
+        length = LATERAL_TEST_S[name]
+        tests.append(MrftInjection(loop, mrft_parameters(loop), t, t + length))
+        t += length + HOVER_S
+    return Scenario("mrft", Hover((0.0, 0.0, 1.0), t), 0.0, 0.0, tuple(tests))
+
+
+def refly_lateral(
+    identified: VehicleIdentification, models: IdentificationModels, workspace: Path
+) -> VehicleIdentification:
+    """The seed's order: x and y MRFT tests flown with the identified inner gains.
+
+    The samples fly their lateral tests with inner gains tuned on the true parameters;
+    identification models the inner loop as closed by the PD tuned on the identified
+    inner process. Here the lateral tests are flown again (the sample's seed and log
+    rate) with the identified roll and pitch PDs, identified with the inner loops of
+    the sample (from ``workspace``, copied), and everything tuned again.
+    """
+    name = identified.vehicle
+    vehicle = PRESETS[name]
+    reference, sources = flight_gains(vehicle)
+    inner = {loop: identified.tunings[loop].gains for loop in ("roll", "pitch")}
+    gains = replace(reference, **inner)
+    again = workspace.parent / f"{workspace.name}-refly"
+    shutil.copytree(workspace, again)
+    log = again / "lateral_mrft.csv"
+    simulate(
+        lateral_scenario(name),
+        vehicle,
+        gains,
+        gain_sources={**sources, "roll": "identified", "pitch": "identified"},
+        seed=MRFT_SEED[name],
+        out=log,
+        log_rate_hz=LOG_RATE_HZ,
+    )
+    space = Workspace(again)
+    lateral = identify(log, loops=("x", "y"), workspace=space, models=models)
+    merged = {r.loop: r for r in identified.identification.loops}
+    merged.update({r.loop: r for r in lateral.loops})
+    found = replace(lateral, loops=tuple(merged[loop] for loop in LOOPS if loop in merged))
+    tuned = tune_workspace(space)
+    return VehicleIdentification(name, found, {t.loop: t for t in tuned.loops})
+
+
 # ----------------------------------------------------------------------- printing
 
 
@@ -357,9 +413,9 @@ def cost_rows(identified: VehicleIdentification) -> list[dict[str, Any]]:
     return rows
 
 
-def print_costs(name: str, rows: list[dict[str, Any]]) -> None:
+def print_costs(name: str, rows: list[dict[str, Any]], title: str | None = None) -> None:
     """Markdown tables: parameters, then joint costs."""
-    print(f"### {name}: `samples/flights/{name}_mrft.bag`")
+    print(f"### {name}: {title or f'`samples/flights/{name}_mrft.bag`'}")
     print()
     print("| loop | identified | true (preset, nominal) | seed table | class |")
     print("|---|---|---|---|---|")
@@ -413,9 +469,9 @@ def flight_row(name: str, flights: FlightComparison) -> dict[str, Any]:
     }
 
 
-def print_flights(rows: list[dict[str, Any]]) -> None:
+def print_flights(rows: list[dict[str, Any]], title: str = "") -> None:
     """Markdown table of the figure-eights."""
-    print("### Figure-eight 3 x 1.5 m, 8 s lap")
+    print(f"### Figure-eight 3 x 1.5 m, 8 s lap{title}")
     print()
     print("| vehicle | RMSE identified [cm] | RMSE true-parameter gains [cm] | ratio | <= 1.10 |")
     print("|---|---|---|---|---|")
@@ -473,17 +529,32 @@ def attribution(identified: VehicleIdentification) -> dict[str, float]:
     return out
 
 
+def models_digest(folder: Path | None) -> str:
+    """The first 12 hex digits of the models' manifest.json sha256 (which models ran)."""
+    import hashlib
+
+    from dnnmrft_cli.identification.model_files import MANIFEST, models_folder
+
+    path = (folder or models_folder()) / MANIFEST
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Identify, score and fly both vehicles; print the tables (or JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", type=Path, default=None, help="models folder")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--attribute", action="store_true", help="RMSE per loop group")
+    parser.add_argument(
+        "--refly", action="store_true", help="also fly x/y MRFT with the identified inner PDs"
+    )
     args = parser.parse_args(argv)
     models = IdentificationModels.load(args.models)
     costs: dict[str, list[dict[str, Any]]] = {}
     flights: list[dict[str, Any]] = []
     groups: dict[str, dict[str, float]] = {}
+    refly_costs: dict[str, list[dict[str, Any]]] = {}
+    refly_flights: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="dnnmrft-pipeline-") as tmp:
         for name in VEHICLES:
             identified = identify_vehicle(name, models, Path(tmp) / name)
@@ -491,16 +562,24 @@ def main(argv: list[str] | None = None) -> int:
             flights.append(flight_row(name, compare_flights(identified)))
             if args.attribute:
                 groups[name] = attribution(identified)
+            if args.refly:
+                again = refly_lateral(identified, models, Path(tmp) / name)
+                refly_costs[name] = cost_rows(again)
+                refly_flights.append(flight_row(name, compare_flights(again)))
     if args.json:
         out = {
             "models": str(args.models or "installed"),
+            "manifest_sha256": models_digest(args.models),
             "costs": costs,
             "flights": flights,
             "attribution": groups,
+            "refly": {"costs": refly_costs, "flights": refly_flights},
         }
         print(json.dumps(out, indent=1, default=float))
         return 0
-    print(f"models: {args.models or 'installed (models/)'}")
+    print(
+        f"models: {args.models or 'installed (models/)'}, manifest sha256 {models_digest(args.models)}"
+    )
     print()
     for name, rows in costs.items():
         print_costs(name, rows)
@@ -510,6 +589,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"* {name}: RMSE ratio with the identified gains of one group only: {text}")
     if groups:
         print()
+    for name, rows in refly_costs.items():
+        title = "x and y re-flown with the identified inner PDs"
+        print_costs(name, [r for r in rows if r["loop"] in LATERAL_LOOPS], title)
+    if refly_flights:
+        print_flights(refly_flights, ", x and y re-flown with the identified inner PDs")
     print_hold_checks(costs)
     worst = max(r["j_effective"] for rows in costs.values() for r in rows)
     ratio = max(r["ratio"] for r in flights)

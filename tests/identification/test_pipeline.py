@@ -233,7 +233,7 @@ def test_the_reference_flight_is_the_sample_figure_eight() -> None:
     p = pipeline()
     manifest = json.loads((ROOT / "samples" / "flights" / "manifest.json").read_text("utf-8"))
     recorded = {f["name"]: f for f in manifest["flights"]}
-    for name in ("qdrone",):
+    for name in ("qdrone", "qdrone-payload"):
         entry = recorded[f"{name}_figure8"]
         assert entry["seed"] == p.FIGURE8_SEED[name]
         vehicle = PRESETS[name]
