@@ -2,7 +2,7 @@
 
 Run: python docs/identification_classes.py [--inner-per-axis N] [--lateral-per-axis L]
      [--beta-per-axis B] [--samples M] [--lateral-samples S] [--seed SEED] [--quick]
-     [--workers W] [--compiled] [--skip-inner-beta]
+     [--workers W] [--skip-inner-beta]
 Inner candidates: N log-spaced values per axis of T_prop [0.015, 0.3] s, T1 [0.2, 2] s,
 tau [0.0005, 0.03] s, covered greedily at J* = 1.10; coverage on M processes drawn
 log-uniformly over the box. The inner MRFT beta by min-max over a 3-per-axis grid's
@@ -11,8 +11,7 @@ min-max over a B-per-axis grid of T2 [0.2, 6] s, tau [0.0005, 0.15] s (or -0.73 
 as good), L per axis candidates covered at 1.05, coverage at J* = 1.10 on S random
 lateral processes per inner class. Times are those of build_inner_table and
 build_lateral_table (the class tables `dnnmrft train` builds, s_k simulations included,
-W processes for the lateral groups); coverage is timed apart. --compiled measures s_k
-with the compiled simulator (dnnmrft_cli.mrft.kernel) instead of simulate_mrft.
+W processes for the lateral groups); coverage is timed apart.
 """
 
 from __future__ import annotations
@@ -125,7 +124,6 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="the quick tables of train --quick")
     parser.add_argument("--skip-inner-beta", action="store_true")
     parser.add_argument("--workers", type=int, default=2, help="processes for the lateral groups")
-    parser.add_argument("--compiled", action="store_true", help="s_k by the compiled simulator")
     args = parser.parse_args()
     np.seterr(all="ignore")
     if args.quick:
@@ -133,10 +131,6 @@ def main() -> None:
         args.workers = 1  # as build_tables(quick=True)
     rng = np.random.default_rng(args.seed)
     simulator: Simulator = simulate_mrft
-    if args.compiled:
-        from dnnmrft_cli.mrft.kernel import simulate_mrft_compiled
-
-        simulator = simulate_mrft_compiled
     inner, t_inner = inner_part(args, rng, simulator)
     lateral, t_lateral = lateral_part(args, inner, rng, simulator)
     s_in = [c.s for c in inner.classes]

@@ -98,7 +98,7 @@ MAX_SIMULATION_S = 600.0
 STRUCTURES: dict[DomainName, tuple[str, ...]] = {"inner": ("pd",), "lateral": ("pd", "pid")}
 Progress = Callable[[str], None]
 #: An MRFT simulator with the signature of :func:`simulate_mrft` (called with ``dt`` and
-#: ``duration`` as keywords), e.g. its compiled twin for small batches.
+#: ``duration`` as keywords).
 Simulator = Callable[..., MrftResponse]
 Array = NDArray[np.float64]
 
@@ -548,8 +548,9 @@ def build_tables(
     """The inner and lateral class tables of ``dnnmrft train`` (``quick``: coarse grids).
 
     The lateral groups are built in ``workers`` processes (default: both cores for the
-    full build, one for the quick one, where starting workers costs more than it saves);
-    ``simulator`` measures the amplitude scales.
+    full build, one for the quick one, where starting workers costs more than it saves).
+    ``simulator`` measures the amplitude scales (any simulator with the signature and
+    results of :func:`simulate_mrft`).
     """
     if workers is None:
         workers = 1 if quick else 2
