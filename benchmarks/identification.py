@@ -43,11 +43,21 @@ def _value(value: float | None) -> str:
 
 def _print(result: Evaluation) -> bool:
     """Print one domain's figures; whether every target passed."""
+    d, b = result.dnnmrft, result.baseline
     print(
         f"\n{result.domain}: {result.read_back} of {result.processes} tests read back "
-        f"(seed {result.seed}, models {result.models}); DNN-MRFT refused or lost "
-        f"{result.dnnmrft.failed}, baseline {result.baseline.failed}; in domain "
-        f"{_value(result.in_domain_fraction)}"
+        f"(seed {result.seed}, models {result.models}); J = inf: no gains (DNN-MRFT "
+        f"{d.refused}, baseline {b.refused}), unstable (DNN-MRFT {d.unstable}, baseline "
+        f"{b.unstable}); DNN-MRFT in domain {_value(result.in_domain_fraction)}"
+    )
+    di, bi = result.dnnmrft_in_domain, result.baseline_in_domain
+    print(
+        f"on the {di.samples} samples in domain: J median {_value(di.j_median)} / "
+        f"{_value(bi.j_median)}, 95th {_value(di.j_p95)} / {_value(bi.j_p95)}, worst "
+        f"{_value(di.j_worst)} / {_value(bi.j_worst)}, |G| error median "
+        f"{_value(di.magnitude_error_median)} / {_value(bi.magnitude_error_median)}, "
+        f"|dPM| 95th {_value(di.phase_margin_error_p95_deg)} / "
+        f"{_value(bi.phase_margin_error_p95_deg)} (DNN-MRFT / baseline)"
     )
     print(f"{'figure':38s} {'DNN-MRFT':>10s} {'baseline':>10s} {'target':>8s}  result  beats")
     ok = True

@@ -81,8 +81,12 @@ def _print_evaluation(result: object) -> None:
     console.print(table)
     console.print(
         escape(
-            f"DNN-MRFT refused {result.dnnmrft.failed} (J = inf), in domain "
-            f"{format_value(result.in_domain_fraction)}; wall time identification / "
+            f"J = inf: no gains (DNN-MRFT {result.dnnmrft.refused}, baseline "
+            f"{result.baseline.refused}), unstable (DNN-MRFT {result.dnnmrft.unstable}, "
+            f"baseline {result.baseline.unstable}); DNN-MRFT in domain "
+            f"{format_value(result.in_domain_fraction)} (J median there "
+            f"{format_value(result.dnnmrft_in_domain.j_median)}, 95th "
+            f"{format_value(result.dnnmrft_in_domain.j_p95)}); wall time identification / "
             f"baseline {result.median_time_ratio:.3g} (medians per sample); models "
             f"{result.models}; {result.seconds:.0f} s"
         )

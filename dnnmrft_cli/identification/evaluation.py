@@ -219,7 +219,8 @@ class Figures(Result):
 
     method: str
     samples: int
-    failed: int
+    refused: int
+    unstable: int
     j_median: float
     j_p95: float
     j_worst: float
@@ -255,6 +256,9 @@ class Evaluation(Result):
     read_back: int
     dnnmrft: Figures
     baseline: Figures
+    #: The same over the samples DNN-MRFT calls in domain (no warning).
+    dnnmrft_in_domain: Figures
+    baseline_in_domain: Figures
     targets: Targets
     in_domain_fraction: float
     identify_seconds: float
@@ -714,14 +718,16 @@ def figures(samples: tuple[Sample, ...], method: str, floor_deg: float) -> Figur
     gm = np.full(len(read), np.nan) if base else column("gain_margin_error")
     classes = [s.class_correct for s in read if s.class_correct is not None]
     accuracy = math.nan if base or not classes else float(np.mean(classes))
-    failed = int(np.sum(~np.isfinite(j)))
     true_pm = column("phase_margin_baseline_deg" if base else "phase_margin_deg")
+    refused = int(np.sum(np.isinf(j) & np.isnan(true_pm)))
+    unstable = int(np.sum(np.isneginf(true_pm)))
     known = true_pm[~np.isnan(true_pm)]
     below = float(np.mean(known < floor_deg - 0.05)) if known.size else math.nan
     return Figures(
         method=method,
         samples=len(read),
-        failed=failed,
+        refused=refused,
+        unstable=unstable,
         j_median=_order_statistic(j, 0.5),
         j_p95=_order_statistic(j, 0.95),
         j_worst=float(np.max(j)) if j.size else math.nan,
@@ -821,6 +827,7 @@ def evaluate(
     samples = tuple(results)
     read = [s for s in samples if s.read_back]
     floor = INNER_PM_FLOOR_DEG if name == "inner" else LATERAL_PM_FLOOR_DEG
+    in_domain = tuple(s for s in read if s.in_domain)
     return Evaluation(
         domain=name,
         processes=processes,
@@ -829,6 +836,8 @@ def evaluate(
         read_back=len(read),
         dnnmrft=figures(samples, "dnnmrft", floor),
         baseline=figures(samples, "baseline", floor),
+        dnnmrft_in_domain=figures(in_domain, "dnnmrft", floor),
+        baseline_in_domain=figures(in_domain, "baseline", floor),
         targets=TARGETS,
         in_domain_fraction=float(np.mean([s.in_domain for s in read])) if read else math.nan,
         identify_seconds=float(sum(s.identify_s for s in read)),
@@ -857,8 +866,15 @@ def card_block(result: Evaluation, command: str) -> str:
         "",
         (
             f"`{command}`: {result.read_back} of {result.processes} held-out random processes"
-            f" read back (seed {result.seed}); DNN-MRFT refused {result.dnnmrft.failed}"
-            f" (counted as J = inf), in domain {format_value(result.in_domain_fraction)};"
+            f" read back (seed {result.seed}); J = inf where a method gave no gains (DNN-MRFT"
+            f" {result.dnnmrft.refused}, baseline {result.baseline.refused}) or gains that"
+            f" destabilise the true loop (DNN-MRFT {result.dnnmrft.unstable}, baseline"
+            f" {result.baseline.unstable}); DNN-MRFT in domain"
+            f" {format_value(result.in_domain_fraction)}"
+            f" (in-domain samples: J median {format_value(result.dnnmrft_in_domain.j_median)},"
+            f" 95th {format_value(result.dnnmrft_in_domain.j_p95)}; baseline on them"
+            f" {format_value(result.baseline_in_domain.j_median)},"
+            f" {format_value(result.baseline_in_domain.j_p95)});"
             f" identification / baseline wall time {result.median_time_ratio:.3g}"
             " (medians per sample)."
         ),

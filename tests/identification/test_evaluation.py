@@ -231,7 +231,8 @@ def _sample(
         index, read_back, identified=math.isfinite(j), j=j, j_baseline=base,
         magnitude_error=0.01 * index, magnitude_error_baseline=0.1, class_correct=correct,
         phase_margin_error_deg=0.5, gain_margin_error=0.02, phase_margin_error_baseline_deg=3.0,
-        phase_margin_deg=20.0, phase_margin_baseline_deg=19.0,
+        phase_margin_deg=20.0 if math.isfinite(j) else math.nan, phase_margin_baseline_deg=19.0,
+        in_domain=index % 2 == 0,
     )  # fmt: skip
 
 
@@ -244,7 +245,7 @@ def test_figures_are_order_statistics_that_keep_inf_and_skip_lost_tests():
         _sample(4, 5.0, 9.0, read_back=False),
     )
     ours = figures(samples, "dnnmrft", 20.0)
-    assert (ours.samples, ours.failed) == (4, 1)
+    assert (ours.samples, ours.refused, ours.unstable) == (4, 1, 0)
     assert ours.j_median == 1.01  # the 2nd of 4
     assert ours.j_p95 == math.inf
     assert ours.j_worst == math.inf
@@ -252,16 +253,18 @@ def test_figures_are_order_statistics_that_keep_inf_and_skip_lost_tests():
     assert ours.class_accuracy == 0.75
     assert ours.below_floor == 0.0
     base = figures(samples, "baseline", 20.0)
-    assert (base.j_median, base.j_worst, base.failed) == (1.05, 1.2, 0)
+    assert (base.j_median, base.j_worst, base.refused) == (1.05, 1.2, 0)
     assert math.isnan(base.class_accuracy)
     assert math.isnan(base.gain_margin_error_p95)
     assert base.below_floor == 1.0  # 19 deg < 20 deg
 
 
 def _evaluation(samples: tuple[Sample, ...]) -> Evaluation:
+    inside = tuple(s for s in samples if s.in_domain)
     return Evaluation(
         "inner", len(samples), SEED, "test", len(samples), figures(samples, "dnnmrft", 20.0),
-        figures(samples, "baseline", 20.0), TARGETS, 1.0, 1.0, 1e-4, 0.5, 5e-5, 2.0, samples,
+        figures(samples, "baseline", 20.0), figures(inside, "dnnmrft", 20.0),
+        figures(inside, "baseline", 20.0), TARGETS, 1.0, 1.0, 1e-4, 0.5, 5e-5, 2.0, samples,
     )  # fmt: skip
 
 
