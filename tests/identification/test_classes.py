@@ -44,7 +44,8 @@ def test_every_candidate_is_within_j_star_of_its_class(classes):
 
 
 @pytest.mark.parametrize(
-    ("n", "step", "expected"), [(9, 0.05, 2), (10, 0.05, 2), (11, 0.05, 3), (7, 0.2, 7), (5, 0.01, 1)]
+    ("n", "step", "expected"),
+    [(9, 0.05, 2), (10, 0.05, 2), (11, 0.05, 3), (7, 0.2, 7), (5, 0.01, 1)],
 )
 def test_a_chain_needs_one_class_per_covering_interval(n, step, expected):
     """Cost 1 + step |i - j|: at 1.10 a class covers the 2 (1.10 - 1) / step + 1 nearest."""

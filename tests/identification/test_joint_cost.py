@@ -46,7 +46,9 @@ def test_normalised_gain_is_one_at_the_mrft_test_phase(process, beta):
     assert math.remainder(np.angle(response) - target, 2 * math.pi) == pytest.approx(0.0, abs=1e-6)
     # Only K changes, and the test frequency does not depend on it.
     assert (unit.T_prop, unit.T1, unit.tau) == (process.T_prop, process.T1, process.tau)
-    assert pytest.approx(unit.K, rel=1e-9) == normalised(replace(process, K=process.K * 37.0), beta).K
+    assert (
+        pytest.approx(unit.K, rel=1e-9) == normalised(replace(process, K=process.K * 37.0), beta).K
+    )
 
 
 def test_each_controller_costs_one_on_its_own_process(matrix):

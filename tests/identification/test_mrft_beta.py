@@ -42,7 +42,9 @@ def test_the_choice_is_the_min_max(choice):
 def test_one_process_keeps_its_own_rule():
     single = choose_beta(CORNERS[:1])
     assert single.worst_case == pytest.approx(1.0, rel=1e-6)
-    assert single.beta == pytest.approx(float(tune_inner(CORNERS[0], INNER_CONSTRAINTS).rule["beta"]))
+    assert single.beta == pytest.approx(
+        float(tune_inner(CORNERS[0], INNER_CONSTRAINTS).rule["beta"])
+    )
 
 
 def test_sizes_are_bounded():
