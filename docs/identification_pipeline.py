@@ -1,6 +1,7 @@
 """The seed's pipeline with DNN-MRFT identification: identify, tune, fly the figure-eight.
 
-Run: python docs/identification_pipeline.py [--models DIR] [--json]
+Run: python docs/identification_pipeline.py [--models DIR] [--attribute] [--refly]
+     [--sensitivity] [--json]
 
 ``--models`` is a folder of models written by ``dnnmrft train`` (default: the installed
 models, ``models/``). For each QDrone preset (``qdrone``: no payload; ``qdrone-payload``:
@@ -43,8 +44,13 @@ the re-identification of the seed's Flight 3):
 Targets (issue 9): ``J <= 1.05`` for every loop, on the effective process (what the
 controller flies); the nominal ``J`` is printed beside it with the ``J`` that gains tuned
 on the effective process score on the nominal one (a perfect identification cannot do
-better there); RMSE within 10 % of the reference. ``--attribute`` also flies the
-reference gains with the identified ones put in for one group of loops at a time.
+better there); RMSE within 10 % of the reference.
+
+Options: ``--attribute`` also flies the reference gains with the identified ones put in
+for one group of loops at a time; ``--refly`` flies the x and y MRFT tests again with
+the identified inner PDs (the seed's order: inner loops identified and tuned first) and
+scores and flies that identification too; ``--sensitivity`` flies the reference gains
+with the x and y PDs scaled by known factors (how the ``J`` and RMSE targets relate).
 """
 
 from __future__ import annotations
@@ -56,7 +62,7 @@ import os
 import shutil
 import sys
 import tempfile
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -529,6 +535,31 @@ def attribution(identified: VehicleIdentification) -> dict[str, float]:
     return out
 
 
+#: Factors ``--sensitivity`` scales the true-parameter x/y PD by.
+SCALES = (0.8, 0.9, 0.95, 1.05, 1.1, 1.2)
+
+
+def sensitivity(name: str) -> list[tuple[float, float, float]]:
+    """``(c, J effective, RMSE ratio)`` with the x and y PDs of ``flight_gains`` times ``c``.
+
+    How the two targets relate for the lateral loops: the figure-eight's RMSE against the
+    step ISE, for outer gains off by a known factor (no identification involved).
+    """
+    vehicle = PRESETS[name]
+    effective = truths(vehicle)["effective"]
+    reference, _ = flight_gains(vehicle)
+    base = FlightComparison.rmse(fly_figure8(vehicle, reference, {}))
+    own = true_tuning("y", vehicle.linear_parameters())
+    out = []
+    for c in SCALES:
+        g = reference.y
+        scaled = PidGains(kp=c * g.kp, ki=c * g.ki, kd=c * g.kd)
+        flown = fly_figure8(vehicle, replace(reference, x=scaled, y=scaled), {})
+        j = loop_cost("y", replace(own, gains=scaled), effective).j
+        out.append((c, j, FlightComparison.rmse(flown) / base))
+    return out
+
+
 def models_digest(folder: Path | None) -> str:
     """The first 12 hex digits of the models' manifest.json sha256 (which models ran)."""
     import hashlib
@@ -539,8 +570,76 @@ def models_digest(folder: Path | None) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
 
 
+@dataclass
+class Report:
+    """Everything one run measured (the JSON output is this, as a dict)."""
+
+    models: str
+    manifest_sha256: str
+    costs: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    flights: list[dict[str, Any]] = field(default_factory=list)
+    attribution: dict[str, dict[str, float]] = field(default_factory=dict)
+    refly_costs: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    refly_flights: list[dict[str, Any]] = field(default_factory=list)
+    sensitivity: dict[str, list[tuple[float, float, float]]] = field(default_factory=dict)
+
+
+def run(args: argparse.Namespace) -> Report:
+    """Identify, score and fly both vehicles (and the options' extras)."""
+    models = IdentificationModels.load(args.models)
+    report = Report(str(args.models or "installed (models/)"), models_digest(args.models))
+    with tempfile.TemporaryDirectory(prefix="dnnmrft-pipeline-") as tmp:
+        for name in VEHICLES:
+            identified = identify_vehicle(name, models, Path(tmp) / name)
+            report.costs[name] = cost_rows(identified)
+            report.flights.append(flight_row(name, compare_flights(identified)))
+            if args.attribute:
+                report.attribution[name] = attribution(identified)
+            if args.refly:
+                again = refly_lateral(identified, models, Path(tmp) / name)
+                report.refly_costs[name] = cost_rows(again)
+                report.refly_flights.append(flight_row(name, compare_flights(again)))
+            if args.sensitivity:
+                report.sensitivity[name] = sensitivity(name)
+    return report
+
+
+def print_report(report: Report) -> None:
+    """Every table of ``report`` as markdown, and the verdict."""
+    print(f"models: {report.models}, manifest sha256 {report.manifest_sha256}")
+    print()
+    for name, rows in report.costs.items():
+        print_costs(name, rows)
+    print_flights(report.flights)
+    for name, ratios in report.attribution.items():
+        text = ", ".join(f"{group} {ratio:.3f}" for group, ratio in ratios.items())
+        print(f"* {name}: RMSE ratio with the identified gains of one group only: {text}")
+    if report.attribution:
+        print()
+    title = "x and y re-flown with the identified inner PDs"
+    for name, rows in report.refly_costs.items():
+        print_costs(name, [r for r in rows if r["loop"] in LATERAL_LOOPS], title)
+    if report.refly_flights:
+        print_flights(report.refly_flights, f", {title}")
+    print_hold_checks(report.costs)
+    if report.sensitivity:
+        print("### The x and y PD of the true-parameter gains times c")
+        print()
+        print("| vehicle | c | J effective (y) | RMSE ratio |")
+        print("|---|---|---|---|")
+        for name, points in report.sensitivity.items():
+            for c, j, ratio in points:
+                print(f"| {name} | {c:g} | {j:.4f} | {ratio:.3f} |")
+        print()
+    worst = max(r["j_effective"] for rows in report.costs.values() for r in rows)
+    ratio = max(r["ratio"] for r in report.flights)
+    verdict = "PASS" if worst <= J_TARGET and ratio <= RMSE_TARGET else "FAIL"
+    print(f"worst J (effective) {worst:.4f} (target {J_TARGET}), worst RMSE ratio {ratio:.3f} "
+          f"(target {RMSE_TARGET}): {verdict}")  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Identify, score and fly both vehicles; print the tables (or JSON)."""
+    """Parse the options, run, print the tables (or JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", type=Path, default=None, help="models folder")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -548,58 +647,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--refly", action="store_true", help="also fly x/y MRFT with the identified inner PDs"
     )
-    args = parser.parse_args(argv)
-    models = IdentificationModels.load(args.models)
-    costs: dict[str, list[dict[str, Any]]] = {}
-    flights: list[dict[str, Any]] = []
-    groups: dict[str, dict[str, float]] = {}
-    refly_costs: dict[str, list[dict[str, Any]]] = {}
-    refly_flights: list[dict[str, Any]] = []
-    with tempfile.TemporaryDirectory(prefix="dnnmrft-pipeline-") as tmp:
-        for name in VEHICLES:
-            identified = identify_vehicle(name, models, Path(tmp) / name)
-            costs[name] = cost_rows(identified)
-            flights.append(flight_row(name, compare_flights(identified)))
-            if args.attribute:
-                groups[name] = attribution(identified)
-            if args.refly:
-                again = refly_lateral(identified, models, Path(tmp) / name)
-                refly_costs[name] = cost_rows(again)
-                refly_flights.append(flight_row(name, compare_flights(again)))
-    if args.json:
-        out = {
-            "models": str(args.models or "installed"),
-            "manifest_sha256": models_digest(args.models),
-            "costs": costs,
-            "flights": flights,
-            "attribution": groups,
-            "refly": {"costs": refly_costs, "flights": refly_flights},
-        }
-        print(json.dumps(out, indent=1, default=float))
-        return 0
-    print(
-        f"models: {args.models or 'installed (models/)'}, manifest sha256 {models_digest(args.models)}"
+    parser.add_argument(
+        "--sensitivity", action="store_true", help="J and RMSE of scaled true x/y gains"
     )
-    print()
-    for name, rows in costs.items():
-        print_costs(name, rows)
-    print_flights(flights)
-    for name, ratios in groups.items():
-        text = ", ".join(f"{group} {ratio:.3f}" for group, ratio in ratios.items())
-        print(f"* {name}: RMSE ratio with the identified gains of one group only: {text}")
-    if groups:
-        print()
-    for name, rows in refly_costs.items():
-        title = "x and y re-flown with the identified inner PDs"
-        print_costs(name, [r for r in rows if r["loop"] in LATERAL_LOOPS], title)
-    if refly_flights:
-        print_flights(refly_flights, ", x and y re-flown with the identified inner PDs")
-    print_hold_checks(costs)
-    worst = max(r["j_effective"] for rows in costs.values() for r in rows)
-    ratio = max(r["ratio"] for r in flights)
-    verdict = "PASS" if worst <= J_TARGET and ratio <= RMSE_TARGET else "FAIL"
-    print(f"worst J (effective) {worst:.4f} (target {J_TARGET}), worst RMSE ratio {ratio:.3f} "
-          f"(target {RMSE_TARGET}): {verdict}")  # fmt: skip
+    args = parser.parse_args(argv)
+    report = run(args)
+    if args.json:
+        print(json.dumps(asdict(report), indent=1, default=float))
+    else:
+        print_report(report)
     return 0
 
 
