@@ -383,6 +383,41 @@ def _f(value: float | None, digits: int = 4) -> str:
     return "inf" if math.isinf(value) else f"{value:.{digits}f}"
 
 
+def model_errors(
+    loop: str, tuning: Tuning, truth: LinearParameters, period_s: float
+) -> tuple[float, float, float]:
+    """``|G_model| / |G_true| - 1`` at ``2 pi / T0`` and at the crossover; phase error there.
+
+    The phase error [deg] is ``arg(G_model / G_true)`` at the crossover (the MRFT fixes
+    the phase at its own frequency).
+
+    ``G`` is what the tuned controller sees: the process, or for x/y the cascade closed
+    by the identified inner PD (model: the identified inner process; truth: the true one).
+    The crossover is that of the tuned loop on the model.
+    """
+    model: InnerProcess | LateralCascade
+    true: InnerProcess | LateralCascade
+    if loop in LATERAL_LOOPS:
+        assert tuning.inner is not None  # noqa: S101
+        inner_model, inner_true = tuning.inner.process, truth.loop(LATERAL_LOOPS[loop])
+        outer_model, outer_true = tuning.process, truth.loop(loop)
+        assert isinstance(inner_model, InnerProcess)  # noqa: S101
+        assert isinstance(inner_true, InnerProcess)  # noqa: S101
+        assert isinstance(outer_model, LateralProcess)  # noqa: S101
+        assert isinstance(outer_true, LateralProcess)  # noqa: S101
+        model = LateralCascade(inner_model, tuning.inner.gains, outer_model)
+        true = LateralCascade(inner_true, tuning.inner.gains, outer_true)
+    else:
+        found, own = tuning.process, truth.loop(loop)
+        assert isinstance(found, InnerProcess)  # noqa: S101
+        assert isinstance(own, InnerProcess)  # noqa: S101
+        model, true = found, own
+    omegas = np.array([2.0 * math.pi / period_s, float(tuning.margins.gain_crossover_rad_s)])
+    ratio = model.frequency_response(omegas) / true.frequency_response(omegas)
+    phase = math.degrees(float(np.angle(ratio[1])))
+    return float(abs(ratio[0]) - 1.0), float(abs(ratio[1]) - 1.0), phase
+
+
 def cost_rows(identified: VehicleIdentification) -> list[dict[str, Any]]:
     """Per loop: identified and true parameters, and J on both truths."""
     vehicle = PRESETS[identified.vehicle]
@@ -393,6 +428,9 @@ def cost_rows(identified: VehicleIdentification) -> list[dict[str, Any]]:
         result = by_loop[loop]
         tuning = identified.tunings[loop]
         costs = {name: loop_cost(loop, tuning, truth) for name, truth in worlds.items()}
+        at_w0, at_wc, phase_wc = model_errors(
+            loop, tuning, worlds["effective"], float(result.mrft.period_s)
+        )
         rows.append(
             {
                 "loop": loop,
@@ -414,6 +452,9 @@ def cost_rows(identified: VehicleIdentification) -> list[dict[str, Any]]:
                 "j_cascade_nominal": costs["nominal"].cascade,
                 "j_cascade_effective": costs["effective"].cascade,
                 "gain_crossover_rad_s": tuning.margins.gain_crossover_rad_s,
+                "magnitude_error_w0": at_w0,
+                "magnitude_error_wc": at_wc,
+                "phase_error_wc_deg": phase_wc,
             }
         )
     return rows
@@ -423,14 +464,21 @@ def print_costs(name: str, rows: list[dict[str, Any]], title: str | None = None)
     """Markdown tables: parameters, then joint costs."""
     print(f"### {name}: {title or f'`samples/flights/{name}_mrft.bag`'}")
     print()
-    print("| loop | identified | true (preset, nominal) | seed table | class |")
-    print("|---|---|---|---|---|")
+    print(
+        "| loop | identified | true (preset, nominal) | seed table | class "
+        "| abs(G) error at W0 / w_c, phase error at w_c (effective) |"
+    )
+    print("|---|---|---|---|---|---|")
     for r in rows:
         paper = _process_text(r["paper"]) if r["paper"] else "-"
         domain = "" if r["in_domain"] else " (out of domain)"
+        errors = (
+            f"{100 * r['magnitude_error_w0']:+.1f} % / {100 * r['magnitude_error_wc']:+.1f} %, "
+            f"{r['phase_error_wc_deg']:+.1f} deg"
+        )
         print(
             f"| {r['loop']} | {_process_text(r['identified'])} | "
-            f"{_process_text(r['nominal'])} | {paper} | {r['class_id']}{domain} |"
+            f"{_process_text(r['nominal'])} | {paper} | {r['class_id']}{domain} | {errors} |"
         )
     print()
     print(
