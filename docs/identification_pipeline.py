@@ -44,7 +44,7 @@ the re-identification of the seed's Flight 3):
 Targets (issue 9): ``J <= 1.05`` for every loop, on the effective process (what the
 controller flies); the nominal ``J`` is printed beside it with the ``J`` that gains tuned
 on the effective process score on the nominal one (a perfect identification cannot do
-better there); RMSE within 10 % of the reference.
+better there); RMSE within 10 % of the reference, either way (``|ratio - 1| <= 0.1``).
 
 Options: ``--attribute`` also flies the reference gains with the identified ones put in
 for one group of loops at a time; ``--refly`` flies the x and y MRFT tests again with
@@ -115,7 +115,8 @@ PAPER: dict[str, dict[str, dict[str, float]]] = {
     },
 }
 J_TARGET = 1.05
-RMSE_TARGET = 1.10
+#: Largest relative RMSE difference from the reference flight (either way).
+RMSE_TOLERANCE = 0.10
 #: The altitude loop's phase-margin floor in the flights (the simulator's support loops).
 ALTITUDE_PM_DEG = SUPPORT_CONSTRAINTS.phase_margin_deg[0]
 #: Figure-eight of the seed's flights: size [m], lap [s], laps.
@@ -527,7 +528,9 @@ def print_flights(rows: list[dict[str, Any]], title: str = "") -> None:
     """Markdown table of the figure-eights."""
     print(f"### Figure-eight 3 x 1.5 m, 8 s lap{title}")
     print()
-    print("| vehicle | RMSE identified [cm] | RMSE true-parameter gains [cm] | ratio | <= 1.10 |")
+    print(
+        "| vehicle | RMSE identified [cm] | RMSE true-parameter gains [cm] | ratio | within 10 % |"
+    )
     print("|---|---|---|---|---|")
     for r in rows:
         ident, ref = r["identified"], r["reference"]
@@ -540,7 +543,7 @@ def print_flights(rows: list[dict[str, Any]], title: str = "") -> None:
                 text += f" (rotors saturated {facts['saturation_s']:.2f} s)"
             return text
 
-        ok = r["ratio"] <= RMSE_TARGET
+        ok = abs(r["ratio"] - 1.0) <= RMSE_TOLERANCE
         print(
             f"| {r['vehicle']} | {cm(ident)} | {cm(ref)} | {r['ratio']:.3f} | "
             f"{'PASS' if ok else 'FAIL'} |"
@@ -680,10 +683,10 @@ def print_report(report: Report) -> None:
                 print(f"| {name} | {c:g} | {j:.4f} | {ratio:.3f} |")
         print()
     worst = max(r["j_effective"] for rows in report.costs.values() for r in rows)
-    ratio = max(r["ratio"] for r in report.flights)
-    verdict = "PASS" if worst <= J_TARGET and ratio <= RMSE_TARGET else "FAIL"
+    ratio = max((r["ratio"] for r in report.flights), key=lambda v: abs(v - 1.0))
+    verdict = "PASS" if worst <= J_TARGET and abs(ratio - 1.0) <= RMSE_TOLERANCE else "FAIL"
     print(f"worst J (effective) {worst:.4f} (target {J_TARGET}), worst RMSE ratio {ratio:.3f} "
-          f"(target {RMSE_TARGET}): {verdict}")  # fmt: skip
+          f"(target within {RMSE_TOLERANCE:.0%} of 1): {verdict}")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:

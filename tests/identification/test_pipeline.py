@@ -19,6 +19,7 @@ import json
 import math
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 from functools import cache
 from pathlib import Path
@@ -67,21 +68,21 @@ def models_folder(shipped: Path = MODELS) -> Path | None:
     return None
 
 
-@cache
-def _identified(name: str, folder: str | None) -> Any:  # the script's record
-    import tempfile
-
+@pytest.fixture(scope="module")
+def identified(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Any]:
+    """The vehicle's sample MRFT flight identified and tuned (once per module)."""
     from dnnmrft_cli.identification.identify import IdentificationModels
 
-    models = IdentificationModels.load(None if folder is None else Path(folder))
-    workspace = Path(tempfile.mkdtemp(prefix="dnnmrft-test-pipeline-")) / name
-    return pipeline().identify_vehicle(name, models, workspace)
+    models = IdentificationModels.load(models_folder())
+    done: dict[str, Any] = {}
 
+    def get(name: str) -> Any:  # the script's VehicleIdentification
+        if name not in done:
+            workspace = tmp_path_factory.mktemp("pipeline") / name
+            done[name] = pipeline().identify_vehicle(name, models, workspace)
+        return done[name]
 
-def identified(name: str) -> Any:
-    """The vehicle's sample MRFT flight identified and tuned (once per session)."""
-    folder = models_folder()
-    return _identified(name, None if folder is None else str(folder))
+    return get
 
 
 # --------------------------------------------------------------------- with the models
@@ -89,7 +90,9 @@ def identified(name: str) -> Any:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["qdrone", "qdrone-payload"])
-def test_the_identified_gains_are_within_j_of_the_optimum(name: str) -> None:
+def test_the_identified_gains_are_within_j_of_the_optimum(
+    name: str, identified: Callable[[str], Any]
+) -> None:
     p = pipeline()
     rows = p.cost_rows(identified(name))
     assert [r["loop"] for r in rows] == list(p.LOOPS)  # every loop of the flight identified
@@ -100,13 +103,16 @@ def test_the_identified_gains_are_within_j_of_the_optimum(name: str) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["qdrone", "qdrone-payload"])
-def test_the_figure_eight_with_identified_gains_is_within_ten_percent(name: str) -> None:
+def test_the_figure_eight_with_identified_gains_is_within_ten_percent(
+    name: str, identified: Callable[[str], Any]
+) -> None:
     p = pipeline()
     flights = p.compare_flights(identified(name))
     assert flights.reference.status == "ok"
     assert flights.identified.status == "ok"
     rmse = (p.FlightComparison.rmse(flights.identified), p.FlightComparison.rmse(flights.reference))
-    assert flights.ratio <= p.RMSE_TARGET, f"RMSE identified / true-parameter gains: {rmse} m"
+    within = abs(flights.ratio - 1.0) <= p.RMSE_TOLERANCE
+    assert within, f"RMSE identified / true-parameter gains: {rmse} m, {flights.ratio:.3f}"
 
 
 # --------------------------------------------------------------------- without models
