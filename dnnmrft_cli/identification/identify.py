@@ -42,9 +42,9 @@ from dnnmrft_cli.identification.refinement import (
     recover_gain,
 )
 from dnnmrft_cli.loops import LOOPS, Loop, find_loop
-from dnnmrft_cli.mrft.kernel import simulate_mrft_compiled
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import MrftSegment, find_segments
+from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -187,14 +187,24 @@ def _expected_beta(
     """
     rate = max(log_hz, PLANNED_RATE_HZ[kind])
     law = MrftParameters(beta=beta, h=1.0, confirm_samples=PLANNED_CONFIRM.get(loop, 5))
-    process = unit_gain(model(parameters[None]), beta)
+    built = model(parameters[None])
+    if not isinstance(built, InnerProcess | LateralCascade):
+        return math.nan
+    process = unit_gain(built, beta)
     period = float(predicted_period(process, beta)[0])
     if not math.isfinite(period):
         return math.nan
-    response = simulate_mrft_compiled(process, law, dt=1.0 / rate, duration=10 * period)
+    response = simulate_mrft(process, law, dt=1.0 / rate, duration=10 * period)
     t, u, y = response.t, np.atleast_2d(response.u)[0], -np.atleast_2d(response.e)[0]
     found = find_segments(t, u, y, reference=np.zeros_like(t))
     return float(found[-1].beta) if found else math.nan
+
+
+def _pair_beta(segment: MrftSegment) -> float | None:
+    """The setpoint-free beta of the steady cycles (:mod:`dnnmrft_cli.mrft.beta`)."""
+    betas = np.asarray(segment.cycles.betas, dtype=float)[segment.cycles.steady_from :]
+    betas = betas[np.isfinite(betas)]
+    return float(np.median(betas)) if betas.size else None
 
 
 def _loop(name: str) -> Loop:
@@ -320,7 +330,7 @@ def identify_segment(
         msg = f"the {spec.name} MRFT segment has no full steady cycle to identify"
         raise NothingUsableError(msg)
     features = cycle_features(cycle, segment.beta)
-    measured = MeasuredCycle.from_features(features)
+    measured = MeasuredCycle.from_features(features, beta=_pair_beta(segment))
     setup = _setup(spec, features, models, inner, inner_process, inner_class)
     entries, alternatives, confidence = _classify(setup)
     starts = [_point(e.process) for e in entries]

@@ -1,23 +1,32 @@
-"""Refinement beyond the classes: fit the candidate model's simulated cycle to the measured one.
+"""Refinement beyond the classes: fit the candidate model's periodic cycle to the measured one.
 
 A class is at best within ``J*`` of the truth. Starting from the network's top classes,
 a few damped Gauss-Newton (Levenberg-Marquardt) steps on the logarithms of the time
-constants and delay fit the steady MRFT cycle that each candidate model produces to the
-measured cycle:
+constants and delay fit each candidate model's steady cycle to the measured one.
 
-* the model is flown in simulation by the ideal law at the beta *measured* from the
-  log's switching points and with the measured relay bias (the real-time guards of the
-  flight act through that switching; at ``STEPS_PER_PERIOD`` steps per measured period),
-  its gain scaled so that ``|G(j W0)| = 1``;
-* the residual is the output shape over the cycle's phase (the measured shape fitted by
-  an affine map of the simulated one, so that noise on the logged extremes does not bias
-  it) and ``WEIGHT_PERIOD`` times the log-ratio of the periods, plus a weak pull
-  (``PRIOR``) towards the starting class that settles directions the cycle cannot see;
-* every candidate and its finite-difference Jacobian are one batch of the simulator.
+The model's cycle is computed exactly, without stepping time: a steady MRFT cycle is the
+periodic response of the linear process to the relay's rectangular wave, and the
+measured cycle fixes that wave (its period ``T`` and the fraction ``d`` of it at
+``+h``; the mean input of an integrating process's steady cycle is zero, so the relay
+bias is ``1 - 2d`` of ``h``). Its Fourier series,
 
-The best candidate replaces the best class only where its fit error is lower. Time
-constants stay within ``BOUND_FACTOR`` of the domain's box; a fit that ends outside the
-box itself is reported, not hidden.
+    y(t) = 2 Re sum_{k >= 1} G(j k w) c_k e^{j k w t},   c_k = (1 - e^{-j 2 pi k d}) / (j pi k),
+
+with ``w = 2 pi / T`` and the true delay in ``G``, gives the output over the cycle. The
+fitted model is then one whose periodic response to the measured wave has the measured
+shape and switches where the measured cycle switched, that is, has the measured beta
+(the setpoint-free ratio of :mod:`dnnmrft_cli.mrft.beta`: ``(y(dT) - y(T)) /
+(y_hi - y_lo)``, extremes of the output in the ``-h`` and ``+h`` states). Residual: the
+shape at ``PHASE_POINTS`` phase points (the measured shape fitted by an affine map of the
+model's, so that noise on the logged extremes does not bias it), ``WEIGHT_BETA`` times
+the beta difference, and a weak pull (``PRIOR``) towards the starting point, which
+settles directions the cycle cannot see. The real-time guards of the flight act through
+the switching instants, which the wave takes from the log.
+
+The fit has local minima, so besides the given starts (the network's top classes) it
+can start from the best points of a log grid of the box (:func:`fit_cycle`'s ``grid``).
+The best fit replaces the best start only where its error is lower. Time constants stay
+within ``BOUND_FACTOR`` of the box.
 """
 
 from __future__ import annotations
@@ -30,58 +39,46 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.identification.features import PHASE_POINTS
-from dnnmrft_cli.identification.flights import predicted_period, unit_gain
-from dnnmrft_cli.mrft.kernel import simulate_mrft_compiled
-from dnnmrft_cli.mrft.law import MrftParameters
-from dnnmrft_cli.mrft.segments import find_segments
-from dnnmrft_cli.plant.cascade import LateralCascade
-from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.plant.frequency import FrequencyResponse
 from dnnmrft_cli.serialise import Result
 
-__all__ = ["Fit", "MeasuredCycle", "Model", "fit_cycle", "recover_gain"]
+__all__ = ["Fit", "MeasuredCycle", "Model", "fit_cycle", "periodic_cycle", "recover_gain"]
 
 Array = NDArray[np.float64]
-#: Builds the (batched) process of parameter rows ``(M, P)`` (seconds), gains unset.
-Model = Callable[[Array], InnerProcess | LateralCascade]
+#: Builds the batched process (unit gain) of parameter rows ``(M, P)`` [s].
+Model = Callable[[Array], FrequencyResponse]
 
-STEPS_PER_PERIOD = 400
-#: Longest simulation step [s].
-MAX_STEP_S = 2.5e-4
-#: Cycles simulated before the one compared.
-SETTLE_CYCLES = 4
-WEIGHT_PERIOD = 3.0
+#: Harmonics of the Fourier series (the output's decay as ``1/k^3`` or faster).
+HARMONICS = 64
+#: Samples of the cycle for its extremes (a multiple of ``PHASE_POINTS``).
+SAMPLES = 4 * PHASE_POINTS
+WEIGHT_BETA = 1.0
 PRIOR = 0.02
 BOUND_FACTOR = 1.5
 ITERATIONS = 8
 #: Grid points added to the starts.
 GRID_STARTS = 2
-#: Relative step of the finite differences (in log parameters).
+#: Step of the finite differences (in log parameters).
 DIFF_STEP = 0.02
 
 
 @dataclass(frozen=True)
 class MeasuredCycle:
-    """What the fit compares against: the normalised cycle shape, period, beta and bias."""
+    """What the fit compares against: the shape over the phase, period, duty, beta."""
 
     shape: Array
     period_s: float
+    duty: float
     beta: float
-    bias: float
 
     @classmethod
-    def from_features(cls, features: Array) -> MeasuredCycle:
-        """From a feature vector (:mod:`.features`).
-
-        The relay bias that matters is the command's offset from the process's trim,
-        which a log does not record; over a steady cycle of an integrating process the
-        mean input is zero, so it follows from the duty cycle ``d``: ``bias / h = 1 - 2 d``.
-        """
-        duty = float(features[PHASE_POINTS + 1])
+    def from_features(cls, features: Array, beta: float | None = None) -> MeasuredCycle:
+        """From a feature vector (:mod:`.features`); ``beta`` replaces the feature's."""
         return cls(
             np.asarray(features[:PHASE_POINTS], dtype=float),
             math.exp(float(features[PHASE_POINTS])),
-            float(features[PHASE_POINTS + 2]),
-            1.0 - 2.0 * duty,
+            float(features[PHASE_POINTS + 1]),
+            float(features[PHASE_POINTS + 2]) if beta is None else beta,
         )
 
 
@@ -97,81 +94,73 @@ class Fit(Result):
     iterations: int
 
 
-def _simulate(model: Model, rows: Array, cycle: MeasuredCycle) -> tuple[Array, Array]:
-    """Shapes ``(M, PHASE_POINTS)`` and periods ``(M,)`` of the cycles of ``rows``."""
-    beta = float(np.clip(cycle.beta, -0.95, 0.95))
-    process = unit_gain(model(rows), beta)
-    longest = float(np.nanmax(predicted_period(process, beta), initial=cycle.period_s))
-    dt = _step(process, cycle)
-    duration = (SETTLE_CYCLES + 2.2) * min(max(longest, cycle.period_s), 3 * cycle.period_s)
-    law = MrftParameters(beta=beta, h=1.0, bias=cycle.bias, hold_time_s=0.0, confirm_samples=1)
-    response = simulate_mrft_compiled(process, law, dt=dt, duration=duration)
-    t = response.t
-    shapes = np.full((rows.shape[0], PHASE_POINTS), np.nan)
-    periods = np.full(rows.shape[0], np.nan)
-    rows_u, rows_e = np.atleast_2d(response.u), np.atleast_2d(response.e)
-    for m, (u, e) in enumerate(zip(rows_u, rows_e, strict=True)):
-        rises = np.flatnonzero(u[1:] > u[:-1]) + 1
-        if rises.size < 3:
-            continue
-        first, last = int(rises[-2]), int(rises[-1])
-        # The cycle from one rising edge to the next, linearly interpolated at the phase
-        # points, normalised like the log's cycle (extremes at +-1).
-        y = -e[first : last + 1]
-        top, bottom = float(y.max()), float(y.min())
-        if not top > bottom:
-            continue
-        phase = np.arange(PHASE_POINTS) * ((last - first) / PHASE_POINTS)
-        shapes[m] = (np.interp(phase, np.arange(y.size), y) - 0.5 * (top + bottom)) / (
-            0.5 * (top - bottom)
-        )
-        periods[m] = t[last] - t[first]
-    return shapes, periods
+def periodic_cycle(model: Model, rows: Array, period_s: float, duty: float) -> Array:
+    """Output ``(M, SAMPLES + 1)`` over one cycle (from the rising edge) of each model.
 
-
-def _step(process: InnerProcess | LateralCascade, cycle: MeasuredCycle) -> float:
-    """The simulation step: ``STEPS_PER_PERIOD`` per measured period, at most ``MAX_STEP_S``.
-
-    The model stands for the continuous process: a coarse step would add its own hold
-    delay (half a step) to the loop, which for a fast attitude loop is as long as the
-    process delay itself (at 3 ms the QDrone roll cycle lengthens by 4 %). The
-    controller's sampling in flight is part of the delay the fit finds.
+    The periodic response to the unit relay wave of the given period and duty, its mean
+    removed (module docstring); the last column is the output at the falling edge.
     """
-    del process
-    return min(cycle.period_s / STEPS_PER_PERIOD, MAX_STEP_S)
+    k = np.arange(1, HARMONICS + 1)
+    omega = np.asarray(k * (2 * np.pi / period_s), dtype=np.float64)
+    response = np.asarray(model(rows).frequency_response(omega), dtype=complex)
+    response = np.atleast_2d(response)  # (M, K)
+    coefficients = (1 - np.exp(-2j * np.pi * k * duty)) / (1j * np.pi * k)
+    phase = np.append(np.arange(SAMPLES) / SAMPLES, duty)
+    basis = np.exp(2j * np.pi * np.outer(k, phase))  # (K, S + 1)
+    return np.asarray(2 * np.real((response * coefficients) @ basis))
 
 
-def _residuals(shapes: Array, periods: Array, cycle: MeasuredCycle, prior: Array) -> Array:
+def _measures(cycles: Array, duty: float) -> tuple[Array, Array, Array]:
+    """Normalised shapes ``(M, PHASE_POINTS)``, betas and half ranges of ``cycles``."""
+    y = cycles[:, :SAMPLES]
+    top, bottom = y.max(axis=1), y.min(axis=1)
+    half = 0.5 * (top - bottom)
+    shape = (y[:, :: SAMPLES // PHASE_POINTS] - 0.5 * (top + bottom)[:, None]) / half[:, None]
+    fall = min(max(round(duty * SAMPLES), 1), SAMPLES - 1)
+    y_lo = y[:, : fall + 1].min(axis=1)  # lowest output in the +h state
+    y_hi = np.maximum(y[:, fall:].max(axis=1), y[:, 0])  # highest in the -h state
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = (cycles[:, SAMPLES] - y[:, 0]) / (y_hi - y_lo)
+    return shape, beta, half
+
+
+def _residuals(shapes: Array, betas: Array, cycle: MeasuredCycle, prior: Array) -> Array:
     """``(M, R)`` residual vectors (module docstring); rows of failed cycles are ``nan``.
 
-    The affine map ``a s + c`` of each simulated shape ``s`` closest to the measured one
-    is solved in closed form (least squares on two unknowns).
+    The affine map ``a s + c`` of each model shape ``s`` closest to the measured one is
+    solved in closed form (least squares on two unknowns).
     """
     target = cycle.shape
-    mean_s = shapes.mean(axis=1, keepdims=True)
-    centred = shapes - mean_s
+    centred = shapes - shapes.mean(axis=1, keepdims=True)
     variance = np.sum(centred**2, axis=1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         slope = np.sum(centred * (target - target.mean()), axis=1, keepdims=True) / variance
-        fitted = target.mean() + slope * centred
-        shape_error = (target - fitted) / math.sqrt(PHASE_POINTS)
-        period_error = WEIGHT_PERIOD * np.log(periods / cycle.period_s)
-    out = np.concatenate([shape_error, period_error[:, None], PRIOR * prior], axis=1)
-    bad = ~(np.all(np.isfinite(shapes), axis=1) & np.isfinite(periods) & (variance[:, 0] > 0))
+        shape_error = (target - (target.mean() + slope * centred)) / math.sqrt(PHASE_POINTS)
+    beta_error = WEIGHT_BETA * (betas - cycle.beta)
+    out = np.concatenate([shape_error, beta_error[:, None], PRIOR * prior], axis=1)
+    bad = ~(np.all(np.isfinite(shapes), axis=1) & np.isfinite(betas) & (variance[:, 0] > 0))
     out[bad] = np.nan
     return np.asarray(out)
+
+
+def _evaluate(model: Model, points: Array, cycle: MeasuredCycle, prior: Array) -> Array:
+    cycles = periodic_cycle(model, np.exp(points), cycle.period_s, cycle.duty)
+    shapes, betas, _ = _measures(cycles, cycle.duty)
+    return _residuals(shapes, betas, cycle, prior)
+
+
+def _total(res: Array) -> Array:
+    return np.where(np.isfinite(res).all(axis=1), np.sum(res**2, axis=1), np.inf)
 
 
 def _grid_starts(
     model: Model, cycle: MeasuredCycle, box: tuple[Array, Array], per_axis: int, keep: int
 ) -> Array:
-    """The ``keep`` best points (log parameters) of a log grid of the box, one simulation."""
+    """The ``keep`` best points (log parameters) of a log grid of the box."""
     low, high = np.log(np.asarray(box[0], dtype=float)), np.log(np.asarray(box[1], dtype=float))
     axes = [np.linspace(lo, hi, per_axis) for lo, hi in zip(low, high, strict=True)]
     points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, low.size)
-    shapes, periods = _simulate(model, np.exp(points), cycle)
-    res = _residuals(shapes, periods, cycle, np.zeros_like(points))
-    cost = np.where(np.isfinite(res).all(axis=1), np.sum(res**2, axis=1), np.inf)
+    cost = _total(_evaluate(model, points, cycle, np.zeros_like(points)))
     best = np.argsort(cost)[:keep]
     return np.asarray(points[best[np.isfinite(cost[best])]])
 
@@ -188,10 +177,9 @@ def fit_cycle(
 
     ``box`` is the domain's ``(low, high)``; parameters stay within ``BOUND_FACTOR`` of it.
     ``grid`` > 0 adds the ``GRID_STARTS`` best points of a ``grid``-per-axis log grid of
-    the box to the starts (the fit has local minima; the grid costs one simulation).
-    Each iteration is one simulation: every start's trial point and its finite-difference
-    probes; a rejected trial falls back to the start's previous point and Jacobian.
-    The weak pull of each start is towards its own starting point.
+    the box to the starts. Each iteration evaluates every start's trial point with its
+    finite-difference probes at once; a rejected trial keeps the previous point and
+    Jacobian and raises the damping. Each start's weak pull is towards itself.
     """
     low = np.log(np.asarray(box[0], dtype=float) / BOUND_FACTOR)
     high = np.log(np.asarray(box[1], dtype=float) * BOUND_FACTOR)
@@ -204,21 +192,17 @@ def fit_cycle(
     probe = DIFF_STEP * np.eye(p)
 
     def evaluate(points: Array) -> tuple[Array, Array]:
-        """Residuals at ``points (K, P)`` and their Jacobians ``(K, R, P)``, one simulation."""
+        """Residuals at ``points (K, P)`` and their Jacobians ``(K, R, P)``."""
         rows = np.concatenate([points[:, None, :], points[:, None, :] + probe[None]], axis=1)
-        shapes, periods = _simulate(model, np.exp(rows.reshape(-1, p)), cycle)
+        flat = rows.reshape(-1, p)
         anchors = np.repeat(origin, p + 1, axis=0)
-        res = _residuals(shapes, periods, cycle, (rows.reshape(-1, p) - anchors) / scale)
-        res = res.reshape(k, p + 1, -1)
+        res = _evaluate(model, flat, cycle, (flat - anchors) / scale).reshape(k, p + 1, -1)
         jac = np.moveaxis((res[:, 1:, :] - res[:, :1, :]) / DIFF_STEP, 1, 2)
         return res[:, 0, :], jac
 
-    def total(res: Array) -> Array:
-        return np.where(np.isfinite(res).all(axis=1), np.sum(res**2, axis=1), np.inf)
-
     theta = origin.copy()
     current, jac = evaluate(theta)
-    cost = total(current)
+    cost = _total(current)
     start_cost = cost.copy()
     damping = np.full(k, 1e-2)
     steps = 0
@@ -235,7 +219,7 @@ def fit_cycle(
             break
         steps += 1
         res, trial_jac = evaluate(trial)
-        new_cost = total(res)
+        new_cost = _total(res)
         better = new_cost < cost
         theta[better], current[better], cost[better] = trial[better], res[better], new_cost[better]
         jac[better] = trial_jac[better]
@@ -259,25 +243,10 @@ def recover_gain(
 ) -> float:
     """The process gain from the measured amplitude: exact for the fitted model.
 
-    The fitted model (gain scaled to ``|G(j W0)| = 1``) is flown once more with the
-    relay at ``h = 1``, and its cycle is measured by the same segment finder as the
-    log's; the gain is that model's times ``(amplitude / h) / a_sim``.
+    The model (unit gain) answers the unit relay wave with half a peak-to-peak of
+    ``a_1``; the output is linear in the gain and in ``h``, so ``K = amplitude / (h a_1)``.
     """
-    beta = float(np.clip(cycle.beta, -0.95, 0.95))
-    process = unit_gain(model(np.asarray(parameters, dtype=float)[None]), beta)
-    dt = _step(process, cycle)
-    law = MrftParameters(beta=beta, h=1.0, bias=cycle.bias, hold_time_s=0.0, confirm_samples=1)
-    duration = (SETTLE_CYCLES + 6) * cycle.period_s * 1.3
-    response = simulate_mrft_compiled(process, law, dt=dt, duration=duration)
-    u, y = np.atleast_2d(response.u)[0], -np.atleast_2d(response.e)[0]
-    segments = find_segments(response.t, u, y, reference=np.zeros_like(response.t))
-    if not segments or not math.isfinite(segments[-1].amplitude):
-        return math.nan
-    a_sim = max(segments, key=lambda s: s.n_cycles).amplitude
-    gain = _unit_gain_value(process)
-    return gain * (amplitude / h) / a_sim
-
-
-def _unit_gain_value(process: InnerProcess | LateralCascade) -> float:
-    value = process.outer.K if isinstance(process, LateralCascade) else process.K
-    return float(np.reshape(np.asarray(value, dtype=float), -1)[0])
+    cycles = periodic_cycle(model, np.asarray(parameters, dtype=float)[None], cycle.period_s,
+                            cycle.duty)  # fmt: skip
+    _, _, half = _measures(cycles, cycle.duty)
+    return float(amplitude / (h * half[0]))

@@ -225,15 +225,18 @@ def _tables(
         build_lateral_table,
         load_class_table,
     )
+    from dnnmrft_cli.mrft.kernel import simulate_mrft_compiled as simulator
 
     if domains == ("inner", "lateral"):
-        inner_table, lateral_table = build_tables(quick, progress=say)
+        inner_table, lateral_table = build_tables(quick, progress=say, simulator=simulator)
         write_class_table(inner_table, folder / INNER_TABLE)
         write_class_table(lateral_table, folder / LATERAL_TABLE)
         return inner_table, lateral_table
     grids = QUICK_GRIDS if quick else FULL_GRIDS
     if domains == ("inner",):
-        inner_table = build_inner_table(per_axis=grids.inner_per_axis, progress=say)
+        inner_table = build_inner_table(
+            per_axis=grids.inner_per_axis, progress=say, simulator=simulator
+        )
         write_class_table(inner_table, folder / INNER_TABLE)
         return inner_table, None
     inner_table = load_class_table(folder / INNER_TABLE, "inner")
@@ -244,6 +247,8 @@ def _tables(
         beta_per_axis=beta_axis or 1,
         progress=say,
         beta=-0.73 if beta_axis is None else None,
+        workers=1 if quick else 2,
+        simulator=simulator,
     )
     write_class_table(lateral_table, folder / LATERAL_TABLE)
     return inner_table, lateral_table

@@ -5,9 +5,15 @@ import pytest
 
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
 from dnnmrft_cli.identification.features import cycle_features
-from dnnmrft_cli.identification.flights import Conditions, fly, predicted_period, unit_gain
-from dnnmrft_cli.identification.identify import _model_inner, _model_lateral
-from dnnmrft_cli.identification.refinement import MeasuredCycle, fit_cycle, recover_gain
+from dnnmrft_cli.identification.flights import Conditions, fly, unit_gain
+from dnnmrft_cli.identification.identify import _model_inner, _model_lateral, _pair_beta
+from dnnmrft_cli.identification.refinement import (
+    MeasuredCycle,
+    _measures,
+    fit_cycle,
+    periodic_cycle,
+    recover_gain,
+)
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess
 
@@ -17,7 +23,8 @@ BOX = (np.asarray(INNER_BOX.lows), np.asarray(INNER_BOX.highs))
 def _measured(process, conditions, h=1.0):
     segment = fly(process, conditions, seed=3, h=h)[0]
     assert segment is not None
-    return segment, MeasuredCycle.from_features(cycle_features(segment.last_cycle, segment.beta))
+    features = cycle_features(segment.last_cycle, segment.beta)
+    return segment, MeasuredCycle.from_features(features, beta=_pair_beta(segment))
 
 
 @pytest.mark.slow
@@ -30,9 +37,11 @@ def test_fit_reproduces_the_cycle_of_a_domain_process_from_poor_starts():
     assert fit.refined
     assert fit.error < 0.2 * fit.start_error
     assert fit.error < 0.02
-    # The fitted model oscillates at the measured period.
-    model = unit_gain(_model_inner(fit.parameters[None]), cycle.beta)
-    assert predicted_period(model, cycle.beta)[0] == pytest.approx(cycle.period_s, rel=0.05)
+    # The fitted model's periodic answer to the measured relay wave switches at the
+    # measured beta: it is an MRFT limit cycle of that period.
+    _, beta, _ = _measures(periodic_cycle(_model_inner, fit.parameters[None], cycle.period_s,
+                                          cycle.duty), cycle.duty)  # fmt: skip
+    assert beta[0] == pytest.approx(cycle.beta, abs=0.01)
 
 
 def test_a_start_on_the_truth_is_kept_or_improved():
@@ -67,3 +76,25 @@ def test_lateral_fit_through_a_known_inner_loop():
     fit = fit_cycle(model, cycle, [np.array([0.3, 0.1])], box, grid=8)
     assert fit.error < 0.02
     assert np.all(np.isfinite(fit.parameters))
+
+
+def test_periodic_cycle_of_an_integrator_is_the_exact_triangle():
+    """``K/s`` under a symmetric unit relay of period T: a triangle of half range K T / 4."""
+
+    class Integrator:
+        integrators = 1
+
+        def frequency_response(self, omega):
+            return np.asarray(1.0 / (1j * omega))[None, :]
+
+    cycle = periodic_cycle(lambda rows: Integrator(), np.ones((1, 1)), 2.0, 0.5)[0]
+    y = cycle[:-1]
+    # A pure integrator is the slowest decay (1/k^2): 64 harmonics round the corners by
+    # about 0.6 %; the domain's lags make the series converge faster.
+    assert 0.5 * (y.max() - y.min()) == pytest.approx(2.0 / 4, rel=1e-2)
+    t = np.arange(y.size) / y.size * 2.0
+    # Rising at slope 1 over the +h half (away from the rounded corners).
+    n = y.size
+    middle = slice(n // 10, n // 2 - n // 10)
+    np.testing.assert_allclose(np.diff(y[middle]) / np.diff(t[middle]), 1.0, atol=0.05)
+    assert np.argmin(y) in (0, n - 1, 1, n - 2)
