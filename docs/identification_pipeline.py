@@ -34,8 +34,10 @@ the re-identification of the seed's Flight 3):
 3. **Flight.** The 3 x 1.5 m figure-eight in 8 s (one lap, the sample figure-eight's seed,
    so the reference flight is ``samples/flights/<vehicle>_figure8``), once with the
    identified gains and once with gains tuned on the true parameters
-   (:func:`dnnmrft_cli.sim.gains.flight_gains`, what the samples flew); the RMSE ratio
-   is the pipeline's figure. Altitude is tuned from its identification in the phase-margin
+   (:func:`dnnmrft_cli.sim.gains.flight_gains`, what the samples flew: tuned on the
+   nominal linearisation), and once with gains tuned on the effective process (what a
+   perfect identification of the loop as flown gives). The RMSE ratio to the latter is
+   the pipeline's figure; the ratio to the former is printed beside it. Altitude is tuned from its identification in the phase-margin
    box the reference flight's altitude has (``dnnmrft tune --loop altitude --pm 45``, the
    simulator's :data:`~dnnmrft_cli.sim.gains.SUPPORT_CONSTRAINTS`), so that the two
    flights differ by the identification only; yaw is not in the MRFT flights and flies
@@ -288,12 +290,33 @@ def fly_figure8(vehicle: Vehicle, gains: FlightGains, sources: dict[str, str]) -
     return simulate(scenario, vehicle, gains, gain_sources=sources, seed=FIGURE8_SEED[vehicle.name])
 
 
+def effective_gains(vehicle: Vehicle) -> tuple[FlightGains, dict[str, str]]:
+    """Gains tuned on the effective process (a perfect identification's), yaw as flown.
+
+    Roll, pitch, x and y as ``dnnmrft tune`` gives them, altitude in the flights' box;
+    yaw (not identified) as :func:`flight_gains` tunes it.
+    """
+    effective = truths(vehicle)["effective"]
+    tunings = [
+        {**true_tuning(loop, effective).to_dict(), "_path": f"effective {loop}"}
+        for loop in ("roll", "pitch", "x", "y")
+    ]
+    altitude = tune("altitude", effective.altitude, pm=ALTITUDE_PM_DEG)
+    tunings.append({**altitude.to_dict(), "_path": "effective altitude"})
+    return flight_gains(vehicle, tunings, check_vehicle=False)
+
+
 @dataclass(frozen=True)
 class FlightComparison:
-    """The figure-eight with identified gains against gains tuned on the truth."""
+    """The figure-eight with identified gains against gains tuned on the truth.
+
+    ``reference`` flies :func:`flight_gains` (tuned on the nominal linearisation, what the
+    samples fly), ``effective_reference`` the gains tuned on the effective process.
+    """
 
     identified: SimulationResult
     reference: SimulationResult
+    effective_reference: SimulationResult
     check: str | None
 
     @staticmethod
@@ -304,8 +327,13 @@ class FlightComparison:
 
     @property
     def ratio(self) -> float:
-        """RMSE with identified gains over RMSE with the true-parameter gains."""
+        """RMSE with identified gains over RMSE with the (nominal) true-parameter gains."""
         return self.rmse(self.identified) / self.rmse(self.reference)
+
+    @property
+    def ratio_effective(self) -> float:
+        """RMSE with identified gains over RMSE with the gains tuned on the effective process."""
+        return self.rmse(self.identified) / self.rmse(self.effective_reference)
 
 
 def compare_flights(identified: VehicleIdentification) -> FlightComparison:
@@ -314,9 +342,11 @@ def compare_flights(identified: VehicleIdentification) -> FlightComparison:
     tunings = pipeline_tunings(identified)
     gains, sources = flight_gains(vehicle, tunings, check_vehicle=False)
     reference_gains, reference_sources = flight_gains(vehicle)
+    perfect, perfect_sources = effective_gains(vehicle)
     return FlightComparison(
         fly_figure8(vehicle, gains, sources),
         fly_figure8(vehicle, reference_gains, reference_sources),
+        fly_figure8(vehicle, perfect, perfect_sources),
         vehicle_check(vehicle, tunings),
     )
 
@@ -519,7 +549,9 @@ def flight_row(name: str, flights: FlightComparison) -> dict[str, Any]:
         "vehicle": name,
         "identified": facts(flights.identified),
         "reference": facts(flights.reference),
+        "effective_reference": facts(flights.effective_reference),
         "ratio": flights.ratio,
+        "ratio_effective": flights.ratio_effective,
         "vehicle_check": flights.check,
     }
 
@@ -529,11 +561,13 @@ def print_flights(rows: list[dict[str, Any]], title: str = "") -> None:
     print(f"### Figure-eight 3 x 1.5 m, 8 s lap{title}")
     print()
     print(
-        "| vehicle | RMSE identified [cm] | RMSE true-parameter gains [cm] | ratio | within 10 % |"
+        "| vehicle | RMSE identified [cm] | RMSE `flight_gains` (nominal) [cm] "
+        "| RMSE tuned on effective [cm] | ratio to nominal-tuned | ratio to effective-tuned "
+        "| within 10 % (effective) |"
     )
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
-        ident, ref = r["identified"], r["reference"]
+        ident, ref, perfect = r["identified"], r["reference"], r["effective_reference"]
 
         def cm(facts: dict[str, Any]) -> str:
             text = f"{100 * facts['rmse_plane_m']:.2f}"
@@ -543,10 +577,10 @@ def print_flights(rows: list[dict[str, Any]], title: str = "") -> None:
                 text += f" (rotors saturated {facts['saturation_s']:.2f} s)"
             return text
 
-        ok = abs(r["ratio"] - 1.0) <= RMSE_TOLERANCE
+        ok = abs(r["ratio_effective"] - 1.0) <= RMSE_TOLERANCE
         print(
-            f"| {r['vehicle']} | {cm(ident)} | {cm(ref)} | {r['ratio']:.3f} | "
-            f"{'PASS' if ok else 'FAIL'} |"
+            f"| {r['vehicle']} | {cm(ident)} | {cm(ref)} | {cm(perfect)} | {r['ratio']:.3f} | "
+            f"{r['ratio_effective']:.3f} | {'PASS' if ok else 'FAIL'} |"
         )
     for r in rows:
         if r["vehicle_check"]:
@@ -683,9 +717,10 @@ def print_report(report: Report) -> None:
                 print(f"| {name} | {c:g} | {j:.4f} | {ratio:.3f} |")
         print()
     worst = max(r["j_effective"] for rows in report.costs.values() for r in rows)
-    ratio = max((r["ratio"] for r in report.flights), key=lambda v: abs(v - 1.0))
+    ratio = max((r["ratio_effective"] for r in report.flights), key=lambda v: abs(v - 1.0))
     verdict = "PASS" if worst <= J_TARGET and abs(ratio - 1.0) <= RMSE_TOLERANCE else "FAIL"
-    print(f"worst J (effective) {worst:.4f} (target {J_TARGET}), worst RMSE ratio {ratio:.3f} "
+    print(f"worst J (effective) {worst:.4f} (target {J_TARGET}), worst RMSE ratio to the "
+          f"effective-tuned gains {ratio:.3f} "
           f"(target within {RMSE_TOLERANCE:.0%} of 1): {verdict}")  # fmt: skip
 
 

@@ -3,9 +3,12 @@
 With the shipped models (``models/``; skipped with the reason while it has no
 ``manifest.json``, a failure under ``CI=true``; ``DNNMRFT_TEST_MODELS=DIR`` runs them on
 another folder written by ``dnnmrft train``): identifying the sample MRFT flights gives
-gains within ``J <= 1.05`` of the optimum on the true process as the controller flies it,
-and the figure-eight flown with the identified gains is within 10 % of the RMSE with
-gains tuned on the true parameters, without and with the payload.
+gains within ``J <= 1.05`` of the optimum on the true process as the controller flies it
+(the effective process: the sampling hold included), and the figure-eight flown with the
+identified gains is within 10 % of the RMSE with gains tuned on that true process,
+without and with the payload. (Against ``flight_gains``, tuned on the nominal
+linearisation, a perfect identification of the loop as flown is 20 % off on the QDrone:
+tested below.)
 
 Without models: the script's scoring, against independent oracles (a true tuning scores
 1, the hold model against a time-domain simulation of the sampled controller, the
@@ -109,13 +112,32 @@ def test_the_figure_eight_with_identified_gains_is_within_ten_percent(
     p = pipeline()
     flights = p.compare_flights(identified(name))
     assert flights.reference.status == "ok"
+    assert flights.effective_reference.status == "ok"
     assert flights.identified.status == "ok"
-    rmse = (p.FlightComparison.rmse(flights.identified), p.FlightComparison.rmse(flights.reference))
-    within = abs(flights.ratio - 1.0) <= p.RMSE_TOLERANCE
-    assert within, f"RMSE identified / true-parameter gains: {rmse} m, {flights.ratio:.3f}"
+    ratios = f"{flights.ratio_effective:.3f} (to the nominal-tuned gains {flights.ratio:.3f})"
+    within = abs(flights.ratio_effective - 1.0) <= p.RMSE_TOLERANCE
+    assert within, f"RMSE identified / RMSE tuned on the effective process: {ratios}"
 
 
 # --------------------------------------------------------------------- without models
+
+
+@pytest.mark.slow
+def test_a_perfect_identification_misses_the_nominal_reference_flight() -> None:
+    """Why the RMSE target is held against gains tuned on the effective process.
+
+    Gains tuned on the loop as flown (the sampling hold included) are softer than those
+    tuned on the nominal linearisation, and fly the QDrone figure-eight more than 10 %
+    worse: no identification of what the log holds can meet the nominal reference.
+    """
+    from dnnmrft_cli.sim.gains import flight_gains
+
+    p = pipeline()
+    vehicle = PRESETS["qdrone"]
+    nominal = p.fly_figure8(vehicle, *flight_gains(vehicle))
+    perfect = p.fly_figure8(vehicle, *p.effective_gains(vehicle))
+    ratio = p.FlightComparison.rmse(perfect) / p.FlightComparison.rmse(nominal)
+    assert ratio > 1.0 + p.RMSE_TOLERANCE
 
 
 def test_the_models_are_required_under_ci(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
