@@ -311,13 +311,15 @@ class FlightComparison:
     """The figure-eight with identified gains against gains tuned on the truth.
 
     ``reference`` flies :func:`flight_gains` (tuned on the nominal linearisation, what the
-    samples fly), ``effective_reference`` the gains tuned on the effective process.
+    samples fly), ``effective_reference`` the gains tuned on the effective process;
+    ``x_kp`` the x PD's ``kp`` of the three (identified, nominal, effective).
     """
 
     identified: SimulationResult
     reference: SimulationResult
     effective_reference: SimulationResult
     check: str | None
+    x_kp: tuple[float, float, float] = (math.nan, math.nan, math.nan)
 
     @staticmethod
     def rmse(result: SimulationResult) -> float:
@@ -348,6 +350,7 @@ def compare_flights(identified: VehicleIdentification) -> FlightComparison:
         fly_figure8(vehicle, reference_gains, reference_sources),
         fly_figure8(vehicle, perfect, perfect_sources),
         vehicle_check(vehicle, tunings),
+        (gains.x.kp, reference_gains.x.kp, perfect.x.kp),
     )
 
 
@@ -552,6 +555,9 @@ def flight_row(name: str, flights: FlightComparison) -> dict[str, Any]:
         "effective_reference": facts(flights.effective_reference),
         "ratio": flights.ratio,
         "ratio_effective": flights.ratio_effective,
+        "effective_over_nominal": FlightComparison.rmse(flights.effective_reference)
+        / FlightComparison.rmse(flights.reference),
+        "x_kp": list(flights.x_kp),
         "vehicle_check": flights.check,
     }
 
@@ -581,6 +587,13 @@ def print_flights(rows: list[dict[str, Any]], title: str = "") -> None:
         print(
             f"| {r['vehicle']} | {cm(ident)} | {cm(ref)} | {cm(perfect)} | {r['ratio']:.3f} | "
             f"{r['ratio_effective']:.3f} | {'PASS' if ok else 'FAIL'} |"
+        )
+    for r in rows:
+        kp = r["x_kp"]
+        print(
+            f"* {r['vehicle']}: the gains tuned on the effective process fly "
+            f"{r['effective_over_nominal']:.3f} x the RMSE of `flight_gains`; x PD kp "
+            f"{kp[0]:.2f} identified, {kp[1]:.2f} nominal-tuned, {kp[2]:.2f} effective-tuned"
         )
     for r in rows:
         if r["vehicle_check"]:
