@@ -27,10 +27,11 @@ the re-identification of the seed's Flight 3):
    position - attitude delay; altitude: motor + position delay); the effective process
    adds the controller's sampling, a command held for one controller period ``T``
    (zero-order hold) modelled as a delay ``T / 2``: +1 ms for roll and pitch (500 Hz
-   inner loop), +2 ms for altitude, x and y (250 Hz outer loop). The script checks the
-   approximation against the exact ZOH aliasing sum of
-   :func:`dnnmrft_cli.sim.linearisation.sampled_model_response` at each loop's gain
-   crossover.
+   inner loop), +2 ms for altitude (250 Hz outer loop), and +1 ms for x and y
+   (``(T_out - T_in) / 2``: their command is held 4 ms but the inner loop that takes it
+   samples it every 2 ms, already in the inner process). The script checks both truths
+   against the nonlinear simulator's small-signal response at each loop's crossover
+   (:func:`simulator_check`).
 3. **Flight.** The 3 x 1.5 m figure-eight in 8 s (one lap, the sample figure-eight's seed,
    so the reference flight is ``samples/flights/<vehicle>_figure8``), once with the
    identified gains and once with gains tuned on the true parameters
@@ -131,9 +132,14 @@ FIGURE8_LAPS = 1
 
 
 def effective_parameters(vehicle: Vehicle) -> LinearParameters:
-    """The hover linearisation with the controller's hold as a half-period delay.
+    """The hover linearisation with the controller's sampling as delays.
 
-    Roll, pitch and yaw run at ``inner_hz``, altitude, x and y at ``outer_hz``.
+    A command held for one controller period ``T`` lags by ``T / 2``: roll, pitch and yaw
+    get ``T_in / 2`` (``inner_hz``), altitude ``T_out / 2`` (``outer_hz``). The lateral
+    command is held ``T_out`` too, but the inner loop it drives samples it every
+    ``T_in``, and that half period is already in the inner process: x and y get
+    ``(T_out - T_in) / 2`` (the simulator's small-signal response shows exactly this,
+    :func:`simulator_check`).
     """
     lin = vehicle.linear_parameters()
     inner_half = 0.5 / vehicle.inner_hz
@@ -147,8 +153,8 @@ def effective_parameters(vehicle: Vehicle) -> LinearParameters:
         pitch=delayed(lin.pitch, inner_half),
         yaw=delayed(lin.yaw, inner_half),
         altitude=delayed(lin.altitude, outer_half),
-        x=delayed(lin.x, outer_half),
-        y=delayed(lin.y, outer_half),
+        x=delayed(lin.x, outer_half - inner_half),
+        y=delayed(lin.y, outer_half - inner_half),
     )
 
 
@@ -157,21 +163,35 @@ def truths(vehicle: Vehicle) -> dict[str, LinearParameters]:
     return {"nominal": vehicle.linear_parameters(), "effective": effective_parameters(vehicle)}
 
 
-def hold_check(vehicle: Vehicle, loop: str, omega: float) -> tuple[float, float]:
-    """Half-period delay against the exact ZOH aliasing sum of the nominal process.
+#: Periods of the test sinusoid fitted by :func:`simulator_check` (6, the default of
+#: ``measured_response``, leaves 0.5 deg of transient on the payload's roll; 60: 0.03).
+CHECK_PERIODS = 60
 
-    Returns ``(phase error [deg], magnitude ratio - 1)`` of ``G e^{-j w T / 2}`` against
-    ``(1/T) sum_m G(j w_m) (1 - e^{-j w_m T}) / (j w_m)`` at ``omega``.
+
+def simulator_check(vehicle: Vehicle, loop: str, omega: float) -> dict[str, float]:
+    """Both truths against the nonlinear simulator's small-signal response at ``omega``.
+
+    :func:`dnnmrft_cli.sim.linearisation.measured_response` (every loop closed with
+    :func:`flight_gains`, a small sinusoid added to ``loop``'s command, command and
+    output sampled as the controller sees them); x and y against the cascade closed by
+    the same inner PD. Returns the phase error [deg] of each truth and the effective
+    one's ``|G|`` error.
     """
-    from dnnmrft_cli.sim.linearisation import sampled_model_response
+    from dnnmrft_cli.sim.linearisation import measured_response
 
-    period = 1.0 / (vehicle.inner_hz if loop in ("roll", "pitch", "yaw") else vehicle.outer_hz)
-    process = vehicle.linear_parameters().loop(loop)
-    w = np.array([omega])
-    exact = sampled_model_response(process.frequency_response, w, period)[0]
-    delayed = process.frequency_response(w)[0] * np.exp(-0.5j * omega * period)
-    ratio = complex(delayed / exact)
-    return math.degrees(math.atan2(ratio.imag, ratio.real)), abs(ratio) - 1.0
+    gains, _ = flight_gains(vehicle)
+    measured = complex(measured_response(vehicle, gains, loop, [omega], periods=CHECK_PERIODS)[0])
+    out = {}
+    for name, truth in truths(vehicle).items():
+        model: Any = truth.loop(loop)
+        if loop in LATERAL_LOOPS:
+            inner = truth.loop(LATERAL_LOOPS[loop])
+            assert isinstance(inner, InnerProcess)  # noqa: S101
+            model = LateralCascade(inner, getattr(gains, LATERAL_LOOPS[loop]), model)
+        ratio = measured / complex(model.frequency_response(np.array([omega]))[0])
+        out[f"phase_error_{name}_deg"] = math.degrees(math.atan2(ratio.imag, ratio.real))
+        out[f"magnitude_error_{name}"] = abs(ratio) - 1.0
+    return out
 
 
 # ----------------------------------------------------------------------- joint cost
@@ -601,18 +621,24 @@ def print_flights(rows: list[dict[str, Any]], title: str = "") -> None:
     print()
 
 
-def print_hold_checks(rows_by_vehicle: dict[str, list[dict[str, Any]]]) -> None:
-    """The half-period delay against the exact ZOH sum, at each loop's gain crossover."""
-    print("### The hold as a half-period delay, against the exact ZOH aliasing sum")
+def print_simulator_checks(rows_by_vehicle: dict[str, list[dict[str, Any]]]) -> None:
+    """Both truths against the simulator's response, at each loop's gain crossover."""
+    print("### The nominal and the effective process against the simulator's response")
     print()
-    print("| vehicle | loop | w_c [rad/s] | phase error [deg] | magnitude error |")
-    print("|---|---|---|---|---|")
+    print(
+        "| vehicle | loop | w_c [rad/s] | phase error nominal [deg] "
+        "| phase error effective [deg] | abs(G) error effective |"
+    )
+    print("|---|---|---|---|---|---|")
     for name, rows in rows_by_vehicle.items():
         vehicle = PRESETS[name]
         for r in rows:
             omega = float(r["gain_crossover_rad_s"])
-            phase, mag = hold_check(vehicle, r["loop"], omega)
-            print(f"| {name} | {r['loop']} | {omega:.2f} | {phase:+.5f} | {mag:+.2e} |")
+            c = simulator_check(vehicle, r["loop"], omega)
+            print(
+                f"| {name} | {r['loop']} | {omega:.2f} | {c['phase_error_nominal_deg']:+.3f} | "
+                f"{c['phase_error_effective_deg']:+.3f} | {c['magnitude_error_effective']:+.2e} |"
+            )
     print()
 
 
@@ -719,7 +745,7 @@ def print_report(report: Report) -> None:
         print_costs(name, [r for r in rows if r["loop"] in LATERAL_LOOPS], title)
     if report.refly_flights:
         print_flights(report.refly_flights, f", {title}")
-    print_hold_checks(report.costs)
+    print_simulator_checks(report.costs)
     if report.sensitivity:
         print("### The x and y PD of the true-parameter gains times c")
         print()

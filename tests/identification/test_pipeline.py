@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import math
 import os
 import sys
 from collections.abc import Callable
@@ -169,29 +168,32 @@ def test_a_tuning_on_the_truth_scores_one_and_a_halved_one_more(truth: str) -> N
         assert slower.j > 1.05  # slower gains inside the box cost more
 
 
-def test_the_effective_process_adds_half_a_controller_period() -> None:
+def test_the_effective_process_adds_the_holds() -> None:
     p = pipeline()
     vehicle = PRESETS["qdrone"]
     nominal, effective = (p.truths(vehicle)[k] for k in ("nominal", "effective"))
-    assert effective.roll.tau - nominal.roll.tau == pytest.approx(0.5 / vehicle.inner_hz)
-    assert effective.altitude.tau - nominal.altitude.tau == pytest.approx(0.5 / vehicle.outer_hz)
-    assert effective.y.tau - nominal.y.tau == pytest.approx(0.5 / vehicle.outer_hz)
+    t_in, t_out = 1.0 / vehicle.inner_hz, 1.0 / vehicle.outer_hz
+    assert effective.roll.tau - nominal.roll.tau == pytest.approx(t_in / 2)
+    assert effective.altitude.tau - nominal.altitude.tau == pytest.approx(t_out / 2)
+    assert effective.y.tau - nominal.y.tau == pytest.approx((t_out - t_in) / 2)
     assert effective.y.K == nominal.y.K
     assert effective.roll.T1 == nominal.roll.T1
 
 
-@pytest.mark.parametrize("loop", ["roll", "altitude", "y"])
-def test_the_hold_is_a_half_period_delay_at_the_crossover(loop: str) -> None:
-    """Against the exact ZOH aliasing sum: far closer than the hold's own phase lag."""
-    p = pipeline()
-    vehicle = PRESETS["qdrone"]
-    omega = 27.0 if loop == "roll" else 15.0
-    phase, magnitude = p.hold_check(vehicle, loop, omega)
-    rate = vehicle.inner_hz if loop == "roll" else vehicle.outer_hz
-    lag_deg = math.degrees(0.5 * omega / rate)  # what leaving the hold out would miss
-    assert lag_deg > 0.7
-    assert abs(phase) < 0.01 * lag_deg
-    assert abs(magnitude) < 1e-3
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["qdrone", "qdrone-payload"])
+@pytest.mark.parametrize(("loop", "omega"), [("roll", 25.0), ("altitude", 15.0), ("y", 11.0)])
+def test_the_effective_process_is_what_the_simulator_flies(
+    name: str, loop: str, omega: float
+) -> None:
+    """The nonlinear simulator's small-signal response, near each loop's crossover.
+
+    The effective process is within 0.05 deg of it; the nominal one misses the holds.
+    """
+    c = pipeline().simulator_check(PRESETS[name], loop, omega)
+    assert abs(c["phase_error_effective_deg"]) < 0.05
+    assert abs(c["phase_error_nominal_deg"]) > 0.4
+    assert abs(c["magnitude_error_effective"]) < 0.01
 
 
 def sampled_ise(
