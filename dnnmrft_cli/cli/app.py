@@ -5,13 +5,24 @@ command that needs them, so ``dnnmrft --help`` stays instant. Every
 :class:`~dnnmrft_cli.errors.DnnMrftError` becomes one ``error:`` line on stderr and the
 error's exit code (see ``EXIT_CODES_HELP``); anything else is a bug: its traceback is
 kept, with a line asking to report it (exit 1).
+
+The command's arrays are small (a few hundred processes at most), where the threads of
+the BLAS library spin against each other more than they help: at a load of 5 on the
+2-core machine a (20 x 48) by (48 x 129) complex product took 1.6 ms with OpenBLAS's
+threads and 0.15 ms with one. The command line runs BLAS on one thread unless
+``OPENBLAS_NUM_THREADS`` (or ``OMP_NUM_THREADS``) says otherwise; the library leaves
+that to its caller.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import traceback
 from typing import Annotated
+
+if "OMP_NUM_THREADS" not in os.environ:  # before anything loads numpy
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import typer
 

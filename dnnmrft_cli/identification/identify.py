@@ -73,6 +73,8 @@ PERIOD_MARGIN = 0.15
 PLANNED_CONFIRM = {"roll": 5, "pitch": 5, "yaw": 5, "altitude": 10, "x": 10, "y": 10}
 PLANNED_RATE_HZ = {"inner": 500.0, "lateral": 250.0}
 TOP = 3
+#: Cycles flown by the beta check (three of transient, three steady).
+EXPECTED_CYCLES = 6
 #: Points per axis of the refinement's grid of starts, per domain.
 GRID = {"inner": 6, "lateral": 10}
 
@@ -182,8 +184,8 @@ def _expected_beta(
     """The beta the log would show if the planned law flew the fitted model.
 
     The model runs at the log's rate or the typical controller rate, whichever is
-    faster, with the planned guards, for eight of its cycles; the beta is measured
-    from the switching points by the segment finder, as in the log.
+    faster, with the planned guards, for ``EXPECTED_CYCLES`` of its cycles; the beta is
+    measured from the switching points by the segment finder, as in the log.
     """
     rate = max(log_hz, PLANNED_RATE_HZ[kind])
     law = MrftParameters(beta=beta, h=1.0, confirm_samples=PLANNED_CONFIRM.get(loop, 5))
@@ -194,7 +196,7 @@ def _expected_beta(
     period = float(predicted_period(process, beta)[0])
     if not math.isfinite(period):
         return math.nan
-    response = simulate_mrft(process, law, dt=1.0 / rate, duration=10 * period)
+    response = simulate_mrft(process, law, dt=1.0 / rate, duration=EXPECTED_CYCLES * period)
     t, u, y = response.t, np.atleast_2d(response.u)[0], -np.atleast_2d(response.e)[0]
     found = find_segments(t, u, y, reference=np.zeros_like(t))
     return float(found[-1].beta) if found else math.nan
@@ -249,7 +251,9 @@ def _setup(
     if inner_process is None or inner_class is None:
         msg = f"the {loop.name} loop needs an identified inner loop"
         raise MissingResultError(msg)
-    inner_gains = tune(str(loop.inner), inner_process).gains
+    inner_gains = (
+        inner.tuning.gains if inner is not None else tune(str(loop.inner), inner_process).gains
+    )
     x = lateral_input(features, inner_class, len(models.inner_table.classes))
     group = models.lateral_table.group(inner_class)
     model = _model_lateral(inner_process, inner_gains)

@@ -49,9 +49,9 @@ Array = NDArray[np.float64]
 Model = Callable[[Array], FrequencyResponse]
 
 #: Harmonics of the Fourier series (the output's decay as ``1/k^3`` or faster).
-HARMONICS = 64
+HARMONICS = 48
 #: Samples of the cycle for its extremes (a multiple of ``PHASE_POINTS``).
-SAMPLES = 4 * PHASE_POINTS
+SAMPLES = 2 * PHASE_POINTS
 WEIGHT_BETA = 1.0
 PRIOR = 0.02
 BOUND_FACTOR = 1.5
