@@ -7,7 +7,7 @@ gains within ``J <= 1.05`` of the optimum on the true process as the controller 
 (the effective process: the sampling hold included), and the figure-eight flown with the
 identified gains is within 10 % of the RMSE with gains tuned on that true process,
 without and with the payload. (Against ``flight_gains``, tuned on the nominal
-linearisation, a perfect identification of the loop as flown is 20 % off on the QDrone:
+linearisation, a perfect identification of the loop as flown is over 10 % off on the QDrone:
 tested below.)
 
 Without models: the script's scoring, against independent oracles (a true tuning scores
