@@ -59,6 +59,8 @@ with the x and y PDs scaled by known factors (how the ``J`` and RMSE targets rel
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import math
 import os
@@ -763,6 +765,290 @@ def print_report(report: Report) -> None:
           f"(target within {RMSE_TOLERANCE:.0%} of 1): {verdict}")  # fmt: skip
 
 
+# ----------------------------------------------------------------------- the doc section
+
+DOC = ROOT / "docs" / "paper-comparison.md"
+DOC_HEADING = "## DNN-MRFT identification of the QDrone samples (issue 9)"
+
+
+def _blocks(text: str) -> dict[str, list[str]]:
+    """The printed report's sections, by their ``### `` heading."""
+    out: dict[str, list[str]] = {}
+    current: list[str] = []
+    for line in text.splitlines():
+        if line.startswith("### "):
+            current = out.setdefault(line[4:], [])
+        elif line.startswith("worst "):
+            current = out.setdefault("verdict", [])
+            current.append(line)
+        else:
+            current.append(line)
+    return out
+
+
+def _reflow(text: str) -> str:
+    """Paragraphs and bullets wrapped at 90 columns; tables, code and headings as they are."""
+    import textwrap
+
+    merged: list[str] = []
+    for line in text.splitlines():
+        keep = not line.strip() or line.startswith(("|", "#", "    "))
+        joins = merged and merged[-1] and not merged[-1].startswith(("|", "#", "    "))
+        if not keep and joins and not line.startswith("* "):
+            merged[-1] += " " + line.strip()
+        else:
+            merged.append(line)
+    lines: list[str] = []
+    for line in merged:
+        if not line.strip() or line.startswith(("|", "#", "    ")):
+            lines.append(line)
+            continue
+        indent = "  " if line.startswith("* ") else ""
+        lines.extend(
+            textwrap.wrap(
+                line,
+                90,
+                subsequent_indent=indent,
+                break_on_hyphens=False,
+                break_long_words=False,
+            )
+        )
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _commit() -> str:
+    import subprocess
+
+    try:
+        done = subprocess.run(  # noqa: S603 - a fixed command
+            ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],  # noqa: S607
+            capture_output=True, text=True, check=True, timeout=10,
+        )  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return done.stdout.strip() or "unknown"
+
+
+def doc_section(report: Report, label: str | None = None) -> str:
+    """The section of ``docs/paper-comparison.md`` for ``report`` (every option's run).
+
+    ``label`` names the models in the text (default: the installed ones or the folder).
+    """
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        print_report(report)
+    blocks = _blocks(buffer.getvalue())
+
+    def table(title: str) -> str:
+        return "\n".join(blocks[title]).strip("\n")
+
+    def row(vehicle: str, loop: str, rows: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+        return next(r for r in rows[vehicle] if r["loop"] == loop)
+
+    def flight(vehicle: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
+        return next(r for r in rows if r["vehicle"] == vehicle)
+
+    def groups(vehicle: str) -> str:
+        return ", ".join(f"{k} {v:.3f}" for k, v in report.attribution[vehicle].items())
+
+    def scaled(vehicle: str, c: float) -> tuple[float, float, float]:
+        return next(t for t in report.sensitivity[vehicle] if abs(t[0] - c) < 1e-9)
+
+    qdrone, payload = VEHICLES
+    qp, qa, qx, qy = (row(qdrone, loop, report.costs) for loop in ("pitch", "altitude", "x", "y"))
+    px, py = row(payload, "x", report.costs), row(payload, "y", report.costs)
+    rx, ry = row(payload, "x", report.refly_costs), row(payload, "y", report.refly_costs)
+    fq, fp = flight(qdrone, report.flights), flight(payload, report.flights)
+    rfq, rfp = flight(qdrone, report.refly_flights), flight(payload, report.refly_flights)
+    figure = blocks["Figure-eight 3 x 1.5 m, 8 s lap"]
+    figure_table = "\n".join(line for line in figure if line.startswith("|"))
+    figure_notes = "\n".join(
+        line for line in figure if line.startswith("* ") and "tuned on the effective" in line
+    )
+    refusal = next(f["vehicle_check"] for f in report.flights if f["vehicle_check"])
+    q9, p9, q8, p8 = (
+        scaled(qdrone, 0.9),
+        scaled(payload, 0.9),
+        scaled(qdrone, 0.8),
+        scaled(payload, 0.8),
+    )
+
+    def ident(r: dict[str, Any], key: str) -> float:
+        return float(r["identified"][key])
+
+    def true(r: dict[str, Any], key: str) -> float:
+        return float(r["nominal"][key])
+
+    if label is None:
+        installed = report.models.startswith("installed")
+        label = "the installed models (`models/`)" if installed else f"`{report.models}`"
+    text = DOC_TEMPLATE.format(
+        models=label, digest=report.manifest_sha256, commit=_commit(),
+        verdict=blocks["verdict"][0], simulator=table(
+            "The nominal and the effective process against the simulator's response"
+        ),
+        qdrone=table(f"{qdrone}: `samples/flights/{qdrone}_mrft.bag`"),
+        payload=table(f"{payload}: `samples/flights/{payload}_mrft.bag`"),
+        figure_table=figure_table, figure_notes=figure_notes,
+        groups_q=groups(qdrone), groups_p=groups(payload),
+        sens=table("The x and y PD of the true-parameter gains times c"),
+        j9q=q9[1], j9p=p9[1], r9q=q9[2], r9p=p9[2], j8q=q8[1], j8p=p8[1], r8q=q8[2], r8p=p8[2],
+        refusal=refusal,
+        pK=ident(qp, "K"), pT1=ident(qp, "T1"), tK=true(qp, "K"), tT1=true(qp, "T1"),
+        pratio=ident(qp, "K") / ident(qp, "T1"), tratio=true(qp, "K") / true(qp, "T1"),
+        aK=ident(qa, "K"), aT1=ident(qa, "T1"), taK=true(qa, "K"), taT1=true(qa, "T1"),
+        pyT2=ident(py, "T2"), pxT2=ident(px, "T2"), ptT2=true(px, "T2"),
+        xtau=1000 * ident(qx, "tau"), xtrue=1000 * true(qx, "tau"),
+        xeff=1000 * float(qx["effective"]["tau"]), xphase=qx["phase_error_wc_deg"],
+        xj=qx["j_effective"], xalone=report.attribution[qdrone]["x"],
+        xK=ident(qx, "K"), xT2=ident(qx, "T2"), yK=ident(qy, "K"), yT2=ident(qy, "T2"),
+        ytau=1000 * ident(qy, "tau"),
+        g0=100 * py["magnitude_error_w0"], g1=100 * ry["magnitude_error_w0"],
+        yj0=py["j_effective"], yj1=ry["j_effective"], rxj=rx["j_effective"],
+        rxphase=rx["phase_error_wc_deg"], rq=rfq["ratio_effective"], rp=rfp["ratio_effective"],
+        sq=fq["ratio_effective"], sp=fp["ratio_effective"],
+    )  # fmt: skip
+    return _reflow(text)
+
+
+def write_doc(section: str, path: Path = DOC) -> None:
+    """Replace the section in ``path`` (from its heading to the next ``## `` or the end)."""
+    text = path.read_text(encoding="utf-8")
+    start = text.find(DOC_HEADING)
+    if start < 0:
+        text = text.rstrip("\n") + "\n\n" + section
+    else:
+        end = text.find("\n## ", start + len(DOC_HEADING))
+        rest = "" if end < 0 else text[end:]
+        text = text[:start] + section.rstrip("\n") + ("\n" + rest if rest else "\n")
+    path.write_text(text, encoding="utf-8")
+
+
+DOC_TEMPLATE = """## DNN-MRFT identification of the QDrone samples (issue 9)
+
+`python docs/identification_pipeline.py --attribute --refly --sensitivity [--models DIR]`
+(about 50 s on this 2-core AMD EPYC machine at a load average of about 7; `--models`
+defaults to the installed `models/`; `--write-doc` runs every option and rewrites this
+section) runs the seed's pipeline on the simulated MRFT flights of `samples/flights/`:
+`dnnmrft identify samples/flights/<vehicle>_mrft.bag` (roll, pitch, altitude, x, y)
+into a fresh workspace, `dnnmrft tune --workspace` (every identified loop, the default
+structures: PD inner loops, PD_in/PD_out for x and y), then the 3 x 1.5 m figure-eight
+in 8 s with those gains, against the same flight (the sample figure-eight's seed) with
+gains tuned on the true process. `tests/identification/test_pipeline.py` holds the
+targets (slow, against the shipped models) and the checks of the scoring below.
+
+Measured with {models}, manifest sha256 `{digest}...`, at commit {commit}. The run's
+verdict line:
+
+    {verdict}
+
+### What "true" means: the nominal and the effective process
+
+`J` is the ISE (unit step, exact, `tuning.ise`) of the identified gains on the TRUE
+linear process over the ISE of the optimal gains `dnnmrft tune` gives for that process
+(the gains in the log's units, so a gain error counts). For x and y the process is the
+true cascade with the inner loop as flown by the pipeline (the true attitude process
+closed by the identified inner PD), against the optimal outer PD for that cascade (as
+`dnnmrft evaluate` scores lateral loops); `J_casc` is the whole cascade (both identified
+PDs) against both loops tuned on the truth.
+
+Two truths. *Nominal*: the preset's hover linearisation (for roll and y the seed's
+Table MRFT_OAC_results; its delays already hold the vehicle's measurement delays:
+inner `tau` = motor + attitude delay, lateral `tau` = position - attitude delay,
+altitude motor + position delay). *Effective*: the loop as the flight controller flies
+it, which also holds its sampling, each command held for one controller period: +1 ms
+(half of 2 ms) for roll and pitch (500 Hz), +2 ms for altitude (250 Hz), and +1 ms for
+x and y, `(T_out - T_in) / 2`: their command is held 4 ms, but the inner loop it drives
+samples it every 2 ms and that half period is already in the inner process. The
+simulator agrees: its small-signal response at each loop's crossover
+(`dnnmrft_cli.sim.linearisation.measured_response`, 60 periods; table below) is within a
+few hundredths of a degree of the effective process and tenths of a degree to 2 deg off
+the nominal one. Half an outer period for x and y, as the simulator's own
+`sampled_model_response` models the lateral loops (the inner hold, then the lateral
+command held a whole outer period), is 1 ms too much: the inner loop's half period
+counts twice there. A test also holds the effective `J` of the nominal-tuned roll PD
+within 0.003 of a time-domain simulation of the PD sampled at 500 Hz, for both vehicles.
+So the target is held on the effective process; the nominal `J` is printed beside it,
+with the `J` that a *perfect* identification of the effective process scores on the
+nominal one (the nominal `J <= 1.05` is out of reach of a correct identification where
+that exceeds 1.05). `J` below 1 means the gains leave the 20 deg phase-margin box on the
+true loop (the predicted / true phase margins are printed).
+
+{simulator}
+
+### QDrone, no payload (`samples/flights/qdrone_mrft.bag`)
+
+{qdrone}
+
+### QDrone with payload (`samples/flights/qdrone-payload_mrft.bag`, the re-identification of Flight 3)
+
+{payload}
+
+### The figure-eight with the identified gains (the seed's Flights 1 and 3)
+
+Altitude flies its identification tuned in the phase-margin box the reference flight's
+altitude has (`dnnmrft tune --loop altitude --pm 45`, the simulator's support loops),
+so that the flights differ by the identification only; yaw is not in the MRFT flights
+and flies the same gains in all. Two references, as for `J`: `flight_gains` (tuned on
+the nominal linearisation: what the samples fly; these flights reproduce the samples'
+recorded RMSE, checked against `samples/flights/manifest.json`), and the gains tuned on
+the effective process, which a perfect identification of the loop as flown gives.
+**The target is held against the second**: the gains tuned on the effective process are
+softer and fly the figure-eight worse than `flight_gains` (the notes under the table), so
+against `flight_gains` a correct identification of what the logs hold cannot meet
+"within 10 %" on the QDrone (tested).
+
+{figure_table}
+
+{figure_notes}
+
+* **Which loops cost it** (`--attribute`: `flight_gains` with the identified gains of one
+  group put in, RMSE ratio to `flight_gains`): QDrone {groups_q}; payload {groups_p}.
+* **The RMSE target is much tighter than the `J` target for x and y** (`--sensitivity`:
+  the x/y PDs of `flight_gains` times a factor `c`, no identification; RMSE ratio to
+  `flight_gains`). The figure-eight's tracking error scales about as the inverse of the
+  outer gain, while the step ISE is flat around its optimum: a PD 10 % too soft costs `J`
+  {j9q:.4f} / {j9p:.4f} (QDrone / payload) but {r9q:.3f} / {r9p:.3f} times the RMSE, 20 %
+  too soft `J` {j8q:.4f} / {j8p:.4f} and {r8q:.3f} / {r8p:.3f}; a stiffer PD lowers the
+  RMSE while `J` rises. RMSE within 10 % needs the outer gains within about 7-8 %
+  (interpolated), i.e. the cascade's `|G|` and phase at the crossover nearly right.
+
+{sens}
+
+* **`dnnmrft simulate --gains` refuses the identified files** (its check that a gains file
+  was tuned for the vehicle flown: every parameter within a factor 1.5), e.g. "{refusal}".
+  The identified models match near the test and crossover frequencies but not parameter
+  by parameter (below), so the CLI path of this pipeline (`dnnmrft simulate --gains
+  W/tuning/*.json`) stops there; the script flies the gains through the library with the
+  check off.
+
+### What the identification gets right and wrong here
+
+* **Parameters are not recovered one by one**, only the response near the test and
+  crossover frequencies: QDrone pitch K {pK:.1f} / T1 {pT1:.3f} s (true {tK:.0f} / {tT1:.4f}
+  s; at the crossover the process is nearly `K / (T1 s)`, so K / T1 is what counts:
+  {pratio:.0f} against {tratio:.0f}), altitude K {aK:.2f} / T1 {aT1:.3f} s (true {taK:.2f} /
+  {taT1:.3f} s), payload lateral T2 {pyT2:.2f} (y) and {pxT2:.2f} s (x) (true {ptT2:.0f} s).
+  Where the phase at the crossover is off, so are the tuned gains: QDrone x has `tau`
+  {xtau:.1f} ms (true {xtrue:.1f} ms, {xeff:.1f} ms effective) and a phase error of
+  {xphase:+.1f} deg at its crossover (`J` {xj:.4f}, RMSE ratio {xalone:.3f} with it alone).
+* **x and y differ** although the vehicle's x and y dynamics are the same (QDrone x: K
+  {xK:.2f}, T2 {xT2:.2f} s, `tau` {xtau:.1f} ms; y: K {yK:.2f}, T2 {yT2:.2f} s, `tau`
+  {ytau:.1f} ms).
+* **Truths outside the training domain**: the payload roll/pitch `T1` 0.1938 s is under
+  the inner box's 0.2 s, its altitude `T1` 5 s over 2 s, and its lateral `T2` 6 s is the
+  lateral box's edge.
+* **The inner loop of the lateral tests.** Identification models a lateral test as flown
+  with the PD `dnnmrft tune` gives the *identified* inner process; the sample flights fly
+  their x/y tests with the PD tuned on the *true* inner dynamics. `--refly` flies the x/y
+  tests again with the identified inner PDs (the seed's order): the payload y model's
+  `|G|` error at the test frequency goes from {g0:+.1f} % to {g1:+.1f} % and its `J` from
+  {yj0:.4f} to {yj1:.4f}; the payload x `J` is {rxj:.4f} (phase error {rxphase:+.1f} deg at
+  its crossover); RMSE ratio to the effective-tuned gains {rq:.3f} (QDrone) and {rp:.3f}
+  (payload), against {sq:.3f} and {sp:.3f} from the samples.
+"""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse the options, run, print the tables (or JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -775,9 +1061,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--sensitivity", action="store_true", help="J and RMSE of scaled true x/y gains"
     )
+    parser.add_argument(
+        "--write-doc", action="store_true",
+        help="every option, and the section of docs/paper-comparison.md rewritten",
+    )  # fmt: skip
+    parser.add_argument("--label", default=None, help="what to call the models in the doc")
     args = parser.parse_args(argv)
+    if args.write_doc:
+        args.attribute = args.refly = args.sensitivity = True
     report = run(args)
-    if args.json:
+    if args.write_doc:
+        write_doc(doc_section(report, args.label))
+        print(f"{DOC}: section '{DOC_HEADING[3:]}' written")
+    elif args.json:
         print(json.dumps(asdict(report), indent=1, default=float))
     else:
         print_report(report)

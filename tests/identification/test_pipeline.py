@@ -271,3 +271,21 @@ def test_the_reference_flight_is_the_sample_figure_eight() -> None:
         result = p.fly_figure8(vehicle, gains, sources)
         rmse = p.FlightComparison.rmse(result)
         assert rmse == pytest.approx(entry["metrics"]["rmse_plane_m"], rel=1e-4)
+
+
+def test_the_doc_section_is_replaced_and_the_rest_kept(tmp_path: Path) -> None:
+    p = pipeline()
+    doc = tmp_path / "doc.md"
+    doc.write_text(f"# Title\n\nbefore\n\n{p.DOC_HEADING}\n\nold\n\n## Next\n\nafter\n", "utf-8")
+    p.write_doc(f"{p.DOC_HEADING}\n\nnew\n", doc)
+    assert doc.read_text("utf-8") == (
+        f"# Title\n\nbefore\n\n{p.DOC_HEADING}\n\nnew\n\n## Next\n\nafter\n"
+    )
+    p.write_doc(f"{p.DOC_HEADING}\n\nnewer\n", doc)  # again: the same place
+    assert doc.read_text("utf-8").count(p.DOC_HEADING) == 1
+    assert "newer" in doc.read_text("utf-8")
+    assert "## Next\n\nafter\n" in doc.read_text("utf-8")
+    last = tmp_path / "last.md"
+    last.write_text("# Title\n\ntext\n", "utf-8")
+    p.write_doc(f"{p.DOC_HEADING}\n\nappended\n", last)  # no section yet: appended
+    assert last.read_text("utf-8") == f"# Title\n\ntext\n\n{p.DOC_HEADING}\n\nappended\n"
