@@ -88,10 +88,21 @@ def build_model(
 def modified_softmax_loss(
     logits: torch.Tensor, deterioration: torch.Tensor, labels: torch.Tensor
 ) -> torch.Tensor:
-    """Mean over the batch of ``-log softmax(J * z)[k]`` (J clipped to :data:`J_CLIP`)."""
+    """Mean over the batch of ``-log softmax(J * softplus(z))[k]`` (J clipped to :data:`J_CLIP`).
+
+    The J-weighted logits must not be negative: a row of ``J`` has its minimum, 1, at
+    the sample's own class, so with logits of any sign a network that answers the same
+    negative constant for every class and every input drives the loss to zero (``J``
+    itself names the class) and learns nothing; the first full training did exactly
+    that (training accuracy 0.7 % on 9 classes). Through ``softplus`` every weighted
+    logit is ``>= 0``, a large ``J`` inflates a wrong class's logit, and the loss is
+    small only when the network's own logit of the true class is the largest. The
+    network's class is the argmax of its logits (``softplus`` keeps their order).
+    """
     import torch
 
-    weighted = deterioration.clamp(*J_CLIP) * logits
+    positive = torch.nn.functional.softplus(logits)
+    weighted = deterioration.clamp(*J_CLIP) * positive
     return torch.nn.functional.cross_entropy(weighted, labels)
 
 

@@ -43,17 +43,30 @@ def test_modified_loss_equals_a_hand_computation():
     z = np.array([[0.5, -1.0, 2.0], [1.5, 0.2, -0.3]])
     J = np.array([[1.0, 1.5, np.inf], [0.5, 2.0, 1.2]])  # inf -> 1000, 0.5 -> 1
     k = np.array([0, 2])
-    # sample 0: weighted logits 0.5, -1.5, 2000; sample 1: 1.5, 0.4, -0.36
-    w0 = np.array([0.5, -1.5, 2000.0])
-    w1 = np.array([1.5, 0.4, -0.36])
-    hand = 0.5 * (
-        (np.log(np.exp(w0 - 2000.0).sum()) + 2000.0 - 0.5) + (np.log(np.exp(w1).sum()) - (-0.36))
+    positive = np.log1p(np.exp(z))  # softplus
+    weighted = np.clip(J, 1.0, 1000.0) * positive
+    hand = np.mean(
+        [np.log(np.exp(w - w.max()).sum()) + w.max() - w[c] for w, c in zip(weighted, k, strict=True)]
     )
     loss = modified_softmax_loss(torch.tensor(z), torch.tensor(J), torch.tensor(k))
     assert float(loss) == pytest.approx(hand, rel=1e-12)
-    assert float(loss) == pytest.approx(
-        0.5 * (1999.5 + np.log(1 + np.exp(-1.1) + np.exp(-1.86)) + 1.86), rel=1e-9
-    )
+
+
+@pytest.mark.slow
+def test_modified_loss_cannot_be_met_by_a_constant_answer():
+    """J names the class; a constant output must not make the loss small (label leak)."""
+    torch = require_torch()
+    from dnnmrft_cli.identification.training import modified_softmax_loss
+
+    rng = np.random.default_rng(0)
+    labels = rng.integers(0, 4, 200)
+    J = rng.uniform(1.2, 50.0, (200, 4))
+    J[np.arange(200), labels] = 1.0
+    for constant in (-20.0, 0.0, 20.0):
+        z = torch.full((200, 4), constant, dtype=torch.float64)
+        assert float(modified_softmax_loss(z, torch.tensor(J), torch.tensor(labels))) > 0.5
+    right = torch.tensor(np.where(np.eye(4)[labels] > 0, 20.0, -20.0))
+    assert float(modified_softmax_loss(right, torch.tensor(J), torch.tensor(labels))) < 1e-6
 
 
 @pytest.mark.slow
