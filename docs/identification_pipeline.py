@@ -1,7 +1,7 @@
 """The seed's pipeline with DNN-MRFT identification: identify, tune, fly the figure-eight.
 
 Run: python docs/identification_pipeline.py [--models DIR] [--attribute] [--refly]
-     [--sensitivity] [--json]
+     [--sensitivity] [--json | --write-doc [--label TEXT]]
 
 ``--models`` is a folder of models written by ``dnnmrft train`` (default: the installed
 models, ``models/``). For each QDrone preset (``qdrone``: no payload; ``qdrone-payload``:
@@ -38,11 +38,12 @@ the re-identification of the seed's Flight 3):
    (:func:`dnnmrft_cli.sim.gains.flight_gains`, what the samples flew: tuned on the
    nominal linearisation), and once with gains tuned on the effective process (what a
    perfect identification of the loop as flown gives). The RMSE ratio to the latter is
-   the pipeline's figure; the ratio to the former is printed beside it. Altitude is tuned from its identification in the phase-margin
-   box the reference flight's altitude has (``dnnmrft tune --loop altitude --pm 45``, the
-   simulator's :data:`~dnnmrft_cli.sim.gains.SUPPORT_CONSTRAINTS`), so that the two
-   flights differ by the identification only; yaw is not in the MRFT flights and flies
-   the same gains (tuned on the truth) in both.
+   the pipeline's figure; the ratio to the former is printed beside it. Altitude is
+   tuned from its identification in the phase-margin box the reference flight's altitude
+   has (``dnnmrft tune --loop altitude --pm 45``, the simulator's
+   :data:`~dnnmrft_cli.sim.gains.SUPPORT_CONSTRAINTS`), so that the flights differ by the
+   identification only; yaw is not in the MRFT flights and flies the same gains (tuned
+   on the nominal linearisation) in all.
 
 Targets (issue 9): ``J <= 1.05`` for every loop, on the effective process (what the
 controller flies); the nominal ``J`` is printed beside it with the ``J`` that gains tuned
@@ -53,7 +54,9 @@ Options: ``--attribute`` also flies the reference gains with the identified ones
 for one group of loops at a time; ``--refly`` flies the x and y MRFT tests again with
 the identified inner PDs (the seed's order: inner loops identified and tuned first) and
 scores and flies that identification too; ``--sensitivity`` flies the reference gains
-with the x and y PDs scaled by known factors (how the ``J`` and RMSE targets relate).
+with the x and y PDs scaled by known factors (how the ``J`` and RMSE targets relate);
+``--write-doc`` runs all three and rewrites the pipeline section of
+``docs/paper-comparison.md`` from the run (``--label`` names the models there).
 """
 
 from __future__ import annotations
