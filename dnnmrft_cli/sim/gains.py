@@ -8,20 +8,23 @@ and for altitude and yaw in :data:`SUPPORT_CONSTRAINTS`, ``[45, 90]`` deg), exce
 a file for one lateral axis also sets the other (x from y, pitch from roll, and back),
 as for a symmetric vehicle.
 
-Gains tuned for another vehicle are refused: each file's process must be within a factor
-of :data:`MATCH_FACTOR` of the vehicle's own in gain and every time constant, and its
-delay within 5 ms, unless the caller asks otherwise (applying Gains Set I to the payload
+Gains tuned for another vehicle are refused: each file's process must answer like the
+vehicle's own near its MRFT test frequency (magnitude within a factor
+:data:`MATCH_FACTOR`, phase within :data:`MATCH_PHASE_DEG`), unless the caller asks
+otherwise (applying Gains Set I to the payload
 dynamics is exactly such a deliberate mismatch).
 """
 
 from __future__ import annotations
 
+import cmath
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.identification.joint_cost import mrft_frequency
 from dnnmrft_cli.loops import LATERAL_LOOPS
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -38,9 +41,10 @@ __all__ = ["MATCH_FACTOR", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_f
 #: a 5 m/s gusty one and the steps tip over, and the 8 s figure-eight saturates the rotors;
 #: with 45 deg they fly (``python docs/sim_comparison.py``, docs/simulation.md).
 SUPPORT_CONSTRAINTS = Constraints(phase_margin_deg=(45.0, 90.0))
-#: Largest ratio between a file's process parameter and the vehicle's (gain, lags).
+#: Largest ratio between the magnitudes of a file's process and the vehicle's, and the
+#: largest phase difference [deg], near the MRFT test frequency (:func:`_mismatch`).
 MATCH_FACTOR = 1.5
-_DELAY_SLACK_S = 0.005
+MATCH_PHASE_DEG = 20.0
 _LOOPS = ("x", "y", "altitude", "roll", "pitch", "yaw")
 _MIRROR = {"x": "y", "y": "x", "roll": "pitch", "pitch": "roll"}
 
@@ -51,20 +55,34 @@ def read_tuning_files(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
 
 
 def _mismatch(data: Mapping[str, Any], own: InnerProcess | LateralProcess) -> str | None:
-    """Why the file's process is not ``own``, or None if it matches."""
+    """Why the file's process is not ``own``, or None if it matches.
+
+    The processes are compared as a controller sees them, by their frequency response
+    at half, once and twice ``own``'s MRFT test frequency (beta -0.73): the magnitudes
+    within a factor :data:`MATCH_FACTOR`, the phases within :data:`MATCH_PHASE_DEG`. An
+    identified process can have other parameters than the vehicle's own (a single MRFT
+    cycle does not fix all of them) and still the same response where the loop crosses
+    over; another vehicle's does not (the payload QDrone's roll is 28 deg off at twice
+    the test frequency).
+    """
     theirs = data.get("process")
     if not isinstance(theirs, Mapping):
         return None
-    names = ("K", *own.LAGS)
-    for name in names:
-        a, b = theirs.get(name), float(getattr(own, name))
-        if not isinstance(a, int | float) or not (a > 0 and b > 0):
-            continue
-        if abs(math.log(float(a) / b)) > math.log(MATCH_FACTOR):
-            return f"{name} {float(a):.4g} there, {b:.4g} here"
-    tau = theirs.get("tau")
-    if isinstance(tau, int | float) and abs(float(tau) - float(own.tau)) > _DELAY_SLACK_S:
-        return f"tau {float(tau):.4g} s there, {float(own.tau):.4g} s here"
+    try:
+        other = type(own).from_dict(dict(theirs))
+    except (SpecError, KeyError, TypeError, ValueError):
+        return None
+    omega0 = mrft_frequency(own)
+    for factor in (0.5, 1.0, 2.0):
+        a = complex(own.frequency_response(factor * omega0))
+        b = complex(other.frequency_response(factor * omega0))
+        ratio = abs(b) / abs(a)
+        phase = math.degrees(cmath.phase(b / a))
+        where = f"at {factor:g} x its MRFT frequency {omega0:.3g} rad/s"
+        if abs(math.log(ratio)) > math.log(MATCH_FACTOR):
+            return f"the response's magnitude is {ratio:.3g} x the vehicle's {where}"
+        if abs(phase) > MATCH_PHASE_DEG:
+            return f"the response's phase is {phase:+.1f} deg off the vehicle's {where}"
     return None
 
 
