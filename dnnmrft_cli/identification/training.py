@@ -88,21 +88,22 @@ def build_model(
 def modified_softmax_loss(
     logits: torch.Tensor, deterioration: torch.Tensor, labels: torch.Tensor
 ) -> torch.Tensor:
-    """Mean over the batch of ``-log softmax(J * softplus(z))[k]`` (J clipped to :data:`J_CLIP`).
+    """Mean over the batch of ``-log p_k``, ``p_i ~ J_ki exp(z_i)`` (J clipped to :data:`J_CLIP`).
 
-    The J-weighted logits must not be negative: a row of ``J`` has its minimum, 1, at
-    the sample's own class, so with logits of any sign a network that answers the same
-    negative constant for every class and every input drives the loss to zero (``J``
-    itself names the class) and learns nothing; the first full training did exactly
-    that (training accuracy 0.7 % on 9 classes). Through ``softplus`` every weighted
-    logit is ``>= 0``, a large ``J`` inflates a wrong class's logit, and the loss is
-    small only when the network's own logit of the true class is the largest. The
-    network's class is the argmax of its logits (``softplus`` keeps their order).
+    The J-weighted softmax: each class's exponentiated logit is weighted by the
+    deterioration its controller causes on the sample's process (``J_kk = 1``), so a
+    confusion costs in proportion to its control cost, and the network must put its own
+    logit of the true class above every other by at least ``log J`` of that class. The
+    weights only raise wrong classes, so ``J`` cannot be read back as the answer. (The
+    literal ``softmax(J * z)`` can: a row of ``J`` has its minimum at the true class, so a
+    constant negative answer for every input meets it; the first full training did
+    that, 0.7 % accuracy on 9 classes. Through a softplus the logits saturate at zero and
+    stop learning: the second stayed at ``log 9``.) The network's class is the argmax of
+    its logits.
     """
     import torch
 
-    positive = torch.nn.functional.softplus(logits)
-    weighted = deterioration.clamp(*J_CLIP) * positive
+    weighted = logits + torch.log(deterioration.clamp(*J_CLIP))
     return torch.nn.functional.cross_entropy(weighted, labels)
 
 

@@ -43,8 +43,7 @@ def test_modified_loss_equals_a_hand_computation():
     z = np.array([[0.5, -1.0, 2.0], [1.5, 0.2, -0.3]])
     J = np.array([[1.0, 1.5, np.inf], [0.5, 2.0, 1.2]])  # inf -> 1000, 0.5 -> 1
     k = np.array([0, 2])
-    positive = np.log1p(np.exp(z))  # softplus
-    weighted = np.clip(J, 1.0, 1000.0) * positive
+    weighted = z + np.log(np.clip(J, 1.0, 1000.0))  # p_i ~ J_ki exp(z_i)
     hand = np.mean(
         [np.log(np.exp(w - w.max()).sum()) + w.max() - w[c] for w, c in zip(weighted, k, strict=True)]
     )
