@@ -22,6 +22,7 @@ __all__ = [
     "file_mode",
     "remove_stale_staging",
     "staging_folder",
+    "write_bytes_atomic",
     "write_text_atomic",
 ]
 
@@ -109,8 +110,8 @@ def staging_folder(path: Path) -> Iterator[Path]:
         shutil.rmtree(staging, ignore_errors=True)
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a staging file and an atomic rename.
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a staging file and an atomic rename.
 
     The file gets the umask's mode; :class:`OSError` propagates.
     """
@@ -121,11 +122,16 @@ def write_text_atomic(path: Path, text: str) -> None:
     )
     try:
         os.fchmod(fd, file_mode())
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
         Path(tmp).replace(path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` as :func:`write_bytes_atomic` does."""
+    write_bytes_atomic(path, text.encode("utf-8"))

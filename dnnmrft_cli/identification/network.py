@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import os
 import struct
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli.errors import ModelFileError
-from dnnmrft_cli.staging import file_mode, remove_stale_staging
+from dnnmrft_cli.staging import write_bytes_atomic
 
 __all__ = [
     "MAX_FILE_BYTES",
@@ -41,7 +40,6 @@ __all__ = [
     "decode_safetensors",
     "encode_safetensors",
     "read_safetensors",
-    "write_bytes_atomic",
     "write_network",
     "write_safetensors",
 ]
@@ -234,28 +232,6 @@ def encode_safetensors(tensors: Mapping[str, ArrayLike], metadata: Mapping[str, 
     return b"".join([struct.pack("<Q", len(text)), text, *(a.tobytes() for a in arrays.values())])
 
 
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a staging file beside it and an atomic rename.
-
-    The staging name and file mode are those of :mod:`dnnmrft_cli.staging`, so a run
-    killed before the rename leaves an entry the next run removes. :class:`OSError`
-    propagates.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_staging(path)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent
-    )
-    try:
-        os.fchmod(fd, file_mode())
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        Path(tmp).replace(path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_safetensors(
