@@ -61,6 +61,21 @@ WorkspaceOpt = Annotated[
         show_default=False,
     ),
 ]
+ProfileOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="Built-in profile (dnnmrft, mavros, px4, ardupilot) or a TOML file "
+        "(default: picked from the log's format and topics).",
+        show_default=False,
+    ),
+]
+ModelsOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="Folder of the networks and class tables (default: the installed models).",
+        show_default=False,
+    ),
+]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")]
 LoopOpt = Annotated[
     str,
@@ -206,14 +221,7 @@ def inspect(
             help="Flight log: ROS1 .bag, ROS2 bag folder, MCAP, CSV, ULog, DataFlash .bin."
         ),
     ],
-    profile: Annotated[
-        str | None,
-        typer.Option(
-            help="Built-in profile (dnnmrft, mavros, px4, ardupilot) or a TOML file "
-            "(default: picked from the log's format and topics).",
-            show_default=False,
-        ),
-    ] = None,
+    profile: ProfileOpt = None,
     msg_dir: Annotated[
         str | None,
         typer.Option(
@@ -398,12 +406,7 @@ def plan(
             show_default=False,
         ),
     ] = None,
-    models: Annotated[
-        str | None,
-        typer.Option(
-            help="Folder of the class tables (default: the installed models).", show_default=False
-        ),
-    ] = None,
+    models: ModelsOpt = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -428,21 +431,8 @@ def identify(
             help="all, or loops separated by commas: roll, pitch, yaw, altitude (z), x, y."
         ),
     ] = "all",
-    profile: Annotated[
-        str | None,
-        typer.Option(
-            help="Built-in profile (dnnmrft, mavros, px4, ardupilot) or a TOML file "
-            "(default: picked from the log's format and topics).",
-            show_default=False,
-        ),
-    ] = None,
-    models: Annotated[
-        str | None,
-        typer.Option(
-            help="Folder of the networks and class tables (default: the installed models).",
-            show_default=False,
-        ),
-    ] = None,
+    profile: ProfileOpt = None,
+    models: ModelsOpt = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -481,13 +471,7 @@ def evaluate(
     loop: Annotated[str, typer.Option(help="Domain: inner (as roll) or lateral (as y).")] = "inner",
     processes: Annotated[int, typer.Option(help="Held-out random processes (1 to 5000).")] = 1000,
     seed: Annotated[int, typer.Option(help="Seed of the samples (training uses 0).")] = 9,
-    models: Annotated[
-        str | None,
-        typer.Option(
-            help="Folder of the networks and class tables (default: the installed models).",
-            show_default=False,
-        ),
-    ] = None,
+    models: ModelsOpt = None,
     workers: Annotated[int, typer.Option(help="Worker processes.")] = 2,
     as_json: JsonOpt = False,
     write_card: Annotated[
