@@ -539,6 +539,39 @@ FULL = Grids(8, 12, 3)
 QUICK = Grids(2, 1, None)
 
 
+def inner_table_for(
+    quick: bool, progress: Progress | None = None, simulator: Simulator = simulate_mrft
+) -> ClassTable:
+    """The inner class table of ``dnnmrft train`` (``quick``: the coarse grid)."""
+    grids = QUICK if quick else FULL
+    return build_inner_table(per_axis=grids.inner_per_axis, progress=progress, simulator=simulator)
+
+
+def lateral_table_for(
+    inner: ClassTable,
+    quick: bool,
+    progress: Progress | None = None,
+    workers: int | None = None,
+    simulator: Simulator = simulate_mrft,
+) -> ClassTable:
+    """The lateral class table of ``dnnmrft train`` on ``inner``'s classes.
+
+    The groups are built in ``workers`` processes (default: both cores for the full
+    build, one for the quick one, where starting workers costs more than it saves).
+    """
+    grids = QUICK if quick else FULL
+    beta_axis = grids.lateral_beta_per_axis
+    return build_lateral_table(
+        inner,
+        per_axis=grids.lateral_per_axis,
+        beta_per_axis=beta_axis or 1,
+        progress=progress,
+        beta=MRFT_BETA if beta_axis is None else None,
+        workers=(1 if quick else 2) if workers is None else workers,
+        simulator=simulator,
+    )
+
+
 def build_tables(
     quick: bool,
     progress: Progress | None = None,
@@ -547,26 +580,11 @@ def build_tables(
 ) -> tuple[ClassTable, ClassTable]:
     """The inner and lateral class tables of ``dnnmrft train`` (``quick``: coarse grids).
 
-    The lateral groups are built in ``workers`` processes (default: both cores for the
-    full build, one for the quick one, where starting workers costs more than it saves).
     ``simulator`` measures the amplitude scales (any simulator with the signature and
     results of :func:`simulate_mrft`).
     """
-    if workers is None:
-        workers = 1 if quick else 2
-    grids = QUICK if quick else FULL
-    inner = build_inner_table(per_axis=grids.inner_per_axis, progress=progress, simulator=simulator)
-    beta_axis = grids.lateral_beta_per_axis
-    lateral = build_lateral_table(
-        inner,
-        per_axis=grids.lateral_per_axis,
-        beta_per_axis=beta_axis or 1,
-        progress=progress,
-        beta=MRFT_BETA if beta_axis is None else None,
-        workers=workers,
-        simulator=simulator,
-    )
-    return inner, lateral
+    inner = inner_table_for(quick, progress, simulator)
+    return inner, lateral_table_for(inner, quick, progress, workers, simulator)
 
 
 # -- files ------------------------------------------------------------------------------

@@ -28,7 +28,6 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.identification.class_table import (
     ClassTable,
-    build_tables,
     class_cascade,
     write_class_table,
 )
@@ -215,41 +214,20 @@ def _tables(
 ) -> tuple[ClassTable, ClassTable | None]:
     """The class tables to train on: built anew for ``domains``, else read from ``folder``."""
     from dnnmrft_cli.identification.class_table import (
-        FULL as FULL_GRIDS,
-    )
-    from dnnmrft_cli.identification.class_table import (
-        QUICK as QUICK_GRIDS,
-    )
-    from dnnmrft_cli.identification.class_table import (
-        build_inner_table,
-        build_lateral_table,
+        inner_table_for,
+        lateral_table_for,
         load_class_table,
     )
     from dnnmrft_cli.mrft.kernel import simulate_mrft_compiled as simulator
 
-    if domains == ("inner", "lateral"):
-        inner_table, lateral_table = build_tables(quick, progress=say, simulator=simulator)
+    if "inner" in domains:
+        inner_table = inner_table_for(quick, say, simulator)
         write_class_table(inner_table, folder / INNER_TABLE)
-        write_class_table(lateral_table, folder / LATERAL_TABLE)
-        return inner_table, lateral_table
-    grids = QUICK_GRIDS if quick else FULL_GRIDS
-    if domains == ("inner",):
-        inner_table = build_inner_table(
-            per_axis=grids.inner_per_axis, progress=say, simulator=simulator
-        )
-        write_class_table(inner_table, folder / INNER_TABLE)
+    else:
+        inner_table = load_class_table(folder / INNER_TABLE, "inner")
+    if "lateral" not in domains:
         return inner_table, None
-    inner_table = load_class_table(folder / INNER_TABLE, "inner")
-    beta_axis = grids.lateral_beta_per_axis
-    lateral_table = build_lateral_table(
-        inner_table,
-        per_axis=grids.lateral_per_axis,
-        beta_per_axis=beta_axis or 1,
-        progress=say,
-        beta=-0.73 if beta_axis is None else None,
-        workers=1 if quick else 2,
-        simulator=simulator,
-    )
+    lateral_table = lateral_table_for(inner_table, quick, say, simulator=simulator)
     write_class_table(lateral_table, folder / LATERAL_TABLE)
     return inner_table, lateral_table
 
