@@ -7,6 +7,7 @@ from pathlib import Path
 
 from rich.console import Console
 from rich.markup import escape
+from rich.progress import TaskID
 from rich.table import Table
 
 from dnnmrft_cli.cli.render_tuning import number
@@ -113,8 +114,23 @@ def run_train(loop: str, quick: bool, output: str | None, seed: int) -> None:
         raise SpecError(msg)
     plan = replace(QUICK if quick else FULL, seed=seed)
     folder = Path(output) if output else models_folder()
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
     console = Console(stderr=True)
-    run = train_models(
-        folder, plan, note=lambda text: console.print(escape(text)), domains=domains[loop]
-    )
+    bars = Progress(
+        "{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+        console=console,
+    )  # fmt: skip
+    tasks: dict[str, TaskID] = {}
+
+    def steps(label: str, done: int, total: int) -> None:
+        if label not in tasks:
+            tasks[label] = bars.add_task(escape(label), total=total)
+        bars.update(tasks[label], completed=done, total=total)
+
+    with bars:
+        run = train_models(
+            folder, plan, note=lambda text: bars.console.print(escape(text)),
+            domains=domains[loop], steps=steps,
+        )  # fmt: skip
     print(run.to_json())

@@ -45,6 +45,8 @@ __all__ = ["FULL", "QUICK", "TrainingPlan", "TrainingRun", "lateral_input", "tra
 
 Array = NDArray[np.float64]
 Note = Callable[[str], None]
+#: Progress of one stage: its label, the steps done and the steps in all.
+Steps = Callable[[str, int, int], None]
 INNER_CONFIRM = (5, 10)
 LATERAL_CONFIRM = (10, 14)
 INNER_TABLE = "inner_classes.json"
@@ -98,6 +100,16 @@ class TrainingRun(Result):
     seconds: float
 
 
+def _stage(steps: Steps | None, label: str) -> Callable[[int, int], None] | None:
+    if steps is None:
+        return None
+
+    def report(done: int, total: int) -> None:
+        steps(label, done, total)
+
+    return report
+
+
 def lateral_input(features: Array, inner_class: int, inner_classes: int) -> Array:
     """The lateral network's input: the cycle's features and the inner class, one-hot."""
     one_hot = np.zeros(inner_classes)
@@ -106,7 +118,11 @@ def lateral_input(features: Array, inner_class: int, inner_classes: int) -> Arra
 
 
 def _inner_data(
-    table: ClassTable, plan: TrainingPlan, rng: np.random.Generator, note: Note
+    table: ClassTable,
+    plan: TrainingPlan,
+    rng: np.random.Generator,
+    note: Note,
+    steps: Steps | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.intp], NDArray[np.float32], int, int]:
     beta = float(table.beta or -0.73)
     processes: list[InnerProcess] = [
@@ -124,6 +140,7 @@ def _inner_data(
         runs=plan.inner_runs,
         seed=int(rng.integers(2**31)),
         loop="roll",
+        progress=_stage(steps, "inner data: test flights"),
     )
     labels = np.argmin(costs, axis=1)[index]
     lost = len(processes) * plan.inner_runs - x.shape[0]
@@ -131,7 +148,12 @@ def _inner_data(
 
 
 def _lateral_data(
-    inner: ClassTable, lateral: ClassTable, plan: TrainingPlan, rng: np.random.Generator, note: Note
+    inner: ClassTable,
+    lateral: ClassTable,
+    plan: TrainingPlan,
+    rng: np.random.Generator,
+    note: Note,
+    steps: Steps | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.intp], NDArray[np.float32], int, int]:
     total = len(lateral.classes)
     inner_count = len(inner.classes)
@@ -157,6 +179,7 @@ def _lateral_data(
             runs=plan.lateral_runs,
             seed=int(rng.integers(2**31)),
             loop="y",
+            progress=_stage(steps, f"lateral data, inner class {k}: test flights"),
         )
         full = np.full((len(cascades), total), COST_CLIP)
         full[:, ids] = group_costs
@@ -178,6 +201,7 @@ def _train(
     folder: Path,
     note: Note,
     start: float,
+    steps: Steps | None = None,
 ) -> DomainReport:
     from dnnmrft_cli.identification.training import train_classifier
 
@@ -185,6 +209,8 @@ def _train(
     note(f"{domain} network: {x.shape[0]} samples, {classes} classes, {plan.epochs} epochs")
 
     def epoch(done: int, total: int, loss: float) -> None:
+        if steps is not None:
+            steps(f"{domain} network: epochs", done, total)
         if done == total or done % max(total // 10, 1) == 0:
             note(f"{domain} network: epoch {done}/{total}, loss {loss:.4f}")
 
@@ -237,8 +263,12 @@ def train_models(
     plan: TrainingPlan = FULL,
     note: Note | None = None,
     domains: tuple[str, ...] = ("inner", "lateral"),
+    steps: Steps | None = None,
 ) -> TrainingRun:
     """Regenerate the class tables, the networks of ``domains`` and the manifest in ``folder``.
+
+    ``note`` receives a line per stage, ``steps`` the progress within a stage (the
+    command line draws bars from it).
 
     ``("lateral",)`` alone trains on the inner class table already in ``folder``;
     ``("inner",)`` alone leaves the lateral files as they are (their groups belong to
@@ -256,14 +286,14 @@ def train_models(
     if "inner" in domains:
         start = time.perf_counter()
         inner = _train(
-            "inner", _inner_data(inner_table, plan, rng, say), len(inner_table.classes), plan,
-            folder, say, start,
+            "inner", _inner_data(inner_table, plan, rng, say, steps), len(inner_table.classes),
+            plan, folder, say, start, steps,
         )  # fmt: skip
     if lateral_table is not None:
         start = time.perf_counter()
         lateral = _train(
-            "lateral", _lateral_data(inner_table, lateral_table, plan, rng, say),
-            len(lateral_table.classes), plan, folder, say, start,
+            "lateral", _lateral_data(inner_table, lateral_table, plan, rng, say, steps),
+            len(lateral_table.classes), plan, folder, say, start, steps,
         )  # fmt: skip
     run = TrainingRun(
         str(folder), plan, tables_seconds, inner, lateral, time.perf_counter() - begin
