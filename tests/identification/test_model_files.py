@@ -281,10 +281,16 @@ def test_the_wheel_carries_the_models_and_identifies_with_them(tmp_path):
         "import numpy as np\n"
         "net = models.network('inner')\n"
         "print(sorted(models.files), net.logits(np.zeros((1, net.features))).shape)\n"
+        "if len(sys.argv) > 2:  # the trained models: identify the sample with them\n"
+        "    from dnnmrft_cli.identification.identify_log import identify\n"
+        "    found = identify(sys.argv[2], write=False)\n"
+        "    print('identified', [entry.loop for entry in found.loops])\n"
     )
+    trained = (ROOT / "models" / MANIFEST).exists()
+    sample = str(ROOT / "samples" / "flights" / "qdrone_mrft.bag")
     env = {**os.environ, "PYTHONPATH": str(tmp_path / "installed")}
     result = subprocess.run(
-        [sys.executable, "-c", script, str(tmp_path / "installed")],
+        [sys.executable, "-c", script, str(tmp_path / "installed"), *([sample] if trained else [])],
         check=True,
         capture_output=True,
         text=True,
@@ -294,3 +300,5 @@ def test_the_wheel_carries_the_models_and_identifies_with_them(tmp_path):
     )
     files = json.loads((source / "models" / MANIFEST).read_text())["files"]
     assert result.stdout.startswith(str(sorted(files)))
+    if trained:
+        assert "identified ['roll', 'pitch', 'altitude', 'x', 'y']" in result.stdout
