@@ -1018,12 +1018,13 @@ against `flight_gains` a correct identification of what the logs hold cannot mee
 
 {sens}
 
-* **`dnnmrft simulate --gains` refuses the identified files** (its check that a gains file
-  was tuned for the vehicle flown: every parameter within a factor 1.5), e.g. "{refusal}".
-  The identified models match near the test and crossover frequencies but not parameter
-  by parameter (below), so the CLI path of this pipeline (`dnnmrft simulate --gains
-  W/tuning/*.json`) stops there; the script flies the gains through the library with the
-  check off.
+* **`dnnmrft simulate --gains` checks that a gains file was tuned for the vehicle flown**
+  by the frequency response near the tuned loop's crossover (magnitude within 1.5 x,
+  phase within 20 deg at 0.5, 1 and 2 times it), not parameter by parameter: an
+  identified model matches near the test and crossover frequencies, not in its
+  parameters (below). Where an identified loop is refused, e.g. "{refusal}", the CLI path
+  of this pipeline (`dnnmrft simulate --gains W/tuning/*.json`) stops there; the script
+  flies the gains through the library with the check off.
 
 ### What the identification gets right and wrong here
 

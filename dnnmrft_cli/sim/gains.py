@@ -9,7 +9,7 @@ a file for one lateral axis also sets the other (x from y, pitch from roll, and 
 as for a symmetric vehicle.
 
 Gains tuned for another vehicle are refused: each file's process must answer like the
-vehicle's own near its MRFT test frequency (magnitude within a factor
+vehicle's own near the tuned loop's crossover (magnitude within a factor
 :data:`MATCH_FACTOR`, phase within :data:`MATCH_PHASE_DEG`), unless the caller asks
 otherwise (applying Gains Set I to the payload
 dynamics is exactly such a deliberate mismatch).
@@ -58,8 +58,10 @@ def _mismatch(data: Mapping[str, Any], own: InnerProcess | LateralProcess) -> st
     """Why the file's process is not ``own``, or None if it matches.
 
     The processes are compared as a controller sees them, by their frequency response
-    at half, once and twice ``own``'s MRFT test frequency (beta -0.73): the magnitudes
-    within a factor :data:`MATCH_FACTOR`, the phases within :data:`MATCH_PHASE_DEG`. An
+    at half, once and twice the tuned loop's gain crossover (from the file's margins;
+    an inner loop without them: ``own``'s MRFT test frequency at beta -0.73): the
+    magnitudes within a factor :data:`MATCH_FACTOR`, the phases within
+    :data:`MATCH_PHASE_DEG`. An
     identified process can have other parameters than the vehicle's own (a single MRFT
     cycle does not fix all of them) and still the same response where the loop crosses
     over; another vehicle's does not (the payload QDrone's roll is 28 deg off at twice
@@ -72,17 +74,30 @@ def _mismatch(data: Mapping[str, Any], own: InnerProcess | LateralProcess) -> st
         other = type(own).from_dict(dict(theirs))
     except (SpecError, KeyError, TypeError, ValueError):
         return None
-    omega0 = mrft_frequency(own)
+    omega0 = _crossover(data)
+    if omega0 is None:
+        if isinstance(own, LateralProcess):
+            return None  # its test frequency is the cascade's, which needs the inner loop
+        omega0 = mrft_frequency(own)
     for factor in (0.5, 1.0, 2.0):
         a = complex(own.frequency_response(factor * omega0))
         b = complex(other.frequency_response(factor * omega0))
         ratio = abs(b) / abs(a)
         phase = math.degrees(cmath.phase(b / a))
-        where = f"at {factor:g} x its MRFT frequency {omega0:.3g} rad/s"
+        where = f"at {factor:g} x the loop's crossover {omega0:.3g} rad/s"
         if abs(math.log(ratio)) > math.log(MATCH_FACTOR):
             return f"the response's magnitude is {ratio:.3g} x the vehicle's {where}"
         if abs(phase) > MATCH_PHASE_DEG:
             return f"the response's phase is {phase:+.1f} deg off the vehicle's {where}"
+    return None
+
+
+def _crossover(data: Mapping[str, Any]) -> float | None:
+    """The gain crossover [rad/s] in a tuning file's margins, if it holds a usable one."""
+    margins = data.get("margins")
+    value = margins.get("gain_crossover_rad_s") if isinstance(margins, Mapping) else None
+    if isinstance(value, int | float) and math.isfinite(value) and value > 0:
+        return float(value)
     return None
 
 
