@@ -73,12 +73,15 @@ def test_bad_input_is_one_line_with_its_exit_code(tmp_path, args, code, message)
     assert message in lines[0]
 
 
-def test_a_missing_inner_class_exits_4_and_a_missing_table_5(tmp_path):
-    _identified_roll(tmp_path / "a")
+def test_a_missing_inner_loop_exits_4_and_a_missing_table_5(tmp_path):
+    # With the installed tables an inner identification without a class_id stands for
+    # its lowest-cost class; without any inner identification the lateral beta is unknown.
+    (tmp_path / "a").mkdir()
     result = run_in_process("plan", "--loop", "y", "--workspace", tmp_path / "a")
     assert result.returncode == 4
-    assert "names none (no class_id)" in result.stderr
+    assert "holds no identification of the roll loop" in result.stderr
     assert "('dnnmrft identify LOG' stores it)" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
     _identified_roll(tmp_path / "b", class_id=0)
     result = run_in_process(
         "plan", "--loop", "y", "--workspace", tmp_path / "b", "--models", tmp_path / "none"
