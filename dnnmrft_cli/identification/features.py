@@ -26,7 +26,14 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.mrft.last_cycle import LastCycle
 
-__all__ = ["FEATURES", "FEATURE_VERSION", "PHASE_POINTS", "cycle_features", "feature_matrix"]
+__all__ = [
+    "FEATURES",
+    "FEATURE_VERSION",
+    "PHASE_POINTS",
+    "cycle_features",
+    "feature_matrix",
+    "lateral_input",
+]
 
 #: Samples of the normalised output over one cycle.
 PHASE_POINTS = 64
@@ -56,3 +63,12 @@ def feature_matrix(rows: list[NDArray[np.float64]]) -> NDArray[np.float32]:
     if not rows:
         return np.zeros((0, FEATURES), dtype=np.float32)
     return np.asarray(np.stack(rows), dtype=np.float32)
+
+
+def lateral_input(
+    features: NDArray[np.float64], inner_class: int, inner_classes: int
+) -> NDArray[np.float64]:
+    """The lateral network's input: the cycle's features and the inner class, one-hot."""
+    one_hot = np.zeros(inner_classes)
+    one_hot[inner_class] = 1.0
+    return np.concatenate([np.asarray(features, dtype=float), one_hot])

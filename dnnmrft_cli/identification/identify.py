@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from dnnmrft_cli.errors import MissingResultError, ModelFileError, NothingUsableError, SpecError
 from dnnmrft_cli.identification.class_table import ClassEntry, ClassGroup, ClassTable
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, Box
-from dnnmrft_cli.identification.features import FEATURE_VERSION, cycle_features
+from dnnmrft_cli.identification.features import FEATURE_VERSION, cycle_features, lateral_input
 from dnnmrft_cli.identification.flights import predicted_period, unit_gain
 from dnnmrft_cli.identification.refinement import (
     Fit,
@@ -92,8 +92,7 @@ class IdentificationModels:
     def load(cls, folder: Any = None) -> IdentificationModels:  # noqa: ANN401 - Path or None
         """The shipped models (or those in ``folder``), every file checked."""
         from dnnmrft_cli.identification.class_table import load_class_table
-        from dnnmrft_cli.identification.model_files import Models
-        from dnnmrft_cli.identification.train import INNER_TABLE, LATERAL_TABLE
+        from dnnmrft_cli.identification.model_files import INNER_TABLE, LATERAL_TABLE, Models
 
         models = Models.load(folder)
         inner = load_class_table(models.path(INNER_TABLE), "inner")
@@ -241,8 +240,6 @@ def _setup(
     if loop.kind == "inner":
         group = models.inner_table.groups[0]
         return _Setup(group, models.inner_network, features, _model_inner, INNER_BOX, None, None)
-    from dnnmrft_cli.identification.train import lateral_input
-
     source = "workspace"
     if inner is not None:
         source = "log"

@@ -15,7 +15,7 @@ from dnnmrft_cli.staging import write_text_atomic
 
 if TYPE_CHECKING:
     from dnnmrft_cli.identification.class_table import ClassTable
-    from dnnmrft_cli.identification.train import TrainingRun
+    from dnnmrft_cli.identification.training_run import TrainingRun
 
 __all__ = ["CARD", "EVALUATION_END", "EVALUATION_START", "replace_evaluation", "write_card"]
 

@@ -38,6 +38,9 @@ __all__ = [
 
 #: The manifest's file name inside the models folder.
 MANIFEST = "manifest.json"
+#: The class tables beside the networks.
+INNER_TABLE = "inner_classes.json"
+LATERAL_TABLE = "lateral_classes.json"
 #: ``"schema"`` of the manifest.
 MANIFEST_SCHEMA = "dnnmrft.models/1"
 #: The package the ``models/`` folder is installed as.

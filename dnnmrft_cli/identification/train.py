@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -33,12 +32,13 @@ from dnnmrft_cli.identification.class_table import (
 )
 from dnnmrft_cli.identification.dataset import COST_CLIP, flight_samples, parallel_costs
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
-from dnnmrft_cli.identification.features import FEATURE_VERSION
+from dnnmrft_cli.identification.features import FEATURE_VERSION, lateral_input
 from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
+from dnnmrft_cli.identification.model_files import INNER_TABLE, LATERAL_TABLE
 from dnnmrft_cli.identification.network import NETWORK_SCHEMA, write_network
+from dnnmrft_cli.identification.training_run import DomainReport, TrainingPlan, TrainingRun
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess
-from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 
 __all__ = ["FULL", "QUICK", "TrainingPlan", "TrainingRun", "lateral_input", "train_models"]
@@ -49,55 +49,12 @@ Note = Callable[[str], None]
 Steps = Callable[[str, int, int], None]
 INNER_CONFIRM = (5, 10)
 LATERAL_CONFIRM = (10, 14)
-INNER_TABLE = "inner_classes.json"
-LATERAL_TABLE = "lateral_classes.json"
-
-
-@dataclass(frozen=True)
-class TrainingPlan(Result):
-    """Sizes of one training run."""
-
-    quick: bool
-    inner_offgrid: int
-    inner_runs: int
-    lateral_offgrid: int
-    lateral_runs: int
-    epochs: int
-    hidden: tuple[int, ...]
-    seed: int = 0
 
 
 FULL = TrainingPlan(quick=False, inner_offgrid=1500, inner_runs=6, lateral_offgrid=150,
                     lateral_runs=5, epochs=100, hidden=(256, 128))  # fmt: skip
 QUICK = TrainingPlan(quick=True, inner_offgrid=24, inner_runs=2, lateral_offgrid=6,
                      lateral_runs=2, epochs=8, hidden=(32,))  # fmt: skip
-
-
-@dataclass(frozen=True)
-class DomainReport(Result):
-    """What one domain's training produced and cost."""
-
-    domain: str
-    classes: int
-    processes: int
-    samples: int
-    lost: int
-    train_accuracy: float
-    seconds: float
-
-
-@dataclass(frozen=True)
-class TrainingRun(Result):
-    """The outcome of :func:`train_models`."""
-
-    SCHEMA = "dnnmrft.train/1"
-
-    folder: str
-    plan: TrainingPlan
-    tables_seconds: float
-    inner: DomainReport | None
-    lateral: DomainReport | None
-    seconds: float
 
 
 def _stage(steps: Steps | None, label: str) -> Callable[[int, int], None] | None:
@@ -108,13 +65,6 @@ def _stage(steps: Steps | None, label: str) -> Callable[[int, int], None] | None
         steps(label, done, total)
 
     return report
-
-
-def lateral_input(features: Array, inner_class: int, inner_classes: int) -> Array:
-    """The lateral network's input: the cycle's features and the inner class, one-hot."""
-    one_hot = np.zeros(inner_classes)
-    one_hot[inner_class] = 1.0
-    return np.concatenate([np.asarray(features, dtype=float), one_hot])
 
 
 def _inner_data(

@@ -23,10 +23,13 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.identification.joint_cost import mrft_frequency
 from dnnmrft_cli.loops import LATERAL_LOOPS
+from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.frequency import frequency_at_phase
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.flight import FlightGains
 from dnnmrft_cli.sim.vehicle import LinearParameters, Vehicle
@@ -78,7 +81,7 @@ def _mismatch(data: Mapping[str, Any], own: InnerProcess | LateralProcess) -> st
     if omega0 is None:
         if isinstance(own, LateralProcess):
             return None  # its test frequency is the cascade's, which needs the inner loop
-        omega0 = mrft_frequency(own)
+        omega0 = _test_frequency(own)
     for factor in (0.5, 1.0, 2.0):
         a = complex(own.frequency_response(factor * omega0))
         b = complex(other.frequency_response(factor * omega0))
@@ -90,6 +93,16 @@ def _mismatch(data: Mapping[str, Any], own: InnerProcess | LateralProcess) -> st
         if abs(phase) > MATCH_PHASE_DEG:
             return f"the response's phase is {phase:+.1f} deg off the vehicle's {where}"
     return None
+
+
+def _test_frequency(process: InnerProcess) -> float:
+    """The MRFT test frequency [rad/s] at beta -0.73 (phase ``-pi + arcsin(beta)``)."""
+    grid = np.logspace(-2, 5, 4000)
+    omega = frequency_at_phase(
+        process.frequency_response, harmonic_balance_phase(-0.73), grid,
+        process.frequency_response(grid), process.integrators,
+    )  # fmt: skip
+    return float(np.asarray(omega).reshape(-1)[0])
 
 
 def _crossover(data: Mapping[str, Any]) -> float | None:

@@ -325,9 +325,8 @@ def models_folder(tables, tmp_path_factory) -> Path:
     from dnnmrft_cli.identification.class_table import write_class_table
     from dnnmrft_cli.identification.features import FEATURE_VERSION, FEATURES
     from dnnmrft_cli.identification.model_card import CARD
-    from dnnmrft_cli.identification.model_files import write_manifest
+    from dnnmrft_cli.identification.model_files import INNER_TABLE, LATERAL_TABLE, write_manifest
     from dnnmrft_cli.identification.network import write_network
-    from dnnmrft_cli.identification.train import INNER_TABLE, LATERAL_TABLE
 
     folder = tmp_path_factory.mktemp("models")
     inner, lateral = tables
