@@ -355,10 +355,14 @@ def test_interrupt_stops_promptly_and_keeps_the_old_log(tmp_path):
 
     out = tmp_path / "h.csv"
     out.write_text("the old log\n")
+    # As from a terminal: a shell without job control starts background jobs with
+    # SIGINT ignored (nohup ... &), and Python keeps an inherited SIG_IGN, so the
+    # child gets the default disposition back before it starts.
     process = subprocess.Popen(
         [sys.executable, "-m", "dnnmrft_cli", "simulate", "--scenario", "hover",
          "--duration", "900", "-o", str(out), "--force"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # noqa: PLW1509
     )  # fmt: skip
     time.sleep(4.0)  # imported, flying
     process.send_signal(signal.SIGINT)
