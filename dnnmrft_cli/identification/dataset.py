@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,7 +36,7 @@ from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 from dnnmrft_cli.tuning.optimal import Constraints, tune_loop
 
-__all__ = ["COST_CLIP", "Dataset", "class_costs", "flight_samples", "parallel_costs"]
+__all__ = ["COST_CLIP", "class_costs", "flight_samples", "parallel_costs"]
 
 Array = NDArray[np.float64]
 Process = InnerProcess | LateralCascade
@@ -45,20 +45,6 @@ COST_CLIP = 1000.0
 #: Processes flown in one simulation.
 BATCH = 48
 Progress = Callable[[int, int], None]
-
-
-@dataclass(frozen=True)
-class Dataset:
-    """Samples for the network.
-
-    ``x (S, FEATURES)`` float32, ``labels (S,)``, ``costs (S, N)`` float32, and
-    ``process (S,)`` the index of the flown process each sample came from.
-    """
-
-    x: NDArray[np.float32]
-    labels: NDArray[np.intp]
-    costs: NDArray[np.float32]
-    process: NDArray[np.intp]
 
 
 def class_costs(

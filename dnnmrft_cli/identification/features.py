@@ -31,7 +31,6 @@ __all__ = [
     "FEATURE_VERSION",
     "PHASE_POINTS",
     "cycle_features",
-    "feature_matrix",
     "lateral_input",
 ]
 
@@ -56,13 +55,6 @@ def cycle_features(cycle: LastCycle, beta: float) -> NDArray[np.float64]:
     duty = float(np.mean(np.asarray(cycle.u) > 0))
     measured = beta if math.isfinite(beta) else -0.73
     return np.concatenate([shape, [math.log(cycle.period_s), duty, measured]])
-
-
-def feature_matrix(rows: list[NDArray[np.float64]]) -> NDArray[np.float32]:
-    """Stack feature vectors into the ``(S, FEATURES)`` float32 matrix the network takes."""
-    if not rows:
-        return np.zeros((0, FEATURES), dtype=np.float32)
-    return np.asarray(np.stack(rows), dtype=np.float32)
 
 
 def lateral_input(
