@@ -14,17 +14,20 @@ Inner loop (flown as roll): one simulated MRFT test at the inner table's beta, r
 by the segment finder; DNN-MRFT identifies it (:func:`.identify.identify_segment`), the
 baseline (:mod:`.baseline`) reads it by the describing function. Then, for each:
 
-* joint cost ``J`` = ISE of its gains on the TRUE process / ISE of ``dnnmrft tune``'s
-  optimum for the true process (gains in true units, so a gain error counts); gains that
-  destabilise the true loop, or no gains at all (identification refused), count as
-  ``J = inf``;
+* joint cost ``J`` = ISE of its gains on the TRUE loop as flown / ISE of
+  ``dnnmrft tune``'s optimum for it (gains in true units, so a gain error counts); gains
+  that destabilise the true loop, or no gains at all (identification refused), count as
+  ``J = inf``. The loop as flown is the true process with the hold of the controller
+  that flew the test (:func:`.flights.as_flown`: half a controller period of delay),
+  the loop the gains meet when that controller flies them; ``J_nominal`` is the same
+  against the process without the hold (reported beside, no target);
 * ``|G(j W0)|`` error: ``|G_model(j Wm)| / |G_true(j Wm)| - 1`` at the measured test
   frequency ``Wm = 2 pi / T0`` (the baseline's ``G_model`` is the describing function's
   ``pi a0 / (4 h)``);
 * class accuracy: the identified class is the lowest-cost class of the true process
   (:func:`.dataset.class_costs`, as the training labels);
 * margins: those predicted (``dnnmrft tune`` on the identified model) against those the
-  same gains have on the true process (:func:`~dnnmrft_cli.tuning.margins.stability_margins`):
+  same gains have on the true loop as flown (:func:`~dnnmrft_cli.tuning.margins.stability_margins`):
   ``|dPM|`` [deg] and ``|dGM| / GM``. The baseline predicts only the rule's nominal
   phase margin.
 
@@ -69,7 +72,13 @@ from dnnmrft_cli.identification.baseline import (
     baseline_tuning,
 )
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, DomainName
-from dnnmrft_cli.identification.flights import Conditions, fly, random_conditions, unit_gain
+from dnnmrft_cli.identification.flights import (
+    Conditions,
+    as_flown,
+    fly,
+    random_conditions,
+    unit_gain,
+)
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -200,6 +209,9 @@ class Sample(Result):
     in_domain: bool = False
     j: float = math.nan
     j_baseline: float = math.nan
+    #: ``J`` against the process without the controller's hold (module docstring).
+    j_nominal: float = math.nan
+    j_baseline_nominal: float = math.nan
     magnitude_error: float = math.nan
     magnitude_error_baseline: float = math.nan
     class_correct: bool | None = None
@@ -224,6 +236,8 @@ class Figures(Result):
     j_median: float
     j_p95: float
     j_worst: float
+    j_nominal_median: float
+    j_nominal_p95: float
     magnitude_error_median: float
     class_accuracy: float
     phase_margin_error_p95_deg: float
@@ -292,6 +306,9 @@ class Evaluation(Result):
             ("joint cost J, median", d.j_median, t.j_median, b.j_median, True),
             ("joint cost J, 95th percentile", d.j_p95, t.j_p95, b.j_p95, True),
             ("joint cost J, worst", d.j_worst, None, b.j_worst, True),
+            ("J nominal (no hold), median", d.j_nominal_median, None, b.j_nominal_median, True),
+            ("J nominal (no hold), 95th percentile", d.j_nominal_p95, None, b.j_nominal_p95,
+             True),
             ("|G(jW0)| error, median", d.magnitude_error_median, t.magnitude_error_median,
              b.magnitude_error_median, True),
             ("class accuracy", d.class_accuracy, None, b.class_accuracy, False),
@@ -312,6 +329,23 @@ class Evaluation(Result):
 
 
 # --------------------------------------------------------------------------- scoring
+
+
+@dataclass(frozen=True)
+class Truth:
+    """What a sample is scored on: the loop as flown and, for ``J_nominal``, without hold."""
+
+    flown: InnerProcess | LateralCascade
+    optimum_ise: float
+    nominal: InnerProcess | LateralCascade
+    nominal_optimum_ise: float
+
+    def j(self, gains: PidGains, reference: str) -> tuple[float, float]:
+        """``J`` of ``gains`` on the loop as flown and on the nominal process."""
+        return (
+            relative_ise(self.flown, gains, self.optimum_ise, reference),
+            relative_ise(self.nominal, gains, self.nominal_optimum_ise, reference),
+        )
 
 
 def relative_ise(
@@ -416,6 +450,7 @@ class _Scores:
     """DNN-MRFT's figures on one sample (``J = inf``: no gains)."""
 
     j: float = math.inf
+    j_nominal: float = math.inf
     magnitude: float = math.nan
     class_correct: bool | None = None
     pm: float = math.nan
@@ -425,22 +460,24 @@ class _Scores:
 
 
 def _score_identified(
-    process: InnerProcess | LateralCascade,
+    truth: Truth,
     model: Any,  # noqa: ANN401 - the identified model (InnerProcess or LateralCascade)
     identified: Identified,
     segment: MrftSegment,
-    optimum_ise: float,
     true_class: int,
 ) -> _Scores:
-    """The identified loop's figures on the true ``process`` (module docstring)."""
+    """The identified loop's figures on the true loop as flown (module docstring)."""
+    process = truth.flown
     tuning = identified.tuning
-    j = relative_ise(process, tuning.gains, optimum_ise, tuning.reference)
+    j, j_nominal = truth.j(tuning.gains, tuning.reference)
     omega = 2 * math.pi / segment.period_s
     magnitude = magnitude_error(_response(model, omega), _response(process, omega))
     actual = _true_margins(process, tuning.gains)
     pm, gm = margin_errors(tuning.margins, actual)
     correct = identified.class_id == true_class
-    return _Scores(j, magnitude, correct, pm, gm, identified.in_domain, _pm_of(actual))
+    return _Scores(
+        j, j_nominal, magnitude, correct, pm, gm, identified.in_domain, _pm_of(actual)
+    )
 
 
 def _pm_of(margins: StabilityMargins) -> float:
@@ -453,6 +490,7 @@ class _Baseline:
     """The baseline's figures on one sample, its gains and its time."""
 
     j: float = math.inf
+    j_nominal: float = math.inf
     magnitude: float = math.nan
     pm: float = math.nan
     gains: PidGains | None = None
@@ -460,12 +498,7 @@ class _Baseline:
     true_pm: float = math.nan
 
 
-def _score_baseline(
-    process: InnerProcess | LateralCascade,
-    segment: MrftSegment | None,
-    rule: FixedRule,
-    optimum_ise: float,
-) -> _Baseline:
+def _score_baseline(truth: Truth, segment: MrftSegment | None, rule: FixedRule) -> _Baseline:
     """The baseline on one segment; ``J = inf`` and no gains when its test gave none."""
     if segment is None:
         return _Baseline()
@@ -475,12 +508,13 @@ def _score_baseline(
     except DnnMrftError:
         return _Baseline(seconds=time.perf_counter() - start)
     seconds = time.perf_counter() - start
-    j = relative_ise(process, base.gains, optimum_ise, "step")
+    process = truth.flown
+    j, j_nominal = truth.j(base.gains, "step")
     omega = 2 * math.pi / segment.period_s
     magnitude = abs(base.magnitude / abs(_response(process, omega)) - 1.0)
     actual = _true_margins(process, base.gains)
     pm = abs(base.nominal_phase_margin_deg - actual.phase_margin_deg) if actual.stable else math.inf
-    return _Baseline(j, magnitude, pm, base.gains, seconds, _pm_of(actual))
+    return _Baseline(j, j_nominal, magnitude, pm, base.gains, seconds, _pm_of(actual))
 
 
 # --------------------------------------------------------------------------- samples
@@ -566,17 +600,20 @@ def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -
     segment = _fly_one(true, conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
     if segment is None:
         return Sample(spec.index, read_back=False, failure="the test was not read back")
-    optimum = tune(INNER_LOOP, true).cost.ise
+    flown = as_flown(true, conditions.controller_hz)
+    truth = Truth(
+        flown, tune(INNER_LOOP, flown).cost.ise, true, tune(INNER_LOOP, true).cost.ise
+    )
     base_segment: MrftSegment | None = segment
     if conditions.beta != INNER_RULE.beta:
         base_conditions = replace(conditions, beta=INNER_RULE.beta)
         base_segment = _fly_one(true, base_conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
-    base = _score_baseline(true, base_segment, INNER_RULE, optimum)
+    base = _score_baseline(truth, base_segment, INNER_RULE)
     found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
     if found is None:
         return _sample(spec.index, None, base, seconds, failure)
-    true_class = lowest_cost_class(true, table.groups[0], INNER_CONSTRAINTS)
-    scores = _score_identified(true, found.process, found, segment, optimum, true_class)
+    true_class = lowest_cost_class(flown, table.groups[0], INNER_CONSTRAINTS)
+    scores = _score_identified(truth, found.process, found, segment, true_class)
     return _sample(spec.index, scores, base, seconds, "")
 
 
@@ -591,6 +628,8 @@ def _sample(
         in_domain=own.in_domain,
         j=own.j,
         j_baseline=base.j,
+        j_nominal=own.j_nominal,
+        j_baseline_nominal=base.j_nominal,
         magnitude_error=own.magnitude,
         magnitude_error_baseline=base.magnitude,
         class_correct=own.class_correct,
@@ -634,6 +673,12 @@ def _outer_optimum(cascade: LateralCascade) -> float:
     return tune_loop(cascade, "pd", "step", OUTER_CONSTRAINTS).ise
 
 
+def _outer_truth(test: _LateralTest, cascade: LateralCascade) -> Truth:
+    """The true cascade as its lateral test flew it, and without the hold."""
+    flown = as_flown(cascade, test.conditions.controller_hz)
+    return Truth(flown, _outer_optimum(flown), cascade, _outer_optimum(cascade))
+
+
 def _lateral_baseline(test: _LateralTest, segment: MrftSegment) -> _Baseline:
     """The baseline's inner gains close the inner loop it flies its lateral test on."""
     start = time.perf_counter()
@@ -645,7 +690,7 @@ def _lateral_baseline(test: _LateralTest, segment: MrftSegment) -> _Baseline:
     cascade, lateral_segment = test.fly(inner_gains, LATERAL_RULE.beta)
     if lateral_segment is None:
         return _Baseline(seconds=seconds)
-    base = _score_baseline(cascade, lateral_segment, LATERAL_RULE, _outer_optimum(cascade))
+    base = _score_baseline(_outer_truth(test, cascade), lateral_segment, LATERAL_RULE)
     return replace(base, seconds=base.seconds + seconds)
 
 
@@ -681,9 +726,9 @@ def _lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: Cla
         msg = "the identified loops are not an inner and a lateral process"
         raise SpecError(msg)
     model = LateralCascade(found.process, flown_gains, lateral.process)
-    true_class = lowest_cost_class(cascade, group, OUTER_CONSTRAINTS)
-    optimum = _outer_optimum(cascade)
-    scores = _score_identified(cascade, model, lateral, lateral_segment, optimum, true_class)
+    truth = _outer_truth(test, cascade)
+    true_class = lowest_cost_class(truth.flown, group, OUTER_CONSTRAINTS)
+    scores = _score_identified(truth, model, lateral, lateral_segment, true_class)
     in_domain = found.in_domain and lateral.in_domain
     return _sample(spec.index, replace(scores, in_domain=in_domain), base, seconds, "")
 
@@ -713,6 +758,7 @@ def figures(samples: tuple[Sample, ...], method: str, floor_deg: float) -> Figur
         return np.array([float(getattr(s, name)) for s in read], dtype=float)
 
     j = column("j_baseline" if base else "j")
+    j_nominal = column("j_baseline_nominal" if base else "j_nominal")
     magnitude = column("magnitude_error_baseline" if base else "magnitude_error")
     pm = column("phase_margin_error_baseline_deg" if base else "phase_margin_error_deg")
     gm = np.full(len(read), np.nan) if base else column("gain_margin_error")
@@ -731,6 +777,8 @@ def figures(samples: tuple[Sample, ...], method: str, floor_deg: float) -> Figur
         j_median=_order_statistic(j, 0.5),
         j_p95=_order_statistic(j, 0.95),
         j_worst=float(np.max(j)) if j.size else math.nan,
+        j_nominal_median=_order_statistic(j_nominal, 0.5),
+        j_nominal_p95=_order_statistic(j_nominal, 0.95),
         magnitude_error_median=_order_statistic(magnitude, 0.5),
         class_accuracy=accuracy,
         phase_margin_error_p95_deg=_order_statistic(pm, 0.95),

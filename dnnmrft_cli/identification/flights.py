@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +39,7 @@ from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 __all__ = [
     "RATES",
     "Conditions",
+    "as_flown",
     "fly",
     "predicted_period",
     "random_conditions",
@@ -96,6 +98,29 @@ class Conditions:
             hold_time_s=self.hold_time_s,
             confirm_samples=self.confirm_samples,
         )
+
+
+@overload
+def as_flown(process: InnerProcess, controller_hz: float) -> InnerProcess: ...
+@overload
+def as_flown(process: LateralCascade, controller_hz: float) -> LateralCascade: ...
+def as_flown(
+    process: InnerProcess | LateralCascade, controller_hz: float
+) -> InnerProcess | LateralCascade:
+    """The loop as a controller at ``controller_hz`` flies it: the process and its hold.
+
+    The controller holds each command for one period, which the loop sees as a delay of
+    half a period on average (the zero-order hold's phase ``-w / (2 f)``). A cascade's
+    inner and outer laws run at the same rate, so only the inner command is held
+    (the outer command is sampled by the inner loop at once): half a period on the inner
+    process. This is the process the gains are deployed on, and the one the segment
+    finder's edges (each at the middle of its sample interval) measure.
+    """
+    half = 0.5 / float(controller_hz)
+    if isinstance(process, LateralCascade):
+        inner = process.inner
+        return replace(process, inner=replace(inner, tau=inner.tau + half))
+    return replace(process, tau=process.tau + half)
 
 
 def random_conditions(

@@ -77,6 +77,9 @@ TOP = 3
 EXPECTED_CYCLES = 6
 #: Points per axis of the refinement's grid of starts, per domain.
 GRID = {"inner": 6, "lateral": 10}
+#: The parameters that are time constants of the free response, per domain (the
+#: refinement fits the rest of the transient out of the folded cycles with them).
+MODES = {"inner": (0, 1), "lateral": (0,)}
 
 
 @dataclass(frozen=True)
@@ -332,11 +335,15 @@ def identify_segment(
         raise NothingUsableError(msg)
     features = cycle_features(cycle, segment.beta)
     measured = MeasuredCycle.from_features(features, beta=_pair_beta(segment))
+    if segment.cycles.folded is not None:
+        measured = measured.with_folded(segment.cycles.folded)
     setup = _setup(spec, features, models, inner, inner_process, inner_class)
     entries, alternatives, confidence = _classify(setup)
     starts = [_point(e.process) for e in entries]
     box = (np.asarray(setup.box.lows), np.asarray(setup.box.highs))
-    fit = fit_cycle(setup.model, measured, starts, box, grid=GRID[spec.kind])
+    fit = fit_cycle(
+        setup.model, measured, starts, box, grid=GRID[spec.kind], modes=MODES[spec.kind]
+    )
     p = fit.parameters
     gain = recover_gain(setup.model, p, measured, segment.amplitude, segment.h)
     if not (math.isfinite(gain) and gain > 0):

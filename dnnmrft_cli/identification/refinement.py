@@ -33,12 +33,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.identification.features import PHASE_POINTS
+from dnnmrft_cli.mrft.folded_cycle import FoldedCycle
 from dnnmrft_cli.plant.frequency import FrequencyResponse
 from dnnmrft_cli.serialise import Result
 
@@ -64,12 +66,47 @@ DIFF_STEP = 0.02
 
 @dataclass(frozen=True)
 class MeasuredCycle:
-    """What the fit compares against: the shape over the phase, period, duty, beta."""
+    """What the fit compares against: the shape over the phase, period, duty, beta.
+
+    With ``samples`` (the steady cycles folded onto one period: phases, outputs, times)
+    the fit compares the model's periodic response with every folded sample instead of
+    with ``shape`` (module docstring).
+    """
 
     shape: Array
     period_s: float
     duty: float
     beta: float
+    samples: tuple[Array, Array, Array] | None = None
+
+    def with_folded(self, folded: FoldedCycle) -> MeasuredCycle:
+        """The same cycle measured on the folded samples (their period and duty)."""
+        t = np.asarray(folded.t, dtype=float)
+        samples = (np.asarray(folded.phase, dtype=float), np.asarray(folded.y, dtype=float),
+                   t - t[0])  # fmt: skip
+        return replace(self, period_s=folded.period_s, duty=folded.duty, samples=samples)
+
+    @cached_property
+    def sample_basis(self) -> NDArray[np.complex128]:
+        """``exp(j 2 pi k phase)`` over the harmonics and the folded samples' phases."""
+        if self.samples is None:
+            return np.zeros((HARMONICS, 0), dtype=complex)
+        k = np.arange(1, HARMONICS + 1)
+        return np.asarray(np.exp(2j * np.pi * np.outer(k, self.samples[0])), dtype=complex)
+
+    @cached_property
+    def sample_scale(self) -> float:
+        """The folded outputs' amplitude: ``sqrt(2)`` times their deviation from a line.
+
+        (A sinusoid's amplitude from its standard deviation: the residual is a fraction
+        of the amplitude.)
+        """
+        if self.samples is None:
+            return 1.0
+        _, y, t = self.samples
+        trend = np.column_stack([np.ones_like(t), t])
+        coef, *_ = np.linalg.lstsq(trend, y, rcond=None)
+        return float(math.sqrt(2.0) * np.std(y - trend @ coef)) or 1.0
 
     @classmethod
     def from_features(cls, features: Array, beta: float | None = None) -> MeasuredCycle:
@@ -94,20 +131,30 @@ class Fit(Result):
     iterations: int
 
 
+def _harmonics(model: Model, rows: Array, period_s: float, duty: float) -> NDArray[np.complex128]:
+    """``G(j k w) c_k`` ``(M, K)``: the periodic response's Fourier coefficients (halved)."""
+    k = np.arange(1, HARMONICS + 1)
+    omega = np.asarray(k * (2 * np.pi / period_s), dtype=np.float64)
+    response = np.asarray(model(rows).frequency_response(omega), dtype=complex)
+    response = np.atleast_2d(response)  # (M, K)
+    coefficients = (1 - np.exp(-2j * np.pi * k * duty)) / (1j * np.pi * k)
+    return np.asarray(response * coefficients)
+
+
+def _dense(harmonics: NDArray[np.complex128], duty: float) -> Array:
+    k = np.arange(1, HARMONICS + 1)
+    phase = np.append(np.arange(SAMPLES) / SAMPLES, duty)
+    basis = np.exp(2j * np.pi * np.outer(k, phase))  # (K, S + 1)
+    return np.asarray(2 * np.real(harmonics @ basis))
+
+
 def periodic_cycle(model: Model, rows: Array, period_s: float, duty: float) -> Array:
     """Output ``(M, SAMPLES + 1)`` over one cycle (from the rising edge) of each model.
 
     The periodic response to the unit relay wave of the given period and duty, its mean
     removed (module docstring); the last column is the output at the falling edge.
     """
-    k = np.arange(1, HARMONICS + 1)
-    omega = np.asarray(k * (2 * np.pi / period_s), dtype=np.float64)
-    response = np.asarray(model(rows).frequency_response(omega), dtype=complex)
-    response = np.atleast_2d(response)  # (M, K)
-    coefficients = (1 - np.exp(-2j * np.pi * k * duty)) / (1j * np.pi * k)
-    phase = np.append(np.arange(SAMPLES) / SAMPLES, duty)
-    basis = np.exp(2j * np.pi * np.outer(k, phase))  # (K, S + 1)
-    return np.asarray(2 * np.real((response * coefficients) @ basis))
+    return _dense(_harmonics(model, rows, period_s, duty), duty)
 
 
 def _measures(cycles: Array, duty: float) -> tuple[Array, Array, Array]:
@@ -143,10 +190,58 @@ def _residuals(shapes: Array, betas: Array, cycle: MeasuredCycle, prior: Array) 
     return np.asarray(out)
 
 
-def _evaluate(model: Model, points: Array, cycle: MeasuredCycle, prior: Array) -> Array:
-    cycles = periodic_cycle(model, np.exp(points), cycle.period_s, cycle.duty)
-    shapes, betas, _ = _measures(cycles, cycle.duty)
-    return _residuals(shapes, betas, cycle, prior)
+def _sample_residuals(
+    values: Array, modes: Array, shapes: Array, betas: Array, cycle: MeasuredCycle, prior: Array
+) -> Array:
+    """``(M, N + 1 + P)`` residuals on the folded samples (rows of failed models ``nan``).
+
+    Each model's periodic response ``v`` at the samples' phases is fitted to the samples
+    by ``a v + c0 + c1 t + sum_i d_i exp(-t / T_i)`` in closed form (least squares): the
+    gain, the integrator's offset, the drift of a test whose relay wave has a mean, and
+    the free response of the model's lags ``modes (M, Q)`` [s], the rest of the
+    transient in the earliest folded cycles. The residual is a fraction of the samples'
+    amplitude, over ``sqrt(N)`` (an RMS).
+    """
+    if cycle.samples is None:
+        msg = "the cycle has no folded samples"
+        raise ValueError(msg)
+    _, y, t = cycle.samples
+    n, m = y.size, values.shape[0]
+    span = float(t[-1] - t[0]) or 1.0
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
+        decays = np.exp(-t[None, None, :] / modes[:, :, None])  # (M, Q, N)
+        columns = [values[:, None, :], np.ones((m, 1, n)), np.broadcast_to(t / span, (m, 1, n)),
+                   decays]  # fmt: skip
+        design = np.concatenate(columns, axis=1)  # (M, C, N)
+        normal = design @ np.swapaxes(design, 1, 2)  # (M, C, C)
+        ridge = 1e-10 * np.trace(normal, axis1=1, axis2=2)[:, None, None] + 1e-300
+        normal = normal + ridge * np.eye(normal.shape[1])[None]
+        rhs = design @ y  # (M, C)
+        good = np.all(np.isfinite(normal), axis=(1, 2)) & np.all(np.isfinite(rhs), axis=1)
+        coef = np.zeros_like(rhs)
+        if good.any():
+            coef[good] = np.linalg.solve(normal[good], rhs[good][..., None])[..., 0]
+        fitted = np.einsum("mc,mcn->mn", coef, design)
+        shape_error = (y[None, :] - fitted) / (cycle.sample_scale * math.sqrt(n))
+        spread = np.std(values, axis=1)
+    beta_error = WEIGHT_BETA * (betas - cycle.beta)
+    out = np.concatenate([shape_error, beta_error[:, None], PRIOR * prior], axis=1)
+    ok = np.all(np.isfinite(shapes), axis=1) & np.isfinite(betas) & good & (spread > 0)
+    out[~ok] = np.nan
+    return np.asarray(out)
+
+
+def _evaluate(
+    model: Model, points: Array, cycle: MeasuredCycle, prior: Array, modes: tuple[int, ...] = ()
+) -> Array:
+    rows = np.exp(points)
+    harmonics = _harmonics(model, rows, cycle.period_s, cycle.duty)
+    shapes, betas, _ = _measures(_dense(harmonics, cycle.duty), cycle.duty)
+    if cycle.samples is None:
+        return _residuals(shapes, betas, cycle, prior)
+    values = np.asarray(2 * np.real(harmonics @ cycle.sample_basis))
+    lags = rows[:, list(modes)] if modes else np.zeros((rows.shape[0], 0))
+    return _sample_residuals(values, lags, shapes, betas, cycle, prior)
 
 
 def _total(res: Array) -> Array:
@@ -154,13 +249,18 @@ def _total(res: Array) -> Array:
 
 
 def _grid_starts(
-    model: Model, cycle: MeasuredCycle, box: tuple[Array, Array], per_axis: int, keep: int
+    model: Model,
+    cycle: MeasuredCycle,
+    box: tuple[Array, Array],
+    per_axis: int,
+    keep: int,
+    modes: tuple[int, ...] = (),
 ) -> Array:
     """The ``keep`` best points (log parameters) of a log grid of the box."""
     low, high = np.log(np.asarray(box[0], dtype=float)), np.log(np.asarray(box[1], dtype=float))
     axes = [np.linspace(lo, hi, per_axis) for lo, hi in zip(low, high, strict=True)]
     points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, low.size)
-    cost = _total(_evaluate(model, points, cycle, np.zeros_like(points)))
+    cost = _total(_evaluate(model, points, cycle, np.zeros_like(points), modes))
     best = np.argsort(cost)[:keep]
     return np.asarray(points[best[np.isfinite(cost[best])]])
 
@@ -172,6 +272,7 @@ def fit_cycle(
     box: tuple[Array, Array],
     iterations: int = ITERATIONS,
     grid: int = 0,
+    modes: tuple[int, ...] = (),
 ) -> Fit:
     """Levenberg-Marquardt from each of ``starts`` (parameter rows, seconds); the best fit.
 
@@ -180,13 +281,15 @@ def fit_cycle(
     the box to the starts. Each iteration evaluates every start's trial point with its
     finite-difference probes at once; a rejected trial keeps the previous point and
     Jacobian and raises the damping. Each start's weak pull is towards itself.
+    ``modes`` are the parameter columns that are time constants of the model's free
+    response (fitted out of the folded samples' transient).
     """
     low = np.log(np.asarray(box[0], dtype=float) / BOUND_FACTOR)
     high = np.log(np.asarray(box[1], dtype=float) * BOUND_FACTOR)
     origin = np.clip(np.log(np.asarray(starts, dtype=float)), low, high)
     n_starts = origin.shape[0]
     if grid > 0:
-        origin = np.concatenate([origin, _grid_starts(model, cycle, box, grid, GRID_STARTS)])
+        origin = np.concatenate([origin, _grid_starts(model, cycle, box, grid, GRID_STARTS, modes)])
     k, p = origin.shape
     scale = (high - low) / (2 * math.log(BOUND_FACTOR) + 1.0)
     probe = DIFF_STEP * np.eye(p)
@@ -196,7 +299,8 @@ def fit_cycle(
         rows = np.concatenate([points[:, None, :], points[:, None, :] + probe[None]], axis=1)
         flat = rows.reshape(-1, p)
         anchors = np.repeat(origin, p + 1, axis=0)
-        res = _evaluate(model, flat, cycle, (flat - anchors) / scale).reshape(k, p + 1, -1)
+        res = _evaluate(model, flat, cycle, (flat - anchors) / scale, modes)
+        res = res.reshape(k, p + 1, -1)
         jac = np.moveaxis((res[:, 1:, :] - res[:, :1, :]) / DIFF_STEP, 1, 2)
         return res[:, 0, :], jac
 

@@ -66,6 +66,7 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.mrft.beta import cycle_betas
 from dnnmrft_cli.mrft.cycle_output import Output, measure_output
+from dnnmrft_cli.mrft.folded_cycle import FoldedCycle, fold_cycles
 from dnnmrft_cli.mrft.last_cycle import NETWORK_RATE_HZ, LastCycle, last_cycle
 from dnnmrft_cli.mrft.local_fits import FIT_MIN_SAMPLES
 from dnnmrft_cli.mrft.quality import (
@@ -147,6 +148,8 @@ class CycleAnalysis(Result):
     output_return: float
     quality: Quality
     last_cycle: LastCycle | None = field(default=None)
+    #: The last steady cycles' samples folded onto one period (:mod:`.folded_cycle`).
+    folded: FoldedCycle | None = field(default=None, repr=False, metadata={"json": False})
 
     @property
     def n_cycles(self) -> int:
@@ -184,6 +187,7 @@ class _Summary:
     output_return: float = np.nan
     clipped: bool = False
     last: LastCycle | None = None
+    folded: FoldedCycle | None = None
 
 
 def _summarise_output(
@@ -204,6 +208,14 @@ def _summarise_output(
     centres = timing.starts[sel] + 0.5 * timing.periods[sel]
     curvature, clipped = flat_tops(t, y, timing, output, sel)
     last = int(np.flatnonzero(sel)[-1])
+    steady_idx = np.flatnonzero(sel)
+    folded = fold_cycles(
+        t,
+        y,
+        edges[timing.rise_idx[steady_idx]],
+        edges[timing.fall_idx[steady_idx]],
+        edges[timing.rise_idx[steady_idx + 1]],
+    )
     return _Summary(
         betas=betas.pair,
         beta=beta,
@@ -219,6 +231,7 @@ def _summarise_output(
             float(edges[timing.fall_idx[last]]),
             float(edges[timing.rise_idx[last + 1]]),
         ),
+        folded=folded,
     )
 
 
@@ -321,4 +334,5 @@ def analyse_cycles(
         output_return=summary.output_return,
         quality=quality,
         last_cycle=summary.last,
+        folded=summary.folded,
     )

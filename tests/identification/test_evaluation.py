@@ -40,7 +40,7 @@ from dnnmrft_cli.identification.evaluation import (
     true_outer,
     write_card_evaluation,
 )
-from dnnmrft_cli.identification.flights import fly, unit_gain
+from dnnmrft_cli.identification.flights import as_flown, fly, unit_gain
 from dnnmrft_cli.identification.joint_cost import (
     OUTER_CONSTRAINTS,
     mrft_frequency,
@@ -99,7 +99,9 @@ def tables() -> tuple[ClassTable, ClassTable]:
 class Oracle:
     """An identifier that returns the truth, or the truth with its gain times ``factor``.
 
-    ``factor`` applies to the inner loop, ``lateral_factor`` to the lateral one.
+    The truth is the loop as flown (the process with the hold of the controller that flew
+    the test), what the evaluation scores against. ``factor`` applies to the inner loop,
+    ``lateral_factor`` to the lateral one.
     """
 
     def __init__(
@@ -115,15 +117,20 @@ class Oracle:
     def __call__(self, segment: Any, loop: str, inner: Any, log_hz: float) -> Any:
         spec = self.spec
         if loop == "roll":
-            process = replace(spec.inner, K=float(spec.inner.K) * self.factor)
+            flown = as_flown(spec.inner, spec.inner_conditions.controller_hz)
+            process = replace(flown, K=float(flown.K) * self.factor)
             group = self.tables[0].groups[0]
-            class_id = lowest_cost_class(spec.inner, group, INNER_CONSTRAINTS)
+            class_id = lowest_cost_class(flown, group, INNER_CONSTRAINTS)
             tuning = tune("roll", process)
         else:
             assert inner is not None
+            assert spec.outer_conditions is not None
             outer = true_outer(spec)
             process = replace(outer, K=float(outer.K) * self.lateral_factor)
-            cascade = LateralCascade(spec.inner, inner.tuning.gains, outer)
+            cascade = as_flown(
+                LateralCascade(spec.inner, inner.tuning.gains, outer),
+                spec.outer_conditions.controller_hz,
+            )
             group = self.tables[1].group(inner.class_id)
             class_id = lowest_cost_class(cascade, group, OUTER_CONSTRAINTS)
             tuning = tune("y", process, inner=inner.process)
@@ -138,11 +145,20 @@ def _refuse(segment: Any, loop: str, inner: Any, log_hz: float) -> Any:
 def _first_read_back(
     domain: str, tables: tuple[ClassTable, ClassTable]
 ) -> tuple[SampleSpec, Sample]:
-    for spec in draw_samples(domain, 6, SEED, BETA):  # type: ignore[arg-type]
+    """The first sample read back; a lateral one with both tests flown at one rate.
+
+    (A perfect identification of the inner loop as its test flew it is then also the
+    inner loop as the lateral test flies it.)
+    """
+    for spec in draw_samples(domain, 40, SEED, BETA):  # type: ignore[arg-type]
+        if spec.outer_conditions is not None and (
+            spec.outer_conditions.controller_hz != spec.inner_conditions.controller_hz
+        ):
+            continue
         sample = evaluate_sample(spec, Oracle(spec, tables), tables)
         if sample.read_back and sample.identified:
             return spec, sample
-    pytest.fail("no test of six was read back")
+    pytest.fail("no test was read back")
 
 
 @pytest.mark.slow
@@ -203,7 +219,11 @@ def test_the_baseline_j_equals_an_independent_simulation(tables):
     magnitude = math.pi * segment.amplitude / (4 * segment.h)
     kp = 0.3849 / magnitude
     gains = PidGains(kp=kp, kd=kp * 0.3817 * segment.period_s)
-    expected = simulated_ise(true, gains) / simulated_ise(true, tune("roll", true).gains)
+    nominal = simulated_ise(true, gains) / simulated_ise(true, tune("roll", true).gains)
+    assert sample.j_baseline_nominal == pytest.approx(nominal, rel=5e-3)
+    # Scored on the loop as flown: the process with the hold of its controller.
+    flown = as_flown(true, spec.inner_conditions.controller_hz)
+    expected = simulated_ise(flown, gains) / simulated_ise(flown, tune("roll", flown).gains)
     assert sample.j_baseline == pytest.approx(expected, rel=5e-3)
     omega = 2 * math.pi / segment.period_s
     g_true = abs(complex(true.frequency_response(np.array([omega]))[0]))

@@ -90,38 +90,14 @@ def identified(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Any]
 # --------------------------------------------------------------------- with the models
 
 
-#: The loops that miss their target with the shipped models (docs/paper-comparison.md):
-#: strict, so that a model that meets it turns the test red until the mark goes.
-_J_SHORT = {
-    ("qdrone", "x"): "J 1.071 on the effective process with the shipped models",
-    ("qdrone-payload", "y"): "J 1.081 on the effective process with the shipped models",
-}
-_RMSE_SHORT = {"qdrone-payload": "RMSE ratio 1.320 with the shipped models"}
-
-
-def _cases(marks: dict[Any, str], cases: list[Any]) -> list[Any]:
-    return [
-        pytest.param(
-            *(c if isinstance(c, tuple) else (c,)),
-            marks=pytest.mark.xfail(strict=True, reason=marks[c]),
-        )
-        if c in marks
-        else pytest.param(*(c if isinstance(c, tuple) else (c,)))
-        for c in cases
-    ]
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "loop"),
-    _cases(
-        _J_SHORT,
-        [
-            (v, loop)
-            for v in ("qdrone", "qdrone-payload")
-            for loop in ("roll", "pitch", "altitude", "x", "y")
-        ],
-    ),
+    [
+        (v, loop)
+        for v in ("qdrone", "qdrone-payload")
+        for loop in ("roll", "pitch", "altitude", "x", "y")
+    ],
 )
 def test_the_identified_gains_are_within_j_of_the_optimum(
     name: str, loop: str, identified: Callable[[str], Any]
@@ -135,7 +111,7 @@ def test_the_identified_gains_are_within_j_of_the_optimum(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", _cases(_RMSE_SHORT, ["qdrone", "qdrone-payload"]))
+@pytest.mark.parametrize("name", ["qdrone", "qdrone-payload"])
 def test_the_figure_eight_with_identified_gains_is_within_ten_percent(
     name: str, identified: Callable[[str], Any]
 ) -> None:

@@ -5,7 +5,7 @@ import pytest
 
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
 from dnnmrft_cli.identification.features import cycle_features
-from dnnmrft_cli.identification.flights import Conditions, fly, unit_gain
+from dnnmrft_cli.identification.flights import Conditions, as_flown, fly, unit_gain
 from dnnmrft_cli.identification.identify import _model_inner, _model_lateral, _pair_beta
 from dnnmrft_cli.identification.refinement import (
     MeasuredCycle,
@@ -98,3 +98,31 @@ def test_periodic_cycle_of_an_integrator_is_the_exact_triangle():
     middle = slice(n // 10, n // 2 - n // 10)
     np.testing.assert_allclose(np.diff(y[middle]) / np.diff(t[middle]), 1.0, atol=0.05)
     assert np.argmin(y) in (0, n - 1, 1, n - 2)
+
+
+def _phase_deg(process, omega):
+    return float(np.degrees(np.angle(np.asarray(process.frequency_response(np.array([omega])))))
+                 .reshape(-1)[0])  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("controller_hz", "log_hz", "noise"), [(1000.0, 125.0, 0.0), (250.0, 250.0, 0.05)]
+)
+def test_the_folded_cycles_give_the_loop_as_flown(controller_hz, log_hz, noise):
+    """The folded samples of a slow log fit the process with the controller's hold (half a
+    period more delay), and a fit from poor starts finds its phase at the test frequency."""
+    true = InnerProcess(K=3.0, T_prop=0.05, T1=0.45, tau=0.004)
+    flown = as_flown(true, controller_hz)
+    conditions = Conditions(-0.73, 1, controller_hz, log_hz, hold_time_s=0.0, log_noise=noise)
+    segment, last = _measured(true, conditions)
+    assert segment.cycles.folded is not None
+    folded = last.with_folded(segment.cycles.folded)
+    point = np.array([flown.T_prop, flown.T1, flown.tau])
+    at_truth = fit_cycle(_model_inner, folded, [point], BOX, iterations=0, modes=(0, 1))
+    assert at_truth.error < 0.015 + noise
+    fit = fit_cycle(
+        _model_inner, folded, [point * np.array([2.0, 0.5, 2.5])], BOX, grid=6, modes=(0, 1)
+    )
+    omega = 2 * np.pi / folded.period_s
+    model = _model_inner(fit.parameters[None])
+    assert _phase_deg(model, omega) == pytest.approx(_phase_deg(flown, omega), abs=1.0)
