@@ -16,8 +16,9 @@ lateral model is the identified inner process, closed by the PD that ``dnnmrft t
 gives it, times the lateral process.
 
 The cycle is *in domain* unless a check below fails; each failure is a warning:
-the period outside the domain's range, a low network confidence, a poor fit, fitted
-parameters outside the box, or a measured beta the planned law would not give.
+the period outside the domain's range, a low network confidence, a poor fit (the
+refinement keeps the parameters in the box, so a cycle from outside the domain fits
+poorly), or a measured beta the planned law would not give.
 """
 
 from __future__ import annotations
@@ -302,8 +303,6 @@ def _warnings(
         warnings.append(
             f"the cycle's shape fits the model poorly (error {fit.error:.3f} > {MAX_FIT_ERROR})"
         )
-    if not bool(setup.box.contains(np.asarray(fit.parameters)[None], rtol=0.05)[0]):
-        warnings.append("the fitted parameters lie outside the training domain")
     if math.isfinite(flown) and math.isfinite(expected) and abs(flown - expected) > BETA_TOLERANCE:
         warnings.append(
             f"the test's measured beta {flown:.3f} is not what beta {planned:.3f} with the"

@@ -16,17 +16,25 @@ with ``w = 2 pi / T`` and the true delay in ``G``, gives the output over the cyc
 fitted model is then one whose periodic response to the measured wave has the measured
 shape and switches where the measured cycle switched, that is, has the measured beta
 (the setpoint-free ratio of :mod:`dnnmrft_cli.mrft.beta`: ``(y(dT) - y(T)) /
-(y_hi - y_lo)``, extremes of the output in the ``-h`` and ``+h`` states). Residual: the
-shape at ``PHASE_POINTS`` phase points (the measured shape fitted by an affine map of the
-model's, so that noise on the logged extremes does not bias it), ``WEIGHT_BETA`` times
-the beta difference, and a weak pull (``PRIOR``) towards the starting point, which
-settles directions the cycle cannot see. The real-time guards of the flight act through
-the switching instants, which the wave takes from the log.
+(y_hi - y_lo)``, extremes of the output in the ``-h`` and ``+h`` states).
+
+The measured cycle is, where the segment has them, every logged output sample of its
+last steady cycles folded onto one period (:mod:`dnnmrft_cli.mrft.folded_cycle`).
+Residual: at each folded sample, the output less its least-squares fit by the model's
+periodic response at the sample's phase, an offset, a drift and the free response of the
+model's lags (``modes``: the rest of the transient in the earliest cycles), as a
+fraction of the samples' amplitude; then ``WEIGHT_BETA`` times the beta difference, and
+a weak pull (``PRIOR``) towards the starting point, which settles directions the cycle
+cannot see. Without folded samples the shape at ``PHASE_POINTS`` phase points of one
+resampled cycle takes the samples' place (the measured shape fitted by an affine map of
+the model's). The real-time guards of the flight act through the switching instants,
+which the wave takes from the log.
 
 The fit has local minima, so besides the given starts (the network's top classes) it
 can start from the best points of a log grid of the box (:func:`fit_cycle`'s ``grid``).
-The best fit replaces the best start only where its error is lower. Time constants stay
-within ``BOUND_FACTOR`` of the box.
+The best fit replaces the best start only where its error is lower. The parameters stay
+in the domain's box: the cycle does not tell every direction apart (a longer lag for a
+shorter delay), and the box is what is known of the vehicle besides the cycle.
 """
 
 from __future__ import annotations
@@ -56,7 +64,6 @@ HARMONICS = 48
 SAMPLES = 2 * PHASE_POINTS
 WEIGHT_BETA = 1.0
 PRIOR = 0.02
-BOUND_FACTOR = 1.5
 ITERATIONS = 8
 #: Grid points added to the starts.
 GRID_STARTS = 2
@@ -276,7 +283,7 @@ def fit_cycle(
 ) -> Fit:
     """Levenberg-Marquardt from each of ``starts`` (parameter rows, seconds); the best fit.
 
-    ``box`` is the domain's ``(low, high)``; parameters stay within ``BOUND_FACTOR`` of it.
+    ``box`` is the domain's ``(low, high)``; parameters stay in it.
     ``grid`` > 0 adds the ``GRID_STARTS`` best points of a ``grid``-per-axis log grid of
     the box to the starts. Each iteration evaluates every start's trial point with its
     finite-difference probes at once; a rejected trial keeps the previous point and
@@ -284,14 +291,14 @@ def fit_cycle(
     ``modes`` are the parameter columns that are time constants of the model's free
     response (fitted out of the folded samples' transient).
     """
-    low = np.log(np.asarray(box[0], dtype=float) / BOUND_FACTOR)
-    high = np.log(np.asarray(box[1], dtype=float) * BOUND_FACTOR)
+    low = np.log(np.asarray(box[0], dtype=float))
+    high = np.log(np.asarray(box[1], dtype=float))
     origin = np.clip(np.log(np.asarray(starts, dtype=float)), low, high)
     n_starts = origin.shape[0]
     if grid > 0:
         origin = np.concatenate([origin, _grid_starts(model, cycle, box, grid, GRID_STARTS, modes)])
     k, p = origin.shape
-    scale = (high - low) / (2 * math.log(BOUND_FACTOR) + 1.0)
+    scale = high - low
     probe = DIFF_STEP * np.eye(p)
 
     def evaluate(points: Array) -> tuple[Array, Array]:

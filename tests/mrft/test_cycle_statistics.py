@@ -39,7 +39,9 @@ def sine_relay(
     # peak, and such cycles carry no beta (docs/mrft.md).
     lag=st.floats(0.1, 1.0),
     offset=st.floats(-100.0, 100.0),
-    samples_per_cycle=st.floats(20.0, 400.0),
+    # From 22 samples per cycle: at 21 a symmetric relay's states take 11 and 10 samples,
+    # the asymmetry tolerance's 1.1 exactly.
+    samples_per_cycle=st.floats(22.0, 400.0),
     cycles=st.integers(5, 60),
 )
 def test_known_relay_cycle_gives_its_period_amplitude_and_beta(
