@@ -1,14 +1,14 @@
 """DNN-MRFT identification against the non-parametric baseline, in one run.
 
 ``python benchmarks/identification.py [--loop inner|lateral|both] [--processes N]
-[--seed S] [--models DIR] [--workers W] [--check]`` runs
+[--seed S] [--models DIR] [--workers W] [--by-log-rate] [--check]`` runs
 :func:`dnnmrft_cli.identification.evaluation.evaluate` on N held-out random processes
 (default 200; ``--processes 1000`` for the issue's figure) and prints each figure for
 DNN-MRFT beside the baseline's (MRFT + describing function + fixed rule), the issue's
 target with PASS/FAIL, whether DNN-MRFT beats the baseline, and the ratio of the wall
 time of identification (network, refinement, tuning) over the baseline's (describing
-function and rule), both measured on the same samples in this run. ``--check`` exits 1
-on a FAIL.
+function and rule), both measured on the same samples in this run. ``--by-log-rate``
+adds DNN-MRFT's J, ``|dPM|`` and ``|dGM|/GM`` per log rate. ``--check`` exits 1 on a FAIL.
 """
 
 from __future__ import annotations
@@ -21,7 +21,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from dnnmrft_cli.identification.evaluation import EVALUATION_SEED, Evaluation, evaluate
+from dnnmrft_cli.identification.evaluation import (
+    EVALUATION_SEED,
+    Evaluation,
+    evaluate,
+    figures_by_log_rate,
+)
 
 
 def _machine() -> str:
@@ -79,6 +84,20 @@ def _print(result: Evaluation) -> bool:
     return ok
 
 
+def _print_by_rate(result: Evaluation) -> None:
+    header = ("log rate", "samples", "J median", "J 95th", "|dPM| median", "|dPM| 95th",
+              "|dGM|/GM median", "95th")  # fmt: skip
+    widths = (9, 7, 9, 8, 12, 10, 15, 6)
+    print(" ".join(f"{h:>{w}s}" for h, w in zip(header, widths, strict=True)))
+    for rate, f in figures_by_log_rate(result, "dnnmrft"):
+        print(
+            f"{rate:7.0f}Hz {f.samples:7d} {_value(f.j_median):>9s} {_value(f.j_p95):>8s} "
+            f"{_value(f.phase_margin_error_median_deg):>12s} "
+            f"{_value(f.phase_margin_error_p95_deg):>10s} "
+            f"{_value(f.gain_margin_error_median):>15s} {_value(f.gain_margin_error_p95):>6s}"
+        )
+
+
 def main() -> int:
     """Run the benchmark (module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -87,6 +106,7 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=EVALUATION_SEED)
     parser.add_argument("--models", type=Path, default=None)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--by-log-rate", action="store_true")
     parser.add_argument("--check", action="store_true")
     args = parser.parse_args()
     print(f"machine: {_machine()}")
@@ -102,6 +122,8 @@ def main() -> int:
             domain, args.processes, args.seed, args.models, args.workers, progress=progress
         )
         ok = _print(result) and ok
+        if args.by_log_rate:
+            _print_by_rate(result)
         print(f"({result.seconds:.0f} s)")
     return 1 if args.check and not ok else 0
 

@@ -110,6 +110,7 @@ __all__ = [
     "evaluate",
     "evaluate_sample",
     "figures",
+    "figures_by_log_rate",
     "format_value",
     "lowest_cost_class",
     "magnitude_error",
@@ -223,6 +224,8 @@ class Sample(Result):
     identify_s: float = 0.0
     baseline_s: float = 0.0
     failure: str = ""
+    #: Log rate of the test scored (the lateral test's for a lateral sample) [Hz].
+    log_hz: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -242,6 +245,8 @@ class Figures(Result):
     class_accuracy: float
     phase_margin_error_p95_deg: float
     gain_margin_error_p95: float
+    phase_margin_error_median_deg: float
+    gain_margin_error_median: float
     below_floor: float
 
 
@@ -475,9 +480,7 @@ def _score_identified(
     actual = _true_margins(process, tuning.gains)
     pm, gm = margin_errors(tuning.margins, actual)
     correct = identified.class_id == true_class
-    return _Scores(
-        j, j_nominal, magnitude, correct, pm, gm, identified.in_domain, _pm_of(actual)
-    )
+    return _Scores(j, j_nominal, magnitude, correct, pm, gm, identified.in_domain, _pm_of(actual))
 
 
 def _pm_of(margins: StabilityMargins) -> float:
@@ -601,9 +604,7 @@ def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -
     if segment is None:
         return Sample(spec.index, read_back=False, failure="the test was not read back")
     flown = as_flown(true, conditions.controller_hz)
-    truth = Truth(
-        flown, tune(INNER_LOOP, flown).cost.ise, true, tune(INNER_LOOP, true).cost.ise
-    )
+    truth = Truth(flown, tune(INNER_LOOP, flown).cost.ise, true, tune(INNER_LOOP, true).cost.ise)
     base_segment: MrftSegment | None = segment
     if conditions.beta != INNER_RULE.beta:
         base_conditions = replace(conditions, beta=INNER_RULE.beta)
@@ -783,7 +784,19 @@ def figures(samples: tuple[Sample, ...], method: str, floor_deg: float) -> Figur
         class_accuracy=accuracy,
         phase_margin_error_p95_deg=_order_statistic(pm, 0.95),
         gain_margin_error_p95=_order_statistic(gm, 0.95),
+        phase_margin_error_median_deg=_order_statistic(pm, 0.5),
+        gain_margin_error_median=_order_statistic(gm, 0.5),
         below_floor=below,
+    )
+
+
+def figures_by_log_rate(result: Evaluation, method: str) -> tuple[tuple[float, Figures], ...]:
+    """One method's figures over the samples of each log rate, slowest log first."""
+    floor = INNER_PM_FLOOR_DEG if result.domain == "inner" else LATERAL_PM_FLOOR_DEG
+    rates = sorted({s.log_hz for s in result.samples if s.read_back and math.isfinite(s.log_hz)})
+    return tuple(
+        (rate, figures(tuple(s for s in result.samples if s.log_hz == rate), method, floor))
+        for rate in rates
     )
 
 
@@ -819,9 +832,11 @@ def evaluate_sample(
 ) -> Sample:
     """One sample (module docstring) with ``identifier`` and the (inner, lateral) tables."""
     with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
-        if spec.outer is None:
-            return _inner_sample(spec, identifier, tables[0])
-        return _lateral_sample(spec, identifier, tables[1])
+        if spec.outer is None or spec.outer_conditions is None:
+            sample = _inner_sample(spec, identifier, tables[0])
+            return replace(sample, log_hz=spec.inner_conditions.log_hz)
+        sample = _lateral_sample(spec, identifier, tables[1])
+        return replace(sample, log_hz=spec.outer_conditions.log_hz)
 
 
 def _job(job: tuple[SampleSpec, str | None]) -> Sample:

@@ -35,6 +35,7 @@ from dnnmrft_cli.identification.evaluation import (
     evaluate,
     evaluate_sample,
     figures,
+    figures_by_log_rate,
     lowest_cost_class,
     merged_card_section,
     true_outer,
@@ -416,3 +417,15 @@ def test_the_command_refuses_bad_input_in_one_line(args, code, message):
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith("error: ")
     assert message in lines[0]
+
+
+def test_figures_by_log_rate_split_the_samples_by_their_log():
+    samples = tuple(
+        replace(_sample(i, 1.0 + i / 100, 1.1), log_hz=125.0 if i < 2 else 1000.0)
+        for i in range(5)
+    )
+    rows = figures_by_log_rate(_evaluation(samples), "dnnmrft")
+    assert [rate for rate, _ in rows] == [125.0, 1000.0]
+    assert [f.samples for _, f in rows] == [2, 3]
+    assert rows[0][1].j_median == 1.0  # the 1st of 2
+    assert rows[1][1].j_worst == pytest.approx(1.04)
