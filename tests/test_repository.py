@@ -39,13 +39,15 @@ def _pyproject():
     return tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
 
 
-def test_ci_runs_every_test_and_pytest_prints_the_slowest():
+def test_ci_runs_the_default_run_then_the_slow_tests_and_pytest_prints_the_slowest():
     pytest_options = _pyproject()["tool"]["pytest"]["ini_options"]
-    assert "--durations=15" in pytest_options["addopts"].split()
+    options = pytest_options["addopts"]
+    assert "--durations=15" in options.split()
+    assert "-m 'not slow'" in options  # the default run leaves the slow tests out
     assert any(m.startswith("slow:") for m in pytest_options["markers"])
-    command = (ROOT / ".ci" / "run").read_text().splitlines()[-1]
-    pytest_call = command.split("python -m pytest", 1)[1]
-    assert pytest_call.strip() == ""  # no -m filter: CI runs the slow tests too
+    lines = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert lines[-2].endswith("python -m pytest")  # the README's test command
+    assert lines[-1] == "python -m pytest -m slow"  # and then every slow test
 
 
 # What the tests' golden values (tests/golden/, samples/flights/manifest.json) and the

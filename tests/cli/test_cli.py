@@ -96,6 +96,7 @@ def test_tune_inner_json_schema(tmp_path):
     assert saved == data
 
 
+@pytest.mark.slow
 def test_tune_cascade_with_gain_margin(tmp_path):
     result = run(
         "tune", "--loop", "y", "--inner", QDRONE_ROLL, "--process", QDRONE_Y,
@@ -111,6 +112,7 @@ def test_tune_cascade_with_gain_margin(tmp_path):
     assert not (tmp_path / "tuning").exists()
 
 
+@pytest.mark.slow
 def test_tune_tradeoff_curve(tmp_path):
     result = run(
         "tune", "--loop", "roll", "--process", QDRONE_ROLL, "--tradeoff", "3,8", "--json", "--no-save",
@@ -144,6 +146,7 @@ def test_table_output(tmp_path):
     assert "phase margin" in result.stdout
 
 
+@pytest.mark.slow
 def test_margins_flight_two(tmp_path):
     """Seed Flight 2: Gains Set I on the payload dynamics is near instability."""
     tuned = json.loads(
@@ -286,6 +289,7 @@ def test_ctrl_c_says_interrupted_and_exits_130(monkeypatch, capsys):
     assert capsys.readouterr().err.strip() == "interrupted"
 
 
+@pytest.mark.slow
 def test_margins_reads_gains_from_a_tuning_file(tmp_path):
     """A lateral tuning file gives both the outer and the inner gains."""
     run("tune", "--loop", "y", "--inner", QDRONE_ROLL, "--process", QDRONE_Y,
@@ -335,6 +339,7 @@ def test_bad_gains_files(tmp_path, content, message, capsys):
     assert "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_workspace_file_that_is_a_folder_or_nested_too_deeply(tmp_path):
     (tmp_path / "identification" / "roll.json").mkdir(parents=True)
     result = run("tune", "--loop", "roll", "--workspace", str(tmp_path))

@@ -23,10 +23,14 @@ def _one_error(result, *words):
         assert word in errors[0], errors[0]
 
 
+# The bag stays in the default run (it is where the kernel compiles, below); the other
+# formats are slow tests.
 @pytest.mark.parametrize(
     ("name", "fmt"),
-    [("f8.bag", None), ("f8.mcap", None), ("f8.csv", None), ("f8_ros2", "ros2-mcap"),
-     ("f8_sqlite", "ros2-sqlite3")],
+    [("f8.bag", None),
+     *(pytest.param(name, fmt, marks=pytest.mark.slow) for name, fmt in
+       [("f8.mcap", None), ("f8.csv", None), ("f8_ros2", "ros2-mcap"),
+        ("f8_sqlite", "ros2-sqlite3")])],
 )  # fmt: skip
 def test_figure_eight_log_reads_back(tmp_path, name, fmt):
     out = tmp_path / name

@@ -6,6 +6,8 @@ import json
 import shutil
 from pathlib import Path
 
+import pytest
+
 from tests.cli.test_cli import run_in_process
 
 SAMPLES = Path(__file__).resolve().parents[2] / "samples" / "qdrone"
@@ -28,6 +30,7 @@ def _sample_workspace(tmp_path: Path) -> Path:
     return ws
 
 
+@pytest.mark.slow
 def test_every_file_equals_tune_of_that_loop(tmp_path):
     """tuning/<loop>.json of the whole-workspace run == ``tune --loop <loop> --json``."""
     ws = _sample_workspace(tmp_path)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import warnings
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -38,6 +39,7 @@ def _one_error_or_success(capsys, args: list[str]) -> None:
         assert len(errors) == 1, out.err
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(K=_text, T_prop=_text, T1=_text, tau=_text)
 def test_inner_process_values(capsys, K, T_prop, T1, tau):
@@ -45,6 +47,7 @@ def test_inner_process_values(capsys, K, T_prop, T1, tau):
     _one_error_or_success(capsys, ["tune", "--loop", "roll", "--process", spec])
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(K=_text, T2=_text, tau=_text)
 def test_lateral_process_values(capsys, K, T2, tau):
@@ -53,6 +56,7 @@ def test_lateral_process_values(capsys, K, T2, tau):
     _one_error_or_success(capsys, ["tune", "--loop", "y", "--inner", inner, "--process", spec])
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(kp=_text, kd=_text, gm=_numbers, pm=_numbers)
 def test_gains_and_limits(capsys, kp, kd, gm, pm):

@@ -69,6 +69,7 @@ def test_inner_scales_are_near_the_describing_function(inner_table):
         assert entry.period_s == pytest.approx(2 * math.pi / entry.W0, rel=0.2)
 
 
+@pytest.mark.slow
 def test_one_process_alone_gives_the_batchs_scale(inner_table):
     """A class simulated alone, measured by MrftResponse.limit_cycle, gives the same s_k."""
     entry = inner_table.classes[1]
@@ -111,6 +112,7 @@ def test_inner_table_holds_normalised_classes_and_their_gains(inner_table):
         assert entry.gains["pd"] == tune_inner(process).gains
 
 
+@pytest.mark.slow
 def test_lateral_table_groups_and_global_ids(lateral_table):
     assert lateral_table.domain == "lateral"
     assert lateral_table.beta is None

@@ -170,6 +170,7 @@ def _oracle(store: Any, msgtype: str, raw: bytes, *, ros1: bool) -> Any:
     return store.deserialize_ros1(raw, msgtype) if ros1 else store.deserialize_cdr(raw, msgtype)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(batch=batches(), gaps=st.lists(st.integers(0, 7), min_size=6, max_size=6))
 def test_every_field_equals_rosbags(batch: tuple[bool, str, list[Any], list[bytes]], gaps: list[int]) -> None:
@@ -188,6 +189,7 @@ def _plain(value: Any) -> Any:
     return value if isinstance(value, str) else float(value)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(batch=batches(), data=st.data())
 def test_damaged_messages_refused_where_rosbags_refuses(

@@ -93,6 +93,7 @@ def _assert_channels(data: Any, oracle: dict[str, tuple[np.ndarray, np.ndarray]]
     assert set(oracle) - set(data.channels) <= {"mrft"}  # a marker of only "" is dropped
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", SAMPLE_LOGS, ids=lambda p: p.name)
 def test_samples_against_rosbags(path: Path) -> None:
     """Same messages, times and order as rosbags; channels as rosbags' objects give them."""

@@ -158,6 +158,7 @@ SERIES = st.lists(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(series=SERIES, kind=st.sampled_from(["rosbag1", "rosbag2-sqlite3", "rosbag2-mcap"]),
        start=st.integers(min_value=1, max_value=2**31 - 10**6))

@@ -151,6 +151,7 @@ def test_period_and_amplitude_within_one_percent_of_the_simulation(
     assert segment.amplitude == pytest.approx(amplitude, rel=0.01)
 
 
+@pytest.mark.slow
 def test_clean_one_kilohertz_log_reproduces_limit_cycle_exactly() -> None:
     response = simulations()[0.0]
     for i in range(len(PROCESSES)):

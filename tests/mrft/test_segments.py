@@ -109,6 +109,7 @@ def test_quantised_pd_output_is_no_relay() -> None:
         assert find_segments(lt, lu) == []
 
 
+@pytest.mark.slow
 def test_sinusoid_noise_and_random_binary_commands_have_no_segment() -> None:
     rng = np.random.default_rng(2)
     t = np.arange(0, 20, DT)

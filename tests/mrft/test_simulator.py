@@ -107,6 +107,7 @@ def test_soiptd_cycles_match_the_exact_periodic_solution() -> None:
         assert 0 < float(np.asarray(measured.amplitude)[i]) / amplitude - 1 < 0.03
 
 
+@pytest.mark.slow
 def test_plain_relay_oscillates_near_the_phase_crossover() -> None:
     # beta = 0 is the Astrom-Hagglund relay: phase -180 deg, amplitude 4 h |G| / pi.
     # Measured: period +3.40, +4.71 %; amplitude +5.37, +7.43 % (the relay's transient

@@ -193,6 +193,7 @@ def _brute_force(curve: GeronoCurve) -> tuple[cKDTree, float]:
     return cKDTree(flat), 0.5 * spacing
 
 
+@pytest.mark.slow
 @settings(max_examples=20, deadline=None)
 @given(plane=st.sampled_from(["xy", "yz"]), seed=st.integers(0, 2**32 - 1))
 def test_against_brute_force_dense_sampling(plane: str, seed: int) -> None:

@@ -31,6 +31,7 @@ def _scaled(gains, factor):
     return PidGains(gains.kp * factor, gains.ki * factor, gains.kd * factor)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["inner", "outer_pd"])
 def test_against_python_control_margin(case, qdrone_roll, qdrone_y):
     process, gains = (
@@ -59,6 +60,7 @@ def test_margins_are_the_distances_to_instability(qdrone_roll, qdrone_y):
     assert not _is_stable(LateralCascade(qdrone_roll, INNER_PD, outer), OUTER_PD)
 
 
+@pytest.mark.slow
 def test_conditionally_stable_pid_loop(qdrone_roll, qdrone_y):
     """The outer PID loop's phase is below -180 deg at low frequency: it has a lower margin."""
     cascade = LateralCascade(qdrone_roll, INNER_PD, qdrone_y)

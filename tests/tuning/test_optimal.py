@@ -150,6 +150,7 @@ def _dense_minimum(process, constraints, n=60):
     return float(np.min(problem.cost(np.stack([beta.ravel(), pm.ravel()], axis=1))))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_search_beats_brute_force_across_the_domain(seed):
     from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
