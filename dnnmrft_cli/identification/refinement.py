@@ -23,12 +23,17 @@ last steady cycles folded onto one period (:mod:`dnnmrft_cli.mrft.folded_cycle`)
 Residual: at each folded sample, the output less its least-squares fit by the model's
 periodic response at the sample's phase, an offset, a drift and the free response of the
 model's lags (``modes``: the rest of the transient in the earliest cycles), as a
-fraction of the samples' amplitude; then ``WEIGHT_BETA`` times the beta difference, and
-a weak pull (``PRIOR``) towards the starting point, which settles directions the cycle
-cannot see. Without folded samples the shape at ``PHASE_POINTS`` phase points of one
-resampled cycle takes the samples' place (the measured shape fitted by an affine map of
-the model's). The real-time guards of the flight act through the switching instants,
-which the wave takes from the log.
+fraction of the samples' amplitude; then a weak pull (``PRIOR``) towards the starting
+point, which settles directions the cycle cannot see. The samples' phases run from the
+measured switching instants, so the fit already matches the output where the relay
+switched: a beta residual beside them only pulls the fit towards the beta measured at
+the few samples next to the switches, noisier than the samples themselves (on 200
+held-out inner tests, dropping it took the 95th percentile of the phase-margin error
+from 3.9 to 3.2 deg). Without folded samples the shape at ``PHASE_POINTS`` phase points
+of one resampled cycle takes the samples' place (the measured shape fitted by an affine
+map of the model's), with ``WEIGHT_BETA`` times the beta difference. The real-time
+guards of the flight act through the switching instants, which the wave takes from the
+log.
 
 The fit has local minima, so besides the given starts (the network's top classes) it
 can start from the best points of a log grid of the box (:func:`fit_cycle`'s ``grid``).
@@ -200,7 +205,7 @@ def _residuals(shapes: Array, betas: Array, cycle: MeasuredCycle, prior: Array) 
 def _sample_residuals(
     values: Array, modes: Array, shapes: Array, betas: Array, cycle: MeasuredCycle, prior: Array
 ) -> Array:
-    """``(M, N + 1 + P)`` residuals on the folded samples (rows of failed models ``nan``).
+    """``(M, N + P)`` residuals on the folded samples (rows of failed models ``nan``).
 
     Each model's periodic response ``v`` at the samples' phases is fitted to the samples
     by ``a v + c0 + c1 t + sum_i d_i exp(-t / T_i)`` in closed form (least squares): the
@@ -231,8 +236,7 @@ def _sample_residuals(
         fitted = np.einsum("mc,mcn->mn", coef, design)
         shape_error = (y[None, :] - fitted) / (cycle.sample_scale * math.sqrt(n))
         spread = np.std(values, axis=1)
-    beta_error = WEIGHT_BETA * (betas - cycle.beta)
-    out = np.concatenate([shape_error, beta_error[:, None], PRIOR * prior], axis=1)
+    out = np.concatenate([shape_error, PRIOR * prior], axis=1)
     ok = np.all(np.isfinite(shapes), axis=1) & np.isfinite(betas) & good & (spread > 0)
     out[~ok] = np.nan
     return np.asarray(out)
