@@ -40,7 +40,9 @@ from dnnmrft_cli.identification.refinement import (
     MeasuredCycle,
     Model,
     fit_cycle,
+    fit_error,
     recover_gain,
+    with_placed_switches,
 )
 from dnnmrft_cli.loops import LOOPS, Loop, find_loop
 from dnnmrft_cli.mrft.law import MrftParameters
@@ -81,6 +83,13 @@ GRID = {"inner": 6, "lateral": 10}
 #: The parameters that are time constants of the free response, per domain (the
 #: refinement fits the rest of the transient out of the folded cycles with them).
 MODES = {"inner": (0, 1), "lateral": (0,)}
+#: The fit to the logged wave (:mod:`.wave_response`): its iterations and pull towards
+#: the starts (none: where it fits better than the periodic response, the log's switches
+#: are where the controller switched, and the samples settle the parameters).
+WAVE_ITERATIONS = 12
+WAVE_PRIOR = 0.0
+#: Rounds of placing the switches for the best model so far and fitting again.
+PLACEMENTS = 2
 
 
 @dataclass(frozen=True)
@@ -311,6 +320,49 @@ def _warnings(
     return warnings
 
 
+def _on_logged_wave(
+    model: Model,
+    logged: MeasuredCycle,
+    fit: Fit,
+    starts: list[Array],
+    box: tuple[Array, Array],
+    kind: str,
+) -> Fit:
+    """The best of ``fit`` (periodic response) and the fits to the logged wave.
+
+    Two fits to the logged wave (:mod:`.wave_response`): with the switches where the
+    log put them, and with them placed within their sample intervals (for a log slower
+    than the controller). Each is tried only where the best parameters so far already
+    answer it better, and starts from those and the classes. The placed switches are
+    free parameters (one per switch that may move), so their fit must beat the others
+    by what fitting the noise alone gains (Akaike's two per parameter: the squared
+    error times ``1 + 2 S / N``, ``S`` switches, ``N`` samples).
+    """
+    modes = MODES[kind]
+    best = fit
+    if fit_error(model, logged, best.parameters, modes) < best.error:
+        on_wave = fit_cycle(model, logged, [best.parameters, *starts], box,
+                            iterations=WAVE_ITERATIONS, modes=modes, prior=WAVE_PRIOR)  # fmt: skip
+        best = on_wave if on_wave.error < best.error else best
+    score = best.error**2
+    for _ in range(PLACEMENTS):
+        placed = with_placed_switches(model, logged, best.parameters, modes)
+        if placed.wave is None or placed.samples is None:
+            return best
+        free = int(np.count_nonzero(placed.wave.slack > 0))
+        penalty = 1.0 + 2.0 * free / max(placed.samples[1].size, 1)
+        if fit_error(model, placed, best.parameters, modes) ** 2 * penalty >= score:
+            return best
+        on_placed = fit_cycle(
+            model, placed, [best.parameters, *starts], box,
+            iterations=WAVE_ITERATIONS, modes=modes, prior=WAVE_PRIOR,
+        )  # fmt: skip
+        if on_placed.error**2 * penalty >= score:
+            return best
+        best, score = on_placed, on_placed.error**2 * penalty
+    return best
+
+
 def identify_segment(
     segment: MrftSegment,
     models: IdentificationModels,
@@ -343,6 +395,10 @@ def identify_segment(
     fit = fit_cycle(
         setup.model, measured, starts, box, grid=GRID[spec.kind], modes=MODES[spec.kind]
     )
+    folded = segment.cycles.folded
+    logged = measured.with_logged_wave(folded) if folded is not None else None
+    if logged is not None:
+        fit = _on_logged_wave(setup.model, logged, fit, [fit.parameters, *starts], box, spec.kind)
     p = fit.parameters
     gain = recover_gain(setup.model, p, measured, segment.amplitude, segment.h)
     if not (math.isfinite(gain) and gain > 0):

@@ -53,11 +53,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.identification.features import PHASE_POINTS
+from dnnmrft_cli.identification.wave_response import RelayWave, place_switches, wave_response
 from dnnmrft_cli.mrft.folded_cycle import FoldedCycle
 from dnnmrft_cli.plant.frequency import FrequencyResponse
 from dnnmrft_cli.serialise import Result
 
-__all__ = ["Fit", "MeasuredCycle", "Model", "fit_cycle", "periodic_cycle", "recover_gain"]
+__all__ = [
+    "Fit",
+    "MeasuredCycle",
+    "Model",
+    "fit_cycle",
+    "fit_error",
+    "periodic_cycle",
+    "recover_gain",
+    "with_placed_switches",
+]
 
 Array = NDArray[np.float64]
 #: Builds the batched process (unit gain) of parameter rows ``(M, P)`` [s].
@@ -90,6 +100,9 @@ class MeasuredCycle:
     duty: float
     beta: float
     samples: tuple[Array, Array, Array] | None = None
+    #: With the samples: the model answers this logged wave (:mod:`.wave_response`)
+    #: instead of the periodic mean wave.
+    wave: RelayWave | None = None
 
     def with_folded(self, folded: FoldedCycle) -> MeasuredCycle:
         """The same cycle measured on the folded samples (their period and duty)."""
@@ -97,6 +110,18 @@ class MeasuredCycle:
         samples = (np.asarray(folded.phase, dtype=float), np.asarray(folded.y, dtype=float),
                    t - t[0])  # fmt: skip
         return replace(self, period_s=folded.period_s, duty=folded.duty, samples=samples)
+
+    def with_logged_wave(self, folded: FoldedCycle) -> MeasuredCycle | None:
+        """The folded cycle compared with the model's answer to the logged wave.
+
+        ``None`` where the segment's switches do not span the samples.
+        """
+        widths = folded.switch_width if folded.switch_width.size else None
+        wave = RelayWave.around(
+            folded.switch_t, folded.switch_rising, np.asarray(folded.t, dtype=float),
+            folded.period_s, widths,
+        )  # fmt: skip
+        return None if wave is None else replace(self.with_folded(folded), wave=wave)
 
     @cached_property
     def sample_basis(self) -> NDArray[np.complex128]:
@@ -196,10 +221,20 @@ def _residuals(shapes: Array, betas: Array, cycle: MeasuredCycle, prior: Array) 
         slope = np.sum(centred * (target - target.mean()), axis=1, keepdims=True) / variance
         shape_error = (target - (target.mean() + slope * centred)) / math.sqrt(PHASE_POINTS)
     beta_error = WEIGHT_BETA * (betas - cycle.beta)
-    out = np.concatenate([shape_error, beta_error[:, None], PRIOR * prior], axis=1)
+    out = np.concatenate([shape_error, beta_error[:, None], prior], axis=1)
     bad = ~(np.all(np.isfinite(shapes), axis=1) & np.isfinite(betas) & (variance[:, 0] > 0))
     out[bad] = np.nan
     return np.asarray(out)
+
+
+def _nuisance(t: Array, modes: Array) -> Array:
+    """``(M, 2 + Q, N)``: offset, drift and the free response of each model's lags."""
+    m, n = modes.shape[0], t.size
+    span = float(t[-1] - t[0]) or 1.0
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
+        decays = np.exp(-t[None, None, :] / modes[:, :, None])  # (M, Q, N)
+    trend = [np.ones((m, 1, n)), np.broadcast_to(t / span, (m, 1, n))]
+    return np.concatenate([*trend, decays], axis=1)
 
 
 def _sample_residuals(
@@ -218,13 +253,9 @@ def _sample_residuals(
         msg = "the cycle has no folded samples"
         raise ValueError(msg)
     _, y, t = cycle.samples
-    n, m = y.size, values.shape[0]
-    span = float(t[-1] - t[0]) or 1.0
+    n = y.size
     with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
-        decays = np.exp(-t[None, None, :] / modes[:, :, None])  # (M, Q, N)
-        columns = [values[:, None, :], np.ones((m, 1, n)), np.broadcast_to(t / span, (m, 1, n)),
-                   decays]  # fmt: skip
-        design = np.concatenate(columns, axis=1)  # (M, C, N)
+        design = np.concatenate([values[:, None, :], _nuisance(t, modes)], axis=1)  # (M, C, N)
         normal = design @ np.swapaxes(design, 1, 2)  # (M, C, C)
         ridge = 1e-10 * np.trace(normal, axis1=1, axis2=2)[:, None, None] + 1e-300
         normal = normal + ridge * np.eye(normal.shape[1])[None]
@@ -236,7 +267,7 @@ def _sample_residuals(
         fitted = np.einsum("mc,mcn->mn", coef, design)
         shape_error = (y[None, :] - fitted) / (cycle.sample_scale * math.sqrt(n))
         spread = np.std(values, axis=1)
-    out = np.concatenate([shape_error, PRIOR * prior], axis=1)
+    out = np.concatenate([shape_error, prior], axis=1)
     ok = np.all(np.isfinite(shapes), axis=1) & np.isfinite(betas) & good & (spread > 0)
     out[~ok] = np.nan
     return np.asarray(out)
@@ -250,7 +281,10 @@ def _evaluate(
     shapes, betas, _ = _measures(_dense(harmonics, cycle.duty), cycle.duty)
     if cycle.samples is None:
         return _residuals(shapes, betas, cycle, prior)
-    values = np.asarray(2 * np.real(harmonics @ cycle.sample_basis))
+    if cycle.wave is not None:
+        values = wave_response(model(rows), cycle.wave)
+    else:
+        values = np.asarray(2 * np.real(harmonics @ cycle.sample_basis))
     lags = rows[:, list(modes)] if modes else np.zeros((rows.shape[0], 0))
     return _sample_residuals(values, lags, shapes, betas, cycle, prior)
 
@@ -284,6 +318,7 @@ def fit_cycle(
     iterations: int = ITERATIONS,
     grid: int = 0,
     modes: tuple[int, ...] = (),
+    prior: float = PRIOR,
 ) -> Fit:
     """Levenberg-Marquardt from each of ``starts`` (parameter rows, seconds); the best fit.
 
@@ -293,7 +328,8 @@ def fit_cycle(
     finite-difference probes at once; a rejected trial keeps the previous point and
     Jacobian and raises the damping. Each start's weak pull is towards itself.
     ``modes`` are the parameter columns that are time constants of the model's free
-    response (fitted out of the folded samples' transient).
+    response (fitted out of the folded samples' transient). ``prior`` weighs the pull
+    towards the starts.
     """
     low = np.log(np.asarray(box[0], dtype=float))
     high = np.log(np.asarray(box[1], dtype=float))
@@ -310,7 +346,7 @@ def fit_cycle(
         rows = np.concatenate([points[:, None, :], points[:, None, :] + probe[None]], axis=1)
         flat = rows.reshape(-1, p)
         anchors = np.repeat(origin, p + 1, axis=0)
-        res = _evaluate(model, flat, cycle, (flat - anchors) / scale, modes)
+        res = _evaluate(model, flat, cycle, prior * (flat - anchors) / scale, modes)
         res = res.reshape(k, p + 1, -1)
         jac = np.moveaxis((res[:, 1:, :] - res[:, :1, :]) / DIFF_STEP, 1, 2)
         return res[:, 0, :], jac
@@ -351,6 +387,32 @@ def fit_cycle(
         refined=refined,
         iterations=steps,
     )
+
+
+def with_placed_switches(
+    model: Model, cycle: MeasuredCycle, parameters: Array, modes: tuple[int, ...] = ()
+) -> MeasuredCycle:
+    """``cycle`` with its logged switches placed within their intervals for one model.
+
+    (:func:`.wave_response.place_switches`, with this module's offset, drift and
+    free-response columns.)
+    """
+    if cycle.wave is None or cycle.samples is None:
+        return cycle
+    rows = np.asarray(parameters, dtype=float)[None]
+    lags = rows[:, list(modes)] if modes else np.zeros((1, 0))
+    nuisance = _nuisance(cycle.samples[2], lags)[0]
+    placed = place_switches(model(rows), cycle.wave, cycle.samples[1], nuisance)
+    return replace(cycle, wave=placed)
+
+
+def fit_error(
+    model: Model, cycle: MeasuredCycle, parameters: Array, modes: tuple[int, ...] = ()
+) -> float:
+    """The fit error (RMS residual, no pull towards a start) of one parameter row."""
+    point = np.log(np.asarray(parameters, dtype=float))[None]
+    res = _evaluate(model, point, cycle, np.zeros_like(point), modes)
+    return float(math.sqrt(_total(res)[0]))
 
 
 def recover_gain(

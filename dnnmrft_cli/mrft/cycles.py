@@ -196,6 +196,7 @@ def _summarise_output(
     sel: Mask,
     edges: Array,
     signals: tuple[Array, Array, Array | None],
+    switches: Switches,
 ) -> _Summary:
     t, y, reference = signals
     betas = cycle_betas(edges, timing, output, t, y, reference)
@@ -215,6 +216,7 @@ def _summarise_output(
         edges[timing.rise_idx[steady_idx]],
         edges[timing.fall_idx[steady_idx]],
         edges[timing.rise_idx[steady_idx + 1]],
+        (switches.time, switches.rising, switches.width),
     )
     return _Summary(
         betas=betas.pair,
@@ -298,7 +300,9 @@ def analyse_cycles(
         asymmetry = float(np.mean(plus) / np.mean(periods[sel] - plus))
         if output is not None and t_y is not None and y is not None:
             amplitude = float(np.mean(output.amplitude[sel]))
-            summary = _summarise_output(timing, output, sel, edges, (t_y, y, reference))
+            summary = _summarise_output(
+                timing, output, sel, edges, (t_y, y, reference), switches
+            )
     saturated = summary.clipped or bool(summary.curvature < FLAT_TOP_CURVATURE)
     if command_limits is not None:
         low, high = sorted(command_limits)

@@ -8,7 +8,9 @@ interval: folded onto one period (each sample's phase measured from its cycle's 
 edge, on the fitted edge lines of :func:`.switching.fit_edges`), they describe the
 periodic cycle with the noise averaged over the cycles and no interpolation at all.
 
-The identification's refinement fits a model's periodic response to these samples.
+The identification's refinement fits a model's response to these samples; the segment's
+switches as logged (each at the middle of its sample interval, not moved onto the edge
+lines) go with them, for the response to the wave as flown.
 The last ``MAX_CYCLES`` steady cycles are kept, and at most ``MAX_SAMPLES`` samples (the
 most recent cycles first), so a long test at 1 kHz costs no more than a short one.
 """
@@ -47,16 +49,29 @@ class FoldedCycle(Result):
     t: Array = field(metadata={"json": False})
     phase: Array = field(metadata={"json": False})
     y: Array = field(metadata={"json": False})
+    #: The segment's logged switches (times [s]; rising or not), as measured.
+    switch_t: Array = field(default_factory=lambda: np.zeros(0), metadata={"json": False})
+    switch_rising: Array = field(
+        default_factory=lambda: np.zeros(0, dtype=bool), metadata={"json": False}
+    )
+    #: Each switch's sample interval (it happened somewhere in it) [s].
+    switch_width: Array = field(default_factory=lambda: np.zeros(0), metadata={"json": False})
 
 
 def fold_cycles(
-    t: Array, y: Array, starts: Array, falls: Array, ends: Array
+    t: Array,
+    y: Array,
+    starts: Array,
+    falls: Array,
+    ends: Array,
+    switches: tuple[Array, NDArray[np.bool_], Array] | None = None,
 ) -> FoldedCycle | None:
     """Fold the samples of the cycles ``[starts[i], ends[i])`` (``t`` increasing).
 
     Each cycle runs from its rising edge ``starts[i]`` through its falling edge
     ``falls[i]`` to the next rising edge ``ends[i]`` [s]; the last cycles are kept up to
-    the module's limits. ``None`` without a cycle or with fewer than 8 samples in all.
+    the module's limits. ``switches`` (times, rising, interval widths) are the logged
+    switches, kept with the samples. ``None`` without a cycle or with fewer than 8 samples in all.
     """
     starts, downs, ends = (np.asarray(a, dtype=float) for a in (starts, falls, ends))
     n = starts.size
@@ -83,6 +98,9 @@ def fold_cycles(
     phase = np.concatenate(pieces_phase)[:MAX_SAMPLES]
     periods = ends[keep] - starts[keep]
     duty = float(np.mean((downs[keep] - starts[keep]) / periods))
+    switch_t, switch_rising, switch_width = (
+        switches if switches is not None else (np.zeros(0), np.zeros(0, dtype=bool), np.zeros(0))
+    )
     return FoldedCycle(
         period_s=float(np.mean(periods)),
         duty=duty,
@@ -90,4 +108,7 @@ def fold_cycles(
         t=np.asarray(times, dtype=float),
         phase=np.clip(np.asarray(phase, dtype=float), 0.0, np.nextafter(1.0, 0.0)),
         y=np.asarray(np.concatenate(pieces_y)[:MAX_SAMPLES], dtype=float),
+        switch_t=np.asarray(switch_t, dtype=float),
+        switch_rising=np.asarray(switch_rising, dtype=bool),
+        switch_width=np.asarray(switch_width, dtype=float),
     )
