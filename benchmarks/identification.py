@@ -1,14 +1,16 @@
 """DNN-MRFT identification against the non-parametric baseline, in one run.
 
 ``python benchmarks/identification.py [--loop inner|lateral|both] [--processes N]
-[--seed S] [--models DIR] [--workers W] [--by-log-rate] [--check]`` runs
+[--seed S] [--models DIR] [--workers W] [--by-log-rate] [--noise-free] [--check]`` runs
 :func:`dnnmrft_cli.identification.evaluation.evaluate` on N held-out random processes
 (default 200; ``--processes 1000`` for the issue's figure) and prints each figure for
 DNN-MRFT beside the baseline's (MRFT + describing function + fixed rule), the issue's
 target with PASS/FAIL, whether DNN-MRFT beats the baseline, and the ratio of the wall
 time of identification (network, refinement, tuning) over the baseline's (describing
 function and rule), both measured on the same samples in this run. ``--by-log-rate``
-adds DNN-MRFT's J, ``|dPM|`` and ``|dGM|/GM`` per log rate. ``--check`` exits 1 on a FAIL.
+adds DNN-MRFT's J, ``|dPM|`` and ``|dGM|/GM`` per log rate. ``--noise-free`` flies the
+same tests without their noise (bias, rates and guards kept): the method's own error.
+``--check`` exits 1 on a FAIL.
 """
 
 from __future__ import annotations
@@ -107,6 +109,7 @@ def main() -> int:
     parser.add_argument("--models", type=Path, default=None)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--by-log-rate", action="store_true")
+    parser.add_argument("--noise-free", action="store_true")
     parser.add_argument("--check", action="store_true")
     args = parser.parse_args()
     print(f"machine: {_machine()}")
@@ -119,8 +122,11 @@ def main() -> int:
                 print(f"  {domain}: {done}/{total}", file=sys.stderr, flush=True)
 
         result = evaluate(
-            domain, args.processes, args.seed, args.models, args.workers, progress=progress
-        )
+            domain, args.processes, args.seed, args.models, args.workers, progress=progress,
+            noise_free=args.noise_free,
+        )  # fmt: skip
+        if args.noise_free:
+            print(f"{domain}: the same tests flown without noise (bias, rates, guards kept)")
         ok = _print(result) and ok
         if args.by_log_rate:
             _print_by_rate(result)

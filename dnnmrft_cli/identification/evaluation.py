@@ -286,6 +286,9 @@ class Evaluation(Result):
     baseline_median_s: float
     seconds: float
     samples: tuple[Sample, ...] = field(default=(), repr=False, metadata={"json": False})
+    #: The tests flown without noise (bias, rates and guards kept): a study of the
+    #: method's own error, not the issue's figure.
+    noise_free: bool = False
 
     @property
     def time_ratio(self) -> float:
@@ -579,6 +582,15 @@ def draw_samples(
     return specs
 
 
+def _without_noise(spec: SampleSpec) -> SampleSpec:
+    """The same sample flown without noise (its bias, rates and guards kept)."""
+    quiet = replace(spec.inner_conditions, loop_noise=0.0, log_noise=0.0)
+    outer = spec.outer_conditions
+    if outer is not None:
+        outer = replace(outer, loop_noise=0.0, log_noise=0.0)
+    return replace(spec, inner_conditions=quiet, outer_conditions=outer)
+
+
 def _identify(
     identifier: Identifier,
     segment: MrftSegment,
@@ -852,11 +864,15 @@ def evaluate(
     models: Path | None = None,
     workers: int = 2,
     progress: Progress | None = None,
+    *,
+    noise_free: bool = False,
 ) -> Evaluation:
     """DNN-MRFT and the baseline on ``processes`` held-out samples of ``domain`` (module docstring).
 
     ``models`` is a folder of models (default: the installed ones); ``workers`` worker
     processes fly and identify the samples; ``progress(done, total)`` after each.
+    ``noise_free`` flies the same samples without their noise (a study of the method's
+    own error).
     """
     if domain not in _DOMAINS:
         msg = f"the evaluation domain is inner or lateral, not '{domain}'"
@@ -874,6 +890,8 @@ def evaluate(
     beta = float(loaded.inner_table.beta or NORMALISING_BETA)
     name: DomainName = "inner" if domain == "inner" else "lateral"
     specs = draw_samples(name, processes, seed, beta)
+    if noise_free:
+        specs = [_without_noise(spec) for spec in specs]
     jobs = [(spec, folder) for spec in specs]
     results: list[Sample] = []
     if workers == 1:
@@ -909,6 +927,7 @@ def evaluate(
         baseline_median_s=_order_statistic(np.array([s.baseline_s for s in read]), 0.5),
         seconds=time.perf_counter() - begin,
         samples=samples,
+        noise_free=noise_free,
     )
 
 

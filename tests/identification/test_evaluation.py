@@ -429,3 +429,17 @@ def test_figures_by_log_rate_split_the_samples_by_their_log():
     assert [f.samples for _, f in rows] == [2, 3]
     assert rows[0][1].j_median == 1.0  # the 1st of 2
     assert rows[1][1].j_worst == pytest.approx(1.04)
+
+
+@pytest.mark.slow
+def test_a_noise_free_evaluation_flies_the_same_tests_without_noise(models_folder):
+    """``noise_free`` keeps each sample's process, bias and rates and drops its noise: the
+    baseline (no network) then scores the same processes, with its |G| error changed only
+    by the noise."""
+    noisy = evaluate("inner", 3, models=models_folder, workers=1)
+    quiet = evaluate("inner", 3, models=models_folder, workers=1, noise_free=True)
+    assert quiet.noise_free
+    assert not noisy.noise_free
+    assert quiet.read_back == noisy.read_back == 3
+    assert [s.log_hz for s in quiet.samples] == [s.log_hz for s in noisy.samples]
+    assert quiet.baseline.magnitude_error_median != noisy.baseline.magnitude_error_median
