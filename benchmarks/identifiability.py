@@ -46,6 +46,8 @@ class Row:
     """One test: its log rate, the two fit errors and the margin errors."""
 
     log_hz: float
+    #: Controller ticks per log sample (1: the log runs at the controller's rate).
+    ticks_per_sample: float
     identified_fit: float
     true_fit: float
     pm_error_deg: float
@@ -87,7 +89,8 @@ def _row(spec: ev.SampleSpec) -> Row | None:
         point = np.array([flown.T_prop, flown.T1, flown.tau])
         actual = ev._true_margins(flown, found.tuning.gains)  # noqa: SLF001
         pm, gm = ev.margin_errors(found.tuning.margins, actual)
-        return Row(c.log_hz, found.fit_error, _true_fit(segment, point), pm, gm)
+        ticks = c.controller_hz / c.log_hz
+        return Row(c.log_hz, ticks, found.fit_error, _true_fit(segment, point), pm, gm)
 
 
 def _p95(values: np.ndarray) -> float:
@@ -129,6 +132,11 @@ def main() -> None:
     print(_summary("all", rows, total))
     print(_summary("truth fits better (search)", missed, total))
     print(_summary("truth no better (the test)", tied, total))
+    ratios = sorted({r.ticks_per_sample for r in rows})
+    split = ", ".join(
+        f"{ratio:g}: {sum(r.ticks_per_sample == ratio for r in missed)}" for ratio in ratios
+    )
+    print(f"the search's misses by controller ticks per log sample: {split}")
     print("per log rate, tests where the truth fits no better:")
     for rate in sorted({r.log_hz for r in rows}):
         print(_summary(f"  {rate:6.0f} Hz", [r for r in tied if r.log_hz == rate], total))
