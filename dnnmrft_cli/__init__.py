@@ -11,9 +11,9 @@ these functions and renders the frozen result object it returns (as a table or, 
     'dnnmrft.tuning/1'
 
 Public names (see ``docs/api.md``): ``inspect_log``, ``identify``, ``plan``, ``tune``,
-``tune_workspace``, ``margins``, ``simulate`` and their results ``Inspection``,
-``Identification``, ``Plan``, ``Tuning``, ``WorkspaceTuning``, ``Margins``,
-``SimulationResult``; the process and gain types ``InnerProcess``, ``LateralProcess``,
+``tune_workspace``, ``margins``, ``simulate``, ``replay`` and their results
+``Inspection``, ``Identification``, ``Plan``, ``Tuning``, ``WorkspaceTuning``,
+``Margins``, ``SimulationResult``, ``Replay``; the process and gain types ``InnerProcess``, ``LateralProcess``,
 ``PidGains``; the loop table ``LOOPS``; the error root ``DnnMrftError``.
 
 The package follows the pipeline of the paper it implements, one subpackage per stage:
@@ -45,10 +45,12 @@ _EXPORTS: dict[str, str] = {
     "LateralProcess": "dnnmrft_cli.plant.models",
     "Margins": "dnnmrft_cli.tuning.results",
     "PidGains": "dnnmrft_cli.plant.controller",
+    "Replay": "dnnmrft_cli.sim.replay",
     "SimulationResult": "dnnmrft_cli.sim.simulate",
     "Tuning": "dnnmrft_cli.tuning.results",
     "inspect_log": "dnnmrft_cli.mrft.inspection",
     "margins": "dnnmrft_cli.tuning.results",
+    "replay": "dnnmrft_cli.sim.replay",
     "simulate": "dnnmrft_cli.sim.simulate",
     "tune": "dnnmrft_cli.tuning.results",
 }
@@ -63,6 +65,7 @@ __all__ = [
     "Margins",
     "PidGains",
     "Plan",
+    "Replay",
     "SimulationResult",
     "Tuning",
     "WorkspaceTuning",
@@ -71,6 +74,7 @@ __all__ = [
     "inspect_log",
     "margins",
     "plan",
+    "replay",
     "simulate",
     "tune",
     "tune_workspace",
@@ -88,6 +92,8 @@ if TYPE_CHECKING:
     from dnnmrft_cli.plant.controller import PidGains as PidGains
     from dnnmrft_cli.plant.models import InnerProcess as InnerProcess
     from dnnmrft_cli.plant.models import LateralProcess as LateralProcess
+    from dnnmrft_cli.sim.replay import Replay as Replay
+    from dnnmrft_cli.sim.replay import replay as replay
     from dnnmrft_cli.sim.simulate import SimulationResult as SimulationResult
     from dnnmrft_cli.sim.simulate import simulate as simulate
     from dnnmrft_cli.tuning.results import Margins as Margins

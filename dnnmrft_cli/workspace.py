@@ -5,6 +5,7 @@ otherwise)::
 
     identification/<loop>.json   latest identification of a loop (dnnmrft.identification/1)
     tuning/<loop>.json           latest tuning of a loop (dnnmrft.tuning/1)
+    replay.json                  latest replay of a flight (dnnmrft.replay/1)
 
 Every file is written to a temporary file in the same folder and renamed over the old
 one, so a crash never leaves a half-written result and never loses the previous one.
@@ -59,6 +60,11 @@ class Workspace:
     def tuning_path(self, loop: str) -> Path:
         """Where the latest tuning of ``loop`` lives."""
         return self.root / "tuning" / f"{loop}.json"
+
+    @property
+    def replay_path(self) -> Path:
+        """Where the latest replay lives."""
+        return self.root / "replay.json"
 
     def read_identification(self, loop: str) -> dict[str, Any]:
         """The latest identification of ``loop``.

@@ -443,6 +443,54 @@ def identify(
 
 
 @app.command()
+def replay(
+    log: Annotated[
+        str,
+        typer.Argument(help="Flight log with a position reference (x_ref, y_ref, z_ref)."),
+    ],
+    gains: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="A 'dnnmrft tune' result file (repeatable; default: the workspace's tunings).",
+            show_default=False,
+        ),
+    ] = None,
+    vehicle: Annotated[
+        str | None,
+        typer.Option(
+            help="Built-in vehicle or a vehicle TOML (default: the workspace's identified "
+            "loops on the qdrone preset).",
+            show_default=False,
+        ),
+    ] = None,
+    gm: Annotated[
+        float | None,
+        typer.Option(
+            "--gm", help="What-if: x/y re-tuned for this minimum gain margin.", show_default=False
+        ),
+    ] = None,
+    structure: Annotated[
+        str | None,
+        typer.Option(
+            help="What-if: x/y re-tuned with this structure (pd-pd, pd-pid).", show_default=False
+        ),
+    ] = None,
+    wind: Annotated[
+        float | None,
+        typer.Option(help="What-if: a steady wind along +x [m/s].", show_default=False),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the simulated sensor noise.")] = 0,
+    profile: ProfileOpt = None,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Fly the log's reference again on the simulator: measured against simulated tracking."""
+    from dnnmrft_cli.cli.replay_command import run_replay
+
+    run_replay(log, gains, vehicle, profile, workspace, gm, structure, wind, seed, as_json)
+
+
+@app.command()
 def train(
     loop: Annotated[
         str,

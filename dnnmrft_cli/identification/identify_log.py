@@ -12,7 +12,6 @@ for was identified: a failed run never replaces good results.
 
 from __future__ import annotations
 
-import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -27,6 +26,7 @@ from dnnmrft_cli.identification.identify import (
     LoopIdentification,
     identify_segment,
 )
+from dnnmrft_cli.logs.log_file import LogReference, log_sha256
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop
 from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, Inspection, inspect_log
 from dnnmrft_cli.mrft.segments import MrftSegment
@@ -39,16 +39,6 @@ __all__ = ["IDENTIFY_SCHEMA", "Identification", "LogReference", "identify", "log
 IDENTIFY_SCHEMA = "dnnmrft.identify/1"
 #: Lateral loop -> the inner loop it acts through.
 INNER_OF = {loop.name: loop.inner for loop in LOOPS if loop.inner is not None}
-#: Chunk read at a time while hashing a log [bytes].
-_CHUNK = 1 << 20
-
-
-@dataclass(frozen=True)
-class LogReference(Result):
-    """The log identified: its path and the sha256 of its bytes (a folder: of its files)."""
-
-    path: str
-    sha256: str
 
 
 @dataclass(frozen=True)
@@ -60,19 +50,6 @@ class Identification(Result):
     log: LogReference
     loops: tuple[LoopIdentification, ...]
     notes: tuple[str, ...] = ()
-
-
-def log_sha256(path: Path) -> str:
-    """sha256 of a log file, or of a folder's files (relative name and bytes, sorted)."""
-    digest = hashlib.sha256()
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
-    for file in files:
-        if path.is_dir():
-            digest.update(str(file.relative_to(path)).encode() + b"\0")
-        with file.open("rb") as stream:
-            while chunk := stream.read(_CHUNK):
-                digest.update(chunk)
-    return digest.hexdigest()
 
 
 def _wanted(loops: str | Sequence[str]) -> list[str]:
@@ -100,9 +77,9 @@ def _log_rate(inspection: Inspection, loop: str) -> float:
     return math.nan
 
 
-def _workspace_inner(workspace: Workspace, loop: str, models: IdentificationModels) -> tuple[
-    InnerProcess, int
-]:
+def _workspace_inner(
+    workspace: Workspace, loop: str, models: IdentificationModels
+) -> tuple[InnerProcess, int]:
     data = workspace.read_identification(loop)
     try:
         process = InnerProcess.from_dict(dict(data["process"]))

@@ -48,6 +48,7 @@ __all__ = [
     "WorkspaceTuning",
     "canonical_loop",
     "identified_loops",
+    "identified_processes",
     "inner_loop_of",
     "margins",
     "tune",
@@ -514,6 +515,20 @@ def _identified_process(workspace: Workspace, loop: str, kind: type[_Proc]) -> _
         path = workspace.identification_path(loop)
         msg = f"{path}: the {loop} process is not usable ({err})"
         raise WorkspaceError(msg) from err
+
+
+def identified_processes(
+    workspace: Workspace,
+) -> tuple[dict[str, InnerProcess | LateralProcess], list[str]]:
+    """Every loop's identified process in ``workspace`` (inner loops first), and notes."""
+    loops, notes = identified_loops(workspace)
+    found: dict[str, InnerProcess | LateralProcess] = {}
+    for loop in loops:
+        if inner_loop_of(loop) is None:
+            found[loop] = _identified_process(workspace, loop, InnerProcess)
+        else:
+            found[loop] = _identified_process(workspace, loop, LateralProcess)
+    return found, notes
 
 
 def tune_workspace(

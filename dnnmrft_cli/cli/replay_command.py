@@ -1,0 +1,91 @@
+"""Body of ``dnnmrft replay``: parse, call :func:`~dnnmrft_cli.sim.replay.replay`, render."""
+
+from __future__ import annotations
+
+import sys
+
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from dnnmrft_cli.cli.render_tuning import number
+from dnnmrft_cli.sim.metrics import TrackingMetrics
+from dnnmrft_cli.sim.replay import Replay
+
+__all__ = ["run_replay"]
+
+_AXES = "xyz"
+
+
+def run_replay(
+    log: str,
+    gains: list[str] | None,
+    vehicle: str | None,
+    profile: str | None,
+    workspace: str | None,
+    gm: float | None,
+    structure: str | None,
+    wind: float | None,
+    seed: int,
+    as_json: bool,
+) -> None:
+    """``dnnmrft replay``: fly the log's reference again, store and render."""
+    from dnnmrft_cli.sim.replay import replay
+    from dnnmrft_cli.workspace import Workspace
+
+    space = Workspace.resolve(workspace)
+    result = replay(
+        log, workspace=space, gains=gains, vehicle=vehicle, profile=profile, gm=gm,
+        structure=structure, wind_m_s=wind, seed=seed,
+    )  # fmt: skip
+    if as_json:
+        print(result.to_json())
+    else:
+        _print(result, str(space.replay_path))
+    for warning in result.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
+
+
+def _cm(value: float | None) -> str:
+    return "-" if value is None else f"{100.0 * value:.2f}"
+
+
+def _row(table: Table, name: str, metrics: TrackingMetrics | None, status: str) -> None:
+    if metrics is None:
+        table.add_row(escape(name), escape(status), "-", "-", "-")
+        return
+    table.add_row(name, status, _cm(metrics.rmse_plane), _cm(metrics.ce_avg), _cm(metrics.ce_max))
+
+
+def _print(result: Replay, where: str) -> None:
+    console = Console(highlight=False, soft_wrap=True)
+    a, b = result.plane_axes
+    plane = f"{_AXES[a]}-{_AXES[b]}"
+    console.print(
+        escape(
+            f"replay of {result.log.path}: vehicle {result.vehicle} ({result.vehicle_source}), "
+            f"reference moving {result.window_s[0]:.2f}-{result.window_s[1]:.2f} s, "
+            f"metrics in {plane}"
+        )
+    )
+    table = Table(title=escape("Tracking (Table OACexps columns) [cm]"))
+    for column in ("flight", "status", f"RMSE {plane}", "CE_avg", "CE_max"):
+        table.add_column(escape(column))
+    _row(table, "measured", result.measured, "flown")
+    _row(table, "simulated", result.simulated, result.status)
+    for what in result.what_ifs:
+        _row(table, f"what-if: {what.label}", what.metrics, what.status)
+    console.print(table)
+    d = result.discrepancy
+    if d is not None:
+        errors = Table(title="Simulation against flight (RMSE per axis)")
+        for column in ("x [cm]", "y [cm]", "z [cm]", "roll [deg]", "pitch [deg]", "yaw [deg]"):
+            errors.add_column(escape(column))
+        deg = [None if v is None else 57.29577951308232 * v for v in (d.roll, d.pitch, d.yaw)]
+        errors.add_row(_cm(d.x), _cm(d.y), _cm(d.z), *(number(v, 3) for v in deg))
+        console.print(errors)
+    sources = ", ".join(f"{loop} {src}" for loop, src in sorted(result.gain_sources.items()))
+    console.print(escape(f"gains: {sources}"))
+    console.print(escape(f"stored in {where}"))

@@ -1,0 +1,151 @@
+"""A simulated vehicle whose hover linearisation is the identified loops (vehicle_from_loops).
+
+The seed flies its "nonlinear simulation model utilising the parameters acquired from
+DNN-MRFT". Each loop's process fixes some of the vehicle's physical parameters,
+inverting :meth:`~dnnmrft_cli.sim.vehicle.Vehicle.linear_parameters`, with the mass, the
+moment arms and the yaw coefficient taken from the base vehicle (a preset or a vehicle
+file: what an identification cannot see), and the rotors' full thrust ``f4`` too:
+
+* altitude ``K = f4 / d_z``, ``T1 = m / d_z``: the vertical drag, from ``K``. An
+  altitude test runs well above ``1 / T1``, where the loop looks like ``f4 / (m s^2)``
+  and the identified ``K`` and ``T1`` trade against ``T_prop`` (the QDrone sample's
+  altitude comes out with ``K / T1`` 37 % above the preset's ``f4 / m`` and ``T_prop``
+  56 % above); a thrust derived from them would misplace every inner loop's torque,
+  so the thrust stays the base vehicle's and the altitude's ``T1`` follows
+  (``m K / f4``), with a note;
+* roll, pitch, yaw ``K = f4 l / lambda``, ``T1 = J / lambda``: each axis's rotational
+  drag and inertia;
+* x, y ``K = g m / (a_g d)``, ``T2 = m_lat / d``: each axis's drag, and the lateral mass
+  (one for both axes: the mean where both are identified);
+* the motor time constant ``T_prop`` is roll's (else pitch's, else altitude's); the
+  inner delay ``tau`` (roll's, else pitch's) is the loop as its controller flew it, the
+  hold's half period included (:func:`~dnnmrft_cli.identification.flights.as_flown`);
+  the simulator holds its commands too, so the vehicle's own delay is ``tau`` less half
+  an inner period (at least 0), split into the attitude measurement delay (the base's,
+  at most that) and the motor delay; the lateral delay ``tau`` (x's and
+  y's mean) is the position delay less the attitude delay.
+
+A loop not identified keeps the base vehicle's process (its note says so). The vehicle's
+structure shares some parameters between loops (one motor, one lateral mass, one pair
+of delays), so an identified value a shared parameter cannot honour is reported in the
+notes with the value the vehicle has (more than :data:`NOTE_TOLERANCE` apart).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import replace
+
+from dnnmrft_cli.errors import PhysicalRangeError
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.sim.vehicle import GRAVITY, GRAVITY_ESTIMATE, LinearParameters, Vehicle
+
+__all__ = ["IDENTIFIABLE_LOOPS", "NOTE_TOLERANCE", "vehicle_from_loops"]
+
+#: The loops a vehicle is built from.
+IDENTIFIABLE_LOOPS = ("roll", "pitch", "yaw", "altitude", "x", "y")
+#: Relative difference between an identified parameter and the vehicle's that is noted.
+NOTE_TOLERANCE = 0.01
+
+Process = InnerProcess | LateralProcess
+
+
+def _first(processes: Mapping[str, Process], loops: tuple[str, ...]) -> InnerProcess | None:
+    """The first of the inner ``loops`` identified."""
+    for loop in loops:
+        found = processes.get(loop)
+        if isinstance(found, InnerProcess):
+            return found
+    return None
+
+
+def _inner(processes: Mapping[str, Process], loop: str, base: LinearParameters) -> InnerProcess:
+    found = processes.get(loop, base.loop(loop))
+    if not isinstance(found, InnerProcess):
+        msg = f"the {loop} loop needs an SOIPTD process (K, T_prop, T1, tau)"
+        raise PhysicalRangeError(msg)
+    return found
+
+
+def _lateral(processes: Mapping[str, Process], loop: str, base: LinearParameters) -> LateralProcess:
+    found = processes.get(loop, base.loop(loop))
+    if not isinstance(found, LateralProcess):
+        msg = f"the {loop} loop needs a lateral process (K, T2, tau)"
+        raise PhysicalRangeError(msg)
+    return found
+
+
+def _gaps(vehicle: Vehicle, processes: Mapping[str, Process], hold: float) -> list[str]:
+    """Notes where the vehicle's linearisation misses an identified parameter.
+
+    The inner loops' delays are compared as flown (``hold`` added).
+    """
+    lin = vehicle.linear_parameters()
+    notes = []
+    for loop, process in processes.items():
+        own = lin.loop(loop).to_dict()
+        if loop in ("roll", "pitch", "yaw", "altitude"):
+            own["tau"] = float(own["tau"]) + hold
+        for key, value in process.to_dict().items():
+            if key == "kind" or not isinstance(value, int | float):
+                continue
+            have = float(own[key])
+            scale = max(abs(float(value)), 1e-3 if key in ("tau", "T_prop") else 1e-12)
+            if abs(have - float(value)) > NOTE_TOLERANCE * scale:
+                notes.append(
+                    f"{loop}: identified {key} {float(value):.4g}, the vehicle has {have:.4g} "
+                    "(a parameter shared with other loops)"
+                )
+    return notes
+
+
+def vehicle_from_loops(
+    base: Vehicle, processes: Mapping[str, Process], name: str | None = None
+) -> tuple[Vehicle, tuple[str, ...]]:
+    """``base`` rebuilt so that its hover linearisation is ``processes`` (module docstring).
+
+    ``processes`` maps loop names (:data:`IDENTIFIABLE_LOOPS`) to identified processes.
+    Returns the vehicle and its notes (loops kept from the base, shared parameters).
+    """
+    unknown = sorted(set(processes) - set(IDENTIFIABLE_LOOPS))
+    if unknown:
+        msg = f"no vehicle loop named {', '.join(unknown)}; loops: {', '.join(IDENTIFIABLE_LOOPS)}"
+        raise PhysicalRangeError(msg)
+    lin = base.linear_parameters()
+    notes = [
+        f"{loop}: not identified; the {base.name} vehicle's own process is flown"
+        for loop in IDENTIFIABLE_LOOPS
+        if loop not in processes
+    ]
+    altitude = _inner(processes, "altitude", lin)
+    roll, pitch, yaw = (_inner(processes, loop, lin) for loop in ("roll", "pitch", "yaw"))
+    x, y = _lateral(processes, "x", lin), _lateral(processes, "y", lin)
+    mass = base.mass_kg
+    f4 = 4.0 * base.max_rotor_thrust_n
+    d_z = f4 / float(altitude.K)
+    lam = [f4 * arm / float(p.K) for arm, p in ((base.arm_roll_m, roll), (base.arm_pitch_m, pitch))]
+    lam.append(f4 * base.yaw_coefficient_m / float(yaw.K))
+    inertia = (float(roll.T1) * lam[0], float(pitch.T1) * lam[1], float(yaw.T1) * lam[2])
+    d_x, d_y = (GRAVITY * mass / (GRAVITY_ESTIMATE * float(p.K)) for p in (x, y))
+    lateral = [p for loop, p in (("x", x), ("y", y)) if loop in processes] or [x, y]
+    drags = {id(x): d_x, id(y): d_y}
+    m_lat = sum(float(p.T2) * drags[id(p)] for p in lateral) / len(lateral)
+    motor = _first(processes, ("roll", "pitch", "altitude")) or roll
+    hold = 0.5 / base.inner_hz if _first(processes, ("roll", "pitch")) is not None else 0.0
+    tau_in = max(float((_first(processes, ("roll", "pitch")) or roll).tau) - hold, 0.0)
+    tau_out = sum(float(p.tau) for p in lateral) / len(lateral)
+    attitude_delay = min(base.attitude_delay_s, tau_in)
+    vehicle = replace(
+        base,
+        name=name or f"{base.name}-identified",
+        lateral_mass_kg=m_lat,
+        inertia_kg_m2=inertia,
+        motor_time_constant_s=float(motor.T_prop),
+        motor_delay_s=tau_in - attitude_delay,
+        attitude_delay_s=attitude_delay,
+        position_delay_s=tau_out + attitude_delay,
+        drag_n_s_m=(d_x, d_y, d_z),
+        rotational_drag_n_m_s=(lam[0], lam[1], lam[2]),
+    )
+    notes += _gaps(vehicle, processes, hold)
+    return vehicle, tuple(notes)

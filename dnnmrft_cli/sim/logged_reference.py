@@ -1,0 +1,161 @@
+"""The reference trajectory a log flew, as a trajectory the simulator can fly again.
+
+A log holds the position reference (``x_ref``, ``y_ref``, ``z_ref``, and ``yaw_ref``
+where logged) as samples. The simulator's position law also feeds the reference's
+velocity and acceleration forward (the seed's outer-loop law), so the replay needs them
+too. Logs rarely hold them, so they are derived from the reference positions: a
+least-squares cubic spline through the samples, with a knot every
+:data:`KNOT_SPACING_S` (at least every :data:`MIN_KNOT_SAMPLES` samples, at sample
+times, so every knot interval holds samples), differentiated exactly. An interpolating
+spline would follow the log's rounding: 0.1 mm steps at 125 Hz read as 1.6 m/s^2 of
+acceleration; the least-squares one keeps the positions within the rounding and the
+derivatives of a smooth reference within a few per cent
+(``tests/sim/test_logged_reference.py`` checks it against the figure-eight's exact
+derivatives).
+
+The trajectory's ``t = 0`` is the first reference sample kept; before it and after
+the last the reference holds its end point at rest, as every trajectory of the
+simulator does (:mod:`dnnmrft_cli.sim.reference`). Its curve, for the contouring error,
+is the polyline through the logged reference positions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from dnnmrft_cli.errors import NothingUsableError, ResourceLimitError
+from dnnmrft_cli.sim.curve import Curve, PolylineCurve
+from dnnmrft_cli.sim.reference import Reference, Vec3, times_of
+
+__all__ = [
+    "KNOT_SPACING_S",
+    "MAX_REPLAY_S",
+    "LoggedTrajectory",
+    "moving_window",
+]
+
+Array = NDArray[np.float64]
+
+#: Spacing of the position spline's knots [s].
+KNOT_SPACING_S = 0.04
+#: Fewest reference samples between two knots.
+MIN_KNOT_SAMPLES = 4
+#: Fewest reference samples a replay needs.
+MIN_SAMPLES = 8
+#: Longest reference a replay flies [s] (the simulator's memory bounds it further).
+MAX_REPLAY_S = 1800.0
+#: A reference closer than this to its first (last) position has not started (has
+#: ended) moving [m].
+MOVING_TOLERANCE_M = 1e-6
+
+
+def moving_window(
+    t: ArrayLike, p: ArrayLike, tolerance_m: float = MOVING_TOLERANCE_M
+) -> tuple[float, float]:
+    """``(start, end)`` times [s] while the reference ``p`` (``(n, 3)``) moves.
+
+    From the last sample still at the first position to the first sample already at the
+    last position (within ``tolerance_m``); the whole span for a reference that never
+    moves (a hover).
+    """
+    times = np.asarray(t, dtype=float)
+    points = np.asarray(p, dtype=float)
+    away_start = np.linalg.norm(points - points[0], axis=1) > tolerance_m
+    away_end = np.linalg.norm(points - points[-1], axis=1) > tolerance_m
+    if not np.any(away_start):
+        return float(times[0]), float(times[-1])
+    first = max(int(np.argmax(away_start)) - 1, 0)
+    last = min(int(times.size - 1 - np.argmax(away_end[::-1])) + 1, times.size - 1)
+    return float(times[first]), float(times[last])
+
+
+def _knots(t: Array) -> Array:
+    """Knot vector of a cubic least-squares spline over sample times ``t``."""
+    step = float(np.median(np.diff(t)))
+    every = max(MIN_KNOT_SAMPLES, math.ceil(KNOT_SPACING_S / step - 1e-9))
+    inner = t[every:-every:every] if t.size > 2 * every else t[:0]
+    return np.concatenate([np.repeat(t[0], 4), inner, np.repeat(t[-1], 4)])
+
+
+@dataclass(frozen=True, eq=False)
+class LoggedTrajectory:
+    """A logged reference (module docstring), flyable by :func:`~dnnmrft_cli.sim.flight.fly`.
+
+    Build it with :meth:`from_samples`. ``t0`` is the log time of ``t = 0`` [s];
+    ``times`` are the reference samples' times from it.
+    """
+
+    t0: float
+    times: Array
+    positions: Array
+    yaws: Array
+    _position: Any = field(repr=False)
+    _yaw: Any = field(repr=False)
+
+    @classmethod
+    def from_samples(
+        cls, t: ArrayLike, p: ArrayLike, yaw: ArrayLike | None = None
+    ) -> LoggedTrajectory:
+        """The trajectory through reference samples ``p`` (``(n, 3)``) at log times ``t``.
+
+        ``yaw`` (``(n,)`` [rad], unwrapped here) defaults to zero. Raises
+        :class:`NothingUsableError` for fewer than :data:`MIN_SAMPLES` samples or
+        times that do not increase, :class:`ResourceLimitError` beyond
+        :data:`MAX_REPLAY_S`.
+        """
+        from scipy.interpolate import make_lsq_spline
+
+        times = np.asarray(t, dtype=float)
+        points = np.asarray(p, dtype=float)
+        if times.ndim != 1 or points.shape != (times.size, 3) or times.size < MIN_SAMPLES:
+            msg = f"the reference needs at least {MIN_SAMPLES} samples of x, y and z"
+            raise NothingUsableError(msg)
+        if not (np.all(np.isfinite(times)) and np.all(np.diff(times) > 0)):
+            msg = "the reference's sample times do not increase"
+            raise NothingUsableError(msg)
+        if not np.all(np.isfinite(points)):
+            msg = "the reference positions hold NaN or infinite values"
+            raise NothingUsableError(msg)
+        span = float(times[-1] - times[0])
+        if span > MAX_REPLAY_S:
+            msg = f"the reference lasts {span:.0f} s; a replay flies at most {MAX_REPLAY_S:.0f} s"
+            raise ResourceLimitError(msg)
+        angles = np.zeros(times.size) if yaw is None else np.unwrap(np.asarray(yaw, dtype=float))
+        rel = times - times[0]
+        knots = _knots(rel)
+        position = make_lsq_spline(rel, points, knots, k=3, axis=0)
+        heading = make_lsq_spline(rel, angles, knots, k=3)
+        return cls(float(times[0]), rel, points, angles, position, heading)
+
+    @property
+    def duration_s(self) -> float:
+        """From the first reference sample to the last [s]."""
+        return float(self.times[-1])
+
+    @property
+    def start_position(self) -> Vec3:
+        """The spline's position at ``t = 0`` [m]."""
+        p = np.asarray(self._position(0.0), dtype=float)
+        return float(p[0]), float(p[1]), float(p[2])
+
+    def sample(self, t: ArrayLike) -> Reference:
+        """Position, velocity, acceleration and yaw at ``t`` [s from ``t0``]."""
+        at = times_of(t)
+        inside = (at >= 0.0) & (at <= self.duration_s)
+        clipped = np.clip(at, 0.0, self.duration_s)
+        p = np.asarray(self._position(clipped), dtype=float).reshape(at.size, 3)
+        v = np.asarray(self._position.derivative(1)(clipped), dtype=float).reshape(at.size, 3)
+        a = np.asarray(self._position.derivative(2)(clipped), dtype=float).reshape(at.size, 3)
+        v[~inside] = 0.0
+        a[~inside] = 0.0
+        yaw = np.asarray(self._yaw(clipped), dtype=float).reshape(at.size)
+        return Reference(t=at, p=p, v=v, a=a, yaw=yaw)
+
+    def curve(self) -> Curve:
+        """The polyline through the logged reference positions."""
+        return PolylineCurve(vertices=np.asarray(self.positions, dtype=float))

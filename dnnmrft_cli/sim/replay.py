@@ -1,0 +1,432 @@
+"""Replay a logged flight on the nonlinear simulator: :func:`replay` (``dnnmrft replay``).
+
+Did the identified model predict the flight? The reference trajectory the log flew
+(:class:`~dnnmrft_cli.sim.logged_reference.LoggedTrajectory`) is flown again by the
+simulator, on the vehicle built from the workspace's identified loops
+(:func:`~dnnmrft_cli.sim.identified_vehicle.vehicle_from_loops` on the ``qdrone``
+preset, or the vehicle given) with the workspace's tuned gains (or the files given;
+loops without gains are tuned on the vehicle). Measured and simulated tracking are
+computed alike over the window where the reference moves (the seed's RMSE, ``CE_avg``
+and ``CE_max``, Table OACexps, in the plane the reference spans most), beside the
+simulation-to-flight discrepancy per axis: the RMSE between the measured and the
+simulated positions and angles at the log's samples.
+
+What-ifs (``gm``, ``structure``, ``wind``) fly the same reference once more, with the
+identified loops re-tuned under those constraints and in that wind: the tracking
+predicted for a tuning before it is flown.
+
+The heading is held at the measured yaw where the replay starts: a log's ``yaw_ref``
+is the attitude loop's set-point (the yaw of the commanded attitude, which leaves the
+heading while the vehicle tilts), not the trajectory's heading.
+
+The flight starts :data:`LEAD_S` before the reference moves (or at the log's first
+reference sample), hovering at the reference, and ends :data:`TAIL_S` after it stops.
+The result keeps the series for display (at most :data:`MAX_SERIES_POINTS` samples:
+decimated for display, never for the metrics) and goes to the workspace
+(``replay.json``) as ``dnnmrft.replay/1``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import MissingResultError, NothingUsableError, SpecError
+from dnnmrft_cli.logs.base import Channel
+from dnnmrft_cli.logs.log_file import LogReference, log_reference
+from dnnmrft_cli.serialise import Result, jsonable
+from dnnmrft_cli.sim.flight import Flight, FlightGains, Wind
+from dnnmrft_cli.sim.logged_reference import LoggedTrajectory, moving_window
+from dnnmrft_cli.sim.metrics import TrackingMetrics, tracking_metrics
+from dnnmrft_cli.sim.vehicle import Vehicle
+from dnnmrft_cli.workspace import Workspace, write_json_atomic
+
+__all__ = ["REPLAY_SCHEMA", "AxisErrors", "Replay", "ReplaySeries", "WhatIf", "replay"]
+
+REPLAY_SCHEMA = "dnnmrft.replay/1"
+#: Flight before the reference starts moving [s] (the vehicle settles at hover).
+LEAD_S = 2.0
+#: Flight after the reference stops [s].
+TAIL_S = 1.0
+#: Most samples of each stored series (display only).
+MAX_SERIES_POINTS = 20_000
+#: The base vehicle the identified loops are applied to.
+BASE_VEHICLE = "qdrone"
+_POSITIONS = ("x", "y", "z")
+_ANGLES = ("roll", "pitch", "yaw")
+_REFERENCE = ("x_ref", "y_ref", "z_ref")
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class AxisErrors(Result):
+    """RMSE between the measured and the simulated flight, per axis ([m], [rad])."""
+
+    x: float
+    y: float
+    z: float
+    roll: float | None
+    pitch: float | None
+    yaw: float | None
+
+
+@dataclass(frozen=True)
+class WhatIf(Result):
+    """One what-if flight: what changed, the gains flown and the tracking predicted."""
+
+    label: str
+    gm: float | None
+    structure: str | None
+    wind_m_s: float | None
+    gains: FlightGains
+    status: str
+    metrics: TrackingMetrics | None
+
+
+@dataclass(frozen=True)
+class ReplaySeries(Result):
+    """The flight and its replay at the log's position samples, for display.
+
+    ``t`` [s, log time]; ``reference``, ``measured``, ``simulated`` positions ``(n, 3)``
+    [m]; ``measured_angles``, ``simulated_angles`` ``(n, 3)`` roll, pitch, yaw [rad]
+    (NaN where the log has none).
+    """
+
+    t: Array
+    reference: Array
+    measured: Array
+    simulated: Array
+    measured_angles: Array
+    simulated_angles: Array
+
+
+@dataclass(frozen=True)
+class Replay(Result):
+    """``dnnmrft.replay/1``: a logged flight beside its replay (module docstring)."""
+
+    SCHEMA = REPLAY_SCHEMA
+
+    log: LogReference
+    vehicle: str
+    vehicle_source: str
+    window_s: tuple[float, float]
+    plane_axes: tuple[int, int]
+    status: str
+    measured: TrackingMetrics
+    simulated: TrackingMetrics | None
+    discrepancy: AxisErrors | None
+    gains: FlightGains
+    gain_sources: Mapping[str, str]
+    what_ifs: tuple[WhatIf, ...] = ()
+    notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+    series: ReplaySeries | None = field(default=None, metadata={"json": False}, repr=False)
+
+    def to_dict(self, series: bool = False) -> dict[str, Any]:
+        """The ``dnnmrft.replay/1`` object (``series``: with the stored series)."""
+        out = super().to_dict()
+        if series and self.series is not None:
+            out["series"] = jsonable(self.series)
+        return out
+
+
+# --------------------------------------------------------------------------- the log
+
+
+def _channels(inspection: Any) -> dict[str, Channel]:  # noqa: ANN401 - an Inspection
+    return {c.name: c for c in inspection.channels}
+
+
+def _reference(channels: Mapping[str, Channel], path: str) -> tuple[Array, Array]:
+    """Reference times and positions ``(n, 3)``, on ``x_ref``'s times."""
+    missing = [name for name in _REFERENCE if name not in channels]
+    if missing or any(name not in channels for name in _POSITIONS):
+        what = ", ".join(missing) if missing else "the measured position (x, y, z)"
+        found = ", ".join(sorted(channels)) or "none"
+        msg = (
+            f"{path} has no position reference to replay ({what} missing; channels found: {found})"
+        )
+        raise NothingUsableError(msg)
+    t = channels["x_ref"].t
+    return t, np.column_stack([_on(channels[name], t) for name in _REFERENCE])
+
+
+def _heading(channels: Mapping[str, Channel], t0: float) -> float:
+    """The measured yaw at ``t0`` [rad] (0 without a yaw channel): the heading flown."""
+    yaw = channels.get("yaw")
+    if yaw is None or yaw.samples < 1:
+        return 0.0
+    return float(np.interp(t0, yaw.t, np.unwrap(yaw.values)))
+
+
+def _on(channel: Channel, t: Array) -> Array:
+    """``channel`` at times ``t`` (linear interpolation; its own samples where they match)."""
+    if channel.t.size == t.size and np.array_equal(channel.t, t):
+        return np.asarray(channel.values, dtype=float)
+    return np.interp(t, channel.t, channel.values)
+
+
+def _span(t: Array, p: Array) -> tuple[tuple[float, float], NDArray[np.bool_]]:
+    """The moving window and the reference samples the flight covers."""
+    start, end = moving_window(t, p)
+    keep = (t >= start - LEAD_S - 1e-9) & (t <= end + TAIL_S + 1e-9)
+    return (start, end), keep
+
+
+def _plane(p: Array) -> tuple[int, int]:
+    """The two axes the reference spans most (x, y for a hover)."""
+    extent = np.ptp(p, axis=0) if p.size else np.zeros(3)
+    if not np.any(extent > 1e-6):
+        return (0, 1)
+    a, b = sorted(int(i) for i in np.argsort(-extent, kind="stable")[:2])
+    return (a, b)
+
+
+# --------------------------------------------------------------------------- vehicle and gains
+
+
+def _vehicle(
+    vehicle: str | Path | Vehicle | None, workspace: Workspace
+) -> tuple[Vehicle, str, list[str]]:
+    """The vehicle, where it came from, and notes."""
+    from dnnmrft_cli.sim.identified_vehicle import vehicle_from_loops
+    from dnnmrft_cli.sim.vehicle import load_vehicle, preset
+    from dnnmrft_cli.tuning.results import identified_processes
+
+    if isinstance(vehicle, Vehicle):
+        return vehicle, "given", []
+    if vehicle is not None:
+        return load_vehicle(vehicle), f"file:{vehicle}", []
+    processes, notes = identified_processes(workspace)
+    if not processes:
+        folder = workspace.identification_path("roll").parent
+        msg = (
+            f"nothing to replay with: no loop is identified in {folder}/; run "
+            "'dnnmrft identify LOG' on an MRFT flight first (or give a vehicle)"
+        )
+        raise MissingResultError(msg)
+    built, more = vehicle_from_loops(preset(BASE_VEHICLE), processes)
+    return built, "identified", [*notes, *more]
+
+
+def _workspace_tunings(workspace: Workspace) -> list[dict[str, Any]]:
+    from dnnmrft_cli.sim.gains import read_tuning_files
+
+    folder = workspace.tuning_path("roll").parent
+    paths = sorted(folder.glob("*.json")) if folder.is_dir() else []
+    return read_tuning_files([p for p in paths if not p.name.startswith(".")])
+
+
+def _gains(
+    gains: Sequence[str | Path] | None, workspace: Workspace, vehicle: Vehicle
+) -> tuple[FlightGains, dict[str, str], list[str]]:
+    from dnnmrft_cli.sim.gains import flight_gains, read_tuning_files
+
+    tuning = read_tuning_files(list(gains)) if gains else _workspace_tunings(workspace)
+    notes = (
+        []
+        if tuning
+        else ["no tuned gains given or in the workspace: every loop is tuned on the vehicle"]
+    )
+    chosen, sources = flight_gains(vehicle, tuning)
+    return chosen, sources, notes
+
+
+# --------------------------------------------------------------------------- flights
+
+
+def _fly(
+    trajectory: LoggedTrajectory, vehicle: Vehicle, gains: FlightGains, wind: Wind | None, seed: int
+) -> Flight:
+    from dnnmrft_cli.sim.flight import fly
+
+    return fly([vehicle], gains, trajectory, lead_s=0.0, tail_s=0.0, wind=wind, seed=seed)
+
+
+@dataclass(frozen=True)
+class _Window:
+    """The log's position samples, those while the reference moves, the reference there."""
+
+    trajectory: LoggedTrajectory
+    t: Array
+    inside: NDArray[np.bool_]
+    reference: Array
+    plane: tuple[int, int]
+
+    def on_flight(self, flight: Flight, names: Sequence[str]) -> Array:
+        """Columns ``names`` of the flight at the log's times (NaN outside it)."""
+        times = flight.t + self.trajectory.t0
+        out = np.full((self.t.size, len(names)), np.nan)
+        for j, name in enumerate(names):
+            values = flight.column(name)
+            good = np.isfinite(values)
+            if int(np.count_nonzero(good)) >= 2:
+                out[:, j] = np.interp(self.t, times[good], values[good], left=np.nan, right=np.nan)
+        return out
+
+    def tracking(self, p: Array) -> TrackingMetrics | None:
+        """The seed's metrics of positions ``p`` (at the log's times) while the reference moves."""
+        t, q, r = self.t[self.inside], p[self.inside], self.reference[self.inside]
+        good = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(r), axis=1)
+        if int(np.count_nonzero(good)) < 2:
+            return None
+        curve = self.trajectory.curve()
+        return tracking_metrics(t[good], q[good], r[good], curve=curve, plane_axes=self.plane)
+
+
+def _rms(values: Array) -> float | None:
+    good = values[np.isfinite(values)]
+    return float(math.sqrt(np.mean(good * good))) if good.size else None
+
+
+def _discrepancy(measured: Array, simulated: Array, angles: Array, sim_angles: Array) -> AxisErrors:
+    d = simulated - measured
+    wrapped = (sim_angles - angles + np.pi) % (2 * np.pi) - np.pi
+    pos = [_rms(d[:, j]) for j in range(3)]
+    ang = [_rms(wrapped[:, j]) for j in range(3)]
+    return AxisErrors(
+        x=float(pos[0] or 0.0), y=float(pos[1] or 0.0), z=float(pos[2] or 0.0),
+        roll=ang[0], pitch=ang[1], yaw=ang[2],
+    )  # fmt: skip
+
+
+def _what_if(
+    window: _Window,
+    vehicle: Vehicle,
+    flown: FlightGains,
+    changes: tuple[float | None, str | None, float | None],
+    seed: int,
+) -> WhatIf:
+    """The same reference flown with the loops re-tuned (``gm``, ``structure``) in a wind."""
+    from dnnmrft_cli.sim.gains import flight_gains
+    from dnnmrft_cli.sim.scenario import make_wind
+
+    gm, structure, wind_m_s = changes
+    gains = flown
+    if gm is not None or structure is not None:
+        # The vehicle's linearisation is the identified loops: re-tuned on it.
+        gains, _ = flight_gains(
+            vehicle, (), lateral_structure=structure or "pd-pd", min_gain_margin=gm
+        )
+    wind = None if wind_m_s is None else make_wind(wind_m_s)
+    flight = _fly(window.trajectory, vehicle, gains, wind, seed)
+    status = flight.status[0]
+    parts = [f"GM >= {gm:g}"] if gm is not None else []
+    parts += [structure] if structure is not None else []
+    parts += [f"wind {wind_m_s:g} m/s"] if wind_m_s is not None else []
+    metrics = window.tracking(window.on_flight(flight, _POSITIONS)) if status == "ok" else None
+    return WhatIf(", ".join(parts), gm, structure, wind_m_s, gains, status, metrics)
+
+
+def _window(channels: Mapping[str, Channel], path: str) -> tuple[_Window, tuple[float, float]]:
+    """The trajectory to fly and the log's samples to compare, from the log's channels."""
+    t_ref, p_ref = _reference(channels, path)
+    moving, keep = _span(t_ref, p_ref)
+    heading = _heading(channels, float(t_ref[keep][0]))
+    trajectory = LoggedTrajectory.from_samples(
+        t_ref[keep], p_ref[keep], np.full(int(np.count_nonzero(keep)), heading)
+    )
+    t = channels["x"].t
+    inside = (t >= moving[0] - 1e-9) & (t <= moving[1] + 1e-9)
+    reference = trajectory.sample(t - trajectory.t0).p
+    return _Window(trajectory, t, inside, reference, _plane(p_ref[keep])), moving
+
+
+def _series(window: _Window, columns: Sequence[Array]) -> ReplaySeries:
+    """The stored series over the replayed span, decimated to :data:`MAX_SERIES_POINTS`."""
+    start = window.trajectory.t0
+    span = (window.t >= start - 1e-9) & (window.t <= start + window.trajectory.duration_s + 1e-9)
+    every = max(1, math.ceil(int(np.count_nonzero(span)) / MAX_SERIES_POINTS))
+    kept = [
+        np.asarray(c[span][::every], dtype=float) for c in (window.t, window.reference, *columns)
+    ]
+    return ReplaySeries(*kept)
+
+
+def replay(
+    log: str | Path,
+    *,
+    workspace: Workspace | str | Path | None = None,
+    gains: Sequence[str | Path] | None = None,
+    vehicle: str | Path | Vehicle | None = None,
+    profile: str | None = None,
+    gm: float | None = None,
+    structure: str | None = None,
+    wind_m_s: float | None = None,
+    seed: int = 0,
+    write: bool = True,
+) -> Replay:
+    """Replay ``log``'s reference on the simulator and compare (module docstring).
+
+    ``gains`` are ``dnnmrft tune`` result files (default: the workspace's tunings);
+    ``vehicle`` a vehicle name, file or :class:`Vehicle` (default: the workspace's
+    identified loops on the ``qdrone`` preset). ``gm``, ``structure`` (``pd-pd``,
+    ``pd-pid``) and ``wind_m_s`` ask for a what-if flight. ``write`` stores the result in
+    the workspace (``replay.json``).
+
+    Raises :class:`NothingUsableError` (the log has no reference), :class:`MissingResultError`
+    (nothing identified and no vehicle), :class:`SpecError` (gains of another vehicle or
+    loop, bad options).
+    """
+    from dnnmrft_cli.mrft.inspection import inspect_log
+    from dnnmrft_cli.sim.options import check_range
+
+    space = workspace if isinstance(workspace, Workspace) else Workspace.resolve(workspace)
+    if structure is not None and structure not in ("pd-pd", "pd-pid"):
+        msg = f"the what-if structure is pd-pd or pd-pid (x, y), not '{structure}'"
+        raise SpecError(msg)
+    if wind_m_s is not None:
+        check_range("wind_m_s", wind_m_s)
+    if write:
+        space.check_writable()
+    flown, source, notes = _vehicle(vehicle, space)
+    chosen, sources, more = _gains(gains, space, flown)
+    notes += more
+    channels = _channels(inspect_log(log, profile))
+    window, moving = _window(channels, str(log))
+    flight = _fly(window.trajectory, flown, chosen, None, seed)
+    measured = np.column_stack([_on(channels[n], window.t) for n in _POSITIONS])
+    nan = np.full(window.t.size, np.nan)
+    angles = np.column_stack(
+        [_on(channels[n], window.t) if n in channels else nan for n in _ANGLES]
+    )
+    simulated = window.on_flight(flight, _POSITIONS)
+    sim_angles = window.on_flight(flight, _ANGLES)
+    measured_metrics = window.tracking(measured)
+    if measured_metrics is None:
+        msg = f"{log}: the measured position has no samples while the reference moves"
+        raise NothingUsableError(msg)
+    status = flight.status[0]
+    ok = status == "ok"
+    inside = window.inside
+    changes = (gm, structure, wind_m_s)
+    asked = any(value is not None for value in changes)
+    result = Replay(
+        log=log_reference(log),
+        vehicle=flown.name,
+        vehicle_source=source,
+        window_s=moving,
+        plane_axes=window.plane,
+        status=status,
+        measured=measured_metrics,
+        simulated=window.tracking(simulated) if ok else None,
+        discrepancy=_discrepancy(
+            measured[inside], simulated[inside], angles[inside], sim_angles[inside]
+        ) if ok else None,
+        gains=chosen,
+        gain_sources=dict(sources),
+        what_ifs=(_what_if(window, flown, chosen, changes, seed),) if asked else (),
+        notes=tuple(notes),
+        warnings=() if ok else (f"the simulated flight ended early: {status}",),
+        series=_series(window, (measured, simulated, angles, sim_angles)),
+    )  # fmt: skip
+    if write:
+        write_json_atomic(space.replay_path, result.to_dict(series=True))
+    return result
