@@ -13,8 +13,9 @@ these functions and renders the frozen result object it returns (as a table or, 
 Public names (see ``docs/api.md``): ``inspect_log``, ``identify``, ``plan``, ``tune``,
 ``tune_workspace``, ``margins``, ``simulate``, ``replay`` and their results
 ``Inspection``, ``Identification``, ``Plan``, ``Tuning``, ``WorkspaceTuning``,
-``Margins``, ``SimulationResult``, ``Replay``; the process and gain types ``InnerProcess``, ``LateralProcess``,
-``PidGains``; the loop table ``LOOPS``; the error root ``DnnMrftError``.
+``Margins``, ``SimulationResult``, ``Replay``; the process and gain types
+``InnerProcess``, ``LateralProcess``, ``PidGains``; the loop table ``LOOPS``; the error
+root ``DnnMrftError``.
 
 The package follows the pipeline of the paper it implements, one subpackage per stage:
 ``logs`` (formats in) -> ``mrft`` (limit cycles) -> ``identification`` (DNN-MRFT) ->

@@ -490,6 +490,26 @@ def replay(
     run_replay(log, gains, vehicle, profile, workspace, gm, structure, wind, seed, as_json)
 
 
+report_app = typer.Typer(
+    name="report",
+    help="Render the workspace's results: html (one self-contained page).",
+    no_args_is_help=True,
+)
+app.add_typer(report_app)
+
+
+@report_app.command("html")
+def report_html(
+    out: Annotated[str, typer.Option("-o", "--out", help="The page to write.")] = "report.html",
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """One self-contained HTML page: logs, loops with Bode/Nyquist and margins, replay."""
+    from dnnmrft_cli.cli.report_command import run_report_html
+
+    run_report_html(out, workspace, as_json)
+
+
 @app.command()
 def train(
     loop: Annotated[

@@ -1,0 +1,22 @@
+"""Body of ``dnnmrft report html``: parse, call ``report_html``, say where the page is."""
+
+from __future__ import annotations
+
+import sys
+
+__all__ = ["run_report_html"]
+
+
+def run_report_html(out: str, workspace: str | None, as_json: bool) -> None:
+    """``dnnmrft report html``: write the page and say where it is."""
+    from dnnmrft_cli.report.html import report_html
+
+    result = report_html(workspace, out)
+    if as_json:
+        print(result.to_json())
+    else:
+        size = result.bytes / 1e6
+        print(f"report written to {result.path} ({size:.1f} MB, {result.figures} figures; "
+              f"sections: {', '.join(result.sections)})")  # fmt: skip
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
