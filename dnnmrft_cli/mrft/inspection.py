@@ -26,6 +26,7 @@ __all__ = [
     "MIN_STEADY_CYCLES",
     "Inspection",
     "inspect_log",
+    "read_channels",
     "pick_profile",
 ]
 
@@ -133,7 +134,8 @@ def inspect_log(path: str | Path, profile: str | None = None, **options: str) ->
     """Read ``path`` with ``profile`` and find the MRFT segments of every loop.
 
     ``profile`` is a built-in profile's name or a profile TOML file; ``None`` picks the
-    built-in one for the log (:func:`pick_profile`). ``options`` go to the reader
+    built-in one for the log (:func:`pick_profile`). :func:`read_channels` reads the
+    channels only. ``options`` go to the reader
     (``msg_dir``, CSV ``delimiter``, ``time_column``, ``time_unit``).
 
     Raises :class:`LogError` when the profile finds none of its channels, or when a
@@ -141,6 +143,17 @@ def inspect_log(path: str | Path, profile: str | None = None, **options: str) ->
     what the log has. Built-in profiles cover many set-ups, so a partial match is fine
     for them (the report lists the channels not found).
     """
+    return _inspect(path, profile, options, segments=True)
+
+
+def read_channels(path: str | Path, profile: str | None = None, **options: str) -> Inspection:
+    """:func:`inspect_log` without looking for MRFT segments (``segments`` is empty)."""
+    return _inspect(path, profile, options, segments=False)
+
+
+def _inspect(
+    path: str | Path, profile: str | None, options: dict[str, str], *, segments: bool
+) -> Inspection:
     with open_log(path, **options) as reader:
         format_name = str(reader.options.get("format", reader.format))
         picked = profile is None
@@ -172,7 +185,7 @@ def inspect_log(path: str | Path, profile: str | None = None, **options: str) ->
         topics=tuple(data.topics),
         channels=tuple(sorted(data.channels.values(), key=lambda c: c.name)),
         missing=tuple(data.missing),
-        segments=tuple(find_log_segments(data.channels)),
+        segments=tuple(find_log_segments(data.channels)) if segments else (),
         profile_picked=picked,
         profile_reason=reason,
     )

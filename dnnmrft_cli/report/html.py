@@ -229,6 +229,12 @@ def _log_summary(page: _Page, logs: Mapping[str, Any]) -> None:
         )
         page.add(
             _table(
+                ["topic (or column)", "type", "messages", "rate [Hz]"],
+                [[t.name, t.type, t.count, t.rate_hz] for t in found.topics],
+            )
+        )
+        page.add(
+            _table(
                 ["channel", "source", "samples", "rate [Hz]"],
                 [[c.name, c.source, c.samples, c.median_rate_hz] for c in found.channels],
             )
@@ -449,7 +455,7 @@ def _replay_section(page: _Page, replay: Mapping[str, Any]) -> None:
             )
         )
     for note in replay.get("notes") or []:
-        page.note(str(note))
+        page.add(f'<p class="note">note: {_e(note)}</p>')
     series = replay.get("series")
     if isinstance(series, dict) and series.get("t"):
         page.figure(fig.replay_paths(series, replay.get("plane_axes") or (0, 1)))

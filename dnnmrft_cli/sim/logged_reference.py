@@ -16,7 +16,10 @@ derivatives).
 The trajectory's ``t = 0`` is the first reference sample kept; before it and after
 the last the reference holds its end point at rest, as every trajectory of the
 simulator does (:mod:`dnnmrft_cli.sim.reference`). Its curve, for the contouring error,
-is the polyline through the logged reference positions.
+is the same spline with the time as its parameter (:class:`SplineCurve`), so that the
+distances come from the curve's own Newton refinement in ``O(n log n)``; a polyline
+through the samples would cost one point-segment pair per sample and vertex (a
+10-minute log at 1 kHz: 3.6e11 pairs).
 """
 
 from __future__ import annotations
@@ -29,13 +32,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli.errors import NothingUsableError, ResourceLimitError
-from dnnmrft_cli.sim.curve import Curve, PolylineCurve
+from dnnmrft_cli.sim.curve import Curve
 from dnnmrft_cli.sim.reference import Reference, Vec3, times_of
 
 __all__ = [
     "KNOT_SPACING_S",
     "MAX_REPLAY_S",
     "LoggedTrajectory",
+    "SplineCurve",
     "moving_window",
 ]
 
@@ -80,6 +84,33 @@ def _knots(t: Array) -> Array:
     every = max(MIN_KNOT_SAMPLES, math.ceil(KNOT_SPACING_S / step - 1e-9))
     inner = t[every:-every:every] if t.size > 2 * every else t[:0]
     return np.concatenate([np.repeat(t[0], 4), inner, np.repeat(t[-1], 4)])
+
+
+@dataclass(frozen=True, eq=False)
+class SplineCurve:
+    """The reference spline as a :class:`~dnnmrft_cli.sim.curve.Curve` (``u``: time [s])."""
+
+    spline: Any = field(repr=False)
+    u_max: float
+    u_min: float = 0.0
+    closed: bool = False
+
+    def _at(self, u: NDArray[np.float64], order: int) -> NDArray[np.float64]:
+        at = np.clip(np.atleast_1d(np.asarray(u, dtype=float)), self.u_min, self.u_max)
+        f = self.spline if order == 0 else self.spline.derivative(order)
+        return np.asarray(f(at), dtype=float).reshape(at.size, 3)
+
+    def point(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Positions ``p(u)`` [m]."""
+        return self._at(u, 0)
+
+    def d1(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``dp/du`` [m/s]."""
+        return self._at(u, 1)
+
+    def d2(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``d2p/du2`` [m/s^2]."""
+        return self._at(u, 2)
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,5 +188,5 @@ class LoggedTrajectory:
         return Reference(t=at, p=p, v=v, a=a, yaw=yaw)
 
     def curve(self) -> Curve:
-        """The polyline through the logged reference positions."""
-        return PolylineCurve(vertices=np.asarray(self.positions, dtype=float))
+        """The reference spline as a curve (:class:`SplineCurve`)."""
+        return SplineCurve(self._position, self.duration_s)

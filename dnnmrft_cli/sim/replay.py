@@ -375,7 +375,7 @@ def replay(
     (nothing identified and no vehicle), :class:`SpecError` (gains of another vehicle or
     loop, bad options).
     """
-    from dnnmrft_cli.mrft.inspection import inspect_log
+    from dnnmrft_cli.mrft.inspection import read_channels
     from dnnmrft_cli.sim.options import check_range
 
     space = workspace if isinstance(workspace, Workspace) else Workspace.resolve(workspace)
@@ -389,7 +389,7 @@ def replay(
     flown, source, notes = _vehicle(vehicle, space)
     chosen, sources, more = _gains(gains, space, flown)
     notes += more
-    channels = _channels(inspect_log(log, profile))
+    channels = _channels(read_channels(log, profile))
     window, moving = _window(channels, str(log))
     flight = _fly(window.trajectory, flown, chosen, None, seed)
     measured = np.column_stack([_on(channels[n], window.t) for n in _POSITIONS])

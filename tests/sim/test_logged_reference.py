@@ -39,7 +39,10 @@ def test_before_and_after_the_reference_holds_its_ends_at_rest():
     np.testing.assert_array_equal(outside.v, 0.0)
     np.testing.assert_array_equal(outside.a, 0.0)
     np.testing.assert_allclose(outside.p[1], trajectory.sample([trajectory.duration_s]).p[0])
-    assert trajectory.curve().vertices.shape == p.shape
+    curve = trajectory.curve()
+    assert (curve.u_min, curve.u_max) == (0.0, trajectory.duration_s)
+    np.testing.assert_allclose(curve.point(np.array([1.0])), trajectory.sample([1.0]).p)
+    np.testing.assert_allclose(curve.d1(np.array([1.0])), trajectory.sample([1.0]).v)
 
 
 @settings(max_examples=40, deadline=None)
