@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import replace
+from typing import TypeVar
 
 from dnnmrft_cli.errors import PhysicalRangeError
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -59,18 +60,17 @@ def _first(processes: Mapping[str, Process], loops: tuple[str, ...]) -> InnerPro
     return None
 
 
-def _inner(processes: Mapping[str, Process], loop: str, base: LinearParameters) -> InnerProcess:
-    found = processes.get(loop, base.loop(loop))
-    if not isinstance(found, InnerProcess):
-        msg = f"the {loop} loop needs an SOIPTD process (K, T_prop, T1, tau)"
-        raise PhysicalRangeError(msg)
-    return found
+_P = TypeVar("_P", InnerProcess, LateralProcess)
 
 
-def _lateral(processes: Mapping[str, Process], loop: str, base: LinearParameters) -> LateralProcess:
+def _of_kind(
+    processes: Mapping[str, Process], loop: str, base: LinearParameters, kind: type[_P]
+) -> _P:
+    """The identified process of ``loop`` (else the base's), of the model ``kind``."""
     found = processes.get(loop, base.loop(loop))
-    if not isinstance(found, LateralProcess):
-        msg = f"the {loop} loop needs a lateral process (K, T2, tau)"
+    if not isinstance(found, kind):
+        names = "K, T_prop, T1, tau" if kind is InnerProcess else "K, T2, tau"
+        msg = f"the {loop} loop needs a {kind.__name__} ({names})"
         raise PhysicalRangeError(msg)
     return found
 
@@ -117,9 +117,11 @@ def vehicle_from_loops(
         for loop in IDENTIFIABLE_LOOPS
         if loop not in processes
     ]
-    altitude = _inner(processes, "altitude", lin)
-    roll, pitch, yaw = (_inner(processes, loop, lin) for loop in ("roll", "pitch", "yaw"))
-    x, y = _lateral(processes, "x", lin), _lateral(processes, "y", lin)
+    altitude, roll, pitch, yaw = (
+        _of_kind(processes, loop, lin, InnerProcess)
+        for loop in ("altitude", "roll", "pitch", "yaw")
+    )
+    x, y = (_of_kind(processes, loop, lin, LateralProcess) for loop in ("x", "y"))
     mass = base.mass_kg
     f4 = 4.0 * base.max_rotor_thrust_n
     d_z = f4 / float(altitude.K)
