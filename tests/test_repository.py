@@ -46,7 +46,8 @@ def test_ci_runs_the_default_run_then_the_slow_tests_and_pytest_prints_the_slowe
     assert "-m 'not slow'" in options  # the default run leaves the slow tests out
     assert any(m.startswith("slow:") for m in pytest_options["markers"])
     lines = (ROOT / ".ci" / "run").read_text().splitlines()
-    assert lines[-2].endswith("python -m pytest")  # the README's test command
+    # The README's test command, ended by its first failing step (lint, types, tests).
+    assert lines[-2].endswith("python -m pytest || exit 1")
     assert lines[-1] == "python -m pytest -m slow"  # and then every slow test
 
 

@@ -26,8 +26,8 @@ __all__ = [
     "MIN_STEADY_CYCLES",
     "Inspection",
     "inspect_log",
-    "read_channels",
     "pick_profile",
+    "read_channels",
 ]
 
 INSPECT_SCHEMA = "dnnmrft.inspect/1"

@@ -63,7 +63,7 @@ def test_the_page_holds_every_section_and_one_plotly(page):
 
 
 def test_the_page_stays_small(page):
-    out, summary = page
+    _, summary = page
     figures = summary["bytes"] - 4.9e6  # plotly.js
     assert figures / summary["figures"] < 0.15e6
 
