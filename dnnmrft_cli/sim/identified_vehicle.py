@@ -6,13 +6,14 @@ inverting :meth:`~dnnmrft_cli.sim.vehicle.Vehicle.linear_parameters`, with the m
 moment arms and the yaw coefficient taken from the base vehicle (a preset or a vehicle
 file: what an identification cannot see), and the rotors' full thrust ``f4`` too:
 
-* altitude ``K = f4 / d_z``, ``T1 = m / d_z``: the vertical drag, from ``K``. An
-  altitude test runs well above ``1 / T1``, where the loop looks like ``f4 / (m s^2)``
-  and the identified ``K`` and ``T1`` trade against ``T_prop`` (the QDrone sample's
-  altitude comes out with ``K / T1`` 37 % above the preset's ``f4 / m`` and ``T_prop``
-  56 % above); a thrust derived from them would misplace every inner loop's torque,
-  so the thrust stays the base vehicle's and the altitude's ``T1`` follows
-  (``m K / f4``), with a note;
+* altitude: nothing. An altitude test runs well above ``1 / T1``, where the loop looks
+  like ``f4 / (m s^2)`` and the identified ``K = f4 / d_z`` and ``T1 = m / d_z`` trade
+  against ``T_prop`` (the QDrone sample's altitude comes out with ``K`` 3.7 times below
+  the preset's and ``T1`` 5 times below); a vertical drag derived from them acts in
+  body axes, so on a tilted vehicle it pushes sideways (the payload sample's ``d_z``
+  would be 16 times the preset's and tip the figure-eight over). The thrust and the
+  vertical drag stay the base vehicle's, with a note where the identified altitude
+  differs from the vehicle's;
 * roll, pitch, yaw ``K = f4 l / lambda``, ``T1 = J / lambda``: each axis's rotational
   drag and inertia;
 * x, y ``K = g m / (a_g d)``, ``T2 = m_lat / d``: each axis's drag, and the lateral mass
@@ -117,14 +118,14 @@ def vehicle_from_loops(
         for loop in IDENTIFIABLE_LOOPS
         if loop not in processes
     ]
-    altitude, roll, pitch, yaw = (
-        _of_kind(processes, loop, lin, InnerProcess)
-        for loop in ("altitude", "roll", "pitch", "yaw")
+    _of_kind(processes, "altitude", lin, InnerProcess)  # checked only: module docstring
+    roll, pitch, yaw = (
+        _of_kind(processes, loop, lin, InnerProcess) for loop in ("roll", "pitch", "yaw")
     )
     x, y = (_of_kind(processes, loop, lin, LateralProcess) for loop in ("x", "y"))
     mass = base.mass_kg
     f4 = 4.0 * base.max_rotor_thrust_n
-    d_z = f4 / float(altitude.K)
+    d_z = base.drag_n_s_m[2]
     lam = [f4 * arm / float(p.K) for arm, p in ((base.arm_roll_m, roll), (base.arm_pitch_m, pitch))]
     lam.append(f4 * base.yaw_coefficient_m / float(yaw.K))
     inertia = (float(roll.T1) * lam[0], float(pitch.T1) * lam[1], float(yaw.T1) * lam[2])
