@@ -96,9 +96,13 @@ class SplineCurve:
     closed: bool = False
 
     def _at(self, u: NDArray[np.float64], order: int) -> NDArray[np.float64]:
-        at = np.clip(np.atleast_1d(np.asarray(u, dtype=float)), self.u_min, self.u_max)
+        at = np.clip(np.atleast_1d(np.asarray(u, dtype=float)).ravel(), self.u_min, self.u_max)
         f = self.spline if order == 0 else self.spline.derivative(order)
-        return np.asarray(f(at), dtype=float).reshape(at.size, 3)
+        # In order: the spline's knot search walks forward (10 times faster than at random).
+        order_ = np.argsort(at, kind="stable")
+        out = np.empty((at.size, 3))
+        out[order_] = np.asarray(f(at[order_]), dtype=float).reshape(at.size, 3)
+        return out
 
     def point(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
         """Positions ``p(u)`` [m]."""
