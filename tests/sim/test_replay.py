@@ -140,3 +140,15 @@ def test_gains_of_another_vehicle_are_refused(tmp_path):
                             "--gains", tmp_path / "tuning" / "roll.json", "--workspace", tmp_path)  # fmt: skip
     assert result.returncode == 2
     assert "another roll process" in result.stderr
+
+
+@pytest.mark.parametrize("name", ["px4_sample_log_small.ulg", "ardupilot_test.BIN"])
+def test_real_autopilot_logs_without_a_position_reference_exit_3(name, tmp_path):
+    from tests.conftest import real_log
+
+    log = real_log(name)
+    result = run_in_process("replay", log, "--vehicle", "qdrone", "--workspace", tmp_path)
+    assert result.returncode == 3
+    (line,) = result.stderr.strip().splitlines()
+    assert "x_ref, y_ref, z_ref missing; channels found: " in line
+    assert not (tmp_path / "replay.json").exists()
