@@ -61,6 +61,16 @@ class Workspace:
         """Where the latest tuning of ``loop`` lives."""
         return self.root / "tuning" / f"{loop}.json"
 
+    def tuning_files(self) -> list[Path]:
+        """The stored tunings (``tuning/*.json``, staging files left out), sorted."""
+        folder = self.tuning_path("roll").parent
+        try:
+            paths = sorted(folder.glob("*.json")) if folder.is_dir() else []
+        except OSError as err:
+            msg = f"cannot list {folder}: {err.strerror or err}"
+            raise WorkspaceError(msg) from err
+        return [p for p in paths if not p.name.startswith(".")]
+
     @property
     def replay_path(self) -> Path:
         """Where the latest replay lives."""

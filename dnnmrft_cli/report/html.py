@@ -20,6 +20,7 @@ from __future__ import annotations
 import html
 import json
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -156,12 +157,10 @@ def _load(space: Workspace) -> _Results:
 
     loops, _ = identified_loops(space)
     identifications = {loop: space.read_identification(loop) for loop in loops}
-    folder = space.tuning_path("roll").parent
     tunings = {}
-    for path in sorted(folder.glob("*.json")) if folder.is_dir() else []:
-        if not path.name.startswith("."):
-            data = read_tuning_file(path)
-            tunings[str(data["loop"])] = data
+    for path in space.tuning_files():
+        data = read_tuning_file(path)
+        tunings[str(data["loop"])] = data
     replay = None
     if space.replay_path.is_file():
         replay = read_json_object(space.replay_path, "replay file", WorkspaceError)
@@ -479,8 +478,6 @@ def report_html(
         why = "it is a folder" if target.is_dir() else "no such folder"
         msg = f"cannot write the report to {target}: {why}"
         raise SpecError(msg)
-    import os
-
     if not os.access(parent, os.W_OK | os.X_OK):
         msg = f"cannot write the report to {target}: the folder is not writable"
         raise SpecError(msg)

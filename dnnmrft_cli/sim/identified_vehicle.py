@@ -134,8 +134,9 @@ def vehicle_from_loops(
     drags = {id(x): d_x, id(y): d_y}
     m_lat = sum(float(p.T2) * drags[id(p)] for p in lateral) / len(lateral)
     motor = _first(processes, ("roll", "pitch", "altitude")) or roll
-    hold = 0.5 / base.inner_hz if _first(processes, ("roll", "pitch")) is not None else 0.0
-    tau_in = max(float((_first(processes, ("roll", "pitch")) or roll).tau) - hold, 0.0)
+    attitude = _first(processes, ("roll", "pitch"))
+    hold = 0.5 / base.inner_hz if attitude is not None else 0.0
+    tau_in = max(float((attitude or roll).tau) - hold, 0.0)
     tau_out = sum(float(p.tau) for p in lateral) / len(lateral)
     attitude_delay = min(base.attitude_delay_s, tau_in)
     vehicle = replace(

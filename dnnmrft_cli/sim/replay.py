@@ -216,20 +216,12 @@ def _vehicle(
     return built, "identified", [*notes, *more]
 
 
-def _workspace_tunings(workspace: Workspace) -> list[dict[str, Any]]:
-    from dnnmrft_cli.sim.gains import read_tuning_files
-
-    folder = workspace.tuning_path("roll").parent
-    paths = sorted(folder.glob("*.json")) if folder.is_dir() else []
-    return read_tuning_files([p for p in paths if not p.name.startswith(".")])
-
-
 def _gains(
     gains: Sequence[str | Path] | None, workspace: Workspace, vehicle: Vehicle
 ) -> tuple[FlightGains, dict[str, str], list[str]]:
     from dnnmrft_cli.sim.gains import flight_gains, read_tuning_files
 
-    tuning = read_tuning_files(list(gains)) if gains else _workspace_tunings(workspace)
+    tuning = read_tuning_files(list(gains) if gains else workspace.tuning_files())
     notes = (
         []
         if tuning
