@@ -5,13 +5,15 @@
 Flies the QDrone figure-eight for ``M`` minutes on the simulator (500 Hz log), resamples
 the log to 1 kHz (every channel linearly; the MRFT marker left out: there is none),
 then times, as fresh processes, ``dnnmrft inspect`` of that log (the baseline: reading
-it once), ``dnnmrft replay`` and ``dnnmrft report html``, and prints each time with its
-ratio to the baseline, and the page's size against the 15 MB it must stay under.
+it once), ``dnnmrft replay``, ``dnnmrft report html`` and (with the ``rerun`` extra)
+``dnnmrft report rrd``, and prints each time with its ratio to the baseline, the page's
+size against the 15 MB it must stay under, and the recording's size.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import subprocess
 import sys
 import tempfile
@@ -61,10 +63,17 @@ def main() -> None:
     replay = _run("replay", str(log), "--vehicle", "qdrone", "--workspace", str(space))
     report = _run("report", "html", "-o", str(page), "--workspace", str(space))
     size = page.stat().st_size
+    recording = folder / "flight.rrd"
+    rrd = None
+    if importlib.util.find_spec("rerun") is not None:
+        rrd = _run("report", "rrd", "-o", str(recording), "--workspace", str(space))
     print(f"log: {laps} laps, {rows} rows at 1 kHz, {log.stat().st_size / 1e6:.0f} MB ({folder})")
     print(f"inspect (baseline) {baseline:6.1f} s")
     print(f"replay             {replay:6.1f} s  {replay / baseline:5.1f} x inspect")
     print(f"report html        {report:6.1f} s  {report / baseline:5.1f} x inspect")
+    if rrd is not None:
+        print(f"report rrd         {rrd:6.1f} s  {rrd / baseline:5.1f} x inspect"
+              f"  ({recording.stat().st_size / 1e6:.0f} MB)")  # fmt: skip
     verdict = "PASS" if size < PAGE_LIMIT else "FAIL"
     print(f"page {size / 1e6:.1f} MB (limit {PAGE_LIMIT / 1e6:.0f} MB) {verdict}")
 

@@ -11,15 +11,16 @@ these functions and renders the frozen result object it returns (as a table or, 
     'dnnmrft.tuning/1'
 
 Public names (see ``docs/api.md``): ``inspect_log``, ``identify``, ``plan``, ``tune``,
-``tune_workspace``, ``margins``, ``simulate``, ``replay`` and their results
-``Inspection``, ``Identification``, ``Plan``, ``Tuning``, ``WorkspaceTuning``,
-``Margins``, ``SimulationResult``, ``Replay``; the process and gain types
+``tune_workspace``, ``margins``, ``simulate``, ``replay``, ``report_html``,
+``report_rrd`` and their results ``Inspection``, ``Identification``, ``Plan``,
+``Tuning``, ``WorkspaceTuning``, ``Margins``, ``SimulationResult``, ``Replay``,
+``HtmlReport``, ``RrdReport``; the process and gain types
 ``InnerProcess``, ``LateralProcess``, ``PidGains``; the loop table ``LOOPS``; the error
 root ``DnnMrftError``.
 
 The package follows the pipeline of the paper it implements, one subpackage per stage:
 ``logs`` (formats in) -> ``mrft`` (limit cycles) -> ``identification`` (DNN-MRFT) ->
-``tuning`` -> ``sim``, with
+``tuning`` -> ``sim`` -> ``report``, with
 ``plant`` (process models) underneath and ``cli`` on top. Imports flow downwards only.
 Names load on first use, so ``import dnnmrft_cli`` (and ``dnnmrft --help``) stays instant.
 """
@@ -34,6 +35,10 @@ from dnnmrft_cli.version import __version__
 #: Public name -> the module that defines it.
 _EXPORTS: dict[str, str] = {
     "DnnMrftError": "dnnmrft_cli.errors",
+    "HtmlReport": "dnnmrft_cli.report.html",
+    "RrdReport": "dnnmrft_cli.report.rrd",
+    "report_html": "dnnmrft_cli.report.html",
+    "report_rrd": "dnnmrft_cli.report.rrd",
     "Identification": "dnnmrft_cli.identification.identify_log",
     "Plan": "dnnmrft_cli.identification.plan",
     "WorkspaceTuning": "dnnmrft_cli.tuning.results",
@@ -59,6 +64,7 @@ _EXPORTS: dict[str, str] = {
 __all__ = [
     "LOOPS",
     "DnnMrftError",
+    "HtmlReport",
     "Identification",
     "InnerProcess",
     "Inspection",
@@ -67,6 +73,7 @@ __all__ = [
     "PidGains",
     "Plan",
     "Replay",
+    "RrdReport",
     "SimulationResult",
     "Tuning",
     "WorkspaceTuning",
@@ -76,6 +83,8 @@ __all__ = [
     "margins",
     "plan",
     "replay",
+    "report_html",
+    "report_rrd",
     "simulate",
     "tune",
     "tune_workspace",
@@ -93,6 +102,10 @@ if TYPE_CHECKING:
     from dnnmrft_cli.plant.controller import PidGains as PidGains
     from dnnmrft_cli.plant.models import InnerProcess as InnerProcess
     from dnnmrft_cli.plant.models import LateralProcess as LateralProcess
+    from dnnmrft_cli.report.html import HtmlReport as HtmlReport
+    from dnnmrft_cli.report.html import report_html as report_html
+    from dnnmrft_cli.report.rrd import RrdReport as RrdReport
+    from dnnmrft_cli.report.rrd import report_rrd as report_rrd
     from dnnmrft_cli.sim.replay import Replay as Replay
     from dnnmrft_cli.sim.replay import replay as replay
     from dnnmrft_cli.sim.simulate import SimulationResult as SimulationResult

@@ -22,6 +22,9 @@ def test_readme_opens_with_two_commands_and_ci_runs_the_second():
     assert "pip install" in install_test
     assert "pytest" in install_test
     assert install_test in (ROOT / ".ci" / "run").read_text()
+    assert install_test in _blocks((ROOT / "docs" / "testing.md").read_text())[0]
+    # The test run needs every extra whose tests CI runs (the browser, the recording).
+    assert "pip install -e '.[test,train,report,rerun]'" in install_test
 
 
 def test_sample_workspace_is_readable():
@@ -68,6 +71,10 @@ def test_libraries_the_golden_values_depend_on_are_capped():
         assert specifier.contains(version(name)), (name, version(name), str(specifier))
     extras = _pyproject()["project"]["optional-dependencies"]
     assert extras["train"] == ["torch==2.13.0"]
+    # Viewers open recordings of their own minor version and one back: one minor only.
+    (rerun,) = map(Requirement, extras["rerun"])
+    minors = {v for v in (f"0.{m}.{p}" for m in range(100) for p in (0, 9)) if rerun.specifier.contains(v)}
+    assert len({v.rsplit(".", 1)[0] for v in minors}) == 1, str(rerun.specifier)
 
 
 def test_real_log_skips_with_the_reason_and_fails_under_ci(monkeypatch, tmp_path):

@@ -492,7 +492,8 @@ def replay(
 
 report_app = typer.Typer(
     name="report",
-    help="Render the workspace's results: html (one self-contained page).",
+    help="Render the workspace's results: html (one self-contained page) or rrd (a rerun "
+    "recording).",
     no_args_is_help=True,
 )
 app.add_typer(report_app)
@@ -508,6 +509,18 @@ def report_html(
     from dnnmrft_cli.cli.report_command import run_report_html
 
     run_report_html(out, workspace, as_json)
+
+
+@report_app.command("rrd")
+def report_rrd(
+    out: Annotated[str, typer.Option("-o", "--out", help="The recording to write.")] = "flight.rrd",
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """A rerun recording: 3-D paths, every loop's channels, MRFT segments, the replay."""
+    from dnnmrft_cli.cli.report_command import run_report_rrd
+
+    run_report_rrd(out, workspace, as_json)
 
 
 @app.command()

@@ -1,10 +1,10 @@
-"""Body of ``dnnmrft report html``: parse, call ``report_html``, say where the page is."""
+"""Bodies of ``dnnmrft report html|rrd``: call the library, say where the file is."""
 
 from __future__ import annotations
 
 import sys
 
-__all__ = ["run_report_html"]
+__all__ = ["run_report_html", "run_report_rrd"]
 
 
 def run_report_html(out: str, workspace: str | None, as_json: bool) -> None:
@@ -18,5 +18,21 @@ def run_report_html(out: str, workspace: str | None, as_json: bool) -> None:
         size = result.bytes / 1e6
         print(f"report written to {result.path} ({size:.1f} MB, {result.figures} figures; "
               f"sections: {', '.join(result.sections)})")  # fmt: skip
+    for note in result.notes:
+        print(f"note: {note}", file=sys.stderr)
+
+
+def run_report_rrd(out: str, workspace: str | None, as_json: bool) -> None:
+    """``dnnmrft report rrd``: write the recording and say where it is."""
+    from dnnmrft_cli.report.rrd import report_rrd
+
+    result = report_rrd(workspace, out)
+    if as_json:
+        print(result.to_json())
+    else:
+        size = result.bytes / 1e6
+        print(f"recording written to {result.path} ({size:.1f} MB, rerun {result.rerun_version}, "
+              f"{len(result.entities)} entities, {result.segments} MRFT segments marked; "
+              f"open it with: rerun {result.path})")  # fmt: skip
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)

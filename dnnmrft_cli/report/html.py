@@ -20,7 +20,6 @@ from __future__ import annotations
 import html
 import json
 import math
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -29,9 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from dnnmrft_cli.errors import MissingResultError, SpecError, WorkspaceError
-from dnnmrft_cli.json_files import read_json_object
+from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.report import figures as fig
+from dnnmrft_cli.report.sources import (
+    check_output,
+    inspect_again,
+    load_sources,
+    model_cycle,
+    upward_crossing,
+)
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.staging import write_text_atomic
 from dnnmrft_cli.workspace import Workspace
@@ -141,66 +146,6 @@ class _Page:
         )
 
 
-# --------------------------------------------------------------------------- workspace
-
-
-@dataclass(frozen=True)
-class _Results:
-    identifications: dict[str, dict[str, Any]]
-    tunings: dict[str, dict[str, Any]]
-    replay: dict[str, Any] | None
-
-
-def _load(space: Workspace) -> _Results:
-    from dnnmrft_cli.tuning.gains_file import read_tuning_file
-    from dnnmrft_cli.tuning.results import identified_loops
-
-    loops, _ = identified_loops(space)
-    identifications = {loop: space.read_identification(loop) for loop in loops}
-    tunings = {}
-    for path in space.tuning_files():
-        data = read_tuning_file(path)
-        tunings[str(data["loop"])] = data
-    replay = None
-    if space.replay_path.is_file():
-        replay = read_json_object(space.replay_path, "replay file", WorkspaceError)
-        if replay.get("schema") != "dnnmrft.replay/1":
-            msg = f"{space.replay_path} is not a dnnmrft.replay/1 result"
-            raise WorkspaceError(msg)
-    if not (identifications or tunings or replay):
-        msg = (
-            f"the workspace {space.root}/ holds no results to report: run "
-            "'dnnmrft identify LOG' first (then 'dnnmrft tune', 'dnnmrft replay LOG')"
-        )
-        raise MissingResultError(msg)
-    return _Results(identifications, tunings, replay)
-
-
-def _logs(results: _Results) -> list[str]:
-    paths = [
-        str(d["log"]["path"])
-        for d in results.identifications.values()
-        if isinstance(d.get("log"), dict)
-    ]
-    if results.replay is not None:
-        paths.append(str(results.replay["log"]["path"]))
-    return list(dict.fromkeys(p for p in paths if p))
-
-
-def _inspect(path: str, page: _Page) -> Any:  # noqa: ANN401 - an Inspection or None
-    from dnnmrft_cli.errors import DnnMrftError
-    from dnnmrft_cli.mrft.inspection import inspect_log
-
-    if not Path(path).exists():
-        page.note(f"the log {path} is no longer there: its summary and series are left out")
-        return None
-    try:
-        return inspect_log(path)
-    except DnnMrftError as err:
-        page.note(f"the log {path} could not be read again ({err})")
-        return None
-
-
 # --------------------------------------------------------------------------- sections
 
 
@@ -238,50 +183,6 @@ def _log_summary(page: _Page, logs: Mapping[str, Any]) -> None:
                 [[c.name, c.source, c.samples, c.median_rate_hz] for c in found.channels],
             )
         )
-
-
-def _upward_crossing(t: np.ndarray, y: np.ndarray, seg: Mapping[str, Any]) -> float:
-    """Where the measured cycle crosses its set-point upwards, 3.5 periods before the end.
-
-    The identified model's steady cycle is drawn from there, over the last steady cycles.
-    """
-    period = float(seg["period_s"])
-    after = t >= float(seg["t_end"]) - 3.5 * period
-    e = y - float(seg.get("setpoint", 0.0))
-    if seg.get("output_inverted"):
-        e = -e
-    up = np.flatnonzero(after[:-1] & (e[:-1] < 0) & (e[1:] >= 0))
-    return float(t[up[0]]) if up.size else float(seg["t_end"]) - 3 * period
-
-
-def _model_cycle(ident: Mapping[str, Any], t_align: float) -> tuple[np.ndarray, np.ndarray] | None:
-    from dnnmrft_cli.mrft.law import MrftParameters
-    from dnnmrft_cli.mrft.simulator import simulate_mrft
-    from dnnmrft_cli.plant.models import InnerProcess
-
-    seg = ident["mrft"]
-    process = ident["process"]
-    try:
-        if process.get("kind") == "lateral":
-            tuning = ident["tuning"]
-            plant: Any = fig.loop_process({"process": process, "inner": tuning["inner"]})
-        else:
-            plant = InnerProcess.from_dict(process)
-        period = float(seg["period_s"])
-        response = simulate_mrft(
-            plant,
-            MrftParameters(beta=float(seg["beta"]), h=float(seg["h"])),
-            dt=min(1e-3, period / 200),
-            duration=12 * period,
-        )
-    except (KeyError, TypeError, ValueError, SpecError):
-        return None
-    t, y = np.asarray(response.t), np.asarray(response.y)
-    last = t >= t[-1] - 3 * period
-    t, y = t[last], y[last]
-    up = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
-    shift = t_align - (t[up[0]] if up.size else t[0])
-    return t + shift, y + float(seg.get("setpoint", 0.0))
 
 
 def _loop_section(
@@ -341,15 +242,15 @@ def _loop_section(
                 ],
             )
         )
-    seg = ident["mrft"]
+    seg = ident.get("mrft")  # absent from an identification entered by hand
     output, command = LOOP_CHANNELS.get(loop, (loop, ""))
     channels = {} if found is None else {c.name: c for c in found.channels}
-    if output in channels and command in channels:
+    if isinstance(seg, dict) and output in channels and command in channels:
         lo, hi = float(seg["t_start"]) - _CYCLE_MARGIN_S, float(seg["t_end"])
         y, u = channels[output], channels[command]
         ky = (y.t >= lo) & (y.t <= hi)
         ku = (u.t >= lo) & (u.t <= hi)
-        model = _model_cycle(ident, _upward_crossing(y.t[ky], y.values[ky], seg))
+        model = model_cycle(ident, upward_crossing(y.t[ky], y.values[ky], seg))
         page.figure(
             fig.limit_cycle(
                 loop,
@@ -469,34 +370,25 @@ def report_html(
     Raises :class:`MissingResultError` for an empty workspace, :class:`SpecError` without
     plotly.js or for an output that cannot be written (checked before any work).
     """
-    from dnnmrft_cli.workspace import Workspace as _Workspace
-
-    space = workspace if isinstance(workspace, _Workspace) else _Workspace.resolve(workspace)
     target = Path(out)
-    parent = target.parent if str(target.parent) else Path()
-    if target.is_dir() or not parent.is_dir():
-        why = "it is a folder" if target.is_dir() else "no such folder"
-        msg = f"cannot write the report to {target}: {why}"
-        raise SpecError(msg)
-    if not os.access(parent, os.W_OK | os.X_OK):
-        msg = f"cannot write the report to {target}: the folder is not writable"
-        raise SpecError(msg)
-    results = _load(space)
+    check_output(target, "report")
+    results = load_sources(workspace)
     plotly_js = _plotly_js()
     page = _Page()
-    logs = {path: _inspect(path, page) for path in _logs(results)}
+    found_notes: list[str] = []
+    logs = {path: inspect_again(path, found_notes) for path in results.logs}
+    for note in found_notes:
+        page.note(note)
     _log_summary(page, logs)
     for loop, ident in results.identifications.items():
         log = ident.get("log", {}).get("path") if isinstance(ident.get("log"), dict) else None
         _loop_section(page, loop, ident, results.tunings.get(loop), logs.get(str(log)))
-    flight_log = (
-        results.replay["log"]["path"] if results.replay is not None else next(iter(logs), None)
-    )
-    if flight_log is not None and logs.get(str(flight_log)) is not None:
-        _flight_section(page, logs[str(flight_log)])
+    flight_log = results.flight_log
+    if flight_log is not None and logs.get(flight_log) is not None:
+        _flight_section(page, logs[flight_log])
     if results.replay is not None:
         _replay_section(page, results.replay)
-    text = page.render(f"dnnmrft report: {space.root}", plotly_js)
+    text = page.render(f"dnnmrft report: {results.root}", plotly_js)
     try:
         write_text_atomic(target, text)
     except OSError as err:

@@ -53,7 +53,7 @@ def run_here(capsys, *args):
 def test_help_is_fast_and_imports_nothing_heavy():
     code = (
         "import sys, time; t = time.perf_counter(); import dnnmrft_cli.cli.app as a; "
-        "print(time.perf_counter() - t); print(sorted(m for m in ('numpy', 'scipy', 'control', 'torch') if m in sys.modules))"
+        "print(time.perf_counter() - t); print(sorted(m for m in ('numpy', 'scipy', 'control', 'torch', 'plotly', 'rerun') if m in sys.modules))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True

@@ -25,19 +25,6 @@ NASTY = "</script><script>alert(1)</script>"
 
 
 @pytest.fixture(scope="module")
-def filled(tmp_path_factory) -> Path:
-    space = tmp_path_factory.mktemp("ws")
-    for args in (
-        ("identify", SAMPLES / "qdrone_mrft.bag"),
-        ("tune",),
-        ("replay", SAMPLES / "qdrone_figure8.bag", "--structure", "pd-pd"),
-    ):
-        result = run_in_process(*args, "--workspace", space)
-        assert result.returncode == 0, result.stderr
-    return space
-
-
-@pytest.fixture(scope="module")
 def page(filled, tmp_path_factory) -> tuple[Path, dict]:
     out = tmp_path_factory.mktemp("out") / "report.html"
     result = run_in_process("report", "html", "-o", out, "--workspace", filled, "--json")

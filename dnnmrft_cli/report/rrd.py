@@ -1,0 +1,376 @@
+"""The rerun recording: :func:`report_rrd` (``dnnmrft report rrd``).
+
+One ``.rrd`` file for the rerun viewer, built from the same sources as the HTML page
+(:mod:`~dnnmrft_cli.report.sources`): nothing is identified, tuned or flown here, but
+the identified model's MRFT cycle is simulated to draw it over the measured one.
+
+Layout of the recording, one timeline ``time`` (the log's time [s]); each log under its
+own root, its file name escaped as one entity-path part (``/<log>/...``):
+
+- ``/<log>/loops/<loop>/<channel>``: every loop's channels at full rate, sent as
+  columns: output and set-point, the command under ``.../command/``; ``.../model``: the
+  identified model's last steady cycles over the measured one; ``.../mrft``: markers at
+  each MRFT segment's start and end on the output; ``.../replay``: the replayed output
+  where the replay flew this log;
+- ``/<log>/other/<channel>``: the log's channels that belong to no loop;
+- ``/<log>/mrft``: one text entry per MRFT segment (loop, h, beta, period, cycles) at
+  its start and end;
+- ``/<log>/world/{reference,flight,replay}``: the 3-D paths (static), and
+  ``/<log>/world/vehicle/{flight,replay}``: the vehicle's position over time.
+
+The default blueprint holds one tab per log: the 3-D paths beside the loops' time
+series (per loop its output over its command) where the log has positions, the MRFT
+text log below. The file is written to a
+staging file beside the target and renamed over it, so a failed run leaves what was
+there. rerun-sdk is the ``rerun`` extra (about 700 MB); viewers open recordings of
+their own minor version and one back, so the extra pins one minor version.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import MissingResultError, SpecError
+from dnnmrft_cli.loops import LOOPS
+from dnnmrft_cli.report.sources import (
+    ReportSources,
+    check_output,
+    inspect_again,
+    load_sources,
+    model_cycle,
+    upward_crossing,
+)
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.staging import apply_umask, staging_folder
+from dnnmrft_cli.workspace import Workspace
+
+__all__ = ["RRD_SCHEMA", "RrdReport", "report_rrd"]
+
+RRD_SCHEMA = "dnnmrft.rrd/1"
+#: The application id the viewer groups recordings by.
+APPLICATION_ID = "dnnmrft"
+#: The one timeline: the log's time [s].
+TIMELINE = "time"
+_POSITIONS = ("x", "y", "z")
+_ANGLES = ("roll", "pitch", "yaw")
+_REFERENCE_RGB = (150, 150, 150)
+_FLIGHT_RGB = (31, 119, 180)
+_REPLAY_RGB = (214, 39, 40)
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RrdReport(Result):
+    """``dnnmrft.rrd/1``: the recording written, its size and what it holds.
+
+    ``entities``: the entity paths logged, in order; ``segments``: MRFT segments marked.
+    """
+
+    SCHEMA = RRD_SCHEMA
+
+    path: str
+    bytes: int
+    rerun_version: str
+    entities: tuple[str, ...]
+    segments: int
+    notes: tuple[str, ...] = ()
+
+
+def _rerun() -> Any:  # noqa: ANN401 - the rerun module
+    try:
+        import rerun as rr
+    except ImportError as err:
+        msg = "the rerun recording needs rerun-sdk: pip install 'dnnmrft[rerun]'"
+        raise SpecError(msg) from err
+    return rr
+
+
+class _Recording:
+    """The recording being written, and the entity paths it holds."""
+
+    def __init__(self, rr: Any, stream: Any) -> None:  # noqa: ANN401
+        self.rr = rr
+        self.stream = stream
+        self.entities: list[str] = []
+        self.segments = 0
+
+    def _entity(self, path: str) -> str:
+        if path not in self.entities:
+            self.entities.append(path)
+        return path
+
+    def scalars(self, path: str, t: Array, values: Array, name: str) -> None:
+        """One time series, sent as columns (NaN samples left out)."""
+        rr = self.rr
+        keep = np.isfinite(t) & np.isfinite(values)
+        if not keep.any():
+            return
+        entity = self._entity(path)
+        self.stream.log(entity, rr.SeriesLines(names=name), static=True)
+        self.stream.send_columns(
+            entity,
+            indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t[keep], dtype=float))],
+            columns=rr.Scalars.columns(scalars=np.asarray(values[keep], dtype=float)),
+        )
+
+    def markers(self, path: str, t: Sequence[float], values: Sequence[float], name: str) -> None:
+        """Points on a time series (no line between them)."""
+        rr = self.rr
+        entity = self._entity(path)
+        self.stream.log(entity, rr.SeriesPoints(names=name, markers="diamond"), static=True)
+        self.stream.send_columns(
+            entity,
+            indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=float))],
+            columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
+        )
+
+    def text(self, path: str, t: float, text: str) -> None:
+        rr = self.rr
+        self.stream.set_time(TIMELINE, duration=float(t))
+        self.stream.log(self._entity(path), rr.TextLog(text, level=rr.TextLogLevel.INFO))
+
+    def path3d(self, path: str, points: Array, rgb: tuple[int, int, int]) -> None:
+        keep = np.all(np.isfinite(points), axis=1)
+        if np.count_nonzero(keep) < 2:
+            return
+        self.stream.log(
+            self._entity(path),
+            self.rr.LineStrips3D([points[keep]], colors=[rgb], radii=[0.005]),
+            static=True,
+        )
+
+    def moving_point(self, path: str, t: Array, points: Array, rgb: tuple[int, int, int]) -> None:
+        rr = self.rr
+        keep = np.isfinite(t) & np.all(np.isfinite(points), axis=1)
+        if not keep.any():
+            return
+        entity = self._entity(path)
+        self.stream.log(entity, rr.Points3D.from_fields(colors=[rgb], radii=[0.04]), static=True)
+        self.stream.send_columns(
+            entity,
+            indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t[keep], dtype=float))],
+            columns=rr.Points3D.columns(positions=np.asarray(points[keep], dtype=float)),
+        )
+
+
+def _log_label(path: str, taken: set[str]) -> str:
+    """The log's file name, made unique among the recording's logs."""
+    label = Path(path).name or "log"
+    n = 2
+    unique = label
+    while unique in taken:
+        unique = f"{label} ({n})"
+        n += 1
+    taken.add(unique)
+    return unique
+
+
+def _place_of_channel() -> dict[str, str]:
+    """Canonical channel -> where in a log's tree it goes (``loops/<loop>[/command]``)."""
+    out: dict[str, str] = {}
+    for loop in LOOPS:
+        out.setdefault(loop.output, f"loops/{loop.name}")
+        out.setdefault(f"{loop.output}_ref", f"loops/{loop.name}")
+        out.setdefault(loop.command, f"loops/{loop.name}/command")
+    return out
+
+
+def _log_channels(rec: _Recording, root: str, found: Any) -> None:  # noqa: ANN401
+    """Every channel of the log, each where :func:`_place_of_channel` says (or ``other``)."""
+    places = _place_of_channel()
+    for channel in found.channels:
+        base = f"{root}/{places.get(channel.name, 'other')}"
+        path = f"{base}/{rec.rr.escape_entity_path_part(channel.name)}"
+        rec.scalars(path, np.asarray(channel.t), np.asarray(channel.values), channel.name)
+
+
+def _segments(
+    rec: _Recording,
+    root: str,
+    found: Any,  # noqa: ANN401 - an Inspection
+    identifications: Mapping[str, Mapping[str, Any]],
+    log_path: str,
+) -> None:
+    """The MRFT segments marked, and each identified loop's model cycle drawn."""
+    channels = {c.name: c for c in found.channels}
+    outputs = {loop.name: loop.output for loop in LOOPS}
+    for seg in found.segments:
+        rec.segments += 1
+        what = (
+            f"MRFT test of {seg.loop}: h {seg.h:.4g}, beta {seg.beta:.3g}, "
+            f"period {seg.period_s:.4g} s, {seg.n_cycles} cycles"
+        )
+        rec.text(f"{root}/mrft", seg.t_start, f"{what}: starts")
+        rec.text(f"{root}/mrft", seg.t_end, f"{what}: ends")
+        y = channels.get(outputs.get(seg.loop, ""))
+        if y is not None and len(y.t):
+            ends = [seg.t_start, seg.t_end]
+            rec.markers(
+                f"{root}/loops/{seg.loop}/mrft",
+                ends,
+                list(np.interp(ends, y.t, y.values)),
+                "MRFT start and end",
+            )
+    for loop, ident in identifications.items():
+        log = ident.get("log")
+        if not isinstance(log, dict) or str(log.get("path")) != log_path:
+            continue
+        y = channels.get(outputs.get(loop, ""))
+        seg = ident.get("mrft") or {}
+        if y is None or "t_end" not in seg:
+            continue
+        t, v = np.asarray(y.t), np.asarray(y.values)
+        near = (t >= float(seg["t_start"])) & (t <= float(seg["t_end"]))
+        if not near.any():
+            continue
+        cycle = model_cycle(ident, upward_crossing(t[near], v[near], seg))
+        if cycle is not None:
+            rec.scalars(f"{root}/loops/{loop}/model", cycle[0], cycle[1], "identified model")
+
+
+def _replay(rec: _Recording, root: str, replay: Mapping[str, Any]) -> None:
+    series = replay.get("series")
+    if not isinstance(series, dict) or not series.get("t"):
+        return
+    t = np.asarray(series["t"], dtype=float)
+    arrays = {
+        k: np.asarray(series[k], dtype=float).reshape(len(t), 3)
+        for k in ("reference", "measured", "simulated", "simulated_angles")
+    }
+    rec.path3d(f"{root}/world/reference", arrays["reference"], _REFERENCE_RGB)
+    rec.path3d(f"{root}/world/flight", arrays["measured"], _FLIGHT_RGB)
+    rec.path3d(f"{root}/world/replay", arrays["simulated"], _REPLAY_RGB)
+    rec.moving_point(f"{root}/world/vehicle/flight", t, arrays["measured"], _FLIGHT_RGB)
+    rec.moving_point(f"{root}/world/vehicle/replay", t, arrays["simulated"], _REPLAY_RGB)
+    loops = {loop.output: loop.name for loop in LOOPS}
+    for i, axis in enumerate(_POSITIONS):
+        rec.scalars(f"{root}/loops/{loops[axis]}/replay", t, arrays["simulated"][:, i], "replay")
+    for i, angle in enumerate(_ANGLES):
+        rec.scalars(
+            f"{root}/loops/{loops[angle]}/replay", t, arrays["simulated_angles"][:, i], "replay"
+        )
+
+
+def _flight_paths(rec: _Recording, root: str, found: Any) -> None:  # noqa: ANN401
+    """The logged 3-D path and reference, where no replay of this log holds them."""
+    channels = {c.name: c for c in found.channels}
+    for names, what, rgb in (
+        (_POSITIONS, "flight", _FLIGHT_RGB),
+        (tuple(f"{a}_ref" for a in _POSITIONS), "reference", _REFERENCE_RGB),
+    ):
+        if not all(n in channels for n in names):
+            continue
+        t = np.asarray(channels[names[0]].t, dtype=float)
+        points = np.column_stack([np.interp(t, channels[n].t, channels[n].values) for n in names])
+        rec.path3d(f"{root}/world/{what}", points, rgb)
+        if what == "flight":
+            rec.moving_point(f"{root}/world/vehicle/flight", t, points, rgb)
+
+
+def _blueprint(roots: Sequence[tuple[str, str]], entities: Sequence[str]) -> Any:  # noqa: ANN401
+    """One tab per log: the 3-D paths beside the loops' series, the MRFT log below."""
+    import rerun.blueprint as rrb
+
+    tabs = []
+    for root, label in roots:
+        series: list[Any] = []
+        for loop in LOOPS:
+            origin = f"{root}/loops/{loop.name}"
+            if not any(e.startswith(f"{origin}/") for e in entities):
+                continue
+            output = rrb.TimeSeriesView(
+                origin=origin, contents=["+ $origin/**", "- $origin/command/**"], name=loop.name
+            )
+            if any(e.startswith(f"{origin}/command/") for e in entities):
+                command = rrb.TimeSeriesView(
+                    origin=f"{origin}/command", name=f"{loop.name} command"
+                )
+                series.append(rrb.Vertical(output, command, row_shares=[2, 1]))
+            else:
+                series.append(output)
+        panels: list[Any] = []
+        if any(e.startswith(f"{root}/world/") for e in entities):
+            panels.append(rrb.Spatial3DView(origin=f"{root}/world", name="paths"))
+        if series:
+            panels.append(rrb.Grid(*series, name="loops"))
+        rows: list[Any] = [rrb.Horizontal(*panels)] if panels else []
+        if f"{root}/mrft" in entities:
+            rows.append(rrb.TextLogView(origin=f"{root}/mrft", name="MRFT segments"))
+        if rows:
+            shares = [4, 1] if len(rows) == 2 else None
+            tabs.append(rrb.Vertical(*rows, row_shares=shares, name=label))
+    return rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=False)
+
+
+def _record(rec: _Recording, sources: ReportSources, notes: list[str]) -> list[tuple[str, str]]:
+    taken: set[str] = set()
+    roots = []
+    replay_log = None if sources.replay is None else str(sources.replay["log"]["path"])
+    for log_path in sources.logs:
+        label = _log_label(log_path, taken)
+        root = "/" + rec.rr.escape_entity_path_part(label)
+        found = inspect_again(log_path, notes)
+        if found is not None:
+            _log_channels(rec, root, found)
+            _segments(rec, root, found, sources.identifications, log_path)
+        if log_path == replay_log and sources.replay is not None:
+            _replay(rec, root, sources.replay)
+        elif found is not None:
+            _flight_paths(rec, root, found)
+        roots.append((root, label))
+    return roots
+
+
+def report_rrd(
+    workspace: Workspace | str | Path | None = None, out: str | Path = "flight.rrd"
+) -> RrdReport:
+    """Write the rerun recording of ``workspace``'s results to ``out`` (module docstring).
+
+    Raises :class:`MissingResultError` for an empty workspace or one whose results name
+    no log, :class:`SpecError` without
+    rerun-sdk or for an output that cannot be written (checked before any work).
+    """
+    target = Path(out)
+    check_output(target, "recording")
+    sources = load_sources(workspace)
+    if not sources.logs:
+        msg = (
+            f"the results in {sources.root}/ name no log to record (identifications entered "
+            "by hand): run 'dnnmrft identify LOG' or 'dnnmrft replay LOG' first"
+        )
+        raise MissingResultError(msg)
+    rr = _rerun()
+    notes: list[str] = []
+    try:
+        with staging_folder(target) as staging:
+            staged = staging / target.name
+            stream = rr.RecordingStream(
+                APPLICATION_ID, make_default=False, make_thread_default=False
+            )
+            rec = _Recording(rr, stream)
+            # Logged before the file sink is set: the stream buffers it, and the blueprint
+            # (which needs the entity paths) goes with the sink.
+            roots = _record(rec, sources, notes)
+            stream.save(staged, default_blueprint=_blueprint(roots, rec.entities))
+            stream.flush()
+            stream.disconnect()
+            apply_umask(staged)
+            staged.replace(target)
+    except OSError as err:
+        msg = f"cannot write the recording to {target}: {err.strerror or err}"
+        raise SpecError(msg) from err
+    return RrdReport(
+        str(target),
+        target.stat().st_size,
+        str(rr.__version__),
+        tuple(rec.entities),
+        rec.segments,
+        tuple(notes),
+    )
