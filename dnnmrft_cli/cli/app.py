@@ -26,6 +26,7 @@ if "OMP_NUM_THREADS" not in os.environ:  # before anything loads numpy
 
 import typer
 
+from dnnmrft_cli.cli.output import set_quiet
 from dnnmrft_cli.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, DnnMrftError
 from dnnmrft_cli.sim import options as SIM  # noqa: N812 - defaults of simulate
 from dnnmrft_cli.version import __version__
@@ -77,6 +78,15 @@ ModelsOpt = Annotated[
     ),
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of a table.")]
+QuietOpt = Annotated[
+    bool,
+    typer.Option(
+        "--quiet",
+        "-q",
+        help="No progress bars and no notes on stderr (warnings and errors stay).",
+        callback=set_quiet,
+    ),
+]
 LoopOpt = Annotated[
     str,
     typer.Option(
@@ -166,6 +176,7 @@ def tune(
     ] = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
     save: Annotated[bool, typer.Option(help="Write the result to the workspace.")] = True,
 ) -> None:
     """Optimal (ISE) PD/PID gains with their margins: one loop, or every identified loop."""
@@ -206,6 +217,7 @@ def margins(
     warn_pm: Annotated[float, typer.Option(help="Warn below this phase margin (deg).")] = 6.0,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Predict the margins of existing gains on (new) dynamics; warn near instability."""
     from dnnmrft_cli.cli.tune_commands import run_margins
@@ -246,6 +258,7 @@ def inspect(
         bool, typer.Option(help="With --json: every cycle and the 1 kHz last cycle.")
     ] = False,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Channels of a flight log and every MRFT segment in it (h, bias, beta, cycles, quality)."""
     from dnnmrft_cli.cli.commands import run_inspect
@@ -356,6 +369,7 @@ def simulate(
         typer.Option(help="Fly a reference beyond the thrust limits (warns with the time)."),
     ] = SIM.DEFAULTS.allow_saturation,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Fly a scenario on the nonlinear simulator, write the log, print the tracking metrics."""
     from dnnmrft_cli.cli.simulate import SimulateArgs, run_simulate
@@ -409,6 +423,7 @@ def plan(
     models: ModelsOpt = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """What to fly: each loop's MRFT beta, relay amplitude h, hold, confirmation, test length."""
     from dnnmrft_cli.cli.plan_command import run_plan
@@ -435,6 +450,7 @@ def identify(
     models: ModelsOpt = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Identify each MRFT-tested loop (DNN-MRFT): class, process, tuned gains and margins."""
     from dnnmrft_cli.cli.identify_command import run_identify
@@ -483,6 +499,7 @@ def replay(
     profile: ProfileOpt = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Fly the log's reference again on the simulator: measured against simulated tracking."""
     from dnnmrft_cli.cli.replay_command import run_replay
@@ -504,6 +521,7 @@ def report_html(
     out: Annotated[str, typer.Option("-o", "--out", help="The page to write.")] = "report.html",
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """One self-contained HTML page: logs, loops with Bode/Nyquist and margins, replay."""
     from dnnmrft_cli.cli.report_command import run_report_html
@@ -516,6 +534,7 @@ def report_rrd(
     out: Annotated[str, typer.Option("-o", "--out", help="The recording to write.")] = "flight.rrd",
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """A rerun recording: 3-D paths, every loop's channels, MRFT segments, the replay."""
     from dnnmrft_cli.cli.report_command import run_report_rrd
@@ -540,11 +559,13 @@ def train(
         ),
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the data and the training.")] = 0,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Regenerate the class tables, training data and networks from scratch (CPU; needs torch)."""
     from dnnmrft_cli.cli.identify_command import run_train
 
-    run_train(loop, quick, output, seed)
+    run_train(loop, quick, output, seed, as_json)
 
 
 @app.command()
@@ -555,6 +576,7 @@ def evaluate(
     models: ModelsOpt = None,
     workers: Annotated[int, typer.Option(help="Worker processes.")] = 2,
     as_json: JsonOpt = False,
+    quiet: QuietOpt = False,
     write_card: Annotated[
         bool,
         typer.Option(help="Put the figures in the models' card.md and refresh the manifest."),
@@ -569,6 +591,7 @@ def evaluate(
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``dnnmrft`` script; returns the exit code."""
     args = sys.argv[1:] if argv is None else argv
+    set_quiet(False)  # an earlier call in this process may have set it
     try:
         code = app(args=args, prog_name="dnnmrft", standalone_mode=False)
         if code == EXIT_INTERRUPTED:  # typer turns Ctrl-C into Exit(130), returned here

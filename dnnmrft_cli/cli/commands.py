@@ -6,8 +6,8 @@ Kept apart from the tuning commands so that ``inspect`` imports no optimiser.
 from __future__ import annotations
 
 import json
-import sys
 
+from dnnmrft_cli.cli import output
 from dnnmrft_cli.cli.render_inspection import print_inspection
 from dnnmrft_cli.serialise import jsonable
 
@@ -22,7 +22,8 @@ def run_inspect(
     from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, inspect_log
 
     try:
-        report = inspect_log(log, profile, **options)
+        with output.progress() as steps:
+            report = inspect_log(log, profile, steps=steps, **options)
     except MissingDefinitionError as err:
         msg = f"{err} (--msg-dir FOLDER)"
         raise MissingDefinitionError(msg) from err
@@ -32,12 +33,9 @@ def run_inspect(
         print_inspection(report)
     if not report.segments:
         loops = ", ".join(report.loops_checked) or "none: no command channel found"
-        print(f"note: no MRFT segment in {log} (loops checked: {loops})", file=sys.stderr)
+        output.note(f"no MRFT segment in {log} (loops checked: {loops})")
     elif not report.usable_segments:
         short = ", ".join(
             f"{s.loop} {s.t_start:.1f}-{s.t_end:.1f} s has {s.n_cycles}" for s in report.segments
         )
-        print(
-            f"note: no MRFT segment has {MIN_STEADY_CYCLES} steady cycles ({short})",
-            file=sys.stderr,
-        )
+        output.note(f"no MRFT segment has {MIN_STEADY_CYCLES} steady cycles ({short})")

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from dnnmrft_cli.cli import output
 from dnnmrft_cli.errors import SpecError
 
 __all__ = ["run_evaluate"]
@@ -37,11 +37,12 @@ def run_evaluate(
         raise SpecError(msg)
     folder = Path(models) if models else None
 
-    def progress(done: int, total: int) -> None:
-        if done == total or done % max(total // 20, 1) == 0:
-            print(f"evaluate {loop}: {done}/{total}", file=sys.stderr, flush=True)
-
-    result = evaluate(loop, processes, seed, folder, workers, progress=progress)
+    with output.progress() as steps:
+        result = evaluate(
+            loop, processes, seed, folder, workers,
+            progress=(lambda done, total: steps(f"evaluating {loop}", done, total))
+            if steps is not None else None,
+        )  # fmt: skip
     if as_json:
         print(result.to_json())
     else:
@@ -52,7 +53,7 @@ def run_evaluate(
         target = folder or models_folder()
         command = f"dnnmrft evaluate --loop {loop} --processes {processes} --seed {seed}"
         write_card_evaluation(target, result, command)
-        print(f"note: the evaluation is in {target / 'card.md'}", file=sys.stderr)
+        output.note(f"the evaluation is in {target / 'card.md'}")
 
 
 def _print_evaluation(result: object) -> None:

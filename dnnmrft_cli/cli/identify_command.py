@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import TaskID
 from rich.table import Table
 
+from dnnmrft_cli.cli import output
 from dnnmrft_cli.cli.render_tuning import number
 from dnnmrft_cli.identification.dataset import COST_CLIP
 from dnnmrft_cli.identification.identify import LoopIdentification
@@ -34,16 +33,19 @@ def run_identify(
 
     space = Workspace.resolve(workspace)
     loops = [part.strip() for part in loop.split(",") if part.strip()] or ["all"]
-    result = identify(log, loops=loops, profile=profile, workspace=space, models=models)
+    with output.progress() as steps:
+        result = identify(
+            log, loops=loops, profile=profile, workspace=space, models=models, steps=steps
+        )
     if as_json:
         print(result.to_json())
     else:
         _print_identification(result, space.root)
     for entry in result.loops:
         for warning in entry.warnings:
-            print(f"warning: {entry.loop}: {warning}", file=sys.stderr)
+            output.warning(f"{entry.loop}: {warning}")
     for note in result.notes:
-        print(f"note: {note}", file=sys.stderr)
+        output.note(note)
 
 
 def _alternatives(entry: LoopIdentification) -> str:
@@ -97,7 +99,7 @@ def _print_identification(result: Identification, root: Path) -> None:
     )
 
 
-def run_train(loop: str, quick: bool, output: str | None, seed: int) -> None:
+def run_train(loop: str, quick: bool, folder_option: str | None, seed: int, as_json: bool) -> None:
     """``dnnmrft train``: regenerate class tables, data and networks (prints progress)."""
     from dataclasses import replace
 
@@ -113,24 +115,21 @@ def run_train(loop: str, quick: bool, output: str | None, seed: int) -> None:
         msg = f"the seed must be in [0, 2^31), got {seed}"
         raise SpecError(msg)
     plan = replace(QUICK if quick else FULL, seed=seed)
-    folder = Path(output) if output else models_folder()
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-
-    console = Console(stderr=True)
-    bars = Progress(
-        "{task.description}", BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-        console=console,
-    )  # fmt: skip
-    tasks: dict[str, TaskID] = {}
-
-    def steps(label: str, done: int, total: int) -> None:
-        if label not in tasks:
-            tasks[label] = bars.add_task(escape(label), total=total)
-        bars.update(tasks[label], completed=done, total=total)
-
-    with bars:
+    folder = Path(folder_option) if folder_option else models_folder()
+    with output.progress() as steps:
         run = train_models(
-            folder, plan, note=lambda text: bars.console.print(escape(text)),
-            domains=domains[loop], steps=steps,
+            folder, plan, note=output.note, domains=domains[loop],
+            steps=steps,
         )  # fmt: skip
-    print(run.to_json())
+    if as_json:
+        print(run.to_json())
+        return
+    for report in (run.inner, run.lateral):
+        if report is not None:
+            print(
+                f"{report.domain}: {report.classes} classes, {report.samples} samples of "
+                f"{report.processes} processes ({report.lost} lost), train accuracy "
+                f"{report.train_accuracy:.3f}, {report.seconds:.0f} s"
+            )
+    print(f"models written to {run.folder} in {run.seconds:.0f} s (class tables "
+          f"{run.tables_seconds:.0f} s)")  # fmt: skip

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
+from dnnmrft_cli.cli import output
 from dnnmrft_cli.errors import MissingResultError, SpecError
 from dnnmrft_cli.workspace import Workspace
 
@@ -38,11 +38,11 @@ def run_plan(
         msg = f"{err} ('dnnmrft identify LOG' stores it)"
         raise MissingResultError(msg) from err
     for note in result.notes:
-        print(f"note: {note}", file=sys.stderr)
+        output.note(note)
     if as_json:
         print(result.to_json())
     else:
         print_plan(result)
     for loop_plan in result.loops:
         for warning in loop_plan.warnings:
-            print(f"warning: {warning}", file=sys.stderr)
+            output.warning(warning)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import sys
-
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from dnnmrft_cli.cli import output
 from dnnmrft_cli.cli.render_tuning import number
 from dnnmrft_cli.sim.metrics import TrackingMetrics
 from dnnmrft_cli.sim.replay import Replay
@@ -34,18 +33,19 @@ def run_replay(
     from dnnmrft_cli.workspace import Workspace
 
     space = Workspace.resolve(workspace)
-    result = replay(
-        log, workspace=space, gains=gains, vehicle=vehicle, profile=profile, gm=gm,
-        structure=structure, wind_m_s=wind, seed=seed,
-    )  # fmt: skip
+    with output.progress() as steps:
+        result = replay(
+            log, workspace=space, gains=gains, vehicle=vehicle, profile=profile, gm=gm,
+            structure=structure, wind_m_s=wind, seed=seed, steps=steps,
+        )  # fmt: skip
     if as_json:
         print(result.to_json())
     else:
         _print(result, str(space.replay_path))
     for warning in result.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
+        output.warning(warning)
     for note in result.notes:
-        print(f"note: {note}", file=sys.stderr)
+        output.note(note)
 
 
 def _cm(value: float | None) -> str:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import sys
+from dnnmrft_cli.cli import output
 
 __all__ = ["run_report_html", "run_report_rrd"]
 
@@ -11,7 +11,8 @@ def run_report_html(out: str, workspace: str | None, as_json: bool) -> None:
     """``dnnmrft report html``: write the page and say where it is."""
     from dnnmrft_cli.report.html import report_html
 
-    result = report_html(workspace, out)
+    with output.progress() as steps:
+        result = report_html(workspace, out, steps=steps)
     if as_json:
         print(result.to_json())
     else:
@@ -19,14 +20,15 @@ def run_report_html(out: str, workspace: str | None, as_json: bool) -> None:
         print(f"report written to {result.path} ({size:.1f} MB, {result.figures} figures; "
               f"sections: {', '.join(result.sections)})")  # fmt: skip
     for note in result.notes:
-        print(f"note: {note}", file=sys.stderr)
+        output.note(note)
 
 
 def run_report_rrd(out: str, workspace: str | None, as_json: bool) -> None:
     """``dnnmrft report rrd``: write the recording and say where it is."""
     from dnnmrft_cli.report.rrd import report_rrd
 
-    result = report_rrd(workspace, out)
+    with output.progress() as steps:
+        result = report_rrd(workspace, out, steps=steps)
     if as_json:
         print(result.to_json())
     else:
@@ -35,4 +37,4 @@ def run_report_rrd(out: str, workspace: str | None, as_json: bool) -> None:
               f"{len(result.entities)} entities, {result.segments} MRFT segments marked; "
               f"open it with: rerun {result.path})")  # fmt: skip
     for note in result.notes:
-        print(f"note: {note}", file=sys.stderr)
+        output.note(note)

@@ -9,10 +9,10 @@ prints the :class:`~dnnmrft_cli.sim.simulate.SimulationResult` as a table or as 
 from __future__ import annotations
 
 import dataclasses
-import sys
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from dnnmrft_cli.cli import output
 from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.sim.options import DEFAULTS, SimulationOptions, option_of
 
@@ -74,14 +74,6 @@ class SimulateArgs:
     as_json: bool
 
 
-def _warn(message: str) -> None:
-    print(f"warning: {message}", file=sys.stderr)
-
-
-def _note(message: str) -> None:
-    print(f"note: {message}", file=sys.stderr)
-
-
 def _flagged(err: SpecError, flag: str) -> SpecError:
     """``err`` with the flag it concerns appended."""
     return type(err)(f"{err} ({flag})")
@@ -101,7 +93,7 @@ def _unused_options(scenario: str, options: SimulationOptions) -> None:
     """A warning for each option the chosen scenario does not use."""
     for name, scenarios in _SCENARIO_OPTIONS.items():
         if scenario not in scenarios and getattr(options, name) != getattr(DEFAULTS, name):
-            _warn(f"{FLAGS[name]} has no effect on the {scenario} scenario")
+            output.warning(f"{FLAGS[name]} has no effect on the {scenario} scenario")
 
 
 def _compile_notes(options: SimulationOptions) -> None:
@@ -110,9 +102,9 @@ def _compile_notes(options: SimulationOptions) -> None:
 
     windy = options.wind_m_s > 0.0
     if not jit.CACHED:
-        _note(f"compiling the simulator (30 s to 2 min): {jit.UNCACHED_NOTE}")
+        output.note(f"compiling the simulator (30 s to 2 min): {jit.UNCACHED_NOTE}")
     elif jit.will_compile(kernel.advance) or (windy and jit.will_compile(kernel.gust_tables)):
-        _note("compiling the simulator, once (30 s to 2 min)")
+        output.note("compiling the simulator, once (30 s to 2 min)")
 
 
 def run_simulate(args: SimulateArgs, options: SimulationOptions) -> None:
@@ -128,24 +120,26 @@ def run_simulate(args: SimulateArgs, options: SimulationOptions) -> None:
     _unused_options(args.scenario, chosen)
     _compile_notes(chosen)
     try:
-        result = simulate(
-            args.scenario,
-            args.vehicle,
-            list(args.gains),
-            options=chosen,
-            out=args.out,
-            log_format=args.fmt,
-            overwrite=args.force,
-        )
+        with output.progress() as steps:
+            result = simulate(
+                args.scenario,
+                args.vehicle,
+                list(args.gains),
+                options=chosen,
+                out=args.out,
+                log_format=args.fmt,
+                overwrite=args.force,
+                steps=steps,
+            )
     except SpecError as err:
         option = option_of(err)
         if option in FLAGS:
             raise _flagged(err, FLAGS[option]) from err
         raise
     for warning in result.warnings:
-        _warn(warning)
+        output.warning(warning)
     for note in result.notes:
-        _note(note)
+        output.note(note)
     if args.as_json:
         print(result.to_json())
     else:

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import TypeVar
 
+from dnnmrft_cli.cli import output
 from dnnmrft_cli.cli.render_tuning import print_margins, print_tuning, print_workspace_tuning
 from dnnmrft_cli.errors import MissingResultError, SpecError, UnstableLoopError
 from dnnmrft_cli.plant.controller import PidGains
@@ -27,8 +27,9 @@ P = TypeVar("P", InnerProcess, LateralProcess)
 
 
 def _say(kind: str, lines: tuple[str, ...]) -> None:
+    say = output.note if kind == "note" else output.warning
     for line in lines:
-        print(f"{kind}: {line}", file=sys.stderr)
+        say(line)
 
 
 def _process(kind: type[P], spec: str | None, loop: str, workspace: Workspace, option: str) -> P:
@@ -75,7 +76,8 @@ def _tune_all(
     save: bool,
 ) -> None:
     """``dnnmrft tune`` without ``--loop``: every identified loop, stored once all are tuned."""
-    result = tune_workspace(workspace, structure=structure, gm=gm, pm=pm)
+    with output.progress() as steps:
+        result = tune_workspace(workspace, structure=structure, gm=gm, pm=pm, steps=steps)
     _say("note", result.notes)
     for tuning in result.loops:
         _say("note", tuning.notes)

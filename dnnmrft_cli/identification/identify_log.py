@@ -31,6 +31,7 @@ from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop
 from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, Inspection, inspect_log
 from dnnmrft_cli.mrft.segments import MrftSegment
 from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.workspace import Workspace
 
@@ -132,6 +133,7 @@ def identify(
     workspace: Workspace | None = None,
     models: IdentificationModels | str | Path | None = None,
     write: bool = True,
+    steps: Steps | None = None,
 ) -> Identification:
     """Identify every usable MRFT segment of a log (module docstring).
 
@@ -140,6 +142,7 @@ def identify(
     ``workspace`` (default: the usual one) supplies inner loops for lateral segments and
     receives the results when ``write``. ``models`` are loaded models or their folder
     (default: the installed models), read only once the log has segments to identify.
+    ``steps`` hears of the reading, the segment search and each loop identified.
     """
     space = workspace or Workspace.resolve(None)
     if write:
@@ -150,7 +153,9 @@ def identify(
         rates = {source.loop: 500.0}
         inspection = None
     else:
-        inspection = source if isinstance(source, Inspection) else inspect_log(source, profile)
+        inspection = (
+            source if isinstance(source, Inspection) else inspect_log(source, profile, steps=steps)
+        )
         path = Path(inspection.path)
         chosen = _segments(inspection, _wanted(loops), str(path))
         reference = LogReference(str(path), log_sha256(path))
@@ -162,7 +167,7 @@ def identify(
     )
     done: dict[str, LoopIdentification] = {}
     results: list[LoopIdentification] = []
-    for segment in chosen:
+    for segment in counted(steps, "identifying", chosen):
         rate = rates.get(segment.loop, math.nan)
         result = _identify_one(segment, loaded, done, space, rate if math.isfinite(rate) else 500.0)
         done[segment.loop] = result

@@ -39,14 +39,13 @@ from dnnmrft_cli.identification.network import NETWORK_SCHEMA, write_network
 from dnnmrft_cli.identification.training_run import DomainReport, TrainingPlan, TrainingRun
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.progress import Steps
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 
 __all__ = ["FULL", "QUICK", "TrainingPlan", "TrainingRun", "lateral_input", "train_models"]
 
 Array = NDArray[np.float64]
 Note = Callable[[str], None]
-#: Progress of one stage: its label, the steps done and the steps in all.
-Steps = Callable[[str, int, int], None]
 INNER_CONFIRM = (5, 10)
 LATERAL_CONFIRM = (10, 14)
 

@@ -18,6 +18,7 @@ from dnnmrft_cli.logs.profiles import builtin_profiles, load_profile
 from dnnmrft_cli.logs.registry import FAMILY, open_log
 from dnnmrft_cli.loops import LOOP_CHANNELS
 from dnnmrft_cli.mrft.segments import MrftSegment, find_log_segments
+from dnnmrft_cli.progress import Steps, stage
 from dnnmrft_cli.serialise import Result, jsonable
 
 __all__ = [
@@ -130,30 +131,41 @@ def _listing(topics: Sequence[TopicInfo]) -> str:
     return have + (f" (and {len(topics) - 40} more)" if len(topics) > 40 else "")
 
 
-def inspect_log(path: str | Path, profile: str | None = None, **options: str) -> Inspection:
+def inspect_log(
+    path: str | Path, profile: str | None = None, *, steps: Steps | None = None, **options: str
+) -> Inspection:
     """Read ``path`` with ``profile`` and find the MRFT segments of every loop.
 
     ``profile`` is a built-in profile's name or a profile TOML file; ``None`` picks the
     built-in one for the log (:func:`pick_profile`). :func:`read_channels` reads the
     channels only. ``options`` go to the reader
-    (``msg_dir``, CSV ``delimiter``, ``time_column``, ``time_unit``).
+    (``msg_dir``, CSV ``delimiter``, ``time_column``, ``time_unit``); ``steps`` hears of
+    the reading and of each loop searched (:mod:`dnnmrft_cli.progress`).
 
     Raises :class:`LogError` when the profile finds none of its channels, or when a
     user's profile file names topics (or CSV columns) the log lacks; the message lists
     what the log has. Built-in profiles cover many set-ups, so a partial match is fine
     for them (the report lists the channels not found).
     """
-    return _inspect(path, profile, options, segments=True)
+    return _inspect(path, profile, options, segments=True, steps=steps)
 
 
-def read_channels(path: str | Path, profile: str | None = None, **options: str) -> Inspection:
+def read_channels(
+    path: str | Path, profile: str | None = None, *, steps: Steps | None = None, **options: str
+) -> Inspection:
     """:func:`inspect_log` without looking for MRFT segments (``segments`` is empty)."""
-    return _inspect(path, profile, options, segments=False)
+    return _inspect(path, profile, options, segments=False, steps=steps)
 
 
 def _inspect(
-    path: str | Path, profile: str | None, options: dict[str, str], *, segments: bool
+    path: str | Path,
+    profile: str | None,
+    options: dict[str, str],
+    *,
+    segments: bool,
+    steps: Steps | None,
 ) -> Inspection:
+    stage(steps, f"reading {Path(path).name}")
     with open_log(path, **options) as reader:
         format_name = str(reader.options.get("format", reader.format))
         picked = profile is None
@@ -185,7 +197,7 @@ def _inspect(
         topics=tuple(data.topics),
         channels=tuple(sorted(data.channels.values(), key=lambda c: c.name)),
         missing=tuple(data.missing),
-        segments=tuple(find_log_segments(data.channels)) if segments else (),
+        segments=tuple(find_log_segments(data.channels, steps)) if segments else (),
         profile_picked=picked,
         profile_reason=reason,
     )

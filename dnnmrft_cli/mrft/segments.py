@@ -61,6 +61,7 @@ from dnnmrft_cli.mrft.relay_chains import (
     outside_changes,
     quantisation_step,
 )
+from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.serialise import Result
 
 __all__ = [
@@ -378,15 +379,19 @@ def find_channel_segments(
     )
 
 
-def find_log_segments(channels: Mapping[str, Channel]) -> list[MrftSegment]:
+def find_log_segments(
+    channels: Mapping[str, Channel], steps: Steps | None = None
+) -> list[MrftSegment]:
     """MRFT segments of every canonical loop whose command is among ``channels``.
 
     The measured output (``LOOP_CHANNELS``), its reference (``<output>_ref``) and the
-    ``mrft`` marker are used when present. Sorted by start time, then loop.
+    ``mrft`` marker are used when present. Sorted by start time, then loop. ``steps``
+    hears of each loop searched.
     """
     found: list[MrftSegment] = []
     marker = channels.get("mrft")
-    for loop, (measured, command) in LOOP_CHANNELS.items():
+    searched = [(loop, pair) for loop, pair in LOOP_CHANNELS.items() if pair[1] in channels]
+    for loop, (measured, command) in counted(steps, "finding MRFT segments", searched):
         if command in channels:
             found.extend(
                 find_channel_segments(

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.report import figures as fig
 from dnnmrft_cli.report.sources import (
     check_output,
@@ -363,12 +364,16 @@ def _replay_section(page: _Page, replay: Mapping[str, Any]) -> None:
 
 
 def report_html(
-    workspace: Workspace | str | Path | None = None, out: str | Path = "report.html"
+    workspace: Workspace | str | Path | None = None,
+    out: str | Path = "report.html",
+    *,
+    steps: Steps | None = None,
 ) -> HtmlReport:
     """Write the report of ``workspace``'s results to ``out`` (module docstring).
 
     Raises :class:`MissingResultError` for an empty workspace, :class:`SpecError` without
     plotly.js or for an output that cannot be written (checked before any work).
+    ``steps`` hears of each log read again and each loop drawn.
     """
     target = Path(out)
     check_output(target, "report")
@@ -376,11 +381,11 @@ def report_html(
     plotly_js = _plotly_js()
     page = _Page()
     found_notes: list[str] = []
-    logs = {path: inspect_again(path, found_notes) for path in results.logs}
+    logs = {path: inspect_again(path, found_notes, steps) for path in results.logs}
     for note in found_notes:
         page.note(note)
     _log_summary(page, logs)
-    for loop, ident in results.identifications.items():
+    for loop, ident in counted(steps, "drawing the loops", list(results.identifications.items())):
         log = ident.get("log", {}).get("path") if isinstance(ident.get("log"), dict) else None
         _loop_section(page, loop, ident, results.tunings.get(loop), logs.get(str(log)))
     flight_log = results.flight_log

@@ -18,9 +18,9 @@ own root, its file name escaped as one entity-path part (``/<log>/...``):
 - ``/<log>/world/{reference,flight,replay}``: the 3-D paths (static), and
   ``/<log>/world/vehicle/{flight,replay}``: the vehicle's position over time.
 
-The default blueprint holds one tab per log: the 3-D paths beside the loops' time
-series (per loop its output over its command) where the log has positions, the MRFT
-text log below. The file is written to a
+The default blueprint holds one tab per log: the 3-D paths over the MRFT text log, beside
+one tab per loop (its output over its command; a replayed log opens on x); the side
+panels start collapsed. The file is written to a
 staging file beside the target and renamed over it, so a failed run leaves what was
 there. rerun-sdk is the ``rerun`` extra (about 700 MB); viewers open recordings of
 their own minor version and one back, so the extra pins one minor version.
@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import MissingResultError, SpecError
 from dnnmrft_cli.loops import LOOPS
+from dnnmrft_cli.progress import Steps, stage
 from dnnmrft_cli.report.sources import (
     ReportSources,
     check_output,
@@ -62,8 +63,19 @@ _ANGLES = ("roll", "pitch", "yaw")
 _REFERENCE_RGB = (150, 150, 150)
 _FLIGHT_RGB = (31, 119, 180)
 _REPLAY_RGB = (214, 39, 40)
+_MODEL_RGB = (44, 160, 44)
+
+#: Line and vehicle-marker radii, as shares of the path's extent (a hover test stays
+#: within centimetres, a figure-eight spans metres).
+_LINE_SHARE = 0.0015
+_MARKER_SHARE = 0.015
 
 Array = NDArray[np.float64]
+
+
+def _extent(points: Array) -> float:
+    """The largest side of the points' bounding box (1 mm at least) [m]."""
+    return max(float(np.max(np.ptp(points, axis=0))), 1e-3)
 
 
 @dataclass(frozen=True)
@@ -106,14 +118,24 @@ class _Recording:
             self.entities.append(path)
         return path
 
-    def scalars(self, path: str, t: Array, values: Array, name: str) -> None:
+    def scalars(
+        self,
+        path: str,
+        t: Array,
+        values: Array,
+        name: str,
+        rgb: tuple[int, int, int] | None = None,
+    ) -> None:
         """One time series, sent as columns (NaN samples left out)."""
         rr = self.rr
         keep = np.isfinite(t) & np.isfinite(values)
         if not keep.any():
             return
         entity = self._entity(path)
-        self.stream.log(entity, rr.SeriesLines(names=name), static=True)
+        style = (
+            rr.SeriesLines(names=name) if rgb is None else rr.SeriesLines(names=name, colors=[rgb])
+        )
+        self.stream.log(entity, style, static=True)
         self.stream.send_columns(
             entity,
             indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t[keep], dtype=float))],
@@ -142,7 +164,9 @@ class _Recording:
             return
         self.stream.log(
             self._entity(path),
-            self.rr.LineStrips3D([points[keep]], colors=[rgb], radii=[0.005]),
+            self.rr.LineStrips3D(
+                [points[keep]], colors=[rgb], radii=[_LINE_SHARE * _extent(points[keep])]
+            ),
             static=True,
         )
 
@@ -152,7 +176,8 @@ class _Recording:
         if not keep.any():
             return
         entity = self._entity(path)
-        self.stream.log(entity, rr.Points3D.from_fields(colors=[rgb], radii=[0.04]), static=True)
+        radius = _MARKER_SHARE * _extent(points[keep])
+        self.stream.log(entity, rr.Points3D.from_fields(colors=[rgb], radii=[radius]), static=True)
         self.stream.send_columns(
             entity,
             indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t[keep], dtype=float))],
@@ -188,7 +213,8 @@ def _log_channels(rec: _Recording, root: str, found: Any) -> None:  # noqa: ANN4
     for channel in found.channels:
         base = f"{root}/{places.get(channel.name, 'other')}"
         path = f"{base}/{rec.rr.escape_entity_path_part(channel.name)}"
-        rec.scalars(path, np.asarray(channel.t), np.asarray(channel.values), channel.name)
+        rgb = _REFERENCE_RGB if channel.name.endswith("_ref") else _FLIGHT_RGB
+        rec.scalars(path, np.asarray(channel.t), np.asarray(channel.values), channel.name, rgb)
 
 
 def _segments(
@@ -232,7 +258,9 @@ def _segments(
             continue
         cycle = model_cycle(ident, upward_crossing(t[near], v[near], seg))
         if cycle is not None:
-            rec.scalars(f"{root}/loops/{loop}/model", cycle[0], cycle[1], "identified model")
+            rec.scalars(
+                f"{root}/loops/{loop}/model", cycle[0], cycle[1], "identified model", _MODEL_RGB
+            )
 
 
 def _replay(rec: _Recording, root: str, replay: Mapping[str, Any]) -> None:
@@ -251,10 +279,20 @@ def _replay(rec: _Recording, root: str, replay: Mapping[str, Any]) -> None:
     rec.moving_point(f"{root}/world/vehicle/replay", t, arrays["simulated"], _REPLAY_RGB)
     loops = {loop.output: loop.name for loop in LOOPS}
     for i, axis in enumerate(_POSITIONS):
-        rec.scalars(f"{root}/loops/{loops[axis]}/replay", t, arrays["simulated"][:, i], "replay")
+        rec.scalars(
+            f"{root}/loops/{loops[axis]}/replay",
+            t,
+            arrays["simulated"][:, i],
+            "replay",
+            _REPLAY_RGB,
+        )
     for i, angle in enumerate(_ANGLES):
         rec.scalars(
-            f"{root}/loops/{loops[angle]}/replay", t, arrays["simulated_angles"][:, i], "replay"
+            f"{root}/loops/{loops[angle]}/replay",
+            t,
+            arrays["simulated_angles"][:, i],
+            "replay",
+            _REPLAY_RGB,
         )
 
 
@@ -274,49 +312,70 @@ def _flight_paths(rec: _Recording, root: str, found: Any) -> None:  # noqa: ANN4
             rec.moving_point(f"{root}/world/vehicle/flight", t, points, rgb)
 
 
+def _loop_view(rrb: Any, root: str, loop: str, entities: Sequence[str]) -> Any:  # noqa: ANN401
+    """One loop: its output (with set-point, model, replay, MRFT marks) over its command."""
+    origin = f"{root}/loops/{loop}"
+    output = rrb.TimeSeriesView(
+        origin=origin, contents=["+ $origin/**", "- $origin/command/**"], name=loop
+    )
+    if not any(e.startswith(f"{origin}/command/") for e in entities):
+        return output
+    command = rrb.TimeSeriesView(origin=f"{origin}/command", name=f"{loop} command")
+    return rrb.Vertical(output, command, row_shares=[2, 1], name=loop)
+
+
 def _blueprint(roots: Sequence[tuple[str, str]], entities: Sequence[str]) -> Any:  # noqa: ANN401
-    """One tab per log: the 3-D paths beside the loops' series, the MRFT log below."""
+    """One tab per log: the 3-D paths over the MRFT text log, beside a tab per loop.
+
+    A replayed log opens on its position loops (x, y, altitude first); the side panels
+    start collapsed, leaving the room to the plots.
+    """
     import rerun.blueprint as rrb
 
     tabs = []
     for root, label in roots:
-        series: list[Any] = []
-        for loop in LOOPS:
-            origin = f"{root}/loops/{loop.name}"
-            if not any(e.startswith(f"{origin}/") for e in entities):
-                continue
-            output = rrb.TimeSeriesView(
-                origin=origin, contents=["+ $origin/**", "- $origin/command/**"], name=loop.name
-            )
-            if any(e.startswith(f"{origin}/command/") for e in entities):
-                command = rrb.TimeSeriesView(
-                    origin=f"{origin}/command", name=f"{loop.name} command"
-                )
-                series.append(rrb.Vertical(output, command, row_shares=[2, 1]))
-            else:
-                series.append(output)
-        panels: list[Any] = []
+        loops = [
+            loop.name
+            for loop in LOOPS
+            if any(e.startswith(f"{root}/loops/{loop.name}/") for e in entities)
+        ]
+        if any(e.startswith(f"{root}/loops/") and e.endswith("/replay") for e in entities):
+            first = [n for n in ("x", "y", "altitude") if n in loops]
+            loops = first + [n for n in loops if n not in first]
+        left: list[Any] = []
         if any(e.startswith(f"{root}/world/") for e in entities):
-            panels.append(rrb.Spatial3DView(origin=f"{root}/world", name="paths"))
-        if series:
-            panels.append(rrb.Grid(*series, name="loops"))
-        rows: list[Any] = [rrb.Horizontal(*panels)] if panels else []
+            left.append(rrb.Spatial3DView(origin=f"{root}/world", name="paths"))
         if f"{root}/mrft" in entities:
-            rows.append(rrb.TextLogView(origin=f"{root}/mrft", name="MRFT segments"))
-        if rows:
-            shares = [4, 1] if len(rows) == 2 else None
-            tabs.append(rrb.Vertical(*rows, row_shares=shares, name=label))
-    return rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=False)
+            left.append(rrb.TextLogView(origin=f"{root}/mrft", name="MRFT segments"))
+        columns: list[Any] = []
+        if left:
+            columns.append(left[0] if len(left) == 1 else rrb.Vertical(*left, row_shares=[3, 2]))
+        if loops:
+            columns.append(
+                rrb.Tabs(*(_loop_view(rrb, root, n, entities) for n in loops), name="loops")
+            )
+        if columns:
+            shares = [2, 3] if len(columns) == 2 else None
+            tabs.append(rrb.Horizontal(*columns, column_shares=shares, name=label))
+    return rrb.Blueprint(
+        rrb.Tabs(*tabs),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline=TIMELINE),
+    )
 
 
-def _record(rec: _Recording, sources: ReportSources, notes: list[str]) -> list[tuple[str, str]]:
+def _record(
+    rec: _Recording, sources: ReportSources, notes: list[str], steps: Steps | None
+) -> list[tuple[str, str]]:
     taken: set[str] = set()
     roots = []
     replay_log = None if sources.replay is None else str(sources.replay["log"]["path"])
     for log_path in sources.logs:
         label = _log_label(log_path, taken)
         root = "/" + rec.rr.escape_entity_path_part(label)
-        found = inspect_again(log_path, notes)
+        found = inspect_again(log_path, notes, steps)
+        stage(steps, f"recording {label}")
         if found is not None:
             _log_channels(rec, root, found)
             _segments(rec, root, found, sources.identifications, log_path)
@@ -329,13 +388,17 @@ def _record(rec: _Recording, sources: ReportSources, notes: list[str]) -> list[t
 
 
 def report_rrd(
-    workspace: Workspace | str | Path | None = None, out: str | Path = "flight.rrd"
+    workspace: Workspace | str | Path | None = None,
+    out: str | Path = "flight.rrd",
+    *,
+    steps: Steps | None = None,
 ) -> RrdReport:
     """Write the rerun recording of ``workspace``'s results to ``out`` (module docstring).
 
     Raises :class:`MissingResultError` for an empty workspace or one whose results name
     no log, :class:`SpecError` without
     rerun-sdk or for an output that cannot be written (checked before any work).
+    ``steps`` hears of each log read again and recorded.
     """
     target = Path(out)
     check_output(target, "recording")
@@ -357,7 +420,7 @@ def report_rrd(
             rec = _Recording(rr, stream)
             # Logged before the file sink is set: the stream buffers it, and the blueprint
             # (which needs the entity paths) goes with the sink.
-            roots = _record(rec, sources, notes)
+            roots = _record(rec, sources, notes, steps)
             stream.save(staged, default_blueprint=_blueprint(roots, rec.entities))
             stream.flush()
             stream.disconnect()

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import DnnMrftError, MissingResultError, SpecError, WorkspaceError
 from dnnmrft_cli.json_files import read_json_object
+from dnnmrft_cli.progress import Steps
 from dnnmrft_cli.workspace import Workspace
 
 __all__ = [
@@ -106,7 +107,11 @@ def check_output(target: Path, what: str) -> None:
         raise SpecError(msg)
 
 
-def inspect_again(path: str, notes: list[str]) -> Any:  # noqa: ANN401 - an Inspection or None
+def inspect_again(
+    path: str,
+    notes: list[str],
+    steps: Steps | None = None,
+) -> Any:  # noqa: ANN401 - an Inspection or None
     """``path`` inspected again for display, or ``None`` with a note saying why not."""
     from dnnmrft_cli.mrft.inspection import inspect_log
 
@@ -114,7 +119,7 @@ def inspect_again(path: str, notes: list[str]) -> Any:  # noqa: ANN401 - an Insp
         notes.append(f"the log {path} is no longer there: its summary and series are left out")
         return None
     try:
-        return inspect_log(path)
+        return inspect_log(path, steps=steps)
     except DnnMrftError as err:
         notes.append(f"the log {path} could not be read again ({err})")
         return None

@@ -25,6 +25,7 @@ from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.loops import LOOPS
 from dnnmrft_cli.mrft.law import MrftLaw, MrftParameters
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.progress import Steps, stage
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.sim import kernel, layout
 from dnnmrft_cli.sim.trajectories import Trajectory
@@ -362,6 +363,8 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     seed: int = 0,
     log_every: int = 1,
     divergence_m: float = 3.0,
+    steps: Steps | None = None,
+    label: str = "flying",
 ) -> Flight:
     """Fly each vehicle with its gains through ``trajectory``; see the module docstring.
 
@@ -372,7 +375,8 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     commanded tilt (not in the seed's law; off by default).
 
     The kernel runs in chunks of flight time (:data:`CHUNK_S`, :data:`CHUNK_VEHICLE_S`),
-    so that an interrupt (``KeyboardInterrupt``) stops a long flight within one chunk.
+    so that an interrupt (``KeyboardInterrupt``) stops a long flight within one chunk;
+    after each chunk ``steps`` hears of the seconds of flight done under ``label``.
     """
     nv = len(vehicles)
     if nv == 0:
@@ -456,6 +460,9 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     chunk_s = max(CHUNK_S, CHUNK_VEHICLE_S / nv)
     chunk = steps_per_outer * max(1, round(chunk_s / (dt * steps_per_outer)))
 
+    flight_s = math.ceil(k_end * dt - 1e-9)
+    stage(steps, label, 0, flight_s)
+
     def run(k0: int, k1: int) -> None:
         lo = k0
         while True:  # chunks end on outer ticks; k0 == k1 still measures at k1
@@ -465,6 +472,7 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
                 state, hist, cmd_ring, store, seeds, table, status, codes, values, log,
                 divergence_m,
             )  # fmt: skip
+            stage(steps, label, min(flight_s, math.floor(hi * dt + 1e-9)), flight_s)
             if hi >= k1:
                 return
             lo = hi
@@ -479,6 +487,7 @@ def fly(  # noqa: C901, PLR0915 - one scenario, all its knobs by keyword
     finally:
         numba.set_num_threads(threads)
 
+    stage(steps, label, flight_s, flight_s)
     t = np.arange(n_log, dtype=np.float64) * (dt * inner_div * log_every)
     failed = np.flatnonzero(status != layout.ST_OK)
     if failed.size:  # rows the kernel never wrote

@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from dnnmrft_cli.errors import MissingResultError, NothingUsableError, SpecError
 from dnnmrft_cli.logs.base import Channel
 from dnnmrft_cli.logs.log_file import LogReference, log_reference
+from dnnmrft_cli.progress import Steps
 from dnnmrft_cli.serialise import Result, jsonable
 from dnnmrft_cli.sim.flight import Flight, FlightGains, Wind
 from dnnmrft_cli.sim.logged_reference import LoggedTrajectory, moving_window
@@ -235,11 +236,20 @@ def _gains(
 
 
 def _fly(
-    trajectory: LoggedTrajectory, vehicle: Vehicle, gains: FlightGains, wind: Wind | None, seed: int
+    trajectory: LoggedTrajectory,
+    vehicle: Vehicle,
+    gains: FlightGains,
+    wind: Wind | None,
+    seed: int,
+    steps: Steps | None = None,
+    label: str = "flying the replay",
 ) -> Flight:
     from dnnmrft_cli.sim.flight import fly
 
-    return fly([vehicle], gains, trajectory, lead_s=0.0, tail_s=0.0, wind=wind, seed=seed)
+    return fly(
+        [vehicle], gains, trajectory, lead_s=0.0, tail_s=0.0, wind=wind, seed=seed,
+        steps=steps, label=label,
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -295,6 +305,7 @@ def _what_if(
     flown: FlightGains,
     changes: tuple[float | None, str | None, float | None],
     seed: int,
+    steps: Steps | None = None,
 ) -> WhatIf:
     """The same reference flown with the loops re-tuned (``gm``, ``structure``) in a wind."""
     from dnnmrft_cli.sim.gains import flight_gains
@@ -308,7 +319,7 @@ def _what_if(
             vehicle, (), lateral_structure=structure or "pd-pd", min_gain_margin=gm
         )
     wind = None if wind_m_s is None else make_wind(wind_m_s)
-    flight = _fly(window.trajectory, vehicle, gains, wind, seed)
+    flight = _fly(window.trajectory, vehicle, gains, wind, seed, steps, "flying the what-if")
     status = flight.status[0]
     parts = [f"GM >= {gm:g}"] if gm is not None else []
     parts += [structure] if structure is not None else []
@@ -354,6 +365,7 @@ def replay(
     wind_m_s: float | None = None,
     seed: int = 0,
     write: bool = True,
+    steps: Steps | None = None,
 ) -> Replay:
     """Replay ``log``'s reference on the simulator and compare (module docstring).
 
@@ -361,7 +373,8 @@ def replay(
     ``vehicle`` a vehicle name, file or :class:`Vehicle` (default: the workspace's
     identified loops on the ``qdrone`` preset). ``gm``, ``structure`` (``pd-pd``,
     ``pd-pid``) and ``wind_m_s`` ask for a what-if flight. ``write`` stores the result in
-    the workspace (``replay.json``).
+    the workspace (``replay.json``). ``steps`` hears of the reading and of each flight's
+    seconds flown.
 
     Raises :class:`NothingUsableError` (the log has no reference), :class:`MissingResultError`
     (nothing identified and no vehicle), :class:`SpecError` (gains of another vehicle or
@@ -381,9 +394,9 @@ def replay(
     flown, source, notes = _vehicle(vehicle, space)
     chosen, sources, more = _gains(gains, space, flown)
     notes += more
-    channels = _channels(read_channels(log, profile))
+    channels = _channels(read_channels(log, profile, steps=steps))
     window, moving = _window(channels, str(log))
-    flight = _fly(window.trajectory, flown, chosen, None, seed)
+    flight = _fly(window.trajectory, flown, chosen, None, seed, steps)
     measured = np.column_stack([_on(channels[n], window.t) for n in _POSITIONS])
     nan = np.full(window.t.size, np.nan)
     angles = np.column_stack(
@@ -414,7 +427,7 @@ def replay(
         ) if ok else None,
         gains=chosen,
         gain_sources=dict(sources),
-        what_ifs=(_what_if(window, flown, chosen, changes, seed),) if asked else (),
+        what_ifs=(_what_if(window, flown, chosen, changes, seed, steps),) if asked else (),
         notes=tuple(notes),
         warnings=() if ok else (f"the simulated flight ended early: {status}",),
         series=_series(window, (measured, simulated, angles, sim_angles)),

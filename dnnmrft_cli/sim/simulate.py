@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import PhysicalRangeError, ResourceLimitError, SpecError
+from dnnmrft_cli.progress import Steps, stage
 from dnnmrft_cli.serialise import Result, jsonable
 from dnnmrft_cli.sim.flight import Flight, FlightGains, Wind, flight_bytes, fly
 from dnnmrft_cli.sim.metrics import TrackingMetrics
@@ -369,6 +370,7 @@ def simulate(
     out: str | Path | None = None,
     log_format: str | None = None,
     overwrite: bool = False,
+    steps: Steps | None = None,
     **changes: Any,  # noqa: ANN401 - fields of SimulationOptions
 ) -> SimulationResult:
     """Fly ``scenario`` once, measure it and (with ``out``) write its log.
@@ -397,6 +399,8 @@ def simulate(
     out, log_format, overwrite
         Write the log there (format from the suffix unless given); replace an existing
         regular file or ROS2 bag only with ``overwrite``.
+    steps
+        Hears of the seconds flown and of the log written (:mod:`dnnmrft_cli.progress`).
 
     Raises
     ------
@@ -425,9 +429,10 @@ def simulate(
     payload, more = _preflight(plan, flown, payload, opts)
     warnings += more
     _check_memory(flown, plan, air, fmt, opts.log_rate_hz)
-    result = _fly(plan, flown, payload, air, chosen_gains, sources, opts, warnings)
+    result = _fly(plan, flown, payload, air, chosen_gains, sources, opts, warnings, steps)
     if target is None or fmt is None:
         return result
+    stage(steps, f"writing {target.name}")
     return _write(result, target, fmt, opts.log_rate_hz, overwrite=overwrite)
 
 
@@ -461,6 +466,7 @@ def _fly(
     sources: Mapping[str, str],
     opts: SimulationOptions,
     warnings: list[str],
+    steps: Steps | None = None,
 ) -> SimulationResult:
     tilt = scenario.tilt_limit_deg if opts.tilt_limit_deg is None else opts.tilt_limit_deg
     flight = fly(
@@ -475,6 +481,7 @@ def _fly(
         mrft=scenario.mrft or None,
         seed=opts.seed,
         tilt_limit_deg=tilt,
+        steps=steps,
     )
     ok = flight.status[0] == "ok"
     metrics = scenario_metrics(flight, scenario) if ok and not scenario.mrft else None

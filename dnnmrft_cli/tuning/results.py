@@ -29,6 +29,7 @@ from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_NAMES, find_loop, known_loops_
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.cascade import CascadeStructure, tune_cascade, tune_inner
 from dnnmrft_cli.tuning.loop import GriddedLoop
@@ -537,6 +538,7 @@ def tune_workspace(
     structure: str | None = None,
     gm: float | None = None,
     pm: float | None = None,
+    steps: Steps | None = None,
 ) -> WorkspaceTuning:
     """:func:`tune` for every loop identified in ``workspace``, inner loops first.
 
@@ -546,7 +548,7 @@ def tune_workspace(
     of the lateral cascades (``pd-pd`` or ``pd-pid``; ``pd`` is the inner loops' only
     structure). Nothing is written: the caller stores the tunings once all succeeded.
     :class:`MissingResultError` when nothing is identified, or when a lateral loop's inner
-    loop is not.
+    loop is not. ``steps`` hears of each loop tuned.
     """
     loops, notes = identified_loops(workspace)
     if not loops:
@@ -558,7 +560,7 @@ def tune_workspace(
         raise SpecError(msg)
     lateral_structure = None if structure == "pd" else structure
     tunings: list[Tuning] = []
-    for loop in loops:
+    for loop in counted(steps, "tuning", loops):
         inner_name = inner_loop_of(loop)
         if inner_name is None:
             plant = _identified_process(workspace, loop, InnerProcess)

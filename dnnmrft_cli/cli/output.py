@@ -1,0 +1,135 @@
+"""What a command prints besides its result: notes, warnings and progress bars (stderr).
+
+The result (table or JSON) goes to stdout; everything here goes to stderr, so
+``dnnmrft ... --json > out.json`` stays one JSON object. ``--quiet`` (every command)
+drops the progress bars and the ``note:`` lines; warnings and errors stay.
+
+Progress bars are Rich's, drawn on stderr only when it is a terminal and only once a
+command has run for :data:`SHOW_AFTER_S` (a command that ends sooner draws nothing);
+they are transient: they vanish when the command ends, leaving the result and the notes.
+The library reports its stages through :data:`dnnmrft_cli.progress.Steps`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+from dnnmrft_cli.progress import Steps
+
+__all__ = ["SHOW_AFTER_S", "is_quiet", "note", "progress", "set_quiet", "warning"]
+
+#: A command that has run this long gets its progress bars [s].
+SHOW_AFTER_S = 1.0
+
+_state = {"quiet": False}
+
+
+def set_quiet(value: bool) -> bool:
+    """The ``--quiet`` option's callback: remember it for this command."""
+    _state["quiet"] = bool(value)
+    return value
+
+
+def is_quiet() -> bool:
+    """Whether this command runs with ``--quiet``."""
+    return _state["quiet"]
+
+
+def note(text: str) -> None:
+    """``note: text`` on stderr, unless ``--quiet``."""
+    if not _state["quiet"]:
+        print(f"note: {text}", file=sys.stderr)
+
+
+def warning(text: str) -> None:
+    """``warning: text`` on stderr (also under ``--quiet``)."""
+    print(f"warning: {text}", file=sys.stderr)
+
+
+class _Bars:
+    """Rich progress bars fed by :data:`Steps` calls, started after a delay."""
+
+    def __init__(self, console: Any) -> None:  # noqa: ANN401 - a rich Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            SpinnerColumn,
+            TextColumn,
+            TimeElapsedColumn,
+        )
+
+        self.progress = Progress(
+            SpinnerColumn(),
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+        )
+        self.tasks: dict[str, Any] = {}
+        self.current: str | None = None
+        self.lock = threading.Lock()
+        self.started = False
+        self.closed = False
+
+    def steps(self, label: str, done: int, total: int | None) -> None:
+        from rich.markup import escape
+
+        with self.lock:
+            if label != self.current and self.current is not None:
+                self._finish(self.current)
+            self.current = label
+            task = self.tasks.get(label)
+            if task is None:
+                task = self.progress.add_task(escape(label), total=total)
+                self.tasks[label] = task
+            self.progress.update(task, completed=done, total=total)
+
+    def _finish(self, label: str) -> None:
+        task = self.progress.tasks[self.tasks[label]]
+        total = task.total if task.total is not None else max(task.completed, 1)
+        self.progress.update(self.tasks[label], completed=total, total=total)
+
+    def start(self) -> None:
+        with self.lock:
+            if not self.closed and not self.started:
+                self.progress.start()
+                self.started = True
+
+    def close(self) -> None:
+        with self.lock:
+            self.closed = True
+            if self.started:
+                self.progress.stop()
+
+
+@contextlib.contextmanager
+def progress() -> Iterator[Steps | None]:
+    """A :data:`Steps` callback that draws bars on a terminal; ``None`` otherwise.
+
+    ``None`` under ``--quiet`` or when stderr is not a terminal (a pipe, a file, CI).
+    """
+    if _state["quiet"]:
+        yield None
+        return
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    if not console.is_terminal:
+        yield None
+        return
+    bars = _Bars(console)
+    timer = threading.Timer(SHOW_AFTER_S, bars.start)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield bars.steps
+    finally:
+        timer.cancel()
+        bars.close()
