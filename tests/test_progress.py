@@ -53,7 +53,7 @@ def test_inspect_reports_the_reading_and_each_loop_searched():
     found = inspect_log(SAMPLES / "qdrone_mrft.bag", steps=rec)
     assert rec.labels() == ["reading qdrone_mrft.bag", "finding MRFT segments"]
     assert rec.calls[0] == ("reading qdrone_mrft.bag", 0, None)  # size unknown
-    label, done, total = rec.last("finding MRFT segments")
+    _, done, total = rec.last("finding MRFT segments")
     assert done == total == len(found.loops_checked)
 
 

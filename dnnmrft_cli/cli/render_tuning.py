@@ -75,15 +75,37 @@ def print_tuning(result: Tuning, saved: Path | None) -> None:
         for label in ("min gain margin [-]", "gain margin [-]", "phase margin [deg]"):
             trade.add_column(escape(label), justify="right")
         trade.add_column(escape("ISE increase [%]"), justify="right")
-        for row in zip(
-            curve.min_gain_margin,
-            curve.gain_margin,
-            curve.phase_margin_deg,
-            curve.ise_increase_pct,
-            strict=True,
+        tracking = curve.tracking
+        if tracking is not None:
+            trade.add_column(escape("RMSE [cm]"), justify="right")
+            trade.add_column(escape("RMSE increase [%]"), justify="right")
+        for i, row in enumerate(
+            zip(
+                curve.min_gain_margin,
+                curve.gain_margin,
+                curve.phase_margin_deg,
+                curve.ise_increase_pct,
+                strict=True,
+            )
         ):
-            trade.add_row(*(number(float(v)) for v in row))
+            cells = [number(float(v)) for v in row]
+            if tracking is not None:
+                rmse = tracking.rmse_m[i]
+                cells += [
+                    "-" if rmse is None else number(100.0 * rmse),
+                    number(tracking.rmse_increase_pct[i]),
+                ]
+            trade.add_row(*cells)
         console.print(trade)
+        if tracking is not None:
+            base = tracking.unconstrained_rmse_m
+            console.print(
+                escape(
+                    f"RMSE predicted on the {tracking.trajectory} ({tracking.vehicle}); "
+                    f"unconstrained {'-' if base is None else number(100.0 * base)} cm; "
+                    f"this tuning {number(tracking.chosen_rmse_increase_pct)} % more"
+                )
+            )
     console.print("gains: u = kp e + ki integral(e) - kd dy/dt, in the log's units")
     if saved is not None:
         console.print(f"saved: {saved}")

@@ -125,6 +125,11 @@ def run_tune(
         name, plant, inner=inner_plant, structure=structure, gm=gm, pm=pm,
         tradeoff=_levels(tradeoff),
     )  # fmt: skip
+    if result.tradeoff is not None and inner_plant is not None:
+        from dnnmrft_cli.sim.tradeoff import predict_tracking
+
+        with output.progress() as steps:
+            result = predict_tracking(result, steps=steps)
     _say("note", result.notes)
     saved = workspace.write_tuning(name, result.to_dict()) if save else None
     if as_json:

@@ -28,6 +28,7 @@ __all__ = [
     "replay_errors",
     "replay_paths",
     "spectrum",
+    "tradeoff",
 ]
 
 Array = NDArray[np.float64]
@@ -296,3 +297,35 @@ def spectrum(pairs: Sequence[tuple[str, Array, Array]]) -> Figure:
     layout["xaxis"]["type"] = "log"
     layout["yaxis"]["type"] = "log"
     return {"data": data, "layout": layout}
+
+
+def tradeoff(loop: str, tuning: Mapping[str, Any]) -> Figure:
+    """The performance-robustness trade-off (seed Fig. PerfGM) with the chosen tuning.
+
+    ISE increase, and the predicted figure-eight RMSE increase where the tuning holds it,
+    against the gain margin reached; the tuning's own point marked on both.
+    """
+    curve = tuning["tradeoff"]
+    gm = np.asarray(curve["gain_margin"], dtype=float)
+
+    def values(key: str, source: Mapping[str, Any]) -> Array:
+        return np.asarray([np.nan if v is None else v for v in source[key]], dtype=float)
+
+    data = [_line(gm, values("ise_increase_pct", curve), "ISE increase", mode="lines+markers")]
+    chosen_gm = tuning.get("margins", {}).get("gain_margin")
+    chosen = [("ISE increase", tuning.get("cost", {}).get("ise_increase_pct"))]
+    tracking = curve.get("tracking")
+    if isinstance(tracking, Mapping):
+        data.append(_line(gm, values("rmse_increase_pct", tracking),
+                          f"RMSE increase ({tracking.get('trajectory')})",
+                          mode="lines+markers"))  # fmt: skip
+        chosen.append(("RMSE increase", tracking.get("chosen_rmse_increase_pct")))
+    for name, value in chosen:
+        if chosen_gm is not None and value is not None:
+            data.append({
+                "type": "scatter", "mode": "markers", "x": [chosen_gm], "y": [value],
+                "name": f"this tuning ({name})",
+                "marker": {"size": 12, "symbol": "star", "color": "crimson"},
+            })  # fmt: skip
+    title = f"Robustness trade-off of the {loop} loop (the seed's Fig. PerfGM)"
+    return {"data": data, "layout": _layout(title, "gain margin [-]", "increase [%]")}

@@ -266,20 +266,7 @@ def _loop_section(
         page.figure(fig.nyquist(tuned))
         curve = tuned.get("tradeoff")
         if isinstance(curve, dict) and curve.get("min_gain_margin"):
-            page.figure(
-                fig.flight_series(
-                    f"Robustness trade-off of the {loop} loop "
-                    "(ISE increase against the minimum gain margin)",
-                    "ISE increase [%]",
-                    [
-                        (
-                            "ISE increase",
-                            np.asarray(curve["gain_margin"], dtype=float),
-                            np.asarray(curve["ise_increase_pct"], dtype=float),
-                        )
-                    ],
-                )
-            )
+            page.figure(fig.tradeoff(loop, tuned))
 
 
 def _flight_section(page: _Page, found: Any) -> None:  # noqa: ANN401 - an Inspection

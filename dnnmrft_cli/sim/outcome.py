@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS
 from dnnmrft_cli.serialise import Result
@@ -130,15 +131,21 @@ def vehicle_during(
     return vehicle
 
 
-def scenario_metrics(flight: Flight, scenario: Scenario) -> TrackingMetrics:
-    """Tracking metrics of the trajectory window, on the logged (estimated) position."""
+def scenario_metrics(flight: Flight, scenario: Scenario, vehicle: int = 0) -> TrackingMetrics:
+    """Tracking metrics of the trajectory window, on the logged (estimated) position.
+
+    ``vehicle``: which vehicle of a batch.
+    """
     t = flight.t
     lo = scenario.lead_s
     hi = lo + scenario.trajectory.duration_s
     sel = (t >= lo - 1e-9) & (t <= hi + 1e-9)
-    p = np.column_stack([flight.column(c)[sel] for c in ("x", "y", "z")])
-    p_ref = np.column_stack([flight.column(c)[sel] for c in ("x_ref", "y_ref", "z_ref")])
-    v = np.column_stack([flight.column(c)[sel] for c in ("true_vx", "true_vy", "true_vz")])
+    def cols(names: tuple[str, str, str]) -> NDArray[np.float64]:
+        return np.column_stack([flight.column(c, vehicle)[sel] for c in names])
+
+    p = cols(("x", "y", "z"))
+    p_ref = cols(("x_ref", "y_ref", "z_ref"))
+    v = cols(("true_vx", "true_vy", "true_vz"))
     a = np.gradient(v, t[sel], axis=0) if sel.sum() > 1 else np.zeros_like(v)
     curve = scenario.trajectory.curve()
     plane = getattr(scenario.trajectory, "plane", "xy")
@@ -150,7 +157,7 @@ def scenario_metrics(flight: Flight, scenario: Scenario) -> TrackingMetrics:
         curve=curve,
         v=v,
         a=a,
-        saturated=flight.column("saturated")[sel] > 0,
+        saturated=flight.column("saturated", vehicle)[sel] > 0,
         plane_axes=axes,
     )
 

@@ -1,7 +1,10 @@
 """The performance-robustness trade-off (seed Fig. PerfGM).
 
 For a range of minimum gain margins, the ISE-optimal controller under that constraint
-and its ISE increase over the unconstrained optimum. The report draws it later.
+and its ISE increase over the unconstrained optimum. The predicted tracking (RMSE
+increase on a figure-eight) is added by the simulator
+(:func:`dnnmrft_cli.sim.tradeoff.predict_tracking`), which lives above this layer; the
+report draws both.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure, tune_loop
 
-__all__ = ["RobustnessCurve", "robustness_curve"]
+__all__ = ["PredictedTracking", "RobustnessCurve", "robustness_curve"]
 
 
 @dataclass(frozen=True)
@@ -24,7 +27,8 @@ class RobustnessCurve(Result):
     """``ise_increase_pct[i]`` is the cost of requiring ``gain_margin >= min_gain_margin[i]``.
 
     ``gain_margin`` and ``phase_margin_deg`` are the margins actually reached.
-    ``unconstrained`` is the optimum without a gain-margin constraint.
+    ``unconstrained`` is the optimum without a gain-margin constraint. ``tracking`` is the
+    predicted tracking at each level, once the simulator has flown it (else ``None``).
     """
 
     min_gain_margin: NDArray[np.float64]
@@ -33,6 +37,27 @@ class RobustnessCurve(Result):
     ise_increase_pct: NDArray[np.float64]
     unconstrained_gain_margin: float
     unconstrained: LoopTuning = field(metadata={"json": False})
+    tracking: PredictedTracking | None = None
+
+
+@dataclass(frozen=True)
+class PredictedTracking(Result):
+    """The figure-eight flown with the lateral loops tuned at each minimum gain margin.
+
+    ``rmse_m[i]`` is the in-plane RMSE at ``min_gain_margin[i]`` of the curve (``None``:
+    the flight failed), ``rmse_increase_pct[i]`` its increase over ``unconstrained_rmse_m``
+    (both loops tuned without the constraint); ``chosen_*`` the same for the tuning's own
+    constraint. ``trajectory`` and ``vehicle`` say what was flown.
+    """
+
+    trajectory: str
+    vehicle: str
+    unconstrained_rmse_m: float | None
+    rmse_m: tuple[float | None, ...]
+    rmse_increase_pct: tuple[float | None, ...]
+    chosen_rmse_m: float | None
+    chosen_rmse_increase_pct: float | None
+    notes: tuple[str, ...] = ()
 
 
 def robustness_curve(

@@ -144,3 +144,7 @@ def test_a_tuning_with_a_tradeoff_adds_its_curve(filled, tmp_path):
     text = out.read_text(encoding="utf-8")
     assert "Robustness trade-off of the y loop" in text
     assert "Robustness trade-off of the x loop" not in text
+    # Both curves of the seed's Fig. PerfGM, and the tuning's own point on them.
+    assert "RMSE increase (figure-eight 3 x 1.5 m in 8 s)" in text
+    assert "this tuning (ISE increase)" in text
+    assert "this tuning (RMSE increase)" in text
