@@ -18,7 +18,7 @@ from dnnmrft_cli.logs.fields import (
     source_value,
     transform_columns,
 )
-from dnnmrft_cli.logs.profiles import Profile
+from dnnmrft_cli.logs.profiles import OPTIONAL_CHANNELS, Profile
 from dnnmrft_cli.logs.registry import FAMILY
 from dnnmrft_cli.loops import LOOP_CHANNELS
 
@@ -268,9 +268,9 @@ def extract(reader: LogReader, profile: Profile) -> LogData:
             missing.append(name)
             continue
         channels[name] = Channel(name, chosen[name].label(), t, v, chosen[name])
-    return LogData(
-        format_name, reader.duration_s(), list(topics.values()), channels, sorted(missing)
-    )
+    # A reference's velocity and acceleration are seldom logged: not worth reporting.
+    reported = sorted(name for name in missing if name not in OPTIONAL_CHANNELS)
+    return LogData(format_name, reader.duration_s(), list(topics.values()), channels, reported)
 
 
 def read_log(path: str, profile: Profile, **options: Any) -> LogData:

@@ -35,6 +35,7 @@ from dnnmrft_cli.logs.base import LogError, Source
 
 __all__ = [
     "CANONICAL_CHANNELS",
+    "OPTIONAL_CHANNELS",
     "Profile",
     "builtin_profiles",
     "load_profile",
@@ -50,6 +51,12 @@ CANONICAL_CHANNELS: tuple[str, ...] = (
     "x_ref",
     "y_ref",
     "z_ref",
+    "vx_ref",
+    "vy_ref",
+    "vz_ref",
+    "ax_ref",
+    "ay_ref",
+    "az_ref",
     "roll_ref",
     "pitch_ref",
     "yaw_ref",
@@ -61,6 +68,11 @@ CANONICAL_CHANNELS: tuple[str, ...] = (
     "a_y",
     "a_z",
     "mrft",
+)
+#: Channels a log seldom has, left out of the missing ones a reading reports: the
+#: reference's velocity and acceleration (a replay derives them from the positions).
+OPTIONAL_CHANNELS: frozenset[str] = frozenset(
+    ("vx_ref", "vy_ref", "vz_ref", "ax_ref", "ay_ref", "az_ref")
 )
 FAMILIES = ("ros", "csv", "ulog", "dataflash")
 _SOURCE_KEYS = {"topic", "field", "transform", "scale", "offset", "order"}

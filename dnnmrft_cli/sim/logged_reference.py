@@ -3,7 +3,9 @@
 A log holds the position reference (``x_ref``, ``y_ref``, ``z_ref``, and ``yaw_ref``
 where logged) as samples. The simulator's position law also feeds the reference's
 velocity and acceleration forward (the seed's outer-loop law), so the replay needs them
-too. Logs rarely hold them, so they are derived from the reference positions: a
+too. Where the log holds them (``vx_ref``.. and ``ax_ref``.., all three axes of one),
+those samples are flown, linearly interpolated (what the vehicle's controller was fed).
+Otherwise they are derived from the reference positions: a
 least-squares cubic spline through the samples, with a knot every
 :data:`KNOT_SPACING_S` (at least every :data:`MIN_KNOT_SAMPLES` samples, at sample
 times, so every knot interval holds samples), differentiated exactly. An interpolating
@@ -131,14 +133,25 @@ class LoggedTrajectory:
     yaws: Array
     _position: Any = field(repr=False)
     _yaw: Any = field(repr=False)
+    #: Logged velocity and acceleration references: ``(times from t0, (m, 3) values)``.
+    logged_velocity: tuple[Array, Array] | None = field(default=None, repr=False)
+    logged_acceleration: tuple[Array, Array] | None = field(default=None, repr=False)
 
     @classmethod
     def from_samples(
-        cls, t: ArrayLike, p: ArrayLike, yaw: ArrayLike | None = None
+        cls,
+        t: ArrayLike,
+        p: ArrayLike,
+        yaw: ArrayLike | None = None,
+        *,
+        velocity: tuple[ArrayLike, ArrayLike] | None = None,
+        acceleration: tuple[ArrayLike, ArrayLike] | None = None,
     ) -> LoggedTrajectory:
         """The trajectory through reference samples ``p`` (``(n, 3)``) at log times ``t``.
 
-        ``yaw`` (``(n,)`` [rad], unwrapped here) defaults to zero. Raises
+        ``yaw`` (``(n,)`` [rad], unwrapped here) defaults to zero. ``velocity`` and
+        ``acceleration`` are logged references ``(log times, (m, 3) values)`` flown in
+        place of the positions' derivatives. Raises
         :class:`NothingUsableError` for fewer than :data:`MIN_SAMPLES` samples or
         times that do not increase, :class:`ResourceLimitError` beyond
         :data:`MAX_REPLAY_S`.
@@ -165,7 +178,11 @@ class LoggedTrajectory:
         knots = _knots(rel)
         position = make_lsq_spline(rel, points, knots, k=3, axis=0)
         heading = make_lsq_spline(rel, angles, knots, k=3)
-        return cls(float(times[0]), rel, points, angles, position, heading)
+        t0 = float(times[0])
+        return cls(
+            t0, rel, points, angles, position, heading,
+            _logged(velocity, t0, "velocity"), _logged(acceleration, t0, "acceleration"),
+        )  # fmt: skip
 
     @property
     def duration_s(self) -> float:
@@ -184,8 +201,12 @@ class LoggedTrajectory:
         inside = (at >= 0.0) & (at <= self.duration_s)
         clipped = np.clip(at, 0.0, self.duration_s)
         p = np.asarray(self._position(clipped), dtype=float).reshape(at.size, 3)
-        v = np.asarray(self._position.derivative(1)(clipped), dtype=float).reshape(at.size, 3)
-        a = np.asarray(self._position.derivative(2)(clipped), dtype=float).reshape(at.size, 3)
+        v = _on_samples(self.logged_velocity, clipped)
+        if v is None:
+            v = np.asarray(self._position.derivative(1)(clipped), dtype=float).reshape(at.size, 3)
+        a = _on_samples(self.logged_acceleration, clipped)
+        if a is None:
+            a = np.asarray(self._position.derivative(2)(clipped), dtype=float).reshape(at.size, 3)
         v[~inside] = 0.0
         a[~inside] = 0.0
         yaw = np.asarray(self._yaw(clipped), dtype=float).reshape(at.size)
@@ -194,3 +215,28 @@ class LoggedTrajectory:
     def curve(self) -> Curve:
         """The reference spline as a curve (:class:`SplineCurve`)."""
         return SplineCurve(self._position, self.duration_s)
+
+
+def _logged(
+    samples: tuple[ArrayLike, ArrayLike] | None, t0: float, what: str
+) -> tuple[Array, Array] | None:
+    """Logged reference samples on times from ``t0``, checked; ``None`` when not given."""
+    if samples is None:
+        return None
+    t = np.asarray(samples[0], dtype=float)
+    values = np.asarray(samples[1], dtype=float)
+    if t.ndim != 1 or values.shape != (t.size, 3) or t.size < 2:
+        msg = f"the logged {what} reference needs at least 2 samples of all three axes"
+        raise NothingUsableError(msg)
+    if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0) and np.all(np.isfinite(values))):
+        msg = f"the logged {what} reference holds NaN values or times that do not increase"
+        raise NothingUsableError(msg)
+    return t - t0, values
+
+
+def _on_samples(samples: tuple[Array, Array] | None, t: Array) -> Array | None:
+    """Logged samples linearly interpolated at ``t`` (held at the ends); ``None``: none."""
+    if samples is None:
+        return None
+    times, values = samples
+    return np.column_stack([np.interp(t, times, values[:, j]) for j in range(3)])

@@ -62,6 +62,8 @@ BASE_VEHICLE = "qdrone"
 _POSITIONS = ("x", "y", "z")
 _ANGLES = ("roll", "pitch", "yaw")
 _REFERENCE = ("x_ref", "y_ref", "z_ref")
+_VELOCITY_REFERENCE = ("vx_ref", "vy_ref", "vz_ref")
+_ACCELERATION_REFERENCE = ("ax_ref", "ay_ref", "az_ref")
 
 Array = NDArray[np.float64]
 
@@ -125,6 +127,7 @@ class Replay(Result):
     discrepancy: AxisErrors | None
     gains: FlightGains
     gain_sources: Mapping[str, str]
+    reference_source: Mapping[str, str]
     what_ifs: tuple[WhatIf, ...] = ()
     notes: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
@@ -328,18 +331,48 @@ def _what_if(
     return WhatIf(", ".join(parts), gm, structure, wind_m_s, gains, status, metrics)
 
 
-def _window(channels: Mapping[str, Channel], path: str) -> tuple[_Window, tuple[float, float]]:
-    """The trajectory to fly and the log's samples to compare, from the log's channels."""
+def _derivative(
+    channels: Mapping[str, Channel], names: tuple[str, str, str], what: str
+) -> tuple[tuple[Array, Array] | None, str, list[str]]:
+    """A logged velocity or acceleration reference, where all three axes are logged."""
+    present = [n for n in names if n in channels and channels[n].samples >= 2]
+    if len(present) < 3:
+        notes = []
+        if present:
+            notes.append(
+                f"{', '.join(present)} logged without "
+                f"{', '.join(n for n in names if n not in present)}: the {what} reference is "
+                "derived from the reference positions"
+            )
+        return None, "derived from the reference positions", notes
+    t = channels[names[0]].t
+    values = np.column_stack([_on(channels[n], t) for n in names])
+    return (t, values), f"logged ({', '.join(names)})", []
+
+
+def _window(
+    channels: Mapping[str, Channel], path: str
+) -> tuple[_Window, tuple[float, float], dict[str, str], list[str]]:
+    """The trajectory to fly and the log's samples to compare, from the log's channels.
+
+    Also where the velocity and acceleration references come from, with notes.
+    """
     t_ref, p_ref = _reference(channels, path)
     moving, keep = _span(t_ref, p_ref)
     heading = _heading(channels, float(t_ref[keep][0]))
+    velocity, v_source, notes = _derivative(channels, _VELOCITY_REFERENCE, "velocity")
+    acceleration, a_source, more = _derivative(channels, _ACCELERATION_REFERENCE, "acceleration")
     trajectory = LoggedTrajectory.from_samples(
-        t_ref[keep], p_ref[keep], np.full(int(np.count_nonzero(keep)), heading)
-    )
+        t_ref[keep], p_ref[keep], np.full(int(np.count_nonzero(keep)), heading),
+        velocity=velocity, acceleration=acceleration,
+    )  # fmt: skip
+    source = {"position": f"logged ({', '.join(_REFERENCE)})", "velocity": v_source,
+              "acceleration": a_source}  # fmt: skip
     t = channels["x"].t
     inside = (t >= moving[0] - 1e-9) & (t <= moving[1] + 1e-9)
     reference = trajectory.sample(t - trajectory.t0).p
-    return _Window(trajectory, t, inside, reference, _plane(p_ref[keep])), moving
+    window = _Window(trajectory, t, inside, reference, _plane(p_ref[keep]))
+    return window, moving, source, notes + more
 
 
 def _series(window: _Window, columns: Sequence[Array]) -> ReplaySeries:
@@ -395,7 +428,8 @@ def replay(
     chosen, sources, more = _gains(gains, space, flown)
     notes += more
     channels = _channels(read_channels(log, profile, steps=steps))
-    window, moving = _window(channels, str(log))
+    window, moving, reference_source, more = _window(channels, str(log))
+    notes += more
     flight = _fly(window.trajectory, flown, chosen, None, seed, steps)
     measured = np.column_stack([_on(channels[n], window.t) for n in _POSITIONS])
     nan = np.full(window.t.size, np.nan)
@@ -427,6 +461,7 @@ def replay(
         ) if ok else None,
         gains=chosen,
         gain_sources=dict(sources),
+        reference_source=reference_source,
         what_ifs=(_what_if(window, flown, chosen, changes, seed, steps),) if asked else (),
         notes=tuple(notes),
         warnings=() if ok else (f"the simulated flight ended early: {status}",),

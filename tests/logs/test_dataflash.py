@@ -139,6 +139,11 @@ def test_copter_round_trip_is_exact(tmp_path):
         )
         assert channel.rate_hz == pytest.approx(10)
     np.testing.assert_array_equal(data.channels["z_ref"].values, 5.0)
+    # The trajectory's desired velocity and acceleration (DV*, DA*), down flipped up.
+    for name, source, value in (("vx_ref", "PSCN:DVN", 1.0), ("vz_ref", "-PSCD:DVD", 5.0),
+                                ("ay_ref", "PSCE:DAE", -2.0), ("az_ref", "-PSCD:DAD", 5.0)):  # fmt: skip
+        assert data.channels[name].source == source
+        np.testing.assert_array_equal(data.channels[name].values, value)
     np.testing.assert_array_equal(data.channels["a_x"].values, 0.25)
     np.testing.assert_array_equal(data.channels["a_y"].values, 0.25)
     assert data.missing == []

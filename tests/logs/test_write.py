@@ -18,7 +18,7 @@ from dnnmrft_cli.logs import write, writers
 from dnnmrft_cli.logs.base import LogError, Source
 from dnnmrft_cli.logs.extract import LogData, read_log
 from dnnmrft_cli.logs.fields import apply_transform, transform_columns
-from dnnmrft_cli.logs.profiles import CANONICAL_CHANNELS, load_profile
+from dnnmrft_cli.logs.profiles import CANONICAL_CHANNELS, OPTIONAL_CHANNELS, load_profile
 from dnnmrft_cli.logs.write import FORMATS, START_NS, Stream, write_flight
 from dnnmrft_cli.loops import MARKER_CODES
 
@@ -79,7 +79,8 @@ def test_round_trip(tmp_path: Path, streams: tuple[Stream, Stream], fmt: str) ->
     assert sorted(p.name for p in tmp_path.iterdir()) == [_name(fmt)]  # no temporary left
     data = read_log(str(path), PROFILE)
     assert data.missing == []
-    assert set(data.channels) == set(CANONICAL_CHANNELS)
+    # The simulator logs its reference positions only (their derivatives are optional).
+    assert set(data.channels) == set(CANONICAL_CHANNELS) - OPTIONAL_CHANNELS
     assert data.duration_s == pytest.approx(fast.t[-1], abs=1e-9)
     _compare(data, fast, FAST)
     marker = data.channels["mrft"]

@@ -97,3 +97,31 @@ def test_a_reference_longer_than_the_bound_is_refused_before_fitting():
     t = np.linspace(0.0, MAX_REPLAY_S + 1.0, 100)
     with pytest.raises(ResourceLimitError, match="at most"):
         LoggedTrajectory.from_samples(t, np.zeros((t.size, 3)))
+
+
+def test_logged_velocity_and_acceleration_are_flown_in_place_of_the_derivatives():
+    # Positions rounded to 1 cm at 50 Hz: their derivatives are poor; the logged
+    # velocity and acceleration (exact here) must be what the trajectory gives.
+    t, truth, _ = _figure_eight_log(rate_hz=50.0)
+    coarse = np.round(truth.p, 2)
+    derived = LoggedTrajectory.from_samples(t, coarse).sample(t - t[0])
+    logged = LoggedTrajectory.from_samples(
+        t, coarse, velocity=(t, truth.v), acceleration=(t, truth.a)
+    )
+    at = np.linspace(0.0, logged.duration_s, 2001)  # between the samples, too
+    got = logged.sample(at)
+    exact = FigureEight().sample(at + logged.t0)
+    # Linear interpolation of 50 Hz samples: within a fraction of a per cent.
+    assert np.max(np.abs(got.v - exact.v)) < 2e-3 * np.max(np.abs(exact.v))
+    assert np.max(np.abs(got.a - exact.a)) < 5e-3 * np.max(np.abs(exact.a))
+    assert np.max(np.abs(derived.a - truth.a)) > 10 * np.max(np.abs(got.a - exact.a))
+    # Positions still come from the position spline.
+    np.testing.assert_allclose(got.p, LoggedTrajectory.from_samples(t, coarse).sample(at).p)
+
+
+def test_a_logged_derivative_with_gaps_is_refused():
+    t, truth, p = _figure_eight_log()
+    bad = truth.v.copy()
+    bad[5, 1] = np.nan
+    with pytest.raises(NothingUsableError, match="velocity"):
+        LoggedTrajectory.from_samples(t, p, velocity=(t, bad))

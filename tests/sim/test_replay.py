@@ -152,3 +152,43 @@ def test_real_autopilot_logs_without_a_position_reference_exit_3(name, tmp_path)
     (line,) = result.stderr.strip().splitlines()
     assert "x_ref, y_ref, z_ref missing; channels found: " in line
     assert not (tmp_path / "replay.json").exists()
+
+
+def _figure_eight_csv(path, columns):
+    from dnnmrft_cli.sim.figure_eight import FigureEight
+
+    t = np.arange(-1.0, 9.0, 0.01)
+    r = FigureEight().sample(t)
+    data = {"t": t + 1.0}
+    for i, axis in enumerate("xyz"):
+        data[axis] = r.p[:, i]
+        data[f"{axis}_ref"] = r.p[:, i]
+        data[f"v{axis}_ref"] = r.v[:, i]
+        data[f"a{axis}_ref"] = r.a[:, i]
+    names = ["t", "x", "y", "z", "x_ref", "y_ref", "z_ref", *columns]
+    rows = [",".join(names)]
+    rows += [",".join(f"{data[n][k]:.6f}" for n in names) for k in range(t.size)]
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_logged_velocity_and_acceleration_references_are_flown(tmp_path):
+    both = ["vx_ref", "vy_ref", "vz_ref", "ax_ref", "ay_ref", "az_ref"]
+    log = _figure_eight_csv(tmp_path / "full.csv", both)
+    result = replay(log, vehicle="qdrone", workspace=tmp_path / "ws", write=False)
+    assert result.reference_source["velocity"] == "logged (vx_ref, vy_ref, vz_ref)"
+    assert result.reference_source["acceleration"] == "logged (ax_ref, ay_ref, az_ref)"
+    assert result.status == "ok"
+    derived = replay(_figure_eight_csv(tmp_path / "p.csv", []), vehicle="qdrone",
+                     workspace=tmp_path / "ws", write=False)  # fmt: skip
+    assert derived.reference_source["velocity"] == "derived from the reference positions"
+    # The same reference either way (exact samples): the same tracking, within the
+    # derivatives' fit (a few per cent).
+    assert result.simulated.rmse_plane == pytest.approx(derived.simulated.rmse_plane, rel=0.05)
+
+
+def test_a_partly_logged_velocity_is_derived_with_a_note(tmp_path):
+    log = _figure_eight_csv(tmp_path / "vx.csv", ["vx_ref"])
+    result = replay(log, vehicle="qdrone", workspace=tmp_path / "ws", write=False)
+    assert result.reference_source["velocity"] == "derived from the reference positions"
+    assert any("vx_ref logged without vy_ref, vz_ref" in n for n in result.notes)
