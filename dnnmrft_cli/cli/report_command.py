@@ -2,39 +2,46 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 from dnnmrft_cli.cli import output
 
 __all__ = ["run_report_html", "run_report_rrd"]
+
+
+def _run(write: Callable[..., Any], out: str, workspace: str | None, as_json: bool) -> Any:  # noqa: ANN401
+    """Write with progress bars; print the JSON, or return the result to be summarised."""
+    with output.progress() as steps:
+        result = write(workspace, out, steps=steps)
+    if as_json:
+        print(result.to_json())
+    return result
+
+
+def _notes(result: Any) -> None:  # noqa: ANN401 - an HtmlReport or RrdReport
+    for note in result.notes:
+        output.note(note)
 
 
 def run_report_html(out: str, workspace: str | None, as_json: bool) -> None:
     """``dnnmrft report html``: write the page and say where it is."""
     from dnnmrft_cli.report.html import report_html
 
-    with output.progress() as steps:
-        result = report_html(workspace, out, steps=steps)
-    if as_json:
-        print(result.to_json())
-    else:
-        size = result.bytes / 1e6
-        print(f"report written to {result.path} ({size:.1f} MB, {result.figures} figures; "
-              f"sections: {', '.join(result.sections)})")  # fmt: skip
-    for note in result.notes:
-        output.note(note)
+    result = _run(report_html, out, workspace, as_json)
+    if not as_json:
+        print(f"report written to {result.path} ({result.bytes / 1e6:.1f} MB, "
+              f"{result.figures} figures; sections: {', '.join(result.sections)})")  # fmt: skip
+    _notes(result)
 
 
 def run_report_rrd(out: str, workspace: str | None, as_json: bool) -> None:
     """``dnnmrft report rrd``: write the recording and say where it is."""
     from dnnmrft_cli.report.rrd import report_rrd
 
-    with output.progress() as steps:
-        result = report_rrd(workspace, out, steps=steps)
-    if as_json:
-        print(result.to_json())
-    else:
-        size = result.bytes / 1e6
-        print(f"recording written to {result.path} ({size:.1f} MB, rerun {result.rerun_version}, "
-              f"{len(result.entities)} entities, {result.segments} MRFT segments marked; "
-              f"open it with: rerun {result.path})")  # fmt: skip
-    for note in result.notes:
-        output.note(note)
+    result = _run(report_rrd, out, workspace, as_json)
+    if not as_json:
+        print(f"recording written to {result.path} ({result.bytes / 1e6:.1f} MB, rerun "
+              f"{result.rerun_version}, {len(result.entities)} entities, {result.segments} "
+              f"MRFT segments marked; open it with: rerun {result.path})")  # fmt: skip
+    _notes(result)

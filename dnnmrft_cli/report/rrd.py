@@ -278,22 +278,10 @@ def _replay(rec: _Recording, root: str, replay: Mapping[str, Any]) -> None:
     rec.moving_point(f"{root}/world/vehicle/flight", t, arrays["measured"], _FLIGHT_RGB)
     rec.moving_point(f"{root}/world/vehicle/replay", t, arrays["simulated"], _REPLAY_RGB)
     loops = {loop.output: loop.name for loop in LOOPS}
-    for i, axis in enumerate(_POSITIONS):
-        rec.scalars(
-            f"{root}/loops/{loops[axis]}/replay",
-            t,
-            arrays["simulated"][:, i],
-            "replay",
-            _REPLAY_RGB,
-        )
-    for i, angle in enumerate(_ANGLES):
-        rec.scalars(
-            f"{root}/loops/{loops[angle]}/replay",
-            t,
-            arrays["simulated_angles"][:, i],
-            "replay",
-            _REPLAY_RGB,
-        )
+    for names, key in ((_POSITIONS, "simulated"), (_ANGLES, "simulated_angles")):
+        for i, name in enumerate(names):
+            path = f"{root}/loops/{loops[name]}/replay"
+            rec.scalars(path, t, arrays[key][:, i], "replay", _REPLAY_RGB)
 
 
 def _flight_paths(rec: _Recording, root: str, found: Any) -> None:  # noqa: ANN401

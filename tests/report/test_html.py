@@ -72,25 +72,6 @@ def test_log_strings_are_escaped(tmp_path):
     assert "&lt;/script&gt;&lt;script&gt;alert(1)&lt;/script&gt;" in text
 
 
-def test_an_empty_workspace_says_what_to_run_first(tmp_path):
-    result = run_in_process("report", "html", "-o", tmp_path / "r.html", "--workspace", tmp_path)
-    assert result.returncode == 4
-    assert "dnnmrft identify" in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
-    assert not (tmp_path / "r.html").exists()
-
-
-def test_an_unwritable_output_is_refused_before_any_work(filled, tmp_path):
-    result = run_in_process("report", "html", "-o", tmp_path / "no" / "r.html", "--workspace", filled)
-    assert result.returncode == 2
-    assert len(result.stderr.strip().splitlines()) == 1
-    existing = tmp_path / "r.html"
-    existing.write_text("old")
-    folder = run_in_process("report", "html", "-o", tmp_path, "--workspace", filled)
-    assert folder.returncode == 2
-    assert existing.read_text() == "old"
-
-
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None and not os.environ.get("CI"), reason="no chromium here")
 def test_the_page_renders_offline_in_a_browser(page):

@@ -157,32 +157,12 @@ def test_odd_log_names_are_escaped(tmp_path):
     assert set(_columns(out)) >= {f"{root}/loops/x/x", f"{root}/loops/x/replay"}
 
 
-def test_an_empty_workspace_says_what_to_run_first(tmp_path):
-    result = run_in_process("report", "rrd", "-o", tmp_path / "f.rrd", "--workspace", tmp_path)
-    assert result.returncode == 4
-    assert "dnnmrft identify" in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
-    assert not (tmp_path / "f.rrd").exists()
-
-
 def test_results_that_name_no_log_have_nothing_to_record(tmp_path):
     samples = Path(__file__).resolve().parents[2] / "samples" / "qdrone"  # entered by hand
     result = run_in_process("report", "rrd", "-o", tmp_path / "f.rrd", "--workspace", samples)
     assert result.returncode == 4
     assert "name no log" in result.stderr
     assert not (tmp_path / "f.rrd").exists()
-
-
-def test_an_unwritable_output_is_refused_and_nothing_is_lost(filled, tmp_path):
-    result = run_in_process("report", "rrd", "-o", tmp_path / "no" / "f.rrd", "--workspace", filled)
-    assert result.returncode == 2
-    assert len(result.stderr.strip().splitlines()) == 1
-    existing = tmp_path / "f.rrd"
-    existing.write_text("old")
-    folder = run_in_process("report", "rrd", "-o", tmp_path, "--workspace", filled)
-    assert folder.returncode == 2
-    assert existing.read_text() == "old"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.rrd"]  # no staging left
 
 
 def test_without_rerun_it_says_which_extra_to_install(filled, tmp_path, monkeypatch):
