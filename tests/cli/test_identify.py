@@ -24,7 +24,7 @@ FIGURE8_CSV = SAMPLES / "qdrone_figure8.csv"
 @pytest.fixture(scope="session")
 def quick_models(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("models")
-    result = run_in_process("train", "--quick", "--output", folder)
+    result = run_in_process("train", "--quick", "--output", folder, "--json")
     assert result.returncode == 0, result.stderr
     run = json.loads(result.stdout)
     assert run["schema"] == "dnnmrft.train/1"
