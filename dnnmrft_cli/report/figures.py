@@ -59,8 +59,9 @@ def _layout(title: str, x: str, y: str, **more: Any) -> dict[str, Any]:  # noqa:
         "title": {"text": title},
         "xaxis": {"title": {"text": x}},
         "yaxis": {"title": {"text": y}},
-        "margin": {"l": 60, "r": 20, "t": 50, "b": 50},
-        "legend": {"orientation": "h"},
+        "margin": {"l": 60, "r": 20, "t": 50, "b": 90},
+        # Below the x axis's title, not over it.
+        "legend": {"orientation": "h", "y": -0.22, "yanchor": "top"},
         **more,
     }
 
