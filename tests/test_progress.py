@@ -154,3 +154,18 @@ def test_every_command_takes_quiet_and_json(command):
     assert result.returncode == 0
     assert "--quiet" in result.stdout
     assert "--json" in result.stdout
+
+
+def test_train_without_json_prints_a_line_per_domain(capsys):
+    from dnnmrft_cli.cli.identify_command import print_training
+    from dnnmrft_cli.identification.train import QUICK
+    from dnnmrft_cli.identification.training_run import DomainReport, TrainingRun
+
+    inner = DomainReport("inner", 5, 29, 58, 0, 0.672, 5.2)
+    run = TrainingRun("/m", QUICK, 4.6, inner, None, 22.0)
+    print_training(run)
+    out = capsys.readouterr().out.splitlines()
+    assert out == [
+        "inner: 5 classes, 58 samples of 29 processes (0 lost), train accuracy 0.672, 5 s",
+        "models written to /m in 22 s (class tables 5 s)",
+    ]

@@ -13,10 +13,11 @@ from dnnmrft_cli.cli.render_tuning import number
 from dnnmrft_cli.identification.dataset import COST_CLIP
 from dnnmrft_cli.identification.identify import LoopIdentification
 from dnnmrft_cli.identification.identify_log import Identification
+from dnnmrft_cli.identification.training_run import TrainingRun
 
 _UNITS = {"T_prop": " [s]", "T1": " [s]", "T2": " [s]", "tau": " [s]"}
 
-__all__ = ["run_identify", "run_train"]
+__all__ = ["print_training", "run_identify", "run_train"]
 
 
 def run_identify(
@@ -123,7 +124,12 @@ def run_train(loop: str, quick: bool, folder_option: str | None, seed: int, as_j
         )  # fmt: skip
     if as_json:
         print(run.to_json())
-        return
+    else:
+        print_training(run)
+
+
+def print_training(run: TrainingRun) -> None:
+    """A line per domain trained, then where the models went."""
     for report in (run.inner, run.lateral):
         if report is not None:
             print(
