@@ -20,7 +20,7 @@ from typing import Any
 
 from dnnmrft_cli.progress import Steps
 
-__all__ = ["SHOW_AFTER_S", "is_quiet", "note", "progress", "set_quiet", "warning"]
+__all__ = ["SHOW_AFTER_S", "note", "progress", "set_quiet", "warning"]
 
 #: A command that has run this long gets its progress bars [s].
 SHOW_AFTER_S = 1.0
@@ -32,11 +32,6 @@ def set_quiet(value: bool) -> bool:
     """The ``--quiet`` option's callback: remember it for this command."""
     _state["quiet"] = bool(value)
     return value
-
-
-def is_quiet() -> bool:
-    """Whether this command runs with ``--quiet``."""
-    return _state["quiet"]
 
 
 def note(text: str) -> None:
@@ -54,6 +49,7 @@ class _Bars:
     """Rich progress bars fed by :data:`Steps` calls, started after a delay."""
 
     def __init__(self, console: Any) -> None:  # noqa: ANN401 - a rich Console
+        from rich.markup import escape
         from rich.progress import (
             BarColumn,
             MofNCompleteColumn,
@@ -72,6 +68,7 @@ class _Bars:
             console=console,
             transient=True,
         )
+        self.escape = escape
         self.tasks: dict[str, Any] = {}
         self.current: str | None = None
         self.lock = threading.Lock()
@@ -79,15 +76,13 @@ class _Bars:
         self.closed = False
 
     def steps(self, label: str, done: int, total: int | None) -> None:
-        from rich.markup import escape
-
         with self.lock:
             if label != self.current and self.current is not None:
                 self._finish(self.current)
             self.current = label
             task = self.tasks.get(label)
             if task is None:
-                task = self.progress.add_task(escape(label), total=total)
+                task = self.progress.add_task(self.escape(label), total=total)
                 self.tasks[label] = task
             self.progress.update(task, completed=done, total=total)
 

@@ -26,7 +26,7 @@ from dnnmrft_cli.identification.identify import (
     LoopIdentification,
     identify_segment,
 )
-from dnnmrft_cli.logs.log_file import LogReference, log_sha256
+from dnnmrft_cli.logs.log_file import LogReference, log_reference
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop
 from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, Inspection, inspect_log
 from dnnmrft_cli.mrft.segments import MrftSegment
@@ -35,7 +35,7 @@ from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.workspace import Workspace
 
-__all__ = ["IDENTIFY_SCHEMA", "Identification", "LogReference", "identify", "log_sha256"]
+__all__ = ["IDENTIFY_SCHEMA", "Identification", "LogReference", "identify"]
 
 IDENTIFY_SCHEMA = "dnnmrft.identify/1"
 #: Lateral loop -> the inner loop it acts through.
@@ -158,7 +158,7 @@ def identify(
         )
         path = Path(inspection.path)
         chosen = _segments(inspection, _wanted(loops), str(path))
-        reference = LogReference(str(path), log_sha256(path))
+        reference = log_reference(path)
         rates = {s.loop: _log_rate(inspection, s.loop) for s in chosen}
     loaded = (
         models

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import MissingResultError, SpecError
-from dnnmrft_cli.loops import LOOPS
+from dnnmrft_cli.loops import LOOP_CHANNELS, LOOPS
 from dnnmrft_cli.progress import Steps, stage
 from dnnmrft_cli.report.sources import (
     ReportSources,
@@ -124,7 +124,7 @@ class _Recording:
         t: Array,
         values: Array,
         name: str,
-        rgb: tuple[int, int, int] | None = None,
+        rgb: tuple[int, int, int],
     ) -> None:
         """One time series, sent as columns (NaN samples left out)."""
         rr = self.rr
@@ -132,10 +132,7 @@ class _Recording:
         if not keep.any():
             return
         entity = self._entity(path)
-        style = (
-            rr.SeriesLines(names=name) if rgb is None else rr.SeriesLines(names=name, colors=[rgb])
-        )
-        self.stream.log(entity, style, static=True)
+        self.stream.log(entity, rr.SeriesLines(names=name, colors=[rgb]), static=True)
         self.stream.send_columns(
             entity,
             indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t[keep], dtype=float))],
@@ -226,7 +223,7 @@ def _segments(
 ) -> None:
     """The MRFT segments marked, and each identified loop's model cycle drawn."""
     channels = {c.name: c for c in found.channels}
-    outputs = {loop.name: loop.output for loop in LOOPS}
+    outputs = {loop: output for loop, (output, _) in LOOP_CHANNELS.items()}
     for seg in found.segments:
         rec.segments += 1
         what = (
