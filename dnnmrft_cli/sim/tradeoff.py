@@ -24,6 +24,7 @@ from dnnmrft_cli.progress import Steps
 from dnnmrft_cli.sim.flight import fly
 from dnnmrft_cli.sim.gains import flight_gains
 from dnnmrft_cli.sim.identified_vehicle import vehicle_from_loops
+from dnnmrft_cli.sim.options import DEFAULTS
 from dnnmrft_cli.sim.outcome import scenario_metrics
 from dnnmrft_cli.sim.scenario import build_scenario
 from dnnmrft_cli.sim.vehicle import Vehicle, preset
@@ -35,7 +36,9 @@ __all__ = ["BASE_VEHICLE", "TRAJECTORY", "predict_tracking"]
 #: The vehicle whose thrust, altitude and yaw the flights keep.
 BASE_VEHICLE = "qdrone"
 #: What is flown (the ``simulate`` default figure-eight).
-TRAJECTORY = "figure-eight 3 x 1.5 m in 8 s"
+TRAJECTORY = (
+    f"figure-eight {DEFAULTS.size_m[0]:g} x {DEFAULTS.size_m[1]:g} m in {DEFAULTS.lap_s:g} s"
+)
 _MIRROR = {"x": ("y", "roll", "pitch"), "y": ("x", "pitch", "roll")}
 
 
