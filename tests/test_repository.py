@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -32,8 +33,13 @@ def test_sample_workspace_is_readable():
     from dnnmrft_cli.workspace import Workspace
 
     ws = Workspace(ROOT / "samples" / "qdrone")
-    assert InnerProcess.from_dict(ws.read_identification("roll")["process"]).K == 68
-    assert LateralProcess.from_dict(ws.read_identification("y")["process"]).T2 == 1.1629
+    roll, y = ws.identification("roll"), ws.identification("y")
+    assert isinstance(roll.process, InnerProcess)
+    assert roll.process.K == 68
+    assert roll.identified is None  # entered by hand from the paper's table
+    assert isinstance(y.process, LateralProcess)
+    assert y.process.T2 == 1.1629
+    assert y.inner_loop == "roll"
 
 
 def _pyproject():
@@ -50,8 +56,30 @@ def test_ci_runs_the_default_run_then_the_slow_tests_and_pytest_prints_the_slowe
     assert any(m.startswith("slow:") for m in pytest_options["markers"])
     lines = (ROOT / ".ci" / "run").read_text().splitlines()
     # The README's test command, ended by its first failing step (lint, types, tests).
-    assert lines[-2].endswith("python -m pytest || exit 1")
+    assert lines[-3].endswith("python -m pytest || exit 1")
+    assert lines[-2] == "second_kernel_pass"  # the numeric tests under another OpenBLAS kernel
     assert lines[-1] == "python -m pytest -m slow"  # and then every slow test
+
+
+@pytest.mark.slow  # a pytest process of its own
+def test_a_run_asked_for_an_openblas_kernel_refuses_to_run_on_another():
+    import subprocess
+    import sys
+
+    from tests.conftest import OPENBLAS_KERNEL_ENV
+
+    one_test = f"{__file__}::test_sample_workspace_is_readable"
+    result = subprocess.run(
+        [sys.executable, "-m", "pytest", "-p", "no:cacheprovider", one_test],
+        cwd=ROOT,
+        env={**os.environ, OPENBLAS_KERNEL_ENV: "NoSuchKernel"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert result.returncode == pytest.ExitCode.USAGE_ERROR, result.stdout + result.stderr
+    assert "not NoSuchKernel (OPENBLAS_CORETYPE=" in result.stderr
 
 
 # What the tests' golden values (tests/golden/, samples/flights/manifest.json) and the

@@ -29,7 +29,7 @@ def run_identify(
     as_json: bool,
 ) -> None:
     """``dnnmrft identify``: identify every MRFT segment, store, render."""
-    from dnnmrft_cli.identification.identify_log import identify
+    from dnnmrft_cli.workflows.identify import identify
     from dnnmrft_cli.workspace import Workspace
 
     space = Workspace.resolve(workspace)

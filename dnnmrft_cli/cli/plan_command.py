@@ -22,7 +22,7 @@ def run_plan(
 ) -> None:
     """``dnnmrft plan``."""
     from dnnmrft_cli.cli.render_plan import print_plan
-    from dnnmrft_cli.identification.plan import plan
+    from dnnmrft_cli.workflows.plan import plan
 
     workspace = Workspace.resolve(workspace_option)
     loops = [part for part in loop.split(",") if part.strip()]

@@ -1,4 +1,4 @@
-"""Body of ``dnnmrft replay``: parse, call :func:`~dnnmrft_cli.sim.replay.replay`, render."""
+"""Body of ``dnnmrft replay``: parse, call :func:`~dnnmrft_cli.workflows.replay.replay`, render."""
 
 from __future__ import annotations
 
@@ -29,13 +29,13 @@ def run_replay(
     as_json: bool,
 ) -> None:
     """``dnnmrft replay``: fly the log's reference again, store and render."""
-    from dnnmrft_cli.sim.replay import replay
+    from dnnmrft_cli.workflows.replay import replay
     from dnnmrft_cli.workspace import Workspace
 
     space = Workspace.resolve(workspace)
     with output.progress() as steps:
         result = replay(
-            log, workspace=space, gains=gains, vehicle=vehicle, profile=profile, gm=gm,
+            log, workspace=space, tunings=gains, vehicle=vehicle, profile=profile, gm=gm,
             structure=structure, wind_m_s=wind, seed=seed, steps=steps,
         )  # fmt: skip
     if as_json:

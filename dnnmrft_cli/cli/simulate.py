@@ -124,7 +124,7 @@ def run_simulate(args: SimulateArgs, options: SimulationOptions) -> None:
             result = simulate(
                 args.scenario,
                 args.vehicle,
-                list(args.gains),
+                tunings=list(args.gains),
                 options=chosen,
                 out=args.out,
                 log_format=args.fmt,

@@ -3,27 +3,20 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TypeVar
 
 from dnnmrft_cli.cli import output
 from dnnmrft_cli.cli.render_tuning import print_margins, print_tuning, print_workspace_tuning
-from dnnmrft_cli.errors import MissingResultError, SpecError, UnstableLoopError
+from dnnmrft_cli.errors import SpecError, UnstableLoopError
+from dnnmrft_cli.loops import LATERAL_LOOPS
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import to_json
-from dnnmrft_cli.tuning.gains_file import gains_in, read_tuning_file
-from dnnmrft_cli.tuning.results import (
-    canonical_loop,
-    inner_loop_of,
-    margins,
-    tune,
-    tune_workspace,
-)
+from dnnmrft_cli.tuning.gains_file import read_tuning_file
+from dnnmrft_cli.tuning.results import canonical_loop
+from dnnmrft_cli.workflows.tune import margins, tune, tune_workspace
 from dnnmrft_cli.workspace import Workspace
 
 __all__ = ["run_margins", "run_tune"]
-
-P = TypeVar("P", InnerProcess, LateralProcess)
 
 
 def _say(kind: str, lines: tuple[str, ...]) -> None:
@@ -32,29 +25,17 @@ def _say(kind: str, lines: tuple[str, ...]) -> None:
         say(line)
 
 
-def _process(kind: type[P], spec: str | None, loop: str, workspace: Workspace, option: str) -> P:
-    """The process of ``loop`` from its ``option`` text, else from the workspace."""
-    if spec is not None:
-        return kind.from_spec(spec, option)
-    try:
-        data = workspace.read_identification(loop)
-    except MissingResultError as err:
-        msg = f"{err} (pass the {loop} process with {option})"
-        raise MissingResultError(msg) from err
-    return kind.from_dict(data["process"])
-
-
-def _processes(
-    loop: str, process: str | None, inner: str | None, workspace: Workspace
-) -> tuple[InnerProcess | LateralProcess, InnerProcess | None]:
-    if inner_loop_of(loop) is None:
+def _specs(
+    loop: str, process: str | None, inner: str | None
+) -> tuple[InnerProcess | LateralProcess | None, InnerProcess | None]:
+    """The processes given as text (``None`` where the workspace's are to be used)."""
+    if loop not in LATERAL_LOOPS:
         if inner is not None:
             msg = f"--inner applies to the lateral loops x and y, not to {loop}"
             raise SpecError(msg)
-        return _process(InnerProcess, process, loop, workspace, "--process"), None
-    inner_name = inner_loop_of(loop) or ""
-    outer = _process(LateralProcess, process, loop, workspace, "--process")
-    return outer, _process(InnerProcess, inner, inner_name, workspace, "--inner")
+        return (None if process is None else InnerProcess.from_spec(process, "--process")), None
+    outer = None if process is None else LateralProcess.from_spec(process, "--process")
+    return outer, None if inner is None else InnerProcess.from_spec(inner, "--inner")
 
 
 def _levels(text: str | None) -> list[float] | None:
@@ -77,11 +58,13 @@ def _tune_all(
 ) -> None:
     """``dnnmrft tune`` without ``--loop``: every identified loop, stored once all are tuned."""
     with output.progress() as steps:
-        result = tune_workspace(workspace, structure=structure, gm=gm, pm=pm, steps=steps)
+        result = tune_workspace(
+            workspace, structure=structure, gm=gm, pm=pm, write=save, steps=steps
+        )
     _say("note", result.notes)
     for tuning in result.loops:
         _say("note", tuning.notes)
-    saved = [workspace.write_tuning(t.loop, t.to_dict()) for t in result.loops] if save else []
+    saved = [workspace.tuning_path(t.loop) for t in result.loops] if save else []
     if as_json:
         print(result.to_json())
     else:
@@ -113,25 +96,17 @@ def run_tune(
         if given:
             msg = f"{given[0]} applies to one loop: give it with --loop"
             raise SpecError(msg)
-        if save:
-            workspace.check_writable()
         _tune_all(structure, gm, pm, workspace, as_json, save)
         return
     name = canonical_loop(loop)
-    if save:
-        workspace.check_writable()
-    plant, inner_plant = _processes(name, process, inner, workspace)
-    result = tune(
-        name, plant, inner=inner_plant, structure=structure, gm=gm, pm=pm,
-        tradeoff=_levels(tradeoff),
-    )  # fmt: skip
-    if result.tradeoff is not None and inner_plant is not None:
-        from dnnmrft_cli.sim.tradeoff import predict_tracking
-
-        with output.progress() as steps:
-            result = predict_tracking(result, steps=steps)
+    plant, inner_plant = _specs(name, process, inner)
+    with output.progress() as steps:
+        result = tune(
+            name, plant, inner=inner_plant, structure=structure, gm=gm, pm=pm,
+            tradeoff=_levels(tradeoff), workspace=workspace, write=save, steps=steps,
+        )  # fmt: skip
     _say("note", result.notes)
-    saved = workspace.write_tuning(name, result.to_dict()) if save else None
+    saved = workspace.tuning_path(name) if save else None
     if as_json:
         print(result.to_json())
     else:
@@ -143,7 +118,12 @@ def _gains(spec: str, loop: str, option: str) -> PidGains:
     """Gains from ``kp=..,kd=..`` text, or from a tuning file (``tune``'s JSON)."""
     path = Path(spec)
     if spec.lower().endswith(".json") or (path.exists() and "=" not in spec):
-        return gains_in(read_tuning_file(path), loop, f"gains file {path}")
+        tuning = read_tuning_file(path)
+        try:
+            return tuning.gains_of(loop)
+        except SpecError as err:
+            msg = f"gains file {path}: {err}"
+            raise SpecError(msg) from err
     return PidGains.from_spec(spec, option)
 
 
@@ -161,7 +141,7 @@ def run_margins(
     """``dnnmrft margins``."""
     name = canonical_loop(loop)
     workspace = Workspace.resolve(workspace_option)
-    inner_name = inner_loop_of(name)
+    inner_name = LATERAL_LOOPS.get(name)
     if inner_name is None and inner_gains is not None:
         msg = f"--inner-gains applies to the lateral loops x and y, not to {name}"
         raise SpecError(msg)
@@ -174,10 +154,10 @@ def run_margins(
                 raise SpecError(msg)
             inner_gains = gains  # a lateral tuning file holds its inner loop's gains too
         parsed_inner = _gains(inner_gains, inner_name, "--inner-gains")
-    plant, inner_plant = _processes(name, process, inner, workspace)
+    plant, inner_plant = _specs(name, process, inner)
     result = margins(
         name, plant, outer_gains, inner=inner_plant, inner_gains=parsed_inner,
-        warn_gm=warn_gm, warn_pm=warn_pm,
+        warn_gm=warn_gm, warn_pm=warn_pm, workspace=workspace,
     )  # fmt: skip
     _say("note", result.notes)
     if as_json:

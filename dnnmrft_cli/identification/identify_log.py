@@ -1,26 +1,29 @@
-"""``dnnmrft identify``: every MRFT segment of a log identified, and the workspace updated.
+"""Every MRFT segment of a log identified (the stage behind ``dnnmrft identify``).
 
 Inner loops are identified first, so that a lateral loop (x, y) uses the inner loop it
-acts through from the same log; without one there, the workspace's latest
-identification of that inner loop is used (the result says which), and without either
-the lateral loop cannot be identified (:class:`MissingResultError`, exit 4).
-
-The workspace keeps one identification per loop (``identification/<loop>.json``, the
-last segment of that loop in the log). Nothing is written unless every segment asked
-for was identified: a failed run never replaces good results.
+acts through from the same log; without one there, ``inner_from`` supplies an earlier
+identification of that inner loop (the workflow layer hands the workspace's), and
+without either the lateral loop cannot be identified (:class:`MissingResultError`,
+exit 4). This module reads and writes no workspace: :class:`IdentificationRecord` is
+what the workspace keeps of one loop (the last segment of that loop in the log).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
-from dnnmrft_cli.errors import MissingResultError, NothingUsableError, SpecError, WorkspaceError
+from dnnmrft_cli.errors import (
+    MissingResultError,
+    NothingUsableError,
+    ResultFormatError,
+    SpecError,
+)
 from dnnmrft_cli.identification.identify import (
     IdentificationModels,
     LoopIdentification,
@@ -30,27 +33,147 @@ from dnnmrft_cli.logs.log_file import LogReference, log_reference
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop
 from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, Inspection, inspect_log
 from dnnmrft_cli.mrft.segments import MrftSegment
-from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.progress import Steps, counted
-from dnnmrft_cli.serialise import Result
-from dnnmrft_cli.workspace import Workspace
+from dnnmrft_cli.serialise import Result, jsonable
 
-__all__ = ["IDENTIFY_SCHEMA", "Identification", "LogReference", "identify"]
+__all__ = [
+    "IDENTIFICATION_SCHEMA",
+    "IDENTIFY_SCHEMA",
+    "Identification",
+    "IdentificationRecord",
+    "InnerSource",
+    "LogReference",
+    "identify_log",
+]
 
-IDENTIFY_SCHEMA = "dnnmrft.identify/1"
-#: Lateral loop -> the inner loop it acts through.
-INNER_OF = {loop.name: loop.inner for loop in LOOPS if loop.inner is not None}
+IDENTIFY_SCHEMA = "dnnmrft.identify/2"
+IDENTIFICATION_SCHEMA = "dnnmrft.identification/2"
+#: The versions before +-inf was written apart from NaN (a ``null`` float reads as NaN).
+_IDENTIFY_READS = ("dnnmrft.identify/1",)
+_IDENTIFICATION_READS = ("dnnmrft.identification/1",)
+
+#: Where a lateral loop's inner loop comes from when the log has none: the inner loop's
+#: name -> its identified process and class (``None``: not identified anywhere).
+InnerSource = Callable[[str], "tuple[InnerProcess, int | None] | None"]
 
 
 @dataclass(frozen=True)
 class Identification(Result):
-    """``dnnmrft.identify/1``: every loop identified in one log."""
+    """``dnnmrft.identify/2``: every loop identified in one log.
+
+    ``profile`` is the profile the log was read with. It is not written in the command's
+    output (``None`` after reading that back, and for a segment given alone); the
+    workspace's records keep it, so that the report reads the log again as it was read.
+    """
 
     SCHEMA = IDENTIFY_SCHEMA
+    READS = _IDENTIFY_READS
 
     log: LogReference
     loops: tuple[LoopIdentification, ...]
     notes: tuple[str, ...] = ()
+    profile: str | None = field(default=None, metadata={"json": False})
+
+    def records(self) -> tuple[IdentificationRecord, ...]:
+        """What the workspace keeps: the last identification of each loop, in order."""
+        last: dict[str, LoopIdentification] = {}
+        for entry in self.loops:
+            last[entry.loop] = entry
+        source = f"dnnmrft identify {self.log.path}"
+        return tuple(
+            IdentificationRecord.of(entry, self.log, source, self.profile)
+            for entry in last.values()
+        )
+
+
+@dataclass(frozen=True)
+class IdentificationRecord(Result):
+    """``dnnmrft.identification/2``: one loop's identification as the workspace keeps it.
+
+    ``process`` is the loop's identified process (SOIPTD for an inner loop, lateral for
+    x/y); ``class_id`` its class (``None``: not known, as for a process entered by hand
+    from a paper's table); ``inner_loop`` the loop a lateral loop acts through; ``log``
+    the log it came from (path and sha256; ``None`` when entered by hand); ``source`` the
+    command (or the reference) that made it; ``profile`` the profile the log was read
+    with (``None``: not known). ``identified`` is the whole
+    :class:`LoopIdentification` when ``dnnmrft identify`` made it (its segment, fit and
+    tuning), ``None`` for a hand-entered process.
+
+    The file is flat: ``identified``'s own fields when there is one, else ``loop``,
+    ``process`` and what else is known, then ``log`` and ``source``.
+    """
+
+    SCHEMA = IDENTIFICATION_SCHEMA
+    READS = _IDENTIFICATION_READS
+
+    loop: str
+    process: InnerProcess | LateralProcess
+    class_id: int | None = None
+    inner_loop: str | None = None
+    log: LogReference | None = None
+    source: str = ""
+    profile: str | None = None
+    identified: LoopIdentification | None = None
+
+    @classmethod
+    def of(
+        cls,
+        identified: LoopIdentification,
+        log: LogReference | None,
+        source: str,
+        profile: str | None = None,
+    ) -> Self:
+        """The record of one loop ``identify`` identified in ``log``."""
+        return cls(
+            identified.loop, identified.process, identified.class_id, identified.inner_loop,
+            log, source, profile, identified,
+        )  # fmt: skip
+
+    def to_dict(self) -> dict[str, Any]:
+        """The flat ``dnnmrft.identification/2`` object."""
+        if self.identified is None:
+            return super().to_dict()
+        tail = {"log": jsonable(self.log), "source": self.source, "profile": self.profile}
+        return {"schema": self.SCHEMA, **self.identified.to_dict(), **tail}
+
+    @classmethod
+    def from_dict(cls, obj: Any, where: str = "") -> Self:  # noqa: ANN401 (any JSON)
+        """The record in a flat ``dnnmrft.identification`` object (schema and fields checked).
+
+        An object with an ``mrft`` segment is one ``identify`` wrote (read whole as its
+        :class:`LoopIdentification`); any other holds the process and what else is known.
+        """
+        if isinstance(obj, Mapping) and "mrft" in obj:
+            extra = ("schema", "log", "source", "profile")
+            tail = _RecordTail.from_dict({k: obj[k] for k in extra if k in obj}, where)
+            own = {k: v for k, v in obj.items() if k not in extra}
+            identified = LoopIdentification.from_dict(own, where)
+            record = cls.of(identified, tail.log, tail.source, tail.profile)
+        else:
+            record = super().from_dict(obj, where)
+        found = find_loop(record.loop)
+        if found is None or found.name != record.loop:
+            msg = f"{where}: field loop: unknown loop {record.loop!r}"
+            raise ResultFormatError(msg)
+        want = LateralProcess if found.is_lateral else InnerProcess
+        if not isinstance(record.process, want):
+            kind = "lateral (K, T2, tau)" if found.is_lateral else "SOIPTD (K, T_prop, T1, tau)"
+            msg = f"{where}: field process: the {record.loop} loop needs a {kind} process"
+            raise ResultFormatError(msg)
+        return record
+
+
+@dataclass(frozen=True)
+class _RecordTail(Result):
+    """The fields a record adds to its identification (read by the generic reader)."""
+
+    SCHEMA = IDENTIFICATION_SCHEMA
+    READS = _IDENTIFICATION_READS
+
+    log: LogReference | None
+    source: str = ""
+    profile: str | None = None
 
 
 def _wanted(loops: str | Sequence[str]) -> list[str]:
@@ -78,19 +201,11 @@ def _log_rate(inspection: Inspection, loop: str) -> float:
     return math.nan
 
 
-def _workspace_inner(
-    workspace: Workspace, loop: str, models: IdentificationModels
-) -> tuple[InnerProcess, int]:
-    data = workspace.read_identification(loop)
-    try:
-        process = InnerProcess.from_dict(dict(data["process"]))
-    except (SpecError, KeyError, TypeError, ValueError) as err:
-        msg = f"the workspace's {loop} identification holds no SOIPTD process: {err}"
-        raise WorkspaceError(msg) from err
-    class_id = data.get("class_id")
-    if isinstance(class_id, int) and 0 <= class_id < len(models.inner_table.classes):
-        return process, class_id
-    return process, _lowest_cost_class(process, models)
+def _inner_class(process: InnerProcess, class_id: int | None, models: IdentificationModels) -> int:
+    """``class_id`` where the models have it, else the class of lowest cost for ``process``."""
+    if class_id is not None and 0 <= class_id < len(models.inner_table.classes):
+        return class_id
+    return _lowest_cost_class(process, models)
 
 
 def _lowest_cost_class(process: InnerProcess, models: IdentificationModels) -> int:
@@ -125,28 +240,26 @@ def _segments(inspection: Inspection, wanted: list[str], log: str) -> list[MrftS
     return sorted(chosen, key=lambda s: (s.loop in LATERAL_LOOPS, s.t_start))
 
 
-def identify(
+def identify_log(
     source: str | Path | Inspection | MrftSegment,
     *,
     loops: str | Sequence[str] = "all",
     profile: str | None = None,
-    workspace: Workspace | None = None,
     models: IdentificationModels | str | Path | None = None,
-    write: bool = True,
+    inner_from: InnerSource | None = None,
+    inner_where: str = "",
     steps: Steps | None = None,
 ) -> Identification:
     """Identify every usable MRFT segment of a log (module docstring).
 
     ``source`` is a log path, an :class:`Inspection` of one, or one
     :class:`MrftSegment` (its ``loop`` named; the result's log is then empty).
-    ``workspace`` (default: the usual one) supplies inner loops for lateral segments and
-    receives the results when ``write``. ``models`` are loaded models or their folder
-    (default: the installed models), read only once the log has segments to identify.
-    ``steps`` hears of the reading, the segment search and each loop identified.
+    ``inner_from`` supplies the inner loop of a lateral segment whose inner loop is not
+    in the log (``inner_where`` names where it looks, for the message when it has none).
+    ``models`` are loaded models or their folder (default: the installed models), read
+    only once the log has segments to identify. ``steps`` hears of the reading, the
+    segment search and each loop identified.
     """
-    space = workspace or Workspace.resolve(None)
-    if write:
-        space.check_writable()
     if isinstance(source, MrftSegment):
         chosen = [source]
         reference = LogReference("", "")
@@ -169,7 +282,10 @@ def identify(
     results: list[LoopIdentification] = []
     for segment in counted(steps, "identifying", chosen):
         rate = rates.get(segment.loop, math.nan)
-        result = _identify_one(segment, loaded, done, space, rate if math.isfinite(rate) else 500.0)
+        result = _identify_one(
+            segment, loaded, done, (inner_from, inner_where),
+            rate if math.isfinite(rate) else 500.0,
+        )  # fmt: skip
         done[segment.loop] = result
         results.append(result)
     notes = []
@@ -181,39 +297,33 @@ def identify(
             for s in inspection.segments
             if s.loop in wanted and s not in chosen
         ]
-    identification = Identification(reference, tuple(results), tuple(notes))
-    if write:
-        for loop, result in done.items():
-            space.write_identification(loop, _workspace_record(result, reference))
-    return identification
+    profile_used = None if inspection is None else inspection.profile
+    return Identification(reference, tuple(results), tuple(notes), profile_used)
 
 
 def _identify_one(
     segment: MrftSegment,
     models: IdentificationModels,
     done: dict[str, LoopIdentification],
-    space: Workspace,
+    earlier: tuple[InnerSource | None, str],
     rate: float,
 ) -> LoopIdentification:
     if segment.loop not in LATERAL_LOOPS:
         return identify_segment(segment, models, log_rate_hz=rate)
-    inner_name = str(INNER_OF[segment.loop])
+    inner_name = LATERAL_LOOPS[segment.loop]
     if inner_name in done:
         return identify_segment(segment, models, inner=done[inner_name], log_rate_hz=rate)
-    try:
-        process, class_id = _workspace_inner(space, inner_name, models)
-    except MissingResultError as err:
+    inner_from, where = earlier
+    found = None if inner_from is None else inner_from(inner_name)
+    if found is None:
+        elsewhere = f" nor identified in {where}" if where else ""
         msg = (
             f"the {segment.loop} loop acts through {inner_name}, which is neither in this log"
-            f" nor identified in the workspace {space.root}/: identify {inner_name} first"
+            f"{elsewhere}: identify {inner_name} first"
         )
-        raise MissingResultError(msg) from err
+        raise MissingResultError(msg)
+    process, class_id = found
     return identify_segment(
-        segment, models, inner_process=process, inner_class=class_id, log_rate_hz=rate
-    )
-
-
-def _workspace_record(result: LoopIdentification, log: LogReference) -> dict[str, Any]:
-    record = result.to_dict()
-    record.pop("loop", None)
-    return {**record, "log": log.to_dict(), "source": f"dnnmrft identify {log.path}"}
+        segment, models, inner_process=process,
+        inner_class=_inner_class(process, class_id, models), log_rate_hz=rate,
+    )  # fmt: skip

@@ -37,26 +37,24 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from dnnmrft_cli.errors import (
     MissingResultError,
     ModelFileError,
     PhysicalRangeError,
     SpecError,
-    WorkspaceError,
 )
 from dnnmrft_cli.identification.class_table import ClassTable, load_class_table
 from dnnmrft_cli.identification.domains import DomainName
+from dnnmrft_cli.identification.identify_log import IdentificationRecord
 from dnnmrft_cli.identification.joint_cost import MRFT_BETA
 from dnnmrft_cli.identification.model_files import MANIFEST, Models, models_folder
-from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_NAMES, find_loop, known_loops_text
+from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_NAMES, LOOPS, known_loops_text, loop_named
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.steady import REFERENCE_CYCLES
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import Result
-from dnnmrft_cli.workspace import Workspace
 
 __all__ = [
     "AMPLITUDE_RANGE",
@@ -77,29 +75,18 @@ DF_SCALE = math.pi / 4.0
 #: Cycles before the steady run: at most 3 in the simulated QDrone flights of
 #: samples/flights (10 cycles flown per inner loop, 7-9 of them steady).
 TRANSIENT_CYCLES = 3
-#: Extremum confirmation samples at the controller rate (sim/scenario.py MRFT_DEFAULTS).
-CONFIRM_SAMPLES: dict[str, int] = {
-    "roll": 5, "pitch": 5, "yaw": 5, "altitude": 10, "x": 10, "y": 10,
-}  # fmt: skip
+#: Extremum confirmation samples at the controller rate (the simulator's law; ``loops.py``).
+CONFIRM_SAMPLES: dict[str, int] = {loop.name: loop.confirm_samples for loop in LOOPS}
 #: Default target amplitude of each loop's output: rad for attitude, m for the others.
-DEFAULT_TARGET: dict[str, float] = {
-    "roll": 0.03, "pitch": 0.03, "yaw": 0.015, "altitude": 0.01, "x": 0.02, "y": 0.02,
-}  # fmt: skip
+DEFAULT_TARGET: dict[str, float] = {loop.name: loop.target_amplitude for loop in LOOPS}
 #: Output unit of each loop.
-OUTPUT_UNIT: dict[str, str] = {
-    "roll": "rad", "pitch": "rad", "yaw": "rad", "altitude": "m", "x": "m", "y": "m",
-}  # fmt: skip
+OUTPUT_UNIT: dict[str, str] = {loop.name: loop.output_unit for loop in LOOPS}
 #: Largest target amplitude per output unit: 20 deg (the linearisation's small angles), 1 m.
 AMPLITUDE_RANGE: dict[str, float] = {"rad": math.radians(20.0), "m": 1.0}
 #: The command range h must stay inside (as the simulator's MRFT flights): a normalised
 #: rotor command spans 0..1, a lateral command is an acceleration [m/s^2].
 COMMAND_LIMITS: dict[str, tuple[float, str]] = {
-    "roll": (0.5, "normalised command"),
-    "pitch": (0.5, "normalised command"),
-    "yaw": (0.5, "normalised command"),
-    "altitude": (0.5, "normalised command"),
-    "x": (5.0, "m/s^2"),
-    "y": (5.0, "m/s^2"),
+    loop.name: (loop.command_limit, loop.command_unit) for loop in LOOPS
 }
 #: Accepted controller and log rates [Hz].
 RATE_RANGE_HZ = (10.0, 100_000.0)
@@ -109,10 +96,6 @@ _SIMULATED_PERIODS = 16
 _MAX_SIMULATED_STEPS = 100_000
 #: Log samples per cycle below which a cycle is poorly resolved.
 _MIN_SAMPLES_PER_CYCLE = 20
-_PX4_AXIS = {"roll": "ROLL", "pitch": "PTCH", "yaw": "YAW", "altitude": "ALT", "x": "X", "y": "Y"}
-_ARDUPILOT_AXIS = {
-    "roll": "RLL", "pitch": "PIT", "yaw": "YAW", "altitude": "POSZ", "x": "POSX", "y": "POSY",
-}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -175,9 +158,9 @@ def parameter_lines(loop: LoopPlan, style: str) -> list[str]:
         ("CONF", str(loop.confirm_samples)),
     )
     if style == "px4":
-        return [f"param set MRFT_{_PX4_AXIS[loop.loop]}_{k} {v}" for k, v in values]
+        return [f"param set MRFT_{loop_named(loop.loop).px4_axis}_{k} {v}" for k, v in values]
     if style == "ardupilot":
-        return [f"MRFT_{_ARDUPILOT_AXIS[loop.loop]}_{k},{v}" for k, v in values]
+        return [f"MRFT_{loop_named(loop.loop).ardupilot_axis}_{k},{v}" for k, v in values]
     msg = f"unknown parameter style '{style}'; expected px4 or ardupilot"
     raise SpecError(msg)
 
@@ -190,11 +173,7 @@ def _loops(loops: str | Sequence[str]) -> tuple[list[str], bool]:
         return list(LOOP_NAMES), True
     chosen = set()
     for name in names:
-        found = find_loop(name)
-        if found is None:
-            msg = f"unknown loop '{name}'; expected all or one of {known_loops_text()}"
-            raise SpecError(msg)
-        chosen.add(found.name)
+        chosen.add(loop_named(name, also=("all",)).name)
     if not chosen:
         msg = f"no loop to plan; expected all or one of {known_loops_text()}"
         raise SpecError(msg)
@@ -264,59 +243,32 @@ class _Tables:
         return str(folder / f"{domain}_classes.json")
 
 
-# -- the workspace --------------------------------------------------------------------------
-def _identification(workspace: Workspace | None, loop: str) -> dict[str, Any] | None:
-    if workspace is None:
-        return None
-    try:
-        return workspace.read_identification(loop)
-    except MissingResultError:
-        return None
-
-
-def _class_id(data: Mapping[str, Any] | None, where: str) -> int | None:
-    value = None if data is None else data.get("class_id")
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        msg = f"{where}: class_id must be an integer >= 0, got {value!r}"
-        raise WorkspaceError(msg)
-    return value
-
-
-def _process(
-    kind: type[InnerProcess | LateralProcess], data: Mapping[str, Any], where: str
-) -> InnerProcess | LateralProcess:
-    try:
-        return kind.from_dict(data["process"])
-    except SpecError as err:
-        msg = f"{where}: the process is not usable ({err})"
-        raise WorkspaceError(msg) from err
-
-
 # -- one loop ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class _Context:
-    workspace: Workspace | None
+    identified: Mapping[str, IdentificationRecord]
+    where: Mapping[str, str]
+    typical: Mapping[str, InnerProcess | LateralProcess]
+    default_rates: Mapping[str, float]
     tables: _Tables
     controller_rate_hz: float | None
     log_rate_hz: float | None
 
 
-def _typical(loop: str) -> InnerProcess | LateralProcess:
-    from dnnmrft_cli.sim.vehicle import PRESETS
+def _typical(ctx: _Context, loop: str) -> InnerProcess | LateralProcess:
+    try:
+        return ctx.typical[loop]
+    except KeyError:
+        msg = f"no typical {loop} process to plan with (none identified, none given)"
+        raise MissingResultError(msg) from None
 
-    return PRESETS["qdrone"].linear_parameters().loop(loop)
 
-
-def _default_rate(loop: str) -> float:
-    from dnnmrft_cli.sim.vehicle import PRESETS
-
-    vehicle = PRESETS["qdrone"]
-    found = find_loop(loop)
-    return float(
-        vehicle.inner_hz if found is not None and found.at_inner_rate else vehicle.outer_hz
-    )
+def _default_rate(ctx: _Context, loop: str) -> float:
+    try:
+        return float(ctx.default_rates[loop])
+    except KeyError:
+        msg = f"no controller rate for the {loop} loop (give the controller rate)"
+        raise SpecError(msg) from None
 
 
 def _inner_beta(ctx: _Context) -> tuple[float, str, ClassTable | None]:
@@ -341,19 +293,20 @@ def _lowest_cost_class(ctx: _Context, process: InnerProcess) -> int | None:
 
 def _lateral_beta(ctx: _Context, loop: str, inner: str) -> tuple[float, str, InnerProcess]:
     """Beta of lateral ``loop`` from its inner loop's class (and where from); the inner process."""
-    data = _identification(ctx.workspace, inner)
-    where = "the workspace" if ctx.workspace is None else f"{ctx.workspace.root}/"
-    if data is None:
+    record = ctx.identified.get(inner)
+    if record is None:
+        where = ctx.where.get("", "the workspace")
         msg = (
             f"the {loop} beta depends on the class of the {inner} loop, and {where} holds "
             f"no identification of the {inner} loop: identify it first"
         )
         raise MissingResultError(msg)
-    assert ctx.workspace is not None  # noqa: S101 (data came from it)
-    path = ctx.workspace.identification_path(inner)
-    class_id = _class_id(data, str(path))
-    inner_process = _process(InnerProcess, data, str(path))
-    assert isinstance(inner_process, InnerProcess)  # noqa: S101 (built as one)
+    path = ctx.where.get(inner, f"the {inner} identification")
+    class_id = record.class_id
+    inner_process = record.process
+    if not isinstance(inner_process, InnerProcess):  # the record checks it; for mypy
+        msg = f"{path}: the {inner} process is not a SOIPTD process"
+        raise SpecError(msg)
     chosen = f"{inner} class {class_id}"
     if class_id is None:
         class_id = _lowest_cost_class(ctx, inner_process)
@@ -398,11 +351,9 @@ def _seen(ctx: _Context, loop: str) -> _Seen:
     from dnnmrft_cli.tuning.results import tune
 
     inner = LATERAL_LOOPS.get(loop)
-    data = _identification(ctx.workspace, loop)
-    where = "" if ctx.workspace is None else str(ctx.workspace.identification_path(loop))
-    kind: type[InnerProcess | LateralProcess] = InnerProcess if inner is None else LateralProcess
-    process = _typical(loop) if data is None else _process(kind, data, where)
-    source = "typical" if data is None else "identified"
+    record = ctx.identified.get(loop)
+    process = _typical(ctx, loop) if record is None else record.process
+    source = "typical" if record is None else "identified"
     if inner is None:
         beta, beta_source, table = _inner_beta(ctx)
         return _Seen(process, source, process, beta, beta_source, table)
@@ -436,7 +387,7 @@ def _plan_loop(ctx: _Context, loop: str, target: float) -> LoopPlan:
     if not (math.isfinite(gain) and gain > 0):
         msg = f"the {loop} process never reaches the MRFT test phase of beta {seen.beta:g}"
         raise SpecError(msg)
-    default_rate = _default_rate(loop)
+    default_rate = _default_rate(ctx, loop)
     law = None if seen.law_table is None else seen.law_table.law
     confirm_s = (
         CONFIRM_SAMPLES[loop] / default_rate if law is None else law.confirm_samples / law.rate_hz
@@ -505,8 +456,11 @@ def _warnings(
 
 def plan(
     loops: str | Sequence[str] = "all",
-    workspace: Workspace | None = None,
     *,
+    typical: Mapping[str, InnerProcess | LateralProcess],
+    default_rates: Mapping[str, float],
+    identified: Mapping[str, IdentificationRecord] | None = None,
+    where: Mapping[str, str] | None = None,
     target_amplitude: float | Mapping[str, float] | None = None,
     log_rate_hz: float | None = None,
     controller_rate_hz: float | None = None,
@@ -514,12 +468,16 @@ def plan(
 ) -> Plan:
     """The MRFT test of each of ``loops`` (``"all"`` or loop names; module docstring).
 
-    ``workspace`` supplies identified processes and classes; ``target_amplitude`` is the
-    output amplitude to aim at (one value for every loop, in each loop's output unit, or
-    per loop; default :data:`DEFAULT_TARGET`). ``controller_rate_hz`` (default: the
-    QDrone's rate of each loop) turns the confirmation time into samples for the
-    firmware, ``log_rate_hz`` (default: the controller rate) into samples of the log.
-    ``models`` is the folder of the class tables (default: the installed models,
+    ``identified`` are the loops identified so far (their processes and classes), by
+    loop; ``where`` names where each came from (by loop; ``""``: the folder of them all)
+    for messages. ``typical`` is the process of each loop to plan with where none is
+    identified, ``default_rates`` each loop's controller rate [Hz] (the workflow layer
+    gives the built-in QDrone's). ``target_amplitude`` is the output amplitude to aim at
+    (one value for every loop, in each loop's output unit, or per loop; default
+    :data:`DEFAULT_TARGET`). ``controller_rate_hz`` (default: ``default_rates``) turns
+    the confirmation time into samples for the firmware, ``log_rate_hz`` (default: the
+    controller rate) into samples of the log. ``models`` is the folder of the class
+    tables (default: the installed models,
     :func:`~dnnmrft_cli.identification.model_files.models_folder`).
 
     A lateral loop needs its inner loop's class: asked for by name, its absence is a
@@ -528,7 +486,10 @@ def plan(
     """
     names, every = _loops(loops)
     ctx = _Context(
-        workspace=workspace,
+        identified=dict(identified or {}),
+        where=dict(where or {}),
+        typical=typical,
+        default_rates=default_rates,
         tables=_Tables(None if models is None else Path(models)),
         controller_rate_hz=_rate(controller_rate_hz, "controller rate"),
         log_rate_hz=_rate(log_rate_hz, "log rate"),

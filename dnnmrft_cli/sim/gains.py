@@ -1,7 +1,7 @@
 """Gains for the simulated flight controller: tuned on a vehicle, or read from `dnnmrft tune`.
 
-A ``dnnmrft.tuning/1`` object (what ``dnnmrft tune`` writes) sets the gains of its loop
-and, for x and y, of the inner loop beneath. What no file sets is tuned here on the
+A :class:`~dnnmrft_cli.tuning.results.Tuning` (what ``dnnmrft tune`` gives) sets the
+gains of its loop and, for x and y, of the inner loop beneath. What no file sets is tuned here on the
 vehicle's own hover linearisation with the same tuner (``pd-pd`` for x/y unless asked,
 ISE-optimal PD for roll and pitch in the seed's ``[20, 90]`` deg phase-margin box,
 and for altitude and yaw in :data:`SUPPORT_CONSTRAINTS`, ``[45, 90]`` deg), except that
@@ -20,8 +20,6 @@ from __future__ import annotations
 import cmath
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -33,11 +31,10 @@ from dnnmrft_cli.plant.frequency import frequency_at_phase
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.flight import FlightGains
 from dnnmrft_cli.sim.vehicle import LinearParameters, Vehicle
-from dnnmrft_cli.tuning.gains_file import pid_gains, read_tuning_file
 from dnnmrft_cli.tuning.optimal import Constraints
-from dnnmrft_cli.tuning.results import tune_named_loop
+from dnnmrft_cli.tuning.results import Tuning, tune_named_loop
 
-__all__ = ["MATCH_FACTOR", "SUPPORT_CONSTRAINTS", "flight_gains", "read_tuning_files"]
+__all__ = ["MATCH_FACTOR", "SUPPORT_CONSTRAINTS", "Tunings", "flight_gains"]
 
 #: Phase-margin box of the altitude and yaw loops when tuned here. The seed tunes only
 #: x/y and roll/pitch; with its 20 deg inner bound for these too, the payload figure-eight,
@@ -52,17 +49,22 @@ _LOOPS = ("x", "y", "altitude", "roll", "pitch", "yaw")
 _MIRROR = {"x": "y", "y": "x", "roll": "pitch", "pitch": "roll"}
 
 
-def read_tuning_files(paths: Sequence[str | Path]) -> list[dict[str, Any]]:
-    """The ``dnnmrft.tuning/1`` objects in ``paths`` (each with its ``_path``)."""
-    return [{**read_tuning_file(path), "_path": str(path)} for path in paths]
+#: Tunings to fly: a sequence, or a mapping from where each came from (a file) to it.
+Tunings = Sequence[Tuning] | Mapping[str, Tuning]
 
 
-def _mismatch(data: Mapping[str, Any], own: InnerProcess | LateralProcess) -> str | None:
-    """Why the file's process is not ``own``, or None if it matches.
+def _labelled(tuning: Tunings) -> list[tuple[str, Tuning]]:
+    if isinstance(tuning, Mapping):
+        return [(str(where), t) for where, t in tuning.items()]
+    return [(f"{t.loop} gains", t) for t in tuning]
+
+
+def _mismatch(tuning: Tuning, own: InnerProcess | LateralProcess) -> str | None:
+    """Why the tuning's process is not ``own``, or None if it matches.
 
     The processes are compared as a controller sees them, by their frequency response
-    at half, once and twice the tuned loop's gain crossover (from the file's margins;
-    an inner loop without them: ``own``'s MRFT test frequency at beta -0.73): the
+    at half, once and twice the tuned loop's gain crossover (from the tuning's margins;
+    an inner loop without them: ``own``'s MRFT test frequency at the paper's beta): the
     magnitudes within a factor :data:`MATCH_FACTOR`, the phases within
     :data:`MATCH_PHASE_DEG`. An
     identified process can have other parameters than the vehicle's own (a single MRFT
@@ -70,14 +72,10 @@ def _mismatch(data: Mapping[str, Any], own: InnerProcess | LateralProcess) -> st
     over; another vehicle's does not (the payload QDrone's roll is 28 deg off at twice
     the test frequency).
     """
-    theirs = data.get("process")
-    if not isinstance(theirs, Mapping):
+    other = tuning.process
+    if not isinstance(other, type(own)):
         return None
-    try:
-        other = type(own).from_dict(dict(theirs))
-    except (SpecError, KeyError, TypeError, ValueError):
-        return None
-    omega0 = _crossover(data)
+    omega0 = _crossover(tuning)
     if omega0 is None:
         if isinstance(own, LateralProcess):
             return None  # its test frequency is the cascade's, which needs the inner loop
@@ -105,11 +103,10 @@ def _test_frequency(process: InnerProcess) -> float:
     return float(np.asarray(omega).reshape(-1)[0])
 
 
-def _crossover(data: Mapping[str, Any]) -> float | None:
-    """The gain crossover [rad/s] in a tuning file's margins, if it holds a usable one."""
-    margins = data.get("margins")
-    value = margins.get("gain_crossover_rad_s") if isinstance(margins, Mapping) else None
-    if isinstance(value, int | float) and math.isfinite(value) and value > 0:
+def _crossover(tuning: Tuning) -> float | None:
+    """The gain crossover [rad/s] in a tuning's margins, if it holds a usable one."""
+    value = tuning.margins.gain_crossover_rad_s
+    if math.isfinite(value) and value > 0:
         return float(value)
     return None
 
@@ -117,43 +114,31 @@ def _crossover(data: Mapping[str, Any]) -> float | None:
 def _from_files(
     vehicle: Vehicle,
     lin: LinearParameters,
-    tuning: Sequence[Mapping[str, Any]],
+    tuning: Tunings,
     *,
     check_vehicle: bool,
 ) -> tuple[dict[str, PidGains], dict[str, str]]:
     chosen: dict[str, PidGains] = {}
     source: dict[str, str] = {}
-    for obj in tuning:
-        loop = str(obj["loop"])
-        where = str(obj.get("_path", f"{loop} gains"))
-        if check_vehicle:
-            why = _mismatch(obj, lin.loop(loop))
-            if why:
-                msg = (
-                    f"{where} was tuned for another {loop} process than vehicle "
-                    f"'{vehicle.name}' has ({why})"
-                )
-                raise SpecError(msg)
-        chosen[loop] = pid_gains(obj, where)
-        source[loop] = f"file:{where}"
-        inner = obj.get("inner")
-        if loop in LATERAL_LOOPS and isinstance(inner, Mapping):
+    for where, each in _labelled(tuning):
+        for part in each.loops:  # the inner loop (x, y), then the loop itself
             if check_vehicle:
-                why = _mismatch(inner, lin.loop(LATERAL_LOOPS[loop]))
+                why = _mismatch(part, lin.loop(part.loop))
                 if why:
+                    what = "" if part is each else " (its inner loop)"
                     msg = (
-                        f"{where} was tuned for another {LATERAL_LOOPS[loop]} process (its inner "
-                        f"loop) than vehicle '{vehicle.name}' has ({why})"
+                        f"{where} was tuned for another {part.loop} process{what} than "
+                        f"vehicle '{vehicle.name}' has ({why})"
                     )
                     raise SpecError(msg)
-            chosen[LATERAL_LOOPS[loop]] = pid_gains(inner, where)
-            source[LATERAL_LOOPS[loop]] = f"file:{where}"
+            chosen[part.loop] = part.gains
+            source[part.loop] = f"file:{where}"
     return chosen, source
 
 
 def flight_gains(
     vehicle: Vehicle,
-    tuning: Sequence[Mapping[str, Any]] = (),
+    tuning: Tunings = (),
     *,
     lateral_structure: str = "pd-pd",
     min_gain_margin: float | None = None,
@@ -177,14 +162,14 @@ def flight_gains(
             constraints = (
                 None if min_gain_margin is None else Constraints(min_gain_margin=min_gain_margin)
             )
-            obj = tune_named_loop(
+            tuned = tune_named_loop(
                 loop, lin.loop(loop), inner, structure=lateral_structure, constraints=constraints
             )
-            if LATERAL_LOOPS[loop] not in chosen:
-                chosen[LATERAL_LOOPS[loop]] = pid_gains(obj["inner"], loop)
+            if LATERAL_LOOPS[loop] not in chosen and tuned.inner is not None:
+                chosen[LATERAL_LOOPS[loop]] = tuned.inner.gains
                 source[LATERAL_LOOPS[loop]] = "tuned"
         else:
-            obj = tune_named_loop(loop, lin.loop(loop), constraints=SUPPORT_CONSTRAINTS)
-        chosen[loop] = pid_gains(obj, loop)
+            tuned = tune_named_loop(loop, lin.loop(loop), constraints=SUPPORT_CONSTRAINTS)
+        chosen[loop] = tuned.gains
         source[loop] = "tuned"
     return FlightGains(**{loop: chosen[loop] for loop in _LOOPS}), source

@@ -2,10 +2,10 @@
 
 Did the identified model predict the flight? The reference trajectory the log flew
 (:class:`~dnnmrft_cli.sim.logged_reference.LoggedTrajectory`) is flown again by the
-simulator, on the vehicle built from the workspace's identified loops
-(:func:`~dnnmrft_cli.sim.identified_vehicle.vehicle_from_loops` on the ``qdrone``
-preset, or the vehicle given) with the workspace's tuned gains (or the files given;
-loops without gains are tuned on the vehicle). Measured and simulated tracking are
+simulator, on the vehicle given (``dnnmrft replay`` builds it from the workspace's
+identified loops, :func:`~dnnmrft_cli.sim.identified_vehicle.vehicle_from_loops` on the
+``qdrone`` preset) with the tunings given (the workspace's, or the files named; loops
+without gains are tuned on the vehicle). Measured and simulated tracking are
 computed alike over the window where the reference moves (the seed's RMSE, ``CE_avg``
 and ``CE_max``, Table OACexps, in the plane the reference spans most), beside the
 simulation-to-flight discrepancy per axis: the RMSE between the measured and the
@@ -22,8 +22,8 @@ heading while the vehicle tilts), not the trajectory's heading.
 The flight starts :data:`LEAD_S` before the reference moves (or at the log's first
 reference sample), hovering at the reference, and ends :data:`TAIL_S` after it stops.
 The result keeps the series for display (at most :data:`MAX_SERIES_POINTS` samples:
-decimated for display, never for the metrics) and goes to the workspace
-(``replay.json``) as ``dnnmrft.replay/1``.
+decimated for display, never for the metrics); ``dnnmrft replay`` stores it in the
+workspace (``replay.json``) as ``dnnmrft.replay/1``.
 """
 
 from __future__ import annotations
@@ -37,16 +37,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import MissingResultError, NothingUsableError, SpecError
+from dnnmrft_cli.errors import NothingUsableError, SpecError
 from dnnmrft_cli.logs.base import Channel
 from dnnmrft_cli.logs.log_file import LogReference, log_reference
 from dnnmrft_cli.progress import Steps
 from dnnmrft_cli.serialise import Result, jsonable
 from dnnmrft_cli.sim.flight import Flight, FlightGains, Wind
+from dnnmrft_cli.sim.gains import Tunings, flight_gains
 from dnnmrft_cli.sim.logged_reference import LoggedTrajectory, moving_window
 from dnnmrft_cli.sim.metrics import TrackingMetrics, tracking_metrics
 from dnnmrft_cli.sim.vehicle import Vehicle
-from dnnmrft_cli.workspace import Workspace, write_json_atomic
 
 __all__ = ["REPLAY_SCHEMA", "AxisErrors", "Replay", "ReplaySeries", "WhatIf", "replay"]
 
@@ -193,48 +193,6 @@ def _plane(p: Array) -> tuple[int, int]:
     return (a, b)
 
 
-# --------------------------------------------------------------------------- vehicle and gains
-
-
-def _vehicle(
-    vehicle: str | Path | Vehicle | None, workspace: Workspace
-) -> tuple[Vehicle, str, list[str]]:
-    """The vehicle, where it came from, and notes."""
-    from dnnmrft_cli.sim.identified_vehicle import vehicle_from_loops
-    from dnnmrft_cli.sim.vehicle import load_vehicle, preset
-    from dnnmrft_cli.tuning.results import identified_processes
-
-    if isinstance(vehicle, Vehicle):
-        return vehicle, "given", []
-    if vehicle is not None:
-        return load_vehicle(vehicle), f"file:{vehicle}", []
-    processes, notes = identified_processes(workspace)
-    if not processes:
-        folder = workspace.identification_path("roll").parent
-        msg = (
-            f"nothing to replay with: no loop is identified in {folder}/; run "
-            "'dnnmrft identify LOG' on an MRFT flight first (or give a vehicle)"
-        )
-        raise MissingResultError(msg)
-    built, more = vehicle_from_loops(preset(BASE_VEHICLE), processes)
-    return built, "identified", [*notes, *more]
-
-
-def _gains(
-    gains: Sequence[str | Path] | None, workspace: Workspace, vehicle: Vehicle
-) -> tuple[FlightGains, dict[str, str], list[str]]:
-    from dnnmrft_cli.sim.gains import flight_gains, read_tuning_files
-
-    tuning = read_tuning_files(list(gains) if gains else workspace.tuning_files())
-    notes = (
-        []
-        if tuning
-        else ["no tuned gains given or in the workspace: every loop is tuned on the vehicle"]
-    )
-    chosen, sources = flight_gains(vehicle, tuning)
-    return chosen, sources, notes
-
-
 # --------------------------------------------------------------------------- flights
 
 
@@ -311,7 +269,6 @@ def _what_if(
     steps: Steps | None = None,
 ) -> WhatIf:
     """The same reference flown with the loops re-tuned (``gm``, ``structure``) in a wind."""
-    from dnnmrft_cli.sim.gains import flight_gains
     from dnnmrft_cli.sim.scenario import make_wind
 
     gm, structure, wind_m_s = changes
@@ -388,45 +345,41 @@ def _series(window: _Window, columns: Sequence[Array]) -> ReplaySeries:
 
 def replay(
     log: str | Path,
+    vehicle: Vehicle,
     *,
-    workspace: Workspace | str | Path | None = None,
-    gains: Sequence[str | Path] | None = None,
-    vehicle: str | Path | Vehicle | None = None,
+    vehicle_source: str = "given",
+    tunings: Tunings = (),
     profile: str | None = None,
     gm: float | None = None,
     structure: str | None = None,
     wind_m_s: float | None = None,
     seed: int = 0,
-    write: bool = True,
+    notes: Sequence[str] = (),
     steps: Steps | None = None,
 ) -> Replay:
-    """Replay ``log``'s reference on the simulator and compare (module docstring).
+    """Replay ``log``'s reference on ``vehicle`` and compare (module docstring).
 
-    ``gains`` are ``dnnmrft tune`` result files (default: the workspace's tunings);
-    ``vehicle`` a vehicle name, file or :class:`Vehicle` (default: the workspace's
-    identified loops on the ``qdrone`` preset). ``gm``, ``structure`` (``pd-pd``,
-    ``pd-pid``) and ``wind_m_s`` ask for a what-if flight. ``write`` stores the result in
-    the workspace (``replay.json``). ``steps`` hears of the reading and of each flight's
-    seconds flown.
+    ``tunings`` are the gains to fly (loops without are tuned on the vehicle);
+    ``vehicle_source`` says where the vehicle came from, ``notes`` what the caller found
+    on the way (both go into the result). ``gm``, ``structure`` (``pd-pd``, ``pd-pid``)
+    and ``wind_m_s`` ask for a what-if flight. ``steps`` hears of the reading and of each
+    flight's seconds flown. Nothing is read but the log, nothing is written.
 
-    Raises :class:`NothingUsableError` (the log has no reference), :class:`MissingResultError`
-    (nothing identified and no vehicle), :class:`SpecError` (gains of another vehicle or
-    loop, bad options).
+    Raises :class:`NothingUsableError` (the log has no reference), :class:`SpecError`
+    (gains of another vehicle or loop, bad options).
     """
     from dnnmrft_cli.mrft.inspection import read_channels
     from dnnmrft_cli.sim.options import check_range
 
-    space = workspace if isinstance(workspace, Workspace) else Workspace.resolve(workspace)
     if structure is not None and structure not in ("pd-pd", "pd-pid"):
         msg = f"the what-if structure is pd-pd or pd-pid (x, y), not '{structure}'"
         raise SpecError(msg)
     if wind_m_s is not None:
         check_range("wind_m_s", wind_m_s)
-    if write:
-        space.check_writable()
-    flown, source, notes = _vehicle(vehicle, space)
-    chosen, sources, more = _gains(gains, space, flown)
-    notes += more
+    flown, source, notes = vehicle, vehicle_source, list(notes)
+    chosen, sources = flight_gains(flown, tunings)
+    if not tunings:
+        notes.append("no tuned gains given or in the workspace: every loop is tuned on the vehicle")
     channels = _channels(read_channels(log, profile, steps=steps))
     window, moving, reference_source, more = _window(channels, str(log))
     notes += more
@@ -447,7 +400,7 @@ def replay(
     inside = window.inside
     changes = (gm, structure, wind_m_s)
     asked = any(value is not None for value in changes)
-    result = Replay(
+    return Replay(
         log=log_reference(log),
         vehicle=flown.name,
         vehicle_source=source,
@@ -467,6 +420,3 @@ def replay(
         warnings=() if ok else (f"the simulated flight ended early: {status}",),
         series=_series(window, (measured, simulated, angles, sim_angles)),
     )  # fmt: skip
-    if write:
-        write_json_atomic(space.replay_path, result.to_dict(series=True))
-    return result

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import PhysicalRangeError, ResourceLimitError, SpecError
+from dnnmrft_cli.loops import LOOP_NAMES
 from dnnmrft_cli.progress import Steps, stage
 from dnnmrft_cli.serialise import Result, jsonable
 from dnnmrft_cli.sim.flight import Flight, FlightGains, Wind, flight_bytes, fly
@@ -54,6 +55,7 @@ from dnnmrft_cli.sim.outcome import (
 )
 from dnnmrft_cli.sim.scenario import Scenario, build_scenario, make_wind
 from dnnmrft_cli.sim.vehicle import PRESETS, Vehicle, load_vehicle
+from dnnmrft_cli.tuning.results import Tuning
 
 __all__ = [
     "LOG_CHANNELS",
@@ -267,17 +269,27 @@ def _payload_vehicle(options: SimulationOptions, vehicle: Vehicle) -> Vehicle | 
 
 
 def _gains(
-    gains: FlightGains | Sequence[str | Path] | None,
+    gains: FlightGains | None,
+    tunings: Sequence[str | Path | Tuning],
     vehicle: Vehicle,
     options: SimulationOptions,
     sources: Mapping[str, str] | None,
 ) -> tuple[FlightGains, dict[str, str]]:
-    if isinstance(gains, FlightGains):
-        given = dict.fromkeys(("x", "y", "altitude", "roll", "pitch", "yaw"), "given")
+    if gains is not None and tunings:
+        msg = "give the gains flown or the tunings to fly, not both"
+        raise SpecError(msg)
+    if gains is not None:
+        given = dict.fromkeys(LOOP_NAMES, "given")
         return gains, dict(sources or given)
-    from dnnmrft_cli.sim.gains import flight_gains, read_tuning_files
+    from dnnmrft_cli.sim.gains import flight_gains
+    from dnnmrft_cli.tuning.gains_file import read_tuning_file
 
-    tuning = read_tuning_files(list(gains or []))
+    tuning = {
+        f"{g.loop} gains" if isinstance(g, Tuning) else str(g): (
+            g if isinstance(g, Tuning) else read_tuning_file(g)
+        )
+        for g in tunings
+    }
     return flight_gains(
         vehicle, tuning, lateral_structure=options.structure, min_gain_margin=options.gm
     )
@@ -361,8 +373,9 @@ def _options(options: SimulationOptions, changes: Mapping[str, Any]) -> Simulati
 def simulate(
     scenario: str | Scenario = DEFAULT_SCENARIO,
     vehicle: str | Path | Vehicle = DEFAULT_VEHICLE,
-    gains: FlightGains | Sequence[str | Path] | None = None,
+    gains: FlightGains | None = None,
     *,
+    tunings: Sequence[str | Path | Tuning] = (),
     options: SimulationOptions = DEFAULTS,
     wind: Wind | None = None,
     payload: Vehicle | None = None,
@@ -384,9 +397,12 @@ def simulate(
         A built-in vehicle name, a vehicle TOML file, or a
         :class:`~dnnmrft_cli.sim.vehicle.Vehicle`.
     gains
-        :class:`~dnnmrft_cli.sim.flight.FlightGains`, or ``dnnmrft tune`` result files
-        (loops they do not set are tuned on the vehicle's linearisation), or None (all
-        tuned).
+        The :class:`~dnnmrft_cli.sim.flight.FlightGains` to fly (every loop's gains), or
+        None (``tunings`` set what they tune, the rest is tuned on the vehicle's
+        linearisation).
+    tunings
+        ``dnnmrft tune`` result files or :class:`~dnnmrft_cli.tuning.results.Tuning`
+        objects whose gains are flown.
     options, changes
         :class:`~dnnmrft_cli.sim.options.SimulationOptions`; keywords named like its
         fields replace them (``duration_s=20``, ``seed=3``).
@@ -424,7 +440,7 @@ def simulate(
     if opts.log_rate_hz is not None:
         check_range("log_rate_hz", opts.log_rate_hz, high=flown.inner_hz)
     plan = scenario if isinstance(scenario, Scenario) else _build(scenario, opts)
-    chosen_gains, sources = _gains(gains, flown, opts, gain_sources)
+    chosen_gains, sources = _gains(gains, tunings, flown, opts, gain_sources)
     air = wind if wind is not None else make_wind(opts.wind_m_s, opts.wind_model, opts.wind_dir_deg)
     payload, more = _preflight(plan, flown, payload, opts)
     warnings += more
@@ -437,15 +453,9 @@ def simulate(
 
 
 def _build(name: str, opts: SimulationOptions) -> Scenario:
-    from dnnmrft_cli.loops import find_loop
-
-    loop = opts.loop
-    if name == "mrft":
-        found = find_loop(loop)
-        loop = found.name if found is not None else loop
     return build_scenario(
         name,
-        loop=loop,
+        loop=opts.loop,
         size=opts.size_m,
         lap_s=opts.lap_s,
         laps=opts.laps,

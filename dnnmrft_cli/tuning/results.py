@@ -1,8 +1,9 @@
 """``tune`` and ``margins``: the library calls behind ``dnnmrft tune`` and ``dnnmrft margins``.
 
-Each returns a frozen result object (:class:`Tuning`, schema ``dnnmrft.tuning/1``;
-:class:`Margins`, schema ``dnnmrft.margins/1``) that the command line renders as a table
-or as JSON (through :mod:`dnnmrft_cli.serialise`) and that later stages read back.
+Each returns a frozen result object (:class:`Tuning`, schema ``dnnmrft.tuning/2``;
+:class:`Margins`, schema ``dnnmrft.margins/2``) that the command line renders as a table
+or as JSON (through :mod:`dnnmrft_cli.serialise`) and that later stages read back with
+``Tuning.from_dict`` / ``Margins.from_dict``.
 
 Loops are named as in :mod:`dnnmrft_cli.loops`: inner loops ``roll``, ``pitch``,
 ``yaw``, ``altitude``; lateral loops ``x`` (through ``pitch``) and ``y`` (through ``roll``).
@@ -20,23 +21,19 @@ import numpy as np
 
 from dnnmrft_cli.errors import (
     ConstraintError,
-    MissingResultError,
     PhysicalRangeError,
     SpecError,
-    WorkspaceError,
 )
-from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_NAMES, find_loop, known_loops_text
+from dnnmrft_cli.loops import LATERAL_LOOPS, find_loop, known_loops_text
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.cascade import CascadeStructure, tune_cascade, tune_inner
 from dnnmrft_cli.tuning.loop import GriddedLoop
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning
 from dnnmrft_cli.tuning.robustness import RobustnessCurve, robustness_curve
-from dnnmrft_cli.workspace import Workspace
 
 __all__ = [
     "INNER_PM_FLOOR_DEG",
@@ -48,13 +45,10 @@ __all__ = [
     "Tuning",
     "WorkspaceTuning",
     "canonical_loop",
-    "identified_loops",
-    "identified_processes",
     "inner_loop_of",
     "margins",
     "tune",
     "tune_named_loop",
-    "tune_workspace",
 ]
 
 #: Phase-margin floor (deg) of an inner loop tuned alone: the reference code's box.
@@ -99,7 +93,7 @@ class Cost(Result):
 
 @dataclass(frozen=True)
 class Tuning(Result):
-    """One tuned loop (``dnnmrft.tuning/1``); for ``x``/``y`` also its inner loop.
+    """One tuned loop (``dnnmrft.tuning/2``); for ``x``/``y`` also its inner loop.
 
     ``gains`` are in the log's units (``u = kp e + ki integral(e) - kd dy/dt``);
     ``margins`` are those of this loop (the outer loop with the inner loop closed, for a
@@ -109,7 +103,9 @@ class Tuning(Result):
     effect); ``warnings`` flag results that deserve care.
     """
 
-    SCHEMA = "dnnmrft.tuning/1"
+    SCHEMA = "dnnmrft.tuning/2"
+    #: ``/1`` wrote an infinite margin as ``null`` (read back as NaN).
+    READS = ("dnnmrft.tuning/1",)
 
     loop: str
     structure: str
@@ -130,6 +126,14 @@ class Tuning(Result):
         """The inner loop (if any), then this loop: the columns of a table."""
         return (self.inner, self) if self.inner is not None else (self,)
 
+    def gains_of(self, loop: str) -> PidGains:
+        """The gains of ``loop``: this loop's, or its inner loop's (else SpecError)."""
+        for each in self.loops:
+            if each.loop == loop:
+                return each.gains
+        msg = f"it holds no gains of the {loop} loop (it is a tuning of {self.loop})"
+        raise SpecError(msg)
+
 
 @dataclass(frozen=True)
 class LoopMargins(Result):
@@ -143,14 +147,16 @@ class LoopMargins(Result):
 
 @dataclass(frozen=True)
 class Margins(Result):
-    """Margins of existing gains on (possibly new) dynamics (``dnnmrft.margins/1``).
+    """Margins of existing gains on (possibly new) dynamics (``dnnmrft.margins/2``).
 
     For ``x``/``y``, ``inner`` holds the inner loop's margins and the outer margins are
     those with the inner loop closed. ``stable`` is false when any loop is unstable;
     ``warnings`` name the loops that are unstable or near instability.
     """
 
-    SCHEMA = "dnnmrft.margins/1"
+    SCHEMA = "dnnmrft.margins/2"
+    #: ``/1`` wrote an infinite margin as ``null`` (read back as NaN).
+    READS = ("dnnmrft.margins/1",)
 
     loop: str
     process: InnerProcess | LateralProcess
@@ -368,8 +374,8 @@ def tune_named_loop(
     inner: InnerProcess | None = None,
     structure: str | None = None,
     constraints: Constraints | None = None,
-) -> dict[str, Any]:
-    """:func:`tune` as a ``dnnmrft.tuning/1`` dict, with explicit outer ``constraints``.
+) -> Tuning:
+    """:func:`tune` with explicit outer ``constraints``.
 
     For callers that hold a :class:`Constraints` (the simulator's support loops).
     """
@@ -378,9 +384,9 @@ def tune_named_loop(
     if constraints is None or inner_name is not None:
         gm = None if constraints is None else constraints.min_gain_margin
         pm = None if constraints is None else constraints.min_phase_margin_deg
-        return tune(name, process, inner=inner, structure=structure, gm=gm, pm=pm).to_dict()
+        return tune(name, process, inner=inner, structure=structure, gm=gm, pm=pm)
     plant = _inner_process(name, process)
-    return _tuning(name, "pd", plant, tune_inner(plant, constraints)).to_dict()
+    return _tuning(name, "pd", plant, tune_inner(plant, constraints))
 
 
 def _describe(m: StabilityMargins) -> str:
@@ -468,7 +474,7 @@ def margins(
 
 @dataclass(frozen=True)
 class WorkspaceTuning(Result):
-    """Every loop identified in a workspace, tuned (``dnnmrft.tunings/1``).
+    """Every loop identified in a workspace, tuned (``dnnmrft.tunings/2``).
 
     ``loops`` holds one :class:`Tuning` per identified loop, inner loops first (in the
     order of :data:`dnnmrft_cli.loops.LOOPS`), then the lateral cascades; each is what
@@ -476,101 +482,10 @@ class WorkspaceTuning(Result):
     (files that name no loop).
     """
 
-    SCHEMA = "dnnmrft.tunings/1"
+    SCHEMA = "dnnmrft.tunings/2"
+    #: ``/1`` wrote an infinite margin as ``null`` (read back as NaN).
+    READS = ("dnnmrft.tunings/1",)
 
     workspace: str
     loops: tuple[Tuning, ...]
     notes: tuple[str, ...] = ()
-
-
-def identified_loops(workspace: Workspace) -> tuple[list[str], list[str]]:
-    """The loops with an ``identification/<loop>.json`` in ``workspace``, and notes.
-
-    Loops come in the order of :data:`dnnmrft_cli.loops.LOOPS` (inner loops first); a
-    JSON file whose name is not a loop is left out with a note.
-    """
-    folder = workspace.identification_path("roll").parent
-    try:
-        names = sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
-    except OSError as err:
-        msg = f"cannot list {folder}: {err.strerror or err}"
-        raise WorkspaceError(msg) from err
-    found: set[str] = set()
-    notes: list[str] = []
-    for name in names:
-        if not name.endswith(".json") or name.startswith("."):
-            continue
-        loop = find_loop(name.removesuffix(".json"))
-        if loop is None or loop.name != name.removesuffix(".json"):
-            notes.append(f"{folder / name} does not name a loop; left out")
-            continue
-        found.add(loop.name)
-    return [name for name in LOOP_NAMES if name in found], notes
-
-
-def _identified_process(workspace: Workspace, loop: str, kind: type[_Proc]) -> _Proc:
-    data = workspace.read_identification(loop)
-    try:
-        return kind.from_dict(data["process"])
-    except SpecError as err:
-        path = workspace.identification_path(loop)
-        msg = f"{path}: the {loop} process is not usable ({err})"
-        raise WorkspaceError(msg) from err
-
-
-def identified_processes(
-    workspace: Workspace,
-) -> tuple[dict[str, InnerProcess | LateralProcess], list[str]]:
-    """Every loop's identified process in ``workspace`` (inner loops first), and notes."""
-    loops, notes = identified_loops(workspace)
-    found: dict[str, InnerProcess | LateralProcess] = {}
-    for loop in loops:
-        if inner_loop_of(loop) is None:
-            found[loop] = _identified_process(workspace, loop, InnerProcess)
-        else:
-            found[loop] = _identified_process(workspace, loop, LateralProcess)
-    return found, notes
-
-
-def tune_workspace(
-    workspace: Workspace,
-    *,
-    structure: str | None = None,
-    gm: float | None = None,
-    pm: float | None = None,
-    steps: Steps | None = None,
-) -> WorkspaceTuning:
-    """:func:`tune` for every loop identified in ``workspace``, inner loops first.
-
-    Each inner loop is tuned alone and each lateral loop as a cascade on its identified
-    inner process, exactly as :func:`tune` does for that one loop: ``gm``/``pm`` constrain
-    each inner loop tuned alone and the outer loop of each cascade. ``structure`` is that
-    of the lateral cascades (``pd-pd`` or ``pd-pid``; ``pd`` is the inner loops' only
-    structure). Nothing is written: the caller stores the tunings once all succeeded.
-    :class:`MissingResultError` when nothing is identified, or when a lateral loop's inner
-    loop is not. ``steps`` hears of each loop tuned.
-    """
-    loops, notes = identified_loops(workspace)
-    if not loops:
-        folder = workspace.identification_path("roll").parent
-        msg = f"nothing to tune: no loop is identified in {folder}/ (no <loop>.json there)"
-        raise MissingResultError(msg)
-    if structure is not None and structure not in ("pd", *_STRUCTURES_LATERAL):
-        msg = f"the structure must be pd (inner loops), pd-pd or pd-pid (x, y), not '{structure}'"
-        raise SpecError(msg)
-    lateral_structure = None if structure == "pd" else structure
-    tunings: list[Tuning] = []
-    for loop in counted(steps, "tuning", loops):
-        inner_name = inner_loop_of(loop)
-        if inner_name is None:
-            plant = _identified_process(workspace, loop, InnerProcess)
-            tunings.append(tune(loop, plant, gm=gm, pm=pm))
-            continue
-        outer = _identified_process(workspace, loop, LateralProcess)
-        try:
-            inner = _identified_process(workspace, inner_name, InnerProcess)
-        except MissingResultError as err:
-            msg = f"the {loop} loop acts through the {inner_name} loop: {err}"
-            raise MissingResultError(msg) from err
-        tunings.append(tune(loop, outer, inner=inner, structure=lateral_structure, gm=gm, pm=pm))
-    return WorkspaceTuning(str(workspace.root), tuple(tunings), tuple(notes))

@@ -12,6 +12,7 @@ import time
 
 import pytest
 
+from dnnmrft_cli.tuning.results import Margins, Tuning
 from tests.conftest import PAYLOAD_ROLL, PAYLOAD_Y, QDRONE_ROLL, QDRONE_Y
 
 
@@ -78,7 +79,7 @@ def test_tune_inner_json_schema(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert data["schema"] == "dnnmrft.tuning/1"
+    assert data["schema"] == Tuning.SCHEMA
     assert data["loop"] == "roll"
     assert data["structure"] == "pd"
     assert set(data["gains"]) == {"kp", "ki", "kd"}
@@ -127,12 +128,13 @@ def test_tune_tradeoff_curve(tmp_path):
 
 
 def test_tune_reads_the_workspace(tmp_path):
+    from dnnmrft_cli.identification.identify_log import IdentificationRecord
     from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
     from dnnmrft_cli.workspace import Workspace
 
     ws = Workspace(tmp_path / "ws")
-    ws.write_identification("roll", {"process": InnerProcess.from_spec(QDRONE_ROLL).to_dict()})
-    ws.write_identification("y", {"process": LateralProcess.from_spec(QDRONE_Y).to_dict()})
+    ws.write_identification(IdentificationRecord("roll", InnerProcess.from_spec(QDRONE_ROLL)))
+    ws.write_identification(IdentificationRecord("y", LateralProcess.from_spec(QDRONE_Y)))
     result = run("tune", "--loop", "y", "--json", env={"DNNMRFT_WORKSPACE": str(ws.root)})
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["margins"]["gain_margin"] == pytest.approx(1.30, abs=0.03)
@@ -169,7 +171,7 @@ def test_margins_flight_two(tmp_path):
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert data["schema"] == "dnnmrft.margins/1"
+    assert data["schema"] == Margins.SCHEMA
     assert data["margins"]["gain_margin"] == pytest.approx(1.12, abs=0.02)
     assert data["margins"]["phase_margin_deg"] == pytest.approx(3.45, abs=0.5)
     assert "near instability" in result.stderr
@@ -313,21 +315,33 @@ def test_margins_reads_gains_from_a_tuning_file(tmp_path):
     assert inner.returncode == 0, inner.stderr
 
 
+def _roll_tuning_text(**gains: object) -> str:
+    """A real ``tune`` result of the roll loop, its gains replaced by ``gains``."""
+    from dnnmrft_cli.plant.models import InnerProcess
+    from dnnmrft_cli.tuning.results import tune
+
+    data = tune("roll", InnerProcess.from_spec(QDRONE_ROLL)).to_dict()
+    data["gains"] = {**data["gains"], **gains}
+    return json.dumps(data)
+
+
 @pytest.mark.parametrize(
     ("content", "message"),
     [
-        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": NaN}}', "gain kp must be in [0, 1e+09]"),
-        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": -2}}', "gain kp must be in [0, 1e+09]"),
-        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": 1e999}}', "gain kp must be in [0, 1e+09]"),
-        ('{"schema": "dnnmrft.tuning/1", "loop": "roll", "gains": {"kp": true}}', "gain kp must be a number, not True"),
-        ('{"schema": "dnnmrft.tuning/1", "loop": "y", "gains": {"kp": 1}}', "holds no gains of the roll loop"),
-        ('{"schema": "other"}', "is not a tuning result"),
+        (lambda: _roll_tuning_text(kp=None), "field gains: gain kp must be in [0, 1e+09], not nan"),
+        (lambda: _roll_tuning_text(kp=-2), "field gains: gain kp must be in [0, 1e+09], not -2"),
+        (lambda: _roll_tuning_text(kp="Infinity"), "gain kp must be in [0, 1e+09], not inf"),
+        (lambda: _roll_tuning_text(kp=True), "field gains.kp: expected a number, got true"),
+        (lambda: _roll_tuning_text().replace('"loop": "roll"', '"loop": "yaw"'), "holds no gains of the roll loop"),
+        ('{"schema": "other"}', 'schema "other" is not that of a Tuning'),
+        ('{"loop": "roll"}', "no schema"),
         ("[" * 100000 + "]" * 100000, "nested too deeply"),
         (b"\xff\xfe{}", "not UTF-8 text"),
     ],
 )
 def test_bad_gains_files(tmp_path, content, message, capsys):
     path = tmp_path / "g.json"
+    content = content() if callable(content) else content
     if isinstance(content, bytes):
         path.write_bytes(content)
     else:

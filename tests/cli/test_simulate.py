@@ -291,18 +291,20 @@ def test_vehicle_sizes_are_bounded(capsys, tmp_path, extra, words):
 @pytest.mark.parametrize(
     ("kp", "words"),
     [
-        ("NaN", ["gain kp must be in [0, 1e+09], not nan"]),
-        ("-1.0", ["gain kp must be in [0, 1e+09], not -1"]),
-        ("1e999", ["gain kp must be in [0, 1e+09], not inf"]),
-        ("true", ["gain kp must be a number, not True"]),
+        (None, ["gain kp must be in [0, 1e+09], not nan"]),
+        (-1.0, ["gain kp must be in [0, 1e+09], not -1"]),
+        ("Infinity", ["gain kp must be in [0, 1e+09], not inf"]),
+        (True, ["field gains.kp: expected a number, got true"]),
     ],
 )
 def test_gains_files_with_unusable_gains(capsys, tmp_path, kp, words):
+    from dnnmrft_cli.plant.models import InnerProcess
+    from dnnmrft_cli.tuning.results import tune
+
     path = tmp_path / "roll.json"
-    path.write_text(
-        '{"schema": "dnnmrft.tuning/1", "loop": "roll", '
-        f'"gains": {{"kp": {kp}, "ki": 0.0, "kd": 0.01}}}}'
-    )
+    data = tune("roll", InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009)).to_dict()
+    data["gains"]["kp"] = kp
+    path.write_text(json.dumps(data))
     code, err = run_here(capsys, "simulate", "--gains", str(path), "-o", str(tmp_path / "o.csv"))
     assert code == 2, err
     (line,) = [line for line in err.splitlines() if line.startswith("error:")]

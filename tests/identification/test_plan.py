@@ -9,15 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dnnmrft_cli.errors import MissingResultError, ModelFileError, SpecError, WorkspaceError
+from dnnmrft_cli.errors import MissingResultError, ModelFileError, ResultFormatError, SpecError
+from dnnmrft_cli.identification.identify_log import IDENTIFICATION_SCHEMA
 from dnnmrft_cli.identification.plan import (
     COMMAND_LIMITS,
     CONFIRM_SAMPLES,
     DEFAULT_TARGET,
     TRANSIENT_CYCLES,
     parameter_lines,
-    plan,
 )
+from dnnmrft_cli.workflows.plan import plan
 from dnnmrft_cli.loops import LOOP_NAMES
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import find_segments
@@ -82,9 +83,12 @@ def write_tables(
 
 
 def workspace(tmp_path: Path, **loops) -> Workspace:
+    """A workspace holding hand-written identification files (as a user may write them)."""
     ws = Workspace(tmp_path / "ws")
     for loop, data in loops.items():
-        ws.write_identification(loop, data)
+        path = ws.identification_path(loop)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"schema": IDENTIFICATION_SCHEMA, "loop": loop, **data}))
     return ws
 
 
@@ -172,13 +176,15 @@ def test_the_describing_function_underestimates_the_sampled_cycle():
 
 
 def test_confirmation_and_hold_are_the_simulators_law(tmp_path):
-    """Without tables: MRFT_DEFAULTS' samples at the QDrone's rates, 20 ms hold."""
-    from dnnmrft_cli.sim.scenario import MAX_LATERAL_H, MRFT_DEFAULTS
+    """Without tables: the simulator's samples at the QDrone's rates, 20 ms hold."""
+    from dnnmrft_cli.sim.scenario import mrft_parameters
 
-    assert {loop: confirm for loop, (_, confirm) in MRFT_DEFAULTS.items()} == CONFIRM_SAMPLES
-    assert {k: v[0] for k, v in COMMAND_LIMITS.items()} == {
-        loop: MAX_LATERAL_H if loop in ("x", "y") else 0.5 for loop in LOOP_NAMES
-    }
+    for loop in LOOP_NAMES:  # the law the simulator flies, and the h it accepts
+        assert mrft_parameters(loop).confirm_samples == CONFIRM_SAMPLES[loop]
+        limit = COMMAND_LIMITS[loop][0]
+        assert mrft_parameters(loop, h=0.99 * limit).h == 0.99 * limit
+        with pytest.raises(SpecError, match=f"must be in \\(0, {limit:g}\\)"):
+            mrft_parameters(loop, h=limit)
     result = plan(["roll", "altitude"], models=tmp_path / "no-models")
     roll, altitude = result.loops
     assert (roll.hold_s, roll.confirm_s, roll.confirm_samples) == (0.02, 5 / 500, 5)
@@ -235,7 +241,7 @@ def test_a_lateral_loop_needs_its_inner_class(tmp_path):
     with pytest.raises(ModelFileError, match=r"lateral class table .* is not installed"):
         plan("y", ws, models=inner_only)
     bad = workspace(tmp_path / "d", roll={"process": QDRONE_ROLL, "class_id": "1"})
-    with pytest.raises(WorkspaceError, match="class_id must be an integer"):
+    with pytest.raises(ResultFormatError, match="field class_id: expected an integer"):
         plan("y", bad, models=models)
 
 

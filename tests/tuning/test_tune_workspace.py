@@ -6,9 +6,11 @@ import json
 
 import pytest
 
-from dnnmrft_cli.errors import MissingResultError, SpecError, WorkspaceError
+from dnnmrft_cli.errors import MissingResultError, ResultFormatError, SpecError
+from dnnmrft_cli.identification.identify_log import IdentificationRecord
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.tuning.results import identified_loops, tune, tune_workspace
+from dnnmrft_cli.tuning.results import Tuning, WorkspaceTuning, tune
+from dnnmrft_cli.workflows.tune import tune_workspace
 from dnnmrft_cli.workspace import Workspace
 
 ROLL = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009)
@@ -23,7 +25,7 @@ INNER = {"x": PITCH, "y": ROLL}
 def _workspace(tmp_path, processes):
     ws = Workspace(tmp_path / "ws")
     for loop, process in processes.items():  # written in no particular order
-        ws.write_identification(loop, {"process": process.to_dict()})
+        ws.write_identification(IdentificationRecord(loop, process))
     return ws
 
 
@@ -59,15 +61,22 @@ def test_gm_constrains_inner_loops_alone_and_the_outer_loop_of_each_cascade(five
 def test_result_json_holds_every_tuning(five_loops):
     ws, result = five_loops
     data = json.loads(result.to_json())
-    assert data["schema"] == "dnnmrft.tunings/1"
+    assert data["schema"] == WorkspaceTuning.SCHEMA
     assert data["workspace"] == str(ws.root)
-    assert [d["schema"] for d in data["loops"]] == ["dnnmrft.tuning/1"] * 5
+    assert [d["schema"] for d in data["loops"]] == [Tuning.SCHEMA] * 5
     assert [d["loop"] for d in data["loops"]] == ["roll", "pitch", "altitude", "x", "y"]
 
 
 def test_nothing_is_written_by_the_library_call(five_loops):
     ws, _ = five_loops
     assert not (ws.root / "tuning").exists()
+
+
+def test_write_stores_each_tuning_as_it_reads_back(tmp_path):
+    ws = _workspace(tmp_path, {"roll": ROLL, "y": Y})
+    result = tune_workspace(ws, gm=1.5, write=True)
+    for tuning in result.loops:
+        assert ws.tuning(tuning.loop) == tuning
 
 
 def test_structure_applies_to_the_cascades(tmp_path):
@@ -102,7 +111,7 @@ def test_files_that_name_no_loop_are_left_out_with_a_note(tmp_path):
     (folder / "notes.json").write_text("{}")
     (folder / "z.json").write_text("{}")  # an alias, never a file the workspace writes
     (folder / "readme.txt").write_text("")
-    loops, notes = identified_loops(ws)
+    loops, notes = ws.identified_loops()
     assert loops == ["roll"]
     assert len(notes) == 2
     assert all("does not name a loop" in n for n in notes)
@@ -111,6 +120,7 @@ def test_files_that_name_no_loop_are_left_out_with_a_note(tmp_path):
 
 def test_a_process_of_the_wrong_kind_names_its_file(tmp_path):
     ws = _workspace(tmp_path, {"roll": ROLL})
-    ws.write_identification("y", {"process": ROLL.to_dict()})
-    with pytest.raises(WorkspaceError, match=r"y\.json: the y process is not usable"):
+    path = ws.identification_path("y")
+    path.write_text(json.dumps({**IdentificationRecord("roll", ROLL).to_dict(), "loop": "y"}))
+    with pytest.raises(ResultFormatError, match=r"y\.json: field process: the y loop needs a lateral"):
         tune_workspace(ws)
