@@ -10,6 +10,7 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.workspace import ENV_VAR as WORKSPACE_ENV
 
 # The simulator's kernel on one thread (before numba is imported, here and in the CLI
 # subprocesses the tests start): on a loaded 2-core machine numba's parallel threads mostly
@@ -29,6 +30,60 @@ settings.register_profile(
     "dnnmrft", deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dnnmrft"))
+
+#: Set by ``.ci/run`` for its second pass: the OpenBLAS kernel that pass must run on.
+OPENBLAS_KERNEL_ENV = "DNNMRFT_OPENBLAS_KERNEL"
+
+
+def openblas_kernel() -> str:
+    """The kernel numpy's and scipy's OpenBLAS run, as threadpoolctl reports it."""
+    import numpy as np  # noqa: F401 (both libraries loaded, so both are reported)
+    import scipy.linalg  # noqa: F401
+
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return "unknown (threadpoolctl is not installed)"
+    found = {
+        str(lib.get("architecture"))
+        for lib in threadpool_info()
+        if lib.get("internal_api") == "openblas"
+    }
+    return ",".join(sorted(found)) or "none"
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """A run asked for one OpenBLAS kernel (``$DNNMRFT_OPENBLAS_KERNEL``) runs on it."""
+    wanted = os.environ.get(OPENBLAS_KERNEL_ENV)
+    if wanted and (running := openblas_kernel()) != wanted:
+        coretype = os.environ.get("OPENBLAS_CORETYPE", "unset")
+        msg = f"OpenBLAS runs {running}, not {wanted} (OPENBLAS_CORETYPE={coretype})"
+        raise pytest.UsageError(msg)
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    """The OpenBLAS kernel the run ran on, beside its results (tolerances: docs/testing.md)."""
+    coretype = os.environ.get("OPENBLAS_CORETYPE", "unset")
+    terminalreporter.write_line(
+        f"OpenBLAS kernel: {openblas_kernel()} (OPENBLAS_CORETYPE={coretype})"
+    )
+
+
+@pytest.fixture(autouse=True)
+def _workspace_outside_the_cwd(
+    tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch
+) -> Path:
+    """``$DNNMRFT_WORKSPACE`` names a fresh folder of this test's own (not yet created).
+
+    No test reads or writes the default workspace, ``./dnnmrft_results``, of the folder it
+    was started from (a clone where the README's first command ran has one), nor one that
+    the environment names. A test that wants another workspace sets the variable itself
+    (``monkeypatch.setenv``) or passes ``--workspace`` / ``workspace=``; one that needs the
+    default deletes it (``monkeypatch.delenv``) in a folder of its own (``monkeypatch.chdir``).
+    """
+    folder = tmp_path_factory.mktemp("workspace") / "dnnmrft_results"
+    monkeypatch.setenv(WORKSPACE_ENV, str(folder))
+    return folder
 
 
 @pytest.fixture(scope="session")
