@@ -31,6 +31,8 @@ def run_inspect(
         print(json.dumps(jsonable(report.to_dict(details)), indent=2, allow_nan=False))
     else:
         print_inspection(report)
+    for note in report.notes:
+        output.note(note)
     if not report.segments:
         loops = ", ".join(report.loops_checked) or "none: no command channel found"
         output.note(f"no MRFT segment in {log} (loops checked: {loops})")

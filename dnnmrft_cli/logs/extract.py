@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numbers
 from array import array
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -22,11 +22,11 @@ from dnnmrft_cli.logs.profiles import OPTIONAL_CHANNELS, Profile
 from dnnmrft_cli.logs.registry import FAMILY
 from dnnmrft_cli.loops import LOOP_CHANNELS
 
-__all__ = ["LogData", "extract", "read_log"]
+__all__ = ["LogData", "extract", "read_log", "source_place"]
 
-#: Channels whose NaN samples are dropped (set-points are often NaN when unused).
-OPTIONAL = frozenset({"x_ref", "y_ref", "z_ref", "roll_ref", "pitch_ref", "yaw_ref", "a_z", "mrft"})
 LOOP_SIGNALS = frozenset(name for pair in LOOP_CHANNELS.values() for name in pair)
+#: How a ROS-family format is named in a note.
+_ROS_TITLES = {"rosbag1": "ROS 1 bag", "rosbag2": "ROS 2 bag", "mcap": "MCAP"}
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,10 @@ class LogData:
     channels: dict[str, Channel]
     #: Channels the profile maps but the log lacks (none of their sources is present).
     missing: list[str]
+    #: What the reading did that the user should hear of, one line each: samples of a
+    #: measured or command channel dropped for NaN, a channel left out with no finite
+    #: sample (each names the log's topic and field).
+    notes: list[str] = field(default_factory=list)
 
     def channel(self, name: str) -> Channel | None:
         """The channel or ``None``."""
@@ -214,20 +218,64 @@ def _slow_values(columns: list[Any], source: Source, name: str) -> NDArray[np.fl
     return np.asarray(out, dtype=float)
 
 
-def _check(
-    name: str, t: NDArray[np.float64], v: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    if name in OPTIONAL:
-        keep = np.isfinite(v)
-        if not keep.all():
-            t, v = t[keep], v[keep]
-    elif v.size and not np.all(np.isfinite(v)):
-        bad = int(np.argmax(~np.isfinite(v)))
-        count = int(np.sum(~np.isfinite(v)))
-        msg = (
-            f"channel {name} has {count} NaN or infinite sample(s), the first at t = {t[bad]:.3f} s"
-        )
-        raise LogError(msg)
+def source_place(format_name: str, source: Source) -> str:
+    """Where ``source`` lies in a log of ``format_name``, as the format calls it.
+
+    >>> source_place("ulog", Source("trajectory_setpoint", "velocity[0]"))
+    'ULog topic trajectory_setpoint, field velocity[0]'
+    >>> source_place("dataflash", Source("ATT", "Roll"))
+    'DataFlash message ATT, field Roll'
+    >>> source_place("csv", Source("", "roll"))
+    'CSV column roll'
+    >>> source_place("rosbag2", Source("/uav/pose", "pose.position.x"))
+    'ROS 2 bag topic /uav/pose, field pose.position.x'
+    """
+    if format_name == "csv":
+        return f"CSV column {source.field}"
+    if format_name == "ulog":
+        return f"ULog topic {source.topic}, field {source.field}"
+    if format_name == "dataflash":
+        return f"DataFlash message {source.topic}, field {source.field}"
+    title = _ROS_TITLES.get(format_name, format_name)
+    return f"{title} topic {source.topic}, field {source.field}"
+
+
+def _finite(
+    name: str,
+    t: NDArray[np.float64],
+    v: NDArray[np.float64],
+    *,
+    optional: bool,
+    place: str,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], str | None]:
+    """The finite samples of a channel, and a note on what was dropped (``None``: none).
+
+    An optional channel's NaN or infinite samples are set-points absent at those times
+    (PX4's ``trajectory_setpoint`` says "not controlled" with NaN): dropped without a
+    note. A measured or command channel's are gaps: dropped, with a note that names the
+    log's topic and field, how many and when. A channel left with no sample is left out
+    (a note either way).
+    """
+    keep = np.isfinite(v)
+    if keep.all():
+        return t, v, None
+    count = int(v.size - np.count_nonzero(keep))
+    if not keep.any():
+        note = f"channel {name} ({place}) has no finite sample ({count} NaN or infinite): left out"
+        if not optional:
+            note += ", as if not logged"
+        return t[keep], v[keep], note
+    if optional:
+        return t[keep], v[keep], None
+    first = int(np.argmax(~keep))
+    gaps = (
+        f"channel {name} ({place}): {count} of {v.size} samples NaN or infinite, the first "
+        f"at t = {t[first]:.3f} s; dropped (the channel has gaps there)"
+    )
+    return t[keep], v[keep], gaps
+
+
+def _check_times(name: str, t: NDArray[np.float64]) -> None:
     steps = np.diff(t)
     if steps.size and np.any(steps < 0):
         bad = int(np.argmax(steps < 0))
@@ -240,11 +288,19 @@ def _check(
         bad = int(np.argmax(steps == 0))
         msg = f"channel {name}: duplicate timestamp t = {t[bad]:.6f} s"
         raise LogError(msg)
-    return t, v
 
 
 def extract(reader: LogReader, profile: Profile) -> LogData:
-    """Read the profile's channels from an open reader."""
+    """Read the profile's channels from an open reader.
+
+    NaN and infinite samples are dropped before the times are checked. In an optional
+    channel (:attr:`Profile.optional_channels`: the set-points, the marker, and what the
+    profile marks optional) they are set-points absent at those times, as PX4 logs an
+    axis it does not control; in a measured or command channel they are gaps, each
+    told in :attr:`LogData.notes` with the log's topic and field. A channel with no
+    finite sample is left out with a note (not listed as missing: the log has it). No
+    NaN makes a log unreadable.
+    """
     format_name = str(reader.options.get("format", reader.format))
     topics = {t.name: t for t in reader.topics()}
     chosen, missing = _choose(profile.for_family(FAMILY[format_name]), topics, format_name, reader)
@@ -255,7 +311,9 @@ def extract(reader: LogReader, profile: Profile) -> LogData:
         rest = _stream(reader, {n: s for n, s in chosen.items() if n not in raw})
         raw = {name: raw[name] if name in raw else rest[name] for name in chosen}
     start = reader.start_ns()
+    optional = profile.optional_channels
     channels: dict[str, Channel] = {}
+    notes: list[str] = []
     seconds: dict[int, NDArray[np.float64]] = {}  # channels of one time base share it
     for name, (t_ns, values) in raw.items():
         t = seconds.get(id(t_ns))
@@ -263,14 +321,25 @@ def extract(reader: LogReader, profile: Profile) -> LogData:
             t = (np.asarray(t_ns, dtype=np.int64) - start).astype(float)
             t *= 1e-9
             seconds[id(t_ns)] = t
-        t, v = _check(name, t, np.asarray(values, dtype=float))
         if t.size == 0:
             missing.append(name)
             continue
+        place = source_place(format_name, chosen[name])
+        t, v, note = _finite(
+            name, t, np.asarray(values, dtype=float), optional=name in optional, place=place
+        )
+        if note is not None:
+            notes.append(note)
+        if t.size == 0:  # no finite sample: left out, with the note (never refused)
+            continue
+        _check_times(name, t)
         channels[name] = Channel(name, chosen[name].label(), t, v, chosen[name])
     # A reference's velocity and acceleration are seldom logged: not worth reporting.
-    reported = sorted(name for name in missing if name not in OPTIONAL_CHANNELS)
-    return LogData(format_name, reader.duration_s(), list(topics.values()), channels, reported)
+    quiet = OPTIONAL_CHANNELS | profile.optional
+    reported = sorted(name for name in missing if name not in quiet)
+    return LogData(
+        format_name, reader.duration_s(), list(topics.values()), channels, reported, notes
+    )
 
 
 def read_log(path: str, profile: Profile, **options: Any) -> LogData:

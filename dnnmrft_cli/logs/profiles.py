@@ -21,6 +21,14 @@ Source keys: ``topic``, ``field``, and optionally ``transform`` (``quaternion_ro
 ``quaternion_pitch``, ``quaternion_yaw``, ``loop_name``), ``order`` (``xyzw`` or
 ``wxyz`` for a quaternion given as 4 numbers), ``scale`` and ``offset``. Built-in
 profiles: ``dnnmrft``, ``mavros``, ``px4``, ``ardupilot`` (``dnnmrft_cli/logs/profiles/``).
+
+A top-level ``optional = ["u_yaw", ...]`` marks more channels optional, beside the
+references, ``a_z``, the marker and :data:`OPTIONAL_CHANNELS` (:data:`OPTIONAL_ALWAYS`):
+their NaN or infinite samples are set-points absent at those times, dropped (one with
+no finite sample is left out, with a note), and a log is never refused over one
+(:func:`dnnmrft_cli.logs.extract.extract`).
+The profile's own optional channels are, like :data:`OPTIONAL_CHANNELS`, never listed
+as missing.
 """
 
 from __future__ import annotations
@@ -35,6 +43,7 @@ from dnnmrft_cli.logs.base import LogError, Source
 
 __all__ = [
     "CANONICAL_CHANNELS",
+    "OPTIONAL_ALWAYS",
     "OPTIONAL_CHANNELS",
     "Profile",
     "builtin_profiles",
@@ -74,16 +83,32 @@ CANONICAL_CHANNELS: tuple[str, ...] = (
 OPTIONAL_CHANNELS: frozenset[str] = frozenset(
     ("vx_ref", "vy_ref", "vz_ref", "ax_ref", "ay_ref", "az_ref")
 )
+#: Channels optional in every profile: set-points (NaN where unused, as in PX4's
+#: ``trajectory_setpoint``), the vertical acceleration set-point and the marker. Their
+#: NaN or infinite samples are dropped; one with no finite sample is left out.
+OPTIONAL_ALWAYS: frozenset[str] = OPTIONAL_CHANNELS | frozenset(
+    ("x_ref", "y_ref", "z_ref", "roll_ref", "pitch_ref", "yaw_ref", "a_z", "mrft")
+)
 FAMILIES = ("ros", "csv", "ulog", "dataflash")
 _SOURCE_KEYS = {"topic", "field", "transform", "scale", "offset", "order"}
 
 
 @dataclass(frozen=True)
 class Profile:
-    """``channels[family][channel]`` is the tuple of alternative sources."""
+    """``channels[family][channel]`` is the tuple of alternative sources.
+
+    ``optional`` holds the channels the profile marks optional (its ``optional`` list);
+    :attr:`optional_channels` adds those optional in every profile.
+    """
 
     name: str
     channels: dict[str, dict[str, tuple[Source, ...]]]
+    optional: frozenset[str] = frozenset()
+
+    @property
+    def optional_channels(self) -> frozenset[str]:
+        """Every channel whose NaN samples are dropped: :data:`OPTIONAL_ALWAYS` and ``optional``."""
+        return OPTIONAL_ALWAYS | self.optional
 
     def for_family(self, family: str) -> dict[str, tuple[Source, ...]]:
         """Channels of one format family (family-specific entries override ``*``)."""
@@ -134,8 +159,12 @@ def _channels(table: Any, where: str) -> dict[str, tuple[Source, ...]]:
 def parse_profile(data: dict[str, Any], origin: str) -> Profile:
     """Build a profile from parsed TOML (``origin`` names it in messages)."""
     channels: dict[str, dict[str, tuple[Source, ...]]] = {}
+    optional: frozenset[str] = frozenset()
     for key, value in data.items():
         if key == "name":
+            continue
+        if key == "optional":
+            optional = _optional(value, origin)
             continue
         if key == "channels":
             channels["*"] = _channels(value, f"{origin}: channels")
@@ -145,12 +174,30 @@ def parse_profile(data: dict[str, Any], origin: str) -> Profile:
                 raise LogError(msg)
             channels[key] = _channels(value.get("channels", {}), f"{origin}: {key}.channels")
         else:
-            msg = f"{origin}: unknown table '{key}' (expected channels or {', '.join(FAMILIES)})"
+            msg = (
+                f"{origin}: unknown table '{key}' "
+                f"(expected name, optional, channels or {', '.join(FAMILIES)})"
+            )
             raise LogError(msg)
     if not channels:
         msg = f"{origin}: the profile maps no channel"
         raise LogError(msg)
-    return Profile(str(data.get("name", origin)), channels)
+    return Profile(str(data.get("name", origin)), channels, optional)
+
+
+def _optional(value: Any, origin: str) -> frozenset[str]:
+    """A profile's ``optional`` list: canonical channel names."""
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        msg = f"{origin}: optional is a list of channel names"
+        raise LogError(msg)
+    unknown = sorted(set(value) - set(CANONICAL_CHANNELS))
+    if unknown:
+        msg = (
+            f"{origin}: optional: {', '.join(repr(n) for n in unknown)} not canonical "
+            f"channel(s) ({', '.join(CANONICAL_CHANNELS)})"
+        )
+        raise LogError(msg)
+    return frozenset(value)
 
 
 def builtin_profiles() -> list[str]:

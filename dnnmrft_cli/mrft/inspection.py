@@ -82,6 +82,10 @@ class Inspection(Result):
     segments: tuple[MrftSegment, ...]
     profile_picked: bool = False
     profile_reason: str = ""
+    #: What the reading did that the user should hear of (:attr:`LogData.notes
+    #: <dnnmrft_cli.logs.extract.LogData.notes>`: NaN samples dropped, channels left out);
+    #: printed as notes, not part of the JSON.
+    notes: tuple[str, ...] = field(default=(), metadata={"json": False})
 
     @property
     def usable_segments(self) -> list[MrftSegment]:
@@ -200,4 +204,5 @@ def _inspect(
         segments=tuple(find_log_segments(data.channels, steps)) if segments else (),
         profile_picked=picked,
         profile_reason=reason,
+        notes=tuple(data.notes),
     )

@@ -88,6 +88,14 @@ def test_table_output(tmp_path):
             "picked from the DataFlash format",
             {"roll", "pitch", "yaw", "x", "y", "z", "u_roll", "u_thrust"},
         ),
+        (
+            # PX4 1.14: trajectory_setpoint holds NaN on the axes it does not control.
+            "px4_events_v114.ulg",
+            "px4",
+            "picked from the ULog format",
+            {"roll", "pitch", "yaw", "x", "y", "z", "u_roll", "u_thrust", "a_x", "a_y"}
+            | {"x_ref", "vx_ref", "vy_ref", "vz_ref", "ax_ref", "ay_ref", "az_ref"},
+        ),
     ],
 )
 def test_real_logs_without_a_profile(name, profile, reason, expected):
@@ -107,6 +115,62 @@ def test_real_logs_without_a_profile(name, profile, reason, expected):
     assert table.returncode == 0, table.stderr
     assert f"profile {profile} ({reason})" in " ".join(table.stdout.split())
     assert "MRFT segments: none" in table.stdout
+
+
+#: The real logs the folder holds (README.md): each must be there.
+REAL_LOGS = ("px4_sample_log_small.ulg", "px4_events_v114.ulg", "ardupilot_test.BIN")
+
+
+def test_every_real_log_is_read_without_a_profile():
+    # Through the installed command in a subprocess: every log of the folder, also
+    # one added later, exits 0 (no MRFT segment is a finding) and prints no error.
+    from tests.cli.test_cli import run as run_subprocess
+    from tests.conftest import real_logs_folder
+
+    folder = real_log(REAL_LOGS[0]).parent
+    assert folder == real_logs_folder()
+    logs = sorted(p for p in folder.iterdir() if p.is_file() and p.name != "README.md")
+    assert {p.name for p in logs} >= set(REAL_LOGS)
+    for log in logs:
+        result = run_subprocess("inspect", str(log))
+        assert result.returncode == 0, f"{log.name}: {result.stderr}"
+        assert "error:" not in result.stderr
+        assert "note: no MRFT segment in" in result.stderr
+
+
+def test_the_px4_114_set_points_keep_their_finite_samples():
+    # Compared with pyulog's own arrays: NaN samples (uncontrolled axes) dropped, every
+    # finite one kept with its value and time; none of it is worth a note.
+    from pyulog import ULog
+
+    path = real_log("px4_events_v114.ulg")
+    result = run("inspect", str(path), "--json")
+    assert result.returncode == 0, result.stderr
+    assert "note: channel" not in result.stderr
+    samples = {c["name"]: c for c in json.loads(result.stdout)["channels"]}
+    from dnnmrft_cli.logs.extract import read_log
+    from dnnmrft_cli.logs.profiles import load_profile
+
+    data = read_log(str(path), load_profile("px4"))
+    log = ULog(str(path))
+    (setpoint,) = [d for d in log.data_list if d.name == "trajectory_setpoint"]
+    stamps = setpoint.data["timestamp"].astype(np.int64)
+    fields = {"vx_ref": ("velocity[0]", 1), "vy_ref": ("velocity[1]", 1),
+              "vz_ref": ("velocity[2]", -1), "ax_ref": ("acceleration[0]", 1),
+              "ay_ref": ("acceleration[1]", 1), "az_ref": ("acceleration[2]", -1)}  # fmt: skip
+    dropped = 0
+    for name, (column, sign) in fields.items():
+        raw = setpoint.data[column].astype(float)
+        finite = np.isfinite(raw)
+        dropped += int(np.count_nonzero(~finite))
+        channel = data.channels[name]
+        np.testing.assert_array_equal(channel.values, sign * raw[finite])
+        t = (stamps[finite] - log.start_timestamp) * 1e-6  # pyulog's start [us]
+        np.testing.assert_allclose(channel.t, t, rtol=0, atol=1e-9)
+        assert samples[name]["samples"] == int(np.count_nonzero(finite))
+    assert dropped == 50 + 50 + 3 + 50  # vx, vy, vz, az: NaN where not controlled
+    for name in ("x_ref", "y_ref", "z_ref"):  # vehicle_local_position_setpoint: NaN too
+        assert 0 < data.channels[name].samples < data.channels["x"].samples
 
 
 def test_ardupilot_sources_show_sign_and_unit_conversion():
@@ -180,7 +244,6 @@ def test_normal_flight_has_no_segment(tmp_path):
         (lambda p: p.write_bytes(b"\xa3\x95\x80\x00\x00"), ""),
         (lambda p: p.write_bytes(b"#ROSBAG V2.0\n\x00\x01\x02"), ""),
         (lambda p: p.write_bytes(b"\x89MCAP0\r\n\x00\x01"), ""),
-        (lambda p: p.write_text("t,roll,u_roll\n0,1,0\n0.1,nan,0\n0.2,1,0\n"), "NaN"),
         (lambda p: p.write_text("t,roll,u_roll\n0,1,0\n0.2,1,0\n0.1,1,0\n"), "backwards"),
         (lambda p: p.write_text("t,roll,u_roll\n0,1,0\n0.1,1,0\n0.1,1,0\n"), "duplicate"),
         (lambda p: p.write_text("t,speed,rpm\n0,1,0\n0.1,1,0\n"), "finds none of its channels"),
@@ -192,6 +255,29 @@ def test_bad_logs_are_one_line(tmp_path, make, message):
     result = run("inspect", str(path))
     assert result.returncode == 2, result.stdout
     assert message in _one_error(result)
+
+
+def test_nan_in_a_measured_column_is_a_note_naming_it(tmp_path):
+    path = tmp_path / "gap.csv"
+    path.write_text("t,roll,u_roll,u_pitch\n0,1,0,nan\n0.1,nan,0,nan\n0.2,1,0,nan\n")
+    result = run("inspect", str(path), "--json")
+    assert result.returncode == 0, result.stderr
+    notes = [line for line in result.stderr.splitlines() if line.startswith("note: channel")]
+    gap = (
+        "note: channel roll (CSV column roll): 1 of 3 samples NaN or infinite, the first at "
+        "t = 0.100 s; dropped (the channel has gaps there)"
+    )
+    never = (
+        "note: channel u_pitch (CSV column u_pitch) has no finite sample (3 NaN or infinite): "
+        "left out, as if not logged"
+    )
+    assert notes == [gap, never]
+    channels = {c["name"]: c for c in json.loads(result.stdout)["channels"]}
+    assert channels["roll"]["samples"] == 2
+    assert "u_pitch" not in channels
+    quiet = run("inspect", str(path), "--quiet")
+    assert quiet.returncode == 0
+    assert "note:" not in quiet.stderr
 
 
 def test_user_profile_naming_missing_topics(tmp_path):

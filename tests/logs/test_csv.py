@@ -90,7 +90,6 @@ def test_time_options(tmp_path):
         ("t,z\n0,1\n1,2,3\n", "line 3 has 3 fields"),
         ("t,z\n0,1\nx,2\n", "not numeric"),
         ("t,z,z\n0,1,2\n", "repeated column"),
-        ("t,z\n0,1\n0.5,nan\n1,3\n", "NaN"),
         ("t,z\n0,1\n1,2\n0.5,3\n", "backwards"),
         ("t,z\n0,1\n1,2\n1,3\n", "duplicate timestamp"),
         ("t,z\n0,1\n,2\n", "empty or NaN"),
@@ -102,6 +101,19 @@ def test_bad_csv_is_one_clear_line(tmp_path, text, message):
     with pytest.raises(LogError, match=message) as info:
         read_log(str(path), PROFILE)
     assert "\n" not in str(info.value)
+
+
+def test_a_nan_cell_in_a_measured_column_is_dropped_with_a_note(tmp_path):
+    path = tmp_path / "gap.csv"
+    path.write_text("t,z\n0,1\n0.5,nan\n1,3\n")
+    data = read_log(str(path), PROFILE)
+    note = (
+        "channel z (CSV column z): 1 of 3 samples NaN or infinite, the first at t = 0.500 s; "
+        "dropped (the channel has gaps there)"
+    )
+    assert data.notes == [note]
+    np.testing.assert_array_equal(data.channels["z"].t, [0.0, 1.0])
+    np.testing.assert_array_equal(data.channels["z"].values, [1.0, 3.0])
 
 
 @pytest.mark.parametrize(
