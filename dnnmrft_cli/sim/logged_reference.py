@@ -5,7 +5,11 @@ where logged) as samples. The simulator's position law also feeds the reference'
 velocity and acceleration forward (the seed's outer-loop law), so the replay needs them
 too. Where the log holds them (``vx_ref``.. and ``ax_ref``.., all three axes of one),
 those samples are flown, linearly interpolated (what the vehicle's controller was fed).
-Otherwise they are derived from the reference positions: a
+Where they are absent, they are derived from the reference positions: before the first
+logged sample and after the last, and across a gap, a step longer than
+:data:`GAP_STEPS` times the samples' median step (a set-point that was NaN there, as
+PX4 logs an axis it does not control, whose samples the log reader dropped); and
+everywhere where none is logged. Derived means: a
 least-squares cubic spline through the samples, with a knot every
 :data:`KNOT_SPACING_S` (at least every :data:`MIN_KNOT_SAMPLES` samples, at sample
 times, so every knot interval holds samples), differentiated exactly. An interpolating
@@ -58,6 +62,10 @@ MAX_REPLAY_S = 1800.0
 #: A reference closer than this to its first (last) position has not started (has
 #: ended) moving [m].
 MOVING_TOLERANCE_M = 1e-6
+#: A step between logged velocity (acceleration) samples longer than this many times
+#: their median step is a gap: the set-point was absent there, and the positions'
+#: derivative is flown instead of an interpolation across it.
+GAP_STEPS = 5.0
 
 
 def moving_window(
@@ -201,16 +209,24 @@ class LoggedTrajectory:
         inside = (at >= 0.0) & (at <= self.duration_s)
         clipped = np.clip(at, 0.0, self.duration_s)
         p = np.asarray(self._position(clipped), dtype=float).reshape(at.size, 3)
-        v = _on_samples(self.logged_velocity, clipped)
-        if v is None:
-            v = np.asarray(self._position.derivative(1)(clipped), dtype=float).reshape(at.size, 3)
-        a = _on_samples(self.logged_acceleration, clipped)
-        if a is None:
-            a = np.asarray(self._position.derivative(2)(clipped), dtype=float).reshape(at.size, 3)
+        v = self._derivative(self.logged_velocity, clipped, 1)
+        a = self._derivative(self.logged_acceleration, clipped, 2)
         v[~inside] = 0.0
         a[~inside] = 0.0
         yaw = np.asarray(self._yaw(clipped), dtype=float).reshape(at.size)
         return Reference(t=at, p=p, v=v, a=a, yaw=yaw)
+
+    def _derivative(self, logged: tuple[Array, Array] | None, t: Array, order: int) -> Array:
+        """The logged samples at ``t`` where they cover it, else the positions' derivative."""
+        out = np.empty((t.size, 3))
+        covered = np.zeros(t.size, dtype=bool)
+        if logged is not None:
+            out[:], covered = _on_samples(logged, t)
+        if not covered.all():
+            rest = t[~covered]
+            derived = self._position.derivative(order)(rest)
+            out[~covered] = np.asarray(derived, dtype=float).reshape(rest.size, 3)
+        return out
 
     def curve(self) -> Curve:
         """The reference spline as a curve (:class:`SplineCurve`)."""
@@ -234,9 +250,18 @@ def _logged(
     return t - t0, values
 
 
-def _on_samples(samples: tuple[Array, Array] | None, t: Array) -> Array | None:
-    """Logged samples linearly interpolated at ``t`` (held at the ends); ``None``: none."""
-    if samples is None:
-        return None
+def _on_samples(samples: tuple[Array, Array], t: Array) -> tuple[Array, NDArray[np.bool_]]:
+    """Logged samples linearly interpolated at ``t``, and where they cover ``t``.
+
+    Covered: from the first sample to the last, except strictly inside a gap (a step
+    longer than :data:`GAP_STEPS` times the median step).
+    """
     times, values = samples
-    return np.column_stack([np.interp(t, times, values[:, j]) for j in range(3)])
+    out = np.column_stack([np.interp(t, times, values[:, j]) for j in range(3)])
+    covered = (t >= times[0]) & (t <= times[-1])
+    steps = np.diff(times)
+    gaps = steps > GAP_STEPS * float(np.median(steps))
+    if np.any(gaps):
+        before = np.clip(np.searchsorted(times, t, side="right") - 1, 0, steps.size - 1)
+        covered &= ~(gaps[before] & (t > times[before]) & (t < times[before + 1]))
+    return out, covered

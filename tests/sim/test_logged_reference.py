@@ -125,3 +125,35 @@ def test_a_logged_derivative_with_gaps_is_refused():
     bad[5, 1] = np.nan
     with pytest.raises(NothingUsableError, match="velocity"):
         LoggedTrajectory.from_samples(t, p, velocity=(t, bad))
+
+
+def test_where_the_logged_velocity_is_absent_the_positions_derivative_is_flown():
+    # Velocity and acceleration logged from 1 s on, with a 2 s gap (PX4 logs NaN on an
+    # axis it does not control; the reader drops those samples): before the first
+    # sample and inside the gap the trajectory flies the positions' derivatives, as
+    # where none is logged; elsewhere the logged samples, interpolated.
+    t, truth, p = _figure_eight_log(rate_hz=50.0)
+    rel = t - t[0]
+    logged = ((rel >= 1.0) & (rel < 4.0)) | (rel >= 6.0)
+    trajectory = LoggedTrajectory.from_samples(
+        t, p, velocity=(t[logged], truth.v[logged]), acceleration=(t[logged], truth.a[logged])
+    )
+    derived = LoggedTrajectory.from_samples(t, p)
+    at = np.linspace(0.0, trajectory.duration_s, 3001)
+    got, spline = trajectory.sample(at), derived.sample(at)
+    kept = rel[logged]
+    before, after = kept[kept < 5.0][-1], kept[kept > 5.0][0]  # the gap's ends
+    absent = (at < kept[0]) | ((at > before) & (at < after))
+    np.testing.assert_array_equal(got.v[absent], spline.v[absent])
+    np.testing.assert_array_equal(got.a[absent], spline.a[absent])
+    exact = FigureEight().sample(at[~absent] + trajectory.t0)
+    assert np.max(np.abs(got.v[~absent] - exact.v)) < 2e-3 * np.max(np.abs(exact.v))
+    assert np.max(np.abs(got.a[~absent] - exact.a)) < 5e-3 * np.max(np.abs(exact.a))
+    # An interpolation across the gap would be far off the reference there.
+    middle = (at > 4.5) & (at < 5.5)
+    across = np.column_stack(
+        [np.interp(at[middle], rel[logged], truth.v[logged, j]) for j in range(3)]
+    )
+    inside = FigureEight().sample(at[middle] + trajectory.t0).v
+    assert np.max(np.abs(across - inside)) > 0.3 * np.max(np.abs(truth.v))
+    assert np.max(np.abs(got.v[middle] - inside)) < 0.01 * np.max(np.abs(truth.v))

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dnnmrft_cli.sim.replay import MAX_SERIES_POINTS, replay
+from dnnmrft_cli.sim.replay import MAX_SERIES_POINTS, REPLAY_SCHEMA
+from dnnmrft_cli.workflows.replay import replay
 from tests.cli.test_cli import run_in_process
 
 SAMPLES = Path(__file__).resolve().parents[2] / "samples" / "flights"
@@ -59,7 +60,7 @@ def test_the_manifest_metrics_of_the_sample_are_the_measured_ones(own_vehicle):
 def test_the_workspace_keeps_the_replay_with_its_series(own_vehicle):
     result, space = own_vehicle
     data = json.loads((space / "replay.json").read_text())
-    assert data["schema"] == "dnnmrft.replay/1"
+    assert data["schema"] == REPLAY_SCHEMA
     assert data["measured"]["rmse_plane"] == pytest.approx(result.measured.rmse_plane)
     series = data["series"]
     n = len(series["t"])
@@ -100,7 +101,7 @@ def test_the_command_prints_the_table_and_json(tmp_path):
     as_json = run_in_process(*args, "--json")
     assert as_json.returncode == 0, as_json.stderr
     data = json.loads(as_json.stdout)
-    assert data["schema"] == "dnnmrft.replay/1"
+    assert data["schema"] == REPLAY_SCHEMA
     assert math.isclose(data["simulated"]["rmse_plane"], data["measured"]["rmse_plane"], rel_tol=0.01)
 
 
@@ -192,3 +193,45 @@ def test_a_partly_logged_velocity_is_derived_with_a_note(tmp_path):
     result = replay(log, vehicle="qdrone", workspace=tmp_path / "ws", write=False)
     assert result.reference_source["velocity"] == "derived from the reference positions"
     assert any("vx_ref logged without vy_ref, vz_ref" in n for n in result.notes)
+
+
+def test_logged_references_with_nan_stretches_are_flown(tmp_path):
+    # PX4 writes NaN where an axis's set-point is not set; the reader drops those
+    # samples. Across the 2 s without them the replay flies the positions' derivatives:
+    # the tracking is the fully logged one's (an interpolation across the gap: 23x worse).
+    both = ["vx_ref", "vy_ref", "vz_ref", "ax_ref", "ay_ref", "az_ref"]
+    full = _figure_eight_csv(tmp_path / "full.csv", both)
+    lines = full.read_text().splitlines()
+    names = lines[0].split(",")
+    rows = [lines[0]]
+    for line in lines[1:]:
+        cells = line.split(",")
+        if 3.0 <= float(cells[0]) <= 5.0:
+            for name in both:
+                cells[names.index(name)] = "nan"
+        rows.append(",".join(cells))
+    gap = tmp_path / "gap.csv"
+    gap.write_text("\n".join(rows) + "\n")
+    import dnnmrft_cli as d
+
+    flown = d.replay(gap, vehicle="qdrone", write=False)
+    assert flown.status == "ok"
+    assert flown.reference_source["velocity"] == "logged (vx_ref, vy_ref, vz_ref)"
+    assert flown.reference_source["acceleration"] == "logged (ax_ref, ay_ref, az_ref)"
+    logged = d.replay(full, vehicle="qdrone", write=False)
+    assert flown.simulated.rmse_plane == pytest.approx(logged.simulated.rmse_plane, rel=0.01)
+
+
+def test_the_px4_114_log_flies_its_logged_set_points(tmp_path):
+    # trajectory_setpoint with NaN where an axis is not controlled: its finite samples
+    # are flown. (The flight takes off and lands below the local origin, z_ref down to
+    # -1.1 m, so the simulated vehicle meets the ground: a result, exit 0.)
+    from tests.conftest import real_log
+
+    log = real_log("px4_events_v114.ulg")
+    result = run_in_process("replay", log, "--vehicle", "qdrone", "--workspace", tmp_path, "--json")
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["reference_source"]["velocity"] == "logged (vx_ref, vy_ref, vz_ref)"
+    assert data["reference_source"]["acceleration"] == "logged (ax_ref, ay_ref, az_ref)"
+    assert data["measured"]["rmse_plane"] > 0
