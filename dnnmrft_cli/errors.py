@@ -35,6 +35,7 @@ __all__ = [
     "PhysicalRangeError",
     "ResourceLimitError",
     "SpecError",
+    "UnknownLoopError",
     "UnstableLoopError",
     "WorkspaceError",
 ]
@@ -65,6 +66,10 @@ class PhysicalRangeError(SpecError):
 
 class ResourceLimitError(SpecError):
     """A requested size (duration, rate, count, file size) exceeds what the tool allows."""
+
+
+class UnknownLoopError(SpecError):
+    """A loop name that is none of the loops or their aliases (``loops.loop_named``)."""
 
 
 class ConstraintError(DnnMrftError):

@@ -10,8 +10,8 @@ gains tuned on its own linearisation by :func:`dnnmrft_cli.sim.gains.flight_gain
 flies two simulated flights with fixed seeds:
 
 - ``mrft``: hover at (0, 0, 1) m, then MRFT tests of roll, pitch, altitude, x and y one
-  after another (each at the defaults of ``dnnmrft simulate``: ``h`` of
-  :data:`~dnnmrft_cli.sim.scenario.MRFT_DEFAULTS`, ``beta = -0.73``), 1.5 s of normal
+  after another (each at the defaults of ``dnnmrft simulate``: ``h`` is each loop's
+  ``mrft_h`` in :mod:`dnnmrft_cli.loops`, ``beta = -0.73``), 1.5 s of normal
   flight before, between and after the tests;
 - ``figure8``: the 3 x 1.5 m figure-eight with an 8 s lap (``dnnmrft simulate --scenario figure8``),
   2 s of hover before and after.

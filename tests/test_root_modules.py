@@ -64,14 +64,84 @@ def test_marker_codes_read_from_logs_agree_with_the_table():
     assert loop_code("none") == 0
 
 
-def test_loops_imports_nothing_of_the_package():
-    """Beyond what the package root itself loads (its version), loops.py loads only itself."""
+def test_loops_imports_nothing_of_the_package_but_its_errors():
+    """Beyond what the package root itself loads (its version), loops.py loads its errors."""
     code = (
         "import sys; import dnnmrft_cli; before = set(sys.modules); import dnnmrft_cli.loops; "
         "print(sorted(m for m in set(sys.modules) - before if m.startswith('dnnmrft_cli')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "['dnnmrft_cli.loops']"
+    assert out.stdout.strip() == "['dnnmrft_cli.errors', 'dnnmrft_cli.loops']"
+
+
+def test_an_unknown_loop_is_one_error_that_lists_the_loops():
+    for loop in loops.LOOPS:
+        assert loops.loop_named(f" {loop.name.upper()}") is loop
+        for alias in loop.aliases:
+            assert loops.loop_named(alias) is loop
+    for bad in ("wobble", "", None, 3):
+        with pytest.raises(errors.UnknownLoopError) as info:
+            loops.loop_named(bad)
+        message = str(info.value)
+        assert message.startswith("unknown loop ")
+        assert message.endswith("; expected one of " + loops.known_loops_text())
+        assert "\n" not in message
+        assert isinstance(info.value, errors.SpecError)
+        assert info.value.exit_code == errors.EXIT_BAD_INPUT
+    assert "'wobble'; expected all or one of roll, pitch" in _message("wobble", ("all",))
+    for loop in loops.LOOPS:
+        for key in (loop.name, *loop.aliases):
+            assert key in loops.known_loops_text()
+
+
+def _message(name: str, also: tuple[str, ...]) -> str:
+    with pytest.raises(errors.UnknownLoopError) as info:
+        loops.loop_named(name, also=also)
+    return str(info.value)
+
+
+def test_twins_mirror_each_other_on_the_horizontal_axes():
+    for loop in loops.LOOPS:
+        if loop.twin is None:
+            assert loop.name in ("yaw", "altitude")
+            continue
+        twin = loops.loop_named(loop.twin)
+        assert twin.twin == loop.name
+        assert (twin.kind, twin.output_unit, twin.command_unit) == (
+            loop.kind,
+            loop.output_unit,
+            loop.command_unit,
+        )
+        assert (twin.mrft_h, twin.confirm_samples, twin.mrft_s) == (
+            loop.mrft_h,
+            loop.confirm_samples,
+            loop.mrft_s,
+        )
+        if loop.is_lateral:  # x acts through pitch, y through roll: twins through twins
+            assert loops.loop_named(loop.inner).twin == twin.inner
+
+
+def test_units_and_limits_follow_the_kind_of_command():
+    for loop in loops.LOOPS:
+        lateral = loop.is_lateral
+        assert loop.command_unit == ("m/s^2" if lateral else "normalised command")
+        assert loop.output_unit == ("rad" if loop.output in ("roll", "pitch", "yaw") else "m")
+        # a relay of h around the trim stays within the command's span (0..1 for a rotor)
+        assert 0.0 < loop.mrft_h < loop.command_limit
+        assert 0.0 < loop.probe_amplitude < loop.mrft_h
+        assert loop.trimmed == (loop.command == "u_thrust")
+        assert loop.at_inner_rate == (loop.output in ("roll", "pitch", "yaw"))
+
+
+def test_firmware_parameter_names_fit_and_differ():
+    for style in ("px4_axis", "ardupilot_axis"):
+        axes = [getattr(loop, style) for loop in loops.LOOPS]
+        assert len(set(axes)) == len(axes)
+        for axis in axes:
+            # PX4 and ArduPilot parameter names are at most 16 characters
+            assert len(f"MRFT_{axis}_BETA") <= 16
+            assert axis.isupper()
+            assert axis.isalpha()
 
 
 def test_the_package_root_loads_nothing_heavy():

@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import NothingUsableError
+from dnnmrft_cli.loops import MRFT_BETA
 from dnnmrft_cli.mrft.segments import MrftSegment
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -70,7 +71,7 @@ class FixedRule(Result):
 
 
 #: The seed's fixed rule for inner loops.
-INNER_RULE = FixedRule(beta=-0.73, c1=0.3849, c3=0.3817)
+INNER_RULE = FixedRule(beta=MRFT_BETA, c1=0.3849, c3=0.3817)
 #: ``dnnmrft tune``'s rule on the typical cascade (module docstring).
 LATERAL_RULE = FixedRule(beta=-0.8637, c1=0.3327, c3=0.4511)
 

@@ -79,6 +79,7 @@ from dnnmrft_cli.identification.flights import (
     random_conditions,
     unit_gain,
 )
+from dnnmrft_cli.loops import MRFT_BETA
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -132,8 +133,8 @@ EVALUATION_SEED = 9
 GAIN_RANGE = (1e-2, 1e2)
 #: Range of the relay amplitude ``h`` (log-uniform).
 RELAY_RANGE = (1e-2, 10.0)
-#: The beta the gain is normalised at.
-NORMALISING_BETA = -0.73
+#: The beta the gain is normalised at (the seed's, :data:`~dnnmrft_cli.loops.MRFT_BETA`).
+NORMALISING_BETA = MRFT_BETA
 INNER_LOOP = "roll"
 LATERAL_LOOP = "y"
 INNER_CONFIRM = (5, 10)

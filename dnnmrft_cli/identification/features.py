@@ -24,6 +24,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from dnnmrft_cli.loops import MRFT_BETA
 from dnnmrft_cli.mrft.last_cycle import LastCycle
 
 __all__ = [
@@ -53,7 +54,7 @@ def cycle_features(cycle: LastCycle, beta: float) -> NDArray[np.float64]:
     phase = np.arange(PHASE_POINTS) * (n / PHASE_POINTS)
     shape = np.interp(phase, np.arange(n), y)
     duty = float(np.mean(np.asarray(cycle.u) > 0))
-    measured = beta if math.isfinite(beta) else -0.73
+    measured = beta if math.isfinite(beta) else MRFT_BETA
     return np.concatenate([shape, [math.log(cycle.period_s), duty, measured]])
 
 

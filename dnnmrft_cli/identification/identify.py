@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import MissingResultError, ModelFileError, NothingUsableError, SpecError
+from dnnmrft_cli.errors import MissingResultError, ModelFileError, NothingUsableError
 from dnnmrft_cli.identification.class_table import ClassEntry, ClassGroup, ClassTable
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, Box
 from dnnmrft_cli.identification.features import FEATURE_VERSION, cycle_features, lateral_input
@@ -44,7 +44,7 @@ from dnnmrft_cli.identification.refinement import (
     recover_gain,
     with_placed_switches,
 )
-from dnnmrft_cli.loops import LOOPS, Loop, find_loop
+from dnnmrft_cli.loops import Loop, loop_named
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import MrftSegment, find_segments
 from dnnmrft_cli.mrft.simulator import simulate_mrft
@@ -71,9 +71,8 @@ MIN_CONFIDENCE = 0.25
 MAX_FIT_ERROR = 0.12
 #: Margin on the domain's period range [fraction].
 PERIOD_MARGIN = 0.15
-#: Confirmation samples of the planned law per loop, and the controller rate assumed
-#: for the beta check where the log is slower [Hz].
-PLANNED_CONFIRM = {"roll": 5, "pitch": 5, "yaw": 5, "altitude": 10, "x": 10, "y": 10}
+#: The controller rate assumed for the beta check where the log is slower [Hz] (the
+#: planned law's confirmation samples are the loop's ``confirm_samples``).
 PLANNED_RATE_HZ = {"inner": 500.0, "lateral": 250.0}
 TOP = 3
 #: Cycles flown by the beta check (three of transient, three steady).
@@ -138,7 +137,47 @@ class Alternative(Result):
 
 @dataclass(frozen=True)
 class LoopIdentification(Result):
-    """One identified loop (an entry of ``dnnmrft.identify/1``'s ``loops``)."""
+    """One identified loop (an entry of ``dnnmrft identify``'s ``loops``).
+
+    Attributes
+    ----------
+    loop : str
+        The loop's canonical name (:data:`dnnmrft_cli.loops.LOOPS`).
+    process : InnerProcess or LateralProcess
+        The identified process: SOIPTD ``K`` [output unit / (command unit s)],
+        ``T_prop``, ``T1``, ``tau`` [s] for an inner loop; lateral ``K`` [m / (inner
+        loop reference unit s)], ``T2``, ``tau`` [s] for x/y (seen through the closed
+        inner loop).
+    class_id : int
+        The class the network put the cycle in (an id of the class table).
+    confidence : float
+        The network's probability of that class [0-1].
+    alternatives : tuple of Alternative
+        The top classes, the first one included: id, probability [0-1] and joint cost
+        with the first (dimensionless, the ISE ratio of seed Eq. Jc).
+    mrft : MrftSegment
+        The MRFT segment identified (times [s], relay ``h`` and ``bias`` [command
+        unit], ``beta`` [-], period [s], amplitude [output unit]).
+    in_domain : bool
+        No in-domain check failed (each failure is one of ``warnings``).
+    tuning : Tuning
+        ``dnnmrft tune``'s result for the identified process (gains in the log's units).
+    refined : bool
+        The refinement's fit replaced the top class's parameters.
+    fit_error, class_fit_error : float
+        RMS shape residual [-, relative to the cycle's amplitude] of the fitted model's
+        cycle and of the top class's own cycle.
+    planned_beta : float
+        The beta [-] the class table's law plans for this loop.
+    expected_beta : float
+        The beta [-] the planned law would show flying the fitted model (NaN: none).
+    inner_loop, inner_source : str or None
+        For x/y: the inner loop it acts through, and where that came from (``log``
+        or ``workspace``); ``None`` for an inner loop.
+    warnings : tuple of str
+        The in-domain checks that failed.
+
+    """
 
     loop: str
     process: InnerProcess | LateralProcess
@@ -200,7 +239,7 @@ def _expected_beta(
     measured from the switching points by the segment finder, as in the log.
     """
     rate = max(log_hz, PLANNED_RATE_HZ[kind])
-    law = MrftParameters(beta=beta, h=1.0, confirm_samples=PLANNED_CONFIRM.get(loop, 5))
+    law = MrftParameters(beta=beta, h=1.0, confirm_samples=loop_named(loop).confirm_samples)
     built = model(parameters[None])
     if not isinstance(built, InnerProcess | LateralCascade):
         return math.nan
@@ -219,14 +258,6 @@ def _pair_beta(segment: MrftSegment) -> float | None:
     betas = np.asarray(segment.cycles.betas, dtype=float)[segment.cycles.steady_from :]
     betas = betas[np.isfinite(betas)]
     return float(np.median(betas)) if betas.size else None
-
-
-def _loop(name: str) -> Loop:
-    found = find_loop(name)
-    if found is None:
-        msg = f"unknown loop '{name}' (loops: {', '.join(loop.name for loop in LOOPS)})"
-        raise SpecError(msg)
-    return found
 
 
 @dataclass(frozen=True)
@@ -379,7 +410,7 @@ def identify_segment(
     (identified now) or ``inner_process`` with ``inner_class`` (from the workspace).
     ``log_rate_hz`` is the log's rate (for the beta check).
     """
-    spec = _loop(loop or segment.loop)
+    spec = loop_named(loop or segment.loop)
     cycle = segment.last_cycle
     if cycle is None:
         msg = f"the {spec.name} MRFT segment has no full steady cycle to identify"

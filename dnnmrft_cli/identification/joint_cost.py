@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.loops import MRFT_BETA
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
@@ -59,8 +60,6 @@ __all__ = [
 P = TypeVar("P", InnerProcess, LateralCascade)
 Normalisable = InnerProcess | LateralCascade
 
-#: The MRFT beta of the seed's inner-loop tests.
-MRFT_BETA = -0.73
 #: Most processes in one joint-cost matrix (each adds a tuning and a row of ISEs).
 MAX_PROCESSES = 2000
 #: The outer loop's phase-margin box in a cascade, as ``dnnmrft tune`` tunes it.

@@ -37,6 +37,7 @@ from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
 from dnnmrft_cli.identification.model_files import INNER_TABLE, LATERAL_TABLE
 from dnnmrft_cli.identification.network import NETWORK_SCHEMA, write_network
 from dnnmrft_cli.identification.training_run import DomainReport, TrainingPlan, TrainingRun
+from dnnmrft_cli.loops import MRFT_BETA
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.progress import Steps
@@ -73,7 +74,7 @@ def _inner_data(
     note: Note,
     steps: Steps | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.intp], NDArray[np.float32], int, int]:
-    beta = float(table.beta or -0.73)
+    beta = float(table.beta or MRFT_BETA)
     processes: list[InnerProcess] = [
         e.process for e in table.classes if isinstance(e.process, InnerProcess)
     ]

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.loops import LOOPS
+from dnnmrft_cli.loops import LOOPS, loop_named
 from dnnmrft_cli.mrft.law import MrftLaw, MrftParameters
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.progress import Steps, stage
@@ -145,9 +145,7 @@ class MrftInjection:
     stop_s: float
 
     def __post_init__(self) -> None:
-        if self.loop not in OVERRIDE_CODES:
-            msg = f"no MRFT for loop '{self.loop}' (loops: {', '.join(OVERRIDE_CODES)})"
-            raise SpecError(msg)
+        object.__setattr__(self, "loop", loop_named(self.loop).name)
         if not self.stop_s > self.start_s >= 0.0:
             msg = "the MRFT must start at t >= 0 and stop after it starts"
             raise SpecError(msg)
@@ -165,6 +163,9 @@ class Excitation:
     amplitude: tuple[float, ...]
     omega_rad_s: tuple[float, ...]
     start_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "loop", loop_named(self.loop).name)
 
 
 @dataclass(frozen=True)
@@ -272,7 +273,7 @@ def _run_mrft(
     window = max(1, round(0.5 / (dt * inner_div * log_every)))
     recent = log[:, max(written - window, 0) : written, command]
     trim = np.nanmean(recent, axis=1) if recent.shape[1] else np.zeros(len(codes))
-    if test.loop != "altitude":
+    if not loop_named(test.loop).trimmed:
         trim = np.zeros(len(codes))
     law = MrftLaw(test.params, len(codes), dt * step)
     codes[:] = code

@@ -38,14 +38,15 @@ from collections.abc import Mapping
 from dataclasses import replace
 from typing import TypeVar
 
-from dnnmrft_cli.errors import PhysicalRangeError
+from dnnmrft_cli.errors import PhysicalRangeError, SpecError
+from dnnmrft_cli.loops import LOOP_NAMES, loop_named
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.vehicle import GRAVITY, GRAVITY_ESTIMATE, LinearParameters, Vehicle
 
 __all__ = ["IDENTIFIABLE_LOOPS", "NOTE_TOLERANCE", "vehicle_from_loops"]
 
-#: The loops a vehicle is built from.
-IDENTIFIABLE_LOOPS = ("roll", "pitch", "yaw", "altitude", "x", "y")
+#: The loops a vehicle is built from: all of them.
+IDENTIFIABLE_LOOPS = LOOP_NAMES
 #: Relative difference between an identified parameter and the vehicle's that is noted.
 NOTE_TOLERANCE = 0.01
 
@@ -85,7 +86,7 @@ def _gaps(vehicle: Vehicle, processes: Mapping[str, Process], hold: float) -> li
     notes = []
     for loop, process in processes.items():
         own = lin.loop(loop).to_dict()
-        if loop in ("roll", "pitch", "yaw", "altitude"):
+        if not loop_named(loop).is_lateral:
             own["tau"] = float(own["tau"]) + hold
         for key, value in process.to_dict().items():
             if key == "kind" or not isinstance(value, int | float):
@@ -100,18 +101,28 @@ def _gaps(vehicle: Vehicle, processes: Mapping[str, Process], hold: float) -> li
     return notes
 
 
+def _canonical(processes: Mapping[str, Process]) -> dict[str, Process]:
+    """``processes`` keyed by canonical loop names; two for one loop are refused."""
+    out: dict[str, Process] = {}
+    for key, process in processes.items():
+        name = loop_named(key).name
+        if name in out:
+            msg = f"two processes of the {name} loop (one given as '{key}')"
+            raise SpecError(msg)
+        out[name] = process
+    return out
+
+
 def vehicle_from_loops(
     base: Vehicle, processes: Mapping[str, Process], name: str | None = None
 ) -> tuple[Vehicle, tuple[str, ...]]:
     """``base`` rebuilt so that its hover linearisation is ``processes`` (module docstring).
 
-    ``processes`` maps loop names (:data:`IDENTIFIABLE_LOOPS`) to identified processes.
+    ``processes`` maps loop names or aliases (:data:`IDENTIFIABLE_LOOPS`) to identified
+    processes; a name that is no loop is an :class:`~dnnmrft_cli.errors.UnknownLoopError`.
     Returns the vehicle and its notes (loops kept from the base, shared parameters).
     """
-    unknown = sorted(set(processes) - set(IDENTIFIABLE_LOOPS))
-    if unknown:
-        msg = f"no vehicle loop named {', '.join(unknown)}; loops: {', '.join(IDENTIFIABLE_LOOPS)}"
-        raise PhysicalRangeError(msg)
+    processes = _canonical(processes)
     lin = base.linear_parameters()
     notes = [
         f"{loop}: not identified; the {base.name} vehicle's own process is flown"
@@ -119,10 +130,11 @@ def vehicle_from_loops(
         if loop not in processes
     ]
     _of_kind(processes, "altitude", lin, InnerProcess)  # checked only: module docstring
-    roll, pitch, yaw = (
-        _of_kind(processes, loop, lin, InnerProcess) for loop in ("roll", "pitch", "yaw")
-    )
-    x, y = (_of_kind(processes, loop, lin, LateralProcess) for loop in ("x", "y"))
+    roll = _of_kind(processes, "roll", lin, InnerProcess)
+    pitch = _of_kind(processes, "pitch", lin, InnerProcess)
+    yaw = _of_kind(processes, "yaw", lin, InnerProcess)
+    x = _of_kind(processes, "x", lin, LateralProcess)
+    y = _of_kind(processes, "y", lin, LateralProcess)
     mass = base.mass_kg
     f4 = 4.0 * base.max_rotor_thrust_n
     d_z = base.drag_n_s_m[2]
@@ -130,7 +142,7 @@ def vehicle_from_loops(
     lam.append(f4 * base.yaw_coefficient_m / float(yaw.K))
     inertia = (float(roll.T1) * lam[0], float(pitch.T1) * lam[1], float(yaw.T1) * lam[2])
     d_x, d_y = (GRAVITY * mass / (GRAVITY_ESTIMATE * float(p.K)) for p in (x, y))
-    lateral = [p for loop, p in (("x", x), ("y", y)) if loop in processes] or [x, y]
+    lateral = [p for loop, p in {"x": x, "y": y}.items() if loop in processes] or [x, y]
     drags = {id(x): d_x, id(y): d_y}
     m_lat = sum(float(p.T2) * drags[id(p)] for p in lateral) / len(lateral)
     motor = _first(processes, ("roll", "pitch", "altitude")) or roll

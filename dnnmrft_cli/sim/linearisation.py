@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS
+from dnnmrft_cli.loops import MRFT_BETA, loop_named
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.frequency import frequency_at_phase, process_grid
 from dnnmrft_cli.serialise import Result, jsonable
@@ -38,10 +38,6 @@ __all__ = [
     "measured_response",
     "sampled_model_response",
 ]
-
-_INNER = ("roll", "pitch", "yaw")
-#: Default excitation amplitudes, in each command's units.
-_AMPLITUDE = {"roll": 0.004, "pitch": 0.004, "yaw": 0.004, "altitude": 0.004, "x": 0.1, "y": 0.1}
 
 
 ComplexFn = Callable[[NDArray[np.float64]], NDArray[np.complex128]]
@@ -64,10 +60,11 @@ def _model(vehicle: Vehicle, gains: FlightGains, loop: str) -> tuple[ComplexFn, 
     lin = vehicle.linear_parameters()
     inner_period = 1.0 / vehicle.inner_hz
     outer_period = 1.0 / vehicle.outer_hz
-    inner_loop = LATERAL_LOOPS.get(loop)
+    found = loop_named(loop)
+    inner_loop = found.inner
     if inner_loop is None:
         process = lin.loop(loop)
-        period = inner_period if loop in _INNER else outer_period
+        period = inner_period if found.at_inner_rate else outer_period
         return process.frequency_response, period
     inner = lin.loop(inner_loop)
     outer = lin.loop(loop)
@@ -128,7 +125,9 @@ def _fit(t: NDArray[np.float64], y: NDArray[np.float64], omega: float) -> comple
     return complex(coef[0], coef[1])
 
 
-def mrft_frequency(vehicle: Vehicle, gains: FlightGains, loop: str, beta: float = -0.73) -> float:
+def mrft_frequency(
+    vehicle: Vehicle, gains: FlightGains, loop: str, beta: float = MRFT_BETA
+) -> float:
     """Frequency [rad/s] where the loop's model phase is ``-pi + arcsin(beta)``."""
     fn, _ = _model(vehicle, gains, loop)
     lin = vehicle.linear_parameters()
@@ -146,9 +145,10 @@ def measured_response(
     periods: int = 6,
 ) -> NDArray[np.complex128]:
     """Small-signal response of the simulator from ``loop``'s command to its output."""
-    output, command = LOOP_CHANNELS[loop]
+    found = loop_named(loop)
+    output, command = found.output, found.command
     w = np.asarray(omega, dtype=float)
-    amp = _AMPLITUDE[loop] if amplitude is None else amplitude
+    amp = found.probe_amplitude if amplitude is None else amplitude
     settle = max(2.0, float(4 * 2 * np.pi / w.min()))
     window = max(1.0, float(periods * 2 * np.pi / w.min()))
     start = 1.0
@@ -167,7 +167,7 @@ def measured_response(
     if failed:
         msg = f"the linearisation flight of {loop} failed: {failed[0]}"
         raise SimulationError(msg)
-    every = 1 if loop in _INNER else round(vehicle.inner_hz / vehicle.outer_hz)
+    every = 1 if found.at_inner_rate else round(vehicle.inner_hz / vehicle.outer_hz)
     t = flight.t[::every]
     out = np.empty(len(w), dtype=complex)
     for i, wi in enumerate(w):

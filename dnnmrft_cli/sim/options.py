@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, fields
 
 from dnnmrft_cli.errors import PhysicalRangeError, SpecError
+from dnnmrft_cli.loops import MRFT_BETA
 
 __all__ = [
     "DEFAULTS",
@@ -137,7 +138,7 @@ class SimulationOptions:
     waypoints: str | None = None
     duration_s: float | None = None
     h: float | None = None
-    beta: float = -0.73
+    beta: float = MRFT_BETA
     structure: str = "pd-pd"
     gm: float | None = None
     wind_m_s: float = 0.0

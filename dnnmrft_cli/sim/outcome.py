@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS
+from dnnmrft_cli.loops import loop_named
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.sim.flight import Flight, FlightGains, MrftInjection
 from dnnmrft_cli.sim.metrics import TrackingMetrics, tracking_metrics
@@ -76,10 +76,12 @@ def mrft_cycle(
     from dnnmrft_cli.mrft.segments import find_segments
     from dnnmrft_cli.mrft.simulator import simulate_mrft
     from dnnmrft_cli.plant.cascade import LateralCascade
+    from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 
     loop = test.loop
+    found = loop_named(loop)
     t = result_flight.t
-    out, command = LOOP_CHANNELS[loop]
+    out, command = found.output, found.command
     ref = result_flight.column(f"{out}_ref")
     keep = np.isfinite(result_flight.column(out))
     segments = find_segments(
@@ -91,17 +93,17 @@ def mrft_cycle(
         loop=loop,
     )
     lin = vehicle.linear_parameters()
-    if loop in ("x", "y"):
-        inner_name = LATERAL_LOOPS[loop]
-        inner = lin.roll if inner_name == "roll" else lin.pitch
-        outer = lin.y if loop == "y" else lin.x
+    if found.inner is not None:
         # the MRFT simulator runs a cascade at one rate: 1 kHz, as the seed's reference
         # code, so that the sampled tilt driving the lateral model is close to continuous
-        process: Any = LateralCascade(inner, getattr(gains, inner_name), outer)
+        inner, outer = lin.loop(found.inner), lin.loop(loop)
+        assert isinstance(inner, InnerProcess)  # noqa: S101 - an inner loop's process
+        assert isinstance(outer, LateralProcess)  # noqa: S101 - a lateral loop's process
+        process: Any = LateralCascade(inner, getattr(gains, found.inner), outer)
         rate = 1000.0
     else:
         process = lin.loop(loop)
-        rate = vehicle.inner_hz if loop in ("roll", "pitch", "yaw") else vehicle.outer_hz
+        rate = vehicle.inner_hz if found.at_inner_rate else vehicle.outer_hz
     model = simulate_mrft(process, test.params, dt=1.0 / rate, duration=12.0).limit_cycle()
     model_period, model_amplitude = float(model.period_s), float(model.amplitude)
     if not segments:

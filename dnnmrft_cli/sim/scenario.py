@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from dnnmrft_cli.errors import ResourceLimitError, SpecError
+from dnnmrft_cli.loops import loop_named
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.sim.flight import Fan, MrftInjection, Wind
 from dnnmrft_cli.sim.options import DEFAULTS, MAX_FLIGHT_S, RANGES, SCENARIOS, check_range, tag
@@ -27,7 +28,6 @@ from dnnmrft_cli.sim.trajectories import (
 
 __all__ = [
     "MAX_FLIGHT_S",
-    "MRFT_DEFAULTS",
     "SCENARIOS",
     "WIND_MODELS",
     "Scenario",
@@ -36,21 +36,9 @@ __all__ = [
     "mrft_parameters",
 ]
 
-#: Largest relay amplitude of an x/y MRFT [m/s^2] (a tilt of about 27 deg).
-MAX_LATERAL_H = 5.0
 WIND_MODELS = ("steady", "gusty", "fans")
-#: Per loop: relay amplitude h (command units) and extremum confirmation samples.
-MRFT_DEFAULTS: dict[str, tuple[float, int]] = {
-    "roll": (0.06, 5),
-    "pitch": (0.06, 5),
-    "yaw": (0.4, 5),
-    "altitude": (0.1, 10),
-    "x": (1.0, 10),
-    "y": (1.0, 10),
-}
-#: Default flight length of the hover and MRFT scenarios [s] (MRFT: inner, lateral loops).
+#: Default flight length of the hover scenario [s] (an MRFT test's: ``Loop.mrft_s``).
 HOVER_S = 11.0
-MRFT_S = (10.0, 14.0)
 #: Hover before and after an MRFT test [s].
 MRFT_MARGIN_S = 2.0
 _HOVER_LEAD_S = 1.0
@@ -77,19 +65,23 @@ class Scenario:
 def mrft_parameters(
     loop: str, h: float | None = None, beta: float = DEFAULTS.beta
 ) -> MrftParameters:
-    """The MRFT law for ``loop`` (defaults: :data:`MRFT_DEFAULTS`, beta -0.73).
+    """The MRFT law for ``loop`` (defaults: the loop's ``mrft_h``, the seed's beta -0.73).
 
-    ``h`` must fit the command: below 0.5 for the normalised torque and thrust commands
-    (a rotor command spans 0 to 1), below ``MAX_LATERAL_H`` m/s^2 for x and y.
+    The extremum confirmation samples are the loop's ``confirm_samples``
+    (:mod:`dnnmrft_cli.loops`). ``h`` must fit the command: below the loop's
+    ``command_limit``, 0.5 for the normalised torque and thrust commands (a rotor command
+    spans 0 to 1), 5 m/s^2 for x and y.
     """
-    default_h, confirm = MRFT_DEFAULTS[loop]
-    h = default_h if h is None else h
-    limit = MAX_LATERAL_H if loop in ("x", "y") else 0.5
-    unit = "m/s^2" if loop in ("x", "y") else "(normalised command)"
+    found = loop_named(loop)
+    h = found.mrft_h if h is None else h
+    limit = found.command_limit
     if not (math.isfinite(h) and 0.0 < h < limit):
-        msg = f"the {loop} MRFT amplitude h must be in (0, {limit:g}) {unit}, not {h:g}"
+        msg = (
+            f"the {found.name} MRFT amplitude h must be in (0, {limit:g}) "
+            f"{found.command_unit}, not {h:g}"
+        )
         raise tag(SpecError(msg), "h")
-    return MrftParameters(beta=beta, h=h, confirm_samples=confirm)
+    return MrftParameters(beta=beta, h=h, confirm_samples=found.confirm_samples)
 
 
 def build_scenario(
@@ -166,12 +158,10 @@ def _scenario(
         total = _length("hover_s", duration_s, HOVER_S)
         return Scenario(name, Hover((0.0, 0.0, 1.0), total - _HOVER_LEAD_S), _HOVER_LEAD_S, 0.0)
     if name == "mrft":
-        if loop not in MRFT_DEFAULTS:
-            msg = f"no MRFT for loop '{loop}' (loops: {', '.join(MRFT_DEFAULTS)})"
-            raise SpecError(msg)
-        total = _length("mrft_s", duration_s, MRFT_S[loop in ("x", "y")])
-        params = mrft_parameters(loop, mrft_h, mrft_beta)
-        test = MrftInjection(loop, params, MRFT_MARGIN_S, total - MRFT_MARGIN_S)
+        found = loop_named(loop)
+        total = _length("mrft_s", duration_s, found.mrft_s)
+        params = mrft_parameters(found.name, mrft_h, mrft_beta)
+        test = MrftInjection(found.name, params, MRFT_MARGIN_S, total - MRFT_MARGIN_S)
         return Scenario(name, Hover((0.0, 0.0, 1.0), total), 0.0, 0.0, (test,))
     if name == "figure8":
         traj = FigureEight(size[0], size[1], lap_s, laps, plane, centre)

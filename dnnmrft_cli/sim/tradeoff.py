@@ -19,7 +19,8 @@ from __future__ import annotations
 from dataclasses import replace
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.loops import LATERAL_LOOPS
+from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.progress import Steps
 from dnnmrft_cli.sim.flight import fly
 from dnnmrft_cli.sim.gains import flight_gains
@@ -39,20 +40,19 @@ BASE_VEHICLE = "qdrone"
 TRAJECTORY = (
     f"figure-eight {DEFAULTS.size_m[0]:g} x {DEFAULTS.size_m[1]:g} m in {DEFAULTS.lap_s:g} s"
 )
-_MIRROR = {"x": ("y", "roll", "pitch"), "y": ("x", "pitch", "roll")}
 
 
 def _vehicle(tuning: Tuning, base: Vehicle) -> tuple[Vehicle, tuple[str, ...]]:
     if tuning.inner is None:
         msg = f"the {tuning.loop} tuning holds no inner loop"
         raise SpecError(msg)
-    other, inner, other_inner = _MIRROR[tuning.loop]
-    processes = {
-        tuning.loop: tuning.process,
-        other: tuning.process,
-        inner: tuning.inner.process,
-        other_inner: tuning.inner.process,
-    }
+    loop = loop_named(tuning.loop)
+    twin = loop_named(loop.twin)  # the other lateral axis
+    processes: dict[str, InnerProcess | LateralProcess] = {}
+    for lateral in (loop, twin):
+        processes[lateral.name] = tuning.process
+        if lateral.inner is not None:
+            processes[lateral.inner] = tuning.inner.process
     vehicle, notes = vehicle_from_loops(base, processes, name=f"{base.name} ({tuning.loop} loops)")
     kept = tuple(n for n in notes if "not identified" not in n)
     return vehicle, kept

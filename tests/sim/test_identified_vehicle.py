@@ -6,7 +6,7 @@ from dataclasses import fields, replace
 
 import pytest
 
-from dnnmrft_cli.errors import PhysicalRangeError
+from dnnmrft_cli.errors import SpecError, UnknownLoopError
 from dnnmrft_cli.sim.identified_vehicle import IDENTIFIABLE_LOOPS, vehicle_from_loops
 from dnnmrft_cli.sim.vehicle import preset
 
@@ -66,5 +66,18 @@ def test_shared_parameters_are_noted_and_missing_loops_keep_the_base():
 
 
 def test_an_unknown_loop_is_refused():
-    with pytest.raises(PhysicalRangeError, match="no vehicle loop named thrust"):
-        vehicle_from_loops(preset("qdrone"), {"thrust": preset("qdrone").linear_parameters().roll})
+    roll = preset("qdrone").linear_parameters().roll
+    with pytest.raises(UnknownLoopError, match="unknown loop 'wobble'; expected one of roll"):
+        vehicle_from_loops(preset("qdrone"), {"wobble": roll})
+
+
+def test_an_alias_names_its_loop_and_two_names_of_one_loop_are_refused():
+    base = preset("qdrone")
+    loops = _as_flown(base)
+    slow = replace(loops["roll"], T1=2.0 * loops["roll"].T1)
+    canonical, _ = vehicle_from_loops(base, {**loops, "roll": slow})
+    assert canonical.inertia_kg_m2[0] != pytest.approx(base.inertia_kg_m2[0])
+    del loops["roll"]
+    assert vehicle_from_loops(base, {**loops, " ROLL": slow})[0] == canonical  # any case
+    with pytest.raises(SpecError, match="two processes of the altitude loop"):
+        vehicle_from_loops(base, {**loops, "thrust": loops["altitude"]})
