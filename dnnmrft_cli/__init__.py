@@ -63,9 +63,9 @@ _EXPORTS: dict[str, str] = {
     "InnerProcess": "dnnmrft_cli.plant.models",
     "LateralProcess": "dnnmrft_cli.plant.models",
     "HtmlReport": "dnnmrft_cli.report.html",
-    "report_html": "dnnmrft_cli.report.html",
+    "report_html": "dnnmrft_cli.workflows.report",
     "RrdReport": "dnnmrft_cli.report.rrd",
-    "report_rrd": "dnnmrft_cli.report.rrd",
+    "report_rrd": "dnnmrft_cli.workflows.report",
     "FlightGains": "dnnmrft_cli.sim.flight",
     "Replay": "dnnmrft_cli.sim.replay",
     "SimulationResult": "dnnmrft_cli.sim.simulate",
@@ -150,9 +150,7 @@ if TYPE_CHECKING:
     from dnnmrft_cli.plant.models import InnerProcess as InnerProcess
     from dnnmrft_cli.plant.models import LateralProcess as LateralProcess
     from dnnmrft_cli.report.html import HtmlReport as HtmlReport
-    from dnnmrft_cli.report.html import report_html as report_html
     from dnnmrft_cli.report.rrd import RrdReport as RrdReport
-    from dnnmrft_cli.report.rrd import report_rrd as report_rrd
     from dnnmrft_cli.sim.flight import FlightGains as FlightGains
     from dnnmrft_cli.sim.replay import Replay as Replay
     from dnnmrft_cli.sim.simulate import SimulationResult as SimulationResult
@@ -163,6 +161,8 @@ if TYPE_CHECKING:
     from dnnmrft_cli.workflows.identify import identify as identify
     from dnnmrft_cli.workflows.plan import plan as plan
     from dnnmrft_cli.workflows.replay import replay as replay
+    from dnnmrft_cli.workflows.report import report_html as report_html
+    from dnnmrft_cli.workflows.report import report_rrd as report_rrd
     from dnnmrft_cli.workflows.tune import margins as margins
     from dnnmrft_cli.workflows.tune import tune as tune
     from dnnmrft_cli.workflows.tune import tune_workspace as tune_workspace

@@ -1,4 +1,4 @@
-"""Bodies of ``dnnmrft report html|rrd``: call the library, say where the file is."""
+"""Bodies of ``dnnmrft report html|rrd``: call the workflow, say where the file is."""
 
 from __future__ import annotations
 
@@ -20,13 +20,15 @@ def _run(write: Callable[..., Any], out: str, workspace: str | None, as_json: bo
 
 
 def _notes(result: Any) -> None:  # noqa: ANN401 - an HtmlReport or RrdReport
+    for warning in result.warnings:
+        output.warning(warning)
     for note in result.notes:
         output.note(note)
 
 
 def run_report_html(out: str, workspace: str | None, as_json: bool) -> None:
     """``dnnmrft report html``: write the page and say where it is."""
-    from dnnmrft_cli.report.html import report_html
+    from dnnmrft_cli.workflows.report import report_html
 
     result = _run(report_html, out, workspace, as_json)
     if not as_json:
@@ -37,7 +39,7 @@ def run_report_html(out: str, workspace: str | None, as_json: bool) -> None:
 
 def run_report_rrd(out: str, workspace: str | None, as_json: bool) -> None:
     """``dnnmrft report rrd``: write the recording and say where it is."""
-    from dnnmrft_cli.report.rrd import report_rrd
+    from dnnmrft_cli.workflows.report import report_rrd
 
     result = _run(report_rrd, out, workspace, as_json)
     if not as_json:

@@ -1,11 +1,13 @@
-"""The HTML report: :func:`report_html` (``dnnmrft report html``).
+"""The HTML report (``dnnmrft report html``): :func:`render_html`.
 
-One self-contained page built from the workspace's results (identifications, tunings,
-the replay) and the logs they name, re-read for display only: nothing is identified,
-tuned or flown here. plotly.js is inlined once (from the ``plotly`` package, the
-``report`` extra), each figure's data sits in its own ``application/json`` block (``<``,
-``>`` and ``&`` escaped, so no string from a log can close it), and every text from a
-log or a result is HTML-escaped. The page needs no network to open.
+One self-contained page rendered from a :class:`~dnnmrft_cli.report.view.ReportView`,
+which the application layer (:func:`dnnmrft_cli.workflows.report.report_html`, the
+library call) gathers from the workspace's results and the logs they name: nothing is
+identified, tuned, flown or computed here. plotly.js is inlined once (from the
+``plotly`` package, the ``report`` extra), each figure's data sits in its own
+``application/json`` block (``<``, ``>`` and ``&`` escaped, so no string from a log can
+close it), and every text from a log or a result is HTML-escaped. The page needs no
+network to open.
 
 Sections: the logs (format, duration, profile, channels, MRFT segments per loop); per
 loop the measured limit cycle over the identified model's, the identified parameters
@@ -26,27 +28,15 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.report import figures as fig
-from dnnmrft_cli.report.sources import (
-    check_output,
-    inspect_again,
-    load_sources,
-    model_cycle,
-    upward_crossing,
-)
+from dnnmrft_cli.report.view import LogView, LoopView, ReplayView, ReportView, Trace
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.staging import write_text_atomic
-from dnnmrft_cli.workspace import Workspace
 
-__all__ = ["REPORT_SCHEMA", "HtmlReport", "report_html"]
+__all__ = ["REPORT_SCHEMA", "HtmlReport", "plotly_js", "render_html"]
 
 REPORT_SCHEMA = "dnnmrft.report/1"
-#: Where the MRFT cycle is shown around its segment [s].
-_CYCLE_MARGIN_S = 0.5
 _STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1100px;color:#222}
 h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
@@ -58,7 +48,11 @@ text-align:left}th{background:#f4f4f4}.fig{height:420px}.note{color:#666;font-si
 
 @dataclass(frozen=True)
 class HtmlReport(Result):
-    """``dnnmrft.report/1``: the page written, its size, sections and figures."""
+    """``dnnmrft.report/1``: the page written, its size, sections and figures.
+
+    ``warnings``: a log changed since the results it carries were made (the page says
+    so too); ``notes``: logs that could not be read again, files left out.
+    """
 
     SCHEMA = REPORT_SCHEMA
 
@@ -67,9 +61,11 @@ class HtmlReport(Result):
     figures: int
     sections: tuple[str, ...]
     notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
 
 
-def _plotly_js() -> str:
+def plotly_js() -> str:
+    """plotly.js, from the ``plotly`` package (:class:`SpecError` naming the extra without)."""
     try:
         path = resources.files("plotly") / "package_data" / "plotly.min.js"
         return path.read_text(encoding="utf-8")
@@ -109,6 +105,7 @@ class _Page:
         self.figures: list[str] = []
         self.sections: list[str] = []
         self.notes: list[str] = []
+        self.warnings: list[str] = []
 
     def section(self, title: str) -> None:
         self.sections.append(title)
@@ -120,6 +117,10 @@ class _Page:
     def note(self, text: str) -> None:
         self.notes.append(text)
         self.parts.append(f'<p class="note">{_e(text)}</p>')
+
+    def warn(self, text: str) -> None:
+        self.warnings.append(text)
+        self.parts.append(f'<p class="warn">warning: {_e(text)}</p>')
 
     def figure(self, figure: Mapping[str, Any]) -> None:
         n = len(self.figures)
@@ -150,7 +151,7 @@ class _Page:
 # --------------------------------------------------------------------------- sections
 
 
-def _log_summary(page: _Page, logs: Mapping[str, Any]) -> None:
+def _log_summary(page: _Page, logs: Mapping[str, LogView | None]) -> None:
     page.section("Logs")
     for path, found in logs.items():
         if found is None:
@@ -181,44 +182,32 @@ def _log_summary(page: _Page, logs: Mapping[str, Any]) -> None:
         page.add(
             _table(
                 ["channel", "source", "samples", "rate [Hz]"],
-                [[c.name, c.source, c.samples, c.median_rate_hz] for c in found.channels],
+                [[c.name, c.source, c.samples, c.rate_hz] for c in found.channels],
             )
         )
 
 
-def _loop_section(
-    page: _Page,
-    loop: str,
-    ident: Mapping[str, Any],
-    tuning: Mapping[str, Any] | None,
-    found: Any,  # noqa: ANN401 - an Inspection or None
-) -> None:
-    from dnnmrft_cli.loops import LOOP_CHANNELS
-
+def _loop_section(page: _Page, view: LoopView) -> None:
+    loop = view.loop
     page.section(f"Loop {loop}")
-    process = ident["process"]
-    rows = [[k, process[k]] for k in ("K", "T_prop", "T1", "T2", "tau") if k in process]
+    rows: list[list[object]] = [[k, v] for k, v in view.parameters.items()]
+    domain = {None: "-", True: "yes", False: "NO"}[view.in_domain]
     rows += [
-        ["class (confidence)", f"{ident.get('class_id')} ({_number(ident.get('confidence'), 3)})"],
-        ["in domain", "yes" if ident.get("in_domain") else "NO"],
+        ["class (confidence)", f"{_number(view.class_id)} ({_number(view.confidence, 3)})"],
+        ["in domain", domain],
     ]
     page.add(_table(["identified", "value"], rows))
-    alternatives = ident.get("alternatives") or []
-    if alternatives:
+    if view.alternatives:
         page.add(
             _table(
                 ["class", "probability", "joint cost with the first"],
-                [
-                    [a.get("class_id"), a.get("probability"), a.get("joint_cost")]
-                    for a in alternatives
-                ],
+                [[a.class_id, a.probability, a.joint_cost] for a in view.alternatives],
             )
         )
-    for warning in ident.get("warnings") or []:
+    for warning in view.warnings:
         page.add(f'<p class="warn">warning: {_e(warning)}</p>')
-    tuned = tuning or ident.get("tuning")
-    if tuned is not None:
-        g, m = tuned["gains"], tuned["margins"]
+    g = view.gains
+    if g is not None:
         page.add(
             _table(
                 [
@@ -232,49 +221,31 @@ def _loop_section(
                 ],
                 [
                     [
-                        tuned.get("structure"),
-                        g["kp"],
-                        g.get("ki", 0.0),
-                        g["kd"],
-                        m.get("gain_margin"),
-                        m.get("phase_margin_deg"),
-                        m.get("delay_margin_s"),
+                        g.structure,
+                        g.kp,
+                        g.ki,
+                        g.kd,
+                        g.gain_margin,
+                        g.phase_margin_deg,
+                        g.delay_margin_s,
                     ]
                 ],
             )
         )
-    seg = ident.get("mrft")  # absent from an identification entered by hand
-    output, command = LOOP_CHANNELS.get(loop, (loop, ""))
-    channels = {} if found is None else {c.name: c for c in found.channels}
-    if isinstance(seg, dict) and output in channels and command in channels:
-        lo, hi = float(seg["t_start"]) - _CYCLE_MARGIN_S, float(seg["t_end"])
-        y, u = channels[output], channels[command]
-        ky = (y.t >= lo) & (y.t <= hi)
-        ku = (u.t >= lo) & (u.t <= hi)
-        model = model_cycle(ident, upward_crossing(y.t[ky], y.values[ky], seg))
-        page.figure(
-            fig.limit_cycle(
-                loop,
-                y.t[ky],
-                y.values[ky],
-                np.interp(y.t[ky], u.t[ku], u.values[ku]) if ku.any() else y.values[ky] * np.nan,
-                model,
-            )
-        )
-    if tuned is not None:
-        page.figure(fig.bode(tuned))
-        page.figure(fig.nyquist(tuned))
-        curve = tuned.get("tradeoff")
-        if isinstance(curve, dict) and curve.get("min_gain_margin"):
-            page.figure(fig.tradeoff(loop, tuned))
+    if view.cycle is not None:
+        page.figure(fig.limit_cycle(loop, view.cycle))
+    if g is not None and view.open_loop is not None:
+        page.figure(fig.bode(loop, g, view.open_loop))
+        page.figure(fig.nyquist(loop, g, view.open_loop))
+    if view.tradeoff is not None:
+        page.figure(fig.tradeoff(loop, view.tradeoff))
 
 
-def _flight_section(page: _Page, found: Any) -> None:  # noqa: ANN401 - an Inspection
-    channels = {c.name: c for c in found.channels}
+def _flight_section(page: _Page, found: LogView) -> None:
     page.section("Flight")
 
-    def pairs(names: Sequence[str]) -> list[tuple[str, np.ndarray, np.ndarray]]:
-        return [(n, channels[n].t, channels[n].values) for n in names if n in channels]
+    def traces(names: Sequence[str]) -> list[Trace]:
+        return [Trace(c.name, c.t, c.values) for n in names if (c := found.channel(n)) is not None]
 
     for title, unit, names in (
         ("Position against set-point", "m", ("x", "x_ref", "y", "y_ref", "z", "z_ref")),
@@ -284,103 +255,60 @@ def _flight_section(page: _Page, found: Any) -> None:  # noqa: ANN401 - an Inspe
             ("roll", "roll_ref", "pitch", "pitch_ref", "yaw", "yaw_ref"),
         ),
     ):
-        if any(n in channels for n in names):
-            page.figure(fig.flight_series(title, unit, pairs(names)))
-    if "u_thrust" in channels:
-        page.figure(
-            fig.flight_series(
-                "Thrust command on its range", "u_thrust", pairs(("u_thrust",)), (0.0, 1.0)
-            )
-        )
-    torques = pairs(("u_roll", "u_pitch", "u_yaw"))
+        shown = traces(names)
+        if shown:
+            page.figure(fig.flight_series(title, unit, shown))
+    thrust = traces(("u_thrust",))
+    if thrust:
+        page.figure(fig.flight_series("Thrust command on its range", "u_thrust", thrust,
+                                      (0.0, 1.0)))  # fmt: skip
+    torques = traces(("u_roll", "u_pitch", "u_yaw"))
     if torques:
         page.figure(fig.flight_series("Torque commands", "normalised", torques))
-        page.figure(fig.spectrum(torques))
+        page.figure(fig.spectrum(found.spectrum))
 
 
-def _replay_section(page: _Page, replay: Mapping[str, Any]) -> None:
+def _replay_section(page: _Page, replay: ReplayView) -> None:
     page.section("Replay")
     page.add(
-        f"<p>{_e(replay['log']['path'])}: vehicle {_e(replay.get('vehicle'))} "
-        f"({_e(replay.get('vehicle_source'))}), simulated flight {_e(replay.get('status'))}</p>"
+        f"<p>{_e(replay.log)}: vehicle {_e(replay.vehicle)} "
+        f"({_e(replay.vehicle_source)}), simulated flight {_e(replay.status)}</p>"
     )
-
-    def cm(metrics: Mapping[str, Any] | None, key: str) -> object:
-        value = None if metrics is None else metrics.get(key)
-        return None if value is None else 100.0 * float(value)
-
-    rows = [
-        [
-            "measured",
-            cm(replay["measured"], "rmse_plane"),
-            cm(replay["measured"], "ce_avg"),
-            cm(replay["measured"], "ce_max"),
-        ],
-        [
-            "simulated",
-            cm(replay.get("simulated"), "rmse_plane"),
-            cm(replay.get("simulated"), "ce_avg"),
-            cm(replay.get("simulated"), "ce_max"),
-        ],
-    ]
-    for what in replay.get("what_ifs") or []:
-        m = what.get("metrics")
-        rows.append(
-            [
-                f"what-if: {what.get('label')} ({what.get('status')})",
-                cm(m, "rmse_plane"),
-                cm(m, "ce_avg"),
-                cm(m, "ce_max"),
-            ]
-        )
+    rows = [[m.label, m.rmse_cm, m.ce_avg_cm, m.ce_max_cm] for m in replay.metrics]
     page.add(_table(["flight", "RMSE [cm]", "CE_avg [cm]", "CE_max [cm]"], rows))
-    d = replay.get("discrepancy")
-    if isinstance(d, dict):
+    if replay.discrepancy_cm is not None:
         page.add(
             _table(
                 ["simulation against flight", "x [cm]", "y [cm]", "z [cm]"],
-                [["RMSE", cm(d, "x"), cm(d, "y"), cm(d, "z")]],
+                [["RMSE", *replay.discrepancy_cm]],
             )
         )
-    for note in replay.get("notes") or []:
+    for note in replay.notes:
         page.add(f'<p class="note">note: {_e(note)}</p>')
-    series = replay.get("series")
-    if isinstance(series, dict) and series.get("t"):
-        page.figure(fig.replay_paths(series, replay.get("plane_axes") or (0, 1)))
-        page.figure(fig.replay_errors(series))
+    if replay.series is not None:
+        page.figure(fig.replay_paths(replay.series, replay.plane_axes))
+        page.figure(fig.replay_errors(replay.series))
 
 
-def report_html(
-    workspace: Workspace | str | Path | None = None,
-    out: str | Path = "report.html",
-    *,
-    steps: Steps | None = None,
-) -> HtmlReport:
-    """Write the report of ``workspace``'s results to ``out`` (module docstring).
+def render_html(view: ReportView, target: Path, plotly: str) -> HtmlReport:
+    """Write the page of ``view`` to ``target`` (staged, then renamed) with ``plotly``.
 
-    Raises :class:`MissingResultError` for an empty workspace, :class:`SpecError` without
-    plotly.js or for an output that cannot be written (checked before any work).
-    ``steps`` hears of each log read again and each loop drawn.
+    :class:`SpecError` when the page cannot be written.
     """
-    target = Path(out)
-    check_output(target, "report")
-    results = load_sources(workspace)
-    plotly_js = _plotly_js()
     page = _Page()
-    found_notes: list[str] = []
-    logs = {path: inspect_again(path, found_notes, steps) for path in results.logs}
-    for note in found_notes:
+    for warning in view.warnings:
+        page.warn(warning)
+    for note in view.notes:
         page.note(note)
-    _log_summary(page, logs)
-    for loop, ident in counted(steps, "drawing the loops", list(results.identifications.items())):
-        log = ident.get("log", {}).get("path") if isinstance(ident.get("log"), dict) else None
-        _loop_section(page, loop, ident, results.tunings.get(loop), logs.get(str(log)))
-    flight_log = results.flight_log
-    if flight_log is not None and logs.get(flight_log) is not None:
-        _flight_section(page, logs[flight_log])
-    if results.replay is not None:
-        _replay_section(page, results.replay)
-    text = page.render(f"dnnmrft report: {results.root}", plotly_js)
+    _log_summary(page, view.logs)
+    for loop in view.loops:
+        _loop_section(page, loop)
+    flight = None if view.flight is None else view.logs.get(view.flight)
+    if flight is not None:
+        _flight_section(page, flight)
+    if view.replay is not None:
+        _replay_section(page, view.replay)
+    text = page.render(f"dnnmrft report: {view.root}", plotly)
     try:
         write_text_atomic(target, text)
     except OSError as err:
@@ -392,4 +320,5 @@ def report_html(
         len(page.figures),
         tuple(page.sections),
         tuple(page.notes),
+        tuple(page.warnings),
     )

@@ -1,8 +1,9 @@
-"""The rerun recording: :func:`report_rrd` (``dnnmrft report rrd``).
+"""The rerun recording (``dnnmrft report rrd``): :func:`render_rrd`.
 
-One ``.rrd`` file for the rerun viewer, built from the same sources as the HTML page
-(:mod:`~dnnmrft_cli.report.sources`): nothing is identified, tuned or flown here, but
-the identified model's MRFT cycle is simulated to draw it over the measured one.
+One ``.rrd`` file for the rerun viewer, rendered from the same
+:class:`~dnnmrft_cli.report.view.ReportView` as the HTML page (the application layer,
+:func:`dnnmrft_cli.workflows.report.report_rrd`, gathers it): nothing is identified,
+tuned, flown or computed here.
 
 Layout of the recording, one timeline ``time`` (the log's time [s]); each log under its
 own root, its file name escaped as one entity-path part (``/<log>/...``):
@@ -10,11 +11,12 @@ own root, its file name escaped as one entity-path part (``/<log>/...``):
 - ``/<log>/loops/<loop>/<channel>``: every loop's channels at full rate, sent as
   columns: output and set-point, the command under ``.../command/``; ``.../model``: the
   identified model's last steady cycles over the measured one; ``.../mrft``: markers at
-  each MRFT segment's start and end on the output; ``.../replay``: the replayed output
+  the start and end of each stored MRFT segment (those the identifications came from)
+  on the output; ``.../replay``: the replayed output
   where the replay flew this log;
 - ``/<log>/other/<channel>``: the log's channels that belong to no loop;
-- ``/<log>/mrft``: one text entry per MRFT segment (loop, h, beta, period, cycles) at
-  its start and end;
+- ``/<log>/mrft``: one text entry per stored MRFT segment (loop, h, beta, period,
+  cycles) at its start and end;
 - ``/<log>/world/{reference,flight,replay}``: the 3-D paths (static), and
   ``/<log>/world/vehicle/{flight,replay}``: the vehicle's position over time.
 
@@ -28,7 +30,7 @@ their own minor version and one back, so the extra pins one minor version.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,22 +38,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import MissingResultError, SpecError
-from dnnmrft_cli.loops import LOOP_CHANNELS, LOOPS
+from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.loops import LOOPS
 from dnnmrft_cli.progress import Steps, stage
-from dnnmrft_cli.report.sources import (
-    ReportSources,
-    check_output,
-    inspect_again,
-    load_sources,
-    model_cycle,
-    upward_crossing,
-)
+from dnnmrft_cli.report.view import LogView, LoopView, ReplayView, ReportView
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.staging import apply_umask, staging_folder
-from dnnmrft_cli.workspace import Workspace
 
-__all__ = ["RRD_SCHEMA", "RrdReport", "report_rrd"]
+__all__ = ["RRD_SCHEMA", "RrdReport", "render_rrd", "rerun_module"]
 
 RRD_SCHEMA = "dnnmrft.rrd/1"
 #: The application id the viewer groups recordings by.
@@ -82,7 +76,9 @@ def _extent(points: Array) -> float:
 class RrdReport(Result):
     """``dnnmrft.rrd/1``: the recording written, its size and what it holds.
 
-    ``entities``: the entity paths logged, in order; ``segments``: MRFT segments marked.
+    ``entities``: the entity paths logged, in order; ``segments``: MRFT segments marked
+    (the stored ones, of the loops identified from the logs read); ``warnings``: a log
+    changed since the results it carries were made; ``notes``: logs not read again.
     """
 
     SCHEMA = RRD_SCHEMA
@@ -93,9 +89,11 @@ class RrdReport(Result):
     entities: tuple[str, ...]
     segments: int
     notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
 
 
-def _rerun() -> Any:  # noqa: ANN401 - the rerun module
+def rerun_module() -> Any:  # noqa: ANN401 - the rerun module
+    """The ``rerun`` module (:class:`SpecError` naming the extra without it)."""
     try:
         import rerun as rr
     except ImportError as err:
@@ -204,26 +202,18 @@ def _place_of_channel() -> dict[str, str]:
     return out
 
 
-def _log_channels(rec: _Recording, root: str, found: Any) -> None:  # noqa: ANN401
+def _log_channels(rec: _Recording, root: str, found: LogView) -> None:
     """Every channel of the log, each where :func:`_place_of_channel` says (or ``other``)."""
     places = _place_of_channel()
     for channel in found.channels:
         base = f"{root}/{places.get(channel.name, 'other')}"
         path = f"{base}/{rec.rr.escape_entity_path_part(channel.name)}"
         rgb = _REFERENCE_RGB if channel.name.endswith("_ref") else _FLIGHT_RGB
-        rec.scalars(path, np.asarray(channel.t), np.asarray(channel.values), channel.name, rgb)
+        rec.scalars(path, channel.t, channel.values, channel.name, rgb)
 
 
-def _segments(
-    rec: _Recording,
-    root: str,
-    found: Any,  # noqa: ANN401 - an Inspection
-    identifications: Mapping[str, Mapping[str, Any]],
-    log_path: str,
-) -> None:
-    """The MRFT segments marked, and each identified loop's model cycle drawn."""
-    channels = {c.name: c for c in found.channels}
-    outputs = {loop: output for loop, (output, _) in LOOP_CHANNELS.items()}
+def _segments(rec: _Recording, root: str, found: LogView, loops: Sequence[LoopView]) -> None:
+    """The stored MRFT segments marked, and each loop's model cycle drawn."""
     for seg in found.segments:
         rec.segments += 1
         what = (
@@ -232,69 +222,47 @@ def _segments(
         )
         rec.text(f"{root}/mrft", seg.t_start, f"{what}: starts")
         rec.text(f"{root}/mrft", seg.t_end, f"{what}: ends")
-        y = channels.get(outputs.get(seg.loop, ""))
-        if y is not None and len(y.t):
-            ends = [seg.t_start, seg.t_end]
+        if seg.output_at_ends is not None:
             rec.markers(
                 f"{root}/loops/{seg.loop}/mrft",
-                ends,
-                list(np.interp(ends, y.t, y.values)),
+                [seg.t_start, seg.t_end],
+                list(seg.output_at_ends),
                 "MRFT start and end",
             )
-    for loop, ident in identifications.items():
-        log = ident.get("log")
-        if not isinstance(log, dict) or str(log.get("path")) != log_path:
+    for loop in loops:
+        if loop.log != found.path or loop.cycle is None or loop.cycle.model is None:
             continue
-        y = channels.get(outputs.get(loop, ""))
-        seg = ident.get("mrft") or {}
-        if y is None or "t_end" not in seg:
-            continue
-        t, v = np.asarray(y.t), np.asarray(y.values)
-        near = (t >= float(seg["t_start"])) & (t <= float(seg["t_end"]))
-        if not near.any():
-            continue
-        cycle = model_cycle(ident, upward_crossing(t[near], v[near], seg))
-        if cycle is not None:
-            rec.scalars(
-                f"{root}/loops/{loop}/model", cycle[0], cycle[1], "identified model", _MODEL_RGB
-            )
+        model = loop.cycle.model
+        rec.scalars(f"{root}/loops/{loop.loop}/model", model.x, model.y, model.name, _MODEL_RGB)
 
 
-def _replay(rec: _Recording, root: str, replay: Mapping[str, Any]) -> None:
-    series = replay.get("series")
-    if not isinstance(series, dict) or not series.get("t"):
+def _replay(rec: _Recording, root: str, replay: ReplayView) -> None:
+    series = replay.series
+    if series is None:
         return
-    t = np.asarray(series["t"], dtype=float)
-    arrays = {
-        k: np.asarray(series[k], dtype=float).reshape(len(t), 3)
-        for k in ("reference", "measured", "simulated", "simulated_angles")
-    }
-    rec.path3d(f"{root}/world/reference", arrays["reference"], _REFERENCE_RGB)
-    rec.path3d(f"{root}/world/flight", arrays["measured"], _FLIGHT_RGB)
-    rec.path3d(f"{root}/world/replay", arrays["simulated"], _REPLAY_RGB)
-    rec.moving_point(f"{root}/world/vehicle/flight", t, arrays["measured"], _FLIGHT_RGB)
-    rec.moving_point(f"{root}/world/vehicle/replay", t, arrays["simulated"], _REPLAY_RGB)
+    t = series.t
+    rec.path3d(f"{root}/world/reference", series.reference, _REFERENCE_RGB)
+    rec.path3d(f"{root}/world/flight", series.measured, _FLIGHT_RGB)
+    rec.path3d(f"{root}/world/replay", series.simulated, _REPLAY_RGB)
+    rec.moving_point(f"{root}/world/vehicle/flight", t, series.measured, _FLIGHT_RGB)
+    rec.moving_point(f"{root}/world/vehicle/replay", t, series.simulated, _REPLAY_RGB)
     loops = {loop.output: loop.name for loop in LOOPS}
-    for names, key in ((_POSITIONS, "simulated"), (_ANGLES, "simulated_angles")):
+    for names, values in ((_POSITIONS, series.simulated), (_ANGLES, series.simulated_angles)):
         for i, name in enumerate(names):
             path = f"{root}/loops/{loops[name]}/replay"
-            rec.scalars(path, t, arrays[key][:, i], "replay", _REPLAY_RGB)
+            rec.scalars(path, t, values[:, i], "replay", _REPLAY_RGB)
 
 
-def _flight_paths(rec: _Recording, root: str, found: Any) -> None:  # noqa: ANN401
+def _flight_paths(rec: _Recording, root: str, found: LogView) -> None:
     """The logged 3-D path and reference, where no replay of this log holds them."""
-    channels = {c.name: c for c in found.channels}
-    for names, what, rgb in (
-        (_POSITIONS, "flight", _FLIGHT_RGB),
-        (tuple(f"{a}_ref" for a in _POSITIONS), "reference", _REFERENCE_RGB),
-    ):
-        if not all(n in channels for n in names):
-            continue
-        t = np.asarray(channels[names[0]].t, dtype=float)
-        points = np.column_stack([np.interp(t, channels[n].t, channels[n].values) for n in names])
-        rec.path3d(f"{root}/world/{what}", points, rgb)
-        if what == "flight":
-            rec.moving_point(f"{root}/world/vehicle/flight", t, points, rgb)
+    if found.flight_path is not None:
+        rec.path3d(f"{root}/world/flight", found.flight_path.points, _FLIGHT_RGB)
+        rec.moving_point(
+            f"{root}/world/vehicle/flight", found.flight_path.t, found.flight_path.points,
+            _FLIGHT_RGB,
+        )  # fmt: skip
+    if found.reference_path is not None:
+        rec.path3d(f"{root}/world/reference", found.reference_path.points, _REFERENCE_RGB)
 
 
 def _loop_view(rrb: Any, root: str, loop: str, entities: Sequence[str]) -> Any:  # noqa: ANN401
@@ -350,52 +318,37 @@ def _blueprint(roots: Sequence[tuple[str, str]], entities: Sequence[str]) -> Any
     )
 
 
-def _record(
-    rec: _Recording, sources: ReportSources, notes: list[str], steps: Steps | None
-) -> list[tuple[str, str]]:
+def _record(rec: _Recording, view: ReportView, steps: Steps | None) -> list[tuple[str, str]]:
     taken: set[str] = set()
     roots = []
-    replay_log = None if sources.replay is None else str(sources.replay["log"]["path"])
-    for log_path in sources.logs:
+    replay_log = None if view.replay is None else view.replay.log
+    for log_path, found in view.logs.items():
         label = _log_label(log_path, taken)
         root = "/" + rec.rr.escape_entity_path_part(label)
-        found = inspect_again(log_path, notes, steps)
         stage(steps, f"recording {label}")
         if found is not None:
             _log_channels(rec, root, found)
-            _segments(rec, root, found, sources.identifications, log_path)
-        if log_path == replay_log and sources.replay is not None:
-            _replay(rec, root, sources.replay)
+            _segments(rec, root, found, view.loops)
+        if log_path == replay_log and view.replay is not None:
+            _replay(rec, root, view.replay)
         elif found is not None:
             _flight_paths(rec, root, found)
         roots.append((root, label))
     return roots
 
 
-def report_rrd(
-    workspace: Workspace | str | Path | None = None,
-    out: str | Path = "flight.rrd",
+def render_rrd(
+    view: ReportView,
+    target: Path,
+    rr: Any,  # noqa: ANN401 - the rerun module
     *,
     steps: Steps | None = None,
 ) -> RrdReport:
-    """Write the rerun recording of ``workspace``'s results to ``out`` (module docstring).
+    """Write the recording of ``view`` to ``target`` with the ``rr`` module (docstring).
 
-    Raises :class:`MissingResultError` for an empty workspace or one whose results name
-    no log, :class:`SpecError` without
-    rerun-sdk or for an output that cannot be written (checked before any work).
-    ``steps`` hears of each log read again and recorded.
+    Written to a staging file beside ``target`` and renamed over it; :class:`SpecError`
+    when it cannot be written. ``steps`` hears of each log recorded.
     """
-    target = Path(out)
-    check_output(target, "recording")
-    sources = load_sources(workspace)
-    if not sources.logs:
-        msg = (
-            f"the results in {sources.root}/ name no log to record (identifications entered "
-            "by hand): run 'dnnmrft identify LOG' or 'dnnmrft replay LOG' first"
-        )
-        raise MissingResultError(msg)
-    rr = _rerun()
-    notes: list[str] = []
     try:
         with staging_folder(target) as staging:
             staged = staging / target.name
@@ -405,7 +358,7 @@ def report_rrd(
             rec = _Recording(rr, stream)
             # Logged before the file sink is set: the stream buffers it, and the blueprint
             # (which needs the entity paths) goes with the sink.
-            roots = _record(rec, sources, notes, steps)
+            roots = _record(rec, view, steps)
             stream.save(staged, default_blueprint=_blueprint(roots, rec.entities))
             stream.flush()
             stream.disconnect()
@@ -420,5 +373,6 @@ def report_rrd(
         str(rr.__version__),
         tuple(rec.entities),
         rec.segments,
-        tuple(notes),
+        view.notes,
+        view.warnings,
     )
