@@ -34,6 +34,7 @@ __all__ = [
     "NothingUsableError",
     "PhysicalRangeError",
     "ResourceLimitError",
+    "ResultFormatError",
     "SpecError",
     "UnknownLoopError",
     "UnstableLoopError",
@@ -82,6 +83,17 @@ class UnstableLoopError(DnnMrftError):
 
 class WorkspaceError(DnnMrftError):
     """A results workspace file is unreadable, malformed or cannot be written."""
+
+
+class ResultFormatError(WorkspaceError, SpecError):
+    """A stored result does not have the form its type reads.
+
+    The message names the file (or what was read) and the field path, e.g.
+    ``dnnmrft_results/tuning/roll.json: field margins.gain_margin: expected a number,
+    got "abc"``, or says which schema version the file is and which the tool reads.
+    A workspace file and a result handed in as input (a gains file, a process table)
+    alike: it is also a :class:`SpecError`.
+    """
 
 
 class NothingUsableError(DnnMrftError):

@@ -33,7 +33,8 @@ class LastCycle(Result):
     samples): ``y`` is the output centred on the middle of its range and divided by its
     half peak-to-peak, so its extremes are exactly ``+-1``; ``u`` is the relay signal
     over ``h`` (``+1`` until the falling edge, ``-1`` after). Time is not normalised:
-    the length is the period. ``t`` [s] is from the cycle's rising edge ``t_start``.
+    the length is the period. ``t`` [s] is from the cycle's rising edge ``t_start``:
+    not written, recomputed on reading (``RATE_HZ`` samples per second from 0).
     """
 
     RATE_HZ: ClassVar[float] = NETWORK_RATE_HZ
@@ -49,6 +50,12 @@ class LastCycle(Result):
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: the rate, the scalars and the 1 kHz ``y`` and ``u``."""
         return {"rate_hz": self.RATE_HZ, **super().to_dict()}
+
+    @classmethod
+    def _build(cls, values: dict[str, Any]) -> LastCycle:
+        """``t`` recomputed from the samples of ``y`` (``rate_hz`` is not read)."""
+        grid = np.arange(np.size(values["y"])) / cls.RATE_HZ
+        return cls(**{"t": grid, **values})
 
 
 def spline(x: Array, y: Array, xq: Array) -> Array:

@@ -119,6 +119,12 @@ class MrftSegment(Result):
     last_cycle : LastCycle or None
         The last full steady cycle at 1 kHz: the network's input.
 
+    ``cycles``, ``switches`` and ``last_cycle`` are not written by :meth:`to_dict`
+    (``details`` writes a per-cycle table and the last cycle). After reading
+    (:meth:`from_dict`), ``switches`` is empty and ``cycles`` holds no per-cycle arrays,
+    only the segment's summary (period, amplitude, beta, setpoint, quality);
+    ``last_cycle`` is the one written with ``details``, else ``None``.
+
     """
 
     loop: str
@@ -149,6 +155,27 @@ class MrftSegment(Result):
             out["cycles"] = self.cycles.cycles_dict()
             out["last_cycle"] = None if self.last_cycle is None else self.last_cycle.to_dict()
         return out
+
+    @classmethod
+    def _written(cls, data: dict[str, Any]) -> dict[str, Any]:
+        """The per-cycle table of ``details`` is display only: not read back."""
+        return {k: v for k, v in data.items() if k != "cycles"}
+
+    @classmethod
+    def _build(cls, values: dict[str, Any]) -> MrftSegment:
+        """The segment read back: no switches, the cycles' summary only (class docstring)."""
+        empty = np.zeros(0)
+        cycles = CycleAnalysis(
+            t_start=empty, period_s=empty, amplitude=empty, mean=empty, time_plus=empty,
+            valid=np.zeros(0, dtype=bool), betas=empty, steady_from=0,
+            n_steady=values["n_cycles"], period=values["period_s"],
+            amplitude_mean=values["amplitude"], beta=values["beta"],
+            setpoint=values["setpoint"], period_scatter=np.nan, timing_noise=np.nan,
+            output_return=np.nan, quality=values["quality"],
+            last_cycle=values.get("last_cycle"),
+        )  # fmt: skip
+        switches = Switches(empty, empty, np.zeros(0, dtype=bool))
+        return cls(**{"cycles": cycles, "switches": switches, **values})
 
 
 # --- public API -----------------------------------------------------------------------

@@ -19,6 +19,7 @@ and delays in seconds; ``K`` in output units per (command unit * second).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar, Self
 
@@ -67,6 +68,8 @@ def parse_assignments(text: str, what: str) -> dict[str, float]:
 class _DelayedProcess(Result):
     """Common behaviour of the delayed integrating process classes."""
 
+    #: The model class's name, written as ``kind`` (it picks the class on reading).
+    KIND: ClassVar[str] = ""
     #: Names of the time constants (seconds), in the order of the denominator factors.
     LAGS: ClassVar[tuple[str, ...]] = ()
     #: The seed's domain of each time parameter (seconds), step 1 of "Identification Steps".
@@ -124,14 +127,20 @@ class _DelayedProcess(Result):
         return cls(**values)
 
     @classmethod
-    def from_dict(cls, data: dict[str, object]) -> Self:
-        """Inverse of :meth:`to_dict` (the ``kind`` key is ignored)."""
-        names = [f.name for f in fields(cls)]
-        try:
-            return cls(**{n: float(data[n]) for n in names})  # type: ignore[arg-type]
-        except (KeyError, TypeError, ValueError) as err:
-            msg = f"{cls.__name__} needs numeric {', '.join(names)}"
-            raise SpecError(msg) from err
+    def from_dict(cls, obj: object, where: str = "") -> Self:
+        """Inverse of :meth:`to_dict` (the generic reader of :mod:`dnnmrft_cli.serialise`).
+
+        The ``kind`` key is not required here (it picks the class where either may
+        come); every parameter is. :class:`~dnnmrft_cli.errors.ResultFormatError`
+        (also a :class:`SpecError`) names the parameter that is missing, not a number
+        or outside its physical range.
+        """
+        return super().from_dict(obj, where or f"{cls.__name__} parameters")
+
+    @classmethod
+    def claims(cls, data: Mapping[str, Any]) -> bool:
+        """A written process is this class's when its ``kind`` is :attr:`KIND`."""
+        return data.get("kind") == cls.KIND
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters with the model ``kind``; arrays become lists."""
@@ -140,8 +149,8 @@ class _DelayedProcess(Result):
     # -- shape --------------------------------------------------------------------
     @property
     def kind(self) -> str:
-        """Short name of the model class (``soiptd`` or ``lateral``)."""
-        raise NotImplementedError
+        """Short name of the model class (:attr:`KIND`: ``soiptd`` or ``lateral``)."""
+        return self.KIND
 
     @property
     def batch_size(self) -> int | None:
@@ -289,6 +298,7 @@ class InnerProcess(_DelayedProcess):
     constant, ``T1`` the drag time constant, ``tau`` the total loop delay.
     """
 
+    KIND: ClassVar[str] = "soiptd"
     LAGS: ClassVar[tuple[str, ...]] = ("T_prop", "T1")
     DOMAIN: ClassVar[dict[str, tuple[float, float]]] = {
         "T_prop": (0.015, 0.3),
@@ -301,11 +311,6 @@ class InnerProcess(_DelayedProcess):
     T1: FloatOrArray
     tau: FloatOrArray
 
-    @property
-    def kind(self) -> str:
-        """``soiptd``."""
-        return "soiptd"
-
 
 @dataclass(frozen=True, kw_only=True)
 class LateralProcess(_DelayedProcess):
@@ -315,6 +320,7 @@ class LateralProcess(_DelayedProcess):
     The outer MRFT sees it through the closed inner loop (seed Eq. eq_closed_loop_lat).
     """
 
+    KIND: ClassVar[str] = "lateral"
     LAGS: ClassVar[tuple[str, ...]] = ("T2",)
     DOMAIN: ClassVar[dict[str, tuple[float, float]]] = {
         "T2": (0.2, 6.0),
@@ -324,11 +330,6 @@ class LateralProcess(_DelayedProcess):
     K: FloatOrArray
     T2: FloatOrArray
     tau: FloatOrArray
-
-    @property
-    def kind(self) -> str:
-        """``lateral``."""
-        return "lateral"
 
 
 Process = InnerProcess | LateralProcess

@@ -27,8 +27,10 @@ class RobustnessCurve(Result):
     """``ise_increase_pct[i]`` is the cost of requiring ``gain_margin >= min_gain_margin[i]``.
 
     ``gain_margin`` and ``phase_margin_deg`` are the margins actually reached.
-    ``unconstrained`` is the optimum without a gain-margin constraint. ``tracking`` is the
-    predicted tracking at each level, once the simulator has flown it (else ``None``).
+    ``unconstrained`` is the optimum without a gain-margin constraint: not written;
+    ``None`` after reading (``unconstrained_gain_margin`` is its written summary).
+    ``tracking`` is the predicted tracking at each level, once the simulator has flown it
+    (else ``None``).
     """
 
     min_gain_margin: NDArray[np.float64]
@@ -36,7 +38,7 @@ class RobustnessCurve(Result):
     phase_margin_deg: NDArray[np.float64]
     ise_increase_pct: NDArray[np.float64]
     unconstrained_gain_margin: float
-    unconstrained: LoopTuning = field(metadata={"json": False})
+    unconstrained: LoopTuning | None = field(default=None, metadata={"json": False})
     tracking: PredictedTracking | None = None
 
 

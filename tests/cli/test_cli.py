@@ -388,16 +388,18 @@ def test_read_only_workspace_is_reported_before_tuning(tmp_path):
         ws.chmod(0o700)
 
 
-def test_non_finite_results_are_null_in_json_and_saved(tmp_path):
-    """No delay: no phase crossover, an infinite gain margin; JSON says null, not Infinity."""
+def test_non_finite_results_are_strict_json_and_saved(tmp_path):
+    """No delay: no phase crossover, an infinite gain margin: the string "Infinity", not null.
+
+    Strict JSON (no bare NaN or Infinity literal); NaN would be null, +-inf is a string.
+    """
     process = "K=68,T_prop=0.064,T1=0.2494,tau=0"
     result = run("tune", "--loop", "roll", "--process", process, "--tradeoff", "1.5", "--json",
                  "--workspace", str(tmp_path))  # fmt: skip
     assert result.returncode == 0, result.stderr
-    assert "Infinity" not in result.stdout
-    assert "NaN" not in result.stdout
-    data = json.loads(result.stdout)
-    assert data["margins"]["gain_margin"] is None
+    data = json.loads(result.stdout, parse_constant=lambda name: pytest.fail(f"bare {name}"))
+    assert data["margins"]["gain_margin"] == "Infinity"
+    assert data["margins"]["phase_crossover_rad_s"] is None  # NaN: no crossover frequency
     assert json.loads((tmp_path / "tuning" / "roll.json").read_text()) == data
 
 

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from dnnmrft_cli.identification.identify_log import IDENTIFY_SCHEMA
+from dnnmrft_cli.tuning.results import Tuning
 from tests.cli.test_cli import run_in_process
 
 SAMPLES = Path(__file__).resolve().parents[2] / "samples" / "flights"
@@ -72,7 +74,7 @@ def test_identify_json_workspace_and_tune(tmp_path, quick_models):
     )
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert data["schema"] == "dnnmrft.identify/1"
+    assert data["schema"] == IDENTIFY_SCHEMA
     assert data["log"] == {
         "path": str(MRFT_BAG),
         "sha256": hashlib.sha256(MRFT_BAG.read_bytes()).hexdigest(),
@@ -86,7 +88,7 @@ def test_identify_json_workspace_and_tune(tmp_path, quick_models):
         assert 0 < entry["confidence"] <= 1
         assert 1 <= len(entry["alternatives"]) <= 3
         assert entry["alternatives"][0]["class_id"] == entry["class_id"]
-        assert entry["tuning"]["schema"] == "dnnmrft.tuning/1"
+        assert entry["tuning"]["schema"] == Tuning.SCHEMA
         assert entry["mrft"]["loop"] == entry["loop"]
         assert isinstance(entry["in_domain"], bool)
     assert data["loops"][3]["inner_loop"] == "pitch"

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from dnnmrft_cli.tuning.results import WorkspaceTuning
 from tests.cli.test_cli import run_in_process
 
 SAMPLES = Path(__file__).resolve().parents[2] / "samples" / "qdrone"
@@ -55,7 +56,7 @@ def test_json_is_one_tunings_object_in_loop_order(tmp_path):
     result = run_in_process("tune", "--workspace", ws, "--json", "--no-save")
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert data["schema"] == "dnnmrft.tunings/1"
+    assert data["schema"] == WorkspaceTuning.SCHEMA
     assert [t["loop"] for t in data["loops"]] == ["roll", "pitch", "x", "y"]
     assert [t["structure"] for t in data["loops"]] == ["pd", "pd", "pd-pd", "pd-pd"]
     assert not (ws / "tuning").exists()
