@@ -33,8 +33,8 @@ from dnnmrft_cli.identification.joint_cost import (
     optimal_tuning,
 )
 from dnnmrft_cli.serialise import Result
-from dnnmrft_cli.tuning.ise import integral_square_error
-from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
+from dnnmrft_cli.tuning.ise import gains_ise
+from dnnmrft_cli.tuning.loop import GriddedLoop
 
 __all__ = ["J_STAR", "Classes", "Coverage", "coverage", "discretise", "domain_classes"]
 
@@ -107,35 +107,19 @@ def coverage(classes: Classes[P], samples: Sequence[P], j_star: float | None = N
     reference = tuning.reference
     class_gains = [classes.candidates.gains[m] for m in classes.members]
     class_loops = [GriddedLoop(p) for p in classes.processes]
-    kp, ki, kd = (np.array([getattr(g, n) for g in class_gains]) for n in ("kp", "ki", "kd"))
     best = np.empty(len(samples))
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        class_ise = np.array(
-            [
-                _ise(loop, kp[k : k + 1], ki[k : k + 1], kd[k : k + 1], reference)[0]
-                for k, loop in enumerate(class_loops)
-            ]
-        )
-        for s, process in enumerate(samples):
-            unit = normalised(process, beta)
-            own = optimal_tuning(unit, tuning.structure, reference, tuning.constraints).gains
-            mine = (np.array([own.kp]), np.array([own.ki]), np.array([own.kd]))
-            loop = GriddedLoop(unit)
-            forward = _ise(loop, kp, ki, kd, reference) / _ise(loop, *mine, reference)[0]
-            backward = np.array([_ise(cl, *mine, reference)[0] for cl in class_loops]) / class_ise
-            best[s] = float(np.min(np.maximum(forward, backward)))
+    class_ise = np.array(
+        [gains_ise(loop, g, reference) for g, loop in zip(class_gains, class_loops, strict=True)]
+    )
+    for s, process in enumerate(samples):
+        unit = normalised(process, beta)
+        own = optimal_tuning(unit, tuning.structure, reference, tuning.constraints).gains
+        loop = GriddedLoop(unit)
+        forward = gains_ise(loop, class_gains, reference) / gains_ise(loop, own, reference)
+        backward = np.array([gains_ise(cl, own, reference) for cl in class_loops]) / class_ise
+        best[s] = float(np.min(np.maximum(forward, backward)))
     target = classes.j_star if j_star is None else j_star
     return Coverage(target, best, float(np.mean(best <= target)))
-
-
-def _ise(
-    loop: GriddedLoop,
-    kp: NDArray[np.float64],
-    ki: NDArray[np.float64],
-    kd: NDArray[np.float64],
-    reference: Reference,
-) -> NDArray[np.float64]:
-    return integral_square_error(loop, kp, ki, kd, reference)
 
 
 def domain_classes(

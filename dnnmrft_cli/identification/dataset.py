@@ -32,8 +32,8 @@ from dnnmrft_cli.identification.flights import (
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.tuning.ise import integral_square_error
-from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
+from dnnmrft_cli.tuning.ise import gains_ise
+from dnnmrft_cli.tuning.loop import Reference
 from dnnmrft_cli.tuning.optimal import Constraints, tune_loop
 
 __all__ = ["COST_CLIP", "class_costs", "flight_samples", "parallel_costs"]
@@ -60,14 +60,11 @@ def class_costs(
     The ISE of class ``i``'s normalised controller on process ``p`` (normalised as MRFT
     measures it) over ``p``'s own optimum, clipped to [1, COST_CLIP].
     """
-    kp, ki, kd = (np.array([getattr(g, name) for g in gains]) for name in ("kp", "ki", "kd"))
     out = np.empty((len(processes), len(gains)))
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        for p, process in enumerate(processes):
-            unit = unit_gain(process, beta)
-            own = tune_loop(unit, structure, reference, constraints)  # type: ignore[arg-type]
-            ise = integral_square_error(GriddedLoop(unit), kp, ki, kd, reference)
-            out[p] = ise / own.ise
+    for p, process in enumerate(processes):
+        unit = unit_gain(process, beta)
+        own = tune_loop(unit, structure, reference, constraints)  # type: ignore[arg-type]
+        out[p] = gains_ise(unit, gains, reference) / own.ise
     return np.clip(np.nan_to_num(out, nan=COST_CLIP, posinf=COST_CLIP), 1.0, COST_CLIP)
 
 

@@ -90,6 +90,7 @@ if TYPE_CHECKING:
     from dnnmrft_cli.identification.class_table import ClassGroup, ClassTable
     from dnnmrft_cli.identification.identify import IdentificationModels
     from dnnmrft_cli.mrft.segments import MrftSegment
+    from dnnmrft_cli.tuning.loop import Reference
     from dnnmrft_cli.tuning.margins import StabilityMargins
     from dnnmrft_cli.tuning.results import Tuning
 
@@ -122,7 +123,9 @@ __all__ = [
     "write_card_evaluation",
 ]
 
-SCHEMA = "dnnmrft.evaluate/1"
+SCHEMA = "dnnmrft.evaluate/2"
+#: ``/1`` wrote an infinite ``J`` (no gains, an unstable loop) as ``null`` (read as NaN).
+_READS = ("dnnmrft.evaluate/1",)
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 #: Most processes one evaluation may take (bounded time).
@@ -265,9 +268,10 @@ class Check(Result):
 
 @dataclass(frozen=True)
 class Evaluation(Result):
-    """``dnnmrft.evaluate/1``: the figures of DNN-MRFT and the baseline on one domain."""
+    """``dnnmrft.evaluate/2``: the figures of DNN-MRFT and the baseline on one domain."""
 
     SCHEMA = SCHEMA
+    READS = _READS
 
     domain: DomainName
     processes: int
@@ -361,13 +365,9 @@ def relative_ise(
     process: InnerProcess | LateralCascade, gains: PidGains, optimum_ise: float, reference: str
 ) -> float:
     """ISE of ``gains`` on ``process`` over ``optimum_ise``; ``inf`` if unstable."""
-    from dnnmrft_cli.tuning.ise import integral_square_error
-    from dnnmrft_cli.tuning.loop import GriddedLoop
+    from dnnmrft_cli.tuning.ise import gains_ise
 
-    kp, ki, kd = (np.array([v]) for v in (gains.kp, gains.ki, gains.kd))
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        ise = integral_square_error(GriddedLoop(process), kp, ki, kd, reference)  # type: ignore[arg-type]
-    return float(ise[0]) / optimum_ise
+    return gains_ise(process, gains, cast("Reference", reference)) / optimum_ise
 
 
 def magnitude_error(model: complex, true: complex) -> float:

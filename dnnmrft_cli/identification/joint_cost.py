@@ -40,7 +40,7 @@ from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
-from dnnmrft_cli.tuning.ise import integral_square_error
+from dnnmrft_cli.tuning.ise import gains_ise
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure, tune_loop
 from dnnmrft_cli.tuning.results import LATERAL_PM_FLOOR_DEG
@@ -164,11 +164,9 @@ def joint_cost(
         constraints = OUTER_CONSTRAINTS if lateral else INNER_CONSTRAINTS
     tuned = [optimal_tuning(p, structure, reference, constraints) for p in normal]
     gains = tuple(t.gains for t in tuned)
-    kp, ki, kd = (np.array([getattr(g, name) for g in gains]) for name in ("kp", "ki", "kd"))
     n = len(normal)
     cost = np.empty((n, n))
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        for j, process in enumerate(normal):
-            ise = integral_square_error(GriddedLoop(process), kp, ki, kd, reference)
-            cost[:, j] = ise / ise[j]
+    for j, process in enumerate(normal):
+        ise = gains_ise(process, gains, reference)
+        cost[:, j] = ise / ise[j]
     return JointCost(beta, normal, gains, cost, structure, reference, constraints)

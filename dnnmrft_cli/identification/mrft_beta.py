@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.errors import PhysicalRangeError, SpecError
 from dnnmrft_cli.identification.joint_cost import (
     MRFT_BETA,
     OUTER_CONSTRAINTS,
@@ -28,10 +28,11 @@ from dnnmrft_cli.identification.joint_cost import (
     optimal_tuning,
 )
 from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 from dnnmrft_cli.tuning.homogeneous_rules import TuningRule
-from dnnmrft_cli.tuning.ise import integral_square_error
+from dnnmrft_cli.tuning.ise import gains_ise
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure
 
@@ -53,19 +54,26 @@ def rule_deterioration(
     optimum: Array,
     reference: Reference = "step",
 ) -> Array:
-    """``[i, j]``: ISE of rule ``i`` applied to process ``j`` over ``optimum[j]``."""
+    """``[i, j]``: ISE of rule ``i`` applied to process ``j`` over ``optimum[j]``.
+
+    A rule whose gains on ``j`` are no PID gains (negative or not finite) costs ``inf``.
+    """
     out = np.empty((len(rules), len(processes)))
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        for j, process in enumerate(processes):
-            loop = GriddedLoop(process)
-            for i, rule in enumerate(rules):
-                omega0 = mrft_frequency(process, float(rule.beta[0]))
-                magnitude = np.abs(process.frequency_response(np.array([omega0])))
-                kp, ki, kd = rule.gains(np.array([omega0]), magnitude)
-                out[i, j] = (
-                    float(integral_square_error(loop, kp, ki, kd, reference)[0]) / optimum[j]
-                )
+    for j, process in enumerate(processes):
+        loop = GriddedLoop(process)
+        for i, rule in enumerate(rules):
+            omega0 = mrft_frequency(process, float(rule.beta[0]))
+            magnitude = np.abs(process.frequency_response(np.array([omega0])))
+            gains = _gains(*rule.gains(np.array([omega0]), magnitude))
+            out[i, j] = np.inf if gains is None else gains_ise(loop, gains, reference) / optimum[j]
     return out
+
+
+def _gains(kp: Array, ki: Array, kd: Array) -> PidGains | None:
+    try:
+        return PidGains(float(kp[0]), float(ki[0]), float(kd[0]))
+    except PhysicalRangeError:
+        return None
 
 
 @dataclass(frozen=True)

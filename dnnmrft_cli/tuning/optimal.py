@@ -32,7 +32,7 @@ from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.spline import CubicSpline
 from dnnmrft_cli.tuning.homogeneous_rules import TuningRule, gm_rule, pm_rule
-from dnnmrft_cli.tuning.ise import integral_square_error
+from dnnmrft_cli.tuning.ise import gains_ise, integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference, grid_margins
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
 from dnnmrft_cli.tuning.nelder_mead import nelder_mead
@@ -281,7 +281,7 @@ def _result(problem: _Problem, params: Array, ise_unconstrained: float | None) -
     kp, ki, kd, rule, omega0, magnitude = problem.gains(params[None, :])
     gains = PidGains(float(kp[0]), float(ki[0]), float(kd[0]))
     margins = stability_margins(problem.loop, gains)
-    ise = float(integral_square_error(problem.loop, kp, ki, kd, problem.reference)[0])
+    ise = gains_ise(problem.loop, gains, problem.reference)
     if not (margins.stable and math.isfinite(ise)):
         msg = "the optimal controller came out unstable; the process is outside what can be tuned"
         raise UnstableLoopError(msg)

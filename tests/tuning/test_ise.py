@@ -1,14 +1,18 @@
 from __future__ import annotations
 
+from typing import ClassVar
+
+import control
 import numpy as np
 import pytest
+from scipy import integrate
 
 from dnnmrft_cli.errors import PhysicalRangeError
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import LateralProcess
 from dnnmrft_cli.plant.sampled_loop import sampled_loop
-from dnnmrft_cli.tuning.ise import integral_square_error
+from dnnmrft_cli.tuning.ise import CONTINUOUS_PID, gains_ise, integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop
 
 INNER_PD = PidGains(1.5102, 0.0, 0.17045)
@@ -17,12 +21,7 @@ OUTER_PID = PidGains(84.43, 536.05, 19.77)
 
 
 def _ise(process, gains, reference="step", per_decade=100):
-    loop = GriddedLoop(process, per_decade)
-    return float(
-        integral_square_error(
-            loop, np.array([gains.kp]), np.array([gains.ki]), np.array([gains.kd]), reference
-        )[0]
-    )
+    return gains_ise(GriddedLoop(process, per_decade), gains, reference)
 
 
 def _simulated_ise(process, gains, reference, dt, horizon, inner=None, inner_gains=None):
@@ -95,3 +94,87 @@ def test_nyquist_stability_agrees_with_discrete_eigenvalues(qdrone_roll):
         assert stable == (radius < 1), kp
     assert any(verdicts)
     assert not all(verdicts)
+
+
+# -- gains_ise: the one ISE of given gains ---------------------------------------------------
+def test_derivative_on_the_measurement_analytic():
+    """PD of K/(s (T s + 1)), kd on y: E = (T s + 1 + K kd) / (T s^2 + (1 + K kd) s + K kp).
+
+    The standard I2 integral: ISE = (T K kp + (1 + K kd)^2) / (2 K kp (1 + K kd)).
+    """
+    k, t = 2.0, 0.5
+    for kp, kd in [(3.0, 0.0), (3.0, 0.4), (1.5, 1.0)]:
+        expected = (t * k * kp + (1 + k * kd) ** 2) / (2 * k * kp * (1 + k * kd))
+        value = gains_ise(LateralProcess(K=k, T2=t, tau=0.0), PidGains(kp, 0.0, kd))
+        assert value == pytest.approx(expected, rel=1e-5)
+
+
+def test_python_controls_step_response_integrated_gives_the_same_ise():
+    """An independent route: python-control's step response of the error, integrated.
+
+    The delay is a third-order Pade approximant (its error at the loop's crossover is far
+    below the tolerance); the response is integrated by the trapezoidal rule over 20 s,
+    by when it has settled.
+    """
+    k, t2, tau = 1.8, 0.35, 0.02
+    gains = PidGains(2.0, 0.0, 0.6)
+    s = control.tf("s")
+    plant = k * control.tf(*control.pade(tau, 3)) / (s * (t2 * s + 1))
+    closed = control.feedback(1, (gains.kp + gains.kd * s) * plant)  # 1 / (1 + C P)
+    error = control.minreal((1 + gains.kd * s * plant) * closed, verbose=False)
+    time = np.linspace(0.0, 20.0, 200_001)
+    e = np.asarray(control.step_response(error, time).outputs).reshape(-1)
+    assert abs(e[-1]) < 1e-9 * abs(e[0])  # settled: the horizon holds the integral
+    simulated = float(integrate.trapezoid(e**2, time))
+    exact = gains_ise(LateralProcess(K=k, T2=t2, tau=tau), gains)
+    assert exact == pytest.approx(simulated, rel=2e-5)
+
+
+def test_one_gains_or_many_on_a_process_or_its_grid(qdrone_roll):
+    many = [INNER_PD, PidGains(0.8, 0.0, 0.1), PidGains(30.0, 0.0, 0.1)]
+    values = gains_ise(qdrone_roll, many)
+    assert values.shape == (3,)
+    loop = GriddedLoop(qdrone_roll)
+    for gains, value in zip(many, values, strict=True):
+        single = gains_ise(loop, gains)
+        assert isinstance(single, float)
+        assert single == pytest.approx(value, rel=1e-10)  # the same grid and integrand
+    assert np.isfinite(values[:2]).all()
+    assert values[2] == np.inf  # unstable
+    assert gains_ise(qdrone_roll, INNER_PD, "step", CONTINUOUS_PID) == pytest.approx(
+        values[0], rel=1e-10
+    )
+
+
+class _DerivativeOnError:
+    """A textbook PID, ``C = kp + ki/s + kd s`` on the error: ``E = 1 / (s (1 + C P))``.
+
+    Integrated here by adaptive quadrature of Parseval's integral: a route of its own.
+    """
+
+    name: ClassVar[str] = "PID with the derivative on the error"
+
+    def ise(self, loop, kp, ki, kd, reference):
+        order = 1 if reference == "step" else 2
+
+        def power(w, i):
+            p = complex(loop.process.frequency_response(np.array([w]))[0])
+            c = kp[i] + ki[i] / (1j * w) + kd[i] * 1j * w
+            return abs(1.0 / ((1j * w) ** order * (1.0 + c * p))) ** 2
+
+        return np.array(
+            [
+                integrate.quad(power, 0.0, np.inf, args=(i,), limit=400)[0] / np.pi
+                for i in range(len(kp))
+            ]
+        )
+
+
+def test_the_controller_argument_decides_how_the_gains_act():
+    """Derivative on the error, K/(s (T s + 1)): ISE = (T K kp + 1) / (2 K kp (1 + K kd))."""
+    k, t, kp, kd = 2.0, 0.5, 3.0, 0.4
+    process = LateralProcess(K=k, T2=t, tau=0.0)
+    on_error = gains_ise(process, PidGains(kp, 0.0, kd), controller=_DerivativeOnError())
+    assert on_error == pytest.approx((t * k * kp + 1) / (2 * k * kp * (1 + k * kd)), rel=1e-6)
+    on_measurement = gains_ise(process, PidGains(kp, 0.0, kd))
+    assert on_measurement > on_error  # no derivative kick: slower, but a larger ISE
