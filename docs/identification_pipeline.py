@@ -80,7 +80,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # one vehicle: the threads only
 
 from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.identification.identify import IdentificationModels
-from dnnmrft_cli.identification.identify_log import Identification, identify
+from dnnmrft_cli.identification.identify_log import Identification
 from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
 from dnnmrft_cli.loops import LATERAL_LOOPS
 from dnnmrft_cli.plant.cascade import LateralCascade
@@ -95,7 +95,9 @@ from dnnmrft_cli.sim.vehicle import PRESETS, LinearParameters, Vehicle
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop
 from dnnmrft_cli.tuning.optimal import tune_loop
-from dnnmrft_cli.tuning.results import Tuning, tune, tune_workspace
+from dnnmrft_cli.tuning.results import Tuning, tune
+from dnnmrft_cli.workflows.identify import identify
+from dnnmrft_cli.workflows.tune import tune_workspace
 from dnnmrft_cli.workspace import Workspace
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -286,19 +288,19 @@ def identify_vehicle(
     return VehicleIdentification(name, found, {t.loop: t for t in tuned.loops})
 
 
-def pipeline_tunings(identified: VehicleIdentification) -> list[dict[str, Any]]:
-    """The tuning objects flown: the workspace's, altitude in the flights' PM box."""
-    out = []
+def pipeline_tunings(identified: VehicleIdentification) -> dict[str, Tuning]:
+    """The tunings flown, by label: the workspace's, altitude in the flights' PM box."""
+    out = {}
     for loop, tuning in identified.tunings.items():
         chosen = tuning
         if loop == "altitude":
             assert isinstance(tuning.process, InnerProcess)  # noqa: S101
             chosen = tune(loop, tuning.process, pm=ALTITUDE_PM_DEG)
-        out.append({**chosen.to_dict(), "_path": f"identified {loop}"})
+        out[f"identified {loop}"] = chosen
     return out
 
 
-def vehicle_check(vehicle: Vehicle, tunings: list[dict[str, Any]]) -> str | None:
+def vehicle_check(vehicle: Vehicle, tunings: dict[str, Tuning]) -> str | None:
     """What ``dnnmrft simulate --gains`` says of the identified files (None: accepted)."""
     try:
         flight_gains(vehicle, tunings)
@@ -322,12 +324,10 @@ def effective_gains(vehicle: Vehicle) -> tuple[FlightGains, dict[str, str]]:
     yaw (not identified) as :func:`flight_gains` tunes it.
     """
     effective = truths(vehicle)["effective"]
-    tunings = [
-        {**true_tuning(loop, effective).to_dict(), "_path": f"effective {loop}"}
-        for loop in ("roll", "pitch", "x", "y")
-    ]
-    altitude = tune("altitude", effective.altitude, pm=ALTITUDE_PM_DEG)
-    tunings.append({**altitude.to_dict(), "_path": "effective altitude"})
+    tunings = {
+        f"effective {loop}": true_tuning(loop, effective) for loop in ("roll", "pitch", "x", "y")
+    }
+    tunings["effective altitude"] = tune("altitude", effective.altitude, pm=ALTITUDE_PM_DEG)
     return flight_gains(vehicle, tunings, check_vehicle=False)
 
 

@@ -27,8 +27,8 @@ from dnnmrft_cli.identification.class_table import (
     Law,
     write_class_table,
 )
+from dnnmrft_cli.identification.identify_log import IdentificationRecord
 from dnnmrft_cli.identification.model_files import write_manifest
-from dnnmrft_cli.identification.plan import plan
 from dnnmrft_cli.mrft.inspection import inspect_log
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import find_segments
@@ -36,6 +36,7 @@ from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import LateralProcess
 from dnnmrft_cli.sim.vehicle import PRESETS
+from dnnmrft_cli.workflows.plan import plan
 from dnnmrft_cli.workspace import Workspace
 
 FLIGHT = Path(__file__).resolve().parents[1] / "samples" / "flights" / "qdrone_mrft.bag"
@@ -47,7 +48,7 @@ def _workspace(folder: Path) -> tuple[Workspace, Path]:
     linear = PRESETS["qdrone"].linear_parameters()
     ws = Workspace(folder / "ws")
     for inner in ("roll", "pitch"):
-        ws.write_identification(inner, {"process": linear.loop(inner).to_dict(), "class_id": 0})
+        ws.write_identification(IdentificationRecord(inner, linear.loop(inner), class_id=0))
     models = folder / "models"
     models.mkdir()
     pd = PidGains(1.0, 0.0, 0.1)

@@ -137,7 +137,47 @@ class Alternative(Result):
 
 @dataclass(frozen=True)
 class LoopIdentification(Result):
-    """One identified loop (an entry of ``dnnmrft.identify/1``'s ``loops``)."""
+    """One identified loop (an entry of ``dnnmrft identify``'s ``loops``).
+
+    Attributes
+    ----------
+    loop : str
+        The loop's canonical name (:data:`dnnmrft_cli.loops.LOOPS`).
+    process : InnerProcess or LateralProcess
+        The identified process: SOIPTD ``K`` [output unit / (command unit s)],
+        ``T_prop``, ``T1``, ``tau`` [s] for an inner loop; lateral ``K`` [m / (inner
+        loop reference unit s)], ``T2``, ``tau`` [s] for x/y (seen through the closed
+        inner loop).
+    class_id : int
+        The class the network put the cycle in (an id of the class table).
+    confidence : float
+        The network's probability of that class [0-1].
+    alternatives : tuple of Alternative
+        The top classes, the first one included: id, probability [0-1] and joint cost
+        with the first (dimensionless, the ISE ratio of seed Eq. Jc).
+    mrft : MrftSegment
+        The MRFT segment identified (times [s], relay ``h`` and ``bias`` [command
+        unit], ``beta`` [-], period [s], amplitude [output unit]).
+    in_domain : bool
+        No in-domain check failed (each failure is one of ``warnings``).
+    tuning : Tuning
+        ``dnnmrft tune``'s result for the identified process (gains in the log's units).
+    refined : bool
+        The refinement's fit replaced the top class's parameters.
+    fit_error, class_fit_error : float
+        RMS shape residual [-, relative to the cycle's amplitude] of the fitted model's
+        cycle and of the top class's own cycle.
+    planned_beta : float
+        The beta [-] the class table's law plans for this loop.
+    expected_beta : float
+        The beta [-] the planned law would show flying the fitted model (NaN: none).
+    inner_loop, inner_source : str or None
+        For x/y: the inner loop it acts through, and where that came from (``log``
+        or ``workspace``); ``None`` for an inner loop.
+    warnings : tuple of str
+        The in-domain checks that failed.
+
+    """
 
     loop: str
     process: InnerProcess | LateralProcess

@@ -291,7 +291,7 @@ def identify_log(
     notes = []
     if inspection is not None:
         wanted = _wanted(loops)
-        notes = [
+        notes = [*inspection.notes] + [
             f"{s.loop} segment {s.t_start:.1f}-{s.t_end:.1f} s skipped: {s.n_cycles} steady"
             f" cycles (need {MIN_STEADY_CYCLES})"
             for s in inspection.segments

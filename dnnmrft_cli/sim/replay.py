@@ -158,8 +158,21 @@ def _reference(channels: Mapping[str, Channel], path: str) -> tuple[Array, Array
             f"{path} has no position reference to replay ({what} missing; channels found: {found})"
         )
         raise NothingUsableError(msg)
-    t = channels["x_ref"].t
+    t = _common_times(channels, _REFERENCE)
     return t, np.column_stack([_on(channels[name], t) for name in _REFERENCE])
+
+
+def _common_times(channels: Mapping[str, Channel], names: Sequence[str]) -> Array:
+    """The times at which every one of ``names`` has a sample.
+
+    A reader drops the samples of a set-point that is absent (NaN: PX4's "this axis is
+    not controlled"), so that one axis's times can hold gaps another's has not; the axes
+    are taken together only where all were logged, never interpolated across a gap.
+    """
+    t = np.asarray(channels[names[0]].t, dtype=float)
+    for name in names[1:]:
+        t = t[np.isin(t, np.asarray(channels[name].t, dtype=float))]
+    return t
 
 
 def _heading(channels: Mapping[str, Channel], t0: float) -> float:
@@ -302,7 +315,13 @@ def _derivative(
                 "derived from the reference positions"
             )
         return None, "derived from the reference positions", notes
-    t = channels[names[0]].t
+    t = _common_times(channels, names)
+    if t.size < 2:
+        note = (
+            f"{', '.join(names)} are never logged at the same times: the {what} reference is "
+            "derived from the reference positions"
+        )
+        return None, "derived from the reference positions", [note]
     values = np.column_stack([_on(channels[n], t) for n in names])
     return (t, values), f"logged ({', '.join(names)})", []
 
@@ -380,7 +399,9 @@ def replay(
     chosen, sources = flight_gains(flown, tunings)
     if not tunings:
         notes.append("no tuned gains given or in the workspace: every loop is tuned on the vehicle")
-    channels = _channels(read_channels(log, profile, steps=steps))
+    read = read_channels(log, profile, steps=steps)
+    notes += read.notes
+    channels = _channels(read)
     window, moving, reference_source, more = _window(channels, str(log))
     notes += more
     flight = _fly(window.trajectory, flown, chosen, None, seed, steps)

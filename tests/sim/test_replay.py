@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dnnmrft_cli.sim.replay import MAX_SERIES_POINTS, replay
+from dnnmrft_cli.sim.replay import MAX_SERIES_POINTS, REPLAY_SCHEMA
+from dnnmrft_cli.workflows.replay import replay
 from tests.cli.test_cli import run_in_process
 
 SAMPLES = Path(__file__).resolve().parents[2] / "samples" / "flights"
@@ -59,7 +60,7 @@ def test_the_manifest_metrics_of_the_sample_are_the_measured_ones(own_vehicle):
 def test_the_workspace_keeps_the_replay_with_its_series(own_vehicle):
     result, space = own_vehicle
     data = json.loads((space / "replay.json").read_text())
-    assert data["schema"] == "dnnmrft.replay/1"
+    assert data["schema"] == REPLAY_SCHEMA
     assert data["measured"]["rmse_plane"] == pytest.approx(result.measured.rmse_plane)
     series = data["series"]
     n = len(series["t"])
@@ -100,7 +101,7 @@ def test_the_command_prints_the_table_and_json(tmp_path):
     as_json = run_in_process(*args, "--json")
     assert as_json.returncode == 0, as_json.stderr
     data = json.loads(as_json.stdout)
-    assert data["schema"] == "dnnmrft.replay/1"
+    assert data["schema"] == REPLAY_SCHEMA
     assert math.isclose(data["simulated"]["rmse_plane"], data["measured"]["rmse_plane"], rel_tol=0.01)
 
 
