@@ -45,6 +45,7 @@ from dnnmrft_cli.identification.classes import J_STAR, Classes, discretise
 from dnnmrft_cli.identification.domains import INNER_BOX, DomainName
 from dnnmrft_cli.identification.joint_cost import (
     MRFT_BETA,
+    OUTER_CONSTRAINTS,
     joint_cost,
     mrft_frequency,
     optimal_tuning,
@@ -58,6 +59,8 @@ from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import Result, to_json
 from dnnmrft_cli.staging import write_text_atomic
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
+from dnnmrft_cli.tuning.optimal import Constraints
 
 __all__ = [
     "COST_CLIP",
@@ -75,6 +78,7 @@ __all__ = [
     "build_tables",
     "class_cascade",
     "load_class_table",
+    "lowest_cost_class",
     "write_class_table",
 ]
 
@@ -245,6 +249,31 @@ class ClassTable(Result):
             for g in self.groups
         ]
         return out
+
+
+def lowest_cost_class(
+    process: InnerProcess | LateralCascade,
+    group: ClassGroup,
+    constraints: Constraints | None = None,
+) -> int:
+    """The id of the class of ``group`` whose controller costs ``process`` the least.
+
+    The cost is training's (:func:`~dnnmrft_cli.identification.dataset.class_costs`):
+    the ISE of the class's normalised PD on ``process`` normalised at the group's beta,
+    over ``process``'s own optimum. ``constraints`` default to those the classes were
+    tuned in: the inner loop's phase-margin box for an inner process, the outer loop's
+    for a cascade (:func:`~dnnmrft_cli.identification.joint_cost.optimal_tuning`). The
+    class of a stored identification that names none (``identify``, ``plan``) and the
+    evaluation's true class are this one.
+    """
+    from dnnmrft_cli.identification.dataset import class_costs
+
+    if constraints is None:
+        lateral = isinstance(process, LateralCascade)
+        constraints = OUTER_CONSTRAINTS if lateral else INNER_CONSTRAINTS
+    gains = [c.gains["pd"] for c in group.classes]
+    costs = class_costs([process], gains, group.beta, constraints)
+    return int(group.classes[int(np.argmin(costs[0]))].id)
 
 
 def _clipped(matrix: Array) -> Array:

@@ -87,7 +87,7 @@ from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.results import INNER_PM_FLOOR_DEG, LATERAL_PM_FLOOR_DEG
 
 if TYPE_CHECKING:
-    from dnnmrft_cli.identification.class_table import ClassGroup, ClassTable
+    from dnnmrft_cli.identification.class_table import ClassTable
     from dnnmrft_cli.identification.identify import IdentificationModels
     from dnnmrft_cli.mrft.segments import MrftSegment
     from dnnmrft_cli.tuning.loop import Reference
@@ -114,7 +114,6 @@ __all__ = [
     "figures",
     "figures_by_log_rate",
     "format_value",
-    "lowest_cost_class",
     "magnitude_error",
     "margin_errors",
     "merged_card_section",
@@ -399,19 +398,6 @@ def margin_errors(predicted: StabilityMargins, actual: StabilityMargins) -> tupl
     )
 
 
-def lowest_cost_class(
-    process: InnerProcess | LateralCascade,
-    group: ClassGroup,
-    constraints: Any,  # noqa: ANN401 - a tuning.optimal.Constraints
-) -> int:
-    """The id of the group's class whose controller costs ``process`` the least."""
-    from dnnmrft_cli.identification.dataset import class_costs
-
-    gains = [c.gains["pd"] for c in group.classes]
-    costs = class_costs([process], gains, group.beta, constraints)
-    return group.classes[int(np.argmin(costs[0]))].id
-
-
 def _flight_gain(process: InnerProcess | LateralCascade, beta: float) -> float:
     """``|G(j W0)|`` of ``process`` at ``beta``: the gain :func:`.flights.fly` must fly."""
     unit = unit_gain(process, beta)
@@ -605,6 +591,7 @@ def _identify(
 
 
 def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -> Sample:
+    from dnnmrft_cli.identification.class_table import lowest_cost_class
     from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
     from dnnmrft_cli.tuning.results import tune
 
@@ -706,6 +693,7 @@ def _lateral_baseline(test: _LateralTest, segment: MrftSegment) -> _Baseline:
 
 
 def _lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: ClassTable) -> Sample:
+    from dnnmrft_cli.identification.class_table import lowest_cost_class
     from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
 
     if spec.outer is None or spec.outer_conditions is None:

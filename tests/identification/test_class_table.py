@@ -25,12 +25,17 @@ from dnnmrft_cli.identification.class_table import (
     build_lateral_table,
     class_cascade,
     load_class_table,
+    lowest_cost_class,
     write_class_table,
 )
 from dnnmrft_cli.identification.joint_cost import mrft_frequency, normalised
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.tuning.cascade import tune_inner
+from dnnmrft_cli.plant.sampled_loop import sampled_loop
+from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
+from dnnmrft_cli.tuning.ise import gains_ise
+from dnnmrft_cli.tuning.loop import GriddedLoop
+from dnnmrft_cli.tuning.margins import stability_margins
 
 
 @pytest.fixture(scope="module")
@@ -327,3 +332,65 @@ def test_any_edited_value_loads_or_is_one_model_file_error(
     else:
         assert loaded.domain == table.domain
     assert "\n" not in message
+
+
+# -- the lowest-cost class ------------------------------------------------------------------
+SHIPPED_INNER = Path(__file__).resolve().parents[2] / "models" / "inner_classes.json"
+
+
+def _sampled_ise(process, gains, dt=2e-4, horizon=12.0):
+    """The step response's ISE in the time domain: the sampled loop (plant/sampled_loop.py)."""
+    t = np.arange(int(horizon / dt)) * dt
+    _, y = sampled_loop(process, gains, dt).simulate(np.ones_like(t))
+    e = 1.0 - y
+    return float(np.sum(0.5 * (e[1:] ** 2 + e[:-1] ** 2)) * dt)
+
+
+def test_each_class_of_the_shipped_table_picks_itself_or_a_lower_ise_outside_the_box():
+    """A class's own PD is the optimum inside the [20, 90] deg phase-margin box.
+
+    The joint cost compares ISEs only, so another class's PD can cost the process less
+    where it leaves the box (classes 3 and 8 of the shipped table: 1 % lower ISE at a 16
+    and 19 deg phase margin); any other choice would be wrong.
+    """
+    group = load_class_table(SHIPPED_INNER, "inner").groups[0]
+    by_id = {c.id: c for c in group.classes}
+    themselves = 0
+    for entry in group.classes:
+        process = replace(entry.process, K=7.3 * float(entry.process.K))  # any gain
+        chosen = lowest_cost_class(process, group)
+        if chosen == entry.id:
+            themselves += 1
+            continue
+        other = by_id[chosen].gains["pd"]
+        assert gains_ise(entry.process, other) < gains_ise(entry.process, entry.gains["pd"])
+        margins = stability_margins(GriddedLoop(entry.process), other)
+        assert margins.phase_margin_deg < INNER_CONSTRAINTS.phase_margin_deg[0]
+    assert themselves >= len(group.classes) - 2
+
+
+@pytest.mark.parametrize(
+    "process",
+    [
+        InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009),  # the seed's QDrone roll
+        InnerProcess(K=20.0, T_prop=0.1, T1=1.0, tau=0.02),
+        InnerProcess(K=150.0, T_prop=0.03, T1=0.4, tau=0.012),
+    ],
+)
+def test_the_lowest_cost_class_is_the_brute_force_minimum(process):
+    """Every class's PD flown on the normalised process in the time domain: the least ISE.
+
+    Independent of the tool's route (its own normalisation, the frequency-domain ISE): the
+    process is normalised here by ``joint_cost.normalised`` and each ISE is that of the
+    sampled loop at 0.2 ms, over the ISE of the process's own optimal PD.
+    """
+    group = load_class_table(SHIPPED_INNER, "inner").groups[0]
+    unit = normalised(process, group.beta)
+    own = _sampled_ise(unit, tune_inner(unit).gains)
+    costs = {c.id: _sampled_ise(unit, c.gains["pd"]) / own for c in group.classes}
+    best = min(costs.values())
+    chosen = lowest_cost_class(process, group)
+    assert costs[chosen] <= best * 1.01  # within the time-domain ISE's accuracy
+    second = sorted(costs.values())[1]
+    if second > best * 1.02:  # a clear winner: the same one
+        assert costs[chosen] == best

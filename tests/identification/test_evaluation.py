@@ -25,6 +25,7 @@ from dnnmrft_cli.identification.class_table import (
     ClassEntry,
     ClassGroup,
     ClassTable,
+    lowest_cost_class,
 )
 from dnnmrft_cli.identification.evaluation import (
     TARGETS,
@@ -36,7 +37,6 @@ from dnnmrft_cli.identification.evaluation import (
     evaluate_sample,
     figures,
     figures_by_log_rate,
-    lowest_cost_class,
     merged_card_section,
     true_outer,
     write_card_evaluation,
