@@ -285,3 +285,91 @@ def test_a_written_folder_takes_the_umask(tmp_path, umask, file, folder):
     assert bag.stat().st_mode & 0o777 == folder
     assert (bag / "sub").stat().st_mode & 0o777 == folder
     assert (bag / "a.db3").stat().st_mode & 0o777 == file
+
+
+# -- json_files: the one bounded reader ---------------------------------------------------
+class _KindError(errors.WorkspaceError):
+    """The caller's own error kind: every refusal comes back as it."""
+
+
+def _refusal(path, **kwargs) -> str:
+    from dnnmrft_cli.json_files import read_json_object
+
+    with pytest.raises(_KindError) as info:
+        read_json_object(path, "result file", _KindError, **kwargs)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.count(str(path)) == 1
+    return message
+
+
+def test_json_reader_bounds_the_file_by_its_size(tmp_path):
+    from dnnmrft_cli.json_files import MAX_JSON_BYTES, read_json_object
+
+    path = tmp_path / "r.json"
+    path.write_text('{"a": 1}')  # 8 bytes
+    assert read_json_object(path, "result file", _KindError, limit=8) == {"a": 1}
+    assert _refusal(path, limit=7).endswith("is 8 bytes, more than the 7 read")
+    with path.open("wb") as handle:
+        handle.truncate(MAX_JSON_BYTES + 1)  # sparse: nothing written, nothing read
+    assert f"is {MAX_JSON_BYTES + 1} bytes" in _refusal(path)
+
+
+def test_json_reader_stops_a_file_that_grows_while_read(tmp_path, monkeypatch):
+    from dnnmrft_cli import json_files
+
+    path = tmp_path / "r.json"
+    path.write_text('{"a": 12345}')
+    real = os.fstat
+    monkeypatch.setattr(  # the size as it was before the file grew
+        json_files.os, "fstat", lambda fd: os.stat_result((*real(fd)[:6], 0, *real(fd)[7:]))
+    )
+    assert _refusal(path, limit=8).endswith("grew past 8 bytes while it was read")
+
+
+def test_json_reader_refuses_what_is_no_regular_file_without_opening_it(tmp_path):
+    import threading
+
+    assert _refusal(tmp_path / "missing.json").endswith("does not exist")
+    assert _refusal(tmp_path).endswith("is not a regular file")
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)  # opening it for reading would wait for a writer
+    found: list[str] = []
+    reader = threading.Thread(target=lambda: found.append(_refusal(fifo)), daemon=True)
+    reader.start()
+    reader.join(timeout=10)
+    assert found
+    assert found[0].endswith("is not a regular file")
+
+
+@pytest.mark.parametrize(
+    ("content", "ending"),
+    [
+        (b"\xff\xfe{}", "is not UTF-8 text"),
+        (b'{"a": 1,\n "b": }', "is not valid JSON (Expecting value at line 2)"),
+        (b"[" * 100_000 + b"]" * 100_000, "is nested too deeply"),
+        (b"[1, 2]", "does not hold a JSON object"),
+        (b"", "is not valid JSON (Expecting value at line 1)"),
+    ],
+)
+def test_json_reader_refuses_what_is_no_json_object(tmp_path, content, ending):
+    path = tmp_path / "r.json"
+    path.write_bytes(content)
+    assert _refusal(path).endswith(ending)
+
+
+def test_strict_json_refuses_repeated_keys_and_non_standard_constants(tmp_path):
+    from dnnmrft_cli.json_files import json_object, read_json_object
+
+    path = tmp_path / "r.json"
+    path.write_text('{"a": NaN, "b": 1, "b": 2}')
+    loose = read_json_object(path, "result file", _KindError)
+    assert math.isnan(loose["a"])
+    assert loose["b"] == 2  # Python's reader: the last one wins
+    assert _refusal(path, strict=True).endswith("is not valid JSON (NaN is not JSON)")
+    with pytest.raises(_KindError, match=r"^header is not valid JSON \(duplicate key 'b'\)$"):
+        json_object(b'{"b": 1, "b": 2}', "header", _KindError, strict=True)
+    for constant in ("Infinity", "-Infinity"):
+        with pytest.raises(_KindError, match=f"{constant} is not JSON"):
+            json_object(f'{{"a": {constant}}}', "header", _KindError, strict=True)
+    assert json_object('{"a": "Infinity"}', "header", strict=True) == {"a": "Infinity"}

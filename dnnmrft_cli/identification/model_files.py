@@ -22,7 +22,8 @@ from importlib import resources
 from pathlib import Path
 
 from dnnmrft_cli.errors import ModelFileError
-from dnnmrft_cli.identification.network import MAX_FILE_BYTES, Network, read_bounded
+from dnnmrft_cli.identification.network import MAX_FILE_BYTES, Network, read_model_file
+from dnnmrft_cli.json_files import read_json_object
 from dnnmrft_cli.staging import write_text_atomic
 
 __all__ = [
@@ -79,14 +80,10 @@ def _manifest(folder: Path) -> dict[str, str]:
     """The manifest's ``{name: sha256}``, its shape checked."""
     path = folder / MANIFEST
     try:
-        text = read_bounded(path, MAX_FILE_BYTES).decode("utf-8")
-        data = json.loads(text)
+        data = read_json_object(path, "model manifest", ModelFileError, MAX_FILE_BYTES)
     except ModelFileError as err:
         raise _refused(str(err)) from err
-    except (UnicodeDecodeError, ValueError) as err:
-        msg = f"model manifest {path}: not valid JSON ({err})"
-        raise _refused(msg) from err
-    if not isinstance(data, dict) or data.get("schema") != MANIFEST_SCHEMA:
+    if data.get("schema") != MANIFEST_SCHEMA:
         msg = f"model manifest {path}: schema is not {MANIFEST_SCHEMA!r}"
         raise _refused(msg)
     files = data.get("files")
@@ -123,7 +120,7 @@ class Models:
         for name, digest in sorted(files.items()):
             path = folder / name
             try:
-                data = read_bounded(path, MAX_FILE_BYTES)
+                data = read_model_file(path)
             except ModelFileError as err:
                 raise _refused(str(err)) from err
             if sha256(data) != digest:
@@ -199,7 +196,7 @@ def write_manifest(folder: Path) -> dict[str, str]:
             continue
         if not _NAME.fullmatch(path.name):  # hidden files, staging entries
             continue
-        files[path.name] = sha256(read_bounded(path, MAX_FILE_BYTES))
+        files[path.name] = sha256(read_model_file(path))
     text = json.dumps({"schema": MANIFEST_SCHEMA, "files": files}, indent=2) + "\n"
     write_text_atomic(folder / MANIFEST, text)
     return files

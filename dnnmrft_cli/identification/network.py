@@ -20,7 +20,6 @@ the identity at inference.
 from __future__ import annotations
 
 import json
-import os
 import struct
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli.errors import ModelFileError
+from dnnmrft_cli.json_files import json_object, read_bounded
 from dnnmrft_cli.staging import write_bytes_atomic
 
 __all__ = [
@@ -39,6 +39,7 @@ __all__ = [
     "Network",
     "decode_safetensors",
     "encode_safetensors",
+    "read_model_file",
     "read_safetensors",
     "write_network",
     "write_safetensors",
@@ -69,33 +70,9 @@ def _error(name: str, what: str) -> ModelFileError:
 # --- safetensors -----------------------------------------------------------------------
 
 
-def _json_object(pairs: list[tuple[str, object]]) -> dict[str, object]:
-    out: dict[str, object] = {}
-    for key, value in pairs:
-        if key in out:
-            msg = f"duplicate key {key!r} in the header"
-            raise ValueError(msg)
-        out[key] = value
-    return out
-
-
-def _no_constant(token: str) -> object:
-    msg = f"{token} is not JSON"
-    raise ValueError(msg)
-
-
 def _parse_header(raw: bytes, name: str) -> dict[str, object]:
-    try:
-        header = json.loads(
-            raw.decode("utf-8"), object_pairs_hook=_json_object, parse_constant=_no_constant
-        )
-    except (UnicodeDecodeError, ValueError) as err:  # JSONDecodeError is a ValueError
-        raise _error(name, f"the header is not valid JSON ({err})") from err
-    except RecursionError as err:
-        raise _error(name, "the header nests too deeply") from err
-    if not isinstance(header, dict):
-        raise _error(name, "the header is not a JSON object")
-    return header
+    """The header's JSON object, strictly (no repeated key, no NaN or Infinity)."""
+    return json_object(raw, f"model file {name}: the header", ModelFileError, strict=True)
 
 
 def _metadata(value: object, name: str) -> dict[str, str]:
@@ -186,24 +163,12 @@ def decode_safetensors(
 
 def read_safetensors(path: Path) -> tuple[dict[str, NDArray[np.float32]], dict[str, str]]:
     """Tensors and metadata of the safetensors file ``path`` (see :func:`decode_safetensors`)."""
-    return decode_safetensors(read_bounded(path), str(path))
+    return decode_safetensors(read_model_file(path), str(path))
 
 
-def read_bounded(path: Path, limit: int = MAX_FILE_BYTES) -> bytes:
-    """The bytes of a model file, refused (without reading it) when over ``limit`` bytes."""
-    try:
-        with path.open("rb") as handle:
-            size = os.fstat(handle.fileno()).st_size
-            if size > limit:
-                raise _error(str(path), f"{size} bytes exceed the limit of {limit} bytes")
-            data = handle.read(limit + 1)
-    except FileNotFoundError as err:
-        raise _error(str(path), "is missing") from err
-    except OSError as err:
-        raise _error(str(path), f"cannot be read ({err.strerror or err})") from err
-    if len(data) > limit:  # grew while being read
-        raise _error(str(path), f"more than the limit of {limit} bytes")
-    return data
+def read_model_file(path: Path) -> bytes:
+    """The bytes of a model file, at most :data:`MAX_FILE_BYTES` (``json_files.read_bounded``)."""
+    return read_bounded(path, "model file", ModelFileError, MAX_FILE_BYTES)
 
 
 def encode_safetensors(tensors: Mapping[str, ArrayLike], metadata: Mapping[str, str]) -> bytes:
@@ -304,7 +269,7 @@ class Network:
     @classmethod
     def load(cls, path: Path) -> Network:
         """The network in the safetensors file ``path``, every tensor checked."""
-        return cls.from_bytes(read_bounded(path), str(path))
+        return cls.from_bytes(read_model_file(path), str(path))
 
     @classmethod
     def from_bytes(cls, data: bytes, name: str) -> Network:

@@ -107,11 +107,11 @@ def test_refuses_a_missing_file_and_a_missing_manifest(models):
     (models / "card.md").unlink()
     with pytest.raises(ModelFileError) as info:
         Models.load(models)
-    assert str(info.value) == f"model file {models / 'card.md'}: is missing; {FIX_HINT}"
+    assert str(info.value) == f"model file {models / 'card.md'} does not exist; {FIX_HINT}"
     (models / MANIFEST).unlink()
     with pytest.raises(ModelFileError) as info:
         Models.load(models)
-    assert str(info.value) == f"model file {models / MANIFEST}: is missing; {FIX_HINT}"
+    assert str(info.value) == f"model manifest {models / MANIFEST} does not exist; {FIX_HINT}"
 
 
 @pytest.mark.parametrize(

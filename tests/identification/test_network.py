@@ -173,13 +173,17 @@ MALFORMED = [
         "tensor 't' needs exactly dtype, shape and data_offsets",
     ),
     (_file({"__metadata__": {"a": 1}}), "the header's __metadata__ is not an object of strings"),
-    (_file([1, 2]), "the header is not a JSON object"),
+    (_file([1, 2]), "the header does not hold a JSON object"),
     (
         struct.pack("<Q", 13) + b'{"a":1,"a":2}',
-        "the header is not valid JSON (duplicate key 'a' in the header)",
+        "the header is not valid JSON (duplicate key 'a')",
     ),
     (struct.pack("<Q", 9) + b'{"a":NaN}', "the header is not valid JSON (NaN is not JSON)"),
-    (struct.pack("<Q", 200_000) + b"[" * 100_000 + b"]" * 100_000, "the header nests too deeply"),
+    (
+        struct.pack("<Q", 200_000) + b"[" * 100_000 + b"]" * 100_000,
+        "the header is nested too deeply",
+    ),
+    (struct.pack("<Q", 4) + b'{"\xff"', "the header is not UTF-8 text"),
 ]
 
 
@@ -232,14 +236,14 @@ def test_refuses_a_file_over_the_size_limit_without_reading_it(tmp_path):
         handle.truncate(MAX_FILE_BYTES + 1)  # sparse: no 10 MB written
     with pytest.raises(ModelFileError) as info:
         Network.load(path)
-    message = f"{MAX_FILE_BYTES + 1} bytes exceed the limit of {MAX_FILE_BYTES} bytes"
-    assert str(info.value) == f"model file {path}: {message}"
+    message = f"is {MAX_FILE_BYTES + 1} bytes, more than the {MAX_FILE_BYTES} read"
+    assert str(info.value) == f"model file {path} {message}"
 
 
 def test_refuses_a_missing_file_and_a_folder(tmp_path):
-    with pytest.raises(ModelFileError, match=r"missing\.safetensors: is missing$"):
+    with pytest.raises(ModelFileError, match=r"missing\.safetensors does not exist$"):
         Network.load(tmp_path / "missing.safetensors")
-    with pytest.raises(ModelFileError, match="cannot be read"):
+    with pytest.raises(ModelFileError, match="is not a regular file"):
         Network.load(tmp_path)
 
 
