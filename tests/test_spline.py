@@ -63,7 +63,8 @@ def test_test_point_table_nodes():
     y = np.log(1.0 + np.exp(2 * x)) - np.arcsin(0.9 * x)
     at = np.random.default_rng(0).uniform(-0.99, 0.9, 1000)
     ours = CubicSpline.fit(x, y)(at)
-    np.testing.assert_allclose(ours, scipy.interpolate.CubicSpline(x, y)(at), rtol=0, atol=1e-12)
+    theirs = scipy.interpolate.CubicSpline(x, y)(at)
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12 * np.abs(y).max())
     assert ours.shape == at.shape
 
 

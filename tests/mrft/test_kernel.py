@@ -28,8 +28,11 @@ def test_inner_batch_matches_the_numpy_simulator(law):
     want = simulate_mrft(p, law, dt=1 / 480, duration=4.0, setpoint=[0.0, 0.01, -0.02])
     got = simulate_mrft_compiled(p, law, dt=1 / 480, duration=4.0, setpoint=[0.0, 0.01, -0.02])
     assert np.array_equal(got.u, want.u)
-    np.testing.assert_allclose(got.y, want.y, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(got.e, want.e, rtol=1e-9, atol=1e-12)
+    # Two summation orders of the same recursion: rounding of each signal's own size.
+    for mine, theirs in ((got.y, want.y), (got.e, want.e)):
+        for row, want_row in zip(mine, theirs, strict=True):
+            atol = 1e-9 * np.abs(want_row).max()
+            np.testing.assert_allclose(row, want_row, rtol=1e-9, atol=atol)
 
 
 def test_single_cascade_matches_the_numpy_simulator():
@@ -40,4 +43,4 @@ def test_single_cascade_matches_the_numpy_simulator():
     got = simulate_mrft_compiled(c, law, dt=1 / 250, duration=6.0)
     assert got.y.shape == want.y.shape == (1501,)
     assert np.array_equal(got.u, want.u)
-    np.testing.assert_allclose(got.y, want.y, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got.y, want.y, rtol=1e-9, atol=1e-9 * np.abs(want.y).max())

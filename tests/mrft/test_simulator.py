@@ -157,7 +157,7 @@ def test_loop_replays_through_the_augmented_state_space() -> None:
     for k, u in enumerate(response.u):
         replay[k] = x[0]
         x = a @ x + b * u
-    np.testing.assert_allclose(response.y, replay, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(response.y, replay, rtol=1e-9, atol=1e-9 * np.abs(replay).max())
     np.testing.assert_array_equal(response.e, -response.y)
 
 
@@ -218,7 +218,7 @@ def test_cascade_replays_through_the_closed_inner_loop() -> None:
         integral += DT * (r_in - xi[0])
         xo = a_o @ xo + b_o * xi[0]
         xi = a_i @ xi + b_i * command
-    np.testing.assert_allclose(response.y, replay, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(response.y, replay, rtol=1e-9, atol=1e-9 * np.abs(replay).max())
     assert np.ptp(response.y[1000:]) > 0
 
 

@@ -10,6 +10,8 @@ from dnnmrft_cli.errors import PhysicalRangeError
 from dnnmrft_cli.plant.discretisation import zoh_discretise
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 
+EPS = float(np.finfo(float).eps)
+
 
 def _step(disc, index, u):
     """Run one discretised process on the input sequence u; return the outputs."""
@@ -32,9 +34,12 @@ def test_without_delay_matches_scipy_zoh():
     a, b, c = p.state_space()
     ad, bd, _, _, _ = scipy.signal.cont2discrete((a[0], b[0][:, None], c[None, :], 0), 0.004, "zoh")
     disc = zoh_discretise(p, 0.004)
-    np.testing.assert_allclose(disc.phi[0], ad, rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(disc.gamma_now[0], bd[:, 0], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(disc.gamma_prev[0], 0.0, atol=1e-15)
+    # Two matrix exponentials (ours, scipy's): entries to 1e-12 of themselves, or to
+    # 100 eps of the largest (a tiny entry carries the rounding of the large ones).
+    np.testing.assert_allclose(disc.phi[0], ad, rtol=1e-12, atol=100 * EPS * np.abs(ad).max())
+    gamma_atol = 100 * EPS * np.abs(bd).max()
+    np.testing.assert_allclose(disc.gamma_now[0], bd[:, 0], rtol=1e-12, atol=gamma_atol)
+    np.testing.assert_allclose(disc.gamma_prev[0], 0.0, atol=gamma_atol)
 
 
 @settings(max_examples=15, deadline=None)
@@ -63,8 +68,13 @@ def test_batch_equals_single():
         single = zoh_discretise(
             InnerProcess(K=k[i], T_prop=batch.T_prop[i], T1=batch.T1[i], tau=batch.tau[i]), 0.001
         )
-        np.testing.assert_allclose(disc.phi[i], single.phi[0], rtol=1e-13)
-        np.testing.assert_allclose(disc.gamma_prev[i], single.gamma_prev[0], rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(
+            disc.phi[i], single.phi[0], rtol=1e-13, atol=100 * EPS * np.abs(single.phi[0]).max()
+        )
+        gamma_atol = 100 * EPS * np.abs(single.gamma_prev[0]).max()
+        np.testing.assert_allclose(
+            disc.gamma_prev[i], single.gamma_prev[0], rtol=1e-12, atol=gamma_atol
+        )
         assert disc.delay_steps[i] == single.delay_steps[0]
     assert list(disc.delay_steps) == [3, 0]
 

@@ -71,7 +71,9 @@ def test_mixer_inverts_the_seed_matrix_when_unsaturated():
     assert not sat
     signs = np.array([[1, 1, 1, 1], [1, -1, -1, 1], [1, 1, -1, -1], [1, -1, 1, -1]])
     # Eq. motor_commands_to_force in normalised units: f_T = sum, torques = signs @ c
-    np.testing.assert_allclose(signs @ out / 4, [0.5, 0.05, -0.02, 0.01], atol=1e-15)
+    # To the rounding of the mixer and of these 4-term sums: 64 eps of the commands.
+    atol = 64 * np.finfo(float).eps * np.abs(out).sum()
+    np.testing.assert_allclose(signs @ out / 4, [0.5, 0.05, -0.02, 0.01], rtol=0, atol=atol)
 
 
 def test_mixer_gives_up_yaw_first_then_thrust():
@@ -80,7 +82,8 @@ def test_mixer_gives_up_yaw_first_then_thrust():
     assert out.min() >= 0.0
     assert out.max() <= 1.0
     signs = np.array([[1, -1, -1, 1], [1, 1, -1, -1]])
-    np.testing.assert_allclose(signs @ out / 4, [0.1, 0.1], atol=1e-12)  # roll, pitch kept
+    atol = 64 * np.finfo(float).eps * np.abs(out).sum()
+    np.testing.assert_allclose(signs @ out / 4, [0.1, 0.1], rtol=0, atol=atol)  # roll, pitch kept
     out, sat = _mix(0.95, 0.1, 0.0, 0.0)  # roll needs room above: thrust gives it up
     assert sat
     assert out.max() == pytest.approx(1.0)

@@ -25,6 +25,7 @@ from dnnmrft_cli.sim.metrics import (
 )
 
 TWO_PI = 2.0 * math.pi
+EPS = float(np.finfo(float).eps)
 SEED_EIGHT = GeronoCurve(3.0, 1.5)  # the seed's 3 x 1.5 m horizontal figure-eight
 VERTICAL_EIGHT = GeronoCurve(1.5, 0.75, plane="yz", centre=(0.2, -0.1, 1.5))
 CURVES = {"xy": SEED_EIGHT, "yz": VERTICAL_EIGHT}
@@ -88,12 +89,13 @@ def test_rmse_matches_a_hand_computation() -> None:
     p_ref = np.array([[0.0, 0.0, 1.0], [1.0, 2.0, 1.0], [-1.0, 0.5, 1.0]])
     error = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 12.0], [1.0, -1.0, 2.0]])
     p = p_ref + error
-    assert rmse(p, p_ref) == pytest.approx(math.sqrt((25.0 + 0.0 + 2.0) / 3.0), abs=1e-15)
+    tol = 8 * EPS * np.abs(p).max()  # rounding of the coordinates' size, not of the RMSE's
+    assert rmse(p, p_ref) == pytest.approx(math.sqrt((25.0 + 0.0 + 2.0) / 3.0), abs=tol)
     assert rmse(p, p_ref, axes=(0, 1, 2)) == pytest.approx(
-        math.sqrt((25.0 + 144.0 + 6.0) / 3.0), abs=1e-15
+        math.sqrt((25.0 + 144.0 + 6.0) / 3.0), abs=tol
     )
     assert rmse(p, p_ref, axes=(1, 2)) == pytest.approx(
-        math.sqrt((16.0 + 144.0 + 5.0) / 3.0), abs=1e-15
+        math.sqrt((16.0 + 144.0 + 5.0) / 3.0), abs=tol
     )
     assert rmse(p_ref, p_ref) == 0.0
 
@@ -119,8 +121,9 @@ def test_rmse_rejects_mismatched_or_empty_arrays() -> None:
 def test_the_figure_eight_crosses_itself_at_its_centre() -> None:
     for curve in CURVES.values():
         a, b = curve.point(np.array([math.pi / 2, 3 * math.pi / 2]))
-        np.testing.assert_allclose(a, curve.centre, atol=1e-15)
-        np.testing.assert_allclose(b, curve.centre, atol=1e-15)
+        atol = 8 * EPS * np.abs(curve.point(np.linspace(0.0, TWO_PI, 64))).max()
+        np.testing.assert_allclose(a, curve.centre, atol=atol)
+        np.testing.assert_allclose(b, curve.centre, atol=atol)
 
 
 @SETTINGS
@@ -460,14 +463,16 @@ def test_tracking_metrics_summary_values() -> None:
     saturated = np.zeros((9, 4), dtype=bool)
     saturated[[2, 3, 8], 1] = True  # held 1 s each, except the last sample
     result = tracking_metrics(t, p, p_ref, curve=curve, v=v, a=a, saturated=saturated)
-    assert result.rmse_plane == pytest.approx(math.sqrt(0.02**2 / 9), abs=1e-15)
-    assert result.rmse_3d == pytest.approx(math.sqrt((9 * 0.01 + 0.02**2) / 9), abs=1e-15)
+    # The errors are differences of coordinates: rounding of the coordinates' size.
+    tol = 8 * EPS * np.abs(p).max()
+    assert result.rmse_plane == pytest.approx(math.sqrt(0.02**2 / 9), abs=tol)
+    assert result.rmse_3d == pytest.approx(math.sqrt((9 * 0.01 + 0.02**2) / 9), abs=tol)
     ce, _ = contouring_errors(p, curve, axes=(0, 1))
-    assert result.ce_avg == pytest.approx(float(np.mean(ce)), abs=1e-15)
-    assert result.ce_max == pytest.approx(float(np.max(ce)), abs=1e-15)
+    assert result.ce_avg == pytest.approx(float(np.mean(ce)), abs=tol)
+    assert result.ce_max == pytest.approx(float(np.max(ce)), abs=tol)
     # The crossing: 2 cm along x from the centre is ~1.41 cm from both branches.
     assert result.ce_max == pytest.approx(0.02 / math.sqrt(2.0), abs=1e-6)
-    assert result.ce_avg == pytest.approx(result.ce_max / 9, abs=1e-15)
+    assert result.ce_avg == pytest.approx(result.ce_max / 9, abs=tol)
     assert result.peak_speed == 5.0
     assert result.peak_acceleration == 9.0
     assert result.saturation_s == 2.0
@@ -486,13 +491,14 @@ def test_vertical_figure_eight_uses_its_own_plane() -> None:
     p[:, 2] += 0.01
     result = tracking_metrics(t, p, p_ref, curve=curve)
     assert result.plane_axes == (1, 2)
-    assert result.rmse_plane == pytest.approx(0.01, abs=1e-15)
-    assert result.rmse_3d == pytest.approx(math.hypot(0.5, 0.01), abs=1e-15)
+    tol = 8 * EPS * np.abs(p).max()  # the rounding of p + offset
+    assert result.rmse_plane == pytest.approx(0.01, abs=tol)
+    assert result.rmse_3d == pytest.approx(math.hypot(0.5, 0.01), abs=tol)
     assert result.ce_max is not None
     assert result.ce_max <= 0.01 + 1e-12
     seed_plane = tracking_metrics(t, p, p_ref, curve=curve, plane_axes=(0, 1))
     assert seed_plane.plane_axes == (0, 1)
-    assert seed_plane.rmse_plane == pytest.approx(0.5, abs=1e-15)
+    assert seed_plane.rmse_plane == pytest.approx(0.5, abs=tol)
 
 
 def test_to_dict_is_json_ready() -> None:

@@ -11,6 +11,8 @@ from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.sim import min_snap as ms
 from dnnmrft_cli.sim.min_snap import PiecewisePolynomial, hermite7, min_snap
 
+EPS = float(np.finfo(float).eps)
+
 
 def _closed_form(t, t0, duration, x0, x1, order):
     """x0 + (x1 - x0) (35 s^4 - 84 s^5 + 70 s^6 - 20 s^7) and its time derivatives."""
@@ -31,8 +33,19 @@ def _jumps(pp: PiecewisePolynomial, order: int) -> tuple[float, float]:
     return float(np.max(np.abs(ends[:-1] - starts[1:]))), scale
 
 
+def _term_scale(pp: PiecewisePolynomial, order: int) -> float:
+    """Largest sum of the magnitudes of the terms a piece adds up for its ``order``-th
+    derivative (time units): what the rounding of the coefficients (a BLAS product) and of
+    their sum acts on, also where the terms cancel to a rest end's zero."""
+    terms = np.abs(pp._derivative_coefficients(order)).sum(axis=1)
+    return float(np.max(terms / pp.durations**order))
+
+
 def test_hermite_basis_is_exact_inverse():
-    np.testing.assert_allclose(ms._end_matrix() @ ms._hermite_matrix(), np.eye(8), atol=1e-13)
+    ends, hermite = ms._end_matrix(), ms._hermite_matrix()
+    # Each entry to the rounding of its 8-term product (and of 1/6 in B): 10 eps |E| |B|.
+    bound = 10 * EPS * (np.abs(ends) @ np.abs(hermite))
+    assert np.all(np.abs(ends @ hermite - np.eye(8)) <= bound)
 
 
 @pytest.mark.parametrize(
@@ -51,7 +64,7 @@ def test_evaluate_holds_end_values_outside_and_keeps_shape():
     pp = min_snap([0.0, 1.0, 3.0], [1.0, 4.0, -2.0])
     before, after = np.array([-5.0, -0.1]), np.array([3.1, 100.0])
     np.testing.assert_array_equal(pp.evaluate(before), [1.0, 1.0])  # s = 0: exactly c_0
-    np.testing.assert_allclose(pp.evaluate(after), [-2.0, -2.0], rtol=1e-12)
+    np.testing.assert_allclose(pp.evaluate(after), -2.0, rtol=0, atol=64 * EPS * _term_scale(pp, 0))
     np.testing.assert_array_equal(pp.evaluate(after), pp.evaluate(3.0))
     for order in range(1, 8):
         np.testing.assert_array_equal(pp.evaluate(np.r_[before, after], order), 0.0)
@@ -64,7 +77,10 @@ def test_evaluate_holds_end_values_outside_and_keeps_shape():
 def test_rest_to_rest_at_both_ends():
     pp = min_snap([0.0, 0.7, 2.0, 2.4, 5.0], [0.0, 1.0, -1.0, 3.0, 2.0])
     for order in (1, 2, 3):
-        np.testing.assert_allclose(pp.evaluate([0.0, 5.0], order), 0.0, atol=1e-12)
+        # Zero up to the rounding of the terms that cancel there: 64 eps of their size
+        # (measured up to 0.9 eps of it, 1.1e-12 in the acceleration, with Haswell's kernel).
+        atol = 64 * EPS * _term_scale(pp, order)
+        np.testing.assert_allclose(pp.evaluate([0.0, 5.0], order), 0.0, rtol=0, atol=atol)
 
 
 def test_continuous_up_to_the_sixth_derivative_and_not_the_seventh():
@@ -110,7 +126,11 @@ def test_perturbing_interior_derivatives_raises_the_snap():
     best = min_snap(times, values)
     knots = np.column_stack([best.evaluate(times, r) for r in range(4)])
     # hermite7 with the optimal knot derivatives is the same polynomial.
-    np.testing.assert_allclose(hermite7(times, knots).coefficients, best.coefficients, atol=1e-9)
+    # The knot derivatives carry their evaluation's rounding, times B's entries (to 84).
+    size = float(np.max(np.abs(best.coefficients)))
+    np.testing.assert_allclose(
+        hermite7(times, knots).coefficients, best.coefficients, rtol=0, atol=1e4 * EPS * size
+    )
     j_best = best.snap_integral()
     rng = np.random.default_rng(7)
     for _ in range(40):
@@ -177,7 +197,9 @@ def test_matches_the_exact_kkt_solve_of_the_same_qp(seed):
     solution = np.linalg.solve(kkt, np.concatenate([np.zeros(n), b_eq]))
     coefficients, multipliers = solution[:n], solution[n:]
     # The oracle checks itself: feasible, and stationary (the KKT conditions hold).
-    np.testing.assert_allclose(a_eq @ coefficients, b_eq, rtol=0, atol=1e-10)
+    # Feasible to the rounding of the constraint products (terms up to 1e5 here).
+    products = float(np.max(np.abs(a_eq) @ np.abs(coefficients)))
+    np.testing.assert_allclose(a_eq @ coefficients, b_eq, rtol=0, atol=64 * EPS * products)
     stationarity = 2.0 * gram @ coefficients + a_eq.T @ multipliers
     np.testing.assert_allclose(stationarity, 0.0, rtol=0, atol=1e-8 * np.max(np.abs(multipliers)))
     optimum = float(coefficients @ gram @ coefficients)

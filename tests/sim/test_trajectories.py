@@ -32,10 +32,20 @@ def _check_derivatives(trajectory, t, h=1e-5, rtol=1e-6):
     np.testing.assert_allclose(ref.a, a_num2, rtol=0, atol=1e-3 * a_scale)  # cancellation
 
 
-def _assert_at_rest(ref: Reference, position):
-    np.testing.assert_allclose(ref.p, np.broadcast_to(position, ref.p.shape), atol=1e-12)
-    np.testing.assert_allclose(ref.v, 0.0, atol=1e-12)
-    np.testing.assert_allclose(ref.a, 0.0, atol=1e-12)
+def _assert_at_rest(trajectory, t, position):
+    """At rest at ``position`` at the times ``t``, to the rounding of the trajectory's own
+    size: 1e4 eps of its largest coordinate, speed and acceleration. Its pieces' terms
+    cancel to zero there (a min-snap end derivative comes out at up to 200 eps of the
+    derivative's peak, depending on the BLAS kernel); a trajectory that never moves is
+    at rest exactly."""
+    ref: Reference = trajectory.sample(np.asarray(t, dtype=float))
+    speed, acceleration = peaks(dense_sample(trajectory))
+    size = max(1.0, float(np.max(np.abs(position))))
+    tol = 1e4 * np.finfo(float).eps
+    expected = np.broadcast_to(position, ref.p.shape)
+    np.testing.assert_allclose(ref.p, expected, rtol=0, atol=tol * size)
+    np.testing.assert_allclose(ref.v, 0.0, rtol=0, atol=tol * speed)
+    np.testing.assert_allclose(ref.a, 0.0, rtol=0, atol=tol * acceleration)
 
 
 # --- figure-eight -------------------------------------------------------------------------
@@ -45,9 +55,9 @@ def test_figure_eight_starts_and_ends_at_rest_at_its_start_position():
     fig = FigureEight()
     assert fig.duration_s == 8.0
     assert fig.start_position == pytest.approx((0.0, 1.5, 1.0))  # long axis y, Eq. TrajGen
-    _assert_at_rest(fig.sample(np.array([0.0, 8.0])), fig.start_position)
+    _assert_at_rest(fig, np.array([0.0, 8.0]), fig.start_position)
     # Outside the run the reference holds the start/end point at rest.
-    _assert_at_rest(fig.sample(np.array([-3.0, -1e-3, 8.001, 50.0])), fig.start_position)
+    _assert_at_rest(fig, np.array([-3.0, -1e-3, 8.001, 50.0]), fig.start_position)
     ref = fig.sample(np.array([0.0]))
     assert ref.t.shape == (1,)
     assert ref.p.shape == (1, 3)
@@ -162,7 +172,7 @@ def test_parse_size_rejects_bad_text(text):
 def test_hover_is_constant():
     hover = Hover(position=(1.0, 2.0, 3.0), duration_s=5.0)
     assert hover.start_position == (1.0, 2.0, 3.0)
-    _assert_at_rest(hover.sample(np.linspace(-1.0, 6.0, 8)), (1.0, 2.0, 3.0))
+    _assert_at_rest(hover, np.linspace(-1.0, 6.0, 8), (1.0, 2.0, 3.0))
     curve = hover.curve()
     assert isinstance(curve, PointCurve)
     assert curve.position == (1.0, 2.0, 3.0)
@@ -194,7 +204,7 @@ def test_steps_default_schedule():
 def test_steps_without_steps_is_a_point():
     steps = Steps(start=(1.0, 1.0, 1.0), steps=(), duration_s=3.0)
     assert isinstance(steps.curve(), PointCurve)
-    _assert_at_rest(steps.sample(np.linspace(0.0, 3.0, 4)), (1.0, 1.0, 1.0))
+    _assert_at_rest(steps, np.linspace(0.0, 3.0, 4), (1.0, 1.0, 1.0))
 
 
 @pytest.mark.parametrize(
@@ -226,8 +236,8 @@ def test_waypoints_pass_through_and_rest_at_ends():
     ref = wp.sample(np.asarray(TIMES))
     np.testing.assert_allclose(ref.p, POSITIONS, atol=1e-12)
     np.testing.assert_array_equal(ref.yaw, 0.0)
-    _assert_at_rest(wp.sample(np.array([-1.0, 0.0])), POSITIONS[0])
-    _assert_at_rest(wp.sample(np.array([6.0, 9.0])), POSITIONS[-1])
+    _assert_at_rest(wp, np.array([-1.0, 0.0]), POSITIONS[0])
+    _assert_at_rest(wp, np.array([6.0, 9.0]), POSITIONS[-1])
     _check_derivatives(wp, np.linspace(0.01, 5.99, 200))
     assert np.max(np.abs(ref.v[1:3])) > 0.1  # does not stop at interior waypoints
 
@@ -239,7 +249,7 @@ def test_waypoints_yaw_and_late_start():
     np.testing.assert_allclose(
         ref.yaw, [3.0, 3.0, 2 * np.pi - 3.0, 2 * np.pi, 2 * np.pi + 1.0], atol=1e-12
     )
-    _assert_at_rest(wp.sample(np.array([0.0, 0.5, 1.0])), POSITIONS[0])  # holds until 1 s
+    _assert_at_rest(wp, np.array([0.0, 0.5, 1.0]), POSITIONS[0])  # holds until 1 s
 
 
 def test_waypoints_curve_is_time_parameterised():
