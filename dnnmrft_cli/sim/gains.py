@@ -24,7 +24,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.loops import LATERAL_LOOPS
+from dnnmrft_cli.loops import LATERAL_LOOPS, MRFT_BETA
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.frequency import frequency_at_phase
@@ -97,7 +97,7 @@ def _test_frequency(process: InnerProcess) -> float:
     """The MRFT test frequency [rad/s] at beta -0.73 (phase ``-pi + arcsin(beta)``)."""
     grid = np.logspace(-2, 5, 4000)
     omega = frequency_at_phase(
-        process.frequency_response, harmonic_balance_phase(-0.73), grid,
+        process.frequency_response, harmonic_balance_phase(MRFT_BETA), grid,
         process.frequency_response(grid), process.integrators,
     )  # fmt: skip
     return float(np.asarray(omega).reshape(-1)[0])
