@@ -12,12 +12,14 @@ from __future__ import annotations
 import dataclasses
 import enum
 import functools
+import importlib
 import json
 import math
+import pkgutil
 import types
 import typing
 from collections.abc import Mapping
-from pathlib import PurePath
+from pathlib import Path, PurePath
 from typing import Any, Literal, TypeVar, Union
 
 import numpy as np
@@ -26,17 +28,32 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+import dnnmrft_cli
 import dnnmrft_cli as d
 from dnnmrft_cli.errors import DnnMrftError, ResultFormatError, SpecError, WorkspaceError
+from dnnmrft_cli.identification.class_table import ClassTable
+from dnnmrft_cli.identification.evaluation import Evaluation
 from dnnmrft_cli.identification.identify import LoopIdentification
-from dnnmrft_cli.identification.identify_log import Identification
+from dnnmrft_cli.identification.identify_log import Identification, IdentificationRecord
+from dnnmrft_cli.identification.plan import Plan
+from dnnmrft_cli.identification.training_run import TrainingRun
+from dnnmrft_cli.logs.base import Channel
+from dnnmrft_cli.logs.log_file import LogReference
+from dnnmrft_cli.loops import LOOPS
+from dnnmrft_cli.mrft.inspection import Inspection, inspect_log
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.report.html import HtmlReport
+from dnnmrft_cli.report.rrd import RrdReport
 from dnnmrft_cli.serialise import INFINITY, NEG_INFINITY, Result, jsonable
-from dnnmrft_cli.sim.replay import Replay
+from dnnmrft_cli.sim.replay import Replay, ReplaySeries
+from dnnmrft_cli.sim.simulate import SimulationRecord, SimulationResult, simulate
 from dnnmrft_cli.tuning.optimal import Constraints
 from dnnmrft_cli.tuning.results import Margins, Tuning, WorkspaceTuning
+from dnnmrft_cli.workspace import Workspace
 
+MODELS = Path(__file__).resolve().parents[1] / "models"
+SAMPLES = Path(__file__).resolve().parents[1] / "samples" / "flights"
 QDRONE_ROLL = InnerProcess(K=68, T_prop=0.064, T1=0.2494, tau=0.0009)
 QDRONE_Y = LateralProcess(K=1.1516, T2=1.1629, tau=0.0005)
 
@@ -65,13 +82,40 @@ def _constraints(draw: st.DrawFn) -> Constraints:
     return Constraints((lo, hi), gm, (b_lo, b_hi), pm)
 
 
+def _channel() -> st.SearchStrategy[Channel]:
+    times = hnp.arrays(float, st.integers(0, 5), elements=_in(-1e3, 1e3)).map(np.sort)
+    return times.flatmap(
+        lambda t: st.builds(
+            Channel, st.text(max_size=4), st.text(max_size=4), st.just(t),
+            hnp.arrays(float, t.shape, elements=FLOATS),
+        )
+    )  # fmt: skip
+
+
+@st.composite
+def _record(draw: st.DrawFn) -> IdentificationRecord:
+    """A workspace record: a loop's name with a process of its kind, identified or not."""
+    loop = draw(st.sampled_from(LOOPS))
+    process = draw(OVERRIDES[LateralProcess if loop.is_lateral else InnerProcess])
+    log = draw(st.none() | strategy(LogReference))
+    source, profile = draw(st.text(max_size=6)), draw(st.none() | st.text(max_size=6))
+    if draw(st.booleans()):
+        entry = draw(strategy(LoopIdentification))
+        entry = dataclasses.replace(entry, loop=loop.name, process=process)
+        return IdentificationRecord.of(entry, log, source, profile)
+    class_id = draw(st.none() | st.integers(0, 500))
+    return IdentificationRecord(loop.name, process, class_id, loop.inner, log, source, profile)
+
+
 #: Classes whose constructor checks its values: drawn within their ranges.
 OVERRIDES: dict[Any, st.SearchStrategy[Any]] = {
+    Channel: _channel(),
     PidGains: st.builds(PidGains, _in(0, 1e9), _in(0, 1e9), _in(0, 1e9)),
     InnerProcess: _process(InnerProcess),
     LateralProcess: _process(LateralProcess),
     Constraints: _constraints(),
 }
+OVERRIDES[IdentificationRecord] = _record()
 
 
 @functools.cache
@@ -144,15 +188,52 @@ def roundtrip(result: Result) -> None:
 #: A result has many fields: its smallest example is large by nature.
 LARGE = [HealthCheck.large_base_example, HealthCheck.data_too_large, HealthCheck.too_slow]
 
-#: Every result type the package writes at the top of a file or a command's output.
-WRITTEN_CORE = [Tuning, Margins, WorkspaceTuning, Identification, LoopIdentification, Replay]
+#: Every result type the package writes at the top of a file or a command's output
+#: (the workspace's files, each command's ``--json``), drawn from its type hints.
+WRITTEN = [
+    Tuning, Margins, WorkspaceTuning, Identification, LoopIdentification,
+    IdentificationRecord, Replay, Inspection, SimulationRecord, Plan, TrainingRun,
+    Evaluation, HtmlReport, RrdReport,
+]  # fmt: skip
+#: Written types whose objects cannot be drawn from their hints, read back from real
+#: ones below: the class tables (ranges checked by their own reader), a simulation (its
+#: flight's samples are not written: it reads back as its SimulationRecord).
+WRITTEN_REAL = [ClassTable, SimulationResult]
 
 
-@pytest.mark.parametrize("cls", WRITTEN_CORE, ids=lambda c: c.__name__)
+@pytest.mark.parametrize("cls", WRITTEN, ids=lambda c: c.__name__)
 @settings(max_examples=30, suppress_health_check=LARGE)
 @given(data=st.data())
 def test_every_written_result_reads_back(cls: type[Result], data: st.DataObject) -> None:
     roundtrip(data.draw(strategy(cls)))
+
+
+def _subclasses(cls: type) -> set[type]:
+    return {c for s in cls.__subclasses__() for c in (s, *_subclasses(s))}
+
+
+def test_every_result_with_a_schema_is_covered() -> None:
+    """A result class with a SCHEMA is written: it must be in one of the lists above."""
+    for module in pkgutil.walk_packages(dnnmrft_cli.__path__, "dnnmrft_cli."):
+        if not module.name.endswith("__main__"):
+            importlib.import_module(module.name)
+    schemas = {
+        c for c in _subclasses(Result)
+        if c.SCHEMA is not None and c.__module__.startswith("dnnmrft_cli.")
+    }  # the package's own (tests define results of their own)
+    private = {c for c in schemas if c.__name__.startswith("_")}  # parts of a record
+    assert schemas - private - {*WRITTEN, *WRITTEN_REAL} == set()
+
+
+@settings(max_examples=20, suppress_health_check=LARGE)
+@given(replay=strategy(Replay), series=strategy(ReplaySeries))
+def test_a_stored_replay_keeps_its_series(replay: Replay, series: ReplaySeries) -> None:
+    """The workspace's replay.json holds the series (``to_dict(series=True)``)."""
+    stored = dataclasses.replace(replay, series=series).to_dict(series=True)
+    back = Replay.from_dict(json.loads(json.dumps(stored, allow_nan=False)))
+    assert back.series is not None
+    assert back.to_dict(series=True) == stored
+    assert Replay.from_dict(replay.to_dict()).series is None  # not written: absent
 
 
 # --------------------------------------------------------------------------- real results
@@ -187,6 +268,47 @@ def test_an_infinite_margin_stays_infinite_and_nan_stays_nan() -> None:
     for name in ("gain_margin", "phase_margin_deg", "delay_margin_s", "lower_gain_margin"):
         a, b = getattr(m.margins, name), getattr(back.margins, name)
         assert (math.isnan(a) and math.isnan(b)) or a == b, name
+
+
+@pytest.mark.parametrize("name", ["inner_classes.json", "lateral_classes.json"])
+def test_the_shipped_class_tables_read_back(name: str) -> None:
+    data = json.loads((MODELS / name).read_text())
+    table = ClassTable.from_dict(data, where=name)
+    assert table.to_dict() == data
+    data["law"]["confirm_samples"] = "five"
+    with pytest.raises(ResultFormatError, match=rf"^{name}: "):
+        ClassTable.from_dict(data, where=name)
+
+
+@pytest.mark.slow
+def test_a_simulation_reads_back_as_its_record() -> None:
+    result = simulate("hover", duration_s=3.0)
+    back = type(result).from_dict(json.loads(result.to_json()), where="sim.json")
+    assert isinstance(back, SimulationRecord)
+    assert back.to_json() == result.to_json()
+    assert back.gains == result.gains
+    assert back.status == result.status
+
+
+def test_an_inspection_of_a_sample_log_reads_back() -> None:
+    inspection = inspect_log(SAMPLES / "qdrone_mrft.csv")
+    assert inspection.segments
+    back = Inspection.from_dict(json.loads(inspection.to_json()), where="inspect.json")
+    assert back.to_json() == inspection.to_json()
+    assert back.channels == ()  # not written: absent (the summaries are kept)
+    assert back.loops_checked == inspection.loops_checked
+    assert [s.period_s for s in back.segments] == [s.period_s for s in inspection.segments]
+    detailed = inspection.to_dict(details=True)
+    again = Inspection.from_dict(detailed)
+    assert again.segments[0].last_cycle is not None
+    np.testing.assert_array_equal(
+        again.segments[0].last_cycle.y,
+        inspection.segments[0].last_cycle.y,  # type: ignore[union-attr]
+    )
+    np.testing.assert_array_equal(
+        again.segments[0].last_cycle.t,
+        inspection.segments[0].last_cycle.t,  # type: ignore[union-attr]
+    )
 
 
 def test_jsonable_tells_nan_from_infinity() -> None:
@@ -262,7 +384,9 @@ def test_the_previous_version_is_read_with_null_as_nan() -> None:
     assert back.to_dict()["schema"] == Tuning.SCHEMA
 
 
-@pytest.mark.parametrize("cls", [Tuning, Margins, WorkspaceTuning, Identification])
+@pytest.mark.parametrize(
+    "cls", [Tuning, Margins, WorkspaceTuning, Identification, IdentificationRecord, Evaluation]
+)
 def test_the_schema_versions_are_raised_and_the_previous_one_read(cls: type[Result]) -> None:
     assert cls.SCHEMA is not None
     name, _, version = cls.SCHEMA.partition("/")
@@ -303,6 +427,30 @@ def test_a_nested_result_of_another_version_is_named() -> None:
         ResultFormatError, match=r"^ws.json: field loops\[0\]: the result is dnnmrft.tuning/0"
     ):
         WorkspaceTuning.from_dict(data, where="ws.json")
+
+
+def test_a_version_1_workspace_is_read_and_a_malformed_file_named(tmp_path: Path) -> None:
+    """Files as version 1 wrote them (the hand-written sample's form) read; bad ones name the file."""
+    ws = Workspace(tmp_path)
+    ws.identification_folder.mkdir(parents=True)
+    path = ws.identification_path("roll")
+    old = {"schema": "dnnmrft.identification/1", "loop": "roll", "source": "seed paper"}
+    path.write_text(json.dumps({**old, "process": QDRONE_ROLL.to_dict()}))
+    assert ws.identification("roll").process == QDRONE_ROLL
+    path.write_text(json.dumps({**old, "process": {**QDRONE_ROLL.to_dict(), "T1": "x"}}))
+    with pytest.raises(ResultFormatError) as err:
+        ws.identification("roll")
+    assert (
+        str(err.value)
+        == f'{path}: field process.T1: expected a number or a list of numbers, got "x"'
+    )
+    tuning = d.tune("roll", QDRONE_ROLL)
+    written = ws.write_tuning(tuning)
+    assert json.loads(written.read_text())["schema"] == Tuning.SCHEMA
+    assert ws.tuning("roll") == tuning
+    written.write_text(json.dumps({**tuning.to_dict(), "schema": "dnnmrft.tuning/3"}))
+    with pytest.raises(ResultFormatError, match=r"the result is dnnmrft.tuning/3; this version"):
+        ws.tuning("roll")
 
 
 def test_invalid_json_text_is_a_format_error() -> None:

@@ -181,7 +181,7 @@ def test_nested_results_arrays_and_hidden_fields():
         "schema": "demo/1",
         "name": "a",
         "inner": {"value": None},
-        "series": [1.0, None, 2.0],
+        "series": [1.0, "Infinity", 2.0],  # NaN is null, +-inf is named (serialise.py)
     }
     assert json.loads(obj.to_json()) == obj.to_dict()
 
@@ -208,8 +208,10 @@ _trees = st.recursive(
 
 
 def _same(a: object, b: object) -> bool:
-    if isinstance(a, float) and not math.isfinite(a):
+    if isinstance(a, float) and math.isnan(a):
         return b is None
+    if isinstance(a, float) and math.isinf(a):
+        return b == ("Infinity" if a > 0 else "-Infinity")
     if isinstance(a, list | tuple):
         return isinstance(b, list) and len(a) == len(b) and all(map(_same, a, b))
     if isinstance(a, dict):
@@ -218,7 +220,7 @@ def _same(a: object, b: object) -> bool:
 
 
 @given(_trees)
-def test_any_tree_becomes_strict_json_with_non_finite_as_null(tree):
+def test_any_tree_becomes_strict_json_with_nan_null_and_inf_named(tree):
     text = to_json(tree)  # allow_nan=False: raises on any NaN/inf left
     assert _same(tree, json.loads(text))
 

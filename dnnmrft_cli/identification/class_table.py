@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import DnnMrftError, ModelFileError, SpecError
+from dnnmrft_cli.errors import DnnMrftError, ModelFileError, ResultFormatError, SpecError
 from dnnmrft_cli.identification.classes import J_STAR, Classes, discretise
 from dnnmrft_cli.identification.domains import INNER_BOX, DomainName
 from dnnmrft_cli.identification.joint_cost import (
@@ -227,6 +227,24 @@ class ClassTable(Result):
                 return g
         msg = f"the {self.domain} class table has no class {class_id}"
         raise SpecError(msg)
+
+    @classmethod
+    def from_dict(cls, obj: object, where: str = "") -> ClassTable:  # type: ignore[override]
+        """The table in a ``dnnmrft.classes/1`` object, every field and range checked.
+
+        The table's own reader (that of :func:`load_class_table`, whose errors are
+        :class:`ModelFileError`); here the one error of results,
+        :class:`~dnnmrft_cli.errors.ResultFormatError`, naming ``where``.
+        """
+        where = where or "class table"
+        if not isinstance(obj, dict):
+            msg = f"{where}: expected a class table object, got a {type(obj).__name__}"
+            raise ResultFormatError(msg)
+        try:
+            return _parse(obj)
+        except (DnnMrftError, KeyError, TypeError, ValueError, AttributeError) as err:
+            msg = f"{where}: {_problem(err)}"
+            raise ResultFormatError(msg) from err
 
     def to_dict(self) -> dict[str, Any]:
         """The table's JSON object (module docstring)."""
@@ -634,13 +652,17 @@ def load_class_table(path: Path, domain: DomainName | None = None) -> ClassTable
     try:
         table = _parse(data)
     except (DnnMrftError, KeyError, TypeError, ValueError, AttributeError) as err:
-        detail = f"missing {err}" if isinstance(err, KeyError) else str(err).splitlines()[0]
-        msg = f"class table {path} is not valid: {detail}"
+        msg = f"class table {path} is not valid: {_problem(err)}"
         raise ModelFileError(msg) from err
     if domain is not None and table.domain != domain:
         msg = f"class table {path} is of the {table.domain} domain, not {domain}"
         raise ModelFileError(msg)
     return table
+
+
+def _problem(err: Exception) -> str:
+    """What is wrong in a class table, in one line."""
+    return f"missing {err}" if isinstance(err, KeyError) else str(err).splitlines()[0]
 
 
 class _InvalidError(ValueError):

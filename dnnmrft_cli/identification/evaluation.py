@@ -122,7 +122,9 @@ __all__ = [
     "write_card_evaluation",
 ]
 
-SCHEMA = "dnnmrft.evaluate/1"
+SCHEMA = "dnnmrft.evaluate/2"
+#: ``/1`` wrote an infinite ``J`` (no gains, an unstable loop) as ``null`` (read as NaN).
+_READS = ("dnnmrft.evaluate/1",)
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 #: Most processes one evaluation may take (bounded time).
@@ -265,9 +267,10 @@ class Check(Result):
 
 @dataclass(frozen=True)
 class Evaluation(Result):
-    """``dnnmrft.evaluate/1``: the figures of DNN-MRFT and the baseline on one domain."""
+    """``dnnmrft.evaluate/2``: the figures of DNN-MRFT and the baseline on one domain."""
 
     SCHEMA = SCHEMA
+    READS = _READS
 
     domain: DomainName
     processes: int

@@ -25,6 +25,7 @@ __all__ = [
     "DEFAULT_PROFILE",
     "INSPECT_SCHEMA",
     "MIN_STEADY_CYCLES",
+    "ChannelSummary",
     "Inspection",
     "inspect_log",
     "pick_profile",
@@ -63,11 +64,37 @@ def pick_profile(format_name: str, topics: Sequence[TopicInfo]) -> tuple[str, st
 
 
 @dataclass(frozen=True)
+class ChannelSummary(Result):
+    """What ``inspect --json`` writes of a channel: its samples are not written.
+
+    Rates [Hz] and duration [s] as :class:`~dnnmrft_cli.logs.base.Channel` defines them.
+    """
+
+    name: str
+    source: str
+    rate_hz: float
+    median_rate_hz: float
+    samples: int
+    duration_s: float
+
+    @classmethod
+    def of(cls, channel: Channel) -> ChannelSummary:
+        """The summary of ``channel``."""
+        return cls(
+            channel.name, channel.source, channel.rate_hz, channel.median_rate_hz,
+            channel.samples, channel.duration_s,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
 class Inspection(Result):
     """A log's format, channels and MRFT segments (JSON schema ``dnnmrft.inspect/1``).
 
     ``profile_picked`` is True when the profile was picked from the log (no profile
-    given); ``profile_reason`` says from what.
+    given); ``profile_reason`` says from what. ``channel_summaries`` are the channels'
+    names, sources, rates and sizes (filled from ``channels`` when not given): what the
+    JSON's ``channels`` holds. ``channels`` themselves (the samples) and ``notes`` are
+    not written: empty after reading (:meth:`from_dict`), summaries and segments kept.
     """
 
     SCHEMA = INSPECT_SCHEMA
@@ -86,6 +113,12 @@ class Inspection(Result):
     #: <dnnmrft_cli.logs.extract.LogData.notes>`: NaN samples dropped, channels left out);
     #: printed as notes, not part of the JSON.
     notes: tuple[str, ...] = field(default=(), metadata={"json": False})
+    channel_summaries: tuple[ChannelSummary, ...] = field(default=(), repr=False)
+
+    def __post_init__(self) -> None:
+        if self.channels and not self.channel_summaries:
+            summaries = tuple(ChannelSummary.of(c) for c in self.channels)
+            object.__setattr__(self, "channel_summaries", summaries)
 
     @property
     def usable_segments(self) -> list[MrftSegment]:
@@ -95,7 +128,7 @@ class Inspection(Result):
     @property
     def loops_checked(self) -> list[str]:
         """Loops whose command channel the log has."""
-        names = {c.name for c in self.channels}
+        names = {c.name for c in self.channel_summaries}
         return [loop for loop, (_, command) in LOOP_CHANNELS.items() if command in names]
 
     def to_dict(self, details: bool = False) -> dict[str, Any]:
@@ -108,17 +141,7 @@ class Inspection(Result):
             "profile_picked": self.profile_picked,
             "profile_reason": self.profile_reason,
             "duration_s": self.duration_s,
-            "channels": [
-                {
-                    "name": c.name,
-                    "source": c.source,
-                    "rate_hz": c.rate_hz,
-                    "median_rate_hz": c.median_rate_hz,
-                    "samples": c.samples,
-                    "duration_s": c.duration_s,
-                }
-                for c in self.channels
-            ],
+            "channels": [c.to_dict() for c in self.channel_summaries],
             "missing_channels": list(self.missing),
             "topics": [
                 {"name": t.name, "type": t.type, "count": t.count, "rate_hz": t.rate_hz}
@@ -128,6 +151,17 @@ class Inspection(Result):
             "segments": [s.to_dict(details) for s in self.segments],
         }
         return dict(jsonable(out))
+
+    @classmethod
+    def _written(cls, data: dict[str, Any]) -> dict[str, Any]:
+        """The JSON's names back to the fields (``loops_checked`` is derived: not read)."""
+        renamed = {"channels": "channel_summaries", "missing_channels": "missing"}
+        return {renamed.get(k, k): v for k, v in data.items() if k != "loops_checked"}
+
+    @classmethod
+    def _build(cls, values: dict[str, Any]) -> Inspection:
+        """Read back without the channels' samples (class docstring)."""
+        return cls(**{"channels": (), **values})
 
 
 def _listing(topics: Sequence[TopicInfo]) -> str:

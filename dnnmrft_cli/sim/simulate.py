@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from dnnmrft_cli.errors import PhysicalRangeError, ResourceLimitError, SpecError
 from dnnmrft_cli.loops import LOOP_NAMES
 from dnnmrft_cli.progress import Steps, stage
-from dnnmrft_cli.serialise import Result, jsonable
+from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.sim.flight import Flight, FlightGains, Wind, flight_bytes, fly
 from dnnmrft_cli.sim.metrics import TrackingMetrics
 from dnnmrft_cli.sim.options import (
@@ -60,7 +60,9 @@ from dnnmrft_cli.tuning.results import Tuning
 __all__ = [
     "LOG_CHANNELS",
     "LogFile",
+    "SimulationRecord",
     "SimulationResult",
+    "WindSummary",
     "log_format_for",
     "memory_bytes",
     "simulate",
@@ -103,6 +105,49 @@ class LogFile(Result):
 
 
 @dataclass(frozen=True)
+class WindSummary(Result):
+    """What a simulation's JSON says of its wind: the mean [m/s], gusts, fan count."""
+
+    mean_m_s: tuple[float, float, float]
+    gust_intensity: float
+    fans: int
+
+
+@dataclass(frozen=True)
+class SimulationRecord(Result):
+    """What ``dnnmrft simulate --json`` writes of a flight (``dnnmrft.simulation/1``).
+
+    :meth:`SimulationResult.to_dict` writes this record, and ``from_dict`` of either
+    class reads it back: the flight's samples, the scenario, the vehicles and the wind
+    are not written, only their names and the figures below. ``scenario``, ``vehicle``,
+    ``payload``: names; ``status``: ``ok`` or why the flight ended, at
+    ``failure_time_s`` [s]; ``duration_s`` and ``trajectory_window_s`` [s]; the rest as
+    in :class:`SimulationResult`.
+    """
+
+    SCHEMA = "dnnmrft.simulation/1"
+
+    scenario: str
+    vehicle: str
+    payload: str | None
+    payload_at_s: float | None
+    status: str
+    failure_time_s: float | None
+    duration_s: float
+    trajectory_window_s: tuple[float, float]
+    saturation_s: float
+    metrics: TrackingMetrics | None
+    hover_offset_m: tuple[float, float, float] | None
+    mrft: tuple[MrftCycle, ...]
+    gains: FlightGains
+    gain_sources: Mapping[str, str]
+    wind: WindSummary
+    warnings: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+    log: LogFile | None = None
+
+
+@dataclass(frozen=True)
 class SimulationResult(Result):
     """One simulated flight and what it measured (module docstring).
 
@@ -131,9 +176,13 @@ class SimulationResult(Result):
     log : LogFile or None
         The log written, if one was asked for.
 
+    What is written is its :meth:`record` (:class:`SimulationRecord`): the flight's
+    samples, scenario, vehicles and wind are not written, so :meth:`from_dict` reads
+    the JSON back as that record.
+
     """
 
-    SCHEMA = "dnnmrft.simulation/1"
+    SCHEMA = SimulationRecord.SCHEMA
 
     scenario: Scenario = field(metadata={"json": False})
     vehicle: Vehicle = field(metadata={"json": False})
@@ -165,36 +214,30 @@ class SimulationResult(Result):
         """Time with a clipped rotor command [s]."""
         return float(self.flight.saturation_s[0])
 
-    def to_dict(self) -> dict[str, Any]:
-        """The ``dnnmrft.simulation/1`` object."""
+    def record(self) -> SimulationRecord:
+        """What is written of this flight (names and figures, no samples)."""
         s = self.scenario
-        out: dict[str, Any] = {
-            "schema": self.SCHEMA,
-            "scenario": s.name,
-            "vehicle": self.vehicle.name,
-            "payload": None if self.payload is None else self.payload.name,
-            "payload_at_s": self.payload_at_s,
-            "status": self.status,
-            "failure_time_s": self.failure_time_s,
-            "duration_s": s.duration_s,
-            "trajectory_window_s": [s.lead_s, s.lead_s + s.trajectory.duration_s],
-            "saturation_s": self.saturation_s,
-            "metrics": self.metrics,
-            "hover_offset_m": self.hover_offset_m,
-            "mrft": self.mrft,
-            "gains": self.gains,
-            "gain_sources": self.gain_sources,
-            "wind": {
-                "mean_m_s": self.wind.mean,
-                "gust_intensity": self.wind.gust_intensity,
-                "fans": len(self.wind.fans),
-            },
-            "warnings": self.warnings,
-            "notes": self.notes,
-            "log": self.log,
-        }
-        result: dict[str, Any] = jsonable(out)
-        return result
+        return SimulationRecord(
+            scenario=s.name, vehicle=self.vehicle.name,
+            payload=None if self.payload is None else self.payload.name,
+            payload_at_s=self.payload_at_s, status=self.status,
+            failure_time_s=self.failure_time_s, duration_s=s.duration_s,
+            trajectory_window_s=(s.lead_s, s.lead_s + s.trajectory.duration_s),
+            saturation_s=self.saturation_s, metrics=self.metrics,
+            hover_offset_m=self.hover_offset_m, mrft=self.mrft, gains=self.gains,
+            gain_sources=self.gain_sources,
+            wind=WindSummary(self.wind.mean, self.wind.gust_intensity, len(self.wind.fans)),
+            warnings=self.warnings, notes=self.notes, log=self.log,
+        )  # fmt: skip
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``dnnmrft.simulation/1`` object: the :meth:`record`'s."""
+        return self.record().to_dict()
+
+    @classmethod
+    def from_dict(cls, obj: object, where: str = "") -> SimulationRecord:  # type: ignore[override]
+        """The written flight, as its :class:`SimulationRecord` (no samples are written)."""
+        return SimulationRecord.from_dict(obj, where or cls.__name__)
 
     def channels(self, rate_hz: float | None = None) -> tuple[NDArray[np.float64], dict[str, Any]]:
         """Log times and canonical channels, decimated to ``rate_hz``, cut at a failure."""

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from dnnmrft_cli.identification.identify_log import IDENTIFY_SCHEMA
+from dnnmrft_cli.identification.identify_log import IDENTIFICATION_SCHEMA, IDENTIFY_SCHEMA
 from dnnmrft_cli.tuning.results import Tuning
 from tests.cli.test_cli import run_in_process
 
@@ -94,7 +94,7 @@ def test_identify_json_workspace_and_tune(tmp_path, quick_models):
     assert data["loops"][3]["inner_loop"] == "pitch"
     assert data["loops"][3]["inner_source"] == "log"
     stored = json.loads((ws / "identification" / "roll.json").read_text())
-    assert stored["schema"] == "dnnmrft.identification/1"
+    assert stored["schema"] == IDENTIFICATION_SCHEMA
     assert stored["process"] == data["loops"][0]["process"]
     # tune with no loop re-tunes every identified loop from the workspace.
     tuned = run_in_process("tune", "--workspace", ws, "--json")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from dnnmrft_cli.identification.identify_log import IDENTIFICATION_SCHEMA
 from tests.cli.test_cli import run_in_process
 from tests.identification.test_plan import QDRONE_ROLL, write_tables
 
@@ -14,7 +15,7 @@ from tests.identification.test_plan import QDRONE_ROLL, write_tables
 def _identified_roll(ws: Path, **extra) -> None:
     folder = ws / "identification"
     folder.mkdir(parents=True)
-    data = {"schema": "dnnmrft.identification/1", "loop": "roll", "process": QDRONE_ROLL, **extra}
+    data = {"schema": IDENTIFICATION_SCHEMA, "loop": "roll", "process": QDRONE_ROLL, **extra}
     (folder / "roll.json").write_text(json.dumps(data))
 
 

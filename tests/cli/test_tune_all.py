@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from dnnmrft_cli.identification.identify_log import IDENTIFICATION_SCHEMA
 from dnnmrft_cli.tuning.results import WorkspaceTuning
 from tests.cli.test_cli import run_in_process
 
@@ -19,7 +20,7 @@ X = {"kind": "lateral", "K": 1.3, "T2": 0.9, "tau": 0.01}
 def _identify(ws: Path, loop: str, process: dict) -> None:
     folder = ws / "identification"
     folder.mkdir(parents=True, exist_ok=True)
-    data = {"schema": "dnnmrft.identification/1", "loop": loop, "process": process}
+    data = {"schema": IDENTIFICATION_SCHEMA, "loop": loop, "process": process}
     (folder / f"{loop}.json").write_text(json.dumps(data))
 
 

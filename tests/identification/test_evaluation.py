@@ -301,7 +301,7 @@ def test_checks_pass_fail_and_beat():
     assert checks["joint cost J, 95th percentile"].passed is False
     assert checks["joint cost J, 95th percentile"].beats_baseline is False
     assert good.time_ratio == pytest.approx(1e4)
-    assert "dnnmrft.evaluate/1" in good.to_json()
+    assert f'"schema": "{Evaluation.SCHEMA}"' in good.to_json()
 
 
 def test_the_card_keeps_the_other_domain(tmp_path: Path):
@@ -389,7 +389,7 @@ def test_the_command_evaluates_prints_json_and_writes_the_card(models_folder):
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert data["schema"] == "dnnmrft.evaluate/1"
+    assert data["schema"] == Evaluation.SCHEMA
     assert data["processes"] == 2
     assert 0 <= data["read_back"] <= 2
     assert set(data["dnnmrft"]) >= {"j_median", "j_p95", "j_worst", "class_accuracy"}
