@@ -22,7 +22,8 @@ to one (third harmonic 1.5-4 % of the first), so the fit stays nearly unbiased w
 parabola through the 5 samples of a 120 Hz log of a 0.1 s cycle loses 0.4 %.
 
 Steady cycles (:mod:`.steady`): the transient is skipped; the steady run at the end is
-the one that agrees with the last half of the cycles. Cycles with a hole in the samples
+the one that agrees with the last half of the run of cycles at the end whose periods
+agree (so a chattering start of any length is no reference). Cycles with a hole in the samples
 are not measured and are skipped: a command gap longer than ``HIDDEN_STATE`` (3/4) of
 the shorter relay state (it may hide a whole state, so the cycle may be two), or an
 output gap longer than a quarter period.

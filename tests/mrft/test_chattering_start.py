@@ -12,7 +12,7 @@ simulator records the process output before the noise is added), over the cycles
 the chatter, measured by :meth:`~dnnmrft_cli.mrft.simulator.MrftResponse.limit_cycle`.
 A run of the same process without noise is not the truth here: the noise in the loop
 that makes the start chatter also changes the cycle itself (law.py: it fakes extrema),
-and the noise-free run's cycle is 3.2 % longer and 7.7 % larger.
+and the noise-free run's cycle is 3.2 % longer and 8.3 % larger.
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ def test_without_noise_the_loop_runs_another_cycle():
     noisy = run.limit_cycle(settle_s=float(edges[0]))
     clean = simulate_mrft(SLOW_ROLL, LAW, DT, 11.5).limit_cycle(settle_s=6.0)
     assert clean.period_s / noisy.period_s - 1 == pytest.approx(0.032, abs=0.005)
-    assert clean.amplitude / noisy.amplitude - 1 == pytest.approx(0.077, abs=0.01)
+    assert clean.amplitude / noisy.amplitude - 1 == pytest.approx(0.083, abs=0.01)
 
 
 @pytest.mark.slow
@@ -213,8 +213,8 @@ def test_random_short_flips_before_the_law_never_hide_its_cycle(count, lengths):
     relay at its hold time or as irregularly as noise; a biased pattern (long up, short
     down) leaves the process far off, and the law then takes a few cycles to settle. The
     law's *settled* cycles are the run at the end within 1 % (period) and 2 % (amplitude)
-    of its last cycle: the sampled law has more than one cycle (0.792 s, or 0.800 s
-    10 % larger after some starts), so the truth is the run's own. Every settled cycle is
+    of its last cycle: the sampled law has more than one cycle (0.792 s, or after some
+    starts 0.800 s and 2.6 % larger), so the truth is the run's own. Every settled cycle is
     steady, no flip is, and the segment measures the settled cycles.
     """
     flips = [lengths[i % len(lengths)] for i in range(count)]
