@@ -96,15 +96,17 @@ class _Stored:
     replay: Replay | None
     notes: list[str] = field(default_factory=list)
 
-    def references(self) -> dict[str, list[tuple[str, LogReference]]]:
-        """Each log named (identifications' first, the replay's last), with who names it."""
-        named: dict[str, list[tuple[str, LogReference]]] = {}
+    def references(self) -> dict[str, list[tuple[str | None, LogReference]]]:
+        """Each log named (identifications' first, the replay's last), with who names it.
+
+        Who: the identified loop's name, ``None`` for the replay.
+        """
+        named: dict[str, list[tuple[str | None, LogReference]]] = {}
         for loop, record in self.identifications.items():
             if record.log is not None and record.log.path:
-                named.setdefault(record.log.path, []).append((f"the {loop} identification",
-                                                              record.log))  # fmt: skip
+                named.setdefault(record.log.path, []).append((loop, record.log))
         if self.replay is not None and self.replay.log.path:
-            named.setdefault(self.replay.log.path, []).append(("the replay", self.replay.log))
+            named.setdefault(self.replay.log.path, []).append((None, self.replay.log))
         return named
 
     def profile(self, path: str) -> str | None:
@@ -139,7 +141,12 @@ def _stored(space: Workspace) -> _Stored:
 # --------------------------------------------------------------------------- the logs
 
 
-def _changed(path: str, named: Sequence[tuple[str, LogReference]]) -> str | None:
+def _listing(words: Sequence[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
+    return words[0] if len(words) == 1 else f"{', '.join(words[:-1])} and {words[-1]}"
+
+
+def _changed(path: str, named: Sequence[tuple[str | None, LogReference]]) -> str | None:
     """A warning when ``path``'s bytes are not those its results stored, else ``None``.
 
     :class:`OSError` when the log cannot be read.
@@ -148,8 +155,14 @@ def _changed(path: str, named: Sequence[tuple[str, LogReference]]) -> str | None
     stale = [who for who, ref in named if ref.sha256 and ref.sha256 != now]
     if not stale:
         return None
+    loops = [who for who in stale if who is not None]
+    results = []
+    if loops:
+        results.append(f"the {_listing(loops)} identification{'s' if len(loops) > 1 else ''}")
+    if None in stale:
+        results.append("the replay")
     return (
-        f"the log {path} has changed since {' and '.join(stale)} (its sha256 is not the "
+        f"the log {path} has changed since {' and '.join(results)} (its sha256 is not the "
         "stored one): it is drawn as it is now, which may not match the stored results"
     )
 

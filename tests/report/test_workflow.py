@@ -116,7 +116,10 @@ def test_a_changed_log_is_a_warning_naming_it(filled, tmp_path):
     assert result.returncode == 0, result.stderr
     warning = [line for line in result.stderr.splitlines() if line.startswith("warning: ")]
     assert len(warning) == 1, result.stderr
-    assert f"the log {log} has changed since the roll identification" in warning[0]
+    assert (
+        f"warning: the log {log} has changed since the roll, pitch, altitude, x and y "
+        "identifications (its sha256 is not the stored one)"
+    ) in warning[0]
     assert "drawn as it is now" in warning[0]
     text = out.read_text(encoding="utf-8")
     assert f"warning: the log {log} has changed" in text
