@@ -9,7 +9,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from dnnmrft_cli.loops import LOOP_CHANNELS
+from dnnmrft_cli.loops import LOOP_CHANNELS, LOOPS
 
 if TYPE_CHECKING:
     from dnnmrft_cli.logs.base import Channel
@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 __all__ = ["print_inspection", "source_text"]
 
 #: Unit of each canonical output channel (the profiles convert to SI).
-_OUTPUT_UNITS = {"roll": "rad", "pitch": "rad", "yaw": "rad", "x": "m", "y": "m", "z": "m"}
+_OUTPUT_UNITS = {loop.output: loop.output_unit for loop in LOOPS}
 
 
 def _num(value: float | None, digits: int = 4) -> str:

@@ -1,12 +1,12 @@
 """Gains for the simulated flight controller: tuned on a vehicle, or read from `dnnmrft tune`.
 
-A :class:`~dnnmrft_cli.tuning.results.Tuning` (what ``dnnmrft tune`` gives) sets the
-gains of its loop and, for x and y, of the inner loop beneath. What no file sets is tuned here on the
-vehicle's own hover linearisation with the same tuner (``pd-pd`` for x/y unless asked,
-ISE-optimal PD for roll and pitch in the seed's ``[20, 90]`` deg phase-margin box,
-and for altitude and yaw in :data:`SUPPORT_CONSTRAINTS`, ``[45, 90]`` deg), except that
-a file for one lateral axis also sets the other (x from y, pitch from roll, and back),
-as for a symmetric vehicle.
+A :class:`~dnnmrft_cli.tuning.results.Tuning` (what ``dnnmrft tune`` gives) sets the gains
+of its loop and, for x and y, of the inner loop beneath. What no file sets is tuned here on
+the vehicle's own hover linearisation with the same tuner (``pd-pd`` for x/y unless asked,
+ISE-optimal PD for roll and pitch in the seed's ``[20, 90]`` deg phase-margin box, and for
+altitude and yaw in :data:`SUPPORT_CONSTRAINTS`, ``[45, 90]`` deg), except that a file for
+one lateral axis also sets the other (x from y, pitch from roll, and back), as for a
+symmetric vehicle.
 
 Gains tuned for another vehicle are refused: each file's process must answer like the
 vehicle's own near the tuned loop's crossover (magnitude within a factor

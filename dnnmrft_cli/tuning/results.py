@@ -62,7 +62,6 @@ TRADEOFF_RANGE = (1.0, 20.0)
 _STRUCTURES_LATERAL = ("pd-pd", "pd-pid")
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
-_Proc = TypeVar("_Proc", InnerProcess, LateralProcess)
 
 
 def canonical_loop(name: str) -> str:

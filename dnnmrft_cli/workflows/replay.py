@@ -79,12 +79,12 @@ def replay(
 ) -> Replay:
     """Replay ``log``'s reference on the simulator and compare with the flight.
 
-    ``tunings`` are ``dnnmrft tune`` result files or :class:`Tuning` objects whose gains
-    are flown (default: the workspace's tunings); ``vehicle`` a vehicle name, file or :class:`Vehicle` (default:
-    the workspace's identified loops on the ``qdrone`` preset). ``gm``, ``structure``
-    (``pd-pd``, ``pd-pid``) and ``wind_m_s`` ask for a what-if flight. ``write`` stores
-    the result in the workspace (``replay.json``); with ``write=False`` and no
-    ``workspace`` given, no workspace is read or written at all (give ``vehicle``).
+    ``tunings`` are ``dnnmrft tune`` result files or :class:`Tuning` objects whose gains are
+    flown (default: the workspace's tunings); ``vehicle`` a vehicle name, file or
+    :class:`Vehicle` (default: the workspace's identified loops on the ``qdrone`` preset).
+    ``gm``, ``structure`` (``pd-pd``, ``pd-pid``) and ``wind_m_s`` ask for a what-if flight.
+    ``write`` stores the result in the workspace (``replay.json``); with ``write=False`` and
+    no ``workspace`` given, no workspace is read or written at all (give ``vehicle``).
     ``steps`` hears of the reading and of each flight's seconds flown.
 
     Raises :class:`~dnnmrft_cli.errors.NothingUsableError` (the log has no reference),

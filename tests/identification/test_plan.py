@@ -18,13 +18,13 @@ from dnnmrft_cli.identification.plan import (
     TRANSIENT_CYCLES,
     parameter_lines,
 )
-from dnnmrft_cli.workflows.plan import plan
 from dnnmrft_cli.loops import LOOP_NAMES
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import find_segments
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.mrft.steady import REFERENCE_CYCLES
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.workflows.plan import plan
 from dnnmrft_cli.workspace import Workspace
 
 ROOT = Path(__file__).resolve().parents[2]
