@@ -7,12 +7,11 @@ from pathlib import Path
 from dnnmrft_cli.cli import output
 from dnnmrft_cli.cli.render_tuning import print_margins, print_tuning, print_workspace_tuning
 from dnnmrft_cli.errors import SpecError, UnstableLoopError
-from dnnmrft_cli.loops import LATERAL_LOOPS
+from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import to_json
 from dnnmrft_cli.tuning.gains_file import read_tuning_file
-from dnnmrft_cli.tuning.results import canonical_loop
 from dnnmrft_cli.workflows.tune import margins, tune, tune_workspace
 from dnnmrft_cli.workspace import Workspace
 
@@ -98,7 +97,7 @@ def run_tune(
             raise SpecError(msg)
         _tune_all(structure, gm, pm, workspace, as_json, save)
         return
-    name = canonical_loop(loop)
+    name = loop_named(loop).name
     plant, inner_plant = _specs(name, process, inner)
     with output.progress() as steps:
         result = tune(
@@ -139,7 +138,7 @@ def run_margins(
     as_json: bool,
 ) -> None:
     """``dnnmrft margins``."""
-    name = canonical_loop(loop)
+    name = loop_named(loop).name
     workspace = Workspace.resolve(workspace_option)
     inner_name = LATERAL_LOOPS.get(name)
     if inner_name is None and inner_gains is not None:

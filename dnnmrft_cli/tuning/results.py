@@ -24,7 +24,7 @@ from dnnmrft_cli.errors import (
     PhysicalRangeError,
     SpecError,
 )
-from dnnmrft_cli.loops import LATERAL_LOOPS, find_loop, known_loops_text
+from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -44,8 +44,6 @@ __all__ = [
     "Margins",
     "Tuning",
     "WorkspaceTuning",
-    "canonical_loop",
-    "inner_loop_of",
     "margins",
     "tune",
     "tune_named_loop",
@@ -62,20 +60,6 @@ TRADEOFF_RANGE = (1.0, 20.0)
 _STRUCTURES_LATERAL = ("pd-pd", "pd-pid")
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
-
-
-def canonical_loop(name: str) -> str:
-    """``roll``, ``pitch``, ``yaw``, ``altitude`` (alias ``z``), ``x`` or ``y``."""
-    found = find_loop(name)
-    if found is None:
-        msg = f"unknown loop '{name}'; expected one of {known_loops_text()}"
-        raise SpecError(msg)
-    return found.name
-
-
-def inner_loop_of(loop: str) -> str | None:
-    """The inner loop a lateral loop acts through, or ``None`` for an inner loop."""
-    return LATERAL_LOOPS.get(loop)
 
 
 @dataclass(frozen=True)
@@ -314,10 +298,10 @@ def tune(
     >>> round(t.margins.phase_margin_deg, 1), t.structure
     (20.0, 'pd')
     """
-    name = canonical_loop(loop)
+    name = loop_named(loop).name
     notes = _domain_notes(name, process)
     levels = _levels(tradeoff)
-    inner_name = inner_loop_of(name)
+    inner_name = LATERAL_LOOPS.get(name)
     if inner_name is not None:
         if not isinstance(process, LateralProcess) or not isinstance(inner, InnerProcess):
             msg = (
@@ -378,8 +362,8 @@ def tune_named_loop(
 
     For callers that hold a :class:`Constraints` (the simulator's support loops).
     """
-    name = canonical_loop(loop)
-    inner_name = inner_loop_of(name)
+    name = loop_named(loop).name
+    inner_name = LATERAL_LOOPS.get(name)
     if constraints is None or inner_name is not None:
         gm = None if constraints is None else constraints.min_gain_margin
         pm = None if constraints is None else constraints.min_phase_margin_deg
@@ -430,14 +414,14 @@ def margins(
     if not (math.isfinite(warn_pm) and 0 <= warn_pm < 90):
         msg = f"the warning phase margin must be between 0 and 90 deg, got {warn_pm:g}"
         raise SpecError(msg)
-    name = canonical_loop(loop)
+    name = loop_named(loop).name
     for given, what in ((gains, name), (inner_gains, "inner")):
         if given is not None and given.kp == given.ki == given.kd == 0.0:
             msg = f"the {what} gains are all zero: there is no feedback to assess"
             raise SpecError(msg)
     notes = _domain_notes(name, process)
     warnings: list[str] = []
-    inner_name = inner_loop_of(name)
+    inner_name = LATERAL_LOOPS.get(name)
     inner_result = None
     stable = True
     if inner_name is not None:

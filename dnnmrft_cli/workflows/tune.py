@@ -13,12 +13,12 @@ from collections.abc import Sequence
 from typing import TypeVar
 
 from dnnmrft_cli.errors import MissingResultError, SpecError
-from dnnmrft_cli.loops import LATERAL_LOOPS
+from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.tuning import results as tuning
-from dnnmrft_cli.tuning.results import Margins, Tuning, WorkspaceTuning, canonical_loop
+from dnnmrft_cli.tuning.results import Margins, Tuning, WorkspaceTuning
 from dnnmrft_cli.workspace import Workspace, WorkspaceLike
 
 __all__ = ["identified_processes", "loop_processes", "margins", "tune", "tune_workspace"]
@@ -92,7 +92,7 @@ def tune(
     >>> round(t.margins.phase_margin_deg, 1), t.structure
     (20.0, 'pd')
     """
-    name = canonical_loop(loop)
+    name = loop_named(loop).name
     space = Workspace.of(workspace) if write or process is None else None
     if space is not None and write:
         space.check_writable()
@@ -187,7 +187,7 @@ def margins(
     workspace: WorkspaceLike = None,
 ) -> Margins:
     """:func:`dnnmrft_cli.tuning.results.margins`, the processes not given the workspace's."""
-    name = canonical_loop(loop)
+    name = loop_named(loop).name
     if LATERAL_LOOPS.get(name) is None and inner_gains is not None:
         msg = f"inner gains apply to the lateral loops x and y, not to {name}"
         raise SpecError(msg)
