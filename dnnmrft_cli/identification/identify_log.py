@@ -22,7 +22,6 @@ from dnnmrft_cli.errors import (
     MissingResultError,
     NothingUsableError,
     ResultFormatError,
-    SpecError,
 )
 from dnnmrft_cli.identification.identify import (
     IdentificationModels,
@@ -30,7 +29,7 @@ from dnnmrft_cli.identification.identify import (
     identify_segment,
 )
 from dnnmrft_cli.logs.log_file import LogReference, log_reference
-from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop
+from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop, loop_named
 from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, Inspection, inspect_log
 from dnnmrft_cli.mrft.segments import MrftSegment
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -184,12 +183,7 @@ def _wanted(loops: str | Sequence[str]) -> list[str]:
         if item == "all":
             names.extend(loop.name for loop in LOOPS)
         else:
-            found = find_loop(item)
-            if found is None:
-                known = ", ".join(loop.name for loop in LOOPS)
-                msg = f"unknown loop '{item}' (loops: all, {known})"
-                raise SpecError(msg)
-            names.append(found.name)
+            names.append(loop_named(item, also=("all",)).name)
     return list(dict.fromkeys(names))
 
 

@@ -20,11 +20,12 @@ from __future__ import annotations
 import cmath
 import math
 from collections.abc import Mapping, Sequence
+from typing import cast
 
 import numpy as np
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.loops import LATERAL_LOOPS, MRFT_BETA
+from dnnmrft_cli.loops import LATERAL_LOOPS, LOOPS, MRFT_BETA
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.frequency import frequency_at_phase
@@ -45,8 +46,10 @@ SUPPORT_CONSTRAINTS = Constraints(phase_margin_deg=(45.0, 90.0))
 #: largest phase difference [deg], near the MRFT test frequency (:func:`_mismatch`).
 MATCH_FACTOR = 1.5
 MATCH_PHASE_DEG = 20.0
-_LOOPS = ("x", "y", "altitude", "roll", "pitch", "yaw")
-_MIRROR = {"x": "y", "y": "x", "roll": "pitch", "pitch": "roll"}
+#: The loops, lateral ones first: a lateral tuning sets its inner loop too.
+_LOOPS = tuple(loop.name for loop in sorted(LOOPS, key=lambda loop: not loop.is_lateral))
+#: Loop -> the loop that mirrors it on the other horizontal axis (a symmetric vehicle).
+_MIRROR = {loop.name: loop.twin for loop in LOOPS if loop.twin is not None}
 
 
 #: Tunings to fly: a sequence, or a mapping from where each came from (a file) to it.
@@ -158,7 +161,8 @@ def flight_gains(
         if loop in chosen:
             continue
         if loop in LATERAL_LOOPS:
-            inner = lin.roll if loop == "y" else lin.pitch
+            # a lateral loop acts through an inner loop, whose process is an InnerProcess
+            inner = cast("InnerProcess", lin.loop(LATERAL_LOOPS[loop]))
             constraints = (
                 None if min_gain_margin is None else Constraints(min_gain_margin=min_gain_margin)
             )

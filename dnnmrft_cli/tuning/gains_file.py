@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.errors import UnknownLoopError
 from dnnmrft_cli.json_files import read_json_object
 from dnnmrft_cli.loops import find_loop
 from dnnmrft_cli.tuning.results import Tuning
@@ -23,5 +23,5 @@ def read_tuning_file(path: str | Path) -> Tuning:
     tuning = Tuning.from_dict(read_json_object(p, "gains file"), where=f"gains file {p}")
     if find_loop(tuning.loop) is None:
         msg = f"gains file {p}: unknown loop {tuning.loop!r}"
-        raise SpecError(msg)
+        raise UnknownLoopError(msg)
     return tuning
