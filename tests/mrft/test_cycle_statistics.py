@@ -103,7 +103,7 @@ def test_gaps_and_means_by_index_match_the_masks(
     for k in range(lo.size):
         inside = t[(t > lo[k]) & (t < hi[k])]
         gap = np.max(np.diff(np.concatenate([[lo[k]], inside, [hi[k]]])))
-        assert gaps[k] == pytest.approx(gap, abs=1e-12)
+        assert gaps[k] == gap  # the same subtraction of the same two times: exact
         keep = (t >= lo[k]) & (t <= hi[k])
         if keep.sum() < 2:
             assert np.isnan(means[k])

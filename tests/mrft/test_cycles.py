@@ -25,6 +25,7 @@ from dnnmrft_cli.plant.models import InnerProcess
 
 DT = 1e-3
 H = 0.06
+EPS = float(np.finfo(float).eps)
 # SOIPTD processes across D_att (K, T_prop, T1, tau): cycles of 0.096 to 1.78 s.
 PROCESSES = [
     (68.0, 0.064, 0.2494, 0.0009),  # QDrone roll, 0.29 s
@@ -145,7 +146,8 @@ def test_period_and_amplitude_within_one_percent_of_the_simulation(
     segment = segments[0]
     assert segment.n_cycles >= 6  # 8 to 150 seen: 20 s of MRFT, cycles of 0.1 to 1.8 s
     assert segment.h == pytest.approx(H, rel=1e-9)
-    assert segment.bias == pytest.approx(bias * H, abs=1e-12)
+    # The mean of the relay levels bias +- h: their rounding.
+    assert segment.bias == pytest.approx(bias * H, abs=4 * EPS * (1 + abs(bias)) * H)
     period, amplitude = steady_truth(response, segment, process)
     assert segment.period_s == pytest.approx(period, rel=0.01)
     assert segment.amplitude == pytest.approx(amplitude, rel=0.01)

@@ -23,6 +23,7 @@ from dnnmrft_cli.plant.models import InnerProcess
 
 ROLL = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009)
 DT = 2e-3  # a 500 Hz loop and log
+EPS = float(np.finfo(float).eps)
 
 
 @functools.cache
@@ -30,9 +31,10 @@ def short_test() -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """14 s of roll MRFT at 500 Hz, and the length of its periodic orbit in samples."""
     response = simulate_mrft(ROLL, MrftParameters(beta=-0.73, h=0.06), DT, 14.0)
     u, y = np.asarray(response.u), np.asarray(response.y)
+    atol = 64 * EPS * np.abs(y).max()  # periodic to the rounding of the output's size
     for steps in range(50, 1000):
         if np.array_equal(u[-2 * steps : -steps], u[-steps:]) and np.allclose(
-            y[-2 * steps : -steps], y[-steps:], rtol=0, atol=1e-12
+            y[-2 * steps : -steps], y[-steps:], rtol=0, atol=atol
         ):
             return np.asarray(response.t), u, y, steps
     pytest.fail("the 14 s MRFT did not settle on a periodic orbit")

@@ -113,7 +113,8 @@ def test_the_replay_and_the_mrft_segments_are_in_it(recording, filled):
     assert flown.sum() > 1000
     t_ns, x = _series(columns[f"{root}/loops/x/replay"], "Scalars:scalars")
     np.testing.assert_array_equal(t_ns, np.round(np.asarray(stored["t"])[flown] * 1e9))
-    np.testing.assert_allclose(np.concatenate(x), simulated[flown, 0], rtol=0, atol=1e-12)
+    # float64 from replay.json to rerun's scalars and back: an exact copy.
+    np.testing.assert_array_equal(np.concatenate(x), simulated[flown, 0])
     _, points = _series(columns[f"{root}/world/vehicle/replay"], "Points3D:positions")
     np.testing.assert_allclose(np.asarray(points)[:, 0, :], simulated[flown], rtol=0, atol=1e-6)
 

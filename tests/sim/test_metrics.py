@@ -78,6 +78,12 @@ def _safe_offset(curve: GeronoCurve, u: float, window: float = 0.3) -> float:
     return 0.4 * min(other, _radius_min(curve))
 
 
+def _rounding(*points: NDArray[np.float64]) -> float:
+    """8 eps of the largest coordinate: what rounding leaves of a distance between points
+    of this size (a difference of coordinates, squared, summed, square-rooted)."""
+    return 8 * EPS * max(float(np.max(np.abs(p))) for p in points)
+
+
 def _circular_gap(a: NDArray[np.float64] | float, b: NDArray[np.float64] | float) -> float:
     return float(np.max(np.abs((np.asarray(a) - np.asarray(b) + math.pi) % TWO_PI - math.pi)))
 
@@ -175,6 +181,7 @@ def test_offsets_at_the_crossing_along_either_branch_normal() -> None:
     the other branch; the distance to the branch it was offset from would be wrong."""
     curve = SEED_EIGHT
     tree, half_spacing = _brute_force(curve)
+    _, samples = _dense(curve, 4096)
     for u in (math.pi / 2, 3 * math.pi / 2):
         other = TWO_PI - u  # the other branch's parameter at the centre
         for d in (-0.01, 0.01):
@@ -182,7 +189,7 @@ def test_offsets_at_the_crossing_along_either_branch_normal() -> None:
             distance, u_star = contouring_errors(q, curve, axes=(0, 1))
             brute, _ = tree.query(q[:, :2])
             assert distance[0] < 1e-5
-            assert distance[0] <= brute[0] + 1e-12
+            assert distance[0] <= brute[0] + _rounding(q[:, :2], samples[:, :2])
             assert brute[0] ** 2 - distance[0] ** 2 <= 3.0 * half_spacing**2
             assert _circular_gap(u_star[0], other) < 0.01
 
@@ -213,12 +220,14 @@ def test_against_brute_force_dense_sampling(plane: str, seed: int) -> None:
     distance, u_star = contouring_errors(q, curve, axes=cols)
     tree, half_spacing = _brute_force(curve)
     brute, _ = tree.query(q[:, cols])
+    atol = _rounding(q[:, cols], _dense(curve, 4096)[1][:, cols])
     # Never worse than a dense sample, and within the sampling resolution of the best one:
     # |q - p(u_j)|^2 <= CE^2 + (1 + kappa CE) (ds / 2)^2 for the sample u_j nearest to u*.
-    assert np.all(distance <= brute + 1e-12)
-    assert np.all(brute**2 - distance**2 <= 4.0 * half_spacing**2 + 1e-15)
+    assert np.all(distance <= brute + atol)
+    # Squares carry the distances' rounding times (brute + distance).
+    assert np.all(brute**2 - distance**2 <= 4.0 * half_spacing**2 + 2 * atol * (brute + distance))
     np.testing.assert_allclose(
-        np.linalg.norm(curve.point(u_star)[:, cols] - q[:, cols], axis=1), distance, atol=1e-12
+        np.linalg.norm(curve.point(u_star)[:, cols] - q[:, cols], axis=1), distance, atol=atol
     )
 
 
@@ -240,11 +249,12 @@ def test_never_worse_than_a_sample_or_the_time_matched_reference(
     p = p_ref + rng.normal(0.0, spread, p_ref.shape)
     distance, _ = contouring_errors(p, curve, axes=None if three_d else axes)
     tracking = np.linalg.norm((p - p_ref)[:, axes], axis=1)
-    assert np.all(distance <= tracking + 1e-12)
+    tol = _rounding(p[:, axes], _dense(curve, 4096)[1][:, axes])
+    assert np.all(distance <= tracking + tol)
     for count in (4096, 10_007):
         _, ps = _dense(curve, count)
         nearest, _ = cKDTree(ps[:, axes]).query(p[:, axes])
-        assert np.all(distance <= nearest + 1e-12)
+        assert np.all(distance <= nearest + tol)
 
 
 def test_in_plane_error_ignores_the_out_of_plane_offset() -> None:
@@ -254,8 +264,8 @@ def test_in_plane_error_ignores_the_out_of_plane_offset() -> None:
     q[:, 0] += 0.25  # x is out of the y-z plane
     in_plane, u_in = contouring_errors(q, curve, axes=(1, 2))
     full, _ = contouring_errors(q, curve)
-    np.testing.assert_allclose(in_plane, 0.0, atol=1e-12)
-    np.testing.assert_allclose(full, 0.25, atol=1e-12)
+    np.testing.assert_allclose(in_plane, 0.0, atol=_rounding(q[:, 1:]))
+    np.testing.assert_allclose(full, 0.25, atol=_rounding(q))
     assert _circular_gap(u_in, u) <= 1e-9
 
 
@@ -263,7 +273,7 @@ def test_non_finite_points_give_nan_and_empty_input_is_empty() -> None:
     q = SEED_EIGHT.point(np.array([0.3, 1.0]))
     q[1, 2] = np.nan
     distance, u = contouring_errors(q, SEED_EIGHT)
-    assert distance[0] == pytest.approx(0.0, abs=1e-12)
+    assert distance[0] == pytest.approx(0.0, abs=_rounding(q[0]))
     assert np.isnan(distance[1])
     assert np.isnan(u[1])
     distance, u = contouring_errors(np.zeros((0, 3)), SEED_EIGHT)
@@ -285,7 +295,7 @@ def test_few_samples_still_converge_to_the_exact_foot() -> None:
     u = np.array([0.2, 1.3, 2.9, 4.4])
     q = SEED_EIGHT.point(u) + 0.05 * np.array([_normal(SEED_EIGHT, x) for x in u])
     distance, u_star = contouring_errors(q, SEED_EIGHT, samples=64, axes=(0, 1))
-    np.testing.assert_allclose(distance, 0.05, atol=1e-12)
+    np.testing.assert_allclose(distance, 0.05, atol=_rounding(q[:, :2]))
     assert _circular_gap(u_star, u) <= 1e-9
 
 
@@ -315,14 +325,15 @@ class Arc:
 
 def test_circle_centre_where_the_distance_is_flat() -> None:
     circle = Arc(0.7, 0.0, TWO_PI, closed=True)
+    tol = 8 * EPS * circle.radius  # the rounding of the circle's coordinates
     distance, _ = contouring_errors(np.zeros((1, 3)), circle)
-    assert distance[0] == pytest.approx(0.7, abs=1e-12)
+    assert distance[0] == pytest.approx(0.7, abs=tol)
     angle = np.linspace(0.0, TWO_PI, 13)
     near_centre = 1e-7 * np.column_stack([np.cos(angle), np.sin(angle), np.zeros(13)])
     beyond = 0.3 * np.column_stack([np.cos(angle), np.sin(angle), np.zeros(13)])
     for offset, q in ((1e-7, near_centre), (0.3, beyond)):
         distance, u_star = contouring_errors(q, circle)
-        np.testing.assert_allclose(distance, 0.7 - offset, atol=1e-12)
+        np.testing.assert_allclose(distance, 0.7 - offset, atol=tol)
         assert _circular_gap(u_star, angle) <= 1e-6
 
 
@@ -341,13 +352,14 @@ def test_open_arc_ends_are_clamped() -> None:
     arc = Arc(1.0, 0.0, math.pi / 2, closed=False)
     q = np.array([[2.0, -1.0, 0.0], [-1.0, 2.0, 0.0], [0.6, 0.8, 0.5], [0.0, 0.0, 0.0]])
     distance, u = contouring_errors(q, arc, samples=50)
-    assert distance[0] == pytest.approx(math.hypot(1.0, 1.0), abs=1e-12)
-    assert u[0] == 0.0
-    assert distance[1] == pytest.approx(math.hypot(1.0, 1.0), abs=1e-12)
-    assert u[1] == pytest.approx(math.pi / 2, abs=1e-15)
-    assert distance[2] == pytest.approx(0.5, abs=1e-12)
+    tol = _rounding(q)
+    assert distance[0] == pytest.approx(math.hypot(1.0, 1.0), abs=tol)
+    assert u[0] == 0.0  # the clamped ends are the end samples: u_min, u_max exactly
+    assert distance[1] == pytest.approx(math.hypot(1.0, 1.0), abs=tol)
+    assert u[1] == math.pi / 2
+    assert distance[2] == pytest.approx(0.5, abs=tol)
     assert u[2] == pytest.approx(math.atan2(0.8, 0.6), abs=1e-9)
-    assert distance[3] == pytest.approx(1.0, abs=1e-12)
+    assert distance[3] == pytest.approx(1.0, abs=tol)
 
 
 # --- polylines and points -----------------------------------------------------------
@@ -373,8 +385,11 @@ def test_polyline_exact_segment_distances(
     q: tuple[float, float, float], distance: float, u: float
 ) -> None:
     got, u_star = contouring_errors(np.array([q]), L_SHAPE)
-    assert got[0] == pytest.approx(distance, abs=1e-12)
-    assert u_star[0] == pytest.approx(u, abs=1e-12)
+    # u is a segment index plus a fraction: the coordinates' rounding over a segment's
+    # length, which is at least 1 here.
+    tol = _rounding(np.array(q), L_SHAPE.vertices)
+    assert got[0] == pytest.approx(distance, abs=tol)
+    assert u_star[0] == pytest.approx(u, abs=tol)
 
 
 @SETTINGS
@@ -389,17 +404,19 @@ def test_polyline_against_dense_sampling(seed: int, vertices: int, closed: bool)
     distance, u = contouring_errors(q, curve)
     dense_u = np.linspace(curve.u_min, curve.u_max, 20_001)
     brute, _ = cKDTree(curve.point(dense_u)).query(q)
-    assert np.all(distance <= brute + 1e-12)
+    tol = _rounding(q, v)
+    assert np.all(distance <= brute + tol)
     assert np.all(brute - distance <= 2e-3)
     assert np.all((curve.u_min <= u) & (u <= curve.u_max))
-    np.testing.assert_allclose(np.linalg.norm(curve.point(u) - q, axis=1), distance, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(curve.point(u) - q, axis=1), distance, atol=tol)
 
 
 def test_polyline_degenerate_segments_and_single_vertex() -> None:
     repeated = PolylineCurve(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
     distance, u = contouring_errors(np.array([[-1.0, 0.0, 0.0], [0.5, 2.0, 0.0]]), repeated)
-    np.testing.assert_allclose(distance, [1.0, 2.0], atol=1e-15)
-    np.testing.assert_allclose(u, [0.0, 1.5], atol=1e-15)
+    # Small dyadic coordinates: every product, sum and square root here is exact.
+    np.testing.assert_array_equal(distance, [1.0, 2.0])
+    np.testing.assert_array_equal(u, [0.0, 1.5])
     single = PolylineCurve(np.array([[1.0, 2.0, 3.0]]))
     distance, u = contouring_errors(np.array([[1.0, 2.0, 4.0]]), single)
     assert distance[0] == pytest.approx(1.0)
@@ -409,18 +426,20 @@ def test_polyline_degenerate_segments_and_single_vertex() -> None:
 def test_polyline_in_plane_projection() -> None:
     curve = PolylineCurve(np.array([[0.0, 0.0, 0.0], [0.0, 2.0, 2.0]]))
     distance, u = contouring_errors(np.array([[5.0, 1.0, 0.0]]), curve, axes=(1, 2))
-    assert distance[0] == pytest.approx(math.sqrt(0.5), abs=1e-12)
-    assert u[0] == pytest.approx(0.25, abs=1e-12)
+    # Exact: the fraction 2 / 8, the gap (0.5, -0.5), its square 0.5; sqrt rounds correctly.
+    assert distance[0] == math.sqrt(0.5)
+    assert u[0] == 0.25
 
 
 def test_point_curve_is_the_distance_to_the_point() -> None:
     hover = PointCurve((1.0, -2.0, 1.5))
     q = np.array([[1.0, -2.0, 1.5], [4.0, 2.0, 1.5], [1.0, -2.0, 0.5]])
     distance, u = contouring_errors(q, hover)
-    np.testing.assert_allclose(distance, [0.0, 5.0, 1.0], atol=1e-15)
+    # Exact: the differences are 0, 3, 4 and -1, their squares sum to 0, 25, 1.
+    np.testing.assert_array_equal(distance, [0.0, 5.0, 1.0])
     np.testing.assert_array_equal(u, 0.0)
     distance, _ = contouring_errors(q, hover, axes=(0, 1))
-    np.testing.assert_allclose(distance, [0.0, 5.0, 0.0], atol=1e-15)
+    np.testing.assert_array_equal(distance, [0.0, 5.0, 0.0])
 
 
 # --- tracking_metrics ---------------------------------------------------------------
@@ -440,7 +459,7 @@ def test_tracking_metrics_of_a_perfect_lap() -> None:
     assert result.rmse_3d == 0.0
     assert result.ce_avg is not None
     assert result.ce_max is not None
-    assert result.ce_max <= 1e-12
+    assert result.ce_max <= _rounding(p_ref[:, :2])
     assert result.peak_speed is None
     assert result.peak_acceleration is None
     assert result.saturation_s is None
@@ -495,7 +514,7 @@ def test_vertical_figure_eight_uses_its_own_plane() -> None:
     assert result.rmse_plane == pytest.approx(0.01, abs=tol)
     assert result.rmse_3d == pytest.approx(math.hypot(0.5, 0.01), abs=tol)
     assert result.ce_max is not None
-    assert result.ce_max <= 0.01 + 1e-12
+    assert result.ce_max <= 0.01 + tol
     seed_plane = tracking_metrics(t, p, p_ref, curve=curve, plane_axes=(0, 1))
     assert seed_plane.plane_axes == (0, 1)
     assert seed_plane.rmse_plane == pytest.approx(0.5, abs=tol)

@@ -24,6 +24,8 @@ from dnnmrft_cli.sim.options import DEFAULTS, RANGES, SimulationOptions
 from dnnmrft_cli.sim.simulate import SimulationResult, simulate
 from dnnmrft_cli.sim.waypoints import MAX_WAYPOINTS, Waypoints
 
+EPS = float(np.finfo(float).eps)
+
 #: Option field -> RANGES key (the rest are checked by SimulationOptions.check).
 _FIELDS = {
     "lap_s": "lap_s",
@@ -128,7 +130,8 @@ def test_flights_run_in_chunks_and_an_interrupt_stops_them(monkeypatch, tmp_path
     assert len(calls) == 4
     dt = 1.0 / 1000.0
     longest = max(flight_module.CHUNK_S, 50.0)  # one vehicle
-    assert all((k1 - k0) * dt <= longest + 1e-12 for k0, k1 in calls)
+    # Steps times the rounded dt: within 2 eps of the chunk's length.
+    assert all((k1 - k0) * dt <= longest * (1 + 2 * EPS) for k0, k1 in calls)
     assert [k0 for k0, _ in calls[1:]] == [k1 for _, k1 in calls[:-1]]  # contiguous
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
@@ -139,8 +142,8 @@ def test_chunks_do_not_change_the_flight(monkeypatch):
     monkeypatch.setattr(flight_module, "CHUNK_S", 0.004)  # one outer tick per call
     monkeypatch.setattr(flight_module, "CHUNK_VEHICLE_S", 0.0)
     chunked = simulate("hover", duration_s=4.0, seed=3).flight.column("x")
-    # the same arithmetic in the same order: only the call boundaries differ
-    np.testing.assert_allclose(chunked, whole, rtol=0.0, atol=1e-12)
+    # the same arithmetic in the same order: only the call boundaries differ, so the same bits
+    np.testing.assert_array_equal(chunked, whole)
 
 
 def test_result_is_a_frozen_result_with_the_schema(tmp_path):

@@ -11,6 +11,8 @@ import scipy.optimize
 from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.tuning.nelder_mead import nelder_mead
 
+EPS = float(np.finfo(float).eps)
+
 
 def rosenbrock(x):
     return float(np.sum(100.0 * (x[1:] - x[:-1] ** 2) ** 2 + (1.0 - x[:-1]) ** 2))
@@ -174,7 +176,9 @@ def test_follows_scipy(name):
         options={"initial_simplex": simplex, **options},
     )
     assert ours.nfev == theirs.nfev
-    np.testing.assert_allclose(ours.x, theirs.x, rtol=1e-12, atol=1e-14)
+    # A coordinate near 0 is a difference of vertices of the box's size: rounding of that size.
+    box = float(np.abs(np.array(bounds, dtype=float)).max())
+    np.testing.assert_allclose(ours.x, theirs.x, rtol=1e-12, atol=64 * EPS * box)
     assert ours.fun == pytest.approx(theirs.fun, rel=1e-12, abs=1e-300)
 
 
