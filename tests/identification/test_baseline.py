@@ -21,6 +21,8 @@ from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.tuning.homogeneous_rules import pm_rule
 
+EPS = float(np.finfo(float).eps)
+
 
 def _segment(amplitude: float, h: float, period: float) -> Any:
     """What the baseline reads of a segment: amplitude, relay amplitude and period."""
@@ -46,7 +48,12 @@ def test_the_gains_scale_with_the_measured_gain_and_period():
 def test_the_inner_rule_is_the_phase_margin_form_at_its_nominal_margin():
     pm = math.radians(INNER_RULE.nominal_phase_margin_deg)
     rule = pm_rule(INNER_RULE.beta, pm)
-    assert float(rule.c3) == pytest.approx(INNER_RULE.c3, abs=1e-12)
+    # c3 round trip through the margin: the margin's rounding (eps of the angles added,
+    # atan(2 pi c3) + |asin(beta)|) comes back through tan's slope 1 + x^2, over 2 pi.
+    x = 2 * math.pi * INNER_RULE.c3
+    angles = math.atan(x) + abs(math.asin(INNER_RULE.beta))
+    c3_tol = 16 * EPS * (1 + x**2) * angles / (2 * math.pi)
+    assert float(rule.c3) == pytest.approx(INNER_RULE.c3, rel=0, abs=c3_tol)
     assert float(rule.c1) == pytest.approx(INNER_RULE.c1, abs=1e-4)  # the seed's 4 digits
     assert INNER_RULE.nominal_phase_margin_deg == pytest.approx(20.48, abs=0.01)
 

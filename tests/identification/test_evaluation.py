@@ -165,7 +165,9 @@ def _first_read_back(
 @pytest.mark.slow
 def test_a_perfect_inner_identification_gives_j_one_and_no_error(tables):
     _, sample = _first_read_back("inner", tables)
-    assert sample.j == pytest.approx(1.0, abs=1e-12)
+    # The oracle's gains are tune's on the loop as flown, and J divides their ISE by tune's
+    # cost, the same gains_ise of the same gains on the same loop: exactly 1.
+    assert sample.j == 1.0
     assert sample.magnitude_error == 0.0
     assert sample.phase_margin_error_deg == pytest.approx(0.0, abs=1e-9)
     assert sample.gain_margin_error == pytest.approx(0.0, abs=1e-9)
@@ -188,7 +190,9 @@ def test_an_inner_identification_with_twice_the_gain_is_scored_as_wrong(tables):
 def test_a_perfect_lateral_identification_gives_j_one_and_no_error(tables):
     _, sample = _first_read_back("lateral", tables)
     assert sample.j == pytest.approx(1.0, abs=1e-9)
-    assert sample.magnitude_error == pytest.approx(0.0, abs=1e-12)
+    # The model cascade is the true one as flown, built from the same numbers (the outer K
+    # times 1.0): the same response, exactly.
+    assert sample.magnitude_error == 0.0
     assert sample.phase_margin_error_deg == pytest.approx(0.0, abs=1e-9)
     assert sample.gain_margin_error == pytest.approx(0.0, abs=1e-9)
     assert sample.class_correct is True

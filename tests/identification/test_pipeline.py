@@ -40,6 +40,7 @@ SCRIPT = ROOT / "docs" / "identification_pipeline.py"
 MODELS = ROOT / "models"
 #: A models folder to run the model tests on instead of the shipped one.
 MODELS_ENV = "DNNMRFT_TEST_MODELS"
+EPS = float(np.finfo(float).eps)
 
 
 @cache
@@ -224,8 +225,9 @@ def sampled_ise(
     exact = expm(block)
     step, kick = exact[:3, :3], exact[:3, 3]
     lag, every = round(tau / dt), round(1.0 / (rate_hz * dt))
-    assert abs(lag * dt - tau) < 1e-12
-    assert abs(every * dt * rate_hz - 1.0) < 1e-12
+    # Whole numbers of steps, to the rounding of the products: a few eps of the value.
+    assert abs(lag * dt - tau) <= 4 * EPS * tau
+    assert abs(every * dt * rate_hz - 1.0) <= 4 * EPS
     delayed = [0.0] * lag
     x = np.zeros(3)
     total = 0.0

@@ -19,6 +19,8 @@ from dnnmrft_cli.logs.fields import (
 )
 
 FLOATS = st.floats(-10.0, 10.0, allow_nan=False)
+#: numpy's and libm's atan2 and asin on the same arguments: a few ulps of angles up to pi.
+ANGLE_ULPS = 8 * float(np.finfo(float).eps) * np.pi
 QUATS = st.tuples(FLOATS, FLOATS, FLOATS, FLOATS).filter(lambda q: sum(v * v for v in q) > 1e-3)
 
 
@@ -53,5 +55,8 @@ def test_fast_path_equals_slow_path(rows, as_dict) -> None:
     for source, indices in zip(sources, columns_of, strict=True):
         fast = transform_columns([columns[i] for i in indices], source)
         slow = [apply_transform(get_field(m, source.field), source) for m in messages]
-        np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
+        if not str(source.transform).startswith("quaternion_"):
+            np.testing.assert_array_equal(fast, slow)  # the same arithmetic, the same doubles
+        else:
+            np.testing.assert_allclose(fast, slow, rtol=0, atol=ANGLE_ULPS)
         assert all(math.isfinite(v) for v in fast)

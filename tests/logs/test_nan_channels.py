@@ -27,6 +27,7 @@ from tests.logs.binfixtures import write_dataflash, write_ulog
 PX4 = load_profile("px4")
 START_US = 1_000_000
 N = 40
+EPS = float(np.finfo(float).eps)
 
 
 def _ulog(folder: Path, velocity: np.ndarray, torque: np.ndarray) -> tuple[Path, np.ndarray]:
@@ -65,7 +66,8 @@ def test_any_mask_over_an_optional_channel_keeps_exactly_the_finite_samples(valu
     if keep.any():
         vx = data.channels["vx_ref"]
         np.testing.assert_array_equal(vx.values, values[keep].astype(float))
-        np.testing.assert_allclose(vx.t, t[keep], rtol=0, atol=1e-12)
+        # The reader's (t_ns - start) * 1e-9 against the test's t_us * 1e-6: an eps of t.
+        np.testing.assert_allclose(vx.t, t[keep], rtol=0, atol=4 * EPS * t.max())
         assert data.notes == []  # absent set-points are the normal case: no note
     else:
         assert "vx_ref" not in data.channels
@@ -98,7 +100,8 @@ def test_a_required_channel_with_gaps_names_topic_and_field(values, mask, bad):
         assert f"the first at t = {t[int(np.argmax(mask))]:.3f} s" in note
         assert "dropped" in note
         np.testing.assert_array_equal(data.channels["u_roll"].values, values[keep].astype(float))
-        np.testing.assert_allclose(data.channels["u_roll"].t, t[keep], rtol=0, atol=1e-12)
+        atol = 4 * EPS * t.max()  # the reader's and the test's seconds, as above
+        np.testing.assert_allclose(data.channels["u_roll"].t, t[keep], rtol=0, atol=atol)
     else:
         assert "no finite sample" in note
         assert "u_roll" not in data.channels
@@ -190,7 +193,7 @@ def test_the_dnnmrft_formats_name_column_or_topic_and_field(tmp_path, fmt, place
     assert "no finite sample (100 NaN" in never
     assert "roll_ref" not in data.channels
     expected = np.delete(stream.channels["u_roll"], np.s_[10:15])
-    np.testing.assert_allclose(data.channels["u_roll"].values, expected, rtol=1e-15)
+    np.testing.assert_array_equal(data.channels["u_roll"].values, expected)  # a float64 copy
     assert data.channels["roll"].samples == 100
 
 

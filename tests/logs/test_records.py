@@ -34,6 +34,8 @@ SAMPLE_LOGS = sorted(
     [*SAMPLES.glob("*.bag"), *(p for p in SAMPLES.iterdir() if (p / "metadata.yaml").is_file())]
 )
 MARKER = [(0.05, "roll"), (0.15, "")]
+#: numpy's and libm's atan2 and asin on the same quaternion: a few ulps of angles up to pi.
+ANGLE_ULPS = 8 * float(np.finfo(float).eps) * np.pi
 WRITTEN = [
     ("rosbag1", None), ("rosbag1", "bz2"), ("rosbag1", "lz4"),
     ("rosbag2-mcap", None), ("rosbag2-mcap", "file"), ("rosbag2-mcap", "storage"),
@@ -81,13 +83,14 @@ def _oracle_channels(path: Path, profile: str) -> dict[str, tuple[np.ndarray, np
 
 
 def _assert_channels(data: Any, oracle: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
-    """Times exactly; values exactly, quaternion angles to 1e-12 (numpy's and math's atan2)."""
+    """Times exactly; values exactly, quaternion angles to a few ulps (numpy's and math's
+    atan2 and asin on the same arguments)."""
     for name, channel in data.channels.items():
         t, values = oracle[name]
         keep = np.isfinite(values)
         np.testing.assert_array_equal(channel.t, t[keep])
         if name in {"roll", "pitch", "yaw", "yaw_ref"}:
-            np.testing.assert_allclose(channel.values, values[keep], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(channel.values, values[keep], rtol=0, atol=ANGLE_ULPS)
         else:
             np.testing.assert_array_equal(channel.values, values[keep])
     assert set(oracle) - set(data.channels) <= {"mrft"}  # a marker of only "" is dropped

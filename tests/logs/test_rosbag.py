@@ -39,6 +39,16 @@ ALL_CHANNELS = (
 )
 
 
+EPS = float(np.finfo(float).eps)
+
+
+def angle_tol(pitch: np.ndarray | float) -> float:
+    """Euler angles back from the float64 quaternion of them: the quaternion's rounding (eps
+    of its unit size) through atan2 and asin, whose slopes grow as 1 / cos(pitch); 16 eps of
+    pi over the cosine of the largest pitch."""
+    return 16 * EPS * np.pi / float(np.cos(np.max(np.abs(pitch))))
+
+
 def _target(tmp_path: Path, kind: str, name: str = "log") -> Path:
     return tmp_path / (f"{name}.bag" if kind == "rosbag1" else name)
 
@@ -58,11 +68,12 @@ def flight(n: int = 60, rate: float = 200.0, seed: int = 0) -> tuple[np.ndarray,
 def check_round_trip(path: Path, t: np.ndarray, channels: dict[str, np.ndarray], fmt: str) -> None:
     data = read_log(str(path), load_profile("dnnmrft"))
     assert data.format == fmt
+    atol = angle_tol(channels.get("pitch", 0.0))
     for name, values in channels.items():
         channel = data.channels[name]
         np.testing.assert_allclose(channel.t, t - t[0], rtol=0, atol=1e-9)
         if name in {"roll", "pitch", "yaw", "yaw_ref"}:
-            np.testing.assert_allclose(channel.values, values, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(channel.values, values, rtol=0, atol=atol)
         else:
             np.testing.assert_array_equal(channel.values, values)
     mrft = data.channels["mrft"]
@@ -119,8 +130,9 @@ def test_euler_angles_from_known_quaternions(tmp_path: Path) -> None:
     roll, pitch, yaw = (np.array(a) for a in zip(*angles, strict=True))
     path = write_dnnmrft_bag(tmp_path / "q.bag", "rosbag1", t, {"roll": roll, "pitch": pitch, "yaw": yaw})
     data = read_log(str(path), load_profile("dnnmrft"))
+    atol = angle_tol(pitch)
     for name, values in (("roll", roll), ("pitch", pitch), ("yaw", yaw)):
-        np.testing.assert_allclose(data.channels[name].values, values, atol=1e-12)
+        np.testing.assert_allclose(data.channels[name].values, values, rtol=0, atol=atol)
     x, y, z, w = quaternion_from_euler(0.3, -0.2, 1.0)
     assert x * x + y * y + z * z + w * w == pytest.approx(1.0)
 
@@ -267,9 +279,10 @@ def test_mavros_profile(tmp_path: Path, kind: str) -> None:
     np.testing.assert_array_equal(ch["u_yaw"].values, -truth["c2"])
     np.testing.assert_array_equal(ch["u_thrust"].values, truth["c3"])
     assert ch["u_thrust"].source == "/mavros/target_actuator_control:controls[3]"
+    atol = angle_tol(truth["pitch"])
     for name in ("roll", "pitch", "yaw"):
-        np.testing.assert_allclose(ch[name].values, truth[name], atol=1e-12)
-        np.testing.assert_allclose(ch[f"{name}_ref"].values, truth[name], atol=1e-12)
+        np.testing.assert_allclose(ch[name].values, truth[name], rtol=0, atol=atol)
+        np.testing.assert_allclose(ch[f"{name}_ref"].values, truth[name], rtol=0, atol=atol)
     np.testing.assert_array_equal(ch["x"].values, np.arange(20.0))
     np.testing.assert_array_equal(ch["x_ref"].values, truth["px"])  # the target_local alternative
     np.testing.assert_array_equal(ch["a_x"].values, truth["ax"])
@@ -336,7 +349,8 @@ def test_msg_dir_layouts(tmp_path: Path, layout: str) -> None:
     data = read_log(str(path), load_profile("mavros"), msg_dir=str(msg_dir))
     np.testing.assert_array_equal(data.channels["u_roll"].values, truth["c0"])
     np.testing.assert_array_equal(data.channels["u_thrust"].values, truth["c3"])
-    np.testing.assert_allclose(data.channels["roll_ref"].values, truth["roll"], atol=1e-12)
+    atol = angle_tol(truth["pitch"])
+    np.testing.assert_allclose(data.channels["roll_ref"].values, truth["roll"], rtol=0, atol=atol)
 
 
 def test_types_from_msg_dir(tmp_path: Path) -> None:

@@ -26,6 +26,8 @@ PX4 = load_profile("px4")
 ATTITUDE = ("roll", "pitch", "yaw")
 POSITION = ("x", "y", "z")
 COMMANDS = ("u_roll", "u_pitch", "u_yaw", "u_thrust")
+#: numpy's and libm's atan2 and asin on the same quaternion: a few ulps of angles up to pi.
+ANGLE_ULPS = 8 * float(np.finfo(float).eps) * np.pi
 
 
 def quaternions(roll, pitch, yaw):
@@ -42,6 +44,15 @@ def expected_angles(q):
         "pitch": np.arcsin(np.clip(2 * (w * y - z * x), -1, 1)),
         "yaw": np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
     }
+
+
+def _assert_same_values(fast, slow, source: Source) -> None:
+    """The array path against message by message: the same arithmetic on the same doubles,
+    so equal, but for a quaternion's angles, numpy's atan2 and asin against libm's."""
+    if not str(source.transform).startswith("quaternion_"):
+        np.testing.assert_array_equal(fast, slow)
+    else:
+        np.testing.assert_allclose(fast, slow, rtol=0, atol=ANGLE_ULPS)
 
 
 def mrft_flight(n_att=1000, n_ctl=2000, n_pos=200, t0_us=5_000_000, new_topics=False):
@@ -123,7 +134,8 @@ def test_px4_round_trip_is_exact(tmp_path, new_topics):
     for name in ATTITUDE:
         channel = data.channels[name]
         np.testing.assert_array_equal(channel.t, seconds(stamps["vehicle_attitude"]))
-        np.testing.assert_allclose(channel.values, angles[name], rtol=0, atol=1e-15)
+        # The reader's vectorised transform: the same numpy operations on the same doubles.
+        np.testing.assert_array_equal(channel.values, angles[name])
         assert channel.rate_hz == pytest.approx(250)
     np.testing.assert_allclose(data.channels["roll"].values[:250].max(), 0.05, atol=1e-6)
     position = topics["vehicle_local_position"]
@@ -165,7 +177,7 @@ def test_streaming_matches_the_array_fast_path(tmp_path):
     assert set(fast) == set(slow)
     for name in fast:
         np.testing.assert_array_equal(fast[name][0], slow[name][0])
-        np.testing.assert_allclose(fast[name][1], slow[name][1], rtol=0, atol=1e-15)
+        _assert_same_values(fast[name][1], slow[name][1], chosen[name])
 
 
 def test_topics_instances_and_messages(tmp_path):
@@ -230,7 +242,7 @@ def test_other_transforms_go_message_by_message(tmp_path):
     assert out is not None
     np.testing.assert_array_equal(out["mrft"][1], marker.astype(float))
     np.testing.assert_array_equal(out["mrft"][0], t.astype(np.int64) * 1000)
-    np.testing.assert_allclose(out["roll"][1], math.pi, atol=1e-12)
+    np.testing.assert_array_equal(out["roll"][1], math.pi)  # atan2(+0, -1): pi, exactly
 
 
 @settings(max_examples=30, deadline=None)
@@ -375,7 +387,7 @@ def test_real_px4_log_fast_path_matches_streaming():
     assert fast is not None
     for name in fast:
         np.testing.assert_array_equal(fast[name][0], slow[name][0])
-        np.testing.assert_allclose(fast[name][1], slow[name][1], rtol=0, atol=1e-12)
+        _assert_same_values(fast[name][1], slow[name][1], chosen[name])
     assert {"actuator_outputs", "actuator_outputs.1", "vehicle_imu.2"} <= names
 
 

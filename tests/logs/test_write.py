@@ -21,8 +21,10 @@ from dnnmrft_cli.logs.fields import apply_transform, transform_columns
 from dnnmrft_cli.logs.profiles import CANONICAL_CHANNELS, OPTIONAL_CHANNELS, load_profile
 from dnnmrft_cli.logs.write import FORMATS, START_NS, Stream, write_flight
 from dnnmrft_cli.loops import MARKER_CODES
+from tests.logs.test_rosbag import angle_tol
 
 PROFILE = load_profile("dnnmrft")
+EPS = float(np.finfo(float).eps)
 ROLL = MARKER_CODES["roll"]
 FAST = ("x", "y", "z", "roll", "pitch", "yaw", "roll_ref", "pitch_ref", "yaw_ref",
         "u_thrust", "u_roll", "u_pitch", "u_yaw", "a_x", "a_y", "a_z")
@@ -62,11 +64,12 @@ def streams() -> tuple[Stream, Stream]:
 
 
 def _compare(data: LogData, stream: Stream, names: tuple[str, ...]) -> None:
+    atol = angle_tol(stream.channels.get("pitch", 0.0))
     for name in names:
         channel = data.channels[name]
         np.testing.assert_allclose(channel.t, stream.t, rtol=0, atol=1e-9)
         if name in ANGLES:
-            np.testing.assert_allclose(channel.values, stream.channels[name], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(channel.values, stream.channels[name], rtol=0, atol=atol)
         else:
             np.testing.assert_array_equal(channel.values, stream.channels[name])
 
@@ -209,7 +212,8 @@ def _euler(quaternion: tuple[np.ndarray, ...]) -> list[np.ndarray]:
 )
 def test_property_quaternion_round_trip(roll: float, pitch: float, yaw: float) -> None:
     q = np.array(write.quaternion_from_euler(roll, pitch, yaw))
-    assert float(q @ q) == pytest.approx(1.0, abs=1e-12)
+    # A sum of four products of sines and cosines: a few roundings of each unit-size term.
+    assert float(q @ q) == pytest.approx(1.0, rel=0, abs=16 * EPS)
     quaternion = dict(zip("xyzw", q, strict=True))
     got = [apply_transform(quaternion, Source("", "q", f"quaternion_{axis}"))
            for axis in ("roll", "pitch", "yaw")]
@@ -226,7 +230,7 @@ def test_quaternions_vectorised_and_known() -> None:
     roll, pitch, yaw = rng.uniform(-3, 3, 500), rng.uniform(-1.5, 1.5, 500), rng.uniform(-3, 3, 500)
     for got, angle in zip(_euler(write.quaternion_from_euler(roll, pitch, yaw)), (roll, pitch, yaw),
                           strict=True):
-        np.testing.assert_allclose(got, angle, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got, angle, rtol=0, atol=angle_tol(pitch))
     half = math.sqrt(0.5)
     np.testing.assert_allclose(write.quaternion_from_euler(0.0, 0.0, math.pi / 2), (0, 0, half, half))
     np.testing.assert_allclose(write.quaternion_from_euler(math.pi / 2, 0.0, 0.0), (half, 0, 0, half))
@@ -245,7 +249,7 @@ def test_only_topics_with_channels_other_fields_zero(tmp_path: Path, fmt: str) -
     assert {topic.name: topic.count for topic in data.topics}["/uav/mrft"] == 1  # at the start
     for name in ("x", "y", "z", "roll", "pitch", "u_thrust", "u_pitch", "u_yaw"):
         np.testing.assert_array_equal(data.channels[name].values, np.zeros(50))
-    np.testing.assert_allclose(data.channels["yaw"].values, t, atol=1e-12)
+    np.testing.assert_allclose(data.channels["yaw"].values, t, rtol=0, atol=angle_tol(0.0))
     assert set(data.missing) == {"x_ref", "y_ref", "z_ref", "roll_ref", "pitch_ref", "yaw_ref",
                                  "a_x", "a_y", "a_z"}
 
@@ -256,7 +260,7 @@ def test_yaw_ref_also_orients_the_reference(tmp_path: Path) -> None:
     path = write_flight(tmp_path / "r.mcap", "mcap", [stream])
     reference = _mcap_oracle(path)["/uav/reference"][2]
     got = _euler(tuple(np.array([getattr(m.pose.orientation, a) for m in reference]) for a in "xyzw"))
-    np.testing.assert_allclose(got[2], 0.4 * t, atol=1e-12)
+    np.testing.assert_allclose(got[2], 0.4 * t, rtol=0, atol=angle_tol(0.0))
 
 
 def test_marker_written_where_the_code_changes(tmp_path: Path) -> None:

@@ -11,6 +11,8 @@ from scipy.spatial.transform import Rotation
 from dnnmrft_cli.sim import control, rotation
 from dnnmrft_cli.sim.flight import Wind, wind_tables
 
+EPS = float(np.finfo(float).eps)
+
 
 def _rotvec(matrix: np.ndarray) -> np.ndarray:
     return np.array(rotation.rotation_vector(tuple(matrix.ravel())))
@@ -51,8 +53,13 @@ def test_rotation_vector_near_pi(axis, angle):
 
 def test_rotation_vector_singularities():
     assert np.allclose(_rotvec(np.eye(3)), 0.0)
-    tiny = Rotation.from_rotvec([1e-7, -2e-7, 3e-7]).as_matrix()
-    np.testing.assert_allclose(_rotvec(tiny), [1e-7, -2e-7, 3e-7], atol=1e-12)
+    vec = np.array([1e-7, -2e-7, 3e-7])
+    theta = float(np.linalg.norm(vec))
+    # The small-angle branch takes delta / (2 sin delta) as 1/2: the vector comes out short
+    # by delta^2 / 6 of its length. Twice that, plus the entries' rounding (eps of delta).
+    atol = theta * (theta**2 / 3 + 16 * EPS)
+    tiny = Rotation.from_rotvec(vec).as_matrix()
+    np.testing.assert_allclose(_rotvec(tiny), vec, rtol=0, atol=atol)
     for axis in np.eye(3):
         half_turn = Rotation.from_rotvec(np.pi * axis).as_matrix()
         got = _rotvec(half_turn)

@@ -12,6 +12,9 @@ from dnnmrft_cli.sim import min_snap as ms
 from dnnmrft_cli.sim.min_snap import PiecewisePolynomial, hermite7, min_snap
 
 EPS = float(np.finfo(float).eps)
+#: The smallest normal double, the floor for the subnormal values hypothesis draws (5e-324
+#: and up): there the rounding is a few subnormal steps, absolute, not relative to the size.
+TINY = float(np.finfo(float).tiny)
 
 
 def _closed_form(t, t0, duration, x0, x1, order):
@@ -239,14 +242,14 @@ def test_property_interpolates_rests_and_is_smooth(start, durations, data):
     for order in (1, 2, 3):
         scale = float(np.max(np.abs(pp.evaluate(dense, order))))
         np.testing.assert_allclose(
-            pp.evaluate(times[[0, -1]], order), 0.0, atol=1e-10 * scale + 1e-12
+            pp.evaluate(times[[0, -1]], order), 0.0, atol=1e-10 * scale + TINY
         )
     for order in range(1, 5):
         # Relative to the derivative's largest value anywhere, not only at the knots: where
         # it is ~0 at every knot (values 0, 2, 0) the jumps are rounding of the interior size.
         jump, ends = _jumps(pp, order)
         scale = max(ends, float(np.max(np.abs(pp.evaluate(dense, order)))))
-        assert jump <= 1e-9 * scale + 1e-12, (order, jump, scale)
+        assert jump <= 1e-9 * scale + TINY, (order, jump, scale)
 
 
 @pytest.mark.parametrize(

@@ -5,6 +5,7 @@ import pytest
 
 from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.sim.curve import GeronoCurve, PointCurve, PolylineCurve
+from dnnmrft_cli.sim.min_snap import min_snap
 from dnnmrft_cli.sim.trajectories import (
     FigureEight,
     Hover,
@@ -16,6 +17,8 @@ from dnnmrft_cli.sim.trajectories import (
     parse_size,
     peaks,
 )
+
+EPS = float(np.finfo(float).eps)
 
 
 def _check_derivatives(trajectory, t, h=1e-5, rtol=1e-6):
@@ -30,6 +33,14 @@ def _check_derivatives(trajectory, t, h=1e-5, rtol=1e-6):
     np.testing.assert_allclose(ref.v, v_num, rtol=0, atol=rtol * v_scale)
     np.testing.assert_allclose(ref.a, a_num, rtol=0, atol=rtol * a_scale)
     np.testing.assert_allclose(ref.a, a_num2, rtol=0, atol=1e-3 * a_scale)  # cancellation
+
+
+def _knot_rounding(times, values) -> float:
+    """64 eps of the largest sum of term sizes of the minimum-snap pieces through ``values``
+    (the trajectory's own, rebuilt): the rounding of a piece's value at its end, where its
+    8 terms add up; at the start of a piece the value is its first coefficient, exactly."""
+    pp = min_snap(np.asarray(times, dtype=float), np.asarray(values, dtype=float))
+    return 64 * EPS * float(np.max(np.abs(pp.coefficients).sum(axis=1)))
 
 
 def _assert_at_rest(trajectory, t, position):
@@ -71,12 +82,15 @@ def test_figure_eight_lies_on_its_curve_and_on_the_lemniscate():
     assert isinstance(curve, GeronoCurve)
     t = np.linspace(-1.0, 9.0, 401)
     ref = fig.sample(t)
-    distance = np.linalg.norm(ref.p - curve.point(fig.phase(t)), axis=1)
-    assert np.max(distance) < 1e-12
+    # The sample and the curve evaluate the same GeronoCurve at the same phase: bit for bit.
+    np.testing.assert_array_equal(ref.p, curve.point(fig.phase(t)))
     # Implicit Gerono equation: Y^2 = 4 X^2 (1 - X^2), X = cos(sigma), Y = sin(2 sigma).
     x_long = (ref.p[:, 1] + 0.2) / 1.5
     y_short = (ref.p[:, 0] - 0.5) / 0.75
-    np.testing.assert_allclose(y_short**2, 4 * x_long**2 * (1 - x_long**2), atol=1e-12)
+    # The coordinates' rounding (eps of their size, in short half-axes) through the
+    # equation's slope in X and Y (at most 8): 32 eps of that size.
+    atol = 32 * EPS * np.abs(ref.p[:, :2]).max() / 0.75
+    np.testing.assert_allclose(y_short**2, 4 * x_long**2 * (1 - x_long**2), rtol=0, atol=atol)
     np.testing.assert_allclose(ref.p[:, 2], 1.2)
 
 
@@ -84,7 +98,12 @@ def test_figure_eight_phase_is_min_snap_through_the_laps():
     fig = FigureEight(lap_s=5.0, laps=2)
     assert fig.duration_s == 10.0
     np.testing.assert_allclose(fig.phase(np.array([0.0, 5.0, 10.0])), [0.0, 2 * np.pi, 4 * np.pi])
-    np.testing.assert_allclose(fig.sample(np.array([5.0])).p[0], fig.start_position, atol=1e-12)
+    # The phase there is 2 pi as a double; its rounding (eps of 2 pi) moves the point by the
+    # curve's slope, at most max(length / 2, width) per radian.
+    atol = 8 * EPS * 2 * np.pi * max(fig.length / 2, fig.width)
+    np.testing.assert_allclose(
+        fig.sample(np.array([5.0])).p[0], fig.start_position, rtol=0, atol=atol
+    )
     assert fig.sample(np.array([5.0])).v[0, 0] != 0.0  # passes through, does not stop
     t = np.linspace(0.0, 10.0, 2001)
     assert np.all(fig.phase(t, 1) >= -1e-9)  # never runs backwards
@@ -92,7 +111,9 @@ def test_figure_eight_phase_is_min_snap_through_the_laps():
     one = FigureEight(lap_s=8.0)
     s = t[t <= 8.0] / 8.0
     closed = 2 * np.pi * (35 * s**4 - 84 * s**5 + 70 * s**6 - 20 * s**7)
-    np.testing.assert_allclose(one.phase(t[t <= 8.0]), closed, atol=1e-12)
+    # Both sum terms that cancel: 64 eps of their sizes' sum, 2 pi (35 + 84 + 70 + 20) at s = 1.
+    atol = 64 * EPS * 2 * np.pi * (35 + 84 + 70 + 20)
+    np.testing.assert_allclose(one.phase(t[t <= 8.0]), closed, rtol=0, atol=atol)
 
 
 @pytest.mark.parametrize(
@@ -234,7 +255,9 @@ def test_waypoints_pass_through_and_rest_at_ends():
     assert wp.duration_s == 6.0
     assert wp.start_position == (0.0, 0.0, 1.0)
     ref = wp.sample(np.asarray(TIMES))
-    np.testing.assert_allclose(ref.p, POSITIONS, atol=1e-12)
+    positions = np.asarray(POSITIONS)
+    atol = max(_knot_rounding(TIMES, positions[:, k]) for k in range(3))
+    np.testing.assert_allclose(ref.p, POSITIONS, rtol=0, atol=atol)
     np.testing.assert_array_equal(ref.yaw, 0.0)
     _assert_at_rest(wp, np.array([-1.0, 0.0]), POSITIONS[0])
     _assert_at_rest(wp, np.array([6.0, 9.0]), POSITIONS[-1])
@@ -246,9 +269,11 @@ def test_waypoints_yaw_and_late_start():
     yaws = (3.0, -3.0, 0.0, 1.0)  # 3.0 -> -3.0 is unwrapped to 3.0 -> 2 pi - 3.0
     wp = Waypoints((1.0, 2.0, 3.5, 6.0), POSITIONS, yaws=yaws)
     ref = wp.sample(np.array([0.0, 1.0, 2.0, 3.5, 6.0]))
-    np.testing.assert_allclose(
-        ref.yaw, [3.0, 3.0, 2 * np.pi - 3.0, 2 * np.pi, 2 * np.pi + 1.0], atol=1e-12
-    )
+    expected = [3.0, 3.0, 2 * np.pi - 3.0, 2 * np.pi, 2 * np.pi + 1.0]
+    # numpy.unwrap's rounding of 2 pi - 3, 2 pi, 2 pi + 1 (eps of their size) is inside the
+    # rounding of the pieces' terms, which are at least as large.
+    atol = _knot_rounding((1.0, 2.0, 3.5, 6.0), np.unwrap(yaws))
+    np.testing.assert_allclose(ref.yaw, expected, rtol=0, atol=atol)
     _assert_at_rest(wp, np.array([0.0, 0.5, 1.0]), POSITIONS[0])  # holds until 1 s
 
 
@@ -290,7 +315,8 @@ def test_from_csv_round_trip(tmp_path):
     path.write_text("t,x,y,z,yaw\n" + "\n".join(rows) + "\n")
     wp = Waypoints.from_csv(path)
     assert wp == Waypoints(TIMES, POSITIONS, yaws=(0.0, 1.0, 2.0, 3.0))
-    np.testing.assert_allclose(wp.sample(np.asarray(TIMES)).yaw, [0, 1, 2, 3], atol=1e-12)
+    atol = _knot_rounding(TIMES, [0.0, 1.0, 2.0, 3.0])
+    np.testing.assert_allclose(wp.sample(np.asarray(TIMES)).yaw, [0, 1, 2, 3], rtol=0, atol=atol)
 
 
 def test_from_csv_whitespace_reordered_and_comments(tmp_path):

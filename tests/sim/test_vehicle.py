@@ -5,11 +5,14 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from dnnmrft_cli.errors import PhysicalRangeError, SpecError
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.vehicle import GRAVITY, PRESETS, Vehicle, load_vehicle, preset
+
+EPS = float(np.finfo(float).eps)
 
 # seed Table MRFT_OAC_results (Y and roll loops)
 NO_PAYLOAD = {"K_in": 68.0, "T_prop": 0.064, "T1": 0.2494, "tau_in": 0.0009,
@@ -20,7 +23,11 @@ PAYLOAD = {"K_in": 37.46, "T_prop": 0.0498, "T1": 0.1938, "tau_in": 0.014,
 
 @pytest.mark.parametrize(("name", "table"), [("qdrone", NO_PAYLOAD), ("qdrone-payload", PAYLOAD)])
 def test_preset_linearises_to_the_seed_table(name, table):
-    lin = PRESETS[name].linear_parameters()
+    vehicle = PRESETS[name]
+    lin = vehicle.linear_parameters()
+    # tau_out comes back as (tau_out + attitude delay) - attitude delay: to the rounding of
+    # the position delay, the larger of the two.
+    tau_tol = 4 * EPS * vehicle.position_delay_s
     for loop in (lin.roll, lin.pitch):
         assert float(loop.K) == pytest.approx(table["K_in"], rel=1e-12)
         assert float(loop.T_prop) == pytest.approx(table["T_prop"], rel=1e-12)
@@ -29,7 +36,7 @@ def test_preset_linearises_to_the_seed_table(name, table):
     for loop in (lin.x, lin.y):
         assert float(loop.K) == pytest.approx(table["K_out"], rel=1e-12)
         assert float(loop.T2) == pytest.approx(table["T2"], rel=1e-12)
-        assert float(loop.tau) == pytest.approx(table["tau_out"], abs=1e-15)
+        assert float(loop.tau) == pytest.approx(table["tau_out"], rel=0, abs=tau_tol)
 
 
 def test_qdrone_is_the_seeds_airframe():
