@@ -157,7 +157,7 @@ def test_every_command_takes_quiet_and_json(command):
 
 
 def test_train_without_json_prints_a_line_per_domain(capsys):
-    from dnnmrft_cli.cli.identify_command import print_training
+    from dnnmrft_cli.cli.train_command import print_training
     from dnnmrft_cli.identification.train import QUICK
     from dnnmrft_cli.identification.training_run import DomainReport, TrainingRun
 

@@ -1,19 +1,40 @@
-"""Body of ``dnnmrft evaluate``: DNN-MRFT against the baseline on held-out processes."""
+"""``dnnmrft evaluate``: its declaration, then its body (DNN-MRFT against the baseline).
+
+The body imports the evaluation when it runs (the command line imports this module at
+start-up).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
+import typer
 
 from dnnmrft_cli.cli import output
+from dnnmrft_cli.cli.flags import JsonOpt, ModelsOpt, QuietOpt
 from dnnmrft_cli.errors import SpecError
 
-__all__ = ["run_evaluate"]
+__all__ = ["evaluate_command", "run_evaluate"]
 
 LOOPS = ("inner", "lateral")
+
+
+def evaluate_command(
+    loop: Annotated[str, typer.Option(help="Domain: inner (as roll) or lateral (as y).")] = "inner",
+    processes: Annotated[int, typer.Option(help="Held-out random processes (1 to 5000).")] = 1000,
+    seed: Annotated[int, typer.Option(help="Seed of the samples (training uses 0).")] = 9,
+    models: ModelsOpt = None,
+    workers: Annotated[int, typer.Option(help="Worker processes.")] = 2,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
+    write_card: Annotated[
+        bool,
+        typer.Option(help="Put the figures in the models' card.md and refresh the manifest."),
+    ] = False,
+) -> None:
+    """DNN-MRFT identification against the MRFT + describing-function baseline."""
+    run_evaluate(loop, processes, seed, models, workers, as_json, write_card)
 
 
 def run_evaluate(
@@ -57,6 +78,10 @@ def run_evaluate(
 
 
 def _print_evaluation(result: object) -> None:
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
     from dnnmrft_cli.identification.evaluation import Evaluation, format_value
 
     if not isinstance(result, Evaluation):

@@ -1,23 +1,51 @@
-"""Bodies of ``dnnmrft identify`` and ``dnnmrft train``: parse, call, render."""
+"""``dnnmrft identify``: its declaration, then its body (parse, call, render).
+
+The body imports the identification when it runs (the command line imports this module
+at start-up).
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
 
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
+import typer
 
 from dnnmrft_cli.cli import output
-from dnnmrft_cli.cli.render_tuning import number
-from dnnmrft_cli.identification.dataset import COST_CLIP
-from dnnmrft_cli.identification.identify import LoopIdentification
-from dnnmrft_cli.identification.identify_log import Identification
-from dnnmrft_cli.identification.training_run import TrainingRun
+from dnnmrft_cli.cli.flags import JsonOpt, ModelsOpt, ProfileOpt, QuietOpt, WorkspaceOpt
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from dnnmrft_cli.identification.identify import LoopIdentification
+    from dnnmrft_cli.identification.identify_log import Identification
 
 _UNITS = {"T_prop": " [s]", "T1": " [s]", "T2": " [s]", "tau": " [s]"}
 
-__all__ = ["print_training", "run_identify", "run_train"]
+__all__ = ["identify_command", "run_identify"]
+
+
+def identify_command(
+    log: Annotated[
+        str,
+        typer.Argument(
+            help="Flight log with MRFT tests: ROS1 .bag, ROS2 bag folder, MCAP, CSV, ULog, "
+            "DataFlash .bin."
+        ),
+    ],
+    loop: Annotated[
+        str,
+        typer.Option(
+            help="all, or loops separated by commas: roll, pitch, yaw, altitude (z), x, y."
+        ),
+    ] = "all",
+    profile: ProfileOpt = None,
+    models: ModelsOpt = None,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
+) -> None:
+    """Identify each MRFT-tested loop (DNN-MRFT): class, process, tuned gains and margins."""
+    run_identify(log, loop, profile, models, workspace, as_json)
 
 
 def run_identify(
@@ -50,6 +78,8 @@ def run_identify(
 
 
 def _alternatives(entry: LoopIdentification) -> str:
+    from dnnmrft_cli.identification.dataset import COST_CLIP
+
     def cost(value: float) -> str:
         return "unstable" if value >= COST_CLIP else f"J {value:.3g}"
 
@@ -59,6 +89,8 @@ def _alternatives(entry: LoopIdentification) -> str:
 
 
 def _rows(entry: LoopIdentification) -> dict[str, str]:
+    from dnnmrft_cli.cli.render_tuning import number
+
     values = entry.process.to_dict()
     process = {k: values.get(k) for k in ("K", "T_prop", "T1", "T2", "tau")}
     gains, margins = entry.tuning.gains, entry.tuning.margins
@@ -82,6 +114,10 @@ def _rows(entry: LoopIdentification) -> dict[str, str]:
 
 def _print_identification(result: Identification, root: Path) -> None:
     """One column per identified loop; the rows every loop has."""
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
     console = Console()
     table = Table(title=escape(f"dnnmrft identify: {result.log.path}"))
     table.add_column("")
@@ -98,44 +134,3 @@ def _print_identification(result: Identification, root: Path) -> None:
             f" {root}/identification/<loop>.json"
         )
     )
-
-
-def run_train(loop: str, quick: bool, folder_option: str | None, seed: int, as_json: bool) -> None:
-    """``dnnmrft train``: regenerate class tables, data and networks (prints progress)."""
-    from dataclasses import replace
-
-    from dnnmrft_cli.errors import SpecError
-    from dnnmrft_cli.identification.model_files import models_folder
-    from dnnmrft_cli.identification.train import FULL, QUICK, train_models
-
-    domains = {"all": ("inner", "lateral"), "inner": ("inner",), "lateral": ("lateral",)}
-    if loop not in domains:
-        msg = f"training covers the inner and lateral domains: all, inner or lateral, not '{loop}'"
-        raise SpecError(msg)
-    if not 0 <= seed < 2**31:
-        msg = f"the seed must be in [0, 2^31), got {seed}"
-        raise SpecError(msg)
-    plan = replace(QUICK if quick else FULL, seed=seed)
-    folder = Path(folder_option) if folder_option else models_folder()
-    with output.progress() as steps:
-        run = train_models(
-            folder, plan, note=output.note, domains=domains[loop],
-            steps=steps,
-        )  # fmt: skip
-    if as_json:
-        print(run.to_json())
-    else:
-        print_training(run)
-
-
-def print_training(run: TrainingRun) -> None:
-    """A line per domain trained, then where the models went."""
-    for report in (run.inner, run.lateral):
-        if report is not None:
-            print(
-                f"{report.domain}: {report.classes} classes, {report.samples} samples of "
-                f"{report.processes} processes ({report.lost} lost), train accuracy "
-                f"{report.train_accuracy:.3f}, {report.seconds:.0f} s"
-            )
-    print(f"models written to {run.folder} in {run.seconds:.0f} s (class tables "
-          f"{run.tables_seconds:.0f} s)")  # fmt: skip

@@ -1,14 +1,57 @@
-"""Body of ``dnnmrft plan``: what to fly for each loop's MRFT test."""
+"""``dnnmrft plan``: its declaration, then its body (what to fly for each loop's MRFT test)."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
+
+import typer
 
 from dnnmrft_cli.cli import output
+from dnnmrft_cli.cli.flags import JsonOpt, ModelsOpt, QuietOpt, WorkspaceOpt
 from dnnmrft_cli.errors import MissingResultError, SpecError
-from dnnmrft_cli.workspace import Workspace
 
-__all__ = ["run_plan"]
+__all__ = ["plan_command", "run_plan"]
+
+
+def plan_command(
+    loop: Annotated[
+        str,
+        typer.Option(
+            help="all, or loops separated by commas: roll, pitch, yaw, altitude (z), x, y."
+        ),
+    ] = "all",
+    amplitude: Annotated[
+        float | None,
+        typer.Option(
+            help="Target oscillation amplitude of the loop's output (rad for roll, pitch, "
+            "yaw; m for altitude, x, y). Default per loop (docs/plan.md).",
+            show_default=False,
+        ),
+    ] = None,
+    log_rate: Annotated[
+        float | None,
+        typer.Option(
+            help="Log rate [Hz] for the confirmation's sample count (default: the "
+            "controller rate).",
+            show_default=False,
+        ),
+    ] = None,
+    rate: Annotated[
+        float | None,
+        typer.Option(
+            help="Controller rate [Hz] of the firmware's MRFT (default: the QDrone's, "
+            "500 Hz attitude, 250 Hz altitude and position).",
+            show_default=False,
+        ),
+    ] = None,
+    models: ModelsOpt = None,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
+) -> None:
+    """What to fly: each loop's MRFT beta, relay amplitude h, hold, confirmation, test length."""
+    run_plan(loop, amplitude, log_rate, rate, models, workspace, as_json)
 
 
 def run_plan(
@@ -23,6 +66,7 @@ def run_plan(
     """``dnnmrft plan``."""
     from dnnmrft_cli.cli.render_plan import print_plan
     from dnnmrft_cli.workflows.plan import plan
+    from dnnmrft_cli.workspace import Workspace
 
     workspace = Workspace.resolve(workspace_option)
     loops = [part for part in loop.split(",") if part.strip()]

@@ -1,19 +1,76 @@
-"""Body of ``dnnmrft replay``: parse, call :func:`~dnnmrft_cli.workflows.replay.replay`, render."""
+"""``dnnmrft replay``: its declaration, then its body.
+
+The body parses, calls :func:`~dnnmrft_cli.workflows.replay.replay` and renders; it
+imports the simulator when it runs (the command line imports this module at start-up).
+"""
 
 from __future__ import annotations
 
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
+from typing import TYPE_CHECKING, Annotated
+
+import typer
 
 from dnnmrft_cli.cli import output
-from dnnmrft_cli.cli.render_tuning import number
-from dnnmrft_cli.sim.metrics import TrackingMetrics
-from dnnmrft_cli.sim.replay import Replay
+from dnnmrft_cli.cli.flags import JsonOpt, ProfileOpt, QuietOpt, WorkspaceOpt
+from dnnmrft_cli.sim.options import DEFAULTS as SIM_DEFAULTS
 
-__all__ = ["run_replay"]
+if TYPE_CHECKING:
+    from rich.table import Table
+
+    from dnnmrft_cli.sim.metrics import TrackingMetrics
+    from dnnmrft_cli.sim.replay import Replay
+
+__all__ = ["replay_command", "run_replay"]
 
 _AXES = "xyz"
+
+
+def replay_command(
+    log: Annotated[
+        str,
+        typer.Argument(help="Flight log with a position reference (x_ref, y_ref, z_ref)."),
+    ],
+    gains: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="A 'dnnmrft tune' result file (repeatable; default: the workspace's tunings).",
+            show_default=False,
+        ),
+    ] = None,
+    vehicle: Annotated[
+        str | None,
+        typer.Option(
+            help="Built-in vehicle or a vehicle TOML (default: the workspace's identified "
+            "loops on the qdrone preset).",
+            show_default=False,
+        ),
+    ] = None,
+    gm: Annotated[
+        float | None,
+        typer.Option(
+            "--gm", help="What-if: x/y re-tuned for this minimum gain margin.", show_default=False
+        ),
+    ] = None,
+    structure: Annotated[
+        str | None,
+        typer.Option(
+            help="What-if: x/y re-tuned with this structure (pd-pd, pd-pid).", show_default=False
+        ),
+    ] = None,
+    wind: Annotated[
+        float | None,
+        typer.Option(help="What-if: a steady wind along +x [m/s].", show_default=False),
+    ] = None,
+    seed: Annotated[
+        int, typer.Option(help="Seed of the simulated sensor noise.")
+    ] = SIM_DEFAULTS.seed,
+    profile: ProfileOpt = None,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
+) -> None:
+    """Fly the log's reference again on the simulator: measured against simulated tracking."""
+    run_replay(log, gains, vehicle, profile, workspace, gm, structure, wind, seed, as_json)
 
 
 def run_replay(
@@ -53,6 +110,8 @@ def _cm(value: float | None) -> str:
 
 
 def _row(table: Table, name: str, metrics: TrackingMetrics | None, status: str) -> None:
+    from rich.markup import escape
+
     if metrics is None:
         table.add_row(escape(name), escape(status), "-", "-", "-")
         return
@@ -60,6 +119,12 @@ def _row(table: Table, name: str, metrics: TrackingMetrics | None, status: str) 
 
 
 def _print(result: Replay, where: str) -> None:
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    from dnnmrft_cli.cli.render_tuning import number
+
     console = Console(highlight=False, soft_wrap=True)
     a, b = result.plane_axes
     plane = f"{_AXES[a]}-{_AXES[b]}"

@@ -1,13 +1,50 @@
-"""Bodies of ``dnnmrft report html|rrd``: call the workflow, say where the file is."""
+"""``dnnmrft report html|rrd``: the ``report`` group's declarations, then their bodies.
+
+The bodies call the workflow and say where the file is; they import plotly or rerun when
+they run (the command line imports this module at start-up).
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Annotated, Any
+
+import typer
 
 from dnnmrft_cli.cli import output
+from dnnmrft_cli.cli.flags import JsonOpt, QuietOpt, WorkspaceOpt
 
-__all__ = ["run_report_html", "run_report_rrd"]
+__all__ = ["report_app", "run_report_html", "run_report_rrd"]
+
+#: The ``report`` group (the command line adds it to its app).
+report_app = typer.Typer(
+    name="report",
+    help="Render the workspace's results: html (one self-contained page) or rrd (a rerun "
+    "recording).",
+    no_args_is_help=True,
+)
+
+
+@report_app.command("html")
+def report_html_command(
+    out: Annotated[str, typer.Option("-o", "--out", help="The page to write.")] = "report.html",
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
+) -> None:
+    """One self-contained HTML page: logs, loops with Bode/Nyquist and margins, replay."""
+    run_report_html(out, workspace, as_json)
+
+
+@report_app.command("rrd")
+def report_rrd_command(
+    out: Annotated[str, typer.Option("-o", "--out", help="The recording to write.")] = "flight.rrd",
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
+) -> None:
+    """A rerun recording: 3-D paths, every loop's channels, MRFT segments, the replay."""
+    run_report_rrd(out, workspace, as_json)
 
 
 def _run(write: Callable[..., Any], out: str, workspace: str | None, as_json: bool) -> Any:  # noqa: ANN401

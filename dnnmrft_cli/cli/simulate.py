@@ -1,63 +1,143 @@
-"""Body of ``dnnmrft simulate``: parse the options, call the library's ``simulate``, render.
+"""``dnnmrft simulate``: its flags (one table), its declaration, its body.
 
 The flight itself, every check of the options' values and the log are
-:func:`dnnmrft_cli.sim.simulate.simulate`; this module maps flags to its options, says
-which flag a refused value came from, warns about options the scenario ignores, and
-prints the :class:`~dnnmrft_cli.sim.simulate.SimulationResult` as a table or as JSON.
+:func:`dnnmrft_cli.sim.simulate.simulate`; this module declares the command from
+:data:`TABLE` (each flag, its help, its default from
+:data:`~dnnmrft_cli.sim.options.DEFAULTS` and the library option it sets), says which flag
+a refused value came from, warns about options the scenario ignores, and prints the
+:class:`~dnnmrft_cli.sim.simulate.SimulationResult` as a table or as JSON. Only typer is
+imported at start-up; the simulator loads when the command runs.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
 
 from dnnmrft_cli.cli import output
+from dnnmrft_cli.cli.flags import JsonOpt, QuietOpt
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.sim.options import DEFAULTS, SimulationOptions, option_of
+from dnnmrft_cli.sim.options import (
+    DEFAULT_SCENARIO,
+    DEFAULT_VEHICLE,
+    DEFAULTS,
+    SimulationOptions,
+    option_of,
+)
 
 if TYPE_CHECKING:
     from dnnmrft_cli.sim.simulate import SimulationResult
 
-__all__ = ["FLAGS", "SimulateArgs", "run_simulate"]
+__all__ = ["FLAGS", "TABLE", "Flag", "SimulateArgs", "run_simulate", "simulate_command"]
 
-#: The flag of each library option.
-FLAGS = {
-    "loop": "--loop",
-    "size_m": "--size",
-    "lap_s": "--lap",
-    "laps": "--laps",
-    "plane": "--plane",
-    "waypoints": "--waypoints",
-    "duration_s": "--duration",
-    "h": "--h",
-    "beta": "--beta",
-    "structure": "--structure",
-    "gm": "--gm",
-    "wind_m_s": "--wind",
-    "wind_model": "--wind-model",
-    "wind_dir_deg": "--wind-dir",
-    "payload": "--payload",
-    "payload_at_s": "--payload-at",
-    "log_rate_hz": "--log-rate",
-    "tilt_limit_deg": "--tilt-limit",
-    "seed": "--seed",
-    "allow_saturation": "--allow-saturation",
-    "overwrite": "--force",
-    "log_format": "--format",
-}
-#: Options that only some scenarios use, and those scenarios.
-_SCENARIO_OPTIONS = {
-    "loop": ("mrft",),
-    "h": ("mrft",),
-    "beta": ("mrft",),
-    "duration_s": ("hover", "mrft"),
-    "size_m": ("figure8",),
-    "lap_s": ("figure8",),
-    "laps": ("figure8",),
-    "plane": ("figure8",),
-    "waypoints": ("waypoints",),
-}
+
+def _option(kind: Any, *decls: str, help: str, show_default: bool = True) -> Any:  # noqa: A002, ANN401
+    """``kind`` with its typer option (typer's own ``help`` name)."""
+    return Annotated[kind, typer.Option(*decls, help=help, show_default=show_default)]
+
+
+@dataclass(frozen=True)
+class Flag:
+    """One parameter of ``dnnmrft simulate``, as the table :data:`TABLE` writes it.
+
+    Attributes
+    ----------
+    name : str
+        The parameter's name (its flag is ``--name`` with ``-`` for ``_`` unless the
+        annotation names it).
+    annotation : object
+        Its type with its ``typer.Option`` (help, flag names).
+    sets : str or None
+        The field of :class:`~dnnmrft_cli.sim.options.SimulationOptions` it sets (its
+        default is that field's in :data:`~dnnmrft_cli.sim.options.DEFAULTS`), or the
+        keyword of :func:`~dnnmrft_cli.sim.simulate.simulate` a refused value names.
+    scenarios : tuple of str
+        The scenarios that use it (empty: every one).
+    default : object
+        Its default where it sets no option (``inspect.Parameter.empty``: required).
+
+    """
+
+    name: str
+    annotation: Any
+    sets: str | None = None
+    scenarios: tuple[str, ...] = ()
+    default: Any = inspect.Parameter.empty
+
+    @property
+    def flag(self) -> str:
+        """The flag's long name, as the user types it."""
+        for info in self.annotation.__metadata__:
+            longs = [d for d in info.param_decls if d.startswith("--")]
+            if longs:
+                return str(longs[-1])
+        return "--" + self.name.replace("_", "-")
+
+    @property
+    def value(self) -> Any:  # noqa: ANN401 - the option's own type
+        """Its default."""
+        if self.sets in _FIELDS and self.default is inspect.Parameter.empty:
+            return getattr(DEFAULTS, self.sets)
+        return self.default
+
+
+_FIELDS = frozenset(SimulationOptions.names())
+
+#: Every parameter of ``dnnmrft simulate``, in the order ``--help`` shows them.
+TABLE: tuple[Flag, ...] = (
+    Flag("out", _option(str, "-o", "--out",
+         help="Log to write (suffix .bag, .mcap, .csv, or a ROS2 bag folder).")),
+    Flag("scenario", _option(str, help="hover, mrft, figure8, steps or waypoints."),
+         default=DEFAULT_SCENARIO),
+    Flag("loop", _option(str, help="Loop of the mrft scenario."), "loop", ("mrft",)),
+    Flag("vehicle", _option(str, help="Built-in vehicle (qdrone, qdrone-payload) or a vehicle "
+         "TOML."), default=DEFAULT_VEHICLE),
+    Flag("gains", _option(list[str] | None, help="A 'dnnmrft tune' result file (repeatable); "
+         "loops it does not set are tuned.", show_default=False), default=None),
+    Flag("structure", _option(str, help="Lateral structure of the gains tuned here: pd-pd or "
+         "pd-pid."), "structure"),
+    Flag("gm", _option(float | None, "--gm", help="Minimum gain margin of x/y when tuned here.",
+         show_default=False), "gm"),
+    Flag("size", _option(str, help="Figure-eight size LENGTHxWIDTH [m]."), "size_m",
+         ("figure8",), default="x".join(f"{v:g}" for v in DEFAULTS.size_m)),
+    Flag("lap", _option(float, help="Figure-eight lap time [s]."), "lap_s", ("figure8",)),
+    Flag("laps", _option(int, help="Figure-eight laps."), "laps", ("figure8",)),
+    Flag("plane", _option(str, help="Figure-eight plane: xy or yz."), "plane", ("figure8",)),
+    Flag("waypoints", _option(str | None, help="CSV of t,x,y,z[,yaw] (waypoints scenario).",
+         show_default=False), "waypoints", ("waypoints",)),
+    Flag("duration", _option(float | None, help="Length of the hover or MRFT flight and its log "
+         "[s] (MRFT test: 2 s to 2 s before the end; default 11 s hover, 10 s MRFT, 14 s for x "
+         "and y).", show_default=False), "duration_s", ("hover", "mrft")),
+    Flag("h", _option(float | None, help="MRFT relay amplitude (command units).",
+         show_default=False), "h", ("mrft",)),
+    Flag("beta", _option(float, help="MRFT beta."), "beta", ("mrft",)),
+    Flag("wind", _option(float, help="Wind speed [m/s]."), "wind_m_s"),
+    Flag("wind_model", _option(str, help="steady, gusty or fans."), "wind_model"),
+    Flag("wind_dir", _option(float, help="Direction the wind blows toward [deg, 0 = +x]."),
+         "wind_dir_deg"),
+    Flag("payload_at", _option(float | None, help="Attach the payload at this flight time [s].",
+         show_default=False), "payload_at_s"),
+    Flag("payload", _option(str | None, help="Vehicle after the payload change (default: the "
+         "vehicle's '-payload' preset).", show_default=False), "payload"),
+    Flag("fmt", _option(str | None, "--format", help="bag, ros2-mcap, ros2-sqlite3, mcap or csv "
+         "(default: from the suffix).", show_default=False), "log_format", default=None),
+    Flag("log_rate", _option(float | None, help="Log rate [Hz] (default: the inner-loop rate).",
+         show_default=False), "log_rate_hz"),
+    Flag("tilt_limit", _option(float | None, help="Largest commanded tilt [deg]; 0: none "
+         "(default; steps: 35).", show_default=False), "tilt_limit_deg"),
+    Flag("seed", _option(int, help="Noise and gust seed."), "seed"),
+    Flag("force", _option(bool, help="Overwrite OUT if it exists."), "overwrite", default=False),
+    Flag("allow_saturation", _option(bool, help="Fly a reference beyond the thrust limits (warns "
+         "with the time)."), "allow_saturation"),
+    Flag("as_json", JsonOpt, default=False),
+    Flag("quiet", QuietOpt, default=False),
+)  # fmt: skip
+#: The flag of each library option (and of ``simulate``'s ``log_format`` and ``overwrite``).
+FLAGS = {f.sets: f.flag for f in TABLE if f.sets is not None}
 
 
 @dataclass(frozen=True)
@@ -72,6 +152,26 @@ class SimulateArgs:
     fmt: str | None
     force: bool
     as_json: bool
+
+
+def simulate_command(**values: Any) -> None:  # noqa: ANN401 - typer passes TABLE's parameters
+    """Fly a scenario on the nonlinear simulator, write the log, print the tracking metrics."""
+    args = SimulateArgs(
+        out=values["out"], scenario=values["scenario"], vehicle=values["vehicle"],
+        gains=tuple(values["gains"] or ()), size=values["size"], fmt=values["fmt"],
+        force=values["force"], as_json=values["as_json"],
+    )  # fmt: skip
+    given = {f.sets: values[f.name] for f in TABLE if f.sets in _FIELDS and f.sets != "size_m"}
+    run_simulate(args, SimulationOptions(**given))
+
+
+simulate_command.__signature__ = inspect.Signature(  # type: ignore[attr-defined]
+    [
+        inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.value,
+                          annotation=f.annotation)
+        for f in TABLE
+    ]
+)  # fmt: skip
 
 
 def _flagged(err: SpecError, flag: str) -> SpecError:
@@ -91,9 +191,12 @@ def _check_flags(options: SimulationOptions) -> None:
 
 def _unused_options(scenario: str, options: SimulationOptions) -> None:
     """A warning for each option the chosen scenario does not use."""
-    for name, scenarios in _SCENARIO_OPTIONS.items():
-        if scenario not in scenarios and getattr(options, name) != getattr(DEFAULTS, name):
-            output.warning(f"{FLAGS[name]} has no effect on the {scenario} scenario")
+    for flag in TABLE:
+        name = flag.sets
+        if not flag.scenarios or scenario in flag.scenarios or name is None:
+            continue
+        if getattr(options, name) != getattr(DEFAULTS, name):
+            output.warning(f"{flag.flag} has no effect on the {scenario} scenario")
 
 
 def _compile_notes(options: SimulationOptions) -> None:

@@ -1,21 +1,132 @@
-"""Bodies of ``dnnmrft tune`` and ``dnnmrft margins``: resolve inputs, call, render, save."""
+"""``dnnmrft tune`` and ``dnnmrft margins``: their declarations, then their bodies.
+
+The bodies resolve the inputs, call the workflow, render and save; they import the
+library when they run (the command line imports this module at start-up).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
 
 from dnnmrft_cli.cli import output
-from dnnmrft_cli.cli.render_tuning import print_margins, print_tuning, print_workspace_tuning
+from dnnmrft_cli.cli.flags import JsonOpt, LoopOpt, QuietOpt, WorkspaceOpt
 from dnnmrft_cli.errors import SpecError, UnstableLoopError
 from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
-from dnnmrft_cli.plant.controller import PidGains
-from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.serialise import to_json
-from dnnmrft_cli.tuning.gains_file import read_tuning_file
-from dnnmrft_cli.workflows.tune import margins, tune, tune_workspace
-from dnnmrft_cli.workspace import Workspace
 
-__all__ = ["run_margins", "run_tune"]
+if TYPE_CHECKING:
+    from dnnmrft_cli.plant.controller import PidGains
+    from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+    from dnnmrft_cli.workspace import Workspace
+
+__all__ = ["margins_command", "run_margins", "run_tune", "tune_command"]
+
+
+def tune_command(
+    loop: Annotated[
+        str | None,
+        typer.Option(
+            "--loop",
+            help="Loop to tune (as for margins). Default: every loop identified in the "
+            "workspace, inner loops first.",
+            show_default=False,
+        ),
+    ] = None,
+    process: Annotated[
+        str | None,
+        typer.Option(
+            help=(
+                "Process of the loop: 'K=..,T_prop=..,T1=..,tau=..' (inner loops) or "
+                "'K=..,T2=..,tau=..' (x, y). Default: the latest identification in the workspace."
+            ),
+            show_default=False,
+        ),
+    ] = None,
+    inner: Annotated[
+        str | None,
+        typer.Option(
+            help="Inner (attitude) process of a lateral loop: 'K=..,T_prop=..,T1=..,tau=..'.",
+            show_default=False,
+        ),
+    ] = None,
+    structure: Annotated[
+        str | None,
+        typer.Option(
+            help="pd (inner loops); pd-pd (step) or pd-pid (ramp) for x, y.", show_default=False
+        ),
+    ] = None,
+    gm: Annotated[
+        float | None,
+        typer.Option(
+            "--gm",
+            help="Minimum gain margin of the tuned (outer) loop, e.g. 1.5.",
+            show_default=False,
+        ),
+    ] = None,
+    pm: Annotated[
+        float | None,
+        typer.Option(
+            "--pm",
+            help="Minimum phase margin in degrees of the tuned (outer) loop.",
+            show_default=False,
+        ),
+    ] = None,
+    tradeoff: Annotated[
+        str | None,
+        typer.Option(
+            help=(
+                "Also compute the ISE increase for these minimum gain margins, "
+                "e.g. '1.2,1.5,2' (seed Fig. PerfGM)."
+            ),
+            show_default=False,
+        ),
+    ] = None,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
+    save: Annotated[bool, typer.Option(help="Write the result to the workspace.")] = True,
+) -> None:
+    """Optimal (ISE) PD/PID gains with their margins: one loop, or every identified loop."""
+    run_tune(loop, process, inner, structure, gm, pm, tradeoff, workspace, as_json, save)
+
+
+def margins_command(
+    loop: LoopOpt,
+    gains: Annotated[
+        str,
+        typer.Option(
+            help=(
+                "Gains of the loop: 'kp=..,ki=..,kd=..' (log units) or a 'dnnmrft tune' "
+                "result file (for x/y it also gives the inner gains)."
+            )
+        ),
+    ],
+    process: Annotated[
+        str | None,
+        typer.Option(
+            help="Process of the loop (as for tune). Default: the workspace's.", show_default=False
+        ),
+    ] = None,
+    inner: Annotated[
+        str | None, typer.Option(help="Inner process of a lateral loop.", show_default=False)
+    ] = None,
+    inner_gains: Annotated[
+        str | None,
+        typer.Option(
+            help="Gains of the inner loop of a lateral loop: 'kp=..,kd=..' or a tuning file.",
+            show_default=False,
+        ),
+    ] = None,
+    warn_gm: Annotated[float, typer.Option(help="Warn below this gain margin.")] = 1.2,
+    warn_pm: Annotated[float, typer.Option(help="Warn below this phase margin (deg).")] = 6.0,
+    workspace: WorkspaceOpt = None,
+    as_json: JsonOpt = False,
+    quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
+) -> None:
+    """Predict the margins of existing gains on (new) dynamics; warn near instability."""
+    run_margins(loop, gains, process, inner, inner_gains, warn_gm, warn_pm, workspace, as_json)
 
 
 def _say(kind: str, lines: tuple[str, ...]) -> None:
@@ -28,6 +139,8 @@ def _specs(
     loop: str, process: str | None, inner: str | None
 ) -> tuple[InnerProcess | LateralProcess | None, InnerProcess | None]:
     """The processes given as text (``None`` where the workspace's are to be used)."""
+    from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+
     if loop not in LATERAL_LOOPS:
         if inner is not None:
             msg = f"--inner applies to the lateral loops x and y, not to {loop}"
@@ -56,6 +169,9 @@ def _tune_all(
     save: bool,
 ) -> None:
     """``dnnmrft tune`` without ``--loop``: every identified loop, stored once all are tuned."""
+    from dnnmrft_cli.cli.render_tuning import print_workspace_tuning
+    from dnnmrft_cli.workflows.tune import tune_workspace
+
     with output.progress() as steps:
         result = tune_workspace(
             workspace, structure=structure, gm=gm, pm=pm, write=save, steps=steps
@@ -85,6 +201,10 @@ def run_tune(
     save: bool,
 ) -> None:
     """``dnnmrft tune``: one loop (``--loop``), else every loop identified in the workspace."""
+    from dnnmrft_cli.cli.render_tuning import print_tuning
+    from dnnmrft_cli.workflows.tune import tune
+    from dnnmrft_cli.workspace import Workspace
+
     workspace = Workspace.resolve(workspace_option)
     if loop is None:
         given = [
@@ -115,6 +235,9 @@ def run_tune(
 
 def _gains(spec: str, loop: str, option: str) -> PidGains:
     """Gains from ``kp=..,kd=..`` text, or from a tuning file (``tune``'s JSON)."""
+    from dnnmrft_cli.plant.controller import PidGains
+    from dnnmrft_cli.tuning.gains_file import read_tuning_file
+
     path = Path(spec)
     if spec.lower().endswith(".json") or (path.exists() and "=" not in spec):
         tuning = read_tuning_file(path)
@@ -138,6 +261,11 @@ def run_margins(
     as_json: bool,
 ) -> None:
     """``dnnmrft margins``."""
+    from dnnmrft_cli.cli.render_tuning import print_margins
+    from dnnmrft_cli.serialise import to_json
+    from dnnmrft_cli.workflows.tune import margins
+    from dnnmrft_cli.workspace import Workspace
+
     name = loop_named(loop).name
     workspace = Workspace.resolve(workspace_option)
     inner_name = LATERAL_LOOPS.get(name)

@@ -203,9 +203,10 @@ def test_compile_note_also_with_numba_cache_dir(tmp_path):
 def test_options_are_documented_defaults_of_the_command_line():
     import inspect
 
-    from dnnmrft_cli.cli import app
+    from dnnmrft_cli.cli.simulate import TABLE, simulate_command
 
-    params = inspect.signature(app.simulate).parameters
+    params = inspect.signature(simulate_command).parameters
+    assert list(params) == [f.name for f in TABLE]
     assert params["lap"].default == DEFAULTS.lap_s
     assert params["beta"].default == DEFAULTS.beta
     assert params["scenario"].default == options.DEFAULT_SCENARIO
