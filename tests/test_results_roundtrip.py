@@ -16,6 +16,7 @@ import importlib
 import json
 import math
 import pkgutil
+import sys
 import types
 import typing
 from collections.abc import Mapping
@@ -39,7 +40,7 @@ from dnnmrft_cli.identification.plan import Plan
 from dnnmrft_cli.identification.training_run import TrainingRun
 from dnnmrft_cli.logs.base import Channel
 from dnnmrft_cli.logs.log_file import LogReference
-from dnnmrft_cli.loops import LOOPS
+from dnnmrft_cli.loops import LOOPS, find_loop
 from dnnmrft_cli.mrft.inspection import Inspection, inspect_log
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
@@ -171,6 +172,8 @@ def strategy(tp: Any) -> st.SearchStrategy[Any]:  # noqa: C901, PLR0911, PLR0912
             for f in dataclasses.fields(tp)
             if f.init
         }
+        if "process" in fields and "loop" in fields:  # a loop's process is of its class
+            fields["loop"] = st.text(max_size=6).filter(lambda t: find_loop(t) is None)
         return st.builds(tp, **fields)
     msg = f"no strategy for {tp!r}"
     raise TypeError(msg)
@@ -220,7 +223,8 @@ def test_every_result_with_a_schema_is_covered() -> None:
     schemas = {
         c for c in _subclasses(Result)
         if c.SCHEMA is not None and c.__module__.startswith("dnnmrft_cli.")
-    }  # the package's own (tests define results of their own)
+        and getattr(sys.modules[c.__module__], c.__qualname__, None) is c
+    }  # the package's own, by their module's names (tests and doctests define others)
     private = {c for c in schemas if c.__name__.startswith("_")}  # parts of a record
     assert schemas - private - {*WRITTEN, *WRITTEN_REAL} == set()
 
