@@ -192,6 +192,7 @@ def test_beta_recovered_from_the_switching_points(beta: float) -> None:
             assert with_ref.setpoint == pytest.approx(0.1)
 
 
+@pytest.mark.slow  # about 5 s on 2 cores
 def test_beta_of_a_biased_relay_needs_the_reference() -> None:
     # With bias 0.5 h on the QDrone roll the cycle sits wholly on one side of the
     # setpoint: the +h state is left on confirming its extreme (e_max < 0), so only the
