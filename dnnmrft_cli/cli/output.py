@@ -8,6 +8,12 @@ Progress bars are Rich's, drawn on stderr only when it is a terminal and only on
 command has run for :data:`SHOW_AFTER_S` (a command that ends sooner draws nothing);
 they are transient: they vanish when the command ends, leaving the result and the notes.
 The library reports its stages through :data:`dnnmrft_cli.progress.Steps`.
+
+Text from a log (topic, column and field names, notes, error messages that quote them)
+reaches the terminal only through :func:`shown` (plain text) or :func:`markup` (text a
+Rich console prints): every control character in it (ESC, BEL, a right-to-left override)
+is written as its escape (:func:`dnnmrft_cli.logs.printable.printable`), and Rich markup is
+escaped too; ``note``, ``warning`` and ``error_line`` do so themselves.
 """
 
 from __future__ import annotations
@@ -18,9 +24,19 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
+from dnnmrft_cli.logs.printable import printable
 from dnnmrft_cli.progress import Steps
 
-__all__ = ["SHOW_AFTER_S", "note", "progress", "set_quiet", "warning"]
+__all__ = [
+    "SHOW_AFTER_S",
+    "error_line",
+    "markup",
+    "note",
+    "progress",
+    "set_quiet",
+    "shown",
+    "warning",
+]
 
 #: A command that has run this long gets its progress bars [s].
 SHOW_AFTER_S = 1.0
@@ -34,22 +50,38 @@ def set_quiet(value: bool) -> bool:
     return value
 
 
+def shown(text: object) -> str:
+    """``text`` for the terminal: its control characters escaped (one line, as logged)."""
+    return printable(text)
+
+
+def markup(text: object) -> str:
+    """``text`` for a Rich console: control characters and Rich markup escaped."""
+    from rich.markup import escape
+
+    return escape(printable(text))
+
+
 def note(text: str) -> None:
     """``note: text`` on stderr, unless ``--quiet``."""
     if not _state["quiet"]:
-        print(f"note: {text}", file=sys.stderr)
+        print(f"note: {printable(text)}", file=sys.stderr)
 
 
 def warning(text: str) -> None:
     """``warning: text`` on stderr (also under ``--quiet``)."""
-    print(f"warning: {text}", file=sys.stderr)
+    print(f"warning: {printable(text)}", file=sys.stderr)
+
+
+def error_line(text: object) -> None:
+    """The one ``error: text`` line of a failed command on stderr."""
+    print(f"error: {printable(text)}", file=sys.stderr)
 
 
 class _Bars:
     """Rich progress bars fed by :data:`Steps` calls, started after a delay."""
 
     def __init__(self, console: Any) -> None:  # noqa: ANN401 - a rich Console
-        from rich.markup import escape
         from rich.progress import (
             BarColumn,
             MofNCompleteColumn,
@@ -68,7 +100,6 @@ class _Bars:
             console=console,
             transient=True,
         )
-        self.escape = escape
         self.tasks: dict[str, Any] = {}
         self.current: str | None = None
         self.lock = threading.Lock()
@@ -82,7 +113,7 @@ class _Bars:
             self.current = label
             task = self.tasks.get(label)
             if task is None:
-                task = self.progress.add_task(self.escape(label), total=total)
+                task = self.progress.add_task(markup(label), total=total)
                 self.tasks[label] = task
             self.progress.update(task, completed=done, total=total)
 
