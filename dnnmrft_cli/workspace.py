@@ -27,7 +27,7 @@ from dnnmrft_cli.errors import MissingResultError, SpecError, WorkspaceError
 from dnnmrft_cli.json_files import read_json_object
 from dnnmrft_cli.loops import LOOP_NAMES, find_loop
 from dnnmrft_cli.serialise import Result, jsonable
-from dnnmrft_cli.staging import write_text_atomic
+from dnnmrft_cli.staging import file_kind, path_problem, write_text_atomic
 
 if TYPE_CHECKING:
     from dnnmrft_cli.identification.identify_log import IdentificationRecord
@@ -75,9 +75,21 @@ class Workspace:
 
     @classmethod
     def resolve(cls, option: str | os.PathLike[str] | None) -> Workspace:
-        """The folder from the option, else ``$DNNMRFT_WORKSPACE``, else the default."""
+        """The folder from the option, else ``$DNNMRFT_WORKSPACE``, else the default.
+
+        :class:`WorkspaceError` (exit 2) for a path no folder can have (a name over 255
+        bytes) and for one where a file is (``--workspace afile``, or ``afile/sub``): a
+        folder not there yet is fine (it is created when something is written).
+        """
         chosen = option or os.environ.get(ENV_VAR) or DEFAULT_WORKSPACE
-        return cls(Path(chosen))
+        root = Path(chosen)
+        problem = path_problem(root)
+        if problem is not None:
+            msg = f"the workspace {root} cannot be a folder: {problem}"
+            raise WorkspaceError(msg)
+        space = cls(root)
+        space.check_folder()
+        return space
 
     @classmethod
     def of(cls, workspace: WorkspaceLike) -> Workspace:
@@ -226,14 +238,35 @@ class Workspace:
         return self.replay_path
 
     # -- writing -------------------------------------------------------------------------
+    def _nearest(self) -> Path:
+        """The workspace, or its nearest ancestor that is there."""
+        folder = self.root
+        try:
+            while not (folder.exists() or folder.is_symlink()) and folder != folder.parent:
+                folder = folder.parent
+        except OSError as err:
+            msg = f"cannot use the workspace {self.root}: {err.strerror or err}"
+            raise WorkspaceError(msg) from err
+        return folder
+
+    def check_folder(self) -> Path:
+        """:class:`WorkspaceError` where a file (not a folder) is in the workspace's place.
+
+        Returns the workspace or its nearest ancestor that is there (a folder).
+        """
+        folder = self._nearest()
+        if not folder.is_dir():
+            try:
+                kind = file_kind(folder.stat().st_mode)
+            except OSError:
+                kind = "a broken link"
+            msg = f"the workspace {self.root} is not a folder ({folder} is {kind})"
+            raise WorkspaceError(msg)
+        return folder
+
     def check_writable(self) -> None:
         """:class:`WorkspaceError` now if results could not be written here later."""
-        folder = self.root
-        while not folder.exists() and folder != folder.parent:
-            folder = folder.parent
-        if not folder.is_dir():
-            msg = f"the workspace {self.root} is not a folder ({folder} is a file)"
-            raise WorkspaceError(msg)
+        folder = self.check_folder()
         if not os.access(folder, os.W_OK | os.X_OK):
             msg = f"the workspace {self.root} is not writable ({folder})"
             raise WorkspaceError(msg)

@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from dnnmrft_cli.logs.base import LogError, error_text
-from dnnmrft_cli.staging import apply_umask, staging_folder
+from dnnmrft_cli.staging import apply_umask, not_replaceable, staging_folder
 
 __all__ = ["check_target", "replacing"]
 
@@ -37,8 +37,9 @@ def check_target(path: Path, *, overwrite: bool) -> None:
     if path.is_dir() and not is_bag:
         msg = f"{path} is a folder but not a ROS2 bag; choose another output"
         raise LogError(msg)
-    if not (is_bag or path.is_file()):
-        msg = f"{path} is not a regular file; choose another output"
+    there = None if is_bag else not_replaceable(path)
+    if there is not None:
+        msg = f"{path} is {there}, not a regular file; choose another output"
         raise LogError(msg)
     if not overwrite:
         msg = f"{path} exists already; it is replaced only when overwriting is asked for"

@@ -1,4 +1,4 @@
-"""The HTML report (``dnnmrft report html``): :func:`render_html`.
+r"""The HTML report (``dnnmrft report html``): :func:`render_html`.
 
 One self-contained page rendered from a :class:`~dnnmrft_cli.report.view.ReportView`,
 which the application layer (:func:`dnnmrft_cli.workflows.report.report_html`, the
@@ -6,8 +6,10 @@ library call) gathers from the workspace's results and the logs they name: nothi
 identified, tuned, flown or computed here. plotly.js is inlined once (from the
 ``plotly`` package, the ``report`` extra), each figure's data sits in its own
 ``application/json`` block (``<``, ``>`` and ``&`` escaped, so no string from a log can
-close it), and every text from a log or a result is HTML-escaped. The page needs no
-network to open.
+close it), and every text from a log or a result is HTML-escaped, its control and format
+characters (ESC, BEL, the right-to-left override) shown as escapes (``\x1b``,
+``\u202e``), in the figures too, by the terminal's helper
+(:func:`~dnnmrft_cli.logs.printable.printable`). The page needs no network to open.
 
 Sections: the logs (format, duration, profile, channels, MRFT segments per loop); per
 loop the measured limit cycle over the identified model's, the identified parameters
@@ -29,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.logs.printable import printable
 from dnnmrft_cli.report import figures as fig
 from dnnmrft_cli.report.view import LogView, LoopView, ReplayView, ReportView, Trace
 from dnnmrft_cli.serialise import Result
@@ -75,7 +78,21 @@ def plotly_js() -> str:
 
 
 def _e(value: object) -> str:
-    return html.escape(str(value), quote=True)
+    return html.escape(printable(str(value)), quote=True)
+
+
+def _printable_strings(value: Any) -> Any:  # noqa: ANN401 - a figure's JSON tree
+    """A figure's tree with :func:`printable` applied to every string in it."""
+    if isinstance(value, str):
+        return printable(value)
+    if isinstance(value, Mapping):
+        return {k: _printable_strings(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        first = value[0] if value else None
+        if value and (first is None or isinstance(first, int | float)):
+            return value  # a series of numbers, NaN as None (the bulk of a figure)
+        return [_printable_strings(v) for v in value]
+    return value
 
 
 def _number(value: object, digits: int = 4) -> str:
@@ -124,7 +141,7 @@ class _Page:
 
     def figure(self, figure: Mapping[str, Any]) -> None:
         n = len(self.figures)
-        text = json.dumps(figure, allow_nan=False, separators=(",", ":"))
+        text = json.dumps(_printable_strings(figure), allow_nan=False, separators=(",", ":"))
         safe = text.replace("&", "\\u0026").replace("<", "\\u003c").replace(">", "\\u003e")
         self.figures.append(safe)
         self.parts.append(

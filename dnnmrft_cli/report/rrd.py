@@ -30,7 +30,11 @@ their own minor version and one back, so the extra pins one minor version.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+import re
+import signal
+import threading
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,11 +43,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.logs.printable import printable
 from dnnmrft_cli.loops import LOOPS
 from dnnmrft_cli.progress import Steps, stage
 from dnnmrft_cli.report.view import LogView, LoopView, ReplayView, ReportView
 from dnnmrft_cli.serialise import Result
-from dnnmrft_cli.staging import apply_umask, staging_folder
+from dnnmrft_cli.staging import apply_umask, replace_onto, staging_folder
 
 __all__ = ["RRD_SCHEMA", "RrdReport", "render_rrd", "rerun_module"]
 
@@ -111,6 +116,10 @@ class _Recording:
         self.entities: list[str] = []
         self.segments = 0
 
+    def part(self, text: str) -> str:
+        """``text`` as one entity-path part (control characters shown as escapes)."""
+        return str(self.rr.escape_entity_path_part(printable(text)))
+
     def _entity(self, path: str) -> str:
         if path not in self.entities:
             self.entities.append(path)
@@ -130,7 +139,7 @@ class _Recording:
         if not keep.any():
             return
         entity = self._entity(path)
-        self.stream.log(entity, rr.SeriesLines(names=name, colors=[rgb]), static=True)
+        self.stream.log(entity, rr.SeriesLines(names=printable(name), colors=[rgb]), static=True)
         self.stream.send_columns(
             entity,
             indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t[keep], dtype=float))],
@@ -141,7 +150,9 @@ class _Recording:
         """Points on a time series (no line between them)."""
         rr = self.rr
         entity = self._entity(path)
-        self.stream.log(entity, rr.SeriesPoints(names=name, markers="diamond"), static=True)
+        self.stream.log(
+            entity, rr.SeriesPoints(names=printable(name), markers="diamond"), static=True
+        )
         self.stream.send_columns(
             entity,
             indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=float))],
@@ -151,7 +162,7 @@ class _Recording:
     def text(self, path: str, t: float, text: str) -> None:
         rr = self.rr
         self.stream.set_time(TIMELINE, duration=float(t))
-        self.stream.log(self._entity(path), rr.TextLog(text, level=rr.TextLogLevel.INFO))
+        self.stream.log(self._entity(path), rr.TextLog(printable(text), level=rr.TextLogLevel.INFO))
 
     def path3d(self, path: str, points: Array, rgb: tuple[int, int, int]) -> None:
         keep = np.all(np.isfinite(points), axis=1)
@@ -182,7 +193,7 @@ class _Recording:
 
 def _log_label(path: str, taken: set[str]) -> str:
     """The log's file name, made unique among the recording's logs."""
-    label = Path(path).name or "log"
+    label = printable(Path(path).name) or "log"
     n = 2
     unique = label
     while unique in taken:
@@ -207,7 +218,7 @@ def _log_channels(rec: _Recording, root: str, found: LogView) -> None:
     places = _place_of_channel()
     for channel in found.channels:
         base = f"{root}/{places.get(channel.name, 'other')}"
-        path = f"{base}/{rec.rr.escape_entity_path_part(channel.name)}"
+        path = f"{base}/{rec.part(channel.name)}"
         rgb = _REFERENCE_RGB if channel.name.endswith("_ref") else _FLIGHT_RGB
         rec.scalars(path, channel.t, channel.values, channel.name, rgb)
 
@@ -224,7 +235,7 @@ def _segments(rec: _Recording, root: str, found: LogView, loops: Sequence[LoopVi
         rec.text(f"{root}/mrft", seg.t_end, f"{what}: ends")
         if seg.output_at_ends is not None:
             rec.markers(
-                f"{root}/loops/{seg.loop}/mrft",
+                f"{root}/loops/{rec.part(seg.loop)}/mrft",
                 [seg.t_start, seg.t_end],
                 list(seg.output_at_ends),
                 "MRFT start and end",
@@ -233,7 +244,9 @@ def _segments(rec: _Recording, root: str, found: LogView, loops: Sequence[LoopVi
         if loop.log != found.path or loop.cycle is None or loop.cycle.model is None:
             continue
         model = loop.cycle.model
-        rec.scalars(f"{root}/loops/{loop.loop}/model", model.x, model.y, model.name, _MODEL_RGB)
+        rec.scalars(
+            f"{root}/loops/{rec.part(loop.loop)}/model", model.x, model.y, model.name, _MODEL_RGB
+        )
 
 
 def _replay(rec: _Recording, root: str, replay: ReplayView) -> None:
@@ -324,7 +337,7 @@ def _record(rec: _Recording, view: ReportView, steps: Steps | None) -> list[tupl
     replay_log = None if view.replay is None else view.replay.log
     for log_path, found in view.logs.items():
         label = _log_label(log_path, taken)
-        root = "/" + rec.rr.escape_entity_path_part(label)
+        root = "/" + rec.part(label)
         stage(steps, f"recording {label}")
         if found is not None:
             _log_channels(rec, root, found)
@@ -335,6 +348,46 @@ def _record(rec: _Recording, view: ReportView, steps: Steps | None) -> list[tupl
             _flight_paths(rec, root, found)
         roots.append((root, label))
     return roots
+
+
+#: How rerun-sdk's Rust side names the system error behind a failed write.
+_OS_ERROR = re.compile(r"\(os error (\d+)\)")
+
+
+def _os_error_text(err: RuntimeError) -> str | None:
+    """The system's words for the I/O error behind a rerun ``RuntimeError``, or ``None``.
+
+    rerun-sdk reports a failed file write (a full disk: ``No space left on device (os
+    error 28)``) as a ``RuntimeError``; any other is a bug and keeps its traceback.
+    """
+    found = _OS_ERROR.search(str(err))
+    if found is None:
+        return None
+    return os.strerror(int(found.group(1)))
+
+
+def _uninterrupted(make: Callable[[], Any]) -> Any:  # noqa: ANN401 - what ``make`` makes
+    """``make()`` with Ctrl-C held until it returns, then raised as ``KeyboardInterrupt``.
+
+    A ``RecordingStream`` interrupted inside its constructor is left without its
+    native handle, and its ``__del__`` then prints an ``AttributeError`` after the
+    interruption; held, Ctrl-C interrupts before or after, never inside. Outside the
+    main thread (where no signal handler can be set) ``make`` runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return make()
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
+    try:
+        made = make()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        if callable(previous):
+            previous(signal.SIGINT, None)  # Python's own raises KeyboardInterrupt
+        elif previous != signal.SIG_IGN:
+            raise KeyboardInterrupt
+    return made
 
 
 def render_rrd(
@@ -352,8 +405,10 @@ def render_rrd(
     try:
         with staging_folder(target) as staging:
             staged = staging / target.name
-            stream = rr.RecordingStream(
-                APPLICATION_ID, make_default=False, make_thread_default=False
+            stream = _uninterrupted(
+                lambda: rr.RecordingStream(
+                    APPLICATION_ID, make_default=False, make_thread_default=False
+                )
             )
             rec = _Recording(rr, stream)
             # Logged before the file sink is set: the stream buffers it, and the blueprint
@@ -363,9 +418,15 @@ def render_rrd(
             stream.flush()
             stream.disconnect()
             apply_umask(staged)
-            staged.replace(target)
+            replace_onto(staged, target)
     except OSError as err:
         msg = f"cannot write the recording to {target}: {err.strerror or err}"
+        raise SpecError(msg) from err
+    except RuntimeError as err:
+        why = _os_error_text(err)
+        if why is None:
+            raise
+        msg = f"cannot write the recording to {target}: {why}"
         raise SpecError(msg) from err
     return RrdReport(
         str(target),

@@ -109,6 +109,27 @@ class ReplaySeries(Result):
     measured_angles: Array
     simulated_angles: Array
 
+    def __post_init__(self) -> None:
+        """Refuse series of other shapes (:class:`ValueError` naming the field).
+
+        ``t`` one finite time per sample; every other series one row of three per
+        sample (``(0,)`` accepted for none, as an empty list reads).
+        """
+        t = np.asarray(self.t)
+        if t.ndim != 1:
+            msg = f"t has shape {t.shape}; expected a list of times [s]"
+            raise ValueError(msg)
+        if not np.all(np.isfinite(t)):
+            msg = "t holds times that are not finite (null or Infinity)"
+            raise ValueError(msg)
+        n = t.size
+        for name in ("reference", "measured", "simulated", "measured_angles",
+                     "simulated_angles"):  # fmt: skip
+            shape = np.shape(getattr(self, name))
+            if shape != (n, 3) and not (n == 0 and shape == (0,)):
+                msg = f"{name} has shape {shape}; expected {n} rows of 3 numbers, one per time in t"
+                raise ValueError(msg)
+
 
 @dataclass(frozen=True)
 class Replay(Result):
@@ -132,6 +153,13 @@ class Replay(Result):
     notes: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     series: ReplaySeries | None = field(default=None, metadata={"json": False}, repr=False)
+
+    def __post_init__(self) -> None:
+        """Refuse a plane that is not two of the axes x, y, z (:class:`ValueError`)."""
+        a, b = self.plane_axes
+        if not (0 <= a <= 2 and 0 <= b <= 2 and a != b):
+            msg = f"field plane_axes: [{a}, {b}] are not two different axes among 0, 1, 2 (x, y, z)"
+            raise ValueError(msg)
 
     def to_dict(self, series: bool = False) -> dict[str, Any]:
         """The ``dnnmrft.replay/1`` object (``series``: with the stored series)."""
