@@ -11,15 +11,25 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.errors import DnnMrftError, SpecError
 
-__all__ = ["MAX_JSON_BYTES", "json_object", "read_bounded", "read_json_object"]
+__all__ = [
+    "MAX_INTEGER_DIGITS",
+    "MAX_JSON_BYTES",
+    "json_object",
+    "read_bounded",
+    "read_json_object",
+]
 
 #: Largest result file read (a tuning with a trade-off curve is a few kB).
 MAX_JSON_BYTES = 16 * 1024 * 1024
+#: Most digits of an integer read (Python's own default limit on converting a string, which
+#: ``PYTHONINTMAXSTRDIGITS=0`` lifts; the package's files hold counts and seeds).
+MAX_INTEGER_DIGITS = 4300
 
 
 def read_bounded(
@@ -29,19 +39,28 @@ def read_bounded(
 
     A larger file is refused from its size, before anything is read (and a file that
     grows past ``limit`` while being read, after ``limit + 1`` bytes). Anything that is
-    not a regular file (a folder, a pipe, a device) is refused without being opened.
+    not a regular file (a folder, a pipe, a device) is refused without being read: its
+    ``os.stat`` is checked first, and the file is opened without waiting (``O_NONBLOCK``:
+    a pipe put in its place between the check and the open gives no writer to wait for)
+    and checked again on the open descriptor.
     """
     try:
-        if not path.exists():
+        try:
+            status = path.stat()
+        except FileNotFoundError:
             msg = f"{what} {path} does not exist"
-            raise error(msg)
-        if not path.is_file():
+            raise error(msg) from None
+        if not stat.S_ISREG(status.st_mode):
             msg = f"{what} {path} is not a regular file"
             raise error(msg)
-        with path.open("rb") as handle:
-            size = os.fstat(handle.fileno()).st_size
-            if size > limit:
-                msg = f"{what} {path} is {size} bytes, more than the {limit} read"
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+        with os.fdopen(fd, "rb") as handle:
+            opened = os.fstat(handle.fileno())
+            if not stat.S_ISREG(opened.st_mode):
+                msg = f"{what} {path} is not a regular file"
+                raise error(msg)
+            if opened.st_size > limit:
+                msg = f"{what} {path} is {opened.st_size} bytes, more than the {limit} read"
                 raise error(msg)
             data = handle.read(limit + 1)
     except OSError as err:
@@ -68,6 +87,18 @@ def _no_constant(token: str) -> object:
     raise ValueError(msg)
 
 
+class _TooLongError(ValueError):
+    """An integer with more digits than are read."""
+
+
+def _bounded_int(text: str) -> int:
+    digits = len(text.lstrip("-"))
+    if digits > MAX_INTEGER_DIGITS:
+        msg = f"holds an integer of {digits} digits, more than the {MAX_INTEGER_DIGITS} read"
+        raise _TooLongError(msg)
+    return int(text)
+
+
 def json_object(
     text: str | bytes, name: str, error: type[DnnMrftError] = SpecError, *, strict: bool = False
 ) -> dict[str, Any]:
@@ -75,7 +106,9 @@ def json_object(
 
     ``name`` says what is read (``gains file g.json``). ``strict`` also refuses what
     Python's reader lets through and the JSON standard does not: a repeated key, and the
-    constants ``NaN``, ``Infinity``, ``-Infinity``.
+    constants ``NaN``, ``Infinity``, ``-Infinity``. An integer of more than
+    :data:`MAX_INTEGER_DIGITS` digits and nesting deeper than the interpreter's recursion
+    limit are refused either way.
     """
     if isinstance(text, bytes):
         try:
@@ -87,9 +120,12 @@ def json_object(
         {"object_pairs_hook": _unique_keys, "parse_constant": _no_constant} if strict else {}
     )
     try:
-        data = json.loads(text, **hooks)
+        data = json.loads(text, parse_int=_bounded_int, **hooks)
     except json.JSONDecodeError as err:
         msg = f"{name} is not valid JSON ({err.msg} at line {err.lineno})"
+        raise error(msg) from err
+    except _TooLongError as err:
+        msg = f"{name} {err}"
         raise error(msg) from err
     except ValueError as err:  # a strict hook's
         msg = f"{name} is not valid JSON ({err})"

@@ -18,6 +18,8 @@ from dnnmrft_cli.errors import SpecError
 __all__ = ["evaluate_command", "run_evaluate"]
 
 LOOPS = ("inner", "lateral")
+#: The largest ``--time-budget`` [min]: a week.
+MAX_BUDGET_MINUTES = 7 * 24 * 60
 
 
 def evaluate_command(
@@ -32,9 +34,16 @@ def evaluate_command(
         bool,
         typer.Option(help="Put the figures in the models' card.md and refresh the manifest."),
     ] = False,
+    time_budget: Annotated[
+        float,
+        typer.Option(
+            help="Minutes the run may take: a run estimated to take longer is refused "
+            f"(at most {MAX_BUDGET_MINUTES})."
+        ),
+    ] = 60.0,
 ) -> None:
     """DNN-MRFT identification against the MRFT + describing-function baseline."""
-    run_evaluate(loop, processes, seed, models, workers, as_json, write_card)
+    run_evaluate(loop, processes, seed, models, workers, as_json, write_card, time_budget)
 
 
 def run_evaluate(
@@ -45,9 +54,24 @@ def run_evaluate(
     workers: int,
     as_json: bool,
     write_card: bool,
+    time_budget: float = 60.0,
 ) -> None:
-    """``dnnmrft evaluate``: evaluate, render, and optionally write the model card."""
-    from dnnmrft_cli.identification.evaluation import MAX_PROCESSES, evaluate
+    """``dnnmrft evaluate``: evaluate, render, and optionally write the model card.
+
+    Every option, the run's estimated time against ``time_budget`` [min] and, with
+    ``write_card``, the models folder are checked before any work.
+    """
+    from dnnmrft_cli.errors import ResourceLimitError
+    from dnnmrft_cli.identification.evaluation import (
+        MAX_PROCESSES,
+        MAX_SEED,
+        SECONDS_PER_SAMPLE,
+        check_card_output,
+        check_request,
+        estimated_seconds,
+        evaluate,
+        format_duration,
+    )
     from dnnmrft_cli.identification.model_files import models_folder
 
     if loop not in LOOPS:
@@ -56,7 +80,26 @@ def run_evaluate(
     if not 1 <= processes <= MAX_PROCESSES:
         msg = f"--processes takes 1 to {MAX_PROCESSES}, got {processes}"
         raise SpecError(msg)
+    if not 0 <= seed <= MAX_SEED:
+        msg = f"--seed takes 0 to {MAX_SEED} (2^32 - 1), got {seed}"
+        raise SpecError(msg)
+    if not 0 < time_budget <= MAX_BUDGET_MINUTES:  # NaN too
+        msg = f"--time-budget takes minutes in (0, {MAX_BUDGET_MINUTES}], got {time_budget:g}"
+        raise SpecError(msg)
+    check_request(loop, processes, seed, workers)
+    estimate = estimated_seconds(loop, processes, workers)
+    if estimate > time_budget * 60:
+        msg = (
+            f"this evaluation would take about {format_duration(estimate)} here ({processes}"
+            f" {loop} processes at {SECONDS_PER_SAMPLE[loop]:g} s each on {workers} worker"
+            f"{'s' if workers > 1 else ''}, measured), more than --time-budget"
+            f" {time_budget:g} min: give fewer --processes, more --workers or a larger"
+            " --time-budget"
+        )
+        raise ResourceLimitError(msg)
     folder = Path(models) if models else None
+    if write_card:
+        check_card_output(folder or models_folder())
 
     with output.progress() as steps:
         result = evaluate(

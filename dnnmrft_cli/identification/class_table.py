@@ -51,7 +51,7 @@ from dnnmrft_cli.identification.joint_cost import (
     optimal_tuning,
 )
 from dnnmrft_cli.identification.lateral_classes import LateralGroup, lateral_group
-from dnnmrft_cli.json_files import read_json_object
+from dnnmrft_cli.json_files import json_object, read_json_object
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.simulator import MrftResponse, simulate_mrft
 from dnnmrft_cli.plant.cascade import LateralCascade
@@ -77,6 +77,8 @@ __all__ = [
     "build_lateral_table",
     "build_tables",
     "class_cascade",
+    "class_table_from_bytes",
+    "class_table_of",
     "load_class_table",
     "lowest_cost_class",
     "write_class_table",
@@ -648,7 +650,19 @@ def load_class_table(path: Path, domain: DomainName | None = None) -> ClassTable
     ``domain`` given, the table must be of that domain.
     """
     path = Path(path)
-    data = read_json_object(path, "class table", ModelFileError)
+    return class_table_of(read_json_object(path, "class table", ModelFileError), path, domain)
+
+
+def class_table_from_bytes(data: bytes, path: Path, domain: DomainName | None = None) -> ClassTable:
+    """The class table in ``data`` (the checked bytes of the model file ``path``)."""
+    where = f"class table {path}"
+    return class_table_of(json_object(data, where, ModelFileError), path, domain)
+
+
+def class_table_of(
+    data: dict[str, Any], path: Path, domain: DomainName | None = None
+) -> ClassTable:
+    """The class table of the JSON object ``data`` read from ``path``, validated."""
     try:
         table = _parse(data)
     except (DnnMrftError, KeyError, TypeError, ValueError, AttributeError) as err:

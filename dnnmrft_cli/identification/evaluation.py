@@ -64,7 +64,7 @@ from typing import TYPE_CHECKING, Any, Protocol, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import DnnMrftError, SpecError
+from dnnmrft_cli.errors import DnnMrftError, ResourceLimitError, SpecError
 from dnnmrft_cli.identification.baseline import (
     INNER_RULE,
     LATERAL_RULE,
@@ -98,8 +98,10 @@ __all__ = [
     "EVALUATION_SEED",
     "GAIN_RANGE",
     "MAX_PROCESSES",
+    "MAX_SEED",
     "RELAY_RANGE",
     "SCHEMA",
+    "SECONDS_PER_SAMPLE",
     "TARGETS",
     "Check",
     "Evaluation",
@@ -108,11 +110,15 @@ __all__ = [
     "SampleSpec",
     "Targets",
     "card_block",
+    "check_card_output",
+    "check_request",
     "draw_samples",
+    "estimated_seconds",
     "evaluate",
     "evaluate_sample",
     "figures",
     "figures_by_log_rate",
+    "format_duration",
     "format_value",
     "magnitude_error",
     "margin_errors",
@@ -131,6 +137,17 @@ Progress = Callable[[int, int], None]
 MAX_PROCESSES = 5000
 #: Default seed of the held-out samples (training draws from seed 0).
 EVALUATION_SEED = 9
+#: Largest seed: the seeds are 32-bit words (numpy's ``SeedSequence`` takes any size).
+MAX_SEED = 2**32 - 1
+#: CPU seconds one sample takes a worker (fly, read back, identify, baseline, score), with
+#: the shipped models on the 2-core AMD EPYC: ``/usr/bin/time python -m dnnmrft_cli
+#: evaluate --loop inner --processes 30 --workers 1 --json`` took 21.6 s user+sys, and
+#: ``--loop lateral --processes 8`` 27.2 s, ``--loop inner --processes 1`` 1.8 s (the
+#: start: 1.1 s): (21.6 - 1.1) / 30 = 0.68 s inner, (27.2 - 1.1) / 8 = 3.3 s lateral (a
+#: lateral sample flies and identifies an inner test first). docs/identification.md.
+SECONDS_PER_SAMPLE: dict[str, float] = {"inner": 0.7, "lateral": 3.3}
+#: Seconds of a run whatever its size (imports, the models read, each worker's start).
+START_SECONDS = 5.0
 #: Range of ``c = |G(j W0)|`` at beta -0.73 (log-uniform): the random gain.
 GAIN_RANGE = (1e-2, 1e2)
 #: Range of the relay amplitude ``h`` (log-uniform).
@@ -846,6 +863,65 @@ def _job(job: tuple[SampleSpec, str | None]) -> Sample:
     return evaluate_sample(spec, _identifier(models), (models.inner_table, models.lateral_table))
 
 
+def estimated_seconds(domain: str, processes: int, workers: int) -> float:
+    """The wall time an evaluation of ``processes`` samples on ``workers`` should take [s].
+
+    :data:`SECONDS_PER_SAMPLE` of the domain per sample, shared by the workers that have
+    a core each (more workers than cores run no faster), plus :data:`START_SECONDS`.
+    """
+    parallel = max(1, min(workers, os.cpu_count() or 1))
+    return START_SECONDS + processes * SECONDS_PER_SAMPLE[domain] / parallel
+
+
+def format_duration(seconds: float) -> str:
+    """``2.3 h``, ``18 min``, ``40 s``."""
+    if seconds >= 5400:  # from 1.5 h on, in hours
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 60:.0f} min" if seconds >= 120 else f"{seconds:.0f} s"
+
+
+def check_request(
+    domain: str,
+    processes: int,
+    seed: int,
+    workers: int,
+    time_budget_s: float | None = None,
+) -> None:
+    """:class:`SpecError` (exit 2) for an evaluation :func:`evaluate` would refuse.
+
+    Every bound is checked before any work; ``time_budget_s`` given, the run's
+    :func:`estimated_seconds` must fit in it.
+    """
+    if domain not in _DOMAINS:
+        msg = f"the evaluation domain is inner or lateral, not '{domain}'"
+        raise SpecError(msg)
+    if not 1 <= processes <= MAX_PROCESSES:
+        msg = f"an evaluation takes 1 to {MAX_PROCESSES} processes, got {processes}"
+        raise SpecError(msg)
+    if not 0 <= seed <= MAX_SEED:
+        msg = f"the seed of an evaluation is an integer in [0, 2^32 - 1], got {seed}"
+        raise SpecError(msg)
+    most = max(os.cpu_count() or 1, 2)
+    if not 1 <= workers <= most:
+        msg = f"an evaluation runs on 1 to {most} worker processes, got {workers}"
+        raise SpecError(msg)
+    if time_budget_s is None:
+        return
+    if not time_budget_s > 0:  # NaN too
+        msg = f"the time budget must be a positive number of seconds, got {time_budget_s}"
+        raise SpecError(msg)
+    estimate = estimated_seconds(domain, processes, workers)
+    if estimate > time_budget_s:
+        msg = (
+            f"an evaluation of {processes} {domain} processes on {workers} worker"
+            f"{'s' if workers > 1 else ''} would take about {format_duration(estimate)}"
+            f" ({SECONDS_PER_SAMPLE[domain]:g} s a sample and worker, measured), more than"
+            f" the time budget of {format_duration(time_budget_s)}: take fewer processes,"
+            " more workers, or a larger budget"
+        )
+        raise ResourceLimitError(msg)
+
+
 def evaluate(
     domain: str = "inner",
     processes: int = 1000,
@@ -855,24 +931,17 @@ def evaluate(
     progress: Progress | None = None,
     *,
     noise_free: bool = False,
+    time_budget_s: float | None = None,
 ) -> Evaluation:
     """DNN-MRFT and the baseline on ``processes`` held-out samples of ``domain`` (module docstring).
 
     ``models`` is a folder of models (default: the installed ones); ``workers`` worker
     processes fly and identify the samples; ``progress(done, total)`` after each.
     ``noise_free`` flies the same samples without their noise (a study of the method's
-    own error).
+    own error). ``time_budget_s`` given, a run estimated to take longer
+    (:func:`estimated_seconds`) is refused before any work (:class:`ResourceLimitError`).
     """
-    if domain not in _DOMAINS:
-        msg = f"the evaluation domain is inner or lateral, not '{domain}'"
-        raise SpecError(msg)
-    if not 1 <= processes <= MAX_PROCESSES:
-        msg = f"an evaluation takes 1 to {MAX_PROCESSES} processes, got {processes}"
-        raise SpecError(msg)
-    if not 1 <= workers <= max(os.cpu_count() or 1, 2):
-        most = max(os.cpu_count() or 1, 2)
-        msg = f"an evaluation runs on 1 to {most} worker processes, got {workers}"
-        raise SpecError(msg)
+    check_request(domain, processes, seed, workers, time_budget_s)
     begin = time.perf_counter()
     folder = None if models is None else str(models)
     loaded = _models(folder)  # every file checked before any work
@@ -974,28 +1043,51 @@ def merged_card_section(existing: str, block: str, domain: str) -> str:
     return "\n\n".join(blocks[d] for d in _DOMAINS if d in blocks)
 
 
+def check_card_output(folder: Path) -> None:
+    """:class:`SpecError` (exit 2) where the card and manifest of ``folder`` cannot be replaced.
+
+    Asked before an evaluation whose figures go into the card, so that a folder that
+    cannot take them is refused before the work.
+    """
+    from dnnmrft_cli.identification.model_card import CARD
+    from dnnmrft_cli.identification.model_files import MANIFEST
+    from dnnmrft_cli.identification.model_output import check_output
+
+    check_output(folder, "models folder", (CARD, MANIFEST), must_exist=True)
+
+
 def write_card_evaluation(folder: Path, result: Evaluation, command: str) -> None:
-    """Put ``result`` in the card of ``folder`` (other domain's block kept), then the manifest."""
+    """Put ``result`` in the card of ``folder`` (other domain's block kept), then the manifest.
+
+    The new card and manifest are staged and renamed into place, the manifest last
+    (:mod:`.model_output`): an interrupted write leaves both as they were.
+    """
     from dnnmrft_cli.errors import ModelFileError
     from dnnmrft_cli.identification.model_card import (
         CARD,
         EVALUATION_END,
         EVALUATION_START,
-        replace_evaluation,
+        with_evaluation,
     )
-    from dnnmrft_cli.identification.model_files import write_manifest
+    from dnnmrft_cli.identification.model_output import install, staged_models
+    from dnnmrft_cli.identification.network import read_model_file
 
+    check_card_output(folder)
     path = folder / CARD
     try:
-        card = path.read_text(encoding="utf-8")
-    except OSError as err:
-        msg = f"cannot read the model card {path}: {err.strerror or err}"
+        card = read_model_file(path).decode("utf-8")
+    except UnicodeDecodeError as err:
+        msg = f"the model card {path} is not UTF-8 text"
         raise ModelFileError(msg) from err
     if EVALUATION_START not in card or EVALUATION_END not in card:
         msg = f"the model card {path} has no evaluation section"
         raise ModelFileError(msg)
     existing = card.partition(EVALUATION_START)[2].partition(EVALUATION_END)[0]
-    replace_evaluation(
-        folder, merged_card_section(existing, card_block(result, command), result.domain)
-    )
-    write_manifest(folder)
+    section = merged_card_section(existing, card_block(result, command), result.domain)
+    try:
+        with staged_models(folder) as staging:
+            (staging / CARD).write_text(with_evaluation(card, section), encoding="utf-8")
+            install(staging, folder)
+    except OSError as err:
+        msg = f"cannot write the model card {path}: {err.strerror or err}"
+        raise SpecError(msg) from err

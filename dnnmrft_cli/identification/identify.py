@@ -103,12 +103,16 @@ class IdentificationModels:
     @classmethod
     def load(cls, folder: Any = None) -> IdentificationModels:  # noqa: ANN401 - Path or None
         """The shipped models (or those in ``folder``), every file checked."""
-        from dnnmrft_cli.identification.class_table import load_class_table
+        from dnnmrft_cli.identification.class_table import class_table_from_bytes
         from dnnmrft_cli.identification.model_files import INNER_TABLE, LATERAL_TABLE, Models
 
-        models = Models.load(folder)
-        inner = load_class_table(models.path(INNER_TABLE), "inner")
-        lateral = load_class_table(models.path(LATERAL_TABLE), "lateral")
+        models = Models.load(folder)  # every file read once and checked: those bytes are used
+        inner = class_table_from_bytes(
+            models.read_bytes(INNER_TABLE), models.path(INNER_TABLE), "inner"
+        )
+        lateral = class_table_from_bytes(
+            models.read_bytes(LATERAL_TABLE), models.path(LATERAL_TABLE), "lateral"
+        )
         if len(lateral.groups) != len(inner.classes):
             msg = (
                 f"model files in {models.folder}: the lateral class table has"

@@ -17,7 +17,14 @@ if TYPE_CHECKING:
     from dnnmrft_cli.identification.class_table import ClassTable
     from dnnmrft_cli.identification.training_run import TrainingRun
 
-__all__ = ["CARD", "EVALUATION_END", "EVALUATION_START", "replace_evaluation", "write_card"]
+__all__ = [
+    "CARD",
+    "EVALUATION_END",
+    "EVALUATION_START",
+    "replace_evaluation",
+    "with_evaluation",
+    "write_card",
+]
 
 CARD = "card.md"
 EVALUATION_START = "<!-- EVALUATION -->"
@@ -91,10 +98,14 @@ def write_card(folder: Path, run: TrainingRun, inner: ClassTable, lateral: Class
     write_text_atomic(folder / CARD, "\n".join(lines))
 
 
+def with_evaluation(card: str, text: str) -> str:
+    """The card ``card`` with ``text`` between its evaluation markers."""
+    head, _, rest = card.partition(EVALUATION_START)
+    _, _, tail = rest.partition(EVALUATION_END)
+    return f"{head}{EVALUATION_START}\n{text.strip()}\n{EVALUATION_END}{tail}"
+
+
 def replace_evaluation(folder: Path, text: str) -> None:
     """Put ``text`` between the card's evaluation markers."""
     card = (folder / CARD).read_text(encoding="utf-8")
-    head, _, rest = card.partition(EVALUATION_START)
-    _, _, tail = rest.partition(EVALUATION_END)
-    body = f"{head}{EVALUATION_START}\n{text.strip()}\n{EVALUATION_END}{tail}"
-    write_text_atomic(folder / CARD, body)
+    write_text_atomic(folder / CARD, with_evaluation(card, text))

@@ -32,6 +32,8 @@ __all__ = [
     "MANIFEST_SCHEMA",
     "MODELS_PACKAGE",
     "Models",
+    "is_model_file",
+    "manifest_text",
     "models_folder",
     "sha256",
     "write_manifest",
@@ -184,19 +186,35 @@ class Models:
         return network
 
 
+def is_model_file(path: Path) -> bool:
+    """Whether ``path`` is a model file the manifest lists (when it is a plain file).
+
+    Model files are a models folder's plain files but the manifest itself,
+    ``__init__.py``, hidden files (staging entries) and compiled Python.
+    """
+    return (
+        _NAME.fullmatch(path.name) is not None
+        and path.name not in _NOT_MODELS
+        and path.suffix != ".pyc"
+        and path.is_file()
+    )
+
+
+def manifest_text(files: Mapping[str, str]) -> str:
+    """The manifest listing ``files`` (``{name: sha256}``), as :func:`write_manifest` writes."""
+    listing = {"schema": MANIFEST_SCHEMA, "files": dict(sorted(files.items()))}
+    return json.dumps(listing, indent=2) + "\n"
+
+
 def write_manifest(folder: Path) -> dict[str, str]:
     """Hash every model file of ``folder`` into its ``manifest.json``; return the hashes.
 
-    Model files are the folder's plain files but the manifest itself, ``__init__.py``,
-    hidden files and compiled Python; the manifest is written atomically.
+    Model files are those :func:`is_model_file` names; the manifest is written atomically.
     """
-    files: dict[str, str] = {}
-    for path in sorted(folder.iterdir()):
-        if not path.is_file() or path.name in _NOT_MODELS or path.suffix == ".pyc":
-            continue
-        if not _NAME.fullmatch(path.name):  # hidden files, staging entries
-            continue
-        files[path.name] = sha256(read_model_file(path))
-    text = json.dumps({"schema": MANIFEST_SCHEMA, "files": files}, indent=2) + "\n"
-    write_text_atomic(folder / MANIFEST, text)
+    files = {
+        path.name: sha256(read_model_file(path))
+        for path in sorted(folder.iterdir())
+        if is_model_file(path)
+    }
+    write_text_atomic(folder / MANIFEST, manifest_text(files))
     return files

@@ -13,6 +13,9 @@
 5. The lateral network, then the model card and the manifest of sha256 sums.
 
 Everything is seeded: the same command gives the same files on the same machine.
+Nothing is written into the models folder before the whole run has succeeded: the files
+are staged inside it and renamed into place at the end, the manifest last
+(:mod:`.model_output`).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.identification.class_table import (
     ClassTable,
     class_cascade,
@@ -34,7 +38,7 @@ from dnnmrft_cli.identification.dataset import COST_CLIP, flight_samples, parall
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
 from dnnmrft_cli.identification.features import FEATURE_VERSION, lateral_input
 from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
-from dnnmrft_cli.identification.model_files import INNER_TABLE, LATERAL_TABLE
+from dnnmrft_cli.identification.model_files import INNER_TABLE, LATERAL_TABLE, MANIFEST
 from dnnmrft_cli.identification.network import NETWORK_SCHEMA, write_network
 from dnnmrft_cli.identification.training_run import DomainReport, TrainingPlan, TrainingRun
 from dnnmrft_cli.loops import MRFT_BETA
@@ -186,9 +190,12 @@ def _train(
 
 
 def _tables(
-    folder: Path, quick: bool, domains: tuple[str, ...], say: Note
+    folder: Path, staging: Path, quick: bool, domains: tuple[str, ...], say: Note
 ) -> tuple[ClassTable, ClassTable | None]:
-    """The class tables to train on: built anew for ``domains``, else read from ``folder``."""
+    """The class tables to train on: built anew for ``domains``, else read from ``folder``.
+
+    The tables built are written into ``staging``.
+    """
     from dnnmrft_cli.identification.class_table import (
         inner_table_for,
         lateral_table_for,
@@ -198,14 +205,28 @@ def _tables(
 
     if "inner" in domains:
         inner_table = inner_table_for(quick, say, simulator)
-        write_class_table(inner_table, folder / INNER_TABLE)
+        write_class_table(inner_table, staging / INNER_TABLE)
     else:
         inner_table = load_class_table(folder / INNER_TABLE, "inner")
     if "lateral" not in domains:
         return inner_table, None
     lateral_table = lateral_table_for(inner_table, quick, say, simulator=simulator)
-    write_class_table(lateral_table, folder / LATERAL_TABLE)
+    write_class_table(lateral_table, staging / LATERAL_TABLE)
     return inner_table, lateral_table
+
+
+def _written_names(domains: tuple[str, ...]) -> tuple[str, ...]:
+    """The files a run of ``domains`` replaces (the manifest besides)."""
+    from dnnmrft_cli.identification.model_card import CARD
+
+    names: list[str] = []
+    if "inner" in domains:
+        names += [INNER_TABLE, "inner.safetensors"]
+    if "lateral" in domains:
+        names += [LATERAL_TABLE, "lateral.safetensors"]
+    if "inner" in domains and "lateral" in domains:
+        names.append(CARD)
+    return (*names, MANIFEST)
 
 
 def train_models(
@@ -223,13 +244,47 @@ def train_models(
     ``("lateral",)`` alone trains on the inner class table already in ``folder``;
     ``("inner",)`` alone leaves the lateral files as they are (their groups belong to
     the previous inner classes: train the lateral domain again after it).
-    """
-    from dnnmrft_cli.identification.model_files import write_manifest
 
+    Before any work, ``folder`` must be one the files can go to and torch importable
+    (:class:`SpecError`, exit 2, otherwise). Every file is written into a staging folder
+    and renamed into ``folder`` only once the whole run has succeeded, the manifest last
+    (:mod:`.model_output`): a failed or interrupted run leaves ``folder`` as it was.
+    """
+    from dnnmrft_cli.identification.model_output import check_output, install, staged_models
+    from dnnmrft_cli.identification.training import require_torch
+
+    unknown = sorted(set(domains) - {"inner", "lateral"})
+    if unknown or not domains:
+        msg = f"training covers the inner and lateral domains, not {unknown or 'none'}"
+        raise SpecError(msg)
+    check_output(folder, "models folder", _written_names(domains))
+    if "inner" not in domains:  # the lateral domain trains on the inner table there
+        from dnnmrft_cli.identification.class_table import load_class_table
+
+        load_class_table(folder / INNER_TABLE, "inner")
+    require_torch()
     say = note or (lambda _text: None)
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        with staged_models(folder) as staging:
+            run = _train_into(folder, staging, plan, say, domains, steps)
+            install(staging, folder)
+    except OSError as err:
+        msg = f"cannot write the models in {folder}: {err.strerror or err}"
+        raise SpecError(msg) from err
+    return run
+
+
+def _train_into(
+    folder: Path,
+    staging: Path,
+    plan: TrainingPlan,
+    say: Note,
+    domains: tuple[str, ...],
+    steps: Steps | None,
+) -> TrainingRun:
+    """The run of :func:`train_models`, its files written into ``staging``."""
     begin = time.perf_counter()
-    inner_table, lateral_table = _tables(folder, plan.quick, domains, say)
+    inner_table, lateral_table = _tables(folder, staging, plan.quick, domains, say)
     tables_seconds = time.perf_counter() - begin
     rng = np.random.default_rng(plan.seed)
     inner = lateral = None
@@ -237,13 +292,13 @@ def train_models(
         start = time.perf_counter()
         inner = _train(
             "inner", _inner_data(inner_table, plan, rng, say, steps), len(inner_table.classes),
-            plan, folder, say, start, steps,
+            plan, staging, say, start, steps,
         )  # fmt: skip
     if lateral_table is not None:
         start = time.perf_counter()
         lateral = _train(
             "lateral", _lateral_data(inner_table, lateral_table, plan, rng, say, steps),
-            len(lateral_table.classes), plan, folder, say, start, steps,
+            len(lateral_table.classes), plan, staging, say, start, steps,
         )  # fmt: skip
     run = TrainingRun(
         str(folder), plan, tables_seconds, inner, lateral, time.perf_counter() - begin
@@ -251,6 +306,5 @@ def train_models(
     if inner is not None and lateral is not None and lateral_table is not None:
         from dnnmrft_cli.identification.model_card import write_card
 
-        write_card(folder, run, inner_table, lateral_table)
-    write_manifest(folder)
+        write_card(staging, run, inner_table, lateral_table)
     return run

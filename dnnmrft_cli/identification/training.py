@@ -36,6 +36,7 @@ __all__ = [
     "build_model",
     "export_tensors",
     "modified_softmax_loss",
+    "require_torch",
     "standardisation",
     "train_classifier",
 ]
@@ -49,6 +50,22 @@ _LR_STEP = 20
 
 #: Called after every epoch with (epoch, epochs, mean training loss of the epoch).
 Progress = Callable[[int, int, float], None]
+
+
+def require_torch() -> None:
+    """Import torch, or say that training needs the ``train`` extra (:class:`SpecError`).
+
+    Called before any work: a run without torch must fail before it writes anything.
+    """
+    try:
+        import torch  # noqa: F401 - imported to learn whether it can be
+    except (ImportError, OSError) as err:  # OSError: a broken install (a missing library)
+        why = (str(err).splitlines() or [type(err).__name__])[0]
+        msg = (
+            f"training the networks needs torch, which cannot be imported ({why}):"
+            " install the train extra, pip install 'dnnmrft[train]'"
+        )
+        raise SpecError(msg) from err
 
 
 def standardisation(x: NDArray[np.floating]) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
