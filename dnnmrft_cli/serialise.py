@@ -14,8 +14,11 @@ Reading: ``Type.from_dict(obj, where)`` is the inverse. It walks the fields' typ
 (nested results and dataclasses, ``tuple[X, ...]``, mappings, ``X | None``, unions of
 result types, ``Literal``, enums, numbers, strings, numpy arrays), checks the schema and
 every field, and raises one error kind, :class:`~dnnmrft_cli.errors.ResultFormatError`,
-whose message names ``where`` (the file) and the field path. What is written comes back:
-``Type.from_dict(r.to_dict()).to_dict() == r.to_dict()`` (NaN compared as NaN). A field
+whose message names ``where`` (the file) and the field path. A boolean is never a number
+(``true`` is no 1), an integer key is ASCII digits. A class refuses values in its own
+``__post_init__``; an error it raises with a ``field`` attribute naming one of its fields
+is reported at that field (``field process.K: gain K must lie in ...``). What is written
+comes back: ``Type.from_dict(r.to_dict()).to_dict() == r.to_dict()`` (NaN compared as NaN). A field
 that is not written is filled by its default (each class documents which); a key that is
 no field (a derived value a custom ``to_dict`` adds) is ignored.
 
@@ -43,6 +46,7 @@ import enum
 import functools
 import json
 import math
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -142,6 +146,10 @@ class _At:
         raise ResultFormatError(msg)
 
 
+#: A mapping key read as an integer: ASCII digits, a sign at most (``int()`` takes more).
+_INT_KEY = re.compile(r"-?[0-9]{1,18}")
+
+
 def _show(value: object) -> str:
     """``value`` as it appears in the JSON, shortened."""
     try:
@@ -202,7 +210,10 @@ def _read_float(value: object, at: _At) -> float:
         return math.nan
     if isinstance(value, bool) or not isinstance(value, int | float):
         at.fail(f"expected a number, {_got(value)}")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:  # an integer of over 308 digits
+        at.fail("expected a number, got an integer beyond the range of a float (1.8e308)")
 
 
 def _read_int(value: object, at: _At) -> int:
@@ -261,6 +272,10 @@ def _read_union(tp: Any, value: object, at: _At) -> Any:  # noqa: ANN401 (any un
         if len(claimed) == 1:
             return _read(claimed[0], value, at)
         arms = claimed or arms
+    if isinstance(value, list):
+        lists = [a for a in arms if _is_list_type(a)]
+        if len(lists) == 1:  # the one arm a list can be: its error names the bad item
+            return _read(lists[0], value, at)
     for arm in arms[:-1]:
         try:
             return _read(arm, value, at)
@@ -270,6 +285,14 @@ def _read_union(tp: Any, value: object, at: _At) -> Any:  # noqa: ANN401 (any un
         return _read(arms[-1], value, at)
     except ResultFormatError:
         at.fail(f"expected {_describe(tp)}, {_got(value)}")
+
+
+def _is_list_type(tp: Any) -> bool:  # noqa: ANN401 (any type hint)
+    """Whether a ``tp`` is written as a JSON list (an array, tuple, list or set)."""
+    origin = typing.get_origin(tp) or tp
+    if origin is np.ndarray or origin in (collections.abc.Sequence, collections.abc.Set):
+        return True
+    return isinstance(origin, type) and issubclass(origin, list | tuple | set | frozenset)
 
 
 def _claims(tp: Any, value: Mapping[str, Any]) -> bool:  # noqa: ANN401 (any type hint)
@@ -322,10 +345,9 @@ def _read_mapping(tp: Any, value: object, at: _At) -> dict[Any, Any]:  # noqa: A
     for key, item in value.items():
         here = at.field(str(key))
         if key_type is int:
-            try:
-                name: Any = int(key)
-            except ValueError:
+            if not isinstance(key, str) or not _INT_KEY.fullmatch(key):
                 here.fail("expected an integer key")
+            name: Any = int(key)
         elif key_type in (str, Any):
             name = key
         else:
@@ -418,7 +440,8 @@ def _read_dataclass(cls: type, value: object, at: _At) -> Any:  # noqa: ANN401 (
     except ResultFormatError:
         raise
     except (DnnMrftError, ValueError) as err:
-        at.fail(str(err))
+        name = getattr(err, "field", None)
+        (at.field(name) if isinstance(name, str) and name in values else at).fail(str(err))
 
 
 class Result:

@@ -375,3 +375,106 @@ def test_strict_json_refuses_repeated_keys_and_non_standard_constants(tmp_path):
         with pytest.raises(_KindError, match=f"{constant} is not JSON"):
             json_object(f'{{"a": {constant}}}', "header", _KindError, strict=True)
     assert json_object('{"a": "Infinity"}', "header", strict=True) == {"a": "Infinity"}
+
+
+# -- printable: control characters of a log shown escaped -----------------------------------
+def test_printable_escapes_each_kind_of_control_character():
+    from dnnmrft_cli.logs.printable import printable
+
+    cases = {
+        "\x1b[2J": "\\x1b[2J",  # ESC: an escape sequence
+        "\x07": "\\x07",  # BEL
+        "\x00\x7f\x9b": "\\x00\\x7f\\x9b",  # NUL, DEL, the C1 CSI
+        "\t\n\r": "\\t\\n\\r",
+        "a\u202eb": "a\\u202eb",  # right-to-left override
+        "\u2066\u2069\u200e\u200f\u061c": "\\u2066\\u2069\\u200e\\u200f\\u061c",  # isolates, marks
+        "\u200b\ufeff": "\\u200b\\ufeff",  # zero-width space, BOM
+        "\u2028\u2029": "\\u2028\\u2029",  # line and paragraph separators
+        "\udcff": "\\udcff",  # a lone surrogate (an undecodable byte)
+        "\U000e0001": "\\U000e0001",  # a tag character beyond U+FFFF
+        "Höhe 高度 \u00a0 \\x1b": "Höhe 高度 \u00a0 \\x1b",  # kept: letters, NBSP, backslashes
+        "": "",
+    }
+    for text, shown in cases.items():
+        assert printable(text) == shown
+    assert printable(3.5) == "3.5"
+
+
+@given(st.text())
+def test_printable_leaves_nothing_a_terminal_obeys(text):
+    """Independent check: no character of the escaped categories is left, and nothing else
+    changes (the escapes removed, what is left is the text without those characters)."""
+    import re
+    import unicodedata
+
+    from dnnmrft_cli.logs.printable import ESCAPED_CATEGORIES, printable
+
+    shown = printable(text)
+    assert not any(unicodedata.category(c) in ESCAPED_CATEGORIES for c in shown)
+    shown.encode("utf-8")  # writable to any UTF-8 terminal (a lone surrogate would raise)
+    assert printable(shown) == shown
+    kept = "".join(c for c in text if unicodedata.category(c) not in ESCAPED_CATEGORIES)
+    unescaped = re.sub(r"\\(x[0-9a-f]{2}|u[0-9a-f]{4}|U[0-9a-f]{8}|[tnr])", "", shown)
+    if "\\" not in text:
+        assert unescaped == kept
+
+
+# -- the generic reader: a boolean is never a number ------------------------------------------
+@dataclass(frozen=True)
+class _Typed(Result):
+    number: float = 1.0
+    count: int = 1
+    maybe: float | None = None
+    many: tuple[float, ...] = ()
+    named: dict[str, float] = field(default_factory=dict)
+    keyed: dict[int, float] = field(default_factory=dict)
+    series: np.ndarray = field(default_factory=lambda: np.zeros(1))
+
+
+_FLOAT_FIELDS = [
+    ("number", True, "number"),
+    ("count", False, "count"),
+    ("maybe", True, "maybe"),
+    ("many", [1.0, True], "many[1]"),
+    ("named", {"a": True}, "named.a"),
+    ("keyed", {"1": False}, "keyed.1"),
+    ("series", [1.0, True], "series[1]"),
+]
+
+
+@pytest.mark.parametrize(("name", "value", "path"), _FLOAT_FIELDS)
+def test_a_boolean_is_never_a_number(name, value, path):
+    with pytest.raises(errors.ResultFormatError) as info:
+        _Typed.from_dict({name: value}, "f.json")
+    assert str(info.value).startswith(f"f.json: field {path}: expected ")
+    assert str(info.value).endswith(("got true", "got false"))
+
+
+@pytest.mark.parametrize("key", ["1_000", " 1", "\u0663", "1.0", "0x1", "9" * 19])
+def test_an_integer_key_is_ascii_digits(key):
+    with pytest.raises(errors.ResultFormatError, match="expected an integer key"):
+        _Typed.from_dict({"keyed": {key: 1.0}}, "f.json")
+    assert _Typed.from_dict({"keyed": {"-12": 1.0}}).keyed == {-12: 1.0}
+
+
+def test_an_integer_beyond_a_float_is_one_error():
+    with pytest.raises(errors.ResultFormatError, match="field number: expected a number, got an"):
+        _Typed.from_dict({"number": 10**400}, "f.json")
+
+
+@dataclass(frozen=True)
+class _Checked(Result):
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        if self.low > self.high:
+            err = errors.SpecError(f"low must not exceed high ({self.low:g} > {self.high:g})")
+            err.field = "high"  # type: ignore[attr-defined]
+            raise err
+
+
+def test_an_error_of_the_class_is_named_at_its_field():
+    with pytest.raises(errors.ResultFormatError) as info:
+        _Checked.from_dict({"low": 2, "high": 1}, "f.json")
+    assert str(info.value) == "f.json: field high: low must not exceed high (2 > 1)"

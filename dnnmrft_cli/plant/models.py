@@ -18,18 +18,31 @@ and delays in seconds; ``K`` in output units per (command unit * second).
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, ClassVar, Self
+from typing import TYPE_CHECKING, Any, ClassVar, Self
 
 import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import PhysicalRangeError, SpecError
+from dnnmrft_cli.loops import find_loop
 from dnnmrft_cli.serialise import Result
 
-__all__ = ["InnerProcess", "LateralProcess", "Process", "parse_assignments"]
+if TYPE_CHECKING:
+    from dnnmrft_cli.serialise import _At
+
+__all__ = [
+    "InnerProcess",
+    "LateralProcess",
+    "Process",
+    "ProcessError",
+    "check_process_of",
+    "parse_assignments",
+    "process_class",
+]
 
 FloatOrArray = float | NDArray[np.float64]
 
@@ -64,6 +77,18 @@ def parse_assignments(text: str, what: str) -> dict[str, float]:
     return result
 
 
+class ProcessError(PhysicalRangeError):
+    """A process refused: a parameter not finite or outside its range, or the wrong class.
+
+    ``field`` names the parameter (``K``), or ``process`` for a process of the wrong class
+    for its loop; a result file's reader reports the error at that field.
+    """
+
+    def __init__(self, message: str, field: str = "") -> None:
+        super().__init__(message)
+        self.field = field
+
+
 @dataclass(frozen=True)
 class _DelayedProcess(Result):
     """Common behaviour of the delayed integrating process classes."""
@@ -76,6 +101,8 @@ class _DelayedProcess(Result):
     DOMAIN: ClassVar[dict[str, tuple[float, float]]] = {}
     #: Poles at the origin.
     integrators: ClassVar[int] = 1
+    #: The loops it models (for messages).
+    ROLE: ClassVar[str] = ""
 
     #: Physical range of each parameter (closed interval): values outside are not a
     #: multirotor loop (or would overflow the numerics) and are refused before any work.
@@ -90,25 +117,34 @@ class _DelayedProcess(Result):
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = np.asarray(getattr(self, f.name), dtype=float)
+            given = getattr(self, f.name)
+            try:
+                raw = np.asarray(given)
+            except ValueError:  # ragged lists
+                raw = np.asarray(None)
+            if raw.dtype.kind not in "iuf":  # a bool, a string, None: no number
+                msg = f"{_describe(f.name)} must be a number, not {_short_repr(given)}"
+                raise ProcessError(msg, f.name)
+            value = raw.astype(float, copy=False)
             if value.ndim > 1:
-                msg = f"{f.name} must be a scalar or a 1-D array"
-                raise PhysicalRangeError(msg)
+                msg = f"{_describe(f.name)} must be a number or a 1-D array"
+                raise ProcessError(msg, f.name)
             if not np.all(np.isfinite(value)):
-                msg = f"{f.name} must be finite"
-                raise PhysicalRangeError(msg)
+                bad = _first(value, ~np.isfinite(value))
+                msg = f"{_describe(f.name)} must be finite, got {bad}"
+                raise ProcessError(msg, f.name)
             lo, hi = self.PHYSICAL[f.name]
             if np.any(value < lo) or np.any(value > hi):
                 msg = (
                     f"{_describe(f.name)} must lie in [{lo:g}, {hi:g}]{_unit(f.name)}, "
                     f"got {_worst(value, lo, hi)}"
                 )
-                raise PhysicalRangeError(msg)
+                raise ProcessError(msg, f.name)
             object.__setattr__(self, f.name, value if value.ndim == 1 else float(value))
         sizes = {np.size(getattr(self, f.name)) for f in fields(self)} - {1}
         if len(sizes) > 1:
             msg = "batched parameters must all have the same length"
-            raise PhysicalRangeError(msg)
+            raise ProcessError(msg)
 
     # -- construction -------------------------------------------------------------
     @classmethod
@@ -141,6 +177,22 @@ class _DelayedProcess(Result):
     def claims(cls, data: Mapping[str, Any]) -> bool:
         """A written process is this class's when its ``kind`` is :attr:`KIND`."""
         return data.get("kind") == cls.KIND
+
+    @classmethod
+    def _check_schema(cls, data: dict[str, Any], at: _At) -> dict[str, Any]:
+        """A written ``kind`` (it may be left out) is :attr:`KIND`."""
+        kind = data.get("kind", cls.KIND)
+        if kind != cls.KIND:
+            at.field("kind").fail(
+                f"expected {json.dumps(cls.KIND)} ({cls.summary()}), got {json.dumps(kind)[:40]}"
+            )
+        return super()._check_schema(data, at)
+
+    @classmethod
+    def summary(cls) -> str:
+        """The class in words: ``the process of roll, ...: K, T_prop, T1, tau``."""
+        names = ", ".join(f.name for f in fields(cls))
+        return f"the process of {cls.ROLE}: {names}"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready parameters with the model ``kind``; arrays become lists."""
@@ -284,6 +336,16 @@ def _worst(value: NDArray[np.float64], lo: float, hi: float) -> str:
     return f"{float((bad if bad.size else flat)[0]):g}"
 
 
+def _short_repr(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _first(value: NDArray[np.float64], bad: NDArray[np.bool_]) -> str:
+    """The first value of ``value`` where ``bad``, as text (``nan``, ``inf``)."""
+    return f"{float(np.atleast_1d(value)[np.atleast_1d(bad)][0]):g}"
+
+
 def _show(value: NDArray[np.float64]) -> str:
     flat = np.atleast_1d(value)
     bad = flat[0] if flat.size == 1 else flat[np.argmin(flat)]
@@ -299,6 +361,7 @@ class InnerProcess(_DelayedProcess):
     """
 
     KIND: ClassVar[str] = "soiptd"
+    ROLE: ClassVar[str] = "roll, pitch, yaw and altitude"
     LAGS: ClassVar[tuple[str, ...]] = ("T_prop", "T1")
     DOMAIN: ClassVar[dict[str, tuple[float, float]]] = {
         "T_prop": (0.015, 0.3),
@@ -321,6 +384,7 @@ class LateralProcess(_DelayedProcess):
     """
 
     KIND: ClassVar[str] = "lateral"
+    ROLE: ClassVar[str] = "x and y"
     LAGS: ClassVar[tuple[str, ...]] = ("T2",)
     DOMAIN: ClassVar[dict[str, tuple[float, float]]] = {
         "T2": (0.2, 6.0),
@@ -333,3 +397,37 @@ class LateralProcess(_DelayedProcess):
 
 
 Process = InnerProcess | LateralProcess
+
+
+def process_class(loop: str) -> type[InnerProcess | LateralProcess] | None:
+    """The process class of the loop ``loop`` (lateral for x/y); ``None``: no such loop."""
+    found = find_loop(loop)
+    if found is None:
+        return None
+    return LateralProcess if found.is_lateral else InnerProcess
+
+
+def check_process_of(loop: str, process: object) -> None:
+    """:class:`ProcessError` (field ``process``) unless ``process`` is one of ``loop``'s class.
+
+    An x/y loop needs a :class:`LateralProcess`, the others an :class:`InnerProcess`, and
+    a loop has one process (not a batch); an unknown loop name is left to the loop's own
+    check.
+
+    >>> try:
+    ...     check_process_of("x", InnerProcess(K=68, T_prop=0.064, T1=0.2494, tau=0.0009))
+    ... except ProcessError as err:
+    ...     print(err)
+    the x loop needs a lateral process (K, T2, tau), not a soiptd one
+    """
+    want = process_class(loop)
+    if want is None:
+        return
+    if not isinstance(process, want):
+        got = getattr(process, "kind", type(process).__name__)
+        names = ", ".join(f.name for f in fields(want))
+        msg = f"the {loop} loop needs a {want.KIND} process ({names}), not a {got} one"
+        raise ProcessError(msg, "process")
+    if process.batch_size is not None:
+        msg = f"the {loop} loop has one process: its parameters are numbers, not lists"
+        raise ProcessError(msg, "process")

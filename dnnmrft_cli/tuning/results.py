@@ -27,7 +27,7 @@ from dnnmrft_cli.errors import (
 from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
-from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess, check_process_of
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.cascade import CascadeStructure, tune_cascade, tune_inner
 from dnnmrft_cli.tuning.loop import GriddedLoop
@@ -104,6 +104,9 @@ class Tuning(Result):
     notes: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        check_process_of(self.loop, self.process)
+
     @property
     def loops(self) -> tuple[Tuning, ...]:
         """The inner loop (if any), then this loop: the columns of a table."""
@@ -127,6 +130,9 @@ class LoopMargins(Result):
     gains: PidGains
     margins: StabilityMargins
 
+    def __post_init__(self) -> None:
+        check_process_of(self.loop, self.process)
+
 
 @dataclass(frozen=True)
 class Margins(Result):
@@ -149,6 +155,9 @@ class Margins(Result):
     inner: LoopMargins | None = None
     warnings: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        check_process_of(self.loop, self.process)
 
     @property
     def loops(self) -> tuple[LoopMargins | Margins, ...]:

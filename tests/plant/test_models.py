@@ -8,8 +8,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from dnnmrft_cli.errors import DnnMrftError, PhysicalRangeError, SpecError
-from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.errors import DnnMrftError, PhysicalRangeError, ResultFormatError, SpecError
+from dnnmrft_cli.plant.models import (
+    InnerProcess,
+    LateralProcess,
+    ProcessError,
+    check_process_of,
+    process_class,
+)
 
 OMEGA = np.logspace(-2, 4, 200)
 
@@ -105,3 +111,72 @@ def test_domain_check(payload_roll, qdrone_y):
         "T2=7 outside [0.2, 6] s",
         "tau=0.2 outside [0.0005, 0.15] s",
     ]
+
+
+# -- a process read from a file: every parameter checked by the class itself ----------------
+ROLL = {"kind": "soiptd", "K": 68.0, "T_prop": 0.064, "T1": 0.2494, "tau": 0.0009}
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "why"),
+    [
+        ({"K": True}, "K", "expected a number or a list of numbers, got true"),
+        ({"tau": False}, "tau", "got false"),
+        ({"T1": [0.2, True]}, "T1[1]", "expected a number, got true"),
+        ({"K": None}, "K", "gain K must be finite, got nan"),
+        ({"T1": "Infinity"}, "T1", "time constant T1 must be finite, got inf"),
+        ({"K": -1}, "K", "gain K must lie in [1e-06, 1e+06], got -1"),
+        ({"K": 0}, "K", "gain K must lie in [1e-06, 1e+06], got 0"),
+        ({"T_prop": 1e9}, "T_prop", "got 1e+09"),
+        ({"tau": -1e-9}, "tau", "time delay tau must lie in [0, 1] s"),
+        ({"K": 10**400}, "K", "expected a number"),
+        ({"K": [[68.0]]}, "K", "gain K must be a number or a 1-D array"),
+        ({"kind": "lateral"}, "kind", 'expected "soiptd"'),
+        ({"kind": 1}, "kind", "got 1"),
+    ],
+)
+def test_a_bad_parameter_in_a_file_names_its_field(change, field, why):
+    with pytest.raises(ResultFormatError) as info:
+        InnerProcess.from_dict({**ROLL, **change}, "ws/roll.json")
+    assert str(info.value).startswith(f"ws/roll.json: field {field}: ")
+    assert why in str(info.value)
+
+
+def test_a_missing_parameter_is_named_and_kind_may_be_left_out():
+    with pytest.raises(ResultFormatError, match=r"ws/roll\.json: field K: missing"):
+        InnerProcess.from_dict({k: v for k, v in ROLL.items() if k != "K"}, "ws/roll.json")
+    no_kind = {k: v for k, v in ROLL.items() if k != "kind"}
+    assert InnerProcess.from_dict(no_kind) == InnerProcess.from_dict(ROLL)
+
+
+@pytest.mark.parametrize(
+    "value",
+    [True, np.bool_(False), np.array([True]), "68", None, [1.0, [2.0]], 10**400],  # noqa: FBT003
+)
+def test_the_constructor_refuses_what_is_no_number(value):
+    """A boolean is no number (np.asarray(True, float) would be 1.0)."""
+    with pytest.raises(ProcessError) as info:
+        InnerProcess(K=value, T_prop=0.064, T1=0.2494, tau=0.0009)
+    assert info.value.field == "K"
+    assert isinstance(info.value, PhysicalRangeError)
+
+
+def test_each_loop_takes_the_process_of_its_class(qdrone_roll, qdrone_y):
+    for loop in ("roll", "pitch", "yaw", "altitude", "z"):
+        assert process_class(loop) is InnerProcess
+        check_process_of(loop, qdrone_roll)
+        with pytest.raises(ProcessError, match=f"the {loop} loop needs a soiptd process"):
+            check_process_of(loop, qdrone_y)
+    for loop in ("x", "y"):
+        assert process_class(loop) is LateralProcess
+        check_process_of(loop, qdrone_y)
+        with pytest.raises(
+            ProcessError, match=r"needs a lateral process \(K, T2, tau\), not a soi"
+        ):
+            check_process_of(loop, qdrone_roll)
+    assert process_class("wobble") is None
+    check_process_of("wobble", qdrone_roll)  # the loop's own check names it
+    batch = InnerProcess(K=np.array([1.0, 2.0]), T_prop=0.064, T1=0.2494, tau=0.0009)
+    with pytest.raises(ProcessError, match="the roll loop has one process") as info:
+        check_process_of("roll", batch)
+    assert info.value.field == "process"
