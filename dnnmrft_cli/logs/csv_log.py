@@ -1,4 +1,4 @@
-"""CSV logs: a header row, one time column, one column per signal.
+r"""CSV logs: a header row, one time column, one column per signal.
 
 The delimiter (``,``, ``;``, tab, ``|``) is detected from the header unless given
 (``delimiter`` option, one character). The time column is the first of ``t``, ``time``,
@@ -6,7 +6,8 @@ The delimiter (``,``, ``;``, tab, ``|``) is detected from the header unless give
 ``timestamp_us`` (any case), or the one named by the ``time_column`` option. Its unit
 comes from the ``time_unit`` option (``s``, ``ms``, ``us``, ``ns``), else from a suffix
 of its name (``_ms``, ``_us``, ``_ns``, ``_s``), else seconds. Empty cells are NaN;
-blank lines are skipped.
+blank lines are skipped. Lines end in ``\n``, ``\r\n`` or a lone ``\r`` (old Mac files),
+mixed as they come. Every header column has a name, none twice.
 
 The file is read column-wise in blocks of about :data:`BLOCK_BYTES`: each block's
 cells are split at C speed and converted one column at a time into float64 arrays, so
@@ -147,8 +148,8 @@ class CsvReader(LogReader):
                         break
                 if header_line is None:
                     continue
-                delimiter = delimiter or _delimiter(header_line, self.path.name)
-                self._start(header_line, delimiter)
+                delimiter = delimiter or _delimiter(header_line, line - 1, self.path.name)
+                self._start(header_line, line - 1, delimiter)
                 self._add(pending, line, delimiter)
                 continue
             self._add(lines, line, delimiter or ",")
@@ -157,13 +158,21 @@ class CsvReader(LogReader):
             raise LogError(msg)
         self._finish()
 
-    def _start(self, header_line: str, delimiter: str) -> None:
-        header = [name.strip() for name in next(csv.reader([header_line], delimiter=delimiter))]
+    def _start(self, header_line: str, line: int, delimiter: str) -> None:
+        """The header (file line ``line``): one named column each, no name twice."""
+        header = [name.strip() for name in _rows([header_line], [line], delimiter, self.path)[0]]
         if len(header) > MAX_COLUMNS:
             msg = f"{self.path}: {len(header)} columns; CSV logs of up to {MAX_COLUMNS} are read"
             raise LogError(msg)
+        if "" in header:
+            msg = (
+                f"{self.path}: line {line} (the header): column {header.index('') + 1} of "
+                f"{len(header)} has no name"
+            )
+            raise LogError(msg)
         if len(set(header)) != len(header):
-            msg = f"{self.path}: repeated column names in the header"
+            twice = next(name for k, name in enumerate(header) if name in header[:k])
+            msg = f"{self.path}: line {line} (the header): repeated column name '{_short(twice)}'"
             raise LogError(msg)
         self._header = header
         self._time_name = _time_column(header, self.options.get("time_column"), self.path.name)
@@ -183,7 +192,7 @@ class CsvReader(LogReader):
         width = len(self._header)
         rows = _split(lines, delimiter, width)
         if rows is None:
-            table = list(csv.reader(lines, delimiter=delimiter))
+            table = _rows(lines, numbers.tolist(), delimiter, self.path)
             for k, row in enumerate(table):
                 if len(row) != width:
                     msg = (
@@ -311,6 +320,18 @@ def _loop_codes(column: _Column) -> NDArray[np.float64]:
     return codes
 
 
+def _rows(lines: list[str], numbers: list[int], delimiter: str, path: Any) -> list[list[str]]:
+    """``lines`` (file lines ``numbers``) split by :mod:`csv`; its errors name the line."""
+    rows: list[list[str]] = []
+    try:
+        for row in csv.reader(lines, delimiter=delimiter):
+            rows.append(row)  # noqa: PERF402 (the count so far names the bad line)
+    except csv.Error as err:
+        msg = f"{path}: line {numbers[len(rows)]}: {err}"
+        raise LogError(msg) from err
+    return rows
+
+
 def _short(text: str) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
@@ -340,7 +361,7 @@ def _blocks(handle: Any, name: str) -> Iterator[tuple[int, list[str]]]:
         if first:
             data = data.removeprefix(_BOM)
             first = False
-        end = data.rfind(b"\n") + 1 if chunk else len(data)
+        end = _last_line_end(data) if chunk else len(data)
         if end == 0 and len(data) > MAX_LINE_BYTES:
             msg = f"{name}: line {line} is longer than {MAX_LINE_BYTES >> 20} MiB (not a CSV log)"
             raise LogError(msg)
@@ -349,16 +370,27 @@ def _blocks(handle: Any, name: str) -> Iterator[tuple[int, list[str]]]:
             try:
                 text = whole.decode("utf-8")
             except UnicodeDecodeError as err:
-                where = line + whole[: err.start].count(b"\n")
+                before = whole[: err.start]
+                where = line + before.count(b"\n") + before.count(b"\r") - before.count(b"\r\n")
                 msg = f"{name}: line {where} is not UTF-8 text"
                 raise LogError(msg) from err
-            lines = text.replace("\r\n", "\n").split("\n")
+            lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
             if lines[-1] == "":
                 lines.pop()
             yield line, lines
             line += len(lines)
         if not chunk:
             return
+
+
+def _last_line_end(data: bytes) -> int:
+    r"""Where the last whole line of ``data`` ends (after its ``\n``, ``\r\n`` or ``\r``).
+
+    A ``\r`` that ends ``data`` may be the first half of a ``\r\n`` cut by the block: it
+    waits for the next block.
+    """
+    search = data[:-1] if data.endswith(b"\r") else data
+    return max(search.rfind(b"\n"), search.rfind(b"\r")) + 1
 
 
 def _chosen_delimiter(delimiter: Any) -> str | None:
@@ -373,11 +405,14 @@ def _chosen_delimiter(delimiter: Any) -> str | None:
     return delimiter
 
 
-def _delimiter(header: str, name: str) -> str:
+def _delimiter(header: str, line: int, name: str) -> str:
     counts = {d: header.count(d) for d in DELIMITERS}
     best = max(counts, key=lambda d: counts[d])
     if counts[best] == 0:
-        msg = f"{name}: cannot find the delimiter in the header (expected , ; tab or |)"
+        msg = (
+            f"{name}: line {line} (the header): cannot find the delimiter "
+            "(expected , ; tab or |)"
+        )
         raise LogError(msg)
     return best
 

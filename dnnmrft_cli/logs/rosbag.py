@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from dnnmrft_cli.logs.base import LogError, LogReader, MissingDefinitionError, Source, TopicInfo
 from dnnmrft_cli.logs.bulk_decode import field_kind
 from dnnmrft_cli.logs.fields import transform_columns
+from dnnmrft_cli.logs.registry import check_not_lfs_pointer
 from dnnmrft_cli.logs.ros_native import NativeLog
 from dnnmrft_cli.logs.ros_types import (
     MISSING_HINT,
@@ -194,6 +195,9 @@ class RosbagReader(LogReader):
         mode = str(meta.get("compression_mode") or "none").lower()
         names = meta.get("relative_file_paths") or []
         files = [self.path / PurePath(str(name)).name for name in names]
+        for file in files:
+            if file.is_file():
+                check_not_lfs_pointer(file)
         if storage == "mcap" and mode in NATIVE_MODES and files and all(f.is_file() for f in files):
             if mode == "file":
                 self._tmp = Path(tempfile.mkdtemp(prefix="dnnmrft-log-"))

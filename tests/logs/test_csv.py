@@ -70,13 +70,25 @@ def test_property_any_series_round_trips(tmp_path_factory, values, delimiter, un
 
 
 def test_format_is_detected_from_content_not_name(tmp_path):
-    path = write_csv(tmp_path / "flight.bag", {"t": np.arange(3.0), "z": np.arange(3.0)})
+    path = write_csv(tmp_path / "flight.log", {"t": np.arange(3.0), "z": np.arange(3.0)})
     assert detect_format(path) == "csv"
     assert read_log(str(path), PROFILE).channels["z"].samples == 3
 
 
+@pytest.mark.parametrize("name", ["flight.bag", "flight.mcap", "flight.ULG", "flight.bin"])
+def test_a_csv_named_for_a_binary_format_is_refused_with_the_magic_it_lacks(tmp_path, name):
+    """The name only refuses: the CSV is read once named .csv (docs/logs.md, Formats)."""
+    path = write_csv(tmp_path / name, {"t": np.arange(3.0), "z": np.arange(3.0)})
+    with pytest.raises(LogError, match="it does not start with the magic") as info:
+        detect_format(path)
+    assert "name it .csv" in str(info.value)
+    assert read_log(str(path.rename(tmp_path / "flight.csv")), PROFILE).channels["z"].samples == 3
+
+
 def test_time_options(tmp_path):
-    path = write_csv(tmp_path / "a.csv", {"t": np.arange(4.0), "z": np.arange(4.0)}, time_name="clock")
+    path = write_csv(
+        tmp_path / "a.csv", {"t": np.arange(4.0), "z": np.arange(4.0)}, time_name="clock"
+    )
     with pytest.raises(LogError, match="no time column"):
         read_log(str(path), PROFILE)
     data = read_log(str(path), PROFILE, time_column="clock", time_unit="ms")
@@ -89,7 +101,12 @@ def test_time_options(tmp_path):
         ("t,z\n", "no data rows"),
         ("t,z\n0,1\n1,2,3\n", "line 3 has 3 fields"),
         ("t,z\n0,1\nx,2\n", "not numeric"),
-        ("t,z,z\n0,1,2\n", "repeated column"),
+        ("t,z,z\n0,1,2\n", "line 1 \\(the header\\): repeated column name 'z'"),
+        ("t,,z\n0,1,2\n", "line 1 \\(the header\\): column 2 of 3 has no name"),
+        ("\nt,z,\n0,1,\n", "line 2 \\(the header\\): column 3 of 3 has no name"),
+        ("t,z\r0,1\r1,2,3\r", "line 3 has 3 fields"),
+        ("t,z\r\n0,1\r\n1,2,3\r\n", "line 3 has 3 fields"),
+        ('t,z\n0,"' + "9" * 140_000 + '"\n', "line 2: field larger than field limit"),
         ("t,z\n0,1\n1,2\n0.5,3\n", "backwards"),
         ("t,z\n0,1\n1,2\n1,3\n", "duplicate timestamp"),
         ("t,z\n0,1\n,2\n", "empty or NaN"),
@@ -223,3 +240,52 @@ def test_property_blocks_do_not_change_what_is_read(tmp_path_factory, rows, bloc
     np.testing.assert_array_equal(data.channels["z"].values, [float(r[1]) for r in expected])
     codes = [float(loop_code(r[2])) if r[2].strip() else 0.0 for r in expected]
     np.testing.assert_array_equal(data.channels["mrft"].values, codes)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    rows=st.lists(
+        st.tuples(
+            st.floats(-1e3, 1e3, allow_nan=False),
+            st.one_of(st.just(""), st.sampled_from(["roll", "pitch", '"x"'])),
+        ),
+        min_size=1,
+        max_size=40,
+    ),
+    ends=st.lists(st.sampled_from(["\n", "\r\n", "\r"]), min_size=1, max_size=3),
+    block=st.integers(4, 200),
+    blank=st.booleans(),
+    bad=st.booleans(),
+)
+def test_property_line_ends_do_not_change_what_is_read(
+    tmp_path_factory, rows, ends, block, blank, bad
+):
+    """Any mix of \\n, \\r\\n and \\r line ends, cut by blocks of any size, reads as \\n.
+
+    The values, and the line an error names, are those of the same file with \\n.
+    """
+    lines = ["t,z,mrft"] + [f"{k * 0.01!r},{z!r},{m}" for k, (z, m) in enumerate(rows)]
+    if bad:
+        lines.insert(len(lines) // 2 + 1, "1,2")
+    line_ends = [ends[k % len(ends)] for k in range(len(lines))]
+    if blank:  # its end is that of the line before: "\r" then "\n" would be one "\r\n"
+        at = len(lines) // 2 + 1
+        lines.insert(at, "")
+        line_ends.insert(at, line_ends[at - 1])
+    folder = tmp_path_factory.mktemp("csv")
+    lf, mixed = folder / "lf.csv", folder / "mixed.csv"
+    lf.write_bytes(("\n".join(lines) + "\n").encode())
+    mixed.write_bytes("".join(map(str.__add__, lines, line_ends)).encode())
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(csv_log, "BLOCK_BYTES", block)
+        outcomes = []
+        for path in (lf, mixed):
+            try:
+                data = read_log(str(path), PROFILE)
+            except LogError as err:
+                outcomes.append(str(err).replace(str(path), "LOG").replace(path.name, "LOG"))
+            else:
+                outcomes.append([data.channels[c].values.tolist() for c in ("z", "mrft")])
+    assert outcomes[0] == outcomes[1]
+    if bad:
+        assert f"line {lines.index('1,2') + 1} has 2 fields" in outcomes[0]
