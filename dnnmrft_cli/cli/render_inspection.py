@@ -6,9 +6,9 @@ import math
 from typing import TYPE_CHECKING
 
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
 
+from dnnmrft_cli.cli.output import markup
 from dnnmrft_cli.loops import LOOP_CHANNELS, LOOPS
 
 if TYPE_CHECKING:
@@ -37,12 +37,12 @@ def _channels_table(report: Inspection) -> Table:
     table = Table(title="channels")
     table.add_column("channel", no_wrap=True)
     table.add_column("source (sign, unit conversion)", overflow="fold")
-    table.add_column(escape("median rate [Hz]"), justify="right", no_wrap=True)
-    table.add_column(escape("samples/span [s]"), justify="right", no_wrap=True)
+    table.add_column(markup("median rate [Hz]"), justify="right", no_wrap=True)
+    table.add_column(markup("samples/span [s]"), justify="right", no_wrap=True)
     for c in report.channels:
         table.add_row(
-            escape(c.name),
-            escape(source_text(c)),
+            markup(c.name),
+            markup(source_text(c)),
             _num(c.median_rate_hz),
             f"{c.samples} / {c.duration_s:.1f}",
         )
@@ -54,7 +54,7 @@ def _segments_table(report: Inspection) -> Table:
     table = Table(title="MRFT segments")
     table.add_column("", no_wrap=True)
     for s in report.segments:
-        table.add_column(s.loop or "?", justify="right", overflow="fold")
+        table.add_column(markup(s.loop or "?"), justify="right", overflow="fold")
     segments = report.segments
     rows = [
         ("start [s]", [f"{s.t_start:.2f}" for s in segments]),
@@ -68,7 +68,7 @@ def _segments_table(report: Inspection) -> Table:
         ("flags", [_flags(s) for s in segments]),
     ]
     for label, cells in rows:
-        table.add_row(escape(label), *(escape(cell) for cell in cells))
+        table.add_row(markup(label), *(markup(cell) for cell in cells))
     return table
 
 
@@ -93,7 +93,7 @@ def print_inspection(report: Inspection) -> None:
     if report.profile_picked:
         profile += f" ({report.profile_reason})"
     console.print(
-        escape(
+        markup(
             f"{report.path}: {report.format}, {report.duration_s:.1f} s, "
             f"{len(report.topics)} topics/columns, {profile}"
         )
@@ -104,7 +104,7 @@ def print_inspection(report: Inspection) -> None:
         "have gaps); samples/span: the count over the time from the first to the last"
     )
     if report.missing:
-        console.print(escape(f"not in this log: {', '.join(report.missing)}"))
+        console.print(markup(f"not in this log: {', '.join(report.missing)}"))
     if not report.segments:
         console.print("MRFT segments: none")
         return

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
 
+from dnnmrft_cli.cli.output import markup
 from dnnmrft_cli.cli.render_tuning import number
 from dnnmrft_cli.identification.plan import LoopPlan, Plan, parameter_lines
 
@@ -40,14 +40,14 @@ def print_plan(result: Plan) -> None:
     table = Table(title="dnnmrft plan: the MRFT test of each loop")
     table.add_column("")
     for p in result.loops:
-        table.add_column(p.loop, justify="right")
+        table.add_column(markup(p.loop), justify="right")
     rows = [_rows(p) for p in result.loops]
     for label in rows[0]:
-        table.add_row(escape(label), *(escape(r[label]) for r in rows))
+        table.add_row(markup(label), *(markup(r[label]) for r in rows))
     console.print(table)
     for p in result.loops:
         console.print(
-            escape(f"{p.loop}: beta from {p.beta_source}; h for |G(jW0)| = {p.gain:.4g} of the "
+            markup(f"{p.loop}: beta from {p.beta_source}; h for |G(jW0)| = {p.gain:.4g} of the "
                    f"{p.process_source} process, scale s = {p.scale:.4g} ({p.scale_source})")
         )  # fmt: skip
     console.print(
@@ -60,4 +60,4 @@ def print_plan(result: Plan) -> None:
         )
         for p in result.loops:
             for line in parameter_lines(p, style):
-                console.print(escape(f"  {line}"))
+                console.print(markup(f"  {line}"))

@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from rich.console import Console
-from rich.markup import escape
 from rich.table import Table
 
+from dnnmrft_cli.cli.output import markup
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.tuning.margins import StabilityMargins
 from dnnmrft_cli.tuning.results import LoopMargins, Margins, Tuning, WorkspaceTuning
@@ -47,7 +47,7 @@ def process_text(process: InnerProcess | LateralProcess) -> str:
 
 def _margin_rows(table: Table, margins: list[StabilityMargins]) -> None:
     for label, attr, unit in _MARGIN_ROWS:
-        label_text = escape(f"{label} {unit}".strip())
+        label_text = markup(f"{label} {unit}".strip())
         table.add_row(label_text, *(number(getattr(m, attr)) for m in margins))
 
 
@@ -55,30 +55,30 @@ def print_tuning(result: Tuning, saved: Path | None) -> None:
     """A table of one tuning result (inner and outer loop side by side for a cascade)."""
     console = Console()
     columns = result.loops
-    table = Table(title=f"dnnmrft tune: {result.loop} ({result.structure})")
+    table = Table(title=markup(f"dnnmrft tune: {result.loop} ({result.structure})"))
     table.add_column("")
     for c in columns:
-        table.add_column(f"{c.loop} ({c.structure})", justify="right")
-    table.add_row("process", *(escape(process_text(c.process)) for c in columns))
+        table.add_column(markup(f"{c.loop} ({c.structure})"), justify="right")
+    table.add_row("process", *(markup(process_text(c.process)) for c in columns))
     for gain, unit in _GAIN_UNITS.items():
         gains = (number(getattr(c.gains, gain), 6) for c in columns)
-        table.add_row(escape(f"{gain} {unit}"), *gains)
+        table.add_row(markup(f"{gain} {unit}"), *gains)
     _margin_rows(table, [c.margins for c in columns])
-    table.add_row("reference", *(f"unit {c.reference}" for c in columns))
-    table.add_row(escape("ISE [y^2 s]"), *(number(c.cost.ise) for c in columns))
+    table.add_row("reference", *(markup(f"unit {c.reference}") for c in columns))
+    table.add_row(markup("ISE [y^2 s]"), *(number(c.cost.ise) for c in columns))
     increase = (number(c.cost.ise_increase_pct, 3) for c in columns)
-    table.add_row(escape("ISE increase [%]"), *increase)
+    table.add_row(markup("ISE increase [%]"), *increase)
     console.print(table)
     curve = result.tradeoff
     if curve is not None:
         trade = Table(title="performance-robustness trade-off (tuned loop)")
         for label in ("min gain margin [-]", "gain margin [-]", "phase margin [deg]"):
-            trade.add_column(escape(label), justify="right")
-        trade.add_column(escape("ISE increase [%]"), justify="right")
+            trade.add_column(markup(label), justify="right")
+        trade.add_column(markup("ISE increase [%]"), justify="right")
         tracking = curve.tracking
         if tracking is not None:
-            trade.add_column(escape("RMSE [cm]"), justify="right")
-            trade.add_column(escape("RMSE increase [%]"), justify="right")
+            trade.add_column(markup("RMSE [cm]"), justify="right")
+            trade.add_column(markup("RMSE increase [%]"), justify="right")
         for i, row in enumerate(
             zip(
                 curve.min_gain_margin,
@@ -100,7 +100,7 @@ def print_tuning(result: Tuning, saved: Path | None) -> None:
         if tracking is not None:
             base = tracking.unconstrained_rmse_m
             console.print(
-                escape(
+                markup(
                     f"RMSE predicted on the {tracking.trajectory} ({tracking.vehicle}); "
                     f"unconstrained {'-' if base is None else number(100.0 * base)} cm; "
                     f"this tuning {number(tracking.chosen_rmse_increase_pct)} % more"
@@ -108,21 +108,21 @@ def print_tuning(result: Tuning, saved: Path | None) -> None:
             )
     console.print("gains: u = kp e + ki integral(e) - kd dy/dt, in the log's units")
     if saved is not None:
-        console.print(f"saved: {saved}")
+        console.print(markup(f"saved: {saved}"))
 
 
 def print_margins(result: Margins) -> None:
     """A table of predicted margins."""
     console = Console()
     columns: tuple[LoopMargins | Margins, ...] = result.loops
-    table = Table(title=f"dnnmrft margins: {result.loop}")
+    table = Table(title=markup(f"dnnmrft margins: {result.loop}"))
     table.add_column("")
     for c in columns:
-        table.add_column(c.loop, justify="right")
-    table.add_row("process", *(escape(process_text(c.process)) for c in columns))
+        table.add_column(markup(c.loop), justify="right")
+    table.add_row("process", *(markup(process_text(c.process)) for c in columns))
     for gain, unit in _GAIN_UNITS.items():
         gains = (number(getattr(c.gains, gain), 6) for c in columns)
-        table.add_row(escape(f"{gain} {unit}"), *gains)
+        table.add_row(markup(f"{gain} {unit}"), *gains)
     _margin_rows(table, [c.margins for c in columns])
     console.print(table)
 
@@ -130,17 +130,17 @@ def print_margins(result: Margins) -> None:
 def print_workspace_tuning(result: WorkspaceTuning, saved: list[Path]) -> None:
     """One row per tuned loop of a workspace (a cascade's inner loop on the row above it)."""
     console = Console()
-    table = Table(title=f"dnnmrft tune: every loop identified in {escape(result.workspace)}")
+    table = Table(title=f"dnnmrft tune: every loop identified in {markup(result.workspace)}")
     table.add_column("loop")
     table.add_column("structure")
     for label in (*_GAIN_UNITS, "GM", "PM [deg]", "ISE +%"):
-        table.add_column(escape(label), justify="right")
+        table.add_column(markup(label), justify="right")
     for tuning in result.loops:
         for column in tuning.loops:
             name = column.loop if column is tuning else f"{column.loop} (in {tuning.loop})"
             table.add_row(
-                name,
-                column.structure,
+                markup(name),
+                markup(column.structure),
                 *(number(getattr(column.gains, g), 5) for g in _GAIN_UNITS),
                 number(column.margins.gain_margin),
                 number(column.margins.phase_margin_deg),
@@ -148,7 +148,7 @@ def print_workspace_tuning(result: WorkspaceTuning, saved: list[Path]) -> None:
             )
     console.print(table)
     units = ", ".join(f"{g} {u}" for g, u in _GAIN_UNITS.items())
-    console.print(escape(f"gains: u = kp e + ki integral(e) - kd dy/dt ({units}, log units)"))
+    console.print(markup(f"gains: u = kp e + ki integral(e) - kd dy/dt ({units}, log units)"))
     console.print("GM, PM: gain and phase margin; ISE +%: cost of the margin constraints")
     for path in saved:
-        console.print(f"saved: {escape(str(path))}")
+        console.print(markup(f"saved: {path}"))
