@@ -56,9 +56,53 @@ def test_ci_runs_the_default_run_then_the_slow_tests_and_pytest_prints_the_slowe
     assert any(m.startswith("slow:") for m in pytest_options["markers"])
     lines = (ROOT / ".ci" / "run").read_text().splitlines()
     # The README's test command, ended by its first failing step (lint, types, tests).
-    assert lines[-3].endswith("python -m pytest || exit 1")
-    assert lines[-2] == "second_kernel_pass"  # the numeric tests under another OpenBLAS kernel
+    assert lines[-4].endswith("python -m pytest || exit 1")
+    assert lines[-3] == "second_kernel_pass"  # the numeric tests under another OpenBLAS kernel
+    assert lines[-2] == "unprivileged_pass"  # the tests root cannot run, as another user
     assert lines[-1] == "python -m pytest -m slow"  # and then every slow test
+
+
+#: What a test that skips for root checks before it skips: write access or the uid.
+ROOT_CHECKS = ("os.W_OK", "geteuid()", "getuid()", "(root)")
+
+
+def _skips_for_root(function, source: str) -> bool:
+    """Whether a test's body skips when it runs as root (a write check or the uid)."""
+    import ast
+
+    text = ast.get_source_segment(source, function) or ""
+    skips = any(
+        isinstance(node, ast.Call) and ast.unparse(node.func).endswith("skip")
+        for node in ast.walk(function)
+    )
+    return skips and any(s in text for s in ROOT_CHECKS)
+
+
+def _tests_that_skip_for_root() -> list[str]:
+    import ast
+
+    found = []
+    for path in sorted((ROOT / "tests").rglob("test_*.py")):
+        source = path.read_text(encoding="utf-8")
+        if not any(s in source for s in ROOT_CHECKS):
+            continue
+        for node in ast.walk(ast.parse(source)):
+            test = isinstance(node, ast.FunctionDef) and node.name.startswith("test_")
+            if test and _skips_for_root(node, source):
+                found.append(f"{path.relative_to(ROOT).as_posix()}::{node.name}")
+    return found
+
+
+def test_ci_runs_every_test_that_skips_for_root_as_an_unprivileged_user():
+    run = (ROOT / ".ci" / "run").read_text()
+    listed = re.search(r"UNPRIVILEGED_TESTS=\((.*?)\)", run, flags=re.DOTALL)
+    assert listed is not None
+    named = listed.group(1).split()
+    found = _tests_that_skip_for_root()
+    assert "tests/cli/test_cli.py::test_read_only_workspace_is_reported_before_tuning" in found
+    assert sorted(named) == sorted(found)
+    # Run as that user: privileges dropped for good (uid, gid and groups), not sudo.
+    assert 'setpriv --reuid="$user" --regid="$user" --clear-groups' in run
 
 
 @pytest.mark.slow  # a pytest process of its own
