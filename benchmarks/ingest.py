@@ -32,6 +32,13 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from dnnmrft_cli.logs.profiles import Profile
+
+#: A decoded message of rosbags' type store (its classes are made at run time).
+Message = Any
 
 #: Target ratio ours/rosbags per kind of log.
 TARGETS = {"ROS1 bag": 3.0, "ROS2 sqlite3": 0.8, "ROS2 mcap": 3.0}
@@ -46,7 +53,7 @@ TOPICS = {
 }
 
 
-def _messages(typestore, duration):
+def _messages(typestore: Any, duration: float) -> list[tuple[int, str, str, Message]]:
     """``(t_ns, topic, type, message)`` in time order, built from the type store's classes."""
     types = typestore.types
     header, stamp = types["std_msgs/msg/Header"], types["builtin_interfaces/msg/Time"]
@@ -54,32 +61,32 @@ def _messages(typestore, duration):
     vec = types["geometry_msgs/msg/Vector3"]
     ros1 = "seq" in typestore.fielddefs["std_msgs/msg/Header"][1][0][0]
 
-    def head(t_ns):
+    def head(t_ns: int) -> Message:
         kw = {"stamp": stamp(sec=t_ns // 10**9, nanosec=t_ns % 10**9), "frame_id": "map"}
         return header(seq=0, **kw) if ros1 else header(**kw)
 
-    def pose(t_ns, s):
+    def pose(t_ns: int, s: float) -> Message:
         q = quat(x=0.1 * math.sin(s), y=0.05 * math.cos(s), z=0.02, w=1.0)
         body = types["geometry_msgs/msg/Pose"](position=point(x=s, y=2 * s, z=1.0), orientation=q)
         return types["geometry_msgs/msg/PoseStamped"](header=head(t_ns), pose=body)
 
-    def vector(t_ns, s):
+    def vector(t_ns: int, s: float) -> Message:
         v = vec(x=math.sin(s), y=math.cos(s), z=0.5)
         return types["geometry_msgs/msg/Vector3Stamped"](header=head(t_ns), vector=v)
 
-    def wrench(t_ns, s):
+    def wrench(t_ns: int, s: float) -> Message:
         force, torque = vec(x=0.0, y=0.0, z=0.6), vec(x=s, y=-s, z=0.1)
         w = types["geometry_msgs/msg/Wrench"](force=force, torque=torque)
         return types["geometry_msgs/msg/WrenchStamped"](header=head(t_ns), wrench=w)
 
-    def marker(_t_ns, s):
+    def marker(_t_ns: int, s: float) -> Message:
         return types["std_msgs/msg/String"](data="roll" if int(s) % 20 < 10 else "")
 
     build = {
         "/uav/pose": pose, "/uav/reference": pose, "/uav/command": wrench,
         "/uav/attitude_setpoint": vector, "/uav/accel_command": vector, "/uav/mrft": marker,
     }
-    out = []
+    out: list[tuple[int, str, str, Message]] = []
     t0 = 1_700_000_000_000_000_000
     for offset, (topic, (msgtype, rate)) in enumerate(TOPICS.items()):
         period = 10**9 // rate
@@ -90,14 +97,14 @@ def _messages(typestore, duration):
     return out
 
 
-def write_bags(folder, duration):
+def write_bags(folder: Path, duration: float) -> tuple[dict[str, Path], int]:
     """Write the three bags; returns ``{label: path}`` and the message count."""
     from rosbags.rosbag1 import Writer as Writer1
     from rosbags.rosbag2 import StoragePlugin
     from rosbags.rosbag2 import Writer as Writer2
     from rosbags.typesys import Stores, get_typestore
 
-    paths = {}
+    paths: dict[str, Path] = {}
     ros1 = get_typestore(Stores.ROS1_NOETIC)
     messages = _messages(ros1, duration)
     paths["ROS1 bag"] = folder / "ingest.bag"
@@ -117,7 +124,7 @@ def write_bags(folder, duration):
     return paths, len(messages)
 
 
-def rosbags_pass(path):
+def rosbags_pass(path: Path) -> tuple[float, int]:
     """(a): rosbags' raw iterate+deserialize; returns (seconds, messages)."""
     from rosbags.highlevel import AnyReader
 
@@ -130,7 +137,7 @@ def rosbags_pass(path):
     return time.perf_counter() - start, count
 
 
-def ours_pass(path, profile):
+def ours_pass(path: Path, profile: Profile) -> tuple[float, int]:
     """(b): read_log with the dnnmrft profile; returns (seconds, samples read)."""
     from dnnmrft_cli.logs.extract import read_log
 
@@ -140,7 +147,7 @@ def ours_pass(path, profile):
     return elapsed, sum(c.samples for c in data.channels.values())
 
 
-def machine():
+def machine() -> str:
     """CPU model and load average, for the wall times printed."""
     model = platform.processor() or platform.machine()
     lscpu = shutil.which("lscpu")
@@ -152,7 +159,7 @@ def machine():
     return f"{model}, {os.cpu_count()} CPUs, load {load:.2f}"
 
 
-def target_of(path):
+def target_of(path: str | Path) -> float:
     """The target ratio of an existing log: 3 for ROS1 bags and MCAP, 0.8 for sqlite3 bags."""
     path = Path(path)
     if path.is_dir():
@@ -160,10 +167,12 @@ def target_of(path):
     return 3.0
 
 
-def compare(label, path, profile, repeats, target):
+def compare(label: str, path: Path, profile: Profile, repeats: int, target: float) -> bool:
     """Time (a) and (b) on one log; print one row; True when the target is met."""
     rosbags_pass(path), ours_pass(path, profile)  # warm-up (imports, caches)
-    raw_times, our_times = [], []
+    raw_times: list[float] = []
+    our_times: list[float] = []
+    raw_count = 0
     for _ in range(repeats):
         seconds, raw_count = rosbags_pass(path)
         raw_times.append(seconds)
@@ -177,8 +186,8 @@ def compare(label, path, profile, repeats, target):
     return ratio >= target
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n")[0])
     parser.add_argument("--duration", type=float, default=200.0, help="seconds of flight")
     parser.add_argument("--repeats", type=int, default=3, help="timed passes of each (best counts)")
     parser.add_argument("--log", action="append", default=[], help="also time this existing log")

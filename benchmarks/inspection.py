@@ -33,6 +33,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "samples" / "flights" / "qdrone_mrft.bag"
@@ -42,7 +43,7 @@ COLD_TARGET_S = 1.0
 DURATION_S = 600
 
 
-def machine():
+def machine() -> str:
     """CPU model, CPUs and load average, for the wall times printed."""
     model = platform.processor() or platform.machine()
     lscpu = shutil.which("lscpu")
@@ -60,7 +61,7 @@ def machine():
     return f"{model}, {os.cpu_count()} CPUs, load {load:.2f}"
 
 
-def long_log(cache):
+def long_log(cache: str | Path) -> Path:
     """The 600 s, 500 Hz roll MRFT log in ``cache``, simulated the first time."""
     path = Path(cache) / f"roll{DURATION_S}_500hz.mcap"
     if not path.exists():
@@ -75,7 +76,7 @@ def long_log(cache):
     return path
 
 
-def wall(command):
+def wall(command: list[str]) -> tuple[float, str]:
     """Seconds a fresh process takes, and its stdout."""
     start = time.perf_counter()
     done = subprocess.run(command, capture_output=True, text=True, check=False)  # noqa: S603 - our own CLI
@@ -86,7 +87,7 @@ def wall(command):
     return elapsed, done.stdout
 
 
-def rosbags_pass(path):
+def rosbags_pass(path: Path) -> tuple[float, int]:
     """Baseline of (a): rosbags' iterate+deserialize; returns (seconds, messages)."""
     from rosbags.highlevel import AnyReader
 
@@ -99,7 +100,7 @@ def rosbags_pass(path):
     return time.perf_counter() - start, count
 
 
-def shares(path):
+def shares(path: Path) -> tuple[float, float]:
     """In-process: seconds of ``read_log`` and of ``find_log_segments``."""
     from dnnmrft_cli.logs.extract import read_log
     from dnnmrft_cli.logs.profiles import load_profile
@@ -113,12 +114,13 @@ def shares(path):
     return read, time.perf_counter() - start
 
 
-def bench_long(cache, repeats):
+def bench_long(cache: str | Path, repeats: int) -> bool:
     path = long_log(cache)
     command = [sys.executable, "-m", "dnnmrft_cli", "inspect", str(path), "--json"]
-    ours, base = [], []
+    ours: list[float] = []
+    base: list[float] = []
     messages = 0
-    report = {}
+    report: dict[str, Any] = {}
     for _ in range(repeats):
         seconds, out = wall(command)
         ours.append(seconds)
@@ -139,10 +141,11 @@ def bench_long(cache, repeats):
     return ok
 
 
-def bench_cold(repeats):
+def bench_cold(repeats: int) -> bool:
     command = [sys.executable, "-m", "dnnmrft_cli", "inspect", str(SAMPLE)]
     floor = [sys.executable, "-c", "import numpy"]
-    ours, base = [], []
+    ours: list[float] = []
+    base: list[float] = []
     for _ in range(repeats):
         ours.append(wall(command)[0])
         base.append(wall(floor)[0])
@@ -156,8 +159,8 @@ def bench_cold(repeats):
     return ok
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     default_cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     parser.add_argument("--cache", default=default_cache / "dnnmrft" / "benchmarks")
     parser.add_argument("--repeats", type=int, default=3)

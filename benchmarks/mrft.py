@@ -13,6 +13,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import statistics
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -26,9 +28,9 @@ PARAMS = MrftParameters(beta=-0.73, h=0.06)
 DURATION, DT, BATCH, SAMPLED = 10.0, 1e-3, 1000, 20
 
 
-def timed(fn, repeats=3):
+def timed(fn: Callable[[], Any], repeats: int = 3) -> float:
     fn()
-    times = []
+    times: list[float] = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()

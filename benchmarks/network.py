@@ -29,6 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -67,7 +68,7 @@ def _fresh(args: list[str], repeats: int) -> float:
     return statistics.median(times)
 
 
-def _in_process(fn, repeats: int = 20) -> float:
+def _in_process(fn: Callable[[], object], repeats: int = 20) -> float:
     fn()
     times = []
     for _ in range(repeats):

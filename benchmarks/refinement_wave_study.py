@@ -41,7 +41,7 @@ def main() -> None:
     for spec in specs:
         c = replace(spec.inner_conditions, log_noise=0.0, loop_noise=0.0)
         segment = ev._fly_one(spec.inner, c, spec.inner_h, spec.inner_seed, ev.INNER_LOOP)  # noqa: SLF001
-        if segment is None or segment.cycles.folded is None:
+        if segment is None or segment.cycles.folded is None or segment.last_cycle is None:
             continue
         folded = segment.cycles.folded
         base = MeasuredCycle.from_features(

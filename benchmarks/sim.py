@@ -54,6 +54,7 @@ import statistics
 import sys
 import time
 import traceback
+from functools import partial
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
@@ -165,8 +166,9 @@ def perturbed(nominal: Vehicle, rng: np.random.Generator) -> Vehicle:
     drag = rng.uniform(0.7, 1.3, 3)
     rot_drag = rng.uniform(0.7, 1.3, 3)
 
-    def scaled(values: tuple[float, float, float], factors: NDArrayF) -> tuple[float, ...]:
-        return tuple(float(v * f) for v, f in zip(values, factors, strict=True))
+    def scaled(values: tuple[float, float, float], factors: NDArrayF) -> tuple[float, float, float]:
+        x, y, z = (float(v * f) for v, f in zip(values, factors, strict=True))
+        return x, y, z
 
     return dataclasses.replace(
         nominal,
@@ -287,8 +289,9 @@ def bench_batch(
     )
     print("  all with the nominal vehicle's gains; median of", args.batch_repeats)
     checks = []
-    for label, wind in (("no wind", None), ("own wind", winds)):
-        runs = [timed(lambda w=wind: run(w), kernel, "advance") for _ in range(args.batch_repeats)]
+    conditions: tuple[tuple[str, list[Wind] | None], ...] = (("no wind", None), ("own wind", winds))
+    for label, wind in conditions:
+        runs = [timed(partial(run, wind), kernel, "advance") for _ in range(args.batch_repeats)]
         flight = runs[-1][1]
         med = medians([r[0] for r in runs])
         flown = flown_seconds(flight, total_s)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.tuning.cascade import tune_cascade
@@ -60,7 +62,9 @@ def main() -> None:
     robust_box = tune_loop(cascade, "pid", "ramp", Constraints(min_gain_margin=1.5, beta_range=box))
     show("  GM >= 1.5, beta in [-0.9,-0.1]", robust_box.margins.gain_margin, robust_box.margins.phase_margin_deg,
          f"ISE +{100 * (robust_box.ise / free_box.ise - 1):.2f} %")  # fmt: skip
-    for structure, reference in (("pd", "step"), ("pid", "ramp")):
+    pairs: tuple[tuple[Literal["pd", "pid"], Literal["step", "ramp"]], ...]
+    pairs = (("pd", "step"), ("pid", "ramp"))
+    for structure, reference in pairs:
         curve = robustness_curve(cascade, structure, reference, LEVELS)
         cells = "  ".join(
             f"{g:g}:{c:+.1f}%" for g, c in zip(LEVELS, curve.ise_increase_pct, strict=True)

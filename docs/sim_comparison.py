@@ -129,11 +129,11 @@ def checks() -> None:
     gains, _ = flight_gains(QDRONE)
     for label, vehicle in (("noise-free", quiet), ("with noise", QDRONE)):
         for loop in ("roll", "pitch", "yaw", "altitude", "x", "y"):
-            c = simulate(build_scenario("mrft", loop=loop), vehicle, gains).mrft[0]
+            m = simulate(build_scenario("mrft", loop=loop), vehicle, gains).mrft[0]
             print(
-                f"  {label:<10} {loop:<9} {100 * (c.period_s / c.model_period_s - 1):+.2f} %"
-                f"  {100 * (c.amplitude / c.model_amplitude - 1):+.2f} %"
-                f"  (period {c.period_s:.4f} s, model {c.model_period_s:.4f} s)"
+                f"  {label:<10} {loop:<9} {100 * (m.period_s / m.model_period_s - 1):+.2f} %"
+                f"  {100 * (m.amplitude / m.model_amplitude - 1):+.2f} %"
+                f"  (period {m.period_s:.4f} s, model {m.model_period_s:.4f} s)"
             )
 
 
