@@ -29,9 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dnnmrft_cli.errors import DnnMrftError
-from dnnmrft_cli.identification import evaluation as ev
 from dnnmrft_cli.identification.features import cycle_features
-from dnnmrft_cli.identification.flights import as_flown
 from dnnmrft_cli.identification.identify import MODES, _model_inner, _pair_beta
 from dnnmrft_cli.identification.refinement import (
     MeasuredCycle,
@@ -39,6 +37,10 @@ from dnnmrft_cli.identification.refinement import (
     with_placed_switches,
 )
 from dnnmrft_cli.mrft.segments import MrftSegment
+from dnnmrft_cli.training import evaluation as ev
+from dnnmrft_cli.training import evaluation_run as er
+from dnnmrft_cli.training import evaluation_samples as es
+from dnnmrft_cli.training.flights import as_flown
 
 
 @dataclass(frozen=True)
@@ -72,29 +74,29 @@ def _true_fit(segment: MrftSegment, point: np.ndarray) -> float:
     return min(errors)
 
 
-def _row(spec: ev.SampleSpec) -> Row | None:
+def _row(spec: es.SampleSpec) -> Row | None:
     from dnnmrft_cli.identification.identify import identify_segment
 
     with np.errstate(all="ignore"):
         c = spec.inner_conditions
-        segment = ev._fly_one(spec.inner, c, spec.inner_h, spec.inner_seed, ev.INNER_LOOP)  # noqa: SLF001
+        segment = es._fly_one(spec.inner, c, spec.inner_h, spec.inner_seed, ev.INNER_LOOP)  # noqa: SLF001
         if segment is None or segment.cycles.folded is None:
             return None
-        models = ev._models(None)  # noqa: SLF001
+        models = er._models(None)  # noqa: SLF001
         try:
             found = identify_segment(segment, models, loop=ev.INNER_LOOP, log_rate_hz=c.log_hz)
         except DnnMrftError:
             return None
         flown = as_flown(spec.inner, c.controller_hz)
         point = np.array([flown.T_prop, flown.T1, flown.tau])
-        actual = ev._true_margins(flown, found.tuning.gains)  # noqa: SLF001
-        pm, gm = ev.margin_errors(found.tuning.margins, actual)
+        actual = es._true_margins(flown, found.tuning.gains)  # noqa: SLF001
+        pm, gm = es.margin_errors(found.tuning.margins, actual)
         ticks = c.controller_hz / c.log_hz
         return Row(c.log_hz, ticks, found.fit_error, _true_fit(segment, point), pm, gm)
 
 
 def _p95(values: np.ndarray) -> float:
-    return ev._order_statistic(values, 0.95) if values.size else math.nan  # noqa: SLF001
+    return ev.order_statistic(values, 0.95) if values.size else math.nan
 
 
 def _summary(name: str, rows: list[Row], total: int) -> str:
@@ -118,9 +120,9 @@ def main() -> None:
     parser.add_argument("--margin", type=float, default=0.01)
     parser.add_argument("--noise-free", action="store_true")
     args = parser.parse_args()
-    specs = ev.draw_samples("inner", args.processes, ev.EVALUATION_SEED, ev.NORMALISING_BETA)
+    specs = es.draw_samples("inner", args.processes, ev.EVALUATION_SEED, ev.NORMALISING_BETA)
     if args.noise_free:
-        specs = [ev._without_noise(s) for s in specs]  # noqa: SLF001
+        specs = [es.without_noise(s) for s in specs]
     with ProcessPoolExecutor(args.workers) as pool:
         rows = [r for r in pool.map(_row, specs) if r is not None]
     total = len(rows)

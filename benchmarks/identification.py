@@ -2,7 +2,7 @@
 
 ``python benchmarks/identification.py [--loop inner|lateral|both] [--processes N]
 [--seed S] [--models DIR] [--workers W] [--by-log-rate] [--noise-free] [--check]`` runs
-:func:`dnnmrft_cli.identification.evaluation.evaluate` on N held-out random processes
+:func:`dnnmrft_cli.training.evaluation.evaluate` on N held-out random processes
 (default 200; ``--processes 1000`` for the issue's figure) and prints each figure for
 DNN-MRFT beside the baseline's (MRFT + describing function + fixed rule), the issue's
 target with PASS/FAIL, whether DNN-MRFT beats the baseline, and the ratio of the wall
@@ -23,12 +23,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from dnnmrft_cli.identification.evaluation import (
-    EVALUATION_SEED,
-    Evaluation,
-    evaluate,
-    figures_by_log_rate,
-)
+from dnnmrft_cli.training.evaluation import EVALUATION_SEED, Evaluation, figures_by_log_rate
+from dnnmrft_cli.training.evaluation_run import evaluate
 
 
 def _machine() -> str:

@@ -21,18 +21,18 @@ import time
 
 import numpy as np
 
-from dnnmrft_cli.identification.class_table import (
+from dnnmrft_cli.identification.class_table import ClassTable
+from dnnmrft_cli.identification.domains import INNER_BOX
+from dnnmrft_cli.mrft.simulator import simulate_mrft
+from dnnmrft_cli.training.class_table_build import (
     QUICK,
-    ClassTable,
     Simulator,
     build_inner_table,
     build_lateral_table,
 )
-from dnnmrft_cli.identification.classes import J_STAR, Classes, coverage
-from dnnmrft_cli.identification.domains import INNER_BOX
-from dnnmrft_cli.identification.lateral_classes import LateralGroup, group_coverage
-from dnnmrft_cli.identification.mrft_beta import choose_beta
-from dnnmrft_cli.mrft.simulator import simulate_mrft
+from dnnmrft_cli.training.classes import J_STAR, Classes, coverage
+from dnnmrft_cli.training.lateral_classes import LateralGroup, group_coverage
+from dnnmrft_cli.training.mrft_beta import choose_beta
 
 
 def inner_part(

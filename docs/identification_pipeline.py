@@ -79,9 +79,9 @@ import numpy as np
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # one vehicle: the threads only wait
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS
 from dnnmrft_cli.identification.identify import IdentificationModels
 from dnnmrft_cli.identification.identify_log import Identification
-from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
 from dnnmrft_cli.loops import LATERAL_LOOPS
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains

@@ -20,13 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dnnmrft_cli.identification.class_table import (
-    ClassEntry,
-    ClassGroup,
-    ClassTable,
-    Law,
-    write_class_table,
-)
+from dnnmrft_cli.identification.class_table import ClassEntry, ClassGroup, ClassTable, Law
 from dnnmrft_cli.identification.identify_log import IdentificationRecord
 from dnnmrft_cli.identification.model_files import write_manifest
 from dnnmrft_cli.mrft.inspection import inspect_log
@@ -36,6 +30,7 @@ from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import LateralProcess
 from dnnmrft_cli.sim.vehicle import PRESETS
+from dnnmrft_cli.training.class_table_build import write_class_table
 from dnnmrft_cli.workflows.plan import plan
 from dnnmrft_cli.workspace import Workspace
 

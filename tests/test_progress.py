@@ -158,8 +158,8 @@ def test_every_command_takes_quiet_and_json(command):
 
 def test_train_without_json_prints_a_line_per_domain(capsys):
     from dnnmrft_cli.cli.train_command import print_training
-    from dnnmrft_cli.identification.train import QUICK
-    from dnnmrft_cli.identification.training_run import DomainReport, TrainingRun
+    from dnnmrft_cli.training.train import QUICK
+    from dnnmrft_cli.training.training_run import DomainReport, TrainingRun
 
     inner = DomainReport("inner", 5, 29, 58, 0, 0.672, 5.2)
     run = TrainingRun("/m", QUICK, 4.6, inner, None, 22.0)

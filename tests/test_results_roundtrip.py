@@ -33,11 +33,9 @@ import dnnmrft_cli
 import dnnmrft_cli as d
 from dnnmrft_cli.errors import DnnMrftError, ResultFormatError, SpecError, WorkspaceError
 from dnnmrft_cli.identification.class_table import ClassTable
-from dnnmrft_cli.identification.evaluation import Evaluation
 from dnnmrft_cli.identification.identify import LoopIdentification
 from dnnmrft_cli.identification.identify_log import Identification, IdentificationRecord
 from dnnmrft_cli.identification.plan import Plan
-from dnnmrft_cli.identification.training_run import TrainingRun
 from dnnmrft_cli.logs.base import Channel
 from dnnmrft_cli.logs.log_file import LogReference
 from dnnmrft_cli.loops import LOOPS, find_loop
@@ -49,6 +47,8 @@ from dnnmrft_cli.report.rrd import RrdReport
 from dnnmrft_cli.serialise import INFINITY, NEG_INFINITY, Result, jsonable
 from dnnmrft_cli.sim.replay import Replay, ReplaySeries
 from dnnmrft_cli.sim.simulate import SimulationRecord, SimulationResult, simulate
+from dnnmrft_cli.training.evaluation import Evaluation
+from dnnmrft_cli.training.training_run import TrainingRun
 from dnnmrft_cli.tuning.optimal import Constraints
 from dnnmrft_cli.tuning.results import Margins, Tuning, WorkspaceTuning
 from dnnmrft_cli.workspace import Workspace

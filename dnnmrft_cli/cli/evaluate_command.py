@@ -62,17 +62,16 @@ def run_evaluate(
     ``write_card``, the models folder are checked before any work.
     """
     from dnnmrft_cli.errors import ResourceLimitError
-    from dnnmrft_cli.identification.evaluation import (
-        MAX_PROCESSES,
-        MAX_SEED,
+    from dnnmrft_cli.identification.model_files import models_folder
+    from dnnmrft_cli.training.evaluation import MAX_PROCESSES, MAX_SEED
+    from dnnmrft_cli.training.evaluation_card import check_card_output
+    from dnnmrft_cli.training.evaluation_run import (
         SECONDS_PER_SAMPLE,
-        check_card_output,
         check_request,
         estimated_seconds,
         evaluate,
         format_duration,
     )
-    from dnnmrft_cli.identification.model_files import models_folder
 
     if loop not in LOOPS:
         msg = f"--loop takes inner or lateral, not '{loop}'"
@@ -112,7 +111,7 @@ def run_evaluate(
     else:
         _print_evaluation(result)
     if write_card:
-        from dnnmrft_cli.identification.evaluation import write_card_evaluation
+        from dnnmrft_cli.training.evaluation_card import write_card_evaluation
 
         target = folder or models_folder()
         command = f"dnnmrft evaluate --loop {loop} --processes {processes} --seed {seed}"
@@ -125,7 +124,8 @@ def _print_evaluation(result: object) -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    from dnnmrft_cli.identification.evaluation import Evaluation, format_value
+    from dnnmrft_cli.training.evaluation import Evaluation
+    from dnnmrft_cli.training.evaluation_card import format_value
 
     if not isinstance(result, Evaluation):
         return

@@ -78,7 +78,7 @@ def run_identify(
 
 
 def _alternatives(entry: LoopIdentification) -> str:
-    from dnnmrft_cli.identification.dataset import COST_CLIP
+    from dnnmrft_cli.identification.class_costs import COST_CLIP
 
     def cost(value: float) -> str:
         return "unstable" if value >= COST_CLIP else f"J {value:.3g}"

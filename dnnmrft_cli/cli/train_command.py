@@ -15,7 +15,7 @@ from dnnmrft_cli.cli import output
 from dnnmrft_cli.cli.flags import JsonOpt, QuietOpt
 
 if TYPE_CHECKING:
-    from dnnmrft_cli.identification.training_run import TrainingRun
+    from dnnmrft_cli.training.training_run import TrainingRun
 
 __all__ = ["print_training", "run_train", "train_command"]
 
@@ -50,7 +50,7 @@ def run_train(loop: str, quick: bool, folder_option: str | None, seed: int, as_j
 
     from dnnmrft_cli.errors import SpecError
     from dnnmrft_cli.identification.model_files import models_folder
-    from dnnmrft_cli.identification.train import FULL, QUICK, train_models
+    from dnnmrft_cli.training.train import FULL, QUICK, train_models
 
     domains = {"all": ("inner", "lateral"), "inner": ("inner",), "lateral": ("lateral",)}
     if loop not in domains:

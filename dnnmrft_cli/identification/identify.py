@@ -31,10 +31,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import MissingResultError, ModelFileError, NothingUsableError
+from dnnmrft_cli.identification.class_costs import predicted_period, unit_gain
 from dnnmrft_cli.identification.class_table import ClassEntry, ClassGroup, ClassTable
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, Box
 from dnnmrft_cli.identification.features import FEATURE_VERSION, cycle_features, lateral_input
-from dnnmrft_cli.identification.flights import predicted_period, unit_gain
 from dnnmrft_cli.identification.refinement import (
     Fit,
     MeasuredCycle,

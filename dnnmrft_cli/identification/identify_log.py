@@ -203,7 +203,7 @@ def _inner_class(process: InnerProcess, class_id: int | None, models: Identifica
 
 
 def _lowest_cost_class(process: InnerProcess, models: IdentificationModels) -> int:
-    from dnnmrft_cli.identification.dataset import class_costs
+    from dnnmrft_cli.identification.class_costs import class_costs
     from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 
     table = models.inner_table

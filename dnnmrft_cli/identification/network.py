@@ -13,7 +13,7 @@ The network (Ayyad 2020, seed step 7) is an MLP: the input is standardised by th
 tensors ``input.mean`` and ``input.std`` (F,), then ``layer{i}.weight`` (out, in) and
 ``layer{i}.bias`` (out,) for i = 0..L-1 with a ReLU between layers and none after the
 last, whose N outputs are the class logits. Batch norm is folded into the linear layers
-when the weights are exported (:mod:`dnnmrft_cli.identification.training`); dropout is
+when the weights are exported (:mod:`dnnmrft_cli.training.training`); dropout is
 the identity at inference.
 """
 

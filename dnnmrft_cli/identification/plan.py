@@ -47,9 +47,15 @@ from dnnmrft_cli.errors import (
 from dnnmrft_cli.identification.class_table import ClassTable, load_class_table
 from dnnmrft_cli.identification.domains import DomainName
 from dnnmrft_cli.identification.identify_log import IdentificationRecord
-from dnnmrft_cli.identification.joint_cost import MRFT_BETA
 from dnnmrft_cli.identification.model_files import MANIFEST, Models, models_folder
-from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_NAMES, LOOPS, known_loops_text, loop_named
+from dnnmrft_cli.loops import (
+    LATERAL_LOOPS,
+    LOOP_NAMES,
+    LOOPS,
+    MRFT_BETA,
+    known_loops_text,
+    loop_named,
+)
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.steady import REFERENCE_CYCLES
 from dnnmrft_cli.plant.cascade import LateralCascade
@@ -280,7 +286,7 @@ def _inner_beta(ctx: _Context) -> tuple[float, str, ClassTable | None]:
 
 def _lowest_cost_class(ctx: _Context, process: InnerProcess) -> int | None:
     """The inner class whose controller costs ``process`` least (as ``identify`` picks it)."""
-    from dnnmrft_cli.identification.dataset import class_costs
+    from dnnmrft_cli.identification.class_costs import class_costs
     from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 
     table = ctx.tables.table("inner")

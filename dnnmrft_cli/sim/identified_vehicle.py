@@ -20,7 +20,7 @@ file: what an identification cannot see), and the rotors' full thrust ``f4`` too
   (one for both axes: the mean where both are identified);
 * the motor time constant ``T_prop`` is roll's (else pitch's, else altitude's); the
   inner delay ``tau`` (roll's, else pitch's) is the loop as its controller flew it, the
-  hold's half period included (:func:`~dnnmrft_cli.identification.flights.as_flown`);
+  hold's half period included (:func:`~dnnmrft_cli.training.flights.as_flown`);
   the simulator holds its commands too, so the vehicle's own delay is ``tau`` less half
   an inner period (at least 0), split into the attitude measurement delay (the base's,
   at most that) and the motor delay; the lateral delay ``tau`` (x's and

@@ -131,7 +131,7 @@ def _pipe(path: Path) -> Path:
     ids=["a file", "/dev/null", "a pipe", "a file above", "a long name", "a pipe inside"],
 )
 def test_train_refuses_an_output_that_cannot_take_the_models(tmp_path, monkeypatch, make, message):
-    from dnnmrft_cli.identification import train, training
+    from dnnmrft_cli.training import train, training
 
     monkeypatch.setattr(training, "require_torch", _no_work)
     monkeypatch.setattr(train, "_train_into", _no_work)
@@ -144,7 +144,7 @@ def test_train_refuses_an_output_that_cannot_take_the_models(tmp_path, monkeypat
 
 
 def test_train_refuses_a_read_only_folder(installed, monkeypatch):
-    from dnnmrft_cli.identification import train, training
+    from dnnmrft_cli.training import train, training
 
     monkeypatch.setattr(training, "require_torch", _no_work)
     monkeypatch.setattr(train, "_train_into", _no_work)
@@ -165,8 +165,8 @@ def test_train_refuses_a_read_only_folder(installed, monkeypatch):
 
 def _fake_run(new: dict[str, bytes]):
     """A training run that writes ``new`` into its staging folder at once."""
-    from dnnmrft_cli.identification.train import QUICK
-    from dnnmrft_cli.identification.training_run import TrainingRun
+    from dnnmrft_cli.training.train import QUICK
+    from dnnmrft_cli.training.training_run import TrainingRun
 
     def run(folder, staging, *_args):
         for name, data in new.items():
@@ -184,7 +184,7 @@ def _new_models(folder: Path) -> dict[str, bytes]:
 
 def _renames_then(monkeypatch, count: int, action) -> list[str]:
     """Let ``count`` renames into the models folder through, then call ``action``."""
-    from dnnmrft_cli.identification import model_output
+    from dnnmrft_cli.training import model_output
 
     real = model_output.replace_onto
     done: list[str] = []
@@ -206,7 +206,7 @@ def _interrupt() -> None:
 @pytest.mark.parametrize("renamed", [0, 1, 3, 5], ids=lambda n: f"after {n} renames")
 def test_an_interrupted_train_leaves_the_models_byte_identical(installed, monkeypatch, renamed):
     """Ctrl-C at any rename of the swap: every file already renamed is put back."""
-    from dnnmrft_cli.identification import train, training
+    from dnnmrft_cli.training import train, training
 
     new = _new_models(installed)
     assert renamed < len(new) + 1  # the manifest is the last of len(new) + 1 renames
@@ -223,7 +223,7 @@ def test_an_interrupted_train_leaves_the_models_byte_identical(installed, monkey
 
 
 def test_a_failed_train_leaves_the_models_byte_identical(installed, monkeypatch):
-    from dnnmrft_cli.identification import train, training
+    from dnnmrft_cli.training import train, training
 
     def full_disk(folder, staging, *_args):
         (staging / "inner.safetensors").write_bytes(b"half")
@@ -238,7 +238,7 @@ def test_a_failed_train_leaves_the_models_byte_identical(installed, monkeypatch)
 
 
 def test_a_finished_train_swaps_every_file_and_the_manifest(installed, monkeypatch):
-    from dnnmrft_cli.identification import train, training
+    from dnnmrft_cli.training import train, training
 
     new = _new_models(installed)
     monkeypatch.setattr(training, "require_torch", lambda: None)
@@ -257,9 +257,9 @@ _KILLED = textwrap.dedent(
     import os, sys
     from pathlib import Path
 
-    from dnnmrft_cli.identification import model_output, train, training
-    from dnnmrft_cli.identification.train import QUICK
-    from dnnmrft_cli.identification.training_run import TrainingRun
+    from dnnmrft_cli.training import model_output, train, training
+    from dnnmrft_cli.training.train import QUICK
+    from dnnmrft_cli.training.training_run import TrainingRun
 
     folder = Path(sys.argv[1])
     training.require_torch = lambda: None
@@ -320,7 +320,7 @@ def test_a_train_killed_during_the_swap_fails_the_checksum(installed, tmp_path):
     ],
 )
 def test_evaluate_refuses_bad_options_before_any_work(monkeypatch, args, message):
-    from dnnmrft_cli.identification import evaluation
+    from dnnmrft_cli.training import evaluation_run as evaluation
 
     monkeypatch.setattr(evaluation, "evaluate", _no_work)
     line = one_error_line(run_in_process("evaluate", *args), 2)
@@ -355,7 +355,7 @@ def test_evaluate_refuses_bad_options_before_any_work(monkeypatch, args, message
 def test_evaluate_write_card_refuses_a_folder_it_cannot_write(
     installed, tmp_path, monkeypatch, make, message
 ):
-    from dnnmrft_cli.identification import evaluation
+    from dnnmrft_cli.training import evaluation_run as evaluation
 
     monkeypatch.setattr(evaluation, "evaluate", _no_work)
     target = make(tmp_path)
@@ -369,7 +369,7 @@ def test_evaluate_write_card_refuses_a_folder_it_cannot_write(
 
 
 def test_evaluate_write_card_refuses_a_read_only_models_folder(installed, monkeypatch):
-    from dnnmrft_cli.identification import evaluation
+    from dnnmrft_cli.training import evaluation_run as evaluation
 
     monkeypatch.setattr(evaluation, "evaluate", _no_work)
     installed.chmod(0o555)

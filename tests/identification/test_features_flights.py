@@ -7,15 +7,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dnnmrft_cli.identification.class_costs import predicted_period, unit_gain
 from dnnmrft_cli.identification.features import FEATURES, PHASE_POINTS, cycle_features
-from dnnmrft_cli.identification.flights import Conditions, fly, predicted_period, unit_gain
-from dnnmrft_cli.identification.joint_cost import mrft_frequency
 from dnnmrft_cli.mrft.last_cycle import last_cycle
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.training.flights import Conditions, fly
+from dnnmrft_cli.training.joint_cost import mrft_frequency
 
 ROLL = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009)
 

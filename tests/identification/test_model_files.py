@@ -174,7 +174,7 @@ def test_refuses_a_listed_network_that_is_not_one(models):
 def test_loading_the_models_imports_neither_torch_nor_scipy():
     script = (
         "import sys\n"
-        "import dnnmrft_cli.identification.model_files, dnnmrft_cli.identification.training\n"
+        "import dnnmrft_cli.identification.model_files, dnnmrft_cli.training.training\n"
         "print(sorted(m for m in ('torch', 'scipy', 'numba', 'control') if m in sys.modules))\n"
     )
     result = subprocess.run(

@@ -336,7 +336,7 @@ def test_write_network_never_writes_a_network_that_would_be_refused(tmp_path):
 def test_numpy_logits_equal_the_torch_model_in_eval_mode(tmp_path):
     """The exported (batch norm folded) numpy network against the torch model, float32."""
     torch = require_torch()
-    from dnnmrft_cli.identification.training import build_model, export_tensors
+    from dnnmrft_cli.training.training import build_model, export_tensors
 
     rng = np.random.default_rng(5)
     features, classes = 40, 12

@@ -48,10 +48,10 @@ def write_tables(
         ClassGroup,
         ClassTable,
         Law,
-        write_class_table,
     )
     from dnnmrft_cli.identification.model_files import write_manifest
     from dnnmrft_cli.plant.controller import PidGains
+    from dnnmrft_cli.training.class_table_build import write_class_table
 
     folder.mkdir(parents=True, exist_ok=True)
     pd = PidGains(1.0, 0.0, 0.1)
@@ -253,8 +253,8 @@ def test_an_inner_identification_without_class_takes_its_lowest_cost_class(tmp_p
     1 by construction), the other a PD at a tenth of it; the lateral beta is that of the
     first class's group, wherever it stands in the table.
     """
-    from dnnmrft_cli.identification.joint_cost import normalised
     from dnnmrft_cli.plant.controller import PidGains
+    from dnnmrft_cli.training.joint_cost import normalised
     from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
 
     roll = InnerProcess.from_dict(QDRONE_ROLL)

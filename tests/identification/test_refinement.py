@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from dnnmrft_cli.identification.class_costs import unit_gain
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
 from dnnmrft_cli.identification.features import cycle_features
-from dnnmrft_cli.identification.flights import Conditions, as_flown, fly, unit_gain
 from dnnmrft_cli.identification.identify import _model_inner, _model_lateral, _pair_beta
 from dnnmrft_cli.identification.refinement import (
     MeasuredCycle,
@@ -16,6 +16,7 @@ from dnnmrft_cli.identification.refinement import (
 )
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.training.flights import Conditions, as_flown, fly
 
 BOX = (np.asarray(INNER_BOX.lows), np.asarray(INNER_BOX.highs))
 

@@ -8,8 +8,8 @@ switching instants) for real tests.
 import numpy as np
 import pytest
 
+from dnnmrft_cli.identification.class_costs import unit_gain
 from dnnmrft_cli.identification.features import cycle_features
-from dnnmrft_cli.identification.flights import Conditions, as_flown, fly, unit_gain
 from dnnmrft_cli.identification.identify import (
     IdentificationModels,
     _model_inner,
@@ -26,6 +26,7 @@ from dnnmrft_cli.identification.refinement import (
 from dnnmrft_cli.identification.wave_response import RelayWave, wave_response
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.training.flights import Conditions, as_flown, fly
 from dnnmrft_cli.tuning.loop import GriddedLoop
 from dnnmrft_cli.tuning.margins import stability_margins
 
@@ -60,7 +61,8 @@ def test_a_periodic_switch_train_gives_the_periodic_response():
 
 def _controller_switches(process, conditions, h=1.0, seed=3):
     """The simulator's own switching instants (controller rate) for the test ``fly`` flies."""
-    from dnnmrft_cli.identification.flights import CYCLES_FLOWN, TRANSIENT_CYCLES, predicted_period
+    from dnnmrft_cli.identification.class_costs import predicted_period
+    from dnnmrft_cli.training.flights import CYCLES_FLOWN, TRANSIENT_CYCLES
 
     unit = unit_gain(process, conditions.beta)
     period = float(np.nanmax(predicted_period(unit, conditions.beta)))

@@ -7,9 +7,9 @@ import pytest
 
 from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.identification.network import Network
-from dnnmrft_cli.identification.training import standardisation, train_classifier
+from dnnmrft_cli.training.training import standardisation, train_classifier
 
-from .test_network import require_torch
+from tests.identification.test_network import require_torch
 
 META = {
     "schema": "dnnmrft.network/1",
@@ -38,7 +38,7 @@ def _network(tensors) -> Network:
 @pytest.mark.slow  # imports torch (2-6 s here)
 def test_modified_loss_equals_a_hand_computation():
     torch = require_torch()
-    from dnnmrft_cli.identification.training import modified_softmax_loss
+    from dnnmrft_cli.training.training import modified_softmax_loss
 
     z = np.array([[0.5, -1.0, 2.0], [1.5, 0.2, -0.3]])
     J = np.array([[1.0, 1.5, np.inf], [0.5, 2.0, 1.2]])  # inf -> 1000, 0.5 -> 1
@@ -55,7 +55,7 @@ def test_modified_loss_equals_a_hand_computation():
 def test_modified_loss_cannot_be_met_by_a_constant_answer():
     """J names the class; a constant output must not make the loss small (label leak)."""
     torch = require_torch()
-    from dnnmrft_cli.identification.training import modified_softmax_loss
+    from dnnmrft_cli.training.training import modified_softmax_loss
 
     rng = np.random.default_rng(0)
     labels = rng.integers(0, 4, 200)
@@ -144,7 +144,7 @@ def test_refuses_bad_training_settings():
 def test_numpy_logits_equal_a_trained_torch_model():
     """After real training (weights and batch norm statistics of a fit), within 1e-5."""
     torch = require_torch()
-    from dnnmrft_cli.identification.training import _fit, export_tensors
+    from dnnmrft_cli.training.training import _fit, export_tensors
 
     x, labels, J = _problem(2, 600, classes=8, features=67)  # the shipped feature width
     mean, std = standardisation(x)

@@ -30,14 +30,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dnnmrft_cli.identification.classes import J_STAR, Classes, Coverage, coverage, discretise
 from dnnmrft_cli.identification.domains import LATERAL_BOX
-from dnnmrft_cli.identification.joint_cost import MRFT_BETA, joint_cost
-from dnnmrft_cli.identification.mrft_beta import BetaChoice, choose_beta
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.training.classes import J_STAR, Classes, Coverage, coverage, discretise
+from dnnmrft_cli.training.joint_cost import MRFT_BETA, joint_cost
+from dnnmrft_cli.training.mrft_beta import BetaChoice, choose_beta
 
 __all__ = [
     "BETA_TOLERANCE",

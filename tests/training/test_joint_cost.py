@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.identification.joint_cost import (
+from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.training.joint_cost import (
     MRFT_BETA,
     joint_cost,
     mrft_frequency,
     normalised,
 )
-from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.tuning.loop import GriddedLoop
 from dnnmrft_cli.tuning.margins import stability_margins
 

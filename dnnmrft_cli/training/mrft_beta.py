@@ -20,16 +20,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import PhysicalRangeError, SpecError
-from dnnmrft_cli.identification.joint_cost import (
-    MRFT_BETA,
-    OUTER_CONSTRAINTS,
-    Normalisable,
-    mrft_frequency,
-    optimal_tuning,
-)
+from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.training.joint_cost import MRFT_BETA, Normalisable, mrft_frequency, optimal_tuning
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 from dnnmrft_cli.tuning.homogeneous_rules import TuningRule
 from dnnmrft_cli.tuning.ise import gains_ise

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.identification.classes import J_STAR, coverage, discretise, domain_classes
-from dnnmrft_cli.identification.joint_cost import MRFT_BETA, JointCost
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.training.classes import J_STAR, coverage, discretise, domain_classes
+from dnnmrft_cli.training.joint_cost import MRFT_BETA, JointCost
 
 
 def _grid(n: int) -> list[InnerProcess]:

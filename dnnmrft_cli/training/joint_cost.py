@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS
 from dnnmrft_cli.loops import MRFT_BETA
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.cascade import LateralCascade
@@ -43,7 +44,6 @@ from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 from dnnmrft_cli.tuning.ise import gains_ise
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure, tune_loop
-from dnnmrft_cli.tuning.results import LATERAL_PM_FLOOR_DEG
 
 __all__ = [
     "MRFT_BETA",
@@ -62,8 +62,6 @@ Normalisable = InnerProcess | LateralCascade
 
 #: Most processes in one joint-cost matrix (each adds a tuning and a row of ISEs).
 MAX_PROCESSES = 2000
-#: The outer loop's phase-margin box in a cascade, as ``dnnmrft tune`` tunes it.
-OUTER_CONSTRAINTS = Constraints(phase_margin_deg=(LATERAL_PM_FLOOR_DEG, 90.0))
 
 
 def mrft_frequency(process: FrequencyResponse, beta: float = MRFT_BETA) -> float:

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from dnnmrft_cli.errors import NothingUsableError, SpecError
+from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS, unit_gain
 from dnnmrft_cli.identification.class_table import (
     INNER_LAW,
     LATERAL_LAW,
@@ -27,31 +28,27 @@ from dnnmrft_cli.identification.class_table import (
     ClassTable,
     lowest_cost_class,
 )
-from dnnmrft_cli.identification.evaluation import (
-    TARGETS,
-    Evaluation,
-    Sample,
-    SampleSpec,
-    draw_samples,
-    evaluate,
-    evaluate_sample,
-    figures,
-    figures_by_log_rate,
-    merged_card_section,
-    true_outer,
-    write_card_evaluation,
-)
-from dnnmrft_cli.identification.flights import as_flown, fly, unit_gain
-from dnnmrft_cli.identification.joint_cost import (
-    OUTER_CONSTRAINTS,
-    mrft_frequency,
-    normalised,
-    optimal_tuning,
-)
-from dnnmrft_cli.identification.model_card import EVALUATION_END, EVALUATION_START
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.training.evaluation import (
+    TARGETS,
+    Evaluation,
+    Sample,
+    figures,
+    figures_by_log_rate,
+)
+from dnnmrft_cli.training.evaluation_card import merged_card_section, write_card_evaluation
+from dnnmrft_cli.training.evaluation_run import evaluate
+from dnnmrft_cli.training.evaluation_samples import (
+    SampleSpec,
+    draw_samples,
+    evaluate_sample,
+    true_outer,
+)
+from dnnmrft_cli.training.flights import as_flown, fly
+from dnnmrft_cli.training.joint_cost import mrft_frequency, normalised, optimal_tuning
+from dnnmrft_cli.training.model_card import EVALUATION_END, EVALUATION_START
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 from dnnmrft_cli.tuning.results import tune
 
@@ -237,7 +234,7 @@ def test_the_baseline_j_equals_an_independent_simulation(tables):
 
 def test_fly_scales_the_cycle_by_the_given_gain():
     process = InnerProcess(K=1.0, T_prop=0.08, T1=0.6, tau=0.004)
-    from dnnmrft_cli.identification.flights import Conditions
+    from dnnmrft_cli.training.flights import Conditions
 
     conditions = Conditions(BETA, 5, 500.0, 250.0, bias=0.2, loop_noise=0.001, log_noise=0.02)
     one = fly(process, conditions, 3, h=0.5)[0]
@@ -347,11 +344,11 @@ def test_bad_input_is_one_line_before_any_model_is_read(kwargs, message):
 @pytest.fixture(scope="module")
 def models_folder(tables, tmp_path_factory) -> Path:
     """A working models folder: the hand-made tables, one-layer networks, a card, a manifest."""
-    from dnnmrft_cli.identification.class_table import write_class_table
     from dnnmrft_cli.identification.features import FEATURE_VERSION, FEATURES
-    from dnnmrft_cli.identification.model_card import CARD
     from dnnmrft_cli.identification.model_files import INNER_TABLE, LATERAL_TABLE, write_manifest
     from dnnmrft_cli.identification.network import write_network
+    from dnnmrft_cli.training.class_table_build import write_class_table
+    from dnnmrft_cli.training.model_card import CARD
 
     folder = tmp_path_factory.mktemp("models")
     inner, lateral = tables

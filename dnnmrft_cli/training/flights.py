@@ -29,19 +29,18 @@ from typing import overload
 import numpy as np
 from numpy.typing import NDArray
 
+from dnnmrft_cli.identification.class_costs import predicted_period, unit_gain
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import MrftSegment, find_segments
 from dnnmrft_cli.mrft.simulator import simulate_mrft
-from dnnmrft_cli.plant.cascade import ClosedInnerLoop, LateralCascade
-from dnnmrft_cli.plant.frequency import FrequencyResponse
-from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.models import InnerProcess
 
 __all__ = [
     "RATES",
     "Conditions",
     "as_flown",
     "fly",
-    "predicted_period",
     "random_conditions",
 ]
 
@@ -140,80 +139,12 @@ def random_conditions(
     return Conditions(beta, count, controller, log, float(rng.uniform(-0.5, 0.5)), loop, extra)
 
 
-def _phase(process: FrequencyResponse, omega: Array) -> Array:
-    """Unwrapped phase ``(N, F)`` of each process of the batch on ``omega``.
-
-    SOIPTD and lateral processes are written out (``-pi/2 - sum atan(w T) - w tau``);
-    a cascade adds its closed inner loop's phase, computed once (one inner loop per
-    batch), to its lateral processes'.
-    """
-    if isinstance(process, LateralCascade):
-        closed = ClosedInnerLoop(process.inner, process.inner_gains).frequency_response(omega)
-        inner = np.unwrap(np.angle(np.atleast_2d(closed)), axis=-1)
-        return np.asarray(inner + _phase(process.outer, omega))
-    if isinstance(process, InnerProcess | LateralProcess):
-        lags = process.lags()  # (N, L)
-        tau = np.atleast_1d(np.asarray(process.tau, dtype=float))[:, None]
-        phase = -np.pi / 2 - omega[None, :] * tau
-        for i in range(lags.shape[1]):
-            phase = phase - np.arctan(omega[None, :] * lags[:, i : i + 1])
-        return np.asarray(phase)
-    response = np.atleast_2d(process.frequency_response(omega))
-    return np.asarray(np.unwrap(np.angle(response), axis=-1))
-
-
-def predicted_period(process: FrequencyResponse, beta: float, points: int = 800) -> Array:
-    """The describing function's period [s] (phase ``-pi + arcsin(beta)``) of each process.
-
-    Found on a log grid from 0.01 to 1e4 rad/s, interpolated linearly in ``log omega``;
-    a batch gives ``(N,)``, a single process ``(1,)``.
-    """
-    omega = np.logspace(-2, 4, points)
-    phase = _phase(process, omega)
-    target = -np.pi + np.arcsin(beta)
-    below = phase <= target
-    first = np.argmax(below, axis=1)
-    found = below[np.arange(below.shape[0]), first] & (first > 0)
-    i = np.maximum(first, 1)
-    rows = np.arange(phase.shape[0])
-    p0, p1 = phase[rows, i - 1], phase[rows, i]
-    frac = (p0 - target) / np.where(p0 != p1, p0 - p1, 1.0)
-    log_w = np.log(omega[i - 1]) + frac * (np.log(omega[i]) - np.log(omega[i - 1]))
-    return np.where(found, 2 * np.pi / np.exp(log_w), np.nan)
-
-
-def unit_gain(process: InnerProcess | LateralCascade, beta: float) -> InnerProcess | LateralCascade:
-    """The batch with each gain scaled so that ``|G(j W0)| = 1`` at its predicted ``W0``.
-
-    Then every process's cycle has about the describing function's amplitude ``4 h / pi``
-    and the noise fractions mean the same for all; the cycle's shape does not depend on
-    the gain.
-    """
-    omega = 2 * np.pi / predicted_period(process, beta)
-    omega = np.where(np.isfinite(omega), omega, 1.0)
-    if isinstance(process, LateralCascade):
-        outer = process.outer
-        inner_loop = ClosedInnerLoop(process.inner, process.inner_gains)
-        magnitude = np.abs(
-            inner_loop.frequency_response(omega) * outer.frequency_response_each(omega)
-        )
-        return replace(process, outer=replace(outer, K=_scaled(outer.K, magnitude)))
-    magnitude = np.abs(process.frequency_response_each(omega))
-    return replace(process, K=_scaled(process.K, magnitude))
-
-
 def _times_gain(
     process: InnerProcess | LateralCascade, gain: float
 ) -> InnerProcess | LateralCascade:
     if isinstance(process, LateralCascade):
         return replace(process, outer=replace(process.outer, K=process.outer.K * gain))
     return replace(process, K=process.K * gain)
-
-
-def _scaled(gain: float | Array, magnitude: Array) -> float | Array:
-    if np.ndim(gain) == 0:
-        return float(gain) / float(np.reshape(magnitude, -1)[0])
-    return np.asarray(gain) / magnitude
 
 
 def fly(

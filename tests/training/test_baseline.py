@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 from dnnmrft_cli.errors import NothingUsableError
-from dnnmrft_cli.identification.baseline import (
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.training.baseline import (
     INNER_RULE,
     LATERAL_RULE,
     baseline_tuning,
     describing_function_gain,
     typical_lateral_rule,
 )
-from dnnmrft_cli.plant.controller import PidGains
-from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.tuning.homogeneous_rules import pm_rule
 
 EPS = float(np.finfo(float).eps)

@@ -29,22 +29,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.identification.class_table import (
-    ClassTable,
-    class_cascade,
-    write_class_table,
-)
-from dnnmrft_cli.identification.dataset import COST_CLIP, flight_samples, parallel_costs
+from dnnmrft_cli.identification.class_costs import COST_CLIP, OUTER_CONSTRAINTS
+from dnnmrft_cli.identification.class_table import ClassTable
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX
 from dnnmrft_cli.identification.features import FEATURE_VERSION, lateral_input
-from dnnmrft_cli.identification.joint_cost import OUTER_CONSTRAINTS
 from dnnmrft_cli.identification.model_files import INNER_TABLE, LATERAL_TABLE, MANIFEST
 from dnnmrft_cli.identification.network import NETWORK_SCHEMA, write_network
-from dnnmrft_cli.identification.training_run import DomainReport, TrainingPlan, TrainingRun
 from dnnmrft_cli.loops import MRFT_BETA
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.progress import Steps
+from dnnmrft_cli.training.class_table_build import class_cascade, write_class_table
+from dnnmrft_cli.training.dataset import flight_samples, parallel_costs
+from dnnmrft_cli.training.training_run import DomainReport, TrainingPlan, TrainingRun
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 
 __all__ = ["FULL", "QUICK", "TrainingPlan", "TrainingRun", "lateral_input", "train_models"]
@@ -157,7 +154,7 @@ def _train(
     start: float,
     steps: Steps | None = None,
 ) -> DomainReport:
-    from dnnmrft_cli.identification.training import train_classifier
+    from dnnmrft_cli.training.training import train_classifier
 
     x, labels, costs, processes, lost = data
     note(f"{domain} network: {x.shape[0]} samples, {classes} classes, {plan.epochs} epochs")
@@ -196,12 +193,9 @@ def _tables(
 
     The tables built are written into ``staging``.
     """
-    from dnnmrft_cli.identification.class_table import (
-        inner_table_for,
-        lateral_table_for,
-        load_class_table,
-    )
+    from dnnmrft_cli.identification.class_table import load_class_table
     from dnnmrft_cli.mrft.kernel import simulate_mrft_compiled as simulator
+    from dnnmrft_cli.training.class_table_build import inner_table_for, lateral_table_for
 
     if "inner" in domains:
         inner_table = inner_table_for(quick, say, simulator)
@@ -217,7 +211,7 @@ def _tables(
 
 def _written_names(domains: tuple[str, ...]) -> tuple[str, ...]:
     """The files a run of ``domains`` replaces (the manifest besides)."""
-    from dnnmrft_cli.identification.model_card import CARD
+    from dnnmrft_cli.training.model_card import CARD
 
     names: list[str] = []
     if "inner" in domains:
@@ -250,8 +244,8 @@ def train_models(
     and renamed into ``folder`` only once the whole run has succeeded, the manifest last
     (:mod:`.model_output`): a failed or interrupted run leaves ``folder`` as it was.
     """
-    from dnnmrft_cli.identification.model_output import check_output, install, staged_models
-    from dnnmrft_cli.identification.training import require_torch
+    from dnnmrft_cli.training.model_output import check_output, install, staged_models
+    from dnnmrft_cli.training.training import require_torch
 
     unknown = sorted(set(domains) - {"inner", "lateral"})
     if unknown or not domains:
@@ -304,7 +298,7 @@ def _train_into(
         str(folder), plan, tables_seconds, inner, lateral, time.perf_counter() - begin
     )
     if inner is not None and lateral is not None and lateral_table is not None:
-        from dnnmrft_cli.identification.model_card import write_card
+        from dnnmrft_cli.training.model_card import write_card
 
         write_card(staging, run, inner_table, lateral_table)
     return run

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.identification.mrft_beta import _rule, choose_beta, rule_deterioration
 from dnnmrft_cli.plant.models import InnerProcess
+from dnnmrft_cli.training.mrft_beta import _rule, choose_beta, rule_deterioration
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
 
 CORNERS = [

@@ -13,25 +13,27 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dnnmrft_cli.errors import ModelFileError, SpecError
+from dnnmrft_cli.identification.class_costs import COST_CLIP
 from dnnmrft_cli.identification.class_table import (
-    COST_CLIP,
     INNER_LAW,
     LATERAL_LAW,
     SCHEMA,
     ClassTable,
     Law,
+    load_class_table,
+    lowest_cost_class,
+)
+from dnnmrft_cli.mrft.simulator import simulate_mrft
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.plant.sampled_loop import sampled_loop
+from dnnmrft_cli.training.class_table_build import (
     amplitude_scales,
     build_inner_table,
     build_lateral_table,
     class_cascade,
-    load_class_table,
-    lowest_cost_class,
     write_class_table,
 )
-from dnnmrft_cli.identification.joint_cost import mrft_frequency, normalised
-from dnnmrft_cli.mrft.simulator import simulate_mrft
-from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.plant.sampled_loop import sampled_loop
+from dnnmrft_cli.training.joint_cost import mrft_frequency, normalised
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS, tune_inner
 from dnnmrft_cli.tuning.ise import gains_ise
 from dnnmrft_cli.tuning.loop import GriddedLoop

@@ -24,7 +24,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.identification.joint_cost import (
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.training.joint_cost import (
     MRFT_BETA,
     JointCost,
     P,
@@ -32,7 +33,6 @@ from dnnmrft_cli.identification.joint_cost import (
     normalised,
     optimal_tuning,
 )
-from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.ise import gains_ise
 from dnnmrft_cli.tuning.loop import GriddedLoop
 

@@ -21,51 +21,25 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.identification.features import FEATURES, cycle_features
-from dnnmrft_cli.identification.flights import (
-    Conditions,
-    fly,
+from dnnmrft_cli.identification.class_costs import (
+    class_costs,
     predicted_period,
-    random_conditions,
-    unit_gain,
 )
+from dnnmrft_cli.identification.features import FEATURES, cycle_features
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.tuning.ise import gains_ise
+from dnnmrft_cli.training.flights import Conditions, fly, random_conditions
 from dnnmrft_cli.tuning.loop import Reference
-from dnnmrft_cli.tuning.optimal import Constraints, tune_loop
+from dnnmrft_cli.tuning.optimal import Constraints
 
-__all__ = ["COST_CLIP", "class_costs", "flight_samples", "parallel_costs"]
+__all__ = ["flight_samples", "parallel_costs"]
 
 Array = NDArray[np.float64]
 Process = InnerProcess | LateralCascade
-#: Deteriorations are clipped to [1, COST_CLIP] (method-notes section 5); unstable = clip.
-COST_CLIP = 1000.0
 #: Processes flown in one simulation.
 BATCH = 48
 Progress = Callable[[int, int], None]
-
-
-def class_costs(
-    processes: Sequence[Process],
-    gains: Sequence[PidGains],
-    beta: float,
-    constraints: Constraints,
-    structure: str = "pd",
-    reference: Reference = "step",
-) -> Array:
-    """Deteriorations ``(P, N)`` of every class's controller on every process.
-
-    The ISE of class ``i``'s normalised controller on process ``p`` (normalised as MRFT
-    measures it) over ``p``'s own optimum, clipped to [1, COST_CLIP].
-    """
-    out = np.empty((len(processes), len(gains)))
-    for p, process in enumerate(processes):
-        unit = unit_gain(process, beta)
-        own = tune_loop(unit, structure, reference, constraints)  # type: ignore[arg-type]
-        out[p] = gains_ise(unit, gains, reference) / own.ise
-    return np.clip(np.nan_to_num(out, nan=COST_CLIP, posinf=COST_CLIP), 1.0, COST_CLIP)
 
 
 def _costs_job(

@@ -15,7 +15,7 @@ from dnnmrft_cli.staging import write_text_atomic
 
 if TYPE_CHECKING:
     from dnnmrft_cli.identification.class_table import ClassTable
-    from dnnmrft_cli.identification.training_run import TrainingRun
+    from dnnmrft_cli.training.training_run import TrainingRun
 
 __all__ = [
     "CARD",

@@ -8,18 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dnnmrft_cli.identification.classes import J_STAR
+from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS
 from dnnmrft_cli.identification.domains import LATERAL_BOX
-from dnnmrft_cli.identification.joint_cost import (
-    OUTER_CONSTRAINTS,
-    joint_cost,
-    mrft_frequency,
-    normalised,
-)
-from dnnmrft_cli.identification.lateral_classes import cascades, lateral_beta, lateral_group
-from dnnmrft_cli.identification.mrft_beta import _rule, rule_deterioration
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.training.classes import J_STAR
+from dnnmrft_cli.training.joint_cost import joint_cost, mrft_frequency, normalised
+from dnnmrft_cli.training.lateral_classes import cascades, lateral_beta, lateral_group
+from dnnmrft_cli.training.mrft_beta import _rule, rule_deterioration
 from dnnmrft_cli.tuning.cascade import tune_inner
 from dnnmrft_cli.tuning.ise import integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop

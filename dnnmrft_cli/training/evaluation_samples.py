@@ -1,0 +1,511 @@
+"""The held-out samples of ``dnnmrft evaluate``: drawn, flown, identified and scored.
+
+:func:`draw_samples` draws each sample from its own generator; :func:`evaluate_sample`
+flies its tests, has them identified (by DNN-MRFT, through the ``Identifier`` it is
+given) and read by the baseline, and scores both on the truth (the method:
+:mod:`.evaluation`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any, Protocol, cast
+
+import numpy as np
+
+from dnnmrft_cli.errors import DnnMrftError, SpecError
+from dnnmrft_cli.identification.class_costs import unit_gain
+from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, DomainName
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.training.baseline import (
+    INNER_RULE,
+    LATERAL_RULE,
+    FixedRule,
+    baseline_tuning,
+)
+from dnnmrft_cli.training.evaluation import (
+    GAIN_RANGE,
+    INNER_CONFIRM,
+    INNER_LOOP,
+    LATERAL_CONFIRM,
+    LATERAL_LOOP,
+    NORMALISING_BETA,
+    RELAY_RANGE,
+    Sample,
+)
+from dnnmrft_cli.training.flights import Conditions, as_flown, fly, random_conditions
+
+if TYPE_CHECKING:
+    from dnnmrft_cli.identification.class_table import ClassTable
+    from dnnmrft_cli.mrft.segments import MrftSegment
+    from dnnmrft_cli.tuning.loop import Reference
+    from dnnmrft_cli.tuning.margins import StabilityMargins
+    from dnnmrft_cli.tuning.results import Tuning
+
+__all__ = [
+    "Identified",
+    "Identifier",
+    "SampleSpec",
+    "Truth",
+    "draw_samples",
+    "evaluate_sample",
+    "magnitude_error",
+    "margin_errors",
+    "relative_ise",
+    "true_outer",
+    "without_noise",
+]
+
+
+class Identified(Protocol):
+    """What the evaluation reads of an identified loop (a ``LoopIdentification``)."""
+
+    @property
+    def process(self) -> InnerProcess | LateralProcess:
+        """The identified process, its gain included."""
+        ...
+
+    @property
+    def class_id(self) -> int:
+        """The top class."""
+        ...
+
+    @property
+    def tuning(self) -> Tuning:
+        """``dnnmrft tune`` on the identified process (gains and predicted margins)."""
+        ...
+
+    @property
+    def in_domain(self) -> bool:
+        """No in-domain check failed."""
+        ...
+
+
+#: ``(segment, loop, inner identification or None, log rate [Hz]) -> identified loop``.
+Identifier = Callable[["MrftSegment", str, Identified | None, float], Identified]
+
+
+@dataclass(frozen=True)
+class SampleSpec:
+    """One drawn sample: the true processes and the tests' conditions (module docstring)."""
+
+    index: int
+    inner: InnerProcess
+    inner_conditions: Conditions
+    inner_h: float
+    inner_seed: int
+    outer: LateralProcess | None = None
+    outer_conditions: Conditions | None = None
+    outer_h: float = 1.0
+    outer_seed: int = 0
+    #: ``c`` of the lateral process: its ``K`` is ``c K1`` (:func:`true_outer`).
+    outer_gain: float = 1.0
+
+
+@dataclass(frozen=True)
+class Truth:
+    """What a sample is scored on: the loop as flown and, for ``J_nominal``, without hold."""
+
+    flown: InnerProcess | LateralCascade
+    optimum_ise: float
+    nominal: InnerProcess | LateralCascade
+    nominal_optimum_ise: float
+
+    def j(self, gains: PidGains, reference: str) -> tuple[float, float]:
+        """``J`` of ``gains`` on the loop as flown and on the nominal process."""
+        return (
+            relative_ise(self.flown, gains, self.optimum_ise, reference),
+            relative_ise(self.nominal, gains, self.nominal_optimum_ise, reference),
+        )
+
+
+def relative_ise(
+    process: InnerProcess | LateralCascade, gains: PidGains, optimum_ise: float, reference: str
+) -> float:
+    """ISE of ``gains`` on ``process`` over ``optimum_ise``; ``inf`` if unstable."""
+    from dnnmrft_cli.tuning.ise import gains_ise
+
+    return gains_ise(process, gains, cast("Reference", reference)) / optimum_ise
+
+
+def magnitude_error(model: complex, true: complex) -> float:
+    """``|model| / |true| - 1`` (absolute value) of two frequency-response values."""
+    return abs(abs(model) / abs(true) - 1.0)
+
+
+def _relative_gap(predicted: float, actual: float) -> float:
+    if math.isnan(predicted) or math.isnan(actual):
+        return math.nan
+    if math.isinf(predicted) or math.isinf(actual):
+        return 0.0 if predicted == actual else math.inf
+    return abs(predicted - actual) / abs(actual)
+
+
+def _gap(predicted: float, actual: float) -> float:
+    if math.isinf(predicted) and predicted == actual:
+        return 0.0
+    return abs(predicted - actual)
+
+
+def margin_errors(predicted: StabilityMargins, actual: StabilityMargins) -> tuple[float, float]:
+    """``(|dPM| deg, |dGM| / GM)`` of predicted margins against the true ones.
+
+    A loop the prediction calls stable that is unstable has both errors ``inf``.
+    """
+    if predicted.stable != actual.stable:
+        return math.inf, math.inf
+    return (
+        _gap(predicted.phase_margin_deg, actual.phase_margin_deg),
+        _relative_gap(predicted.gain_margin, actual.gain_margin),
+    )
+
+
+def _flight_gain(process: InnerProcess | LateralCascade, beta: float) -> float:
+    """``|G(j W0)|`` of ``process`` at ``beta``: the gain :func:`.flights.fly` must fly."""
+    unit = unit_gain(process, beta)
+    if isinstance(process, LateralCascade) and isinstance(unit, LateralCascade):
+        return float(process.outer.K) / float(unit.outer.K)
+    assert isinstance(unit, InnerProcess)  # noqa: S101 - unit_gain keeps the kind
+    assert isinstance(process, InnerProcess)  # noqa: S101
+    return float(process.K) / float(unit.K)
+
+
+def _fly_one(
+    process: InnerProcess | LateralCascade, conditions: Conditions, h: float, seed: int, loop: str
+) -> MrftSegment | None:
+    gain = _flight_gain(process, conditions.beta)
+    found = fly(process, conditions, seed, loop=loop, h=h, gain=gain)[0]
+    return found if found is not None and found.last_cycle is not None else None
+
+
+def _response(process: Any, omega: float) -> complex:  # noqa: ANN401 - any FrequencyResponse
+    return complex(np.asarray(process.frequency_response(np.array([omega]))).reshape(-1)[0])
+
+
+def _stable(process: InnerProcess, gains: PidGains) -> bool:
+    from dnnmrft_cli.tuning.loop import GriddedLoop
+
+    loop = GriddedLoop(process)
+    kp, ki, kd = (np.array([v]) for v in (gains.kp, gains.ki, gains.kd))
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        return bool(loop.is_stable(loop.loop_response(kp, ki, kd), ki)[0])
+
+
+def _true_margins(process: InnerProcess | LateralCascade, gains: PidGains) -> StabilityMargins:
+    from dnnmrft_cli.tuning.loop import GriddedLoop
+    from dnnmrft_cli.tuning.margins import stability_margins
+
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        return stability_margins(GriddedLoop(process), gains)
+
+
+@dataclass(frozen=True)
+class _Scores:
+    """DNN-MRFT's figures on one sample (``J = inf``: no gains)."""
+
+    j: float = math.inf
+    j_nominal: float = math.inf
+    magnitude: float = math.nan
+    class_correct: bool | None = None
+    pm: float = math.nan
+    gm: float = math.nan
+    in_domain: bool = False
+    true_pm: float = math.nan
+
+
+def _score_identified(
+    truth: Truth,
+    model: Any,  # noqa: ANN401 - the identified model (InnerProcess or LateralCascade)
+    identified: Identified,
+    segment: MrftSegment,
+    true_class: int,
+) -> _Scores:
+    """The identified loop's figures on the true loop as flown (module docstring)."""
+    process = truth.flown
+    tuning = identified.tuning
+    j, j_nominal = truth.j(tuning.gains, tuning.reference)
+    omega = 2 * math.pi / segment.period_s
+    magnitude = magnitude_error(_response(model, omega), _response(process, omega))
+    actual = _true_margins(process, tuning.gains)
+    pm, gm = margin_errors(tuning.margins, actual)
+    correct = identified.class_id == true_class
+    return _Scores(j, j_nominal, magnitude, correct, pm, gm, identified.in_domain, _pm_of(actual))
+
+
+def _pm_of(margins: StabilityMargins) -> float:
+    """The true phase margin; ``-inf`` for an unstable loop."""
+    return margins.phase_margin_deg if margins.stable else -math.inf
+
+
+@dataclass(frozen=True)
+class _Baseline:
+    """The baseline's figures on one sample, its gains and its time."""
+
+    j: float = math.inf
+    j_nominal: float = math.inf
+    magnitude: float = math.nan
+    pm: float = math.nan
+    gains: PidGains | None = None
+    seconds: float = 0.0
+    true_pm: float = math.nan
+
+
+def _score_baseline(truth: Truth, segment: MrftSegment | None, rule: FixedRule) -> _Baseline:
+    """The baseline on one segment; ``J = inf`` and no gains when its test gave none."""
+    if segment is None:
+        return _Baseline()
+    start = time.perf_counter()
+    try:
+        base = baseline_tuning(segment, rule)
+    except DnnMrftError:
+        return _Baseline(seconds=time.perf_counter() - start)
+    seconds = time.perf_counter() - start
+    process = truth.flown
+    j, j_nominal = truth.j(base.gains, "step")
+    omega = 2 * math.pi / segment.period_s
+    magnitude = abs(base.magnitude / abs(_response(process, omega)) - 1.0)
+    actual = _true_margins(process, base.gains)
+    pm = abs(base.nominal_phase_margin_deg - actual.phase_margin_deg) if actual.stable else math.inf
+    return _Baseline(j, j_nominal, magnitude, pm, base.gains, seconds, _pm_of(actual))
+
+
+# --------------------------------------------------------------------------- samples
+
+
+def _unit_gain_of(process: InnerProcess | LateralCascade) -> float:
+    """``K1``: the gain (outer gain of a cascade) giving ``|G(j W0)| = 1`` at beta -0.73."""
+    unit = unit_gain(process, NORMALISING_BETA)
+    if isinstance(unit, LateralCascade):
+        return float(unit.outer.K)
+    return float(unit.K)
+
+
+def _log_uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
+    return float(np.exp(rng.uniform(math.log(bounds[0]), math.log(bounds[1]))))
+
+
+def true_outer(spec: SampleSpec) -> LateralProcess:
+    """The true lateral process of a lateral sample: ``K = c K1``.
+
+    ``K1`` gives ``|G(j W0)| = 1`` at beta -0.73 through the true inner process closed by
+    its optimal PD (computed by the worker, not when drawing).
+    """
+    from dnnmrft_cli.tuning.results import tune
+
+    if spec.outer is None:
+        msg = "an inner sample has no lateral process"
+        raise SpecError(msg)
+    shape = replace(spec.outer, K=1.0)
+    typical = LateralCascade(spec.inner, tune(INNER_LOOP, spec.inner).gains, shape)
+    return replace(shape, K=spec.outer_gain * _unit_gain_of(typical))
+
+
+def draw_samples(
+    domain: DomainName, processes: int, seed: int, inner_beta: float
+) -> list[SampleSpec]:
+    """The held-out samples (module docstring)."""
+    specs = []
+    for index in range(processes):
+        rng = np.random.default_rng([seed, index])
+        point = INNER_BOX.sample(rng, 1)[0]
+        shape = INNER_BOX.inner_processes(point)[0]
+        inner = replace(shape, K=_log_uniform(rng, GAIN_RANGE) * _unit_gain_of(shape))
+        conditions = random_conditions(rng, inner_beta, INNER_CONFIRM)
+        h = _log_uniform(rng, RELAY_RANGE)
+        flight_seed = int(rng.integers(2**31))
+        if domain == "inner":
+            specs.append(SampleSpec(index, inner, conditions, h, flight_seed))
+            continue
+        outer = LATERAL_BOX.lateral_processes(LATERAL_BOX.sample(rng, 1)[0])[0]
+        outer_gain = _log_uniform(rng, GAIN_RANGE)
+        outer_conditions = random_conditions(rng, NORMALISING_BETA, LATERAL_CONFIRM)
+        specs.append(
+            SampleSpec(
+                index, inner, conditions, h, flight_seed, outer, outer_conditions,
+                _log_uniform(rng, RELAY_RANGE), int(rng.integers(2**31)), outer_gain,
+            )
+        )  # fmt: skip
+    return specs
+
+
+def without_noise(spec: SampleSpec) -> SampleSpec:
+    """The same sample flown without noise (its bias, rates and guards kept)."""
+    quiet = replace(spec.inner_conditions, loop_noise=0.0, log_noise=0.0)
+    outer = spec.outer_conditions
+    if outer is not None:
+        outer = replace(outer, loop_noise=0.0, log_noise=0.0)
+    return replace(spec, inner_conditions=quiet, outer_conditions=outer)
+
+
+def _identify(
+    identifier: Identifier,
+    segment: MrftSegment,
+    loop: str,
+    inner: Identified | None,
+    log_hz: float,
+) -> tuple[Identified | None, float, str]:
+    start = time.perf_counter()
+    try:
+        found = identifier(segment, loop, inner, log_hz)
+    except DnnMrftError as err:
+        return None, time.perf_counter() - start, f"{loop}: {err}"
+    return found, time.perf_counter() - start, ""
+
+
+def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -> Sample:
+    from dnnmrft_cli.identification.class_table import lowest_cost_class
+    from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
+    from dnnmrft_cli.tuning.results import tune
+
+    true = spec.inner
+    conditions = spec.inner_conditions
+    segment = _fly_one(true, conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
+    if segment is None:
+        return Sample(spec.index, read_back=False, failure="the test was not read back")
+    flown = as_flown(true, conditions.controller_hz)
+    truth = Truth(flown, tune(INNER_LOOP, flown).cost.ise, true, tune(INNER_LOOP, true).cost.ise)
+    base_segment: MrftSegment | None = segment
+    if conditions.beta != INNER_RULE.beta:
+        base_conditions = replace(conditions, beta=INNER_RULE.beta)
+        base_segment = _fly_one(true, base_conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
+    base = _score_baseline(truth, base_segment, INNER_RULE)
+    found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
+    if found is None:
+        return _sample(spec.index, None, base, seconds, failure)
+    true_class = lowest_cost_class(flown, table.groups[0], INNER_CONSTRAINTS)
+    scores = _score_identified(truth, found.process, found, segment, true_class)
+    return _sample(spec.index, scores, base, seconds, "")
+
+
+def _sample(
+    index: int, scores: _Scores | None, base: _Baseline, seconds: float, failure: str
+) -> Sample:
+    own = scores or _Scores()
+    return Sample(
+        index=index,
+        read_back=True,
+        identified=scores is not None,
+        in_domain=own.in_domain,
+        j=own.j,
+        j_baseline=base.j,
+        j_nominal=own.j_nominal,
+        j_baseline_nominal=base.j_nominal,
+        magnitude_error=own.magnitude,
+        magnitude_error_baseline=base.magnitude,
+        class_correct=own.class_correct,
+        phase_margin_error_deg=own.pm,
+        gain_margin_error=own.gm,
+        phase_margin_error_baseline_deg=base.pm,
+        phase_margin_deg=own.true_pm,
+        phase_margin_baseline_deg=base.true_pm,
+        identify_s=seconds,
+        baseline_s=base.seconds,
+        failure=failure,
+    )
+
+
+@dataclass(frozen=True)
+class _LateralTest:
+    """The true cascade of one lateral sample and how its lateral test is flown."""
+
+    spec: SampleSpec
+    outer: LateralProcess
+    conditions: Conditions
+
+    def fly(self, gains: PidGains, beta: float) -> tuple[LateralCascade, MrftSegment | None]:
+        """The true cascade closed by the inner ``gains``, and its test at ``beta``.
+
+        No segment when the inner gains destabilise the true inner loop.
+        """
+        spec = self.spec
+        cascade = LateralCascade(spec.inner, gains, self.outer)
+        if not _stable(spec.inner, gains):
+            return cascade, None
+        flown = replace(self.conditions, beta=beta)
+        return cascade, _fly_one(cascade, flown, spec.outer_h, spec.outer_seed, LATERAL_LOOP)
+
+
+def _outer_optimum(cascade: LateralCascade) -> float:
+    """ISE of ``dnnmrft tune``'s optimal outer PD (unit step) on ``cascade``."""
+    from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS
+    from dnnmrft_cli.tuning.optimal import tune_loop
+
+    return tune_loop(cascade, "pd", "step", OUTER_CONSTRAINTS).ise
+
+
+def _outer_truth(test: _LateralTest, cascade: LateralCascade) -> Truth:
+    """The true cascade as its lateral test flew it, and without the hold."""
+    flown = as_flown(cascade, test.conditions.controller_hz)
+    return Truth(flown, _outer_optimum(flown), cascade, _outer_optimum(cascade))
+
+
+def _lateral_baseline(test: _LateralTest, segment: MrftSegment) -> _Baseline:
+    """The baseline's inner gains close the inner loop it flies its lateral test on."""
+    start = time.perf_counter()
+    try:
+        inner_gains = baseline_tuning(segment, INNER_RULE).gains
+    except DnnMrftError:
+        return _Baseline(seconds=time.perf_counter() - start)
+    seconds = time.perf_counter() - start
+    cascade, lateral_segment = test.fly(inner_gains, LATERAL_RULE.beta)
+    if lateral_segment is None:
+        return _Baseline(seconds=seconds)
+    base = _score_baseline(_outer_truth(test, cascade), lateral_segment, LATERAL_RULE)
+    return replace(base, seconds=base.seconds + seconds)
+
+
+def _lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: ClassTable) -> Sample:
+    from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS
+    from dnnmrft_cli.identification.class_table import lowest_cost_class
+
+    if spec.outer is None or spec.outer_conditions is None:
+        msg = "a lateral sample needs its lateral process"
+        raise SpecError(msg)
+    test = _LateralTest(spec, true_outer(spec), spec.outer_conditions)
+    conditions = spec.inner_conditions
+    segment = _fly_one(spec.inner, conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
+    if segment is None:
+        return Sample(spec.index, read_back=False, failure="the inner test was not read back")
+    base = _lateral_baseline(test, segment)
+    found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
+    if found is None:
+        return _sample(spec.index, None, base, seconds, failure)
+    group = lateral_table.group(found.class_id)
+    flown_gains = found.tuning.gains
+    cascade, lateral_segment = test.fly(flown_gains, group.beta)
+    if lateral_segment is None:
+        return _sample(spec.index, None, base, seconds, "the lateral test was not read back")
+    lateral, more, failure = _identify(
+        identifier, lateral_segment, LATERAL_LOOP, found, test.conditions.log_hz
+    )
+    seconds += more
+    if lateral is None:
+        return _sample(spec.index, None, base, seconds, failure)
+    if not isinstance(found.process, InnerProcess) or not isinstance(
+        lateral.process, LateralProcess
+    ):
+        msg = "the identified loops are not an inner and a lateral process"
+        raise SpecError(msg)
+    model = LateralCascade(found.process, flown_gains, lateral.process)
+    truth = _outer_truth(test, cascade)
+    true_class = lowest_cost_class(truth.flown, group, OUTER_CONSTRAINTS)
+    scores = _score_identified(truth, model, lateral, lateral_segment, true_class)
+    in_domain = found.in_domain and lateral.in_domain
+    return _sample(spec.index, replace(scores, in_domain=in_domain), base, seconds, "")
+
+
+def evaluate_sample(
+    spec: SampleSpec, identifier: Identifier, tables: tuple[ClassTable, ClassTable]
+) -> Sample:
+    """One sample (module docstring) with ``identifier`` and the (inner, lateral) tables."""
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
+        if spec.outer is None or spec.outer_conditions is None:
+            sample = _inner_sample(spec, identifier, tables[0])
+            return replace(sample, log_hz=spec.inner_conditions.log_hz)
+        sample = _lateral_sample(spec, identifier, tables[1])
+        return replace(sample, log_hz=spec.outer_conditions.log_hz)
