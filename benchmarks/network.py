@@ -79,7 +79,7 @@ def _in_process(fn: Callable[[], object], repeats: int = 20) -> float:
 
 
 def _training(epochs: int = 2) -> None:
-    from dnnmrft_cli.identification.training import train_classifier
+    from dnnmrft_cli.training.training import train_classifier
 
     rng = np.random.default_rng(1)
     samples = 2000

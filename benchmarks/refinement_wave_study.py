@@ -18,15 +18,16 @@ from dataclasses import replace
 
 import numpy as np
 
-from dnnmrft_cli.identification import evaluation as ev
 from dnnmrft_cli.identification.features import cycle_features
-from dnnmrft_cli.identification.flights import as_flown
 from dnnmrft_cli.identification.identify import _model_inner, _pair_beta
 from dnnmrft_cli.identification.refinement import (
     MeasuredCycle,
     fit_error,
     with_placed_switches,
 )
+from dnnmrft_cli.training import evaluation as ev
+from dnnmrft_cli.training import evaluation_samples as es
+from dnnmrft_cli.training.flights import as_flown
 
 MODES = (0, 1)
 
@@ -36,11 +37,11 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=12)
     args = parser.parse_args()
     np.seterr(all="ignore")
-    specs = ev.draw_samples("inner", args.processes, ev.EVALUATION_SEED, -0.73)
+    specs = es.draw_samples("inner", args.processes, ev.EVALUATION_SEED, -0.73)
     print("test  controller   log  confirm  bias   periodic  logged  placed")
     for spec in specs:
         c = replace(spec.inner_conditions, log_noise=0.0, loop_noise=0.0)
-        segment = ev._fly_one(spec.inner, c, spec.inner_h, spec.inner_seed, ev.INNER_LOOP)  # noqa: SLF001
+        segment = es._fly_one(spec.inner, c, spec.inner_h, spec.inner_seed, ev.INNER_LOOP)  # noqa: SLF001
         if segment is None or segment.cycles.folded is None or segment.last_cycle is None:
             continue
         folded = segment.cycles.folded
