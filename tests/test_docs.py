@@ -1,4 +1,10 @@
-"""The examples of docs/api.md and of the public modules' docstrings run as written."""
+"""The pages hold to the code: their examples run, and what they name exists.
+
+The ``>>>`` examples of docs/api.md and of every module of the package run as written;
+every path, module, name and dotted name the pages of docs/ (and the README) give exists;
+the layers of docs/architecture.md's picture are the imports' (docs/testing.md, "Docs
+that cannot go stale").
+"""
 
 from __future__ import annotations
 
