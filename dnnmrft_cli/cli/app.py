@@ -18,10 +18,14 @@ that to its caller.
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import os
+import signal
 import sys
+import threading
 import traceback
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, NoReturn
 
 if "OMP_NUM_THREADS" not in os.environ:  # before anything loads numpy
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -38,8 +42,11 @@ from dnnmrft_cli.cli.report_command import report_app
 from dnnmrft_cli.cli.simulate import simulate_command
 from dnnmrft_cli.cli.train_command import train_command
 from dnnmrft_cli.cli.tune_commands import margins_command, tune_command
-from dnnmrft_cli.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, DnnMrftError
+from dnnmrft_cli.errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, DnnMrftError
 from dnnmrft_cli.version import __version__
+
+if TYPE_CHECKING:
+    from types import FrameType
 
 __all__ = ["app", "main"]
 
@@ -97,9 +104,103 @@ app.command("evaluate")(evaluate_command)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``dnnmrft`` script; returns the exit code."""
-    args = sys.argv[1:] if argv is None else argv
+    """Entry point of the ``dnnmrft`` script; returns the exit code.
+
+    Without ``argv`` (the script, ``python -m dnnmrft_cli``) it runs ``sys.argv`` and does
+    not return: it ends the process itself (:func:`_run_script`), so that a Ctrl-C at any
+    moment, the output's flushing and the interpreter's exit included, gives exit 130 and
+    one ``interrupted`` line.
+    """
+    if argv is None:
+        _run_script(sys.argv[1:])
+    return _run(argv)
+
+
+#: What the script's SIGINT handler has seen (:func:`_on_sigint`).
+_sigint = {"working": True, "raised": False, "signalled": False, "said": False}
+
+
+def _on_sigint(_signum: int, _frame: FrameType | None) -> None:
+    """The script's SIGINT handler, in place from the start of the run to the process's end.
+
+    The first SIGINT while the command works raises KeyboardInterrupt, which unwinds its
+    staging; any later one, and any once the command is done, is only remembered: the run
+    ends 130 whatever it was doing then (:func:`_run_script`).
+    """
+    _sigint["signalled"] = True
+    if _sigint["working"] and not _sigint["raised"]:
+        _sigint["raised"] = True
+        raise KeyboardInterrupt
+
+
+def _hold_sigint() -> None:
+    """From here on a SIGINT waits (and is counted) instead of interrupting."""
+    _sigint["working"] = False
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
+def _sigint_pending() -> bool:
+    return hasattr(signal, "sigpending") and signal.SIGINT in signal.sigpending()
+
+
+def _say_interrupted() -> int:
+    """The one ``interrupted`` line (once per run); exit 130."""
+    if not _sigint["said"]:
+        _sigint["said"] = True
+        print("interrupted", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
+def _flush_output(code: int) -> int:
+    """Write out what stdout holds; a failure is one line (a closed pipe is no failure)."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        pass  # the reader went away (dnnmrft ... | head): nobody is left to tell
+    except OSError as err:
+        error_line(f"cannot write the output: {err}")
+        return code or EXIT_BAD_INPUT
+    return code
+
+
+def _run_script(args: list[str]) -> NoReturn:
+    """Run the command, then end the process with its exit code, Ctrl-C or not.
+
+    The interpreter's own exit runs Python code (atexit, thread joins) where a
+    KeyboardInterrupt kills the process by the signal (rc -2) and C code where a SIGINT is
+    lost; so once the command is done, SIGINT is held, the output flushed, the threads
+    joined and the atexit functions run here, and the process ends with ``os._exit``:
+    130 if a SIGINT came at any point, else the command's code.
+    """
+    _sigint.update(working=True, raised=False, signalled=False, said=False)
+    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:  # as nohup ... & leaves it
+        signal.signal(signal.SIGINT, _on_sigint)
+    try:
+        code = _run(args)
+        _hold_sigint()
+    except KeyboardInterrupt:  # the one the handler raised, after _run's own handling
+        _hold_sigint()
+        code = EXIT_INTERRUPTED
+    code = _flush_output(code)
+    for thread in threading.enumerate():
+        if thread is not threading.current_thread() and not thread.daemon:
+            thread.join()
+    atexit._run_exitfuncs()  # noqa: SLF001 - what the interpreter's exit would run
+    if _sigint["signalled"] or _sigint_pending():
+        code = EXIT_INTERRUPTED
+    if code == EXIT_INTERRUPTED:
+        _say_interrupted()
+    _flush_output(code)
+    with contextlib.suppress(OSError):
+        sys.stderr.flush()
+    os._exit(code)
+
+
+def _run(args: list[str]) -> int:
+    """The command line ``args``: the command's exit code."""
     set_quiet(False)  # an earlier call in this process may have set it
+    _sigint["said"] = False
     try:
         code = app(args=args, prog_name="dnnmrft", standalone_mode=False)
         if code == EXIT_INTERRUPTED:  # typer turns Ctrl-C into Exit(130), returned here
@@ -110,8 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Exit as err:
         return int(err.exit_code)
     except (typer.Abort, KeyboardInterrupt):
-        print("interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _say_interrupted()
     except typer.TyperException as err:
         return _usage_error(err)
     except Exception:  # noqa: BLE001 (a bug: keep its traceback, ask for a report)

@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -51,18 +52,18 @@ def run_here(capsys, *args):
     return code, capsys.readouterr().err
 
 
-def test_help_is_fast_and_imports_nothing_heavy():
+def test_help_imports_nothing_heavy():
+    """``--help`` is instant because the app's import loads no library (no timing here)."""
+    heavy = ("numpy", "scipy", "control", "torch", "plotly", "rerun", "numba")
     code = (
-        "import sys, time; t = time.perf_counter(); import dnnmrft_cli.cli.app as a; "
-        "print(time.perf_counter() - t); print(sorted(m for m in ('numpy', 'scipy', 'control', 'torch', 'plotly', 'rerun') if m in sys.modules))"
+        "import sys; import dnnmrft_cli.cli.app; "
+        f"print(sorted(m for m in {heavy!r} if m in sys.modules))"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
-    ).stdout.split("\n")
-    assert out[1] == "[]"
-    start = time.perf_counter()
-    assert run("--help").returncode == 0
-    assert time.perf_counter() - start < 5  # generous: a cold interpreter on a loaded CI box
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    result = run("--help")
+    assert result.returncode == 0
+    assert "simulate" in result.stdout
 
 
 def test_version_and_command_help():
@@ -289,6 +290,106 @@ def test_ctrl_c_says_interrupted_and_exits_130(monkeypatch, capsys):
     monkeypatch.setattr(app_module, "app", interrupted)
     assert app_module.main(["tune"]) == 130
     assert capsys.readouterr().err.strip() == "interrupted"
+
+
+# Ctrl-C at any moment of a real process: exit 130 and one "interrupted" line, never a
+# traceback or a death by the signal (rc -2). The child's stdout is a pipe filled to the
+# brim before it starts, so the child cannot finish (its output waits in the last flush)
+# until the test drains it: where each signal lands is known, with no timing involved.
+_SIGNAL_WAIT_S = 120.0  # a bound on every wait below, never an assertion
+
+
+def _full_pipe():
+    """A pipe whose buffer is full: (read end, write end); a write to it blocks."""
+    read_end, write_end = os.pipe()
+    os.set_blocking(write_end, False)
+    for size in (65536, 1):
+        with contextlib.suppress(BlockingIOError):
+            while True:
+                os.write(write_end, b"\0" * size)
+    os.set_blocking(write_end, True)
+    return read_end, write_end
+
+
+def _signalled_run(args, when, count):
+    """``dnnmrft ARGS`` sent ``count`` SIGINTs ``when`` it works or when its output waits.
+
+    Returns (exit code, stderr, stdout without the filler).
+    """
+    import select
+    import signal
+
+    read_end, write_end = _full_pipe()
+    # stdout block-buffered, as a user's pipe is (PYTHONUNBUFFERED would write each print
+    # at once): the output then waits in the flush at the end of the run
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "dnnmrft_cli", *args],
+        stdout=write_end, stderr=subprocess.PIPE, env=env,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # noqa: PLW1509
+    )  # fmt: skip
+    os.close(write_end)
+    deadline = time.monotonic() + _SIGNAL_WAIT_S
+    try:
+        # "when": after the first line on stderr (the command runs, its handler is in place)
+        assert select.select([process.stderr], [], [], _SIGNAL_WAIT_S)[0], "no stderr line"
+        err = process.stderr.readline()
+        if when == "exiting":  # the command is done: its output waits to be flushed
+            wchan = Path(f"/proc/{process.pid}/wchan")  # Linux; elsewhere: at once
+            while wchan.exists() and time.monotonic() < deadline:
+                if "pipe_write" in wchan.read_text():
+                    break
+                time.sleep(0.01)
+        for _ in range(count):
+            process.send_signal(signal.SIGINT)
+            time.sleep(0.01)
+        out = b""
+        while time.monotonic() < deadline:  # drain: the child may now finish
+            if select.select([read_end], [], [], 1.0)[0]:
+                chunk = os.read(read_end, 65536)
+                if not chunk:
+                    break
+                out += chunk
+        rest = process.communicate(timeout=max(1.0, deadline - time.monotonic()))[1]
+    finally:
+        os.close(read_end)
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    return process.returncode, (err + rest).decode(), out.lstrip(b"\0").decode()
+
+
+@pytest.mark.parametrize("count", [1, 5])
+@pytest.mark.parametrize("when", ["working", "exiting"])
+def test_ctrl_c_at_any_moment_exits_130_with_one_line(tmp_path, when, count):
+    """After the result is written, while the output is flushed and the process exits,
+    as while it works: 130, one ``interrupted`` line, no traceback, no log left half done."""
+    out = tmp_path / "h.csv"
+    duration = "900" if when == "working" else "2"  # 900 s: still flying when signalled
+    code, err, _ = _signalled_run(
+        ["simulate", "--scenario", "hover", "--duration", duration, "-o", str(out),
+         "--lap", "3", "--json"],  # --lap: a warning on stderr as the command starts
+        when, count,
+    )  # fmt: skip
+    assert code == 130, err
+    lines = err.strip().splitlines()
+    assert lines[-1] == "interrupted", err
+    assert lines.count("interrupted") == 1, err
+    assert "Traceback" not in err
+    if when == "working":
+        assert list(tmp_path.iterdir()) == []  # the staged log went with the interrupt
+
+
+def test_a_run_without_ctrl_c_keeps_its_output_and_code(tmp_path):
+    """The same harness without a signal: the whole JSON and the command's own code."""
+    code, err, out = _signalled_run(
+        ["simulate", "--scenario", "hover", "--duration", "2", "-o", str(tmp_path / "h.csv"),
+         "--lap", "3", "--json"],
+        "exiting", 0,
+    )  # fmt: skip
+    assert code == 0, err
+    assert json.loads(out)["log"]["samples"] == 1000
+    assert err.strip() == "warning: --lap has no effect on the hover scenario"
 
 
 @pytest.mark.slow
