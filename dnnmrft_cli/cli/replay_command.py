@@ -12,7 +12,9 @@ import typer
 
 from dnnmrft_cli.cli import output
 from dnnmrft_cli.cli.flags import JsonOpt, ProfileOpt, QuietOpt, WorkspaceOpt
+from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.sim.options import DEFAULTS as SIM_DEFAULTS
+from dnnmrft_cli.sim.options import option_of
 
 if TYPE_CHECKING:
     from rich.table import Table
@@ -23,6 +25,8 @@ if TYPE_CHECKING:
 __all__ = ["replay_command", "run_replay"]
 
 _AXES = "xyz"
+#: The flag of each simulator option a refused value can name (sim/options.py's ranges).
+_FLAGS = {"seed": "--seed", "wind_m_s": "--wind"}
 
 
 def replay_command(
@@ -90,11 +94,18 @@ def run_replay(
     from dnnmrft_cli.workspace import Workspace
 
     space = Workspace.resolve(workspace)
-    with output.progress() as steps:
-        result = replay(
-            log, workspace=space, tunings=gains, vehicle=vehicle, profile=profile, gm=gm,
-            structure=structure, wind_m_s=wind, seed=seed, steps=steps,
-        )  # fmt: skip
+    try:
+        with output.progress() as steps:
+            result = replay(
+                log, workspace=space, tunings=gains, vehicle=vehicle, profile=profile, gm=gm,
+                structure=structure, wind_m_s=wind, seed=seed, steps=steps,
+            )  # fmt: skip
+    except SpecError as err:
+        flag = _FLAGS.get(option_of(err) or "")
+        if flag is None:
+            raise
+        msg = f"{err} ({flag})"
+        raise type(err)(msg) from err
     if as_json:
         print(result.to_json())
     else:

@@ -72,7 +72,9 @@ class Flag:
     def flag(self) -> str:
         """The flag's long name, as the user types it."""
         for info in self.annotation.__metadata__:
-            longs = [d for d in info.param_decls if d.startswith("--")]
+            # in Annotated, typer keeps the first name where a default would go
+            names = (info.default, *info.param_decls)
+            longs = [d for d in names if isinstance(d, str) and d.startswith("--")]
             if longs:
                 return str(longs[-1])
         return "--" + self.name.replace("_", "-")

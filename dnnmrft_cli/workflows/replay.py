@@ -89,10 +89,16 @@ def replay(
 
     Raises :class:`~dnnmrft_cli.errors.NothingUsableError` (the log has no reference),
     :class:`MissingResultError` (nothing identified and no vehicle),
-    :class:`~dnnmrft_cli.errors.SpecError` (gains of another vehicle or loop, bad options).
+    :class:`~dnnmrft_cli.errors.SpecError` (gains of another vehicle or loop, bad options:
+    ``seed`` and ``wind_m_s`` in the ranges of :data:`~dnnmrft_cli.sim.options.RANGES`,
+    the simulator's, checked before anything is read).
     """
+    from dnnmrft_cli.sim.options import check_range
     from dnnmrft_cli.sim.replay import replay as fly_replay
 
+    check_range("seed", seed)  # the range simulate's seed has
+    if wind_m_s is not None:
+        check_range("wind_m_s", wind_m_s)
     space = None if workspace is None and not write else Workspace.of(workspace)
     if space is not None and write:
         space.check_writable()

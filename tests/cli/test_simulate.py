@@ -377,3 +377,24 @@ def test_interrupt_stops_promptly_and_keeps_the_old_log(tmp_path):
     assert err.strip().splitlines()[-1] == "interrupted"
     assert out.read_text() == "the old log\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["h.csv"]  # no staging left
+
+
+def test_the_flag_table_sets_every_option_once_and_is_the_help():
+    """One table: each library option set by exactly one flag, each flag in --help with
+    its default from sim/options.py, and a refused value names the table's flag."""
+    from dnnmrft_cli.cli.simulate import FLAGS, TABLE
+    from dnnmrft_cli.sim.options import DEFAULTS, SimulationOptions
+
+    sets = [f.sets for f in TABLE if f.sets in SimulationOptions.names()]
+    assert sorted(sets) == sorted(SimulationOptions.names())
+    assert len({f.flag for f in TABLE}) == len(TABLE)
+    assert (FLAGS["lap_s"], FLAGS["log_format"], FLAGS["overwrite"]) == (
+        "--lap", "--format", "--force",
+    )  # fmt: skip
+    text = " ".join(run("simulate", "--help").stdout.split())
+    for flag in TABLE:
+        assert flag.flag in text
+    assert f"--laps <int> Figure-eight laps. [default: {DEFAULTS.laps}]" in text
+    refused = run("simulate", "-o", "o.csv", "--wind-dir", "400")
+    assert refused.returncode == 2
+    assert refused.stderr.strip().endswith("(--wind-dir)")

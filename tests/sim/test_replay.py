@@ -133,6 +133,37 @@ def test_a_failed_replay_keeps_the_stored_one(own_vehicle):
     assert (space / "replay.json").read_bytes() == before
 
 
+@pytest.mark.parametrize(
+    ("flag", "value", "message"),
+    [
+        ("--seed", "-1", "the seed must be in [0, 9223372036854775807], not -1 (--seed)"),
+        ("--seed", str(2**63), f"the seed must be in [0, 9223372036854775807], not {2**63} (--seed)"),
+        ("--wind", "-3", "the wind speed must be in [0, 30] m/s, not -3 (--wind)"),
+        ("--wind", "nan", "the wind speed must be in [0, 30] m/s, not nan (--wind)"),
+    ],
+)
+def test_an_option_out_of_the_simulators_range_is_refused_before_any_work(
+    tmp_path, flag, value, message
+):
+    """The ranges of sim/options.py, simulate's: exit 2 naming the range, nothing read."""
+    ws = tmp_path / "ws"
+    result = run_in_process("replay", tmp_path / "not_read.csv", "--vehicle", "qdrone",
+                            flag, value, "--workspace", ws)  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    assert result.stderr == f"error: {message}\n"
+    assert not ws.exists()
+    simulated = run_in_process("simulate", "-o", tmp_path / "o.csv", flag, value)
+    assert simulated.returncode == 2
+    assert simulated.stderr == result.stderr  # one range, one message, for both commands
+
+
+def test_the_library_replay_refuses_a_negative_seed():
+    from dnnmrft_cli.errors import PhysicalRangeError
+
+    with pytest.raises(PhysicalRangeError, match=r"the seed must be in \[0, "):
+        replay("not_read.csv", vehicle="qdrone", seed=-1, write=False)
+
+
 def test_gains_of_another_vehicle_are_refused(tmp_path):
     tuned = run_in_process("tune", "--loop", "roll", "--process", "K=400,T_prop=0.02,T1=0.9,tau=0.02",
                            "--workspace", tmp_path)  # fmt: skip
