@@ -44,10 +44,16 @@ _SEED_AXES: tuple[int, int] = (0, 1)
 #: Golden-section ratio and iterations: 0.618**64 shrinks a sample interval below 1e-13 of it.
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 _GOLDEN_ITERATIONS = 64
+#: The golden section stops once the widest bracket is this fraction of the widest interval.
+_GOLDEN_SHRINK = 1e-9
+_SQRT_EPS = math.sqrt(float(np.finfo(float).eps))
 #: Newton iterations allowed per interval (bisection-safeguarded, so this is generous).
 _NEWTON_ITERATIONS = 100
 #: Point-segment pairs per block of the polyline distance (bounds the memory used).
 _PAIRS_PER_BLOCK = 1 << 21
+#: Point-interval pairs per block of a smooth curve's distances: the Newton and golden
+#: iterations of one block hold a few arrays of this many rows (bounds the memory used).
+_INTERVALS_PER_BLOCK = 1 << 17
 
 
 def _axes_tuple(axes: Sequence[int]) -> tuple[int, ...]:
@@ -151,13 +157,38 @@ class _Projected:
     cols: list[int]
 
     def evaluate(self, u: _Array) -> tuple[_Array, _Array, _Array]:
-        """Projected ``p(u)``, ``p'(u)`` and ``p''(u)``."""
+        """Projected ``p(u)``, ``p'(u)`` and ``p''(u)``.
+
+        In one call, on the projected axes only, where the curve has
+        ``derivatives(u, axes)`` (a waypoint trajectory's
+        :class:`~dnnmrft_cli.sim.waypoints.TimeCurve`: one piece search for all three).
+        """
         c = self.cols
+        together = getattr(self.curve, "derivatives", None)
+        if together is not None:
+            p, d1, d2 = together(u, c)
+            return p, d1, d2
         return self.curve.point(u)[:, c], self.curve.d1(u)[:, c], self.curve.d2(u)[:, c]
 
     def point(self, u: _Array) -> _Array:
-        """Projected ``p(u)``."""
+        """Projected ``p(u)`` (the projected axes only where the curve has ``point_on``)."""
+        on = getattr(self.curve, "point_on", None)
+        if on is not None:
+            out: _Array = on(u, self.cols)
+            return out
         return self.curve.point(u)[:, self.cols]
+
+
+def _dot(a: _Array, b: _Array) -> _Array:
+    """Row-wise dot products over the last axis (of 2 or 3 coordinates)."""
+    out: _Array = np.einsum("...i,...i->...", a, b)
+    return out
+
+
+def _dist2(p: _Array, q: _Array) -> _Array:
+    """Squared distances between the rows of ``p`` and ``q``."""
+    r = p - q
+    return _dot(r, r)
 
 
 def _g_f_fp(shape: _Projected, u: _Array, q: _Array) -> tuple[_Array, _Array, _Array]:
@@ -165,21 +196,25 @@ def _g_f_fp(shape: _Projected, u: _Array, q: _Array) -> tuple[_Array, _Array, _A
     p, t1, t2 = shape.evaluate(u)
     r = p - q
     return (
-        np.sum(r * r, axis=1),
-        np.sum(t1 * r, axis=1),
-        np.sum(t2 * r, axis=1) + np.sum(t1 * t1, axis=1),
+        _dot(r, r),
+        _dot(t1, r),
+        _dot(t2, r) + _dot(t1, t1),
     )
 
 
-def _newton_bracketed(shape: _Projected, q: _Array, lo: _Array, hi: _Array) -> _Array:
+def _newton_bracketed(
+    shape: _Projected, q: _Array, lo: _Array, hi: _Array, f_lo: _Array, f_hi: _Array
+) -> _Array:
     """Roots of ``f`` in ``[lo, hi]`` given ``f(lo) < 0 < f(hi)`` (a local minimum of ``g``).
 
-    Newton's method on ``f`` with its bracket kept up to date: a step that is undefined
+    Newton's method on ``f`` with its bracket kept up to date, from the secant's root
+    (``f`` is nearly linear over a sample interval): a step that is undefined
     (``f' <= 0``) or leaves the bracket is replaced by bisection, so every interval
     converges to the local minimum it brackets.
     """
     lo, hi = lo.copy(), hi.copy()
-    u = 0.5 * (lo + hi)
+    width = hi - lo
+    u = np.clip(lo + width * (f_lo / (f_lo - f_hi)), lo, hi)
     active = np.arange(u.shape[0])
     for _ in range(_NEWTON_ITERATIONS):
         if active.size == 0:
@@ -197,7 +232,10 @@ def _newton_bracketed(shape: _Projected, q: _Array, lo: _Array, hi: _Array) -> _
         step = np.where(f == 0.0, ua, step)
         u[active] = step
         tol = 4.0 * np.finfo(float).eps * np.maximum(np.abs(ua), 1.0)
-        converged = (f == 0.0) | (inside & (np.abs(step - ua) <= tol)) | (ha - la <= tol)
+        # Newton's error squares each step: after a step below sqrt(eps) of the sample
+        # interval the iterate is exact to the rounding, with no step more to confirm it.
+        small = np.maximum(tol, _SQRT_EPS * width[active])
+        converged = (f == 0.0) | (inside & (np.abs(step - ua) <= small)) | (ha - la <= tol)
         active = active[~converged]
     return u
 
@@ -207,16 +245,19 @@ def _golden(shape: _Projected, q: _Array, lo: _Array, hi: _Array) -> _Array:
     a, b = lo.copy(), hi.copy()
     c = b - _GOLDEN * (b - a)
     d = a + _GOLDEN * (b - a)
-    gc = np.sum((shape.point(c) - q) ** 2, axis=1)
-    gd = np.sum((shape.point(d) - q) ** 2, axis=1)
+    gc = _dist2(shape.point(c), q)
+    gd = _dist2(shape.point(d), q)
+    width = np.max(hi - lo, initial=0.0)
     for _ in range(_GOLDEN_ITERATIONS):
+        if np.max(b - a, initial=0.0) <= _GOLDEN_SHRINK * width:
+            break  # g is flat to the second order at its minimum: the distance is exact
         left = gc < gd
         b = np.where(left, d, b)
         a = np.where(left, a, c)
         keep_u = np.where(left, c, d)
         keep_g = np.where(left, gc, gd)
         new_u = np.where(left, b - _GOLDEN * (b - a), a + _GOLDEN * (b - a))
-        new_g = np.sum((shape.point(new_u) - q) ** 2, axis=1)
+        new_g = _dist2(shape.point(new_u), q)
         c, gc = np.where(left, new_u, keep_u), np.where(left, new_g, keep_g)
         d, gd = np.where(left, keep_u, new_u), np.where(left, keep_g, new_g)
     return np.where(gc < gd, c, d)
@@ -257,6 +298,10 @@ def _curve_distances(
     3. The best of all candidates and all interval ends wins, so the result is never
        worse than the nearest sample and picks the right branch where the curve crosses
        itself.
+
+    Steps 2 and 3 run on blocks of points (:data:`_INTERVALS_PER_BLOCK` point-interval
+    pairs), so the memory does not grow with the number of points: a 500 s flight logged
+    at 500 Hz has 250,000 points and 4 million candidate intervals.
     """
     curve = shape.curve
     u_lo, u_hi = float(curve.u_min), float(curve.u_max)
@@ -268,37 +313,102 @@ def _curve_distances(
         u_s = np.linspace(u_lo, u_hi, samples)
         step = 0.0
     p_s, d1_s, d2_s = shape.evaluate(u_s)
-    n_s = u_s.shape[0]
-    k = min(seeds, n_s)
-    _, nearest = cKDTree(p_s).query(q, k=k)
-    nearest = np.asarray(nearest, dtype=np.intp).reshape(q.shape[0], k)
-    first, second, u_first, u_second = _intervals(nearest, u_s, closed=closed, step=step)
+    k = min(seeds, u_s.shape[0])
+    tree = cKDTree(p_s)
+    bounds = getattr(curve, "speed_bounds", None)
+    speed = None if bounds is None or closed else bounds(u_s, shape.cols)
+    samples_at = _Samples(u_s, p_s, d1_s, d2_s, closed=closed, step=step, speed=speed)
+    distance = np.empty(q.shape[0])
+    u = np.empty(q.shape[0])
+    block = max(1, _INTERVALS_PER_BLOCK // (2 * k))
+    for lo in range(0, q.shape[0], block):
+        qb = q[lo : lo + block]
+        _, nearest = tree.query(qb, k=k)
+        nearest = np.asarray(nearest, dtype=np.intp).reshape(qb.shape[0], k)
+        distance[lo : lo + block], u[lo : lo + block] = _nearest_on_intervals(
+            qb, nearest, shape, samples_at
+        )
+    return distance, u
+
+
+@dataclass(frozen=True)
+class _Samples:
+    """The seed samples of a smooth curve: ``u``, ``p``, ``p'``, ``p''`` (projected)."""
+
+    u: _Array
+    p: _Array
+    d1: _Array
+    d2: _Array
+    closed: bool
+    step: float
+    #: A bound on the speed ``|p'|`` over each interval between consecutive samples, where
+    #: the curve gives one (``speed_bounds``, an open curve's): it rules intervals out.
+    speed: _Array | None = None
+
+
+def _could_be_nearer(
+    s: _Samples,
+    first: _Index,
+    u_first: _Array,
+    u_second: _Array,
+    g_first: _Array,
+    g_second: _Array,
+) -> NDArray[np.bool_]:
+    """Which intervals may hold a point nearer than the nearest of all their ends.
+
+    With a speed bound ``V`` over an interval of length ``L``, every point of it is
+    within ``V (u - a)`` of its start and ``V (b - u)`` of its end, so its distance is at
+    least ``(d_a + d_b - V L) / 2``; an interval whose bound is above the nearest end
+    (of any interval of the point) cannot win and is not refined. This prunes the
+    far intervals of a slow stretch (where ``g`` is not convex at an end and the golden
+    section would run) and changes no result. Without a bound every interval stays.
+    """
+    if s.speed is None:
+        return np.ones(first.shape, dtype=bool)
+    d_first, d_second = np.sqrt(g_first), np.sqrt(g_second)
+    nearest_end = np.minimum(d_first.min(axis=1), d_second.min(axis=1))[:, None]
+    reach = s.speed[np.clip(first, 0, s.speed.size - 1)] * (u_second - u_first)
+    bound = 0.5 * (d_first + d_second - reach * (1.0 + 1e-9))
+    slack = 16.0 * np.finfo(float).eps * (d_first + d_second)
+    out: NDArray[np.bool_] = bound <= nearest_end + slack
+    return out
+
+
+def _nearest_on_intervals(
+    q: _Array, nearest: _Index, shape: _Projected, s: _Samples
+) -> tuple[_Array, _Array]:
+    """Steps 2 and 3 of :func:`_curve_distances` for the points ``q`` and their seeds."""
+    first, second, u_first, u_second = _intervals(nearest, s.u, closed=s.closed, step=s.step)
     rows = np.broadcast_to(np.arange(q.shape[0])[:, None], first.shape)
     q_pairs = q[rows]
 
     def at_samples(index: _Index) -> tuple[_Array, _Array, _Array]:
-        r = p_s[index] - q_pairs
-        t1 = d1_s[index]
-        g = np.sum(r * r, axis=2)
-        f = np.sum(t1 * r, axis=2)
-        fp = np.sum(d2_s[index] * r, axis=2) + np.sum(t1 * t1, axis=2)
+        r = s.p[index] - q_pairs
+        t1 = s.d1[index]
+        g = _dot(r, r)
+        f = _dot(t1, r)
+        fp = _dot(s.d2[index], r) + _dot(t1, t1)
         return g, f, fp
 
     g_first, f_first, fp_first = at_samples(first)
     g_second, f_second, fp_second = at_samples(second)
     g_inner = np.full(first.shape, np.inf)
     u_inner = np.zeros(first.shape)
+    open_ = _could_be_nearer(s, first, u_first, u_second, g_first, g_second)
 
-    newton = (f_first < 0.0) & (f_second > 0.0)
+    newton = (f_first < 0.0) & (f_second > 0.0) & open_
     if np.any(newton):
-        u_new = _newton_bracketed(shape, q_pairs[newton], u_first[newton], u_second[newton])
+        u_new = _newton_bracketed(
+            shape, q_pairs[newton], u_first[newton], u_second[newton],
+            f_first[newton], f_second[newton],
+        )  # fmt: skip
         u_inner[newton] = u_new
-        g_inner[newton] = np.sum((shape.point(u_new) - q_pairs[newton]) ** 2, axis=1)
-    flat = ~newton & ((fp_first <= 0.0) | (fp_second <= 0.0)) & (u_second > u_first)
+        g_inner[newton] = _dist2(shape.point(u_new), q_pairs[newton])
+    flat = ~newton & ((fp_first <= 0.0) | (fp_second <= 0.0)) & (u_second > u_first) & open_
     if np.any(flat):
         u_new = _golden(shape, q_pairs[flat], u_first[flat], u_second[flat])
         u_inner[flat] = u_new
-        g_inner[flat] = np.sum((shape.point(u_new) - q_pairs[flat]) ** 2, axis=1)
+        g_inner[flat] = _dist2(shape.point(u_new), q_pairs[flat])
 
     g_all = np.concatenate([g_inner, g_first, g_second], axis=1)
     u_all = np.concatenate([u_inner, u_first, u_second], axis=1)

@@ -31,7 +31,8 @@ of the 4th derivative to about ``1e-10`` of its largest value for interval ratio
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from functools import cache
 
 import numpy as np
@@ -40,7 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli.errors import SpecError
 
-__all__ = ["DEGREE", "PiecewisePolynomial", "hermite7", "min_snap"]
+__all__ = ["DEGREE", "PiecewisePolynomial", "StackedPolynomials", "hermite7", "min_snap"]
 
 #: Degree of every piece.
 DEGREE = 7
@@ -203,14 +204,7 @@ class PiecewisePolynomial:
             msg = f"derivative order must be >= 0, got {order}"
             raise SpecError(msg)
         times = np.asarray(t, dtype=float)
-        flat = times.ravel()
-        inside = (flat >= self.breaks[0]) & (flat <= self.breaks[-1])
-        clipped = np.clip(flat, self.breaks[0], self.breaks[-1])
-        piece = np.clip(
-            np.searchsorted(self.breaks, clipped, side="right") - 1, 0, self.breaks.size - 2
-        )
-        durations = self.durations[piece]
-        s = (clipped - self.breaks[piece]) / durations
+        inside, piece, durations, s = self._locate(times.ravel())
         if order >= _N:
             result = np.zeros_like(s)
         else:
@@ -223,6 +217,18 @@ class PiecewisePolynomial:
             result = np.where(inside, result, 0.0)
         out: NDArray[np.float64] = result.reshape(times.shape)
         return out
+
+    def _locate(
+        self, flat: NDArray[np.float64]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]:
+        """For times ``flat``: inside the knots?, their piece, its length, and ``s``."""
+        inside = (flat >= self.breaks[0]) & (flat <= self.breaks[-1])
+        clipped = np.clip(flat, self.breaks[0], self.breaks[-1])
+        piece = np.clip(
+            np.searchsorted(self.breaks, clipped, side="right") - 1, 0, self.breaks.size - 2
+        )
+        durations = self.durations[piece]
+        return inside, piece, durations, (clipped - self.breaks[piece]) / durations
 
     def piece_ends(self, order: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``order``-th derivative at the start and at the end of every piece.
@@ -248,6 +254,73 @@ class PiecewisePolynomial:
         gram = _snap_gram()
         per_piece = np.einsum("ij,jk,ik->i", self.coefficients, gram, self.coefficients)
         return float(np.sum(per_piece / self.durations**7))
+
+
+@dataclass(frozen=True, eq=False)
+class StackedPolynomials:
+    """Piecewise polynomials that share their knots (a trajectory's axes), evaluated together.
+
+    For the contouring errors, which evaluate a waypoint trajectory's position, velocity
+    and acceleration at millions of times: the pieces, the normalised times and their
+    powers are found once for all the polynomials and orders, and each value is one dot
+    product of its piece's coefficients (tabulated once per order) with the powers.
+    :meth:`PiecewisePolynomial.evaluate` runs Horner's rule, so the two agree to the
+    rounding of the terms, not to the bit.
+
+    Parameters
+    ----------
+    polynomials : sequence of PiecewisePolynomial
+        At least one; all with the same breaks.
+
+    """
+
+    polynomials: tuple[PiecewisePolynomial, ...]
+    _tables: tuple[NDArray[np.float64], ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        polynomials = tuple(self.polynomials)
+        if not polynomials or any(
+            not np.array_equal(p.breaks, polynomials[0].breaks) for p in polynomials[1:]
+        ):
+            msg = "the polynomials evaluated together must share their knot times"
+            raise SpecError(msg)
+        tables = tuple(
+            np.stack([p._derivative_coefficients(order) for p in polynomials], axis=1)  # noqa: SLF001
+            for order in range(_N)
+        )  # (pieces, polynomials, terms) for each order
+        object.__setattr__(self, "polynomials", polynomials)
+        object.__setattr__(self, "_tables", tables)
+
+    def evaluate(self, t: ArrayLike, orders: Sequence[int]) -> list[NDArray[np.float64]]:
+        """Value (order 0) and time derivatives of ``orders`` at the times ``t``.
+
+        Returns
+        -------
+        list of ndarray
+            For each order, shape ``(n, len(polynomials))`` for the ``n`` times of ``t``
+            (flattened); outside the knots as :meth:`PiecewisePolynomial.evaluate`.
+
+        """
+        if any(order < 0 for order in orders):
+            msg = f"derivative orders must be >= 0, got {list(orders)}"
+            raise SpecError(msg)
+        flat = np.asarray(t, dtype=float).ravel()
+        inside, piece, durations, s = self.polynomials[0]._locate(flat)  # noqa: SLF001
+        powers = np.empty((s.size, _N))
+        powers[:, 0] = 1.0
+        for k in range(1, _N):
+            powers[:, k] = powers[:, k - 1] * s
+        out = []
+        for order in orders:
+            if order >= _N:
+                out.append(np.zeros((s.size, len(self.polynomials))))
+                continue
+            result = np.einsum("nak,nk->na", self._tables[order][piece], powers[:, : _N - order])
+            if order > 0:
+                result /= (durations**order)[:, None]
+                result = np.where(inside[:, None], result, 0.0)
+            out.append(result)
+        return out
 
 
 def _pieces_from_end_derivatives(

@@ -58,8 +58,14 @@ class MrftCycle(Result):
 def thrust_problem(vehicle: Vehicle, trajectory: Trajectory) -> str | None:
     """Why the reference itself needs more collective thrust than the rotors have."""
     # at least 2000 samples of the reference, and one every millisecond
-    ref = dense_sample(trajectory, min(1e-3, trajectory.duration_s / 2000.0))
-    need = np.linalg.norm(ref.a + np.array([0.0, 0.0, GRAVITY]), axis=1).max()
+    dt_s = min(1e-3, trajectory.duration_s / 2000.0)
+    derivatives = getattr(trajectory, "derivatives", None)
+    if derivatives is None:
+        a = dense_sample(trajectory, dt_s).a
+    else:  # waypoints: only the acceleration, the axes together (a 500 s flight: 500k times)
+        n = max(2, math.ceil(trajectory.duration_s / dt_s) + 1)
+        a = derivatives(np.linspace(0.0, trajectory.duration_s, n), (2,))[0]
+    need = np.linalg.norm(a + np.array([0.0, 0.0, GRAVITY]), axis=1).max()
     available = vehicle.thrust_to_weight * GRAVITY  # full collective, as an acceleration
     if need > available:
         return (

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -11,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from dnnmrft_cli.errors import ResourceLimitError, SpecError
 from dnnmrft_cli.sim.curve import Curve
-from dnnmrft_cli.sim.min_snap import PiecewisePolynomial, min_snap
+from dnnmrft_cli.sim.min_snap import PiecewisePolynomial, StackedPolynomials, min_snap
 from dnnmrft_cli.sim.reference import Reference, Trajectory, Vec3, as_curve, shown, times_of, vec3
 
 __all__ = ["MAX_WAYPOINTS", "MAX_WAYPOINT_FILE_BYTES", "TimeCurve", "Waypoints"]
@@ -82,6 +83,9 @@ class Waypoints:
     yaws: tuple[float, ...] | None = None
     _axes: tuple[PiecewisePolynomial, ...] = field(init=False, repr=False, compare=False)
     _yaw: PiecewisePolynomial | None = field(init=False, repr=False, compare=False)
+    _stacks: dict[tuple[int, ...], StackedPolynomials] = field(
+        init=False, repr=False, compare=False, default_factory=dict
+    )
 
     def __post_init__(self) -> None:
         try:
@@ -125,6 +129,29 @@ class Waypoints:
             object.__setattr__(self, "yaws", tuple(float(y) for y in yaws))
             yaw_poly = min_snap(times, np.unwrap(yaws))
         object.__setattr__(self, "_yaw", yaw_poly)
+
+    def speed_bounds(self, t: ArrayLike, axes: Sequence[int] = (0, 1, 2)) -> NDArray[np.float64]:
+        """An upper bound of the speed on ``axes`` over each interval between the times ``t``.
+
+        ``t`` increasing; shape ``(n - 1,)``. Per piece, each axis's velocity is at most
+        the sum of its coefficients' magnitudes over the piece's length; an interval takes
+        the largest bound of the pieces it touches (the first or last piece's beyond the
+        knots, where the reference is at rest: a bound all the same).
+        """
+        times = times_of(t)
+        breaks = self._axes[0].breaks
+        per_axis = np.stack(
+            [np.abs(self._axes[i]._derivative_coefficients(1)).sum(axis=1) for i in axes]  # noqa: SLF001
+        )
+        piece_bound = np.sqrt(np.sum(per_axis**2, axis=0)) / np.diff(breaks)
+        if times.size < 2:
+            return np.zeros(0)
+        last = breaks.size - 2
+        lo = np.clip(np.searchsorted(breaks, times[:-1], side="right") - 1, 0, last)
+        hi = np.clip(np.searchsorted(breaks, times[1:], side="left") - 1, 0, last)
+        # pieces lo[j] .. lo[j + 1] - 1 (at least lo[j]), and hi[j] <= lo[j + 1]
+        out: NDArray[np.float64] = np.maximum(np.maximum.reduceat(piece_bound, lo), piece_bound[hi])
+        return out
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Waypoints:
@@ -212,6 +239,22 @@ class Waypoints:
         yaw = np.zeros(times.size) if self._yaw is None else self._yaw.evaluate(times)
         return Reference(t=times, p=axes(0), v=axes(1), a=axes(2), yaw=yaw)
 
+    def derivatives(
+        self, t: ArrayLike, orders: Sequence[int], axes: Sequence[int] = (0, 1, 2)
+    ) -> list[NDArray[np.float64]]:
+        """The position (order 0) and its time derivatives of ``orders`` on ``axes``.
+
+        Each ``(n, len(axes))``. What :class:`TimeCurve` reads for the contouring errors:
+        only the orders and axes asked for, together
+        (:class:`~dnnmrft_cli.sim.min_snap.StackedPolynomials`, equal to :meth:`sample`'s
+        values to the rounding of their terms).
+        """
+        key = tuple(axes)
+        stack = self._stacks.get(key)
+        if stack is None:
+            stack = self._stacks[key] = StackedPolynomials(tuple(self._axes[i] for i in key))
+        return stack.evaluate(times_of(t), orders)
+
     def curve(self) -> Curve:
         """The reference path with time as its parameter (a :class:`TimeCurve`)."""
         return as_curve(TimeCurve(self))
@@ -233,14 +276,54 @@ class TimeCurve:
     def __post_init__(self) -> None:
         object.__setattr__(self, "u_max", float(self.trajectory.duration_s))
 
+    def derivatives(
+        self, u: NDArray[np.float64], axes: Sequence[int] = (0, 1, 2)
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Positions, velocities and accelerations at times ``u`` on ``axes``, together.
+
+        The contouring errors evaluate all three at millions of times
+        (:func:`~dnnmrft_cli.sim.metrics.contouring_errors`); a trajectory that can
+        (:meth:`Waypoints.derivatives`) evaluates them at once, else they come from its
+        sample.
+        """
+        p, v, a = self._at(u, (0, 1, 2), axes)
+        return p, v, a
+
+    def _at(
+        self, u: NDArray[np.float64], orders: tuple[int, ...], axes: Sequence[int] = (0, 1, 2)
+    ) -> list[NDArray[np.float64]]:
+        together = getattr(self.trajectory, "derivatives", None)
+        if together is not None:
+            out: list[NDArray[np.float64]] = together(u, orders, axes)
+            return out
+        reference = self.trajectory.sample(u)
+        cols = list(axes)
+        return [(reference.p, reference.v, reference.a)[order][:, cols] for order in orders]
+
+    def speed_bounds(self, u: NDArray[np.float64], axes: Sequence[int]) -> NDArray[np.float64]:
+        """An upper bound of the speed on ``axes`` over each interval between the ``u``.
+
+        Where the trajectory can (:meth:`Waypoints.speed_bounds`); else infinite, which
+        rules nothing out in the contouring errors.
+        """
+        bounds = getattr(self.trajectory, "speed_bounds", None)
+        if bounds is None:
+            return np.full(max(np.asarray(u).size - 1, 0), np.inf)
+        out: NDArray[np.float64] = bounds(u, axes)
+        return out
+
+    def point_on(self, u: NDArray[np.float64], axes: Sequence[int]) -> NDArray[np.float64]:
+        """Positions at times ``u`` on ``axes`` only (the contouring errors' projection)."""
+        return self._at(u, (0,), axes)[0]
+
     def point(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
         """Positions at times ``u``."""
-        return self.trajectory.sample(u).p
+        return self._at(u, (0,))[0]
 
     def d1(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
         """Velocities at times ``u``."""
-        return self.trajectory.sample(u).v
+        return self._at(u, (1,))[0]
 
     def d2(self, u: NDArray[np.float64]) -> NDArray[np.float64]:
         """Accelerations at times ``u``."""
-        return self.trajectory.sample(u).a
+        return self._at(u, (2,))[0]

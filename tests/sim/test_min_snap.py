@@ -276,3 +276,30 @@ def test_negative_order_and_bad_shapes_raise():
         PiecewisePolynomial(np.array([0.0, 1.0]), np.zeros((2, 8)))
     with pytest.raises(SpecError, match="knot_derivatives"):
         hermite7([0.0, 1.0], np.zeros((2, 3)))
+
+
+def test_stacked_polynomials_agree_with_each_one_to_the_rounding_of_its_terms():
+    times = np.cumsum(np.r_[0.0, np.random.default_rng(5).uniform(0.05, 0.3, 40)])
+    values = np.random.default_rng(6).normal(size=(3, times.size))
+    polys = [min_snap(times, v) for v in values]
+    stack = ms.StackedPolynomials(tuple(polys))
+    t = np.linspace(times[0] - 0.5, times[-1] + 0.5, 997)  # beyond both ends too
+    got = stack.evaluate(t, (0, 1, 2, 3, 8))
+    for order, values_at in zip((0, 1, 2, 3, 8), got, strict=True):
+        assert values_at.shape == (t.size, 3)
+        for axis, pp in enumerate(polys):
+            scale = _term_scale(pp, order) if order < 8 else 0.0
+            np.testing.assert_allclose(
+                values_at[:, axis], pp.evaluate(t, order), rtol=0, atol=16 * EPS * scale
+            )
+
+
+def test_stacked_polynomials_need_shared_knots_and_valid_orders():
+    a = min_snap([0.0, 1.0, 2.0], [0.0, 1.0, 0.0])
+    b = min_snap([0.0, 1.5, 2.0], [0.0, 1.0, 0.0])
+    with pytest.raises(SpecError, match="share their knot times"):
+        ms.StackedPolynomials((a, b))
+    with pytest.raises(SpecError, match="share their knot times"):
+        ms.StackedPolynomials(())
+    with pytest.raises(SpecError, match="orders must be >= 0"):
+        ms.StackedPolynomials((a,)).evaluate([0.5], (0, -1))

@@ -284,9 +284,33 @@ def test_waypoints_curve_is_time_parameterised():
     assert (curve.u_min, curve.u_max, curve.closed) == (0.0, 6.0, False)
     u = np.linspace(0.0, 6.0, 13)
     ref = wp.sample(u)
-    np.testing.assert_array_equal(curve.point(u), ref.p)
-    np.testing.assert_array_equal(curve.d1(u), ref.v)
-    np.testing.assert_array_equal(curve.d2(u), ref.a)
+    # The curve evaluates the axes together (a dot product with the powers of s, where
+    # sample runs Horner's rule): equal to the rounding of the terms each value sums.
+    durations = np.diff(TIMES)
+    for order, (got, want) in enumerate(
+        [(curve.point(u), ref.p), (curve.d1(u), ref.v), (curve.d2(u), ref.a)]
+    ):
+        terms = max(
+            float(np.max(np.abs(axis._derivative_coefficients(order)).sum(axis=1) / durations**order))
+            for axis in wp._axes
+        )
+        np.testing.assert_allclose(got, want, rtol=0, atol=16 * EPS * terms)
+    p, v, a = curve.derivatives(u)  # all three at once, as the contouring errors read them
+    np.testing.assert_array_equal(p, curve.point(u))
+    np.testing.assert_array_equal(v, curve.d1(u))
+    np.testing.assert_array_equal(a, curve.d2(u))
+    np.testing.assert_array_equal(curve.point_on(u, (0, 2)), curve.point(u)[:, [0, 2]])
+
+
+def test_waypoint_speed_bounds_hold_over_each_interval():
+    """The bound the contouring errors prune with is above the speed everywhere between."""
+    wp = Waypoints(TIMES, POSITIONS)
+    u = np.linspace(-0.5, 6.5, 23)  # intervals across knots and beyond both ends
+    bounds = wp.speed_bounds(u, (0, 1))
+    fine = np.linspace(u[:-1], u[1:], 200, axis=1)  # (22, 200): each interval finely
+    speed = np.linalg.norm(wp.sample(fine.ravel()).v[:, :2], axis=1).reshape(fine.shape)
+    assert np.all(speed.max(axis=1) <= bounds)
+    assert np.all(np.isfinite(bounds))
 
 
 @pytest.mark.parametrize(
