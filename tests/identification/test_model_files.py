@@ -282,8 +282,7 @@ def test_the_wheel_carries_the_models_and_identifies_with_them(tmp_path):
         "net = models.network('inner')\n"
         "print(sorted(models.files), net.logits(np.zeros((1, net.features))).shape)\n"
         "if len(sys.argv) > 2:  # the trained models: identify the sample with them\n"
-        "    from dnnmrft_cli.identification.identify_log import identify\n"
-        "    found = identify(sys.argv[2], write=False)\n"
+        "    found = dnnmrft_cli.identify(sys.argv[2], write=False)\n"
         "    print('identified', [entry.loop for entry in found.loops])\n"
     )
     trained = (ROOT / "models" / MANIFEST).exists()
