@@ -32,7 +32,12 @@ from dnnmrft_cli.logs.log_file import LogReference, log_reference
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop, loop_named
 from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, Inspection, inspect_log
 from dnnmrft_cli.mrft.segments import MrftSegment
-from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.plant.models import (
+    InnerProcess,
+    LateralProcess,
+    ProcessError,
+    check_process_of,
+)
 from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.serialise import Result, jsonable
 
@@ -155,11 +160,11 @@ class IdentificationRecord(Result):
         if found is None or found.name != record.loop:
             msg = f"{where}: field loop: unknown loop {record.loop!r}"
             raise ResultFormatError(msg)
-        want = LateralProcess if found.is_lateral else InnerProcess
-        if not isinstance(record.process, want):
-            kind = "lateral (K, T2, tau)" if found.is_lateral else "SOIPTD (K, T_prop, T1, tau)"
-            msg = f"{where}: field process: the {record.loop} loop needs a {kind} process"
-            raise ResultFormatError(msg)
+        try:
+            check_process_of(record.loop, record.process)
+        except ProcessError as err:
+            msg = f"{where}: field process: {err}"
+            raise ResultFormatError(msg) from None
         return record
 
 
