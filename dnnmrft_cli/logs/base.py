@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import DnnMrftError
+from dnnmrft_cli.staging import file_kind
 
 __all__ = [
     "CONVERSIONS",
@@ -67,16 +68,6 @@ class MissingDefinitionError(LogError):
     """A ROS message type in the log has no definition (neither embedded nor given)."""
 
 
-def _kind(mode: int) -> str:
-    if stat.S_ISFIFO(mode):
-        return "a named pipe"
-    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
-        return "a device"
-    if stat.S_ISSOCK(mode):
-        return "a socket"
-    return "not a regular file"
-
-
 def _bytes_text(count: int) -> str:
     """``4 GiB``, ``1.5 MiB``, ``1000 bytes``."""
     for unit, size in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
@@ -104,7 +95,7 @@ def log_file_size(path: Path, limit: int | None = None) -> int:
         msg = f"{path} is a directory, not a log file"
         raise LogError(msg)
     if not stat.S_ISREG(info.st_mode):
-        msg = f"{path} is {_kind(info.st_mode)}, not a log file"
+        msg = f"{path} is {file_kind(info.st_mode)}, not a log file"
         raise LogError(msg)
     limit = MAX_LOG_BYTES if limit is None else limit
     if info.st_size > limit:

@@ -278,7 +278,11 @@ def log_format_for(path: Path, fmt: str | None, warnings: list[str]) -> str:
 def _check_output(path: Path, *, overwrite: bool) -> None:
     """Refuse an output that cannot be written, before anything is flown."""
     from dnnmrft_cli.logs.write import check_target
+    from dnnmrft_cli.staging import path_problem
 
+    problem = path_problem(path)
+    if problem is not None:
+        raise tag(SpecError(f"cannot write {path}: {problem}"), "out")
     if (path.exists() or path.is_symlink()) and not overwrite:
         msg = f"{path} exists already; it is replaced only when overwriting is asked for"
         raise tag(SpecError(msg), "overwrite")

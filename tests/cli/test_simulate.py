@@ -167,7 +167,12 @@ def test_malformed_vehicle_file(capsys, tmp_path):
                     words=["TOML"])  # fmt: skip
 
 
-@pytest.mark.slow
+def test_an_output_name_over_255_bytes_is_one_error(tmp_path):
+    out = tmp_path / ("a" * 300 + ".csv")
+    _one_error(run("simulate", "-o", str(out)), "a file name has at most 255")
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.slow
 def test_outputs_that_are_never_replaced(tmp_path):
     folder = tmp_path / "plain"
