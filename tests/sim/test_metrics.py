@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.sim import metrics
+from dnnmrft_cli.sim import contouring, metrics
 from dnnmrft_cli.sim.curve import GeronoCurve, PointCurve, PolylineCurve, plane_axes
 from dnnmrft_cli.sim.metrics import (
     TrackingMetrics,
@@ -341,10 +341,10 @@ def test_golden_section_fallback_finds_an_interior_minimum() -> None:
     circle = Arc(0.7, 0.0, TWO_PI, closed=True)
     theta = np.array([0.4, 2.0, 5.5])
     q = 0.3 * np.column_stack([np.cos(theta), np.sin(theta), np.zeros(3)])
-    shape = metrics._Projected(circle, [0, 1, 2])
-    u = metrics._golden(shape, q, theta - 0.01, theta + 0.003)
+    shape = contouring._Projected(circle, [0, 1, 2])
+    u = contouring._golden(shape, q, theta - 0.01, theta + 0.003)
     np.testing.assert_allclose(u, theta, atol=1e-6)
-    edge = metrics._golden(shape, q, theta + 0.001, theta + 0.01)  # minimum at the end
+    edge = contouring._golden(shape, q, theta + 0.001, theta + 0.01)  # minimum at the end
     np.testing.assert_allclose(edge, theta + 0.001, atol=1e-6)
 
 

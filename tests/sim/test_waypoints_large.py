@@ -17,7 +17,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from dnnmrft_cli.sim import metrics
+from dnnmrft_cli.sim import contouring
 from dnnmrft_cli.sim.metrics import contouring_errors
 from dnnmrft_cli.sim.waypoints import Waypoints
 
@@ -83,7 +83,7 @@ def test_the_blocks_give_the_distances_of_one_block(monkeypatch):
     curve = path.curve()
     q = _flown(path, 3000)
     blocked = contouring_errors(q, curve, axes=(0, 1))
-    monkeypatch.setattr(metrics, "_INTERVALS_PER_BLOCK", 1 << 30)
+    monkeypatch.setattr(contouring, "_INTERVALS_PER_BLOCK", 1 << 30)
     whole = contouring_errors(q, curve, axes=(0, 1))
     np.testing.assert_array_equal(blocked[0], whole[0])
     np.testing.assert_array_equal(blocked[1], whole[1])
