@@ -8,7 +8,6 @@ import pytest
 from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.identification.network import Network
 from dnnmrft_cli.training.training import standardisation, train_classifier
-
 from tests.identification.test_network import require_torch
 
 META = {
