@@ -1,4 +1,8 @@
-"""The seed's pipeline with DNN-MRFT identification (``docs/identification_pipeline.py``).
+"""The seed's pipeline with DNN-MRFT identification (``dnnmrft_cli.training.pipeline_*``).
+
+The library's :mod:`~dnnmrft_cli.training.pipeline_truth`, ``pipeline_check`` and
+``pipeline_run``; ``docs/identification_pipeline.py`` prints their run (its options and
+its doc section are checked at the end).
 
 With the shipped models (``models/``; skipped with the reason while it has no
 ``manifest.json``, a failure under ``CI=true``; ``DNNMRFT_TEST_MODELS=DIR`` runs them on
@@ -10,23 +14,21 @@ without and with the payload. (Against ``flight_gains``, tuned on the nominal
 linearisation, a perfect identification of the loop as flown is over 10 % off on the QDrone:
 tested below.)
 
-Without models: the script's scoring, against independent oracles (a true tuning scores
+Without models: the scoring, against independent oracles (a true tuning scores
 1, the hold model against a time-domain simulation of the sampled controller, the
 reference flight against the sample figure-eight's manifest).
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
+import runpy
+import subprocess
 import sys
 from collections.abc import Callable
 from dataclasses import replace
-from functools import cache
 from pathlib import Path
-from types import ModuleType
-from typing import Any
 
 import numpy as np
 import pytest
@@ -34,25 +36,33 @@ import pytest
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.models import InnerProcess
 from dnnmrft_cli.sim.vehicle import PRESETS
+from dnnmrft_cli.training.pipeline_check import (
+    FIGURE8_SEED,
+    J_TARGET,
+    LOOPS,
+    RMSE_TOLERANCE,
+    VehicleIdentification,
+    compare_flights,
+    effective_gains,
+    fly_figure8,
+    identify_vehicle,
+    rmse,
+)
+from dnnmrft_cli.training.pipeline_run import cost_rows
+from dnnmrft_cli.training.pipeline_truth import (
+    loop_cost,
+    simulator_check,
+    true_tuning,
+    truths,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "docs" / "identification_pipeline.py"
+FLIGHTS = ROOT / "samples" / "flights"
 MODELS = ROOT / "models"
 #: A models folder to run the model tests on instead of the shipped one.
 MODELS_ENV = "DNNMRFT_TEST_MODELS"
 EPS = float(np.finfo(float).eps)
-
-
-@cache
-def pipeline() -> ModuleType:
-    """``docs/identification_pipeline.py`` as a module."""
-    spec = importlib.util.spec_from_file_location("identification_pipeline", SCRIPT)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
 
 
 def models_folder(shipped: Path = MODELS) -> Path | None:
@@ -72,17 +82,16 @@ def models_folder(shipped: Path = MODELS) -> Path | None:
 
 
 @pytest.fixture(scope="module")
-def identified(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Any]:
+def identified() -> Callable[[str], VehicleIdentification]:
     """The vehicle's sample MRFT flight identified and tuned (once per module)."""
     from dnnmrft_cli.identification.identify import IdentificationModels
 
     models = IdentificationModels.load(models_folder())
-    done: dict[str, Any] = {}
+    done: dict[str, VehicleIdentification] = {}
 
-    def get(name: str) -> Any:  # the script's VehicleIdentification
+    def get(name: str) -> VehicleIdentification:
         if name not in done:
-            workspace = tmp_path_factory.mktemp("pipeline") / name
-            done[name] = pipeline().identify_vehicle(name, models, workspace)
+            done[name] = identify_vehicle(name, models, FLIGHTS)
         return done[name]
 
     return get
@@ -101,28 +110,26 @@ def identified(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Any]
     ],
 )
 def test_the_identified_gains_are_within_j_of_the_optimum(
-    name: str, loop: str, identified: Callable[[str], Any]
+    name: str, loop: str, identified: Callable[[str], VehicleIdentification]
 ) -> None:
-    p = pipeline()
-    rows = p.cost_rows(identified(name))
-    assert [r["loop"] for r in rows] == list(p.LOOPS)  # every loop of the flight identified
-    row = next(r for r in rows if r["loop"] == loop)
-    shown = (round(row["j_effective"], 4), round(row["j_nominal"], 4))
-    assert row["j_effective"] <= p.J_TARGET, f"{loop} J (effective, nominal): {shown}"
+    rows = cost_rows(identified(name))
+    assert [r.loop for r in rows] == list(LOOPS)  # every loop of the flight identified
+    row = next(r for r in rows if r.loop == loop)
+    shown = (round(row.j_effective, 4), round(row.j_nominal, 4))
+    assert row.j_effective <= J_TARGET, f"{loop} J (effective, nominal): {shown}"
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["qdrone", "qdrone-payload"])
 def test_the_figure_eight_with_identified_gains_is_within_ten_percent(
-    name: str, identified: Callable[[str], Any]
+    name: str, identified: Callable[[str], VehicleIdentification]
 ) -> None:
-    p = pipeline()
-    flights = p.compare_flights(identified(name))
+    flights = compare_flights(identified(name))
     assert flights.reference.status == "ok"
     assert flights.effective_reference.status == "ok"
     assert flights.identified.status == "ok"
     ratios = f"{flights.ratio_effective:.3f} (to the nominal-tuned gains {flights.ratio:.3f})"
-    within = abs(flights.ratio_effective - 1.0) <= p.RMSE_TOLERANCE
+    within = abs(flights.ratio_effective - 1.0) <= RMSE_TOLERANCE
     assert within, f"RMSE identified / RMSE tuned on the effective process: {ratios}"
 
 
@@ -139,12 +146,11 @@ def test_a_perfect_identification_misses_the_nominal_reference_flight() -> None:
     """
     from dnnmrft_cli.sim.gains import flight_gains
 
-    p = pipeline()
     vehicle = PRESETS["qdrone"]
-    nominal = p.fly_figure8(vehicle, *flight_gains(vehicle))
-    perfect = p.fly_figure8(vehicle, *p.effective_gains(vehicle))
-    ratio = p.FlightComparison.rmse(perfect) / p.FlightComparison.rmse(nominal)
-    assert ratio > 1.0 + p.RMSE_TOLERANCE
+    nominal = fly_figure8(vehicle, *flight_gains(vehicle))
+    perfect = fly_figure8(vehicle, *effective_gains(vehicle))
+    ratio = rmse(perfect) / rmse(nominal)
+    assert ratio > 1.0 + RMSE_TOLERANCE
 
 
 def test_the_models_are_required_under_ci(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -162,24 +168,22 @@ def test_the_models_are_required_under_ci(tmp_path: Path, monkeypatch: pytest.Mo
 @pytest.mark.slow
 @pytest.mark.parametrize("truth", ["nominal", "effective"])
 def test_a_tuning_on_the_truth_scores_one_and_a_halved_one_more(truth: str) -> None:
-    p = pipeline()
-    world = p.truths(PRESETS["qdrone"])[truth]
+    world = truths(PRESETS["qdrone"])[truth]
     for loop in ("roll", "altitude", "y"):
-        own = p.true_tuning(loop, world)
-        cost = p.loop_cost(loop, own, world)
+        own = true_tuning(loop, world)
+        cost = loop_cost(loop, own, world)
         assert cost.j == pytest.approx(1.0, abs=1e-9)
         assert cost.cascade is None or cost.cascade == pytest.approx(1.0, abs=1e-9)
         assert cost.pm_deg == pytest.approx(own.margins.phase_margin_deg, abs=0.05)
         g = own.gains
         halved = PidGains(kp=0.5 * g.kp, ki=0.5 * g.ki, kd=0.5 * g.kd)
-        slower = p.loop_cost(loop, replace(own, gains=halved), world)
+        slower = loop_cost(loop, replace(own, gains=halved), world)
         assert slower.j > 1.05  # slower gains inside the box cost more
 
 
 def test_the_effective_process_adds_the_holds() -> None:
-    p = pipeline()
     vehicle = PRESETS["qdrone"]
-    nominal, effective = (p.truths(vehicle)[k] for k in ("nominal", "effective"))
+    nominal, effective = (truths(vehicle)[k] for k in ("nominal", "effective"))
     t_in, t_out = 1.0 / vehicle.inner_hz, 1.0 / vehicle.outer_hz
     assert effective.roll.tau - nominal.roll.tau == pytest.approx(t_in / 2)
     assert effective.altitude.tau - nominal.altitude.tau == pytest.approx(t_out / 2)
@@ -198,10 +202,10 @@ def test_the_effective_process_is_what_the_simulator_flies(
 
     The effective process is within 0.05 deg of it; the nominal one misses the holds.
     """
-    c = pipeline().simulator_check(PRESETS[name], loop, omega)
-    assert abs(c["phase_error_effective_deg"]) < 0.05
-    assert abs(c["phase_error_nominal_deg"]) > 0.4
-    assert abs(c["magnitude_error_effective"]) < 0.01
+    c = simulator_check(PRESETS[name], loop, omega)
+    assert abs(c.phase_error_effective_deg) < 0.05
+    assert abs(c.phase_error_nominal_deg) > 0.4
+    assert abs(c.magnitude_error_effective) < 0.01
 
 
 def sampled_ise(
@@ -250,13 +254,13 @@ def test_the_effective_joint_cost_is_that_of_the_sampled_controller(name: str, l
     The sampled loop's ISE ratio (time-domain oracle) is the effective J, not the
     nominal one (which is exactly 1 for the nominal optimum).
     """
-    p = pipeline()
     vehicle = PRESETS[name]
-    worlds = p.truths(vehicle)
-    on_nominal = p.true_tuning(loop, worlds["nominal"])
-    on_effective = p.true_tuning(loop, worlds["effective"])
-    j_effective = p.loop_cost(loop, on_nominal, worlds["effective"]).j
+    worlds = truths(vehicle)
+    on_nominal = true_tuning(loop, worlds["nominal"])
+    on_effective = true_tuning(loop, worlds["effective"])
+    j_effective = loop_cost(loop, on_nominal, worlds["effective"]).j
     plant = worlds["nominal"].loop(loop)
+    assert isinstance(plant, InnerProcess)
     oracle = sampled_ise(plant, on_nominal.gains, vehicle.inner_hz) / sampled_ise(
         plant, on_effective.gains, vehicle.inner_hz
     )
@@ -269,32 +273,47 @@ def test_the_reference_flight_is_the_sample_figure_eight() -> None:
     """``flight_gains`` with the sample's seed flies what samples/flights recorded."""
     from dnnmrft_cli.sim.gains import flight_gains
 
-    p = pipeline()
     manifest = json.loads((ROOT / "samples" / "flights" / "manifest.json").read_text("utf-8"))
     recorded = {f["name"]: f for f in manifest["flights"]}
     for name in ("qdrone", "qdrone-payload"):
         entry = recorded[f"{name}_figure8"]
-        assert entry["seed"] == p.FIGURE8_SEED[name]
+        assert entry["seed"] == FIGURE8_SEED[name]
         vehicle = PRESETS[name]
         gains, sources = flight_gains(vehicle)
-        result = p.fly_figure8(vehicle, gains, sources)
-        rmse = p.FlightComparison.rmse(result)
-        assert rmse == pytest.approx(entry["metrics"]["rmse_plane_m"], rel=1e-4)
+        flown = rmse(fly_figure8(vehicle, gains, sources))
+        assert flown == pytest.approx(entry["metrics"]["rmse_plane_m"], rel=1e-4)
+
+
+# --------------------------------------------------------------------- the runner
+
+
+def test_the_script_runs_and_lists_its_options() -> None:
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--help"],
+        capture_output=True, text=True, check=False, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("usage: identification_pipeline.py")
+    for option in ("--models", "--json", "--attribute", "--refly", "--sensitivity"):
+        assert option in done.stdout
+    assert "--write-doc" in done.stdout
+    assert "--label" in done.stdout
 
 
 def test_the_doc_section_is_replaced_and_the_rest_kept(tmp_path: Path) -> None:
-    p = pipeline()
+    script = runpy.run_path(str(SCRIPT))  # the runner's doc writer (not run as __main__)
+    heading, write_doc = script["DOC_HEADING"], script["write_doc"]
     doc = tmp_path / "doc.md"
-    doc.write_text(f"# Title\n\nbefore\n\n{p.DOC_HEADING}\n\nold\n\n## Next\n\nafter\n", "utf-8")
-    p.write_doc(f"{p.DOC_HEADING}\n\nnew\n", doc)
+    doc.write_text(f"# Title\n\nbefore\n\n{heading}\n\nold\n\n## Next\n\nafter\n", "utf-8")
+    write_doc(f"{heading}\n\nnew\n", doc)
     assert doc.read_text("utf-8") == (
-        f"# Title\n\nbefore\n\n{p.DOC_HEADING}\n\nnew\n\n## Next\n\nafter\n"
+        f"# Title\n\nbefore\n\n{heading}\n\nnew\n\n## Next\n\nafter\n"
     )
-    p.write_doc(f"{p.DOC_HEADING}\n\nnewer\n", doc)  # again: the same place
-    assert doc.read_text("utf-8").count(p.DOC_HEADING) == 1
+    write_doc(f"{heading}\n\nnewer\n", doc)  # again: the same place
+    assert doc.read_text("utf-8").count(heading) == 1
     assert "newer" in doc.read_text("utf-8")
     assert "## Next\n\nafter\n" in doc.read_text("utf-8")
     last = tmp_path / "last.md"
     last.write_text("# Title\n\ntext\n", "utf-8")
-    p.write_doc(f"{p.DOC_HEADING}\n\nappended\n", last)  # no section yet: appended
-    assert last.read_text("utf-8") == f"# Title\n\ntext\n\n{p.DOC_HEADING}\n\nappended\n"
+    write_doc(f"{heading}\n\nappended\n", last)  # no section yet: appended
+    assert last.read_text("utf-8") == f"# Title\n\ntext\n\n{heading}\n\nappended\n"
