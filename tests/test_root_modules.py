@@ -379,7 +379,7 @@ def test_strict_json_refuses_repeated_keys_and_non_standard_constants(tmp_path):
 
 # -- printable: control characters of a log shown escaped -----------------------------------
 def test_printable_escapes_each_kind_of_control_character():
-    from dnnmrft_cli.logs.printable import printable
+    from dnnmrft_cli.printable import printable
 
     cases = {
         "\x1b[2J": "\\x1b[2J",  # ESC: an escape sequence
@@ -407,7 +407,7 @@ def test_printable_leaves_nothing_a_terminal_obeys(text):
     import re
     import unicodedata
 
-    from dnnmrft_cli.logs.printable import ESCAPED_CATEGORIES, printable
+    from dnnmrft_cli.printable import ESCAPED_CATEGORIES, printable
 
     shown = printable(text)
     assert not any(unicodedata.category(c) in ESCAPED_CATEGORIES for c in shown)

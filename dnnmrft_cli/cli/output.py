@@ -12,7 +12,7 @@ The library reports its stages through :data:`dnnmrft_cli.progress.Steps`.
 Text from a log (topic, column and field names, notes, error messages that quote them)
 reaches the terminal only through :func:`shown` (plain text) or :func:`markup` (text a
 Rich console prints): every control character in it (ESC, BEL, a right-to-left override)
-is written as its escape (:func:`dnnmrft_cli.logs.printable.printable`), and Rich markup is
+is written as its escape (:func:`dnnmrft_cli.printable.printable`), and Rich markup is
 escaped too; ``note``, ``warning`` and ``error_line`` do so themselves.
 """
 
@@ -24,7 +24,7 @@ import threading
 from collections.abc import Iterator
 from typing import Any
 
-from dnnmrft_cli.logs.printable import printable
+from dnnmrft_cli.printable import printable
 from dnnmrft_cli.progress import Steps
 
 __all__ = [

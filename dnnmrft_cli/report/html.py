@@ -9,7 +9,7 @@ identified, tuned, flown or computed here. plotly.js is inlined once (from the
 close it), and every text from a log or a result is HTML-escaped, its control and format
 characters (ESC, BEL, the right-to-left override) shown as escapes (``\x1b``,
 ``\u202e``), in the figures too, by the terminal's helper
-(:func:`~dnnmrft_cli.logs.printable.printable`). The page needs no network to open.
+(:func:`~dnnmrft_cli.printable.printable`). The page needs no network to open.
 
 Sections: the logs (format, duration, profile, channels, MRFT segments per loop); per
 loop the measured limit cycle over the identified model's, the identified parameters
@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.logs.printable import printable
+from dnnmrft_cli.printable import printable
 from dnnmrft_cli.report import figures as fig
 from dnnmrft_cli.report.view import LogView, LoopView, ReplayView, ReportView, Trace
 from dnnmrft_cli.serialise import Result

@@ -43,8 +43,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
-from dnnmrft_cli.logs.printable import printable
 from dnnmrft_cli.loops import LOOPS
+from dnnmrft_cli.printable import printable
 from dnnmrft_cli.progress import Steps, stage
 from dnnmrft_cli.report.view import LogView, LoopView, ReplayView, ReportView
 from dnnmrft_cli.serialise import Result

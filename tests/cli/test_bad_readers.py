@@ -359,7 +359,7 @@ def test_control_characters_of_a_bag_topic_are_shown_escaped(tmp_path):
 
 def test_a_shell_user_can_see_the_escapes():
     """The escapes are one helper's (shared with the page): a round trip through Python."""
-    from dnnmrft_cli.logs.printable import printable
+    from dnnmrft_cli.printable import printable
 
     text = "a\x1bb\u202ec\x07d\udcff"
     shown = printable(text)

@@ -264,7 +264,7 @@ def test_the_model_cycle_is_the_identified_models_mrft_cycle(filled, view):
 def test_report_imports_no_workspace_mrft_or_tuning():
     """report/ renders: it imports the root modules and itself, nothing else of the package
     (not the workspace, not mrft, not tuning; not even for type checking)."""
-    allowed = {"errors", "loops", "progress", "serialise", "staging", "report"}
+    allowed = {"errors", "loops", "printable", "progress", "serialise", "staging", "report"}
     for path in sorted((ROOT / "dnnmrft_cli" / "report").glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             names = []
