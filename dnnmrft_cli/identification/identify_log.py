@@ -16,13 +16,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Self
 
-import numpy as np
-
 from dnnmrft_cli.errors import (
     MissingResultError,
     NothingUsableError,
     ResultFormatError,
 )
+from dnnmrft_cli.identification.class_table import lowest_cost_class
 from dnnmrft_cli.identification.identify import (
     IdentificationModels,
     LoopIdentification,
@@ -204,19 +203,7 @@ def _inner_class(process: InnerProcess, class_id: int | None, models: Identifica
     """``class_id`` where the models have it, else the class of lowest cost for ``process``."""
     if class_id is not None and 0 <= class_id < len(models.inner_table.classes):
         return class_id
-    return _lowest_cost_class(process, models)
-
-
-def _lowest_cost_class(process: InnerProcess, models: IdentificationModels) -> int:
-    from dnnmrft_cli.identification.class_costs import class_costs
-    from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
-
-    table = models.inner_table
-    costs = class_costs(
-        [process], [c.gains["pd"] for c in table.classes], float(table.beta or -0.73),
-        INNER_CONSTRAINTS,
-    )  # fmt: skip
-    return int(table.classes[int(np.argmin(costs[0]))].id)
+    return lowest_cost_class(process, models.inner_table.groups[0])
 
 
 def _segments(inspection: Inspection, wanted: list[str], log: str) -> list[MrftSegment]:

@@ -44,7 +44,7 @@ from dnnmrft_cli.errors import (
     PhysicalRangeError,
     SpecError,
 )
-from dnnmrft_cli.identification.class_table import ClassTable, load_class_table
+from dnnmrft_cli.identification.class_table import ClassTable, load_class_table, lowest_cost_class
 from dnnmrft_cli.identification.domains import DomainName
 from dnnmrft_cli.identification.identify_log import IdentificationRecord
 from dnnmrft_cli.identification.model_files import MANIFEST, Models, models_folder
@@ -286,15 +286,10 @@ def _inner_beta(ctx: _Context) -> tuple[float, str, ClassTable | None]:
 
 def _lowest_cost_class(ctx: _Context, process: InnerProcess) -> int | None:
     """The inner class whose controller costs ``process`` least (as ``identify`` picks it)."""
-    from dnnmrft_cli.identification.class_costs import class_costs
-    from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
-
     table = ctx.tables.table("inner")
     if table is None or table.beta is None:
         return None
-    gains = [c.gains["pd"] for c in table.classes]
-    costs = class_costs([process], gains, table.beta, INNER_CONSTRAINTS)
-    return int(table.classes[int(costs[0].argmin())].id)
+    return lowest_cost_class(process, table.groups[0])
 
 
 def _lateral_beta(ctx: _Context, loop: str, inner: str) -> tuple[float, str, InnerProcess]:
