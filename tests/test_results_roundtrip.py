@@ -119,6 +119,22 @@ OVERRIDES: dict[Any, st.SearchStrategy[Any]] = {
 OVERRIDES[IdentificationRecord] = _record()
 
 
+@st.composite
+def _replay_series(draw: st.DrawFn) -> ReplaySeries:
+    """Series of one length: ``n`` finite times, ``(n, 3)`` rows of any floats."""
+    n = draw(st.integers(0, 4))
+    t = draw(hnp.arrays(float, n, elements=_in(-1e6, 1e6)))
+    rows = [draw(hnp.arrays(float, (n, 3), elements=FLOATS)) for _ in range(5)]
+    return ReplaySeries(t, *rows)
+
+
+OVERRIDES[ReplaySeries] = _replay_series()
+#: Fields whose class checks them: drawn within their ranges.
+FIELD_OVERRIDES: dict[Any, dict[str, st.SearchStrategy[Any]]] = {
+    Replay: {"plane_axes": st.permutations([0, 1, 2]).map(lambda p: (p[0], p[1]))},
+}
+
+
 @functools.cache
 def strategy(tp: Any) -> st.SearchStrategy[Any]:  # noqa: C901, PLR0911, PLR0912
     """Values of the type hint ``tp``: every float may be NaN or +-inf."""
@@ -174,6 +190,7 @@ def strategy(tp: Any) -> st.SearchStrategy[Any]:  # noqa: C901, PLR0911, PLR0912
         }
         if "process" in fields and "loop" in fields:  # a loop's process is of its class
             fields["loop"] = st.text(max_size=6).filter(lambda t: find_loop(t) is None)
+        fields.update(FIELD_OVERRIDES.get(tp, {}))
         return st.builds(tp, **fields)
     msg = f"no strategy for {tp!r}"
     raise TypeError(msg)
