@@ -211,7 +211,9 @@ def test_beta_of_a_biased_relay_needs_the_reference() -> None:
     assert segment.beta == pytest.approx(-0.73, abs=0.03)
 
 
-@pytest.mark.parametrize("rate", [1000.0, 333.0, 120.0])
+@pytest.mark.parametrize(
+    "rate", [pytest.param(1000.0, marks=pytest.mark.slow), 333.0, 120.0]  # 1 kHz: 4.5 s
+)
 def test_last_cycle_is_the_network_input(rate: float) -> None:
     response = simulations()[0.25]
     rng = np.random.default_rng(3)

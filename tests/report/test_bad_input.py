@@ -423,6 +423,7 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+@pytest.mark.slow  # about 4 s on 2 cores
 def test_ctrl_c_as_the_recording_starts_is_only_interrupted(filled, tmp_path):
     pytest.importorskip("rerun")
     out = tmp_path / "f.rrd"

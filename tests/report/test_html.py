@@ -115,6 +115,7 @@ def test_the_page_renders_offline_in_a_browser(page):
     assert all(n > 0 for n in drawn), drawn
 
 
+@pytest.mark.slow  # about 5 s on 2 cores
 def test_a_tuning_with_a_tradeoff_adds_its_curve(filled, tmp_path):
     space = tmp_path / "ws"
     shutil.copytree(filled, space)

@@ -82,6 +82,7 @@ def counted_reads(monkeypatch):
     return reads, opened
 
 
+@pytest.mark.slow  # about 5 s on 2 cores
 def test_each_log_is_read_once_without_a_segment_search(filled, tmp_path, counted_reads):
     reads, opened = counted_reads
     records, _ = Workspace.of(filled).identifications()
@@ -105,6 +106,7 @@ def test_each_log_is_read_once_without_a_segment_search(filled, tmp_path, counte
         assert recording.segments == 5  # the stored segments, one per identified loop
 
 
+@pytest.mark.slow  # about 4 s on 2 cores
 def test_a_changed_log_is_a_warning_naming_it(filled, tmp_path):
     space, log = _relocated(filled, tmp_path)
     assert gather(space).warnings == ()

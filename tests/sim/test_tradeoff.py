@@ -29,6 +29,7 @@ def pid():
     return predict_tracking(tuning)
 
 
+@pytest.mark.slow  # flies the figure-eight per margin (9 s fixture)
 def test_a_tighter_margin_costs_tracking(pid):
     tracking = pid.tradeoff.tracking
     increase = np.asarray(tracking.rmse_increase_pct, dtype=float)
@@ -41,6 +42,7 @@ def test_a_tighter_margin_costs_tracking(pid):
     assert tracking.unconstrained_rmse_m < tracking.rmse_m[0]
 
 
+@pytest.mark.slow  # flies the figure-eight per margin (9 s fixture)
 def test_the_trade_off_flights_are_those_simulate_flies(pid):
     # simulate builds its vehicle and gains by its own path: the vehicle the trade-off
     # flew, its x/y loops tuned with --gm 1.5 --structure pd-pid.
@@ -70,6 +72,7 @@ def test_only_lateral_tunings_with_a_curve_are_flown():
         predict_tracking(d.tune("y", Y, inner=ROLL))
 
 
+@pytest.mark.slow  # flies the figure-eight per margin (9 s fixture)
 def test_the_curve_with_its_tracking_survives_the_json_round_trip(pid):
     data = json.loads(pid.to_json())
     tracking = data["tradeoff"]["tracking"]

@@ -374,7 +374,9 @@ def test_each_class_of_the_shipped_table_picks_itself_or_a_lower_ise_outside_the
 @pytest.mark.parametrize(
     "process",
     [
-        InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009),  # the seed's QDrone roll
+        pytest.param(  # the seed's QDrone roll
+            InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009), marks=pytest.mark.slow
+        ),
         # about 5 s each on 2 cores: the slow run
         pytest.param(InnerProcess(K=20.0, T_prop=0.1, T1=1.0, tau=0.02), marks=pytest.mark.slow),
         pytest.param(
