@@ -46,6 +46,7 @@ _EXPORTS: dict[str, str] = {
     "ModelFileError": "dnnmrft_cli.errors",
     "NothingUsableError": "dnnmrft_cli.errors",
     "PhysicalRangeError": "dnnmrft_cli.errors",
+    "ProcessError": "dnnmrft_cli.errors",
     "ResourceLimitError": "dnnmrft_cli.errors",
     "ResultFormatError": "dnnmrft_cli.errors",
     "SpecError": "dnnmrft_cli.errors",
@@ -101,6 +102,7 @@ __all__ = [
     "PhysicalRangeError",
     "PidGains",
     "Plan",
+    "ProcessError",
     "Replay",
     "ResourceLimitError",
     "ResultFormatError",
@@ -133,6 +135,7 @@ if TYPE_CHECKING:
     from dnnmrft_cli.errors import ModelFileError as ModelFileError
     from dnnmrft_cli.errors import NothingUsableError as NothingUsableError
     from dnnmrft_cli.errors import PhysicalRangeError as PhysicalRangeError
+    from dnnmrft_cli.errors import ProcessError as ProcessError
     from dnnmrft_cli.errors import ResourceLimitError as ResourceLimitError
     from dnnmrft_cli.errors import ResultFormatError as ResultFormatError
     from dnnmrft_cli.errors import SpecError as SpecError

@@ -33,6 +33,7 @@ __all__ = [
     "ModelFileError",
     "NothingUsableError",
     "PhysicalRangeError",
+    "ProcessError",
     "ResourceLimitError",
     "ResultFormatError",
     "SpecError",
@@ -63,6 +64,18 @@ class SpecError(DnnMrftError):
 
 class PhysicalRangeError(SpecError):
     """A parameter is outside its physical range (e.g. a negative time constant)."""
+
+
+class ProcessError(PhysicalRangeError):
+    """A process refused: a parameter not finite or outside its range, or the wrong class.
+
+    ``field`` names the parameter (``K``), or ``process`` for a process of the wrong class
+    for its loop; a result file's reader reports the error at that field.
+    """
+
+    def __init__(self, message: str, field: str = "") -> None:
+        super().__init__(message)
+        self.field = field
 
 
 class ResourceLimitError(SpecError):

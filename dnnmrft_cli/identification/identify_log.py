@@ -19,6 +19,7 @@ from typing import Any, Self
 from dnnmrft_cli.errors import (
     MissingResultError,
     NothingUsableError,
+    ProcessError,
     ResultFormatError,
 )
 from dnnmrft_cli.identification.class_table import lowest_cost_class
@@ -31,12 +32,7 @@ from dnnmrft_cli.logs.log_file import LogReference, log_reference
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop, loop_named
 from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, Inspection, inspect_log
 from dnnmrft_cli.mrft.segments import MrftSegment
-from dnnmrft_cli.plant.models import (
-    InnerProcess,
-    LateralProcess,
-    ProcessError,
-    check_process_of,
-)
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess, check_process_of
 from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.serialise import Result, jsonable
 

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Self
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import PhysicalRangeError, SpecError
+from dnnmrft_cli.errors import ProcessError, SpecError
 from dnnmrft_cli.loops import find_loop
 from dnnmrft_cli.serialise import Result
 
@@ -38,7 +38,6 @@ __all__ = [
     "InnerProcess",
     "LateralProcess",
     "Process",
-    "ProcessError",
     "check_process_of",
     "parse_assignments",
     "process_class",
@@ -75,18 +74,6 @@ def parse_assignments(text: str, what: str) -> dict[str, float]:
             raise SpecError(msg)
         result[name] = number
     return result
-
-
-class ProcessError(PhysicalRangeError):
-    """A process refused: a parameter not finite or outside its range, or the wrong class.
-
-    ``field`` names the parameter (``K``), or ``process`` for a process of the wrong class
-    for its loop; a result file's reader reports the error at that field.
-    """
-
-    def __init__(self, message: str, field: str = "") -> None:
-        super().__init__(message)
-        self.field = field
 
 
 @dataclass(frozen=True)

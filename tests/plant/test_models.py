@@ -8,11 +8,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from dnnmrft_cli.errors import DnnMrftError, PhysicalRangeError, ResultFormatError, SpecError
+from dnnmrft_cli.errors import (
+    DnnMrftError,
+    PhysicalRangeError,
+    ProcessError,
+    ResultFormatError,
+    SpecError,
+)
 from dnnmrft_cli.plant.models import (
     InnerProcess,
     LateralProcess,
-    ProcessError,
     check_process_of,
     process_class,
 )

@@ -143,9 +143,16 @@ def _full_disk_in_rerun(*_args, **_kwargs):
     ("kind", "name", "target", "attribute", "fail"),
     [
         ("html", "r.html", "dnnmrft_cli.report.html", "write_text_atomic", _full_disk),
-        ("rrd", "f.rrd", "dnnmrft_cli.report.rrd", "apply_umask", _full_disk),
+        # each about 2.5 s on 2 cores: one of rerun's two writes in the default run
+        pytest.param(
+            "rrd", "f.rrd", "dnnmrft_cli.report.rrd", "apply_umask", _full_disk,
+            marks=pytest.mark.slow,
+        ),
         ("rrd", "f.rrd", "rerun.RecordingStream", "save", _full_disk_in_rerun),
-        ("rrd", "f.rrd", "rerun.RecordingStream", "flush", _full_disk_in_rerun),
+        pytest.param(
+            "rrd", "f.rrd", "rerun.RecordingStream", "flush", _full_disk_in_rerun,
+            marks=pytest.mark.slow,
+        ),
     ],
     ids=["html-write", "rrd-staged", "rrd-save", "rrd-flush"],
 )
