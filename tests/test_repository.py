@@ -56,10 +56,16 @@ def test_ci_runs_the_default_run_then_the_slow_tests_and_pytest_prints_the_slowe
     assert any(m.startswith("slow:") for m in pytest_options["markers"])
     lines = (ROOT / ".ci" / "run").read_text().splitlines()
     # The README's test command, ended by its first failing step (lint, types, tests).
-    assert lines[-4].endswith("python -m pytest || exit 1")
-    assert lines[-3] == "second_kernel_pass"  # the numeric tests under another OpenBLAS kernel
-    assert lines[-2] == "unprivileged_pass"  # the tests root cannot run, as another user
-    assert lines[-1] == "python -m pytest -m slow"  # and then every slow test
+    first = next(i for i, line in enumerate(lines) if line.endswith("python -m pytest || exit 1"))
+    after = lines[first + 1 :]
+    # then, side by side: the numeric tests under another OpenBLAS kernel (in the
+    # background), the tests root cannot run (as another user) and every slow test; the
+    # run fails if any of them does.
+    assert 'second_kernel_pass >"$kernel_log" 2>&1 &' in after
+    assert "unprivileged_pass || status=$?" in after
+    assert "python -m pytest -m slow || status=$?" in after
+    assert 'wait "$kernel_pass" || status=$?' in after
+    assert lines[-1] == 'exit "$status"'
 
 
 #: What a test that skips for root checks before it skips: write access or the uid.
