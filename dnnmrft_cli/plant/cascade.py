@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 
 __all__ = ["ClosedInnerLoop", "LateralCascade"]
@@ -39,12 +40,16 @@ class LateralCascade:
     """The lateral process as its controller sees it: ``G_in,cl(s) G_out(s)``.
 
     ``inner`` is the attitude process, ``inner_gains`` its PD, ``outer`` the lateral
-    process from tilt to position.
+    process from tilt to position, ``inner_controller`` how the inner PD runs.
     """
 
     inner: InnerProcess
     inner_gains: PidGains
     outer: LateralProcess
+    #: How the inner PD runs (its rate and derivative): with a rate, the outer loop's
+    #: paths are the lifted multirate cascade (:mod:`dnnmrft_cli.plant.sampled_cascade`);
+    #: :meth:`frequency_response` stays the continuous cascade.
+    inner_controller: DigitalController = CONTINUOUS
 
     #: Poles at the origin (the lateral integrator; the closed inner loop has none).
     integrators = 1

@@ -1,0 +1,141 @@
+"""The three paths of a PID loop, continuous or as a digital controller runs it.
+
+A PID ``u = kp e + ki integral(e) - kd D`` on a process ``P`` has the loop transfer
+function ``L = kp P_p + ki P_i + kd P_d``: :class:`LoopPaths` holds the three paths on a
+frequency grid, and ``s``, the controller's differentiator (the ISE's ``1/s`` of a step).
+
+* Continuous (:data:`~dnnmrft_cli.plant.digital.CONTINUOUS`): ``P_p = P``,
+  ``P_i = P / s``, ``P_d = s P`` with ``s = j w`` and the true delay.
+* Sampled at ``T`` (:class:`~dnnmrft_cli.plant.digital.DigitalController` with a rate):
+  ``z = e^{j w T}``, ``P_p = P_y(z)`` the exact zero-order-hold discretisation of the
+  delayed process (:mod:`dnnmrft_cli.plant.discretisation`, fractional delays
+  included), ``P_i = T z^-1 / (1 - z^-1) P_y(z)``, ``P_d = F(z) P_r(z)`` where ``P_r`` is
+  the sampled measured rate (the process's second state) or the difference
+  ``(1 - z^-1)/T P_y(z)``, and ``F`` the optional first-order filter; ``s = (1 - z^-1)/T``.
+  The grid ends at the Nyquist frequency ``pi / T``, where ``L`` is real.
+* A lateral cascade with sampled controllers is lifted to the outer rate
+  (:mod:`dnnmrft_cli.plant.sampled_cascade`).
+
+With these, the Nyquist test, the margins and the ISE of :mod:`dnnmrft_cli.tuning` are
+the same formulas in both cases (``docs/tuning.md``, "The loop as flown").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
+from dnnmrft_cli.plant.discretisation import DiscreteProcess, zoh_discretise
+from dnnmrft_cli.plant.frequency import FrequencyResponse, log_grid, process_grid
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+
+__all__ = ["LoopPaths", "controller_grid", "loop_paths", "sampled_process_paths"]
+
+Complex = NDArray[np.complex128]
+
+
+@dataclass(frozen=True)
+class LoopPaths:
+    """``proportional``, ``integral``, ``derivative`` paths and ``s`` on ``omega`` (rad/s)."""
+
+    omega: NDArray[np.float64]
+    proportional: Complex
+    integral: Complex
+    derivative: Complex
+    s: Complex
+
+
+def controller_grid(
+    process: FrequencyResponse, controller: DigitalController, per_decade: int = 100
+) -> NDArray[np.float64]:
+    """The process's grid, cut at the Nyquist frequency of a sampled controller.
+
+    Near Nyquist the sampled delay line turns the phase quickly, so the grid is filled
+    there with steps of at most ``pi / (8 (d + 4))`` in ``w T`` (``d`` the delay in
+    samples) and ends exactly at ``pi / T``.
+    """
+    grid = process_grid(process, per_decade)
+    if not controller.sampled:
+        return grid
+    period = controller.period_s
+    nyquist = controller.nyquist_rad_s
+    delay = _largest_delay(process)
+    low = min(grid[0], 0.01 * nyquist)
+    body = log_grid(low, nyquist, per_decade)
+    steps = int(np.ceil(8 * (delay / period + 4)))
+    top = np.linspace(0.0, nyquist, steps + 1)[1:]
+    merged = np.unique(np.concatenate([body[body < nyquist], top[top >= body[0]]]))
+    merged[-1] = nyquist
+    return np.asarray(merged)
+
+
+def _largest_delay(process: FrequencyResponse) -> float:
+    delays = [float(np.max(getattr(process, "tau", 0.0)))]
+    for part in ("inner", "outer"):
+        if hasattr(process, part):
+            delays.append(float(np.max(getattr(getattr(process, part), "tau", 0.0))))
+    return max(delays)
+
+
+def loop_paths(
+    process: FrequencyResponse,
+    controller: DigitalController,
+    omega: NDArray[np.float64],
+) -> LoopPaths:
+    """The paths of ``process`` under ``controller`` at ``omega`` (any frequencies)."""
+    w = np.asarray(omega, dtype=float)
+    if not controller.sampled:
+        if getattr(getattr(process, "inner_controller", CONTINUOUS), "sampled", False):
+            msg = "a sampled inner loop needs a sampled outer controller (give both rates)"
+            raise SpecError(msg)
+        p = process.frequency_response(w)
+        s = 1j * w
+        return LoopPaths(w, p, p / s, p * s, s)
+    if isinstance(process, InnerProcess | LateralProcess):
+        return sampled_process_paths(zoh_discretise(process, controller.period_s), controller, w)
+    from dnnmrft_cli.plant.sampled_cascade import cascade_paths  # noqa: PLC0415
+
+    return cascade_paths(process, controller, w)
+
+
+def _filter(controller: DigitalController, z_inv: Complex) -> Complex | float:
+    if controller.derivative_filter_hz is None:
+        return 1.0
+    a = np.exp(-2 * np.pi * controller.derivative_filter_hz * controller.period_s)
+    return np.asarray((1.0 - a) / (1.0 - a * z_inv))
+
+
+def derivative_paths(
+    controller: DigitalController, z_inv: Complex, output: Complex, rate: Complex
+) -> tuple[Complex, Complex, Complex, Complex]:
+    """``(P_p, P_i, P_d, s)`` from the sampled output and measured-rate responses."""
+    period = controller.period_s
+    s = np.asarray((1.0 - z_inv) / period)
+    measured = rate if controller.derivative == "measured" else s * output
+    integral = np.asarray(period * z_inv / (1.0 - z_inv) * output)
+    return output, integral, np.asarray(_filter(controller, z_inv) * measured), s
+
+
+def sampled_process_paths(
+    discrete: DiscreteProcess, controller: DigitalController, omega: NDArray[np.float64]
+) -> LoopPaths:
+    """Paths of one discretised process (the first of the batch) at ``omega``.
+
+    ``X(z) = (zI - Phi)^-1 (Gamma_now + Gamma_prev z^-1) z^-d U(z)``; the output is the
+    first state, the measured rate the second.
+    """
+    w = np.asarray(omega, dtype=float)
+    z = np.exp(1j * w * discrete.dt)
+    z_inv = 1.0 / z
+    n = discrete.order
+    phi = discrete.phi[0]
+    gamma = discrete.gamma_now[0][None, :] + discrete.gamma_prev[0][None, :] * z_inv[:, None]
+    system = z[:, None, None] * np.eye(n)[None] - phi[None]
+    x = np.linalg.solve(system, gamma[..., None])[..., 0]
+    x = x * (z_inv ** int(discrete.delay_steps[0]))[:, None]
+    p, i, d, s = derivative_paths(controller, z_inv, x[:, 0], x[:, 1])
+    return LoopPaths(w, p, i, d, s)
