@@ -1,7 +1,11 @@
 """A process on a fixed frequency grid, ready for many controllers at once.
 
-Computing ``P(j omega)`` once and then sweeping controllers over it is what makes the
-tuning fast: one ISE or stability check is a few vector operations on the grid.
+Computing the loop's paths once and then sweeping controllers over them is what makes
+the tuning fast: one ISE or stability check is a few vector operations on the grid.
+The paths are those of the controller as it flies (:mod:`dnnmrft_cli.plant.loop_paths`):
+the continuous PID (``P``, ``P/s``, ``s P``), or a digital controller at its rate, on a
+grid that ends at its Nyquist frequency. The Nyquist test, the margins and the ISE take
+the same form in both cases.
 """
 
 from __future__ import annotations
@@ -12,7 +16,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.plant.frequency import FrequencyResponse, process_grid, unwrapped_phase
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
+from dnnmrft_cli.plant.frequency import FrequencyResponse, unwrapped_phase
+from dnnmrft_cli.plant.loop_paths import controller_grid, loop_paths
 
 __all__ = ["GriddedLoop", "Reference", "grid_margins"]
 
@@ -21,31 +28,40 @@ Reference = Literal["step", "ramp"]
 
 @dataclass(frozen=True)
 class GriddedLoop:
-    """``process`` sampled on ``grid`` (rad/s); ``response`` is ``P(j grid)``."""
+    """``process`` under ``controller`` on ``grid`` (rad/s).
+
+    ``response`` is the continuous ``P(j grid)`` (the MRFT test point is a property of
+    the process); the loop's paths are those of ``controller`` (continuous by default).
+    """
 
     process: FrequencyResponse
     per_decade: int = 100
+    controller: DigitalController = CONTINUOUS
     grid: NDArray[np.float64] = field(init=False)
     response: NDArray[np.complex128] = field(init=False)
     #: Unwrapped phase of ``response`` (rad), starting near ``-pi/2`` per integrator.
     phase: NDArray[np.float64] = field(init=False)
-    #: ``P / (j omega)`` and ``j omega P``: the integral and derivative paths.
+    #: The proportional, integral and derivative paths, and the controller's ``s``.
+    _p_prop: NDArray[np.complex128] = field(init=False, repr=False)
     _p_over_s: NDArray[np.complex128] = field(init=False, repr=False)
     _p_times_s: NDArray[np.complex128] = field(init=False, repr=False)
+    s: NDArray[np.complex128] = field(init=False, repr=False)
     #: Trapezoidal weights in ``log omega`` for ``int f(omega) d omega`` on ``grid``.
     weights: NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        grid = process_grid(self.process, self.per_decade)
+        grid = controller_grid(self.process, self.controller, self.per_decade)
         response = self.process.frequency_response(grid)
-        s = 1j * grid
+        paths = loop_paths(self.process, self.controller, grid)
         object.__setattr__(self, "grid", grid)
         object.__setattr__(self, "response", response)
         object.__setattr__(
             self, "phase", unwrapped_phase(response, -np.pi / 2 * self.process.integrators)
         )
-        object.__setattr__(self, "_p_over_s", response / s)
-        object.__setattr__(self, "_p_times_s", response * s)
+        object.__setattr__(self, "_p_prop", paths.proportional)
+        object.__setattr__(self, "_p_over_s", paths.integral)
+        object.__setattr__(self, "_p_times_s", paths.derivative)
+        object.__setattr__(self, "s", paths.s)
         du = np.diff(np.log(grid))
         weights = np.zeros_like(grid)
         weights[:-1] += 0.5 * du
@@ -57,9 +73,21 @@ class GriddedLoop:
     ) -> NDArray[np.complex128]:
         """``L = C P`` for M controllers: shape ``(M, F)``."""
         return np.asarray(
-            kp[:, None] * self.response
+            kp[:, None] * self._p_prop
             + ki[:, None] * self._p_over_s
             + kd[:, None] * self._p_times_s
+        )
+
+    @property
+    def sampled(self) -> bool:
+        """True when the controller is digital (the grid ends at its Nyquist frequency)."""
+        return self.controller.sampled
+
+    def open_loop_at(self, gains: PidGains, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """``L`` of one controller at any frequencies (for root refinement off the grid)."""
+        paths = loop_paths(self.process, self.controller, np.asarray(omega, dtype=float))
+        return np.asarray(
+            gains.kp * paths.proportional + gains.ki * paths.integral + gains.kd * paths.derivative
         )
 
     def derivative_path(self, kd: NDArray[np.float64]) -> NDArray[np.complex128]:
@@ -121,4 +149,10 @@ def grid_margins(
     lm_at = lm0 + frac * (lm1 - lm0)
     upper = pc & (lm_at < 0)
     gm_min = np.min(np.where(upper, np.exp(-lm_at), np.inf), axis=-1)
+    if loop.sampled:
+        # At the Nyquist frequency a sampled loop is real: -1 < L < 0 there is a phase
+        # crossover at the grid's end, which the turns above may not see.
+        end = open_loop[:, -1]
+        at_end = (end.real < 0) & (np.abs(end) < 1)
+        gm_min = np.minimum(gm_min, np.where(at_end, 1.0 / np.abs(end), np.inf))
     return gm_min, pm_min

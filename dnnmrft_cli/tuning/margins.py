@@ -11,6 +11,10 @@ Crossovers are located on a logarithmic grid and refined by root finding:
 
 For an unstable loop the gain margin is ``1/|L|`` at its most critical phase crossover
 (below 1: the factor the gain must shrink by).
+
+The loop is the one the grid's controller flies (:class:`~dnnmrft_cli.tuning.loop.GriddedLoop`):
+for a digital controller the crossovers are those of ``L(e^{j w T})`` up to the Nyquist
+frequency, where ``L`` is real (a negative ``L`` there is a phase crossover).
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ def stability_margins(loop: GriddedLoop, gains: PidGains) -> StabilityMargins:
     grid = loop.grid
 
     def open_loop(w: NDArray[np.float64]) -> NDArray[np.complex128]:
-        return np.asarray(gains.frequency_response(w) * loop.process.frequency_response(w))
+        return loop.open_loop_at(gains, w)
 
     # Gain crossovers.
     log_mag = np.log(np.abs(response))
@@ -79,6 +83,9 @@ def stability_margins(loop: GriddedLoop, gains: PidGains) -> StabilityMargins:
     w_pc = refine_roots(
         lambda w: wrap_phase(np.angle(open_loop(w)) + np.pi), np.array(lows), np.array(highs)
     )
+    end = response[-1]
+    if loop.sampled and end.real < 0 and not np.any(np.isclose(w_pc, grid[-1], rtol=1e-9)):
+        w_pc = np.append(w_pc, grid[-1])
     gain_at = np.abs(open_loop(w_pc))
     upper = gain_at < 1.0
     if not stable:

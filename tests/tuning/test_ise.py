@@ -1,7 +1,5 @@
 from __future__ import annotations
 
-from typing import ClassVar
-
 import control
 import numpy as np
 import pytest
@@ -10,9 +8,10 @@ from scipy import integrate
 from dnnmrft_cli.errors import PhysicalRangeError
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
-from dnnmrft_cli.plant.models import LateralProcess
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.plant.sampled_loop import sampled_loop
-from dnnmrft_cli.tuning.ise import CONTINUOUS_PID, gains_ise, integral_square_error
+from dnnmrft_cli.tuning.ise import gains_ise, integral_square_error
 from dnnmrft_cli.tuning.loop import GriddedLoop
 
 INNER_PD = PidGains(1.5102, 0.0, 0.17045)
@@ -141,40 +140,70 @@ def test_one_gains_or_many_on_a_process_or_its_grid(qdrone_roll):
         assert single == pytest.approx(value, rel=1e-10)  # the same grid and integrand
     assert np.isfinite(values[:2]).all()
     assert values[2] == np.inf  # unstable
-    assert gains_ise(qdrone_roll, INNER_PD, "step", CONTINUOUS_PID) == pytest.approx(
+    assert gains_ise(qdrone_roll, INNER_PD, "step", CONTINUOUS) == pytest.approx(
         values[0], rel=1e-10
     )
 
 
-class _DerivativeOnError:
-    """A textbook PID, ``C = kp + ki/s + kd s`` on the error: ``E = 1 / (s (1 + C P))``.
+def _simulated_sampled_ise(process, gains, controller, reference, horizon_s):
+    """``T sum e[k]^2`` of the digital loop stepped in time: an independent route.
 
-    Integrated here by adaptive quadrature of Parseval's integral: a route of its own.
+    The process is discretised by python-control (c2d, zero-order hold) with its
+    delay a whole number of samples; the law is stepped here sample by sample.
     """
-
-    name: ClassVar[str] = "PID with the derivative on the error"
-
-    def ise(self, loop, kp, ki, kd, reference):
-        order = 1 if reference == "step" else 2
-
-        def power(w, i):
-            p = complex(loop.process.frequency_response(np.array([w]))[0])
-            c = kp[i] + ki[i] / (1j * w) + kd[i] * 1j * w
-            return abs(1.0 / ((1j * w) ** order * (1.0 + c * p))) ** 2
-
-        return np.array(
-            [
-                integrate.quad(power, 0.0, np.inf, args=(i,), limit=400)[0] / np.pi
-                for i in range(len(kp))
-            ]
+    period = controller.period_s
+    num = [process.K]
+    den = np.polymul([1.0, 0.0], np.polymul([process.T_prop, 1.0], [process.T1, 1.0]))
+    plant = control.ss(control.tf(num, den))
+    # c2d keeps the continuous state at the samples: y = C x, and the measured rate is
+    # C A x (C B = 0 for a relative degree of 3).
+    disc = control.sample_system(plant, period, "zoh")
+    a, b, c = np.asarray(disc.A), np.asarray(disc.B)[:, 0], np.asarray(disc.C)[0]
+    rate_row = (np.asarray(plant.C) @ np.asarray(plant.A))[0]
+    delay = round(process.tau / period)
+    steps = int(horizon_s / period)
+    x = np.zeros(a.shape[0])
+    queue = [0.0] * delay
+    integral, previous_y, total = 0.0, 0.0, 0.0
+    for k in range(steps):
+        y = float(c @ x)
+        r = 1.0 if reference == "step" else k * period
+        e = r - y
+        total += period * e * e
+        derivative = (
+            float(rate_row @ x)
+            if controller.derivative == "measured"
+            else (y - previous_y) / period
         )
+        u = gains.kp * e + integral - gains.kd * derivative
+        integral += gains.ki * period * e
+        previous_y = y
+        queue.append(u)
+        x = a @ x + b * queue.pop(0)
+    return total
 
 
-def test_the_controller_argument_decides_how_the_gains_act():
-    """Derivative on the error, K/(s (T s + 1)): ISE = (T K kp + 1) / (2 K kp (1 + K kd))."""
-    k, t, kp, kd = 2.0, 0.5, 3.0, 0.4
-    process = LateralProcess(K=k, T2=t, tau=0.0)
-    on_error = gains_ise(process, PidGains(kp, 0.0, kd), controller=_DerivativeOnError())
-    assert on_error == pytest.approx((t * k * kp + 1) / (2 * k * kp * (1 + k * kd)), rel=1e-6)
-    on_measurement = gains_ise(process, PidGains(kp, 0.0, kd))
-    assert on_measurement > on_error  # no derivative kick: slower, but a larger ISE
+@pytest.mark.parametrize("derivative", ["measured", "difference"])
+@pytest.mark.parametrize("rate_hz", [100.0, 500.0])
+def test_a_digital_controllers_ise_is_its_sampled_errors(derivative, rate_hz):
+    """The sampled ISE by Parseval on the unit circle against the loop stepped in time."""
+    process = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=2 / rate_hz)
+    gains = PidGains(0.6, 0.0, 0.08)
+    controller = DigitalController(rate_hz, derivative)
+    exact = gains_ise(process, gains, "step", controller)
+    simulated = _simulated_sampled_ise(process, gains, controller, "step", 6.0)
+    assert exact == pytest.approx(simulated, rel=1e-3)
+    continuous = gains_ise(process, gains)
+    assert exact != pytest.approx(continuous, rel=1e-3)  # the hold and sampling count
+
+
+def test_a_faster_controller_approaches_the_continuous_ise():
+    process = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.004)
+    gains = PidGains(0.6, 0.0, 0.08)
+    continuous = gains_ise(process, gains)
+    gaps = [
+        abs(gains_ise(process, gains, "step", DigitalController(f)) / continuous - 1)
+        for f in (250.0, 1000.0, 8000.0)
+    ]
+    assert gaps[0] > gaps[1] > gaps[2]
+    assert gaps[2] < 0.02
