@@ -8,7 +8,7 @@ these functions and renders the frozen result object it returns (as a table or, 
     >>> roll = d.InnerProcess(K=68, T_prop=0.064, T1=0.2494, tau=0.0009)
     >>> tuning = d.tune("roll", roll)
     >>> tuning.to_dict()["schema"]
-    'dnnmrft.tuning/2'
+    'dnnmrft.tuning/3'
 
 Public names (see ``docs/api.md``): ``inspect_log``, ``identify``, ``plan``, ``tune``,
 ``tune_workspace``, ``margins``, ``simulate``, ``replay``, ``report_html``,

@@ -514,7 +514,8 @@ class Result:
         if found == cls.SCHEMA:
             return data
         if not isinstance(found, str) or found not in cls.READS:
-            reads = " and ".join((cls.SCHEMA, *cls.READS))
+            names = (cls.SCHEMA, *cls.READS)
+            reads = " and ".join((", ".join(names[:-1]), names[-1])) if len(names) > 1 else names[0]
             if found is None:
                 at.fail(f"no schema; this version of dnnmrft reads {reads}")
             if isinstance(found, str) and found.partition("/")[0] == cls.SCHEMA.partition("/")[0]:

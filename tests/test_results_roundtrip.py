@@ -41,6 +41,7 @@ from dnnmrft_cli.logs.log_file import LogReference
 from dnnmrft_cli.loops import LOOPS, find_loop
 from dnnmrft_cli.mrft.inspection import Inspection, inspect_log
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.report.html import HtmlReport
 from dnnmrft_cli.report.rrd import RrdReport
@@ -112,6 +113,15 @@ def _record(draw: st.DrawFn) -> IdentificationRecord:
 OVERRIDES: dict[Any, st.SearchStrategy[Any]] = {
     Channel: _channel(),
     PidGains: st.builds(PidGains, _in(0, 1e9), _in(0, 1e9), _in(0, 1e9)),
+    DigitalController: st.one_of(
+        st.just(CONTINUOUS),
+        st.builds(
+            DigitalController,
+            _in(1.0, 1e5),
+            st.sampled_from(["measured", "difference"]),
+            st.none() | _in(1.0, 1e5),
+        ),
+    ),
     InnerProcess: _process(InnerProcess),
     LateralProcess: _process(LateralProcess),
     Constraints: _constraints(),
@@ -422,7 +432,7 @@ def test_another_version_is_refused_with_both_versions_named() -> None:
         Tuning.from_dict(data, where="t.json")
     assert str(err.value) == (
         f"t.json: the result is dnnmrft.tuning/9; this version of dnnmrft reads "
-        f"{Tuning.SCHEMA} and {Tuning.READS[0]}"
+        f"{Tuning.SCHEMA}, {Tuning.READS[0]} and {Tuning.READS[1]}"
     )
 
 
@@ -469,8 +479,8 @@ def test_a_version_1_workspace_is_read_and_a_malformed_file_named(tmp_path: Path
     written = ws.write_tuning(tuning)
     assert json.loads(written.read_text())["schema"] == Tuning.SCHEMA
     assert ws.tuning("roll") == tuning
-    written.write_text(json.dumps({**tuning.to_dict(), "schema": "dnnmrft.tuning/3"}))
-    with pytest.raises(ResultFormatError, match=r"the result is dnnmrft.tuning/3; this version"):
+    written.write_text(json.dumps({**tuning.to_dict(), "schema": "dnnmrft.tuning/4"}))
+    with pytest.raises(ResultFormatError, match=r"the result is dnnmrft.tuning/4; this version"):
         ws.tuning("roll")
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, tune_loop
 
@@ -32,9 +33,13 @@ class CascadeTuning:
     outer: LoopTuning
 
 
-def tune_inner(process: InnerProcess, constraints: Constraints | None = None) -> LoopTuning:
+def tune_inner(
+    process: InnerProcess,
+    constraints: Constraints | None = None,
+    controller: DigitalController = CONTINUOUS,
+) -> LoopTuning:
     """ISE-optimal inner PD for a unit step; the phase margin defaults to [20, 90] deg."""
-    return tune_loop(process, "pd", "step", constraints or INNER_CONSTRAINTS)
+    return tune_loop(process, "pd", "step", constraints or INNER_CONSTRAINTS, controller=controller)
 
 
 def tune_cascade(
@@ -43,16 +48,19 @@ def tune_cascade(
     structure: CascadeStructure = "pd-pd",
     constraints: Constraints | None = None,
     inner_constraints: Constraints | None = None,
+    inner_controller: DigitalController = CONTINUOUS,
+    outer_controller: DigitalController = CONTINUOUS,
 ) -> CascadeTuning:
     """Tune the inner PD, then the outer controller on the cascade.
 
     ``pd-pd`` is tuned for a unit step, ``pd-pid`` for a unit ramp (seed section V).
-    ``constraints`` apply to the outer loop.
+    ``constraints`` apply to the outer loop. The controllers say how each loop flies
+    (continuous by default; sampled, the outer loop is the lifted multirate cascade).
     """
-    inner_tuning = tune_inner(inner, inner_constraints)
-    cascade = LateralCascade(inner, inner_tuning.gains, outer)
+    inner_tuning = tune_inner(inner, inner_constraints, inner_controller)
+    cascade = LateralCascade(inner, inner_tuning.gains, outer, inner_controller)
     if structure == "pd-pd":
-        outer_tuning = tune_loop(cascade, "pd", "step", constraints)
+        outer_tuning = tune_loop(cascade, "pd", "step", constraints, controller=outer_controller)
     else:
-        outer_tuning = tune_loop(cascade, "pid", "ramp", constraints)
+        outer_tuning = tune_loop(cascade, "pid", "ramp", constraints, controller=outer_controller)
     return CascadeTuning(structure, inner_tuning, outer_tuning)

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from dnnmrft_cli.errors import ConstraintError, UnstableLoopError
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
 from dnnmrft_cli.plant.frequency import FrequencyResponse, frequency_at_phase
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.spline import CubicSpline
@@ -331,8 +332,12 @@ def tune_loop(
     reference: Reference = "step",
     constraints: Constraints | None = None,
     loop: GriddedLoop | None = None,
+    controller: DigitalController = CONTINUOUS,
 ) -> LoopTuning:
     """ISE-optimal PD or PID for ``process`` and a unit step or ramp reference.
+
+    ``controller`` is how the gains will fly (continuous by default); a given ``loop``
+    carries its own.
 
     ``constraints`` default to the unconstrained problem with the phase margin in
     (0.5, 90) deg. With robust-tuning constraints (``min_gain_margin``,
@@ -340,7 +345,7 @@ def tune_loop(
     increase is reported. Raises :class:`ConstraintError` when nothing meets them.
     """
     constraints = constraints or Constraints()
-    loop = loop or GriddedLoop(process)
+    loop = loop or GriddedLoop(process, controller=controller)
     if reference == "ramp" and structure == "pd" and process.integrators < 2:
         msg = "a PD on this loop has a steady-state error to a ramp: use a PID (pd-pid)"
         raise ConstraintError(msg)

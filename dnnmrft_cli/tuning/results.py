@@ -27,6 +27,7 @@ from dnnmrft_cli.errors import (
 from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess, check_process_of
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.cascade import CascadeStructure, tune_cascade, tune_inner
@@ -83,12 +84,14 @@ class Tuning(Result):
     cascade). ``rule`` holds the homogeneous rule's parameters behind the gains.
     ``tradeoff`` is the performance-robustness curve when asked for. ``notes`` are
     remarks for the user (a process outside the seed's domain, a constraint without
-    effect); ``warnings`` flag results that deserve care.
+    effect); ``warnings`` flag results that deserve care. ``controller`` is how the gains
+    fly (rate, derivative form), the loop every margin and cost here is computed on.
     """
 
-    SCHEMA = "dnnmrft.tuning/2"
-    #: ``/1`` wrote an infinite margin as ``null`` (read back as NaN).
-    READS = ("dnnmrft.tuning/1",)
+    SCHEMA = "dnnmrft.tuning/3"
+    #: ``/1`` wrote an infinite margin as ``null`` (read back as NaN); ``/2`` had no
+    #: controller (read back as the continuous PID it was computed for).
+    READS = ("dnnmrft.tuning/1", "dnnmrft.tuning/2")
 
     loop: str
     structure: str
@@ -103,6 +106,7 @@ class Tuning(Result):
     tradeoff: RobustnessCurve | None = None
     notes: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
+    controller: DigitalController = CONTINUOUS
 
     def __post_init__(self) -> None:
         check_process_of(self.loop, self.process)
@@ -123,12 +127,13 @@ class Tuning(Result):
 
 @dataclass(frozen=True)
 class LoopMargins(Result):
-    """Predicted margins of given gains on one loop's process."""
+    """Predicted margins of given gains on one loop's process, flown by ``controller``."""
 
     loop: str
     process: InnerProcess | LateralProcess
     gains: PidGains
     margins: StabilityMargins
+    controller: DigitalController = CONTINUOUS
 
     def __post_init__(self) -> None:
         check_process_of(self.loop, self.process)
@@ -140,12 +145,14 @@ class Margins(Result):
 
     For ``x``/``y``, ``inner`` holds the inner loop's margins and the outer margins are
     those with the inner loop closed. ``stable`` is false when any loop is unstable;
-    ``warnings`` name the loops that are unstable or near instability.
+    ``warnings`` name the loops that are unstable or near instability. ``controller`` is
+    how the gains fly (the inner loop's is in ``inner``).
     """
 
-    SCHEMA = "dnnmrft.margins/2"
-    #: ``/1`` wrote an infinite margin as ``null`` (read back as NaN).
-    READS = ("dnnmrft.margins/1",)
+    SCHEMA = "dnnmrft.margins/3"
+    #: ``/1`` wrote an infinite margin as ``null`` (read back as NaN); ``/2`` had no
+    #: controller (the continuous PID).
+    READS = ("dnnmrft.margins/1", "dnnmrft.margins/2")
 
     loop: str
     process: InnerProcess | LateralProcess
@@ -155,6 +162,7 @@ class Margins(Result):
     inner: LoopMargins | None = None
     warnings: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
+    controller: DigitalController = CONTINUOUS
 
     def __post_init__(self) -> None:
         check_process_of(self.loop, self.process)
@@ -292,6 +300,8 @@ def tune(
     gm: float | None = None,
     pm: float | None = None,
     tradeoff: Sequence[float] | None = None,
+    controller: DigitalController = CONTINUOUS,
+    inner_controller: DigitalController = CONTINUOUS,
 ) -> Tuning:
     """Optimal (ISE) gains of ``loop`` with their margins.
 
@@ -300,7 +310,9 @@ def tune(
     ``inner`` process. ``gm``/``pm`` are a minimum gain margin / phase margin (deg) of
     the tuned loop (the outer loop of a cascade); their ISE cost is in ``cost``.
     ``tradeoff`` lists minimum gain margins for the performance-robustness curve
-    (seed Fig. PerfGM), at most :data:`MAX_TRADEOFF_LEVELS`.
+    (seed Fig. PerfGM), at most :data:`MAX_TRADEOFF_LEVELS`. ``controller`` is how the
+    loop's gains fly (its rate and derivative form; continuous by default, the paper's
+    loops), ``inner_controller`` the inner loop's for ``x``/``y``.
 
     >>> import dnnmrft_cli as d
     >>> t = d.tune("roll", d.InnerProcess(K=68, T_prop=0.064, T1=0.2494, tau=0.0009))
@@ -327,21 +339,25 @@ def tune(
         cascade_structure: CascadeStructure = "pd-pd" if chosen == "pd-pd" else "pd-pid"
         result = _optimal(
             f"{name} cascade",
-            lambda: tune_cascade(inner, process, cascade_structure, constraints),
-        )
+            lambda: tune_cascade(
+                inner, process, cascade_structure, constraints,
+                inner_controller=inner_controller, outer_controller=controller,
+            ),
+        )  # fmt: skip
         curve = None
         if levels:
-            cascade = LateralCascade(inner, result.inner.gains, process)
+            cascade = LateralCascade(inner, result.inner.gains, process, inner_controller)
             curve = robustness_curve(
-                cascade, result.outer.structure, result.outer.reference, levels, constraints
-            )
-        inner_tuning = _tuning(inner_name, "pd", inner, result.inner)
+                cascade, result.outer.structure, result.outer.reference, levels, constraints,
+                controller,
+            )  # fmt: skip
+        inner_tuning = _tuning(inner_name, "pd", inner, result.inner, controller=inner_controller)
         warnings = _box_warnings(inner_name, result.inner) + _box_warnings(name, result.outer)
         return _tuning(
             name, chosen, process, result.outer, inner=inner_tuning, tradeoff=curve,
-            notes=tuple(notes), warnings=tuple(warnings),
+            notes=tuple(notes), warnings=tuple(warnings), controller=controller,
         )  # fmt: skip
-    if inner is not None:
+    if inner is not None or inner_controller != CONTINUOUS:
         msg = f"an inner process applies to the lateral loops x and y, not to {name}"
         raise SpecError(msg)
     plant = _inner_process(name, process)
@@ -349,13 +365,13 @@ def tune(
         msg = f"the structure of the {name} loop must be pd, not '{structure}'"
         raise SpecError(msg)
     constraints = _constraints(gm, pm, notes, lateral=False)
-    tuned = _optimal(f"{name} process", lambda: tune_inner(plant, constraints))
+    tuned = _optimal(f"{name} process", lambda: tune_inner(plant, constraints, controller))
     curve = None
     if levels:
-        curve = robustness_curve(plant, "pd", "step", levels, constraints)
+        curve = robustness_curve(plant, "pd", "step", levels, constraints, controller)
     return _tuning(
         name, "pd", plant, tuned, tradeoff=curve, notes=tuple(notes),
-        warnings=tuple(_box_warnings(name, tuned)),
+        warnings=tuple(_box_warnings(name, tuned)), controller=controller,
     )  # fmt: skip
 
 
@@ -410,12 +426,16 @@ def margins(
     inner_gains: PidGains | None = None,
     warn_gm: float = 1.2,
     warn_pm: float = 6.0,
+    controller: DigitalController = CONTINUOUS,
+    inner_controller: DigitalController = CONTINUOUS,
 ) -> Margins:
     """Predict the margins of ``gains`` (and ``inner_gains``) on possibly new dynamics.
 
     The seed's Flight 2 analysis: Gains Set I on the payload dynamics gave GM 1.12 and
     PM 3.45 deg, and the vehicle crashed. A loop whose gain margin is below ``warn_gm``
     or phase margin below ``warn_pm`` (deg) is flagged as near instability.
+    ``controller`` (and ``inner_controller``) say how the gains fly (continuous by
+    default).
     """
     if not (math.isfinite(warn_gm) and warn_gm >= 1):
         msg = f"the warning gain margin must be a number >= 1, got {warn_gm:g}"
@@ -444,23 +464,32 @@ def margins(
             msg = f"the {name} loop needs the gains of its inner {inner_name} loop"
             raise SpecError(msg)
         notes += _domain_notes(inner_name, inner)
-        inner_margins = stability_margins(GriddedLoop(inner), inner_gains)
-        inner_result = LoopMargins(inner_name, inner, inner_gains, inner_margins)
+        inner_margins = stability_margins(
+            GriddedLoop(inner, controller=inner_controller), inner_gains
+        )
+        inner_result = LoopMargins(inner_name, inner, inner_gains, inner_margins, inner_controller)
         stable = inner_margins.stable
         warnings += _flag(inner_name, inner_margins, warn_gm, warn_pm)
         loop_margins = stability_margins(
-            GriddedLoop(LateralCascade(inner, inner_gains, process)), gains
+            GriddedLoop(
+                LateralCascade(inner, inner_gains, process, inner_controller),
+                controller=controller,
+            ),
+            gains,
         )
     else:
         if inner is not None or inner_gains is not None:
             msg = f"an inner process and inner gains apply to x and y, not to {name}"
             raise SpecError(msg)
-        loop_margins = stability_margins(GriddedLoop(_inner_process(name, process)), gains)
+        loop_margins = stability_margins(
+            GriddedLoop(_inner_process(name, process), controller=controller), gains
+        )
     stable = stable and loop_margins.stable
     warnings += _flag(name, loop_margins, warn_gm, warn_pm)
     return Margins(
         loop=name, process=process, gains=gains, margins=loop_margins, stable=stable,
         inner=inner_result, warnings=tuple(warnings), notes=tuple(notes),
+        controller=controller,
     )  # fmt: skip
 
 
@@ -474,9 +503,10 @@ class WorkspaceTuning(Result):
     (files that name no loop).
     """
 
-    SCHEMA = "dnnmrft.tunings/2"
-    #: ``/1`` wrote an infinite margin as ``null`` (read back as NaN).
-    READS = ("dnnmrft.tunings/1",)
+    SCHEMA = "dnnmrft.tunings/3"
+    #: ``/1`` wrote an infinite margin as ``null`` (read back as NaN); ``/2``'s tunings
+    #: had no controller.
+    READS = ("dnnmrft.tunings/1", "dnnmrft.tunings/2")
 
     workspace: str
     loops: tuple[Tuning, ...]

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
 from dnnmrft_cli.plant.frequency import FrequencyResponse
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
@@ -68,10 +69,14 @@ def robustness_curve(
     reference: Reference,
     min_gain_margins: NDArray[np.float64] | list[float],
     constraints: Constraints | None = None,
+    controller: DigitalController = CONTINUOUS,
 ) -> RobustnessCurve:
-    """Tune once per minimum gain margin (the grid of the process is shared)."""
+    """Tune once per minimum gain margin (the grid of the process is shared).
+
+    ``controller`` is how the gains fly (continuous by default).
+    """
     base = replace(constraints or Constraints(), min_gain_margin=None)
-    loop = GriddedLoop(process)
+    loop = GriddedLoop(process, controller=controller)
     unconstrained = tune_loop(process, structure, reference, base, loop)
     levels = np.asarray(min_gain_margins, dtype=float)
     results = [
