@@ -14,10 +14,10 @@ import contextlib
 import io
 import math
 import stat
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import TracebackType
+from types import MappingProxyType, TracebackType
 from typing import Any, ClassVar, Self
 
 import numpy as np
@@ -33,9 +33,12 @@ __all__ = [
     "LogError",
     "LogReader",
     "MissingDefinitionError",
+    "ParameterChange",
+    "ReaderParameters",
     "Source",
     "TopicInfo",
     "error_text",
+    "fold_parameters",
     "log_file_size",
     "map_file",
     "silenced",
@@ -102,7 +105,6 @@ def log_file_size(path: Path, limit: int | None = None) -> int:
         msg = f"{path} is {_bytes_text(info.st_size)}; logs of up to {_bytes_text(limit)} are read"
         raise LogError(msg)
     return info.st_size
-
 
 
 def map_file(path: Path) -> NDArray[np.uint8]:
@@ -226,6 +228,45 @@ class Channel:
         return 1.0 / step if step > 0 else 0.0
 
 
+@dataclass(frozen=True)
+class ParameterChange:
+    """An autopilot parameter set while the log ran: when, which, and its new value.
+
+    ``t`` counts seconds from the log's start (as channel times do) where the change
+    comes from :attr:`~dnnmrft_cli.logs.extract.LogData.parameter_changes`; a reader's
+    :meth:`LogReader.parameters` gives it in the log's own nanoseconds.
+    """
+
+    t: float
+    name: str
+    value: float
+
+
+#: What :meth:`LogReader.parameters` returns: the values at the log's start and the
+#: changes after it (``t`` in the log's nanoseconds, in log order).
+ReaderParameters = tuple[Mapping[str, float], tuple[ParameterChange, ...]]
+
+
+def fold_parameters(
+    initial: Mapping[str, float], later: Iterable[tuple[float, str, float]]
+) -> ReaderParameters:
+    """``initial`` (read-only) and the ``later`` records that change a value in force.
+
+    ``later`` are ``(t, name, value)`` in log order; one whose value equals the value in
+    force (NaN equal to NaN) is a repeat, not a change. A name not in ``initial`` is a
+    change where it first appears.
+    """
+    current = dict(initial)
+    changes: list[ParameterChange] = []
+    for t, name, value in later:
+        known = current.get(name)
+        if known is not None and (known == value or (math.isnan(known) and math.isnan(value))):
+            continue
+        current[name] = value
+        changes.append(ParameterChange(t, name, value))
+    return MappingProxyType(dict(initial)), tuple(changes)
+
+
 @dataclass
 class LogReader:
     """Base class of the format readers (context managers over one path)."""
@@ -280,3 +321,13 @@ class LogReader:
         """Optional fast path: ``{name: (t_ns, values)}`` without streaming (``None``: stream)."""
         del sources
         return None
+
+    def parameters(self) -> ReaderParameters:
+        """The autopilot's parameters the log holds: ``(initial, changes)``.
+
+        Only formats that log them have any (PX4 ULog, ArduPilot DataFlash); the others
+        give ``({}, ())``. A change is a logged value that differs from the one in force
+        (a repeated dump of the same values is no change). May raise :class:`LogError`;
+        :func:`~dnnmrft_cli.logs.extract.extract` turns that into a note, never a refusal.
+        """
+        return {}, ()

@@ -37,21 +37,26 @@ from numpy.typing import NDArray
 from dnnmrft_cli.logs.base import (
     LogError,
     LogReader,
+    ReaderParameters,
     Source,
     TopicInfo,
     error_text,
+    fold_parameters,
     log_file_size,
     silenced,
 )
 from dnnmrft_cli.logs.fields import stream_source_series
 
-__all__ = ["PID_OUTPUT", "DataflashReader"]
+__all__ = ["PARAMETER_TYPE", "PID_OUTPUT", "DataflashReader"]
 
 #: Types that describe the log rather than the flight.
 METADATA_TYPES = frozenset({"FMT", "FMTU", "UNIT", "MULT"})
 #: The derived output field of PID messages and the terms it sums.
 PID_OUTPUT = "Out"
 PID_TERMS = ("P", "I", "D", "FF", "DFF")
+#: The message type of the vehicle's parameters (``Name``, ``Value``; newer logs add
+#: ``Default``).
+PARAMETER_TYPE = "PARM"
 _TIME_COLUMNS = {"TimeUS": 1000, "TimeMS": 1_000_000}
 #: numpy layout of each format character (pymavlink's FORMAT_TO_STRUCT, little-endian).
 _DTYPES: dict[str, Any] = {
@@ -307,6 +312,34 @@ class DataflashReader(LogReader):
                 if values is not None:
                     total = total + values
         return total
+
+    def parameters(self) -> ReaderParameters:
+        """The vehicle's parameters from the ``PARM`` records.
+
+        ArduPilot writes every parameter when logging starts (spread over its first
+        seconds) and a record for each one set while it logs: the first record of a name
+        is its initial value, a later one with another value a change at its ``TimeUS``
+        [ns]. A log without ``PARM`` records (or whose ``PARM`` lacks ``Name`` or
+        ``Value``) has none.
+        """
+        self.open()
+        topic = self._topics.get(PARAMETER_TYPE)
+        if topic is None or not {"Name", "Value"} <= set(topic.kind.columns):
+            return {}, ()
+        names = [_text(v) for v in self._column(topic.kind, "Name")[topic.rows].tolist()]
+        values = self._numbers(topic.kind, "Value")
+        if values is None:
+            return {}, ()
+        initial: dict[str, float] = {}
+        later: list[tuple[float, str, float]] = []
+        for t_ns, name, value in zip(
+            topic.t_ns.tolist(), names, values[topic.rows].tolist(), strict=True
+        ):
+            if name in initial:
+                later.append((t_ns, name, value))
+            else:
+                initial[name] = value
+        return fold_parameters(initial, later)
 
     def extract_sources(self, sources: dict[str, Source]) -> dict[str, Series] | None:
         """Whole-column extraction: ``{name: (t_ns, values)}``.

@@ -2,15 +2,26 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 from array import array
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.logs.base import Channel, LogError, LogReader, Source, TopicInfo
+from dnnmrft_cli.logs.base import (
+    Channel,
+    LogError,
+    LogReader,
+    ParameterChange,
+    Source,
+    TopicInfo,
+    error_text,
+)
 from dnnmrft_cli.logs.fields import (
     apply_transform,
     compile_getter,
@@ -43,10 +54,33 @@ class LogData:
     #: measured or command channel dropped for NaN, a channel left out with no finite
     #: sample (each names the log's topic and field).
     notes: list[str] = field(default_factory=list)
+    #: The autopilot's parameters at the log's start, name -> value (read-only): PX4
+    #: ULog and ArduPilot DataFlash ``PARM``; empty for ROS bags, MCAP and CSV. An
+    #: optional part: a log whose parameters cannot be read is read without them (a note).
+    parameters: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    #: Parameters set while the log ran, in log order, ``t`` [s] from the log's start.
+    parameter_changes: tuple[ParameterChange, ...] = ()
+    #: The profile the channels were read with (``None`` for a hand-built log).
+    profile: Profile | None = None
 
     def channel(self, name: str) -> Channel | None:
         """The channel or ``None``."""
         return self.channels.get(name)
+
+    def parameter(self, name: str, t: float | None = None) -> float | None:
+        """The value of parameter ``name`` in force at ``t`` [s] (``None``: at the start).
+
+        ``None`` when the log does not have it. Changes logged at or before ``t`` apply.
+        """
+        value = self.parameters.get(name)
+        if t is None:
+            return value
+        for change in self.parameter_changes:
+            if change.t > t:
+                break
+            if change.name == name:
+                value = change.value
+        return value
 
 
 def _choose(
@@ -290,6 +324,29 @@ def _check_times(name: str, t: NDArray[np.float64]) -> None:
         raise LogError(msg)
 
 
+def _parameters(
+    reader: LogReader, start_ns: int
+) -> tuple[Mapping[str, float], tuple[ParameterChange, ...], str | None]:
+    """The reader's parameters, changes timed from the log's start, and a note on a failure.
+
+    Parameters are an optional part: a reader that cannot give them leaves them empty
+    with a note, and the log is read as before.
+    """
+    try:
+        initial, changes = reader.parameters()
+    except LogError as err:
+        return MappingProxyType({}), (), f"{err}; read without its parameters"
+    except (ValueError, TypeError, KeyError, IndexError, OverflowError) as err:
+        what = error_text(err)
+        return MappingProxyType({}), (), f"the log's parameters cannot be read ({what}): left out"
+    timed = tuple(
+        ParameterChange((c.t - start_ns) * 1e-9, c.name, c.value)
+        for c in changes
+        if math.isfinite(c.t)
+    )
+    return MappingProxyType(dict(initial)), timed, None
+
+
 def extract(reader: LogReader, profile: Profile) -> LogData:
     """Read the profile's channels from an open reader.
 
@@ -299,7 +356,9 @@ def extract(reader: LogReader, profile: Profile) -> LogData:
     axis it does not control; in a measured or command channel they are gaps, each
     told in :attr:`LogData.notes` with the log's topic and field. A channel with no
     finite sample is left out with a note (not listed as missing: the log has it). No
-    NaN makes a log unreadable.
+    NaN makes a log unreadable. The autopilot's parameters (:meth:`LogReader.parameters`)
+    come with the channels, change times counted from the log's start; parameters that
+    cannot be read are left out with a note, never a refusal.
     """
     format_name = str(reader.options.get("format", reader.format))
     topics = {t.name: t for t in reader.topics()}
@@ -337,8 +396,19 @@ def extract(reader: LogReader, profile: Profile) -> LogData:
     # A reference's velocity and acceleration are seldom logged: not worth reporting.
     quiet = OPTIONAL_CHANNELS | profile.optional
     reported = sorted(name for name in missing if name not in quiet)
+    parameters, changes, failed = _parameters(reader, start)
+    if failed is not None:
+        notes.append(failed)
     return LogData(
-        format_name, reader.duration_s(), list(topics.values()), channels, reported, notes
+        format_name,
+        reader.duration_s(),
+        list(topics.values()),
+        channels,
+        reported,
+        notes,
+        parameters=parameters,
+        parameter_changes=changes,
+        profile=profile,
     )
 
 

@@ -29,17 +29,32 @@ no finite sample is left out, with a note), and a log is never refused over one
 (:func:`dnnmrft_cli.logs.extract.extract`).
 The profile's own optional channels are, like :data:`OPTIONAL_CHANNELS`, never listed
 as missing.
+
+A ``[controller]`` table says how the rig's controller runs, where its logs cannot tell
+(:mod:`dnnmrft_cli.logs.controller_rates`)::
+
+    [controller]
+    derivative = "measured"            # or "difference"; or per loop:
+    # derivative = { "*" = "measured", yaw = "difference" }
+    rate_hz = { roll = 500, pitch = 500, y = 100 }   # or one number for every loop
+
+``derivative``: whether the controller's derivative is a measured rate (a gyro, a
+velocity estimate: ``measured``) or a difference of the output (``difference``);
+``rate_hz``: the controller's rate. Keys are loop names or aliases, ``*`` every loop.
 """
 
 from __future__ import annotations
 
+import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.logs.base import LogError, Source
+from dnnmrft_cli.loops import find_loop, known_loops_text
+from dnnmrft_cli.plant.digital import DERIVATIVES, Derivative, DigitalController
 
 __all__ = [
     "CANONICAL_CHANNELS",
@@ -90,6 +105,10 @@ OPTIONAL_ALWAYS: frozenset[str] = OPTIONAL_CHANNELS | frozenset(
     ("x_ref", "y_ref", "z_ref", "roll_ref", "pitch_ref", "yaw_ref", "a_z", "mrft")
 )
 FAMILIES = ("ros", "csv", "ulog", "dataflash")
+#: The keys of a profile's ``[controller]`` table.
+CONTROLLER_KEYS = ("derivative", "rate_hz")
+#: The key of a ``[controller]`` entry that applies to every loop.
+EVERY_LOOP = "*"
 _SOURCE_KEYS = {"topic", "field", "transform", "scale", "offset", "order"}
 
 
@@ -98,12 +117,24 @@ class Profile:
     """``channels[family][channel]`` is the tuple of alternative sources.
 
     ``optional`` holds the channels the profile marks optional (its ``optional`` list);
-    :attr:`optional_channels` adds those optional in every profile.
+    :attr:`optional_channels` adds those optional in every profile. ``derivatives`` and
+    ``rates_hz`` are its ``[controller]`` table, keyed by loop name (``*``: every loop):
+    read them through :meth:`derivative_for` and :meth:`rate_for`.
     """
 
     name: str
     channels: dict[str, dict[str, tuple[Source, ...]]]
     optional: frozenset[str] = frozenset()
+    derivatives: dict[str, Derivative] = field(default_factory=dict)
+    rates_hz: dict[str, float] = field(default_factory=dict)
+
+    def derivative_for(self, loop: str) -> Derivative | None:
+        """The derivative form the profile gives ``loop`` (``None``: it says nothing)."""
+        return self.derivatives.get(loop, self.derivatives.get(EVERY_LOOP))
+
+    def rate_for(self, loop: str) -> float | None:
+        """The controller rate [Hz] the profile gives ``loop`` (``None``: it says nothing)."""
+        return self.rates_hz.get(loop, self.rates_hz.get(EVERY_LOOP))
 
     @property
     def optional_channels(self) -> frozenset[str]:
@@ -160,11 +191,16 @@ def parse_profile(data: dict[str, Any], origin: str) -> Profile:
     """Build a profile from parsed TOML (``origin`` names it in messages)."""
     channels: dict[str, dict[str, tuple[Source, ...]]] = {}
     optional: frozenset[str] = frozenset()
+    derivatives: dict[str, Derivative] = {}
+    rates: dict[str, float] = {}
     for key, value in data.items():
         if key == "name":
             continue
         if key == "optional":
             optional = _optional(value, origin)
+            continue
+        if key == "controller":
+            derivatives, rates = _controller(value, origin)
             continue
         if key == "channels":
             channels["*"] = _channels(value, f"{origin}: channels")
@@ -176,13 +212,60 @@ def parse_profile(data: dict[str, Any], origin: str) -> Profile:
         else:
             msg = (
                 f"{origin}: unknown table '{key}' "
-                f"(expected name, optional, channels or {', '.join(FAMILIES)})"
+                f"(expected name, optional, controller, channels or {', '.join(FAMILIES)})"
             )
             raise LogError(msg)
     if not channels:
         msg = f"{origin}: the profile maps no channel"
         raise LogError(msg)
-    return Profile(str(data.get("name", origin)), channels, optional)
+    return Profile(str(data.get("name", origin)), channels, optional, derivatives, rates)
+
+
+def _per_loop(value: Any, where: str) -> dict[str, Any]:
+    """One value for every loop (``{"*": value}``) or a table keyed by loop name or alias."""
+    if not isinstance(value, dict):
+        return {EVERY_LOOP: value}
+    out: dict[str, Any] = {}
+    for key, item in value.items():
+        loop = find_loop(key) if key != EVERY_LOOP else None
+        if key != EVERY_LOOP and loop is None:
+            msg = f"{where}: unknown loop {key!r}; expected * or one of {known_loops_text()}"
+            raise LogError(msg)
+        name = EVERY_LOOP if loop is None else loop.name
+        if name in out:
+            msg = f"{where}: loop {name!r} is given twice"
+            raise LogError(msg)
+        out[name] = item
+    return out
+
+
+def _controller(value: Any, origin: str) -> tuple[dict[str, Derivative], dict[str, float]]:
+    """A profile's ``[controller]`` table: derivative forms and rates per loop."""
+    where = f"{origin}: controller"
+    if not isinstance(value, dict):
+        msg = f"{where} must be a table"
+        raise LogError(msg)
+    unknown = sorted(set(value) - set(CONTROLLER_KEYS))
+    if unknown:
+        msg = (
+            f"{where}: unknown key(s) {', '.join(unknown)} (expected {', '.join(CONTROLLER_KEYS)})"
+        )
+        raise LogError(msg)
+    derivatives: dict[str, Derivative] = {}
+    for loop, form in _per_loop(value.get("derivative", {}), f"{where}.derivative").items():
+        if form not in DERIVATIVES:
+            msg = f"{where}.derivative: {form!r} is not one of {', '.join(DERIVATIVES)}"
+            raise LogError(msg)
+        derivatives[loop] = form
+    rates: dict[str, float] = {}
+    lo, hi = DigitalController.RATE_RANGE
+    for loop, rate in _per_loop(value.get("rate_hz", {}), f"{where}.rate_hz").items():
+        number = isinstance(rate, int | float) and not isinstance(rate, bool)
+        if not (number and math.isfinite(rate) and lo <= rate <= hi):
+            msg = f"{where}.rate_hz: {rate!r} is not a rate in [{lo:g}, {hi:g}] Hz"
+            raise LogError(msg)
+        rates[loop] = float(rate)
+    return derivatives, rates
 
 
 def _optional(value: Any, origin: str) -> frozenset[str]:

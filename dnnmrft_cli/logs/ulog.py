@@ -29,9 +29,11 @@ from numpy.typing import NDArray
 from dnnmrft_cli.logs.base import (
     LogError,
     LogReader,
+    ReaderParameters,
     Source,
     TopicInfo,
     error_text,
+    fold_parameters,
     log_file_size,
     silenced,
 )
@@ -63,6 +65,16 @@ def quaternion_angles(
     if transform == "quaternion_pitch":
         return np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _parameters(ulog: Any) -> ReaderParameters | str:
+    """``(initial, changes)`` of a parsed ULog, or why they cannot be read (never raises)."""
+    try:
+        initial = {str(k): float(v) for k, v in ulog.initial_parameters.items()}
+        later = [(int(t) * 1000, str(k), float(v)) for t, k, v in ulog.changed_parameters]
+    except (TypeError, ValueError, OverflowError) as err:
+        return f"the ULog's parameters cannot be read ({error_text(err)})"
+    return fold_parameters(initial, later)
 
 
 def _path_keys(name: str) -> list[str | int]:
@@ -117,6 +129,7 @@ class UlogReader(LogReader):
     _topics: dict[str, _Topic] = field(default_factory=dict, init=False, repr=False)
     _opened: bool = field(default=False, init=False, repr=False)
     _start_ns: int = field(default=0, init=False, repr=False)
+    _parameters: ReaderParameters | str = field(default=({}, ()), init=False, repr=False)
 
     def open(self) -> None:
         """Parse the file; :class:`LogError` when it is not ULog or holds no data."""
@@ -165,6 +178,7 @@ class UlogReader(LogReader):
             msg = f"{self.path}: the ULog file holds no data messages ({detail})"
             raise LogError(msg)
         self._topics = topics
+        self._parameters = _parameters(ulog)
         first = min(int(t.t_ns.min()) for t in topics.values())
         last = max(int(t.t_ns.max()) for t in topics.values())
         header = int(getattr(ulog, "start_timestamp", 0) or 0) * 1000
@@ -174,7 +188,21 @@ class UlogReader(LogReader):
     def close(self) -> None:
         """Drop the parsed arrays."""
         self._topics = {}
+        self._parameters = ({}, ())
         self._opened = False
+
+    def parameters(self) -> ReaderParameters:
+        """The ULog's parameters: the definitions' ``P`` messages, and those logged later.
+
+        Initial values are what PX4 wrote before the data (every parameter it has);
+        changes are the ``P`` messages among the data (pyulog's ``changed_parameters``),
+        timed by the last data timestamp before them [ns]. Integer parameters become
+        floats.
+        """
+        self.open()
+        if isinstance(self._parameters, str):
+            raise LogError(self._parameters)
+        return self._parameters
 
     def _topic(self, name: str) -> _Topic:
         self.open()

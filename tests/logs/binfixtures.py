@@ -6,7 +6,9 @@ They let tests build logs with known content without a flight controller:
   16-byte header (``ULog`` magic ``55 4c 6f 67 01 12 35``, version byte, uint64
   timestamp [µs]), then messages ``uint16 size, uint8 type, payload``: the ``B`` flag bits
   (first, version 1), ``I`` info, ``F`` formats (``name:type field;...``), ``A``
-  add-logged (multi_id, msg_id, name), ``D`` data (msg_id, packed fields), ``L`` strings.
+  add-logged (multi_id, msg_id, name), ``D`` data (msg_id, packed fields), ``L`` strings,
+  ``P`` parameters (``uint8 key_len``, key ``int32_t NAME`` or ``float NAME``, value): in
+  the definitions the initial values, among the data a change.
 * :func:`write_dataflash` follows the ArduPilot DataFlash ``.bin`` layout: records
   ``A3 95 <type id> <packed body>``; record 128 is ``FMT`` (``BBnNZ``: Type, Length, Name,
   Format, Columns) and describes every type, itself first; ``FMTU`` (``QBNN``: TimeUS,
@@ -43,6 +45,15 @@ _ULOG_TYPES: dict[str, str] = {
 
 def _ulog_message(kind: bytes, payload: bytes) -> bytes:
     return struct.pack("<HB", len(payload), kind[0]) + payload
+
+
+def _ulog_parameter(name: str, value: float) -> bytes:
+    """A ``P`` message: ``int32_t`` for a Python int, ``float`` (float32) otherwise."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        key, packed = f"int32_t {name}".encode(), struct.pack("<i", value)
+    else:
+        key, packed = f"float {name}".encode(), struct.pack("<f", value)
+    return _ulog_message(b"P", bytes([len(key)]) + key + packed)
 
 
 def _split_instance(key: str) -> tuple[str, int]:
@@ -85,6 +96,8 @@ def write_ulog(
     start_us: int | None = None,
     info: Mapping[str, str] | None = None,
     strings: Sequence[tuple[int, str]] = (),
+    parameters: Mapping[str, float] | None = None,
+    changed_parameters: Sequence[tuple[int, str, float]] = (),
 ) -> Path:
     """Write a ULog file holding ``topics`` and return its path.
 
@@ -104,6 +117,12 @@ def write_ulog(
         ``I`` messages (``{key: text}``, e.g. ``sys_name``).
     strings
         ``L`` logged strings as ``(timestamp_us, text)`` (level INFO).
+    parameters
+        Initial ``P`` messages (``{name: value}``; a Python int is ``int32_t``, a float
+        ``float``).
+    changed_parameters
+        ``P`` messages among the data as ``(timestamp_us, name, value)``: each after the
+        data messages up to its time (a reader times it by the last data before it).
     """
     location = Path(path)
     stamps = {
@@ -134,6 +153,8 @@ def write_ulog(
         layouts[key] = (dtype, columns)
     for spec in formats.values():
         out += _ulog_message(b"F", spec.encode())
+    for name, value in (parameters or {}).items():
+        out += _ulog_parameter(name, value)
 
     rows: list[tuple[int, int, bytes]] = []
     for msg_id, key in enumerate(topics):
@@ -152,7 +173,11 @@ def write_ulog(
         (t, -1, _ulog_message(b"L", b"6" + struct.pack("<Q", t) + text.encode()))
         for t, text in strings
     ]
-    for _, _, blob in sorted(rows + logged, key=lambda r: (r[0], r[1])):
+    changed = [
+        (t, len(topics) + k, _ulog_parameter(name, value))
+        for k, (t, name, value) in enumerate(changed_parameters)
+    ]
+    for _, _, blob in sorted(rows + logged + changed, key=lambda r: (r[0], r[1])):
         out += blob
     location.write_bytes(bytes(out))
     return location
