@@ -30,7 +30,7 @@ from typing import ClassVar, Literal
 from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.serialise import Result
 
-__all__ = ["CONTINUOUS", "Derivative", "DigitalController"]
+__all__ = ["CONTINUOUS", "DERIVATIVES", "Derivative", "DigitalController"]
 
 Derivative = Literal["measured", "difference"]
 DERIVATIVES: tuple[Derivative, ...] = ("measured", "difference")
