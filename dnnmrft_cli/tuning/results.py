@@ -28,12 +28,21 @@ from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
+from dnnmrft_cli.plant.frequency import frequency_at_phase
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess, check_process_of
 from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.tuning.bounds import (
+    MarginBounds,
+    ParameterSet,
+    Robustness,
+    UncertainLoop,
+    check_confidence,
+    robust_tuning,
+)
 from dnnmrft_cli.tuning.cascade import CascadeStructure, tune_cascade, tune_inner
-from dnnmrft_cli.tuning.loop import GriddedLoop
+from dnnmrft_cli.tuning.loop import GriddedLoop, Reference
 from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
-from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning
+from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure, tune_loop
 from dnnmrft_cli.tuning.robustness import RobustnessCurve, robustness_curve
 
 __all__ = [
@@ -86,6 +95,10 @@ class Tuning(Result):
     remarks for the user (a process outside the seed's domain, a constraint without
     effect); ``warnings`` flag results that deserve care. ``controller`` is how the gains
     fly (rate, derivative form), the loop every margin and cost here is computed on.
+    ``bounds`` are the margins over the models the test cannot reject (value, one-sided
+    95 % lower bound, 90 % interval; ``None`` without an identification's model set);
+    ``robustness`` what holding the request over that set cost (``None``: tuned on the
+    point model, ``nominal``).
     """
 
     SCHEMA = "dnnmrft.tuning/3"
@@ -107,6 +120,8 @@ class Tuning(Result):
     notes: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     controller: DigitalController = CONTINUOUS
+    bounds: MarginBounds | None = None
+    robustness: Robustness | None = None
 
     def __post_init__(self) -> None:
         check_process_of(self.loop, self.process)
@@ -302,6 +317,10 @@ def tune(
     tradeoff: Sequence[float] | None = None,
     controller: DigitalController = CONTINUOUS,
     inner_controller: DigitalController = CONTINUOUS,
+    uncertainty: ParameterSet | None = None,
+    inner_uncertainty: ParameterSet | None = None,
+    confidence: float = 0.99,
+    nominal: bool = False,
 ) -> Tuning:
     """Optimal (ISE) gains of ``loop`` with their margins.
 
@@ -312,7 +331,15 @@ def tune(
     ``tradeoff`` lists minimum gain margins for the performance-robustness curve
     (seed Fig. PerfGM), at most :data:`MAX_TRADEOFF_LEVELS`. ``controller`` is how the
     loop's gains fly (its rate and derivative form; continuous by default, the paper's
-    loops), ``inner_controller`` the inner loop's for ``x``/``y``.
+    loops), ``inner_controller`` the inner loop's for ``x``/``y``. A controller's rate is
+    at least ten times the loop's oscillation frequency (SpecError).
+
+    ``uncertainty`` (and ``inner_uncertainty``) are the identification's sets of models
+    the test cannot reject (:mod:`dnnmrft_cli.tuning.bounds`): the gains then meet the
+    request and the phase-margin floor over the set at one-sided ``confidence``, unless
+    ``nominal`` (tuned on the point model; the bounds are still reported). Where no gains
+    meet the request over the set, the closest are returned with a warning; gains that
+    leave a model of the set unstable are a :class:`ConstraintError`.
 
     >>> import dnnmrft_cli as d
     >>> t = d.tune("roll", d.InnerProcess(K=68, T_prop=0.064, T1=0.2494, tau=0.0009))
@@ -322,6 +349,9 @@ def tune(
     name = loop_named(loop).name
     notes = _domain_notes(name, process)
     levels = _levels(tradeoff)
+    confidence = check_confidence(confidence, "confidence")
+    has_set = uncertainty is not None or inner_uncertainty is not None
+    robust = has_set and not nominal
     inner_name = LATERAL_LOOPS.get(name)
     if inner_name is not None:
         if not isinstance(process, LateralProcess) or not isinstance(inner, InnerProcess):
@@ -336,27 +366,11 @@ def tune(
             msg = f"the structure of a lateral loop must be pd-pd or pd-pid, not '{chosen}'"
             raise SpecError(msg)
         constraints = _constraints(gm, pm, notes, lateral=True)
-        cascade_structure: CascadeStructure = "pd-pd" if chosen == "pd-pd" else "pd-pid"
-        result = _optimal(
-            f"{name} cascade",
-            lambda: tune_cascade(
-                inner, process, cascade_structure, constraints,
-                inner_controller=inner_controller, outer_controller=controller,
-            ),
+        request = _Request(
+            controller, inner_controller, uncertainty, inner_uncertainty, confidence,
+            robust=robust, has_set=has_set, levels=levels,
         )  # fmt: skip
-        curve = None
-        if levels:
-            cascade = LateralCascade(inner, result.inner.gains, process, inner_controller)
-            curve = robustness_curve(
-                cascade, result.outer.structure, result.outer.reference, levels, constraints,
-                controller,
-            )  # fmt: skip
-        inner_tuning = _tuning(inner_name, "pd", inner, result.inner, controller=inner_controller)
-        warnings = _box_warnings(inner_name, result.inner) + _box_warnings(name, result.outer)
-        return _tuning(
-            name, chosen, process, result.outer, inner=inner_tuning, tradeoff=curve,
-            notes=tuple(notes), warnings=tuple(warnings), controller=controller,
-        )  # fmt: skip
+        return _tune_lateral(name, inner_name, process, inner, chosen, constraints, notes, request)
     if inner is not None or inner_controller != CONTINUOUS:
         msg = f"an inner process applies to the lateral loops x and y, not to {name}"
         raise SpecError(msg)
@@ -364,15 +378,211 @@ def tune(
     if structure is not None and structure != "pd":
         msg = f"the structure of the {name} loop must be pd, not '{structure}'"
         raise SpecError(msg)
+    if inner_uncertainty is not None:
+        msg = f"an inner loop's model set applies to the lateral loops x and y, not to {name}"
+        raise SpecError(msg)
     constraints = _constraints(gm, pm, notes, lateral=False)
-    tuned = _optimal(f"{name} process", lambda: tune_inner(plant, constraints, controller))
+    _check_rate(name, plant, controller)
+    robustness = None
+    if robust:
+        tuned, robustness = _robust_inner(
+            name, plant, constraints, uncertainty, controller, confidence
+        )
+    else:
+        tuned = _optimal(f"{name} process", lambda: tune_inner(plant, constraints, controller))
     curve = None
     if levels:
         curve = robustness_curve(plant, "pd", "step", levels, constraints, controller)
+    bounds = UncertainLoop(plant, uncertainty, controller).bounds(tuned.gains) if has_set else None
+    warnings = _box_warnings(name, tuned) + _robust_warnings(name, robustness, constraints)
     return _tuning(
         name, "pd", plant, tuned, tradeoff=curve, notes=tuple(notes),
-        warnings=tuple(_box_warnings(name, tuned)), controller=controller,
+        warnings=tuple(warnings), controller=controller, bounds=bounds,
+        robustness=robustness,
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _Request:
+    """How one call of :func:`tune` flies and over which models (its keyword options)."""
+
+    controller: DigitalController
+    inner_controller: DigitalController
+    uncertainty: ParameterSet | None
+    inner_uncertainty: ParameterSet | None
+    confidence: float
+    robust: bool
+    has_set: bool
+    levels: list[float] | None
+
+
+def _tune_lateral(
+    name: str,
+    inner_name: str,
+    process: LateralProcess,
+    inner: InnerProcess,
+    chosen: str,
+    constraints: Constraints,
+    notes: list[str],
+    req: _Request,
+) -> Tuning:
+    """:func:`tune` of a lateral cascade: the inner PD, then the outer loop on it."""
+    cascade_structure: CascadeStructure = "pd-pd" if chosen == "pd-pd" else "pd-pid"
+    _check_rate(inner_name, inner, req.inner_controller)
+    if not req.robust:
+        result = _optimal(
+            f"{name} cascade",
+            lambda: tune_cascade(
+                inner, process, cascade_structure, constraints,
+                inner_controller=req.inner_controller, outer_controller=req.controller,
+            ),
+        )  # fmt: skip
+        inner_tuned, outer_tuned = result.inner, result.outer
+        inner_robust = outer_robust = None
+        _check_rate(name, LateralCascade(inner, inner_tuned.gains, process), req.controller)
+    else:
+        inner_tuned, inner_robust = _robust_inner(
+            inner_name, inner, None, req.inner_uncertainty, req.inner_controller, req.confidence
+        )
+        _check_rate(name, LateralCascade(inner, inner_tuned.gains, process), req.controller)
+        outer_tuned, outer_robust = _robust_outer(
+            name, inner, inner_tuned.gains, req.inner_uncertainty, req.inner_controller,
+            process, req.uncertainty, req.controller, cascade_structure, constraints,
+            req.confidence,
+        )  # fmt: skip
+    curve = None
+    if req.levels:
+        cascade = LateralCascade(inner, inner_tuned.gains, process, req.inner_controller)
+        curve = robustness_curve(
+            cascade, outer_tuned.structure, outer_tuned.reference, req.levels, constraints,
+            req.controller,
+        )  # fmt: skip
+    inner_loop = UncertainLoop(inner, req.inner_uncertainty, req.inner_controller)
+    outer_loop = UncertainLoop(
+        inner, req.inner_uncertainty, req.controller, process, req.uncertainty,
+        inner_tuned.gains, req.inner_controller,
+    )  # fmt: skip
+    inner_bounds = inner_loop.bounds(inner_tuned.gains) if req.has_set else None
+    outer_bounds = outer_loop.bounds(outer_tuned.gains) if req.has_set else None
+    inner_tuning = _tuning(
+        inner_name, "pd", inner, inner_tuned, controller=req.inner_controller,
+        bounds=inner_bounds, robustness=inner_robust,
+        warnings=tuple(_robust_warnings(inner_name, inner_robust, constraints=None)),
+    )  # fmt: skip
+    warnings = _box_warnings(inner_name, inner_tuned) + _box_warnings(name, outer_tuned)
+    warnings += _robust_warnings(name, outer_robust, constraints)
+    return _tuning(
+        name, chosen, process, outer_tuned, inner=inner_tuning, tradeoff=curve,
+        notes=tuple(notes), warnings=tuple(warnings), controller=req.controller,
+        bounds=outer_bounds, robustness=outer_robust,
+    )  # fmt: skip
+
+
+def _check_rate(
+    name: str, process: InnerProcess | LateralCascade, controller: DigitalController
+) -> None:
+    """A controller at least ten times faster than the loop's oscillation (else SpecError).
+
+    The oscillation frequency is that of a relay test on the process (its phase at
+    -180 deg), the fastest an MRFT test of the loop oscillates at.
+    """
+    if controller.rate_hz is None:
+        return
+    loop = GriddedLoop(process)
+    omega = frequency_at_phase(
+        process.frequency_response, -math.pi, loop.grid, loop.response, process.integrators
+    )
+    w180 = float(np.asarray(omega).reshape(-1)[0])
+    if math.isfinite(w180) and controller.rate_hz < 10.0 * w180 / (2 * math.pi):
+        msg = (
+            f"a {controller.rate_hz:g} Hz controller is too slow for the {name} loop: it "
+            f"oscillates at up to {w180 / (2 * math.pi):.3g} Hz, and the controller must run "
+            f"at least ten times faster ({10 * w180 / (2 * math.pi):.3g} Hz)"
+        )
+        raise SpecError(msg)
+
+
+def _robust_inner(
+    name: str,
+    plant: InnerProcess,
+    constraints: Constraints | None,
+    uncertainty: ParameterSet | None,
+    controller: DigitalController,
+    confidence: float,
+) -> tuple[LoopTuning, Robustness]:
+    """The inner PD whose phase-margin floor (and request) hold over the set."""
+    request = constraints or Constraints((INNER_PM_FLOOR_DEG, 90.0))
+    loop = UncertainLoop(plant, uncertainty, controller)
+    tuned, robustness = _optimal(
+        f"{name} process",
+        lambda: robust_tuning(
+            lambda c: tune_inner(plant, c, controller), loop, request, confidence
+        ),
+    )
+    _refuse_unstable(name, robustness)
+    return tuned, robustness
+
+
+def _robust_outer(
+    name: str,
+    inner: InnerProcess,
+    inner_gains: PidGains,
+    inner_set: ParameterSet | None,
+    inner_controller: DigitalController,
+    outer: LateralProcess,
+    outer_set: ParameterSet | None,
+    controller: DigitalController,
+    structure: CascadeStructure,
+    constraints: Constraints,
+    confidence: float,
+) -> tuple[LoopTuning, Robustness]:
+    """The outer controller whose request holds over both loops' sets."""
+    cascade = LateralCascade(inner, inner_gains, outer, inner_controller)
+    shape: tuple[Structure, Reference] = ("pd", "step") if structure == "pd-pd" else ("pid", "ramp")
+    loop = UncertainLoop(
+        inner, inner_set, controller, outer, outer_set, inner_gains, inner_controller
+    )
+    grid = GriddedLoop(cascade, controller=controller)
+    tuned, robustness = _optimal(
+        f"{name} cascade",
+        lambda: robust_tuning(
+            lambda c: tune_loop(cascade, shape[0], shape[1], c, grid), loop, constraints,
+            confidence,
+        ),
+    )  # fmt: skip
+    _refuse_unstable(name, robustness)
+    return tuned, robustness
+
+
+def _refuse_unstable(name: str, robustness: Robustness) -> None:
+    if robustness.gain_margin <= 1.0:
+        msg = (
+            f"no {name} gains keep every model the test allows stable (lower gain margin "
+            f"{robustness.gain_margin:.3g} at confidence {robustness.confidence:g}); "
+            "re-test with a longer test, a faster log or less noise (dnnmrft plan)"
+        )
+        raise ConstraintError(msg)
+
+
+def _robust_warnings(
+    name: str, robustness: Robustness | None, constraints: Constraints | None
+) -> list[str]:
+    if robustness is None or robustness.met:
+        return []
+    asked = []
+    if constraints is not None and constraints.min_gain_margin is not None:
+        asked.append(f"gain margin {constraints.min_gain_margin:g}")
+    floor = constraints.box[0] if constraints is not None else INNER_PM_FLOOR_DEG
+    asked.append(f"phase margin {floor:g} deg")
+    return [
+        (
+            f"{name} loop: no gains meet {' and '.join(asked)} over the models the test "
+            f"allows at confidence {robustness.confidence:g}; the best reach gain margin "
+            f"{robustness.gain_margin:.3g} and phase margin {robustness.phase_margin_deg:.3g} "
+            "deg there: a longer test, a faster log or less noise would allow more "
+            "(dnnmrft plan)"
+        )
+    ]
 
 
 @_quiet_numerics

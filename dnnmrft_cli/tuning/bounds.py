@@ -1,0 +1,304 @@
+"""Margins over the models a test cannot reject, and gains that keep their promise there.
+
+An identification's :class:`~dnnmrft_cli.plant.model_set.ModelSet` holds the models whose
+fit cost is within a threshold of the best fit: ``theta = theta_hat + W u`` in
+log-parameter space, ``|u| <= radius(c)`` the set at one-sided confidence ``c``. A lateral
+cascade has two sets (the inner loop's and its own); their ``u`` are concatenated.
+
+* :func:`margin_bounds`: each margin as the point value, the one-sided 95 % lower bound
+  (its smallest value over the set at confidence 0.95) and the 90 % interval whose lower
+  end is that bound (smallest and largest over the same set).
+* :func:`robust_constraints`: the constraints that make a tuning meet a request over the
+  set at ``confidence`` (default 0.99): the request is raised on the point model until
+  the bound meets it (a fixed-point iteration on the ratio of request to bound, at most
+  :data:`MAX_ROUNDS` tunings).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from dnnmrft_cli.errors import ConstraintError, SpecError
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
+from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.tuning.loop import GriddedLoop
+from dnnmrft_cli.tuning.margins import StabilityMargins, stability_margins
+from dnnmrft_cli.tuning.optimal import GM_CEILING, Constraints, LoopTuning
+
+__all__ = [
+    "CONFIDENCE_RANGE",
+    "MAX_ROUNDS",
+    "Bound",
+    "MarginBounds",
+    "Robustness",
+    "UncertainLoop",
+    "check_confidence",
+    "robust_tuning",
+]
+
+#: Open interval of confidences accepted.
+CONFIDENCE_RANGE = (0.5, 1.0)
+#: Most tunings the robust search makes.
+MAX_ROUNDS = 8
+
+Array = NDArray[np.float64]
+
+
+class ParameterSet(Protocol):
+    """What the bounds need of a model set."""
+
+    @property
+    def dimension(self) -> int: ...
+
+    def radius(self, confidence: float) -> float: ...
+
+    def process_at(self, u: Array) -> InnerProcess | LateralProcess: ...
+
+
+def check_confidence(confidence: float, what: str = "--confidence") -> float:
+    """``confidence`` if it lies in (0.5, 1), else SpecError naming ``what``."""
+    lo, hi = CONFIDENCE_RANGE
+    if isinstance(confidence, bool) or not (
+        isinstance(confidence, int | float) and math.isfinite(confidence) and lo < confidence < hi
+    ):
+        msg = f"{what} must lie strictly between {lo:g} and {hi:g}, got {confidence!r}"
+        raise SpecError(msg)
+    return float(confidence)
+
+
+@dataclass(frozen=True)
+class Bound(Result):
+    """A margin: ``value`` on the point model, ``lower_95`` and ``interval_90``."""
+
+    value: float
+    lower_95: float
+    interval_90: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class MarginBounds(Result):
+    """Gain and phase margin (deg) of one loop's gains over its consistent set."""
+
+    gain_margin: Bound
+    phase_margin_deg: Bound
+
+
+@dataclass(frozen=True)
+class UncertainLoop:
+    """One loop and the sets of models behind it (an inner loop, or a cascade's two).
+
+    ``inner_set``/``outer_set``: for an inner loop only ``inner_set`` (and ``outer`` is
+    ``None``); for a cascade, the inner loop's set and the lateral one (either may be
+    ``None``: that part is taken as its point model).
+    """
+
+    inner: InnerProcess
+    inner_set: ParameterSet | None
+    controller: DigitalController = CONTINUOUS
+    outer: LateralProcess | None = None
+    outer_set: ParameterSet | None = None
+    inner_gains: PidGains | None = None
+    inner_controller: DigitalController = CONTINUOUS
+
+    @property
+    def _sets(self) -> list[ParameterSet]:
+        return [s for s in (self.inner_set, self.outer_set) if s is not None]
+
+    @property
+    def dimension(self) -> int:
+        """Length of ``u`` (0: no set, the bounds are the point values)."""
+        return sum(s.dimension for s in self._sets)
+
+    def radius(self, confidence: float) -> float:
+        """The set's radius at ``confidence`` (the sets share one calibration)."""
+        sets = self._sets
+        return max(s.radius(confidence) for s in sets) if sets else 0.0
+
+    def loop_at(self, u: Array) -> GriddedLoop:
+        """The gridded loop of the model at ``u``."""
+        inner, outer = self.inner, self.outer
+        rest = np.asarray(u, dtype=float)
+        if self.inner_set is not None:
+            k = self.inner_set.dimension
+            found = self.inner_set.process_at(rest[:k])
+            inner = found if isinstance(found, InnerProcess) else inner
+            rest = rest[k:]
+        if self.outer is None:
+            return GriddedLoop(inner, controller=self.controller)
+        if self.outer_set is not None:
+            found = self.outer_set.process_at(rest[: self.outer_set.dimension])
+            outer = found if isinstance(found, LateralProcess) else outer
+        if self.inner_gains is None or outer is None:
+            msg = "a cascade's bounds need its inner gains"
+            raise SpecError(msg)
+        cascade = LateralCascade(inner, self.inner_gains, outer, self.inner_controller)
+        return GriddedLoop(cascade, controller=self.controller)
+
+    def margins_of(self, gains: PidGains) -> Callable[[Array], StabilityMargins]:
+        """``u -> margins`` of ``gains`` (each model evaluated once, kept for both margins)."""
+        cache: dict[bytes, StabilityMargins] = {}
+
+        def at(u: Array) -> StabilityMargins:
+            key = np.asarray(u, dtype=float).tobytes()
+            if key not in cache:
+                cache[key] = stability_margins(self.loop_at(u), gains)
+            return cache[key]
+
+        return at
+
+    def lower_bounds(self, gains: PidGains, confidence: float) -> tuple[float, float]:
+        """Smallest gain margin and phase margin (deg) over the set at ``confidence``."""
+        at = self.margins_of(gains)
+        return self._bound(at, confidence, "gain")[0], self._bound(at, confidence, "phase")[0]
+
+    def _bound(
+        self, at: Callable[[Array], StabilityMargins], confidence: float, which: str
+    ) -> tuple[float, float]:
+        def g(u: Array) -> float:
+            m = at(u)
+            if not m.stable:
+                return 0.0 if which == "gain" else -180.0
+            value = m.gain_margin if which == "gain" else m.phase_margin_deg
+            # no crossover: unbounded; a large finite stand-in keeps differences finite
+            return float(value) if math.isfinite(value) else 1e3
+
+        n = self.dimension
+        if n == 0:
+            value = g(np.zeros(0))
+            return value, value
+        from dnnmrft_cli.plant.model_set import whitened_bound  # noqa: PLC0415
+
+        return whitened_bound(g, n, self.radius(confidence))
+
+    def bounds(self, gains: PidGains) -> MarginBounds:
+        """Value, one-sided 95 % lower bound and 90 % interval of both margins."""
+        at = self.margins_of(gains)
+        point = at(np.zeros(self.dimension))
+        out = []
+        for which, value in (("gain", point.gain_margin), ("phase", point.phase_margin_deg)):
+            lower, upper = self._bound(at, 0.95, which)
+            shown = [_unbounded(v) for v in (lower, upper)]
+            out.append(Bound(float(value), shown[0], (shown[0], shown[1])))
+        return MarginBounds(out[0], out[1])
+
+
+def _unbounded(value: float) -> float:
+    return math.inf if value >= 1e3 else float(value)
+
+
+def raised_request(
+    requested: float, reached: float, current: float, ceiling: float, *, ratio: bool
+) -> float | None:
+    """The next request on the point model, or ``None`` when none can be raised further."""
+    if ratio:
+        step = current * (requested / max(reached, 1e-6)) ** 1.0
+        nxt = max(step, current * 1.01)
+    else:
+        nxt = current + max(requested - reached, 0.1)
+    return None if nxt >= ceiling else nxt
+
+
+def best_of(values: Sequence[float]) -> float:
+    """The largest finite value (``nan`` when none)."""
+    finite = [v for v in values if math.isfinite(v)]
+    return max(finite) if finite else math.nan
+
+
+@dataclass(frozen=True)
+class Robustness(Result):
+    """What keeping the promise over the set cost, and whether it was kept.
+
+    ``confidence``: the one-sided confidence the request holds at over the set;
+    ``gain_margin``/``phase_margin_deg``: the bounds reached there; ``met``: whether they
+    meet the request; ``nominal_ise``: the ISE of the tuning on the point model alone
+    (``--nominal``), ``ise_increase_pct`` what the robust gains cost against it (on the
+    point model); ``rounds``: the tunings the search made.
+    """
+
+    confidence: float
+    gain_margin: float
+    phase_margin_deg: float
+    met: bool
+    nominal_ise: float
+    ise_increase_pct: float
+    rounds: int
+
+
+def robust_tuning(
+    tune_with: Callable[[Constraints], LoopTuning],
+    loop: UncertainLoop,
+    constraints: Constraints,
+    confidence: float,
+) -> tuple[LoopTuning, Robustness]:
+    """The tuning that meets ``constraints`` over the set at ``confidence`` (module doc).
+
+    The phase-margin floor (the box's lower end) and ``min_gain_margin`` are both held
+    at the bound. Where no request on the point model reaches them, the round whose
+    bounds came closest is returned with ``met`` false.
+    """
+    nominal = tune_with(constraints)
+    floor_pm = constraints.box[0]
+    want_gm = constraints.min_gain_margin
+    current, rounds = nominal, 1
+    best: tuple[float, LoopTuning, float, float] | None = None
+    request = constraints
+    while True:
+        gm_low, pm_low = loop.lower_bounds(current.gains, confidence)
+        gm_ok = want_gm is None or gm_low >= want_gm * (1 - 1e-3)
+        pm_ok = pm_low >= floor_pm - 0.05
+        shortfall = max(
+            0.0 if want_gm is None else (want_gm - gm_low) / want_gm,
+            (floor_pm - pm_low) / max(floor_pm, 1.0),
+        )
+        stable = gm_low > 1.0
+        score = shortfall if stable else 1e6 + shortfall
+        if best is None or score < best[0]:
+            best = (score, current, gm_low, pm_low)
+        if (gm_ok and pm_ok) or rounds >= MAX_ROUNDS:
+            break
+        nxt = _next_request(request, gm_ok, pm_ok, gm_low, pm_low, want_gm, floor_pm)
+        if nxt is None:
+            break
+        try:
+            current = tune_with(nxt)
+        except ConstraintError:
+            break
+        request, rounds = nxt, rounds + 1
+    _, chosen, gm_low, pm_low = best
+    met = (want_gm is None or gm_low >= want_gm * (1 - 1e-3)) and pm_low >= floor_pm - 0.05
+    increase = 100.0 * (chosen.ise / nominal.ise - 1.0)
+    robustness = Robustness(confidence, gm_low, pm_low, met, nominal.ise, increase, rounds)
+    return chosen, robustness
+
+
+def _next_request(
+    request: Constraints,
+    gm_ok: bool,
+    pm_ok: bool,
+    gm_low: float,
+    pm_low: float,
+    want_gm: float | None,
+    floor_pm: float,
+) -> Constraints | None:
+    gm = request.min_gain_margin
+    pm = request.min_phase_margin_deg
+    if not gm_ok and want_gm is not None:
+        base = gm if gm is not None else want_gm
+        gm = raised_request(want_gm, gm_low, base, GM_CEILING, ratio=True)
+        if gm is None:
+            return None
+    if not pm_ok:
+        base_pm = pm if pm is not None else floor_pm
+        pm = raised_request(floor_pm, pm_low, base_pm, request.phase_margin_deg[1] - 1, ratio=False)
+        if pm is None:
+            return None
+    return replace(request, min_gain_margin=gm, min_phase_margin_deg=pm)
