@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.logs.base import Channel, LogError, TopicInfo
-from dnnmrft_cli.logs.extract import extract
+from dnnmrft_cli.logs.controller_rates import ControllerRate, controller_rates
+from dnnmrft_cli.logs.extract import LogData, extract
 from dnnmrft_cli.logs.profiles import builtin_profiles, load_profile
 from dnnmrft_cli.logs.registry import FAMILY, open_log
 from dnnmrft_cli.loops import LOOP_CHANNELS
@@ -114,6 +115,9 @@ class Inspection(Result):
     #: printed as notes, not part of the JSON.
     notes: tuple[str, ...] = field(default=(), metadata={"json": False})
     channel_summaries: tuple[ChannelSummary, ...] = field(default=(), repr=False)
+    #: Each checked loop's controller rate and derivative form, as the log tells them
+    #: (:mod:`dnnmrft_cli.logs.controller_rates`): what the loop's gains will fly on.
+    controller_rates: tuple[ControllerRate, ...] = ()
 
     def __post_init__(self) -> None:
         if self.channels and not self.channel_summaries:
@@ -148,6 +152,7 @@ class Inspection(Result):
                 for t in self.topics
             ],
             "loops_checked": self.loops_checked,
+            "controller_rates": [r.to_dict() for r in self.controller_rates],
             "segments": [s.to_dict(details) for s in self.segments],
         }
         return dict(jsonable(out))
@@ -239,4 +244,10 @@ def _inspect(
         profile_picked=picked,
         profile_reason=reason,
         notes=tuple(data.notes),
+        controller_rates=tuple(controller_rates(data, _commanded(data)).values()),
     )
+
+
+def _commanded(data: LogData) -> list[str]:
+    """The loops whose command channel ``data`` has."""
+    return [loop for loop, (_, command) in LOOP_CHANNELS.items() if command in data.channels]
