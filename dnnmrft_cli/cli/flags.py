@@ -13,7 +13,18 @@ import typer
 
 from dnnmrft_cli.cli.output import set_quiet
 
-__all__ = ["JsonOpt", "LoopOpt", "ModelsOpt", "ProfileOpt", "QuietOpt", "WorkspaceOpt"]
+__all__ = [
+    "ConfidenceOpt",
+    "ControllerRateOpt",
+    "DerivativeOpt",
+    "JsonOpt",
+    "LoopOpt",
+    "ModelsOpt",
+    "NominalOpt",
+    "ProfileOpt",
+    "QuietOpt",
+    "WorkspaceOpt",
+]
 
 WorkspaceOpt = Annotated[
     str | None,
@@ -53,5 +64,39 @@ LoopOpt = Annotated[
     typer.Option(
         "--loop",
         help="Loop: roll, pitch, yaw, altitude (z) or the lateral x (via pitch), y (via roll).",
+    ),
+]
+ControllerRateOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--controller-rate",
+        help="Rate [Hz] the gains will fly at: one for every loop (500) or per loop "
+        "(roll=500,y=250). Default: the rate the identification read from the log "
+        "(its parameters, else the command's updates); none known: the continuous PID.",
+        show_default=False,
+    ),
+]
+DerivativeOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--derivative",
+        help="How the controller forms its derivative: measured (a gyro, a velocity "
+        "estimate) or difference (of the output). Default: the log's profile's, else measured.",
+        show_default=False,
+    ),
+]
+ConfidenceOpt = Annotated[
+    float,
+    typer.Option(
+        "--confidence",
+        help="One-sided confidence at which --gm/--pm and the phase-margin floor hold over "
+        "the models the test cannot reject, in (0.5, 1).",
+    ),
+]
+NominalOpt = Annotated[
+    bool,
+    typer.Option(
+        "--nominal",
+        help="Tune on the identified model alone (the bounds are still reported).",
     ),
 ]

@@ -9,6 +9,7 @@ from rich.table import Table
 
 from dnnmrft_cli.cli.output import markup
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.tuning.bounds import Bound
 from dnnmrft_cli.tuning.margins import StabilityMargins
 from dnnmrft_cli.tuning.results import LoopMargins, Margins, Tuning, WorkspaceTuning
 
@@ -51,6 +52,38 @@ def _margin_rows(table: Table, margins: list[StabilityMargins]) -> None:
         table.add_row(label_text, *(number(getattr(m, attr)) for m in margins))
 
 
+def _bound_text(bound: Bound | None) -> str:
+    """``>= 1.41 (1.41-1.73)``: the one-sided 95 % bound and the 90 % interval."""
+    if bound is None:
+        return "-"
+    lo, hi = bound.interval_90
+    return f">= {number(bound.lower_95, 3)} ({number(lo, 3)}-{number(hi, 3)})"
+
+
+def _bound_rows(table: Table, columns: tuple[Tuning, ...]) -> None:
+    if all(c.bounds is None for c in columns):
+        return
+    table.add_row(
+        markup("GM, 95 % bound (90 %)"),
+        *(_bound_text(None if c.bounds is None else c.bounds.gain_margin) for c in columns),
+    )
+    table.add_row(
+        markup("PM [deg], 95 % bound (90 %)"),
+        *(_bound_text(None if c.bounds is None else c.bounds.phase_margin_deg) for c in columns),
+    )
+    robust = [c.robustness for c in columns]
+    if any(r is not None for r in robust):
+        table.add_row(
+            "held over the set at",
+            *("-" if r is None else f"{r.confidence:g}" + ("" if r.met else " (NOT met)")
+              for r in robust),
+        )  # fmt: skip
+        table.add_row(
+            markup("robustness cost: ISE vs nominal [%]"),
+            *("-" if r is None else number(r.ise_increase_pct, 3) for r in robust),
+        )
+
+
 def print_tuning(result: Tuning, saved: Path | None) -> None:
     """A table of one tuning result (inner and outer loop side by side for a cascade)."""
     console = Console()
@@ -60,10 +93,12 @@ def print_tuning(result: Tuning, saved: Path | None) -> None:
     for c in columns:
         table.add_column(markup(f"{c.loop} ({c.structure})"), justify="right")
     table.add_row("process", *(markup(process_text(c.process)) for c in columns))
+    table.add_row("controller", *(markup(c.controller.describe()) for c in columns))
     for gain, unit in _GAIN_UNITS.items():
         gains = (number(getattr(c.gains, gain), 6) for c in columns)
         table.add_row(markup(f"{gain} {unit}"), *gains)
     _margin_rows(table, [c.margins for c in columns])
+    _bound_rows(table, columns)
     table.add_row("reference", *(markup(f"unit {c.reference}") for c in columns))
     table.add_row(markup("ISE [y^2 s]"), *(number(c.cost.ise) for c in columns))
     increase = (number(c.cost.ise_increase_pct, 3) for c in columns)
@@ -120,6 +155,7 @@ def print_margins(result: Margins) -> None:
     for c in columns:
         table.add_column(markup(c.loop), justify="right")
     table.add_row("process", *(markup(process_text(c.process)) for c in columns))
+    table.add_row("controller", *(markup(c.controller.describe()) for c in columns))
     for gain, unit in _GAIN_UNITS.items():
         gains = (number(getattr(c.gains, gain), 6) for c in columns)
         table.add_row(markup(f"{gain} {unit}"), *gains)
@@ -133,7 +169,7 @@ def print_workspace_tuning(result: WorkspaceTuning, saved: list[Path]) -> None:
     table = Table(title=f"dnnmrft tune: every loop identified in {markup(result.workspace)}")
     table.add_column("loop")
     table.add_column("structure")
-    for label in (*_GAIN_UNITS, "GM", "PM [deg]", "ISE +%"):
+    for label in (*_GAIN_UNITS, "GM", "GM 95 %", "PM [deg]", "PM 95 %", "ISE +%", "controller"):
         table.add_column(markup(label), justify="right")
     for tuning in result.loops:
         for column in tuning.loops:
@@ -143,12 +179,20 @@ def print_workspace_tuning(result: WorkspaceTuning, saved: list[Path]) -> None:
                 markup(column.structure),
                 *(number(getattr(column.gains, g), 5) for g in _GAIN_UNITS),
                 number(column.margins.gain_margin),
+                "-" if column.bounds is None else number(column.bounds.gain_margin.lower_95, 3),
                 number(column.margins.phase_margin_deg),
+                "-"
+                if column.bounds is None
+                else number(column.bounds.phase_margin_deg.lower_95, 3),
                 number(column.cost.ise_increase_pct, 3),
+                markup(column.controller.describe()),
             )
     console.print(table)
     units = ", ".join(f"{g} {u}" for g, u in _GAIN_UNITS.items())
     console.print(markup(f"gains: u = kp e + ki integral(e) - kd dy/dt ({units}, log units)"))
-    console.print("GM, PM: gain and phase margin; ISE +%: cost of the margin constraints")
+    console.print(
+        "GM, PM: gain and phase margin (95 %: the one-sided 95 % lower bound over the models "
+        "the test allows); ISE +%: cost of the margin constraints"
+    )
     for path in saved:
         console.print(markup(f"saved: {path}"))

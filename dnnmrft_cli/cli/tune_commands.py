@@ -6,13 +6,23 @@ library when they run (the command line imports this module at start-up).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from dnnmrft_cli.cli import output
-from dnnmrft_cli.cli.flags import JsonOpt, LoopOpt, QuietOpt, WorkspaceOpt
+from dnnmrft_cli.cli.flags import (
+    ConfidenceOpt,
+    ControllerRateOpt,
+    DerivativeOpt,
+    JsonOpt,
+    LoopOpt,
+    NominalOpt,
+    QuietOpt,
+    WorkspaceOpt,
+)
 from dnnmrft_cli.errors import SpecError, UnstableLoopError
 from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
 
@@ -83,13 +93,18 @@ def tune_command(
             show_default=False,
         ),
     ] = None,
+    controller_rate: ControllerRateOpt = None,
+    derivative: DerivativeOpt = None,
+    confidence: ConfidenceOpt = 0.99,
+    nominal: NominalOpt = False,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
     save: Annotated[bool, typer.Option(help="Write the result to the workspace.")] = True,
 ) -> None:
     """Optimal (ISE) PD/PID gains with their margins: one loop, or every identified loop."""
-    run_tune(loop, process, inner, structure, gm, pm, tradeoff, workspace, as_json, save)
+    flown = _Flown(controller_rate, derivative, confidence, nominal)
+    run_tune(loop, process, inner, structure, gm, pm, tradeoff, workspace, as_json, save, flown)
 
 
 def margins_command(
@@ -121,12 +136,39 @@ def margins_command(
     ] = None,
     warn_gm: Annotated[float, typer.Option(help="Warn below this gain margin.")] = 1.2,
     warn_pm: Annotated[float, typer.Option(help="Warn below this phase margin (deg).")] = 6.0,
+    controller_rate: ControllerRateOpt = None,
+    derivative: DerivativeOpt = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
 ) -> None:
     """Predict the margins of existing gains on (new) dynamics; warn near instability."""
-    run_margins(loop, gains, process, inner, inner_gains, warn_gm, warn_pm, workspace, as_json)
+    flown = _Flown(controller_rate, derivative)
+    run_margins(
+        loop, gains, process, inner, inner_gains, warn_gm, warn_pm, workspace, as_json, flown
+    )
+
+
+@dataclass(frozen=True)
+class _Flown:
+    """How the gains fly and over which models (the options tune and margins share)."""
+
+    controller_rate: str | None = None
+    derivative: str | None = None
+    confidence: float = 0.99
+    nominal: bool = False
+
+    def __post_init__(self) -> None:
+        from dnnmrft_cli.tuning.bounds import check_confidence
+
+        check_confidence(self.confidence, "--confidence")
+
+    def tuning(self) -> dict[str, object]:
+        """The keywords of the tuning workflows."""
+        return {
+            "controller_rate": self.controller_rate, "derivative": self.derivative,
+            "confidence": self.confidence, "nominal": self.nominal,
+        }  # fmt: skip
 
 
 def _say(kind: str, lines: tuple[str, ...]) -> None:
@@ -167,6 +209,7 @@ def _tune_all(
     workspace: Workspace,
     as_json: bool,
     save: bool,
+    flown: _Flown,
 ) -> None:
     """``dnnmrft tune`` without ``--loop``: every identified loop, stored once all are tuned."""
     from dnnmrft_cli.cli.render_tuning import print_workspace_tuning
@@ -174,8 +217,9 @@ def _tune_all(
 
     with output.progress() as steps:
         result = tune_workspace(
-            workspace, structure=structure, gm=gm, pm=pm, write=save, steps=steps
-        )
+            workspace, structure=structure, gm=gm, pm=pm, write=save, steps=steps,
+            **flown.tuning(),  # type: ignore[arg-type]
+        )  # fmt: skip
     _say("note", result.notes)
     for tuning in result.loops:
         _say("note", tuning.notes)
@@ -199,6 +243,7 @@ def run_tune(
     workspace_option: str | None,
     as_json: bool,
     save: bool,
+    flown: _Flown | None = None,
 ) -> None:
     """``dnnmrft tune``: one loop (``--loop``), else every loop identified in the workspace."""
     from dnnmrft_cli.cli.render_tuning import print_tuning
@@ -206,6 +251,7 @@ def run_tune(
     from dnnmrft_cli.workspace import Workspace
 
     workspace = Workspace.resolve(workspace_option)
+    flown = flown or _Flown()
     if loop is None:
         given = [
             f
@@ -215,7 +261,7 @@ def run_tune(
         if given:
             msg = f"{given[0]} applies to one loop: give it with --loop"
             raise SpecError(msg)
-        _tune_all(structure, gm, pm, workspace, as_json, save)
+        _tune_all(structure, gm, pm, workspace, as_json, save, flown)
         return
     name = loop_named(loop).name
     plant, inner_plant = _specs(name, process, inner)
@@ -223,6 +269,7 @@ def run_tune(
         result = tune(
             name, plant, inner=inner_plant, structure=structure, gm=gm, pm=pm,
             tradeoff=_levels(tradeoff), workspace=workspace, write=save, steps=steps,
+            **flown.tuning(),  # type: ignore[arg-type]
         )  # fmt: skip
     _say("note", result.notes)
     saved = workspace.tuning_path(name) if save else None
@@ -259,6 +306,7 @@ def run_margins(
     warn_pm: float,
     workspace_option: str | None,
     as_json: bool,
+    flown: _Flown | None = None,
 ) -> None:
     """``dnnmrft margins``."""
     from dnnmrft_cli.cli.render_tuning import print_margins
@@ -285,6 +333,8 @@ def run_margins(
     result = margins(
         name, plant, outer_gains, inner=inner_plant, inner_gains=parsed_inner,
         warn_gm=warn_gm, warn_pm=warn_pm, workspace=workspace,
+        controller_rate=None if flown is None else flown.controller_rate,
+        derivative=None if flown is None else flown.derivative,
     )  # fmt: skip
     _say("note", result.notes)
     if as_json:

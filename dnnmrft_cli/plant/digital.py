@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import ClassVar, Literal
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.loops import find_loop
 from dnnmrft_cli.serialise import Result
 
 __all__ = ["CONTINUOUS", "DERIVATIVES", "Derivative", "DigitalController"]
@@ -95,7 +96,7 @@ class DigitalController(Result):
 
     @staticmethod
     def parse_rates(text: str, loops: tuple[str, ...]) -> dict[str, float]:
-        """``"500"`` (every loop of ``loops``) or ``"roll=500,y=250"``, in Hz."""
+        """``"500"`` (every loop of ``loops``) or ``"roll=500,y=250"``, in Hz (aliases too)."""
         text = text.strip()
         if not text:
             msg = "--controller-rate is empty; expected e.g. 500 or roll=500,y=250"
@@ -104,8 +105,9 @@ class DigitalController(Result):
             return dict.fromkeys(loops, _rate(text, "--controller-rate"))
         rates: dict[str, float] = {}
         for part in text.split(","):
-            name, _, value = part.partition("=")
-            name = name.strip()
+            given, _, value = part.partition("=")
+            found = find_loop(given)
+            name = given.strip() if found is None else found.name
             if name not in loops:
                 msg = f"--controller-rate: no loop {name!r} here; loops: {', '.join(loops)}"
                 raise SpecError(msg)

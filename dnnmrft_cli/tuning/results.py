@@ -63,6 +63,9 @@ __all__ = [
 INNER_PM_FLOOR_DEG = 20.0
 #: Phase-margin floor (deg) of the outer loop of a lateral cascade.
 LATERAL_PM_FLOOR_DEG = 0.5
+#: The MRFT test whose oscillation a controller must outrun ten times (the seed's inner
+#: loops' beta).
+TEST_BETA = -0.73
 #: Most minimum-gain-margin levels in one trade-off curve (each is one tuning).
 MAX_TRADEOFF_LEVELS = 20
 #: Range of a trade-off level (minimum gain margin).
@@ -483,20 +486,21 @@ def _check_rate(
 ) -> None:
     """A controller at least ten times faster than the loop's oscillation (else SpecError).
 
-    The oscillation frequency is that of a relay test on the process (its phase at
-    -180 deg), the fastest an MRFT test of the loop oscillates at.
+    The oscillation frequency is that of the seed's MRFT test of the loop (beta
+    :data:`TEST_BETA`: the process's phase at ``-pi + arcsin(beta)``).
     """
     if controller.rate_hz is None:
         return
     loop = GriddedLoop(process)
     omega = frequency_at_phase(
-        process.frequency_response, -math.pi, loop.grid, loop.response, process.integrators
-    )
+        process.frequency_response, -math.pi + math.asin(TEST_BETA), loop.grid,
+        loop.response, process.integrators,
+    )  # fmt: skip
     w180 = float(np.asarray(omega).reshape(-1)[0])
     if math.isfinite(w180) and controller.rate_hz < 10.0 * w180 / (2 * math.pi):
         msg = (
-            f"a {controller.rate_hz:g} Hz controller is too slow for the {name} loop: it "
-            f"oscillates at up to {w180 / (2 * math.pi):.3g} Hz, and the controller must run "
+            f"a {controller.rate_hz:g} Hz controller is too slow for the {name} loop: its "
+            f"MRFT test oscillates at about {w180 / (2 * math.pi):.3g} Hz, and it must run "
             f"at least ten times faster ({10 * w180 / (2 * math.pi):.3g} Hz)"
         )
         raise SpecError(msg)

@@ -5,12 +5,18 @@ not given is the workspace's identified one; a lateral loop's trade-off curve co
 its predicted tracking (the figure-eight flown once per minimum gain margin), so the
 library call and the command give the same result. Tunings are stored only when
 ``write`` (the command's default; ``--no-save`` leaves the workspace as it was).
+
+Each loop flies on the controller :func:`~dnnmrft_cli.workflows.controllers.choose_controllers`
+picks (the caller's rate, else the identification's, else continuous); with an
+identification's model set the gains hold the request over it at ``confidence``
+(``nominal``: on the point model alone).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TypeVar
+from dataclasses import replace
+from typing import TYPE_CHECKING, TypeVar
 
 from dnnmrft_cli.errors import MissingResultError, SpecError
 from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
@@ -19,7 +25,18 @@ from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.tuning import results as tuning
 from dnnmrft_cli.tuning.results import Margins, Tuning, WorkspaceTuning
+from dnnmrft_cli.workflows.controllers import (
+    ChosenControllers,
+    RateSpec,
+    choose_controllers,
+    parse_derivative,
+)
 from dnnmrft_cli.workspace import Workspace, WorkspaceLike
+
+if TYPE_CHECKING:
+    from dnnmrft_cli.identification.identify import LoopIdentification
+    from dnnmrft_cli.plant.digital import DigitalController
+    from dnnmrft_cli.plant.model_set import ModelSet
 
 __all__ = ["identified_processes", "loop_processes", "margins", "tune", "tune_workspace"]
 
@@ -75,6 +92,10 @@ def tune(
     gm: float | None = None,
     pm: float | None = None,
     tradeoff: Sequence[float] | None = None,
+    controller_rate: RateSpec = None,
+    derivative: str | None = None,
+    confidence: float = 0.99,
+    nominal: bool = False,
     workspace: WorkspaceLike = None,
     write: bool = False,
     steps: Steps | None = None,
@@ -85,7 +106,11 @@ def tune(
     on the processes identified in ``workspace`` where they are not given. A lateral
     loop's ``tradeoff`` curve carries its predicted tracking
     (:func:`dnnmrft_cli.sim.tradeoff.predict_tracking`). ``write`` stores the tuning in
-    the workspace (``tuning/<loop>.json``).
+    the workspace (``tuning/<loop>.json``). ``controller_rate`` (Hz: one for every loop,
+    per loop, or ``"roll=500,y=250"``) and ``derivative`` (``measured``/``difference``)
+    say how the gains fly, where the identification's defaults do not apply; the model
+    sets of a workspace identification (of the processes not given) make the gains hold
+    their request at ``confidence`` unless ``nominal``.
 
     >>> import dnnmrft_cli as d
     >>> t = d.tune("roll", d.InnerProcess(K=68, T_prop=0.064, T1=0.2494, tau=0.0009))
@@ -97,9 +122,15 @@ def tune(
     if space is not None and write:
         space.check_writable()
     plant, inner_plant = loop_processes(name, process, inner, space)
+    known = _Identified(space, given=(process, inner), loop=name)
+    chosen = choose_controllers(name, controller_rate, parse_derivative(derivative), known.of)
     result = tuning.tune(
-        name, plant, inner=inner_plant, structure=structure, gm=gm, pm=pm, tradeoff=tradeoff
-    )
+        name, plant, inner=inner_plant, structure=structure, gm=gm, pm=pm, tradeoff=tradeoff,
+        controller=chosen.controller, inner_controller=chosen.inner_controller,
+        uncertainty=known.uncertainty(name), inner_uncertainty=known.inner_uncertainty(name),
+        confidence=confidence, nominal=nominal,
+    )  # fmt: skip
+    result = _noted(result, chosen)
     if result.tradeoff is not None and result.inner is not None:
         from dnnmrft_cli.sim.tradeoff import predict_tracking
 
@@ -107,6 +138,53 @@ def tune(
     if space is not None and write:
         space.write_tuning(result)
     return result
+
+
+class _Identified:
+    """What the workspace's identifications say of each loop's controller and models.
+
+    Only the identifications of processes taken from the workspace count: a process the
+    caller gave has no test behind it (no recorded controller, no model set).
+    """
+
+    def __init__(
+        self,
+        space: Workspace | None,
+        given: tuple[object, object] = (None, None),
+        loop: str = "",
+    ) -> None:
+        self._space = space
+        self._given = given
+        self._loop = loop
+
+    def _record(self, loop: str) -> LoopIdentification | None:
+        own = loop == self._loop
+        if self._space is None or self._given[0 if own else 1] is not None:
+            return None
+        found = self._space.find_identification(loop)
+        return None if found is None else found.identified
+
+    def of(self, loop: str) -> tuple[DigitalController, str] | None:
+        """The controller recorded with ``loop``'s identification, and its source."""
+        record = self._record(loop)
+        if record is None or not record.controller.sampled:
+            return None
+        return record.controller, record.controller_source or "the identification"
+
+    def uncertainty(self, loop: str) -> ModelSet | None:
+        """The model set of ``loop``'s identification."""
+        record = self._record(loop)
+        return None if record is None else record.uncertainty
+
+    def inner_uncertainty(self, loop: str) -> ModelSet | None:
+        """The model set of the inner loop's identification (x/y), else ``None``."""
+        inner = LATERAL_LOOPS.get(loop)
+        return None if inner is None else self.uncertainty(inner)
+
+
+def _noted(result: Tuning, chosen: ChosenControllers) -> Tuning:
+    """``result`` with the notes saying which controllers it was computed for."""
+    return replace(result, notes=(*chosen.notes, *result.notes))
 
 
 def identified_processes(
@@ -123,6 +201,10 @@ def tune_workspace(
     structure: str | None = None,
     gm: float | None = None,
     pm: float | None = None,
+    controller_rate: RateSpec = None,
+    derivative: str | None = None,
+    confidence: float = 0.99,
+    nominal: bool = False,
     write: bool = False,
     steps: Steps | None = None,
 ) -> WorkspaceTuning:
@@ -132,7 +214,8 @@ def tune_workspace(
     inner process, exactly as :func:`tune` does for that one loop: ``gm``/``pm`` constrain
     each inner loop tuned alone and the outer loop of each cascade. ``structure`` is that
     of the lateral cascades (``pd-pd`` or ``pd-pid``; ``pd`` is the inner loops' only
-    structure). ``write`` stores every tuning once all succeeded.
+    structure). ``controller_rate``, ``derivative``, ``confidence`` and ``nominal`` are
+    :func:`tune`'s. ``write`` stores every tuning once all succeeded.
     :class:`MissingResultError` when nothing is identified, or when a lateral loop's inner
     loop is not. ``steps`` hears of each loop tuned.
     """
@@ -150,11 +233,24 @@ def tune_workspace(
         )
         raise MissingResultError(msg)
     lateral_structure = None if structure == "pd" else structure
+    form = parse_derivative(derivative)
+    known = _Identified(space)
     tunings: list[Tuning] = []
     for loop in counted(steps, "tuning", list(processes)):
         inner_name = LATERAL_LOOPS.get(loop)
+        chosen = choose_controllers(loop, controller_rate, form, known.of)
+        flown = {
+            "controller": chosen.controller, "inner_controller": chosen.inner_controller,
+            "uncertainty": known.uncertainty(loop),
+            "inner_uncertainty": known.inner_uncertainty(loop),
+            "confidence": confidence, "nominal": nominal,
+        }  # fmt: skip
         if inner_name is None:
-            tunings.append(tuning.tune(loop, processes[loop], gm=gm, pm=pm))
+            flown.pop("inner_controller")
+            flown.pop("inner_uncertainty")
+            tunings.append(
+                _noted(tuning.tune(loop, processes[loop], gm=gm, pm=pm, **flown), chosen)
+            )
             continue
         inner = processes.get(inner_name)
         if not isinstance(inner, InnerProcess):
@@ -164,10 +260,14 @@ def tune_workspace(
             )
             raise MissingResultError(msg)
         tunings.append(
-            tuning.tune(
-                loop, processes[loop], inner=inner, structure=lateral_structure, gm=gm, pm=pm
+            _noted(
+                tuning.tune(
+                    loop, processes[loop], inner=inner, structure=lateral_structure, gm=gm,
+                    pm=pm, **flown,
+                ),
+                chosen,
             )
-        )
+        )  # fmt: skip
     result = WorkspaceTuning(str(space.root), tuple(tunings), tuple(notes))
     if write:
         for each in result.loops:
@@ -184,15 +284,30 @@ def margins(
     inner_gains: PidGains | None = None,
     warn_gm: float = 1.2,
     warn_pm: float = 6.0,
+    controller_rate: RateSpec = None,
+    derivative: str | None = None,
     workspace: WorkspaceLike = None,
 ) -> Margins:
-    """:func:`dnnmrft_cli.tuning.results.margins`, the processes not given the workspace's."""
+    """:func:`dnnmrft_cli.tuning.results.margins`, the processes not given the workspace's.
+
+    The gains fly on the controller :func:`tune` would pick (``controller_rate``,
+    ``derivative``, else the identification's, else continuous).
+    """
     name = loop_named(loop).name
     if LATERAL_LOOPS.get(name) is None and inner_gains is not None:
         msg = f"inner gains apply to the lateral loops x and y, not to {name}"
         raise SpecError(msg)
     plant, inner_plant = loop_processes(name, process, inner, workspace)
-    return tuning.margins(
+    space = (
+        None
+        if process is not None and (inner is not None or inner_plant is None)
+        else (Workspace.of(workspace))
+    )
+    known = _Identified(space, given=(process, inner), loop=name)
+    chosen = choose_controllers(name, controller_rate, parse_derivative(derivative), known.of)
+    result = tuning.margins(
         name, plant, gains, inner=inner_plant, inner_gains=inner_gains,
-        warn_gm=warn_gm, warn_pm=warn_pm,
+        warn_gm=warn_gm, warn_pm=warn_pm, controller=chosen.controller,
+        inner_controller=chosen.inner_controller,
     )  # fmt: skip
+    return replace(result, notes=(*chosen.notes, *result.notes))
