@@ -28,6 +28,7 @@ from dnnmrft_cli.errors import SpecError
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOPS, MRFT_BETA
 from dnnmrft_cli.mrft.describing_function import harmonic_balance_phase
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import CONTINUOUS
 from dnnmrft_cli.plant.frequency import frequency_at_phase
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.sim.flight import FlightGains
@@ -146,11 +147,16 @@ def flight_gains(
     lateral_structure: str = "pd-pd",
     min_gain_margin: float | None = None,
     check_vehicle: bool = True,
+    as_flown: bool = False,
 ) -> tuple[FlightGains, dict[str, str]]:
     """Gains of every loop and where each came from (``file:...``, ``mirrored``, ``tuned``).
 
     ``min_gain_margin`` constrains the x/y loops tuned here (the seed's ``gamma_m``).
+    The loops tuned here are tuned for the continuous PID of the seed, or with
+    ``as_flown`` for the vehicle's own controllers (:meth:`Vehicle.controllers`: its
+    inner and outer rates).
     """
+    flown = vehicle.controllers() if as_flown else {}
     lin: LinearParameters = vehicle.linear_parameters()
     chosen, source = _from_files(vehicle, lin, tuning, check_vehicle=check_vehicle)
     for loop, other in _MIRROR.items():
@@ -167,13 +173,18 @@ def flight_gains(
                 None if min_gain_margin is None else Constraints(min_gain_margin=min_gain_margin)
             )
             tuned = tune_named_loop(
-                loop, lin.loop(loop), inner, structure=lateral_structure, constraints=constraints
-            )
+                loop, lin.loop(loop), inner, structure=lateral_structure, constraints=constraints,
+                controller=flown.get(loop, CONTINUOUS),
+                inner_controller=flown.get(LATERAL_LOOPS[loop], CONTINUOUS),
+            )  # fmt: skip
             if LATERAL_LOOPS[loop] not in chosen and tuned.inner is not None:
                 chosen[LATERAL_LOOPS[loop]] = tuned.inner.gains
                 source[LATERAL_LOOPS[loop]] = "tuned"
         else:
-            tuned = tune_named_loop(loop, lin.loop(loop), constraints=SUPPORT_CONSTRAINTS)
+            tuned = tune_named_loop(
+                loop, lin.loop(loop), constraints=SUPPORT_CONSTRAINTS,
+                controller=flown.get(loop, CONTINUOUS),
+            )  # fmt: skip
         chosen[loop] = tuned.gains
         source[loop] = "tuned"
     return FlightGains(**{loop: chosen[loop] for loop in _LOOPS}), source

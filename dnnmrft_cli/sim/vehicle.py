@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from dnnmrft_cli.errors import PhysicalRangeError, ResourceLimitError, SpecError
+from dnnmrft_cli.plant.digital import DigitalController
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import Result
 
@@ -94,6 +95,8 @@ class LinearParameters(Result):
         """The process of loop ``name`` (roll, pitch, yaw, altitude, x, y)."""
         process: InnerProcess | LateralProcess = getattr(self, name)
         return process
+
+
 @dataclass(frozen=True, kw_only=True)
 class Vehicle(Result):
     """Physical parameters of one multirotor (quadrotor, X mixing of the seed's matrix).
@@ -262,6 +265,20 @@ class Vehicle(Result):
         """Collective command ``u_thrust`` that holds this vehicle at hover."""
         return self.mass_kg * GRAVITY / (4.0 * self.max_rotor_thrust_n)
 
+    def controllers(self) -> dict[str, DigitalController]:
+        """The controller each loop flies on here, by loop name.
+
+        The inner loops (roll, pitch, yaw) at ``inner_hz``, altitude and x/y at
+        ``outer_hz``, each on its measured rate (the simulator's PDs take the derivative
+        from the sensed rates and velocities).
+        """
+        inner = DigitalController(self.inner_hz)
+        outer = DigitalController(self.outer_hz)
+        return {
+            "roll": inner, "pitch": inner, "yaw": inner,
+            "altitude": outer, "x": outer, "y": outer,
+        }  # fmt: skip
+
     def linear_parameters(self) -> LinearParameters:
         """The hover linearisation (module docstring): what DNN-MRFT should identify."""
         f4 = 4.0 * self.max_rotor_thrust_n
@@ -365,6 +382,8 @@ class Vehicle(Result):
             outer_hz=self.outer_hz,
             position_hz=self.position_hz,
         )
+
+
 # -- presets -----------------------------------------------------------------------------
 def _qdrone(name: str, inner: InnerProcess, outer: LateralProcess, mass_kg: float) -> Vehicle:
     # The QDrone's motors: thrust-to-weight 1.9 at its own 1125 g (seed section Results).

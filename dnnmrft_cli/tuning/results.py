@@ -596,6 +596,8 @@ def tune_named_loop(
     inner: InnerProcess | None = None,
     structure: str | None = None,
     constraints: Constraints | None = None,
+    controller: DigitalController = CONTINUOUS,
+    inner_controller: DigitalController = CONTINUOUS,
 ) -> Tuning:
     """:func:`tune` with explicit outer ``constraints``.
 
@@ -606,9 +608,13 @@ def tune_named_loop(
     if constraints is None or inner_name is not None:
         gm = None if constraints is None else constraints.min_gain_margin
         pm = None if constraints is None else constraints.min_phase_margin_deg
-        return tune(name, process, inner=inner, structure=structure, gm=gm, pm=pm)
+        return tune(
+            name, process, inner=inner, structure=structure, gm=gm, pm=pm,
+            controller=controller, inner_controller=inner_controller,
+        )  # fmt: skip
     plant = _inner_process(name, process)
-    return _tuning(name, "pd", plant, tune_inner(plant, constraints))
+    tuned = tune_inner(plant, constraints, controller)
+    return _tuning(name, "pd", plant, tuned, controller=controller)
 
 
 def _describe(m: StabilityMargins) -> str:
