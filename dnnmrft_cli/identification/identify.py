@@ -24,13 +24,13 @@ poorly), or a measured beta the planned law would not give.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, replace
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import MissingResultError, ModelFileError, NothingUsableError
+from dnnmrft_cli.errors import MissingResultError, ModelFileError, NothingUsableError, SpecError
 from dnnmrft_cli.identification.class_costs import predicted_period, unit_gain
 from dnnmrft_cli.identification.class_table import ClassEntry, ClassGroup, ClassTable
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, Box
@@ -50,6 +50,7 @@ from dnnmrft_cli.mrft.segments import MrftSegment, find_segments
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import DigitalController
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.results import Tuning, tune
@@ -63,6 +64,7 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+_P = TypeVar("_P", InnerProcess, LateralProcess)
 #: Largest difference between the measured beta and what the planned law gives.
 BETA_TOLERANCE = 0.06
 #: Lowest top-class probability that is not flagged.
@@ -89,6 +91,9 @@ WAVE_ITERATIONS = 12
 WAVE_PRIOR = 0.0
 #: Rounds of placing the switches for the best model so far and fitting again.
 PLACEMENTS = 2
+#: The smallest process delay an inner loop is given where the fitted delay less the
+#: test's hold falls below it [s] (with a warning: below the domain).
+MIN_DELAY_S = 1e-4
 
 
 @dataclass(frozen=True)
@@ -180,6 +185,15 @@ class LoopIdentification(Result):
         or ``workspace``); ``None`` for an inner loop.
     warnings : tuple of str
         The in-domain checks that failed.
+    test_rate_hz : float or None
+        The rate [Hz] of the controller that flew the test (``None``: not known, a file
+        of ``dnnmrft.identification/2`` or before).
+    test_hold_s : float
+        What the fit's delay held of the test's own sampling and ``process`` does not
+        [s]: half a period of ``test_rate_hz`` for an inner loop, 0 for x/y (whose
+        delay is the process's); 0 in a file of ``dnnmrft.identification/2`` or before,
+        whose ``process`` kept it in ``tau``. The loop as the test flew it is
+        ``process`` with ``tau + test_hold_s``.
 
     """
 
@@ -199,6 +213,17 @@ class LoopIdentification(Result):
     inner_loop: str | None = None
     inner_source: str | None = None
     warnings: tuple[str, ...] = ()
+    test_rate_hz: float | None = None
+    test_hold_s: float = 0.0
+
+    def as_tested(self) -> InnerProcess | LateralProcess:
+        """``process`` as the test flew it: its delay with the test's hold."""
+        return _with_hold(self.process, self.test_hold_s)
+
+
+def _with_hold(process: _P, hold_s: float) -> _P:
+    """``process`` with ``hold_s`` [s] more delay (itself where ``hold_s`` is 0)."""
+    return process if hold_s == 0 else replace(process, tau=float(process.tau) + hold_s)
 
 
 def _model_inner(rows: Array) -> InnerProcess:
@@ -282,27 +307,60 @@ def _setup(
     features: Array,
     models: IdentificationModels,
     inner: LoopIdentification | None,
-    inner_process: InnerProcess | None,
-    inner_class: int | None,
+    inner_found: tuple[InnerProcess | None, int | None, float],
 ) -> _Setup:
+    """The domain's table, network input, model and box.
+
+    ``inner_found`` is the workspace's inner process, its class and the hold its test
+    had [s] (used where ``inner`` is ``None``). The lateral model is the inner process as
+    its loop flies (the inner test's hold as delay: the inner controller holds its
+    command) closed by the inner gains, times the lateral process.
+    """
     if loop.kind == "inner":
         group = models.inner_table.groups[0]
         return _Setup(group, models.inner_network, features, _model_inner, INNER_BOX, None, None)
     source = "workspace"
+    inner_process, inner_class, hold = inner_found
     if inner is not None:
         source = "log"
         inner_class = inner.class_id
         inner_process = inner.process if isinstance(inner.process, InnerProcess) else None
+        hold = inner.test_hold_s
     if inner_process is None or inner_class is None:
         msg = f"the {loop.name} loop needs an identified inner loop"
         raise MissingResultError(msg)
-    inner_gains = (
-        inner.tuning.gains if inner is not None else tune(str(loop.inner), inner_process).gains
-    )
+    flown = _with_hold(inner_process, hold)
+    inner_gains = inner.tuning.gains if inner is not None else tune(str(loop.inner), flown).gains
     x = lateral_input(features, inner_class, len(models.inner_table.classes))
     group = models.lateral_table.group(inner_class)
-    model = _model_lateral(inner_process, inner_gains)
+    model = _model_lateral(flown, inner_gains)
     return _Setup(group, models.lateral_network, x, model, LATERAL_BOX, loop.inner, source)
+
+
+def _test_rate(test_rate_hz: float | None, log_rate_hz: float) -> float:
+    """The rate of the controller that flew the test [Hz] (the log's where not given)."""
+    rate = log_rate_hz if test_rate_hz is None else test_rate_hz
+    try:
+        DigitalController(rate)
+    except SpecError as err:
+        msg = f"the rate of the controller that flew the test: {err}"
+        raise SpecError(msg) from None
+    return float(rate)
+
+
+def _process_delay(fitted: float, hold: float, rate: float, low: float) -> tuple[float, str]:
+    """The process's delay: the fitted delay less the test's hold; a warning below ``low``."""
+    delay = fitted - hold
+    if delay >= low:
+        return delay, ""
+    warning = (
+        f"the fitted delay {1e3 * fitted:.2f} ms less the test's hold {1e3 * hold:.2f} ms"
+        f" (half a period at {rate:g} Hz) is {1e3 * delay:.2f} ms, below the domain's"
+        f" {1e3 * low:.2f} ms: the controller that flew the test ran faster than {rate:g} Hz,"
+        f" or the loop is outside the domain (delay taken as {1e3 * max(delay, MIN_DELAY_S):.2f}"
+        " ms)"
+    )
+    return max(delay, MIN_DELAY_S), warning
 
 
 def _classify(setup: _Setup) -> tuple[list[ClassEntry], tuple[Alternative, ...], float]:
@@ -357,12 +415,13 @@ def _warnings(
 
 def _on_logged_wave(
     model: Model,
+    periodic: MeasuredCycle,
     logged: MeasuredCycle,
     fit: Fit,
     starts: list[Array],
     box: tuple[Array, Array],
     kind: str,
-) -> Fit:
+) -> tuple[Fit, MeasuredCycle, int]:
     """The best of ``fit`` (periodic response) and the fits to the logged wave.
 
     Two fits to the logged wave (:mod:`.wave_response`): with the switches where the
@@ -372,30 +431,33 @@ def _on_logged_wave(
     free parameters (one per switch that may move), so their fit must beat the others
     by what fitting the noise alone gains (Akaike's two per parameter: the squared
     error times ``1 + 2 S / N``, ``S`` switches, ``N`` samples).
+
+    Returns the best fit, the cycle it was fitted to and the switches it placed.
     """
     modes = MODES[kind]
-    best = fit
+    best, cycle, placed_switches = fit, periodic, 0
     if fit_error(model, logged, best.parameters, modes) < best.error:
         on_wave = fit_cycle(model, logged, [best.parameters, *starts], box,
                             iterations=WAVE_ITERATIONS, modes=modes, prior=WAVE_PRIOR)  # fmt: skip
-        best = on_wave if on_wave.error < best.error else best
+        if on_wave.error < best.error:
+            best, cycle = on_wave, logged
     score = best.error**2
     for _ in range(PLACEMENTS):
         placed = with_placed_switches(model, logged, best.parameters, modes)
         if placed.wave is None or placed.samples is None:
-            return best
+            break
         free = int(np.count_nonzero(placed.wave.slack > 0))
         penalty = 1.0 + 2.0 * free / max(placed.samples[1].size, 1)
         if fit_error(model, placed, best.parameters, modes) ** 2 * penalty >= score:
-            return best
+            break
         on_placed = fit_cycle(
             model, placed, [best.parameters, *starts], box,
             iterations=WAVE_ITERATIONS, modes=modes, prior=WAVE_PRIOR,
         )  # fmt: skip
         if on_placed.error**2 * penalty >= score:
-            return best
-        best, score = on_placed, on_placed.error**2 * penalty
-    return best
+            break
+        best, score, cycle, placed_switches = on_placed, on_placed.error**2 * penalty, placed, free
+    return best, cycle, placed_switches
 
 
 def identify_segment(
@@ -407,14 +469,26 @@ def identify_segment(
     inner_process: InnerProcess | None = None,
     inner_class: int | None = None,
     log_rate_hz: float = 500.0,
+    test_rate_hz: float | None = None,
 ) -> LoopIdentification:
     """Identify one segment (module docstring).
 
     ``loop`` defaults to the segment's. A lateral loop needs its inner loop: ``inner``
-    (identified now) or ``inner_process`` with ``inner_class`` (from the workspace).
-    ``log_rate_hz`` is the log's rate (for the beta check).
+    (identified now) or ``inner_process`` with ``inner_class`` (from the workspace; its
+    test taken to be flown at ``test_rate_hz`` too). ``log_rate_hz`` is the log's rate
+    (for the beta check); ``test_rate_hz`` the rate of the controller that flew the test
+    (default: the log's).
+
+    The test's own sampling is separated from the process: the switches of a log are
+    placed at the middle of their sample intervals, half a controller period before the
+    controller made them on average, so an inner loop's fitted delay is the process's plus
+    ``1 / (2 test_rate_hz)`` (``test_hold_s``), which ``process`` leaves out (the tuning
+    counts the hold of the controller it tunes for). A lateral loop's model carries the
+    inner loop's hold, which takes that half period, so its fitted delay is the process's.
     """
     spec = loop_named(loop or segment.loop)
+    rate = _test_rate(test_rate_hz, log_rate_hz)
+    hold = 0.5 / rate if spec.kind == "inner" else 0.0
     cycle = segment.last_cycle
     if cycle is None:
         msg = f"the {spec.name} MRFT segment has no full steady cycle to identify"
@@ -423,7 +497,7 @@ def identify_segment(
     measured = MeasuredCycle.from_features(features, beta=_pair_beta(segment))
     if segment.cycles.folded is not None:
         measured = measured.with_folded(segment.cycles.folded)
-    setup = _setup(spec, features, models, inner, inner_process, inner_class)
+    setup = _setup(spec, features, models, inner, (inner_process, inner_class, 0.5 / rate))
     entries, alternatives, confidence = _classify(setup)
     starts = [_point(e.process) for e in entries]
     box = (np.asarray(setup.box.lows), np.asarray(setup.box.highs))
@@ -433,26 +507,34 @@ def identify_segment(
     folded = segment.cycles.folded
     logged = measured.with_logged_wave(folded) if folded is not None else None
     if logged is not None:
-        fit = _on_logged_wave(setup.model, logged, fit, [fit.parameters, *starts], box, spec.kind)
+        fit, _, _ = _on_logged_wave(
+            setup.model, measured, logged, fit, [fit.parameters, *starts], box, spec.kind
+        )
     p = fit.parameters
     gain = recover_gain(setup.model, p, measured, segment.amplitude, segment.h)
     if not (math.isfinite(gain) and gain > 0):
         msg = f"the {spec.name} cycle could not be reproduced by any model of the domain"
         raise NothingUsableError(msg)
     process: InnerProcess | LateralProcess
+    delay, low_delay = _process_delay(float(p[-1]), hold, rate, float(setup.box.lows[-1]))
     if spec.kind == "inner":
-        process = InnerProcess(K=gain, T_prop=float(p[0]), T1=float(p[1]), tau=float(p[2]))
+        process = InnerProcess(K=gain, T_prop=float(p[0]), T1=float(p[1]), tau=delay)
     else:
-        process = LateralProcess(K=gain, T2=float(p[0]), tau=float(p[1]))
+        process = LateralProcess(K=gain, T2=float(p[0]), tau=delay)
     planned = setup.group.beta
     expected = _expected_beta(setup.model, p, spec.name, spec.kind, planned, log_rate_hz)
     warnings = _warnings(setup, measured, fit, confidence, (planned, segment.beta, expected))
-    inner_model = inner.process if inner is not None else inner_process
-    tuning = (
-        tune(spec.name, process)
-        if spec.kind == "inner"
-        else tune(spec.name, process, inner=inner_model)  # type: ignore[arg-type]
-    )
+    if low_delay:
+        warnings.append(low_delay)
+    # The tuning meets the test's hold as delay (the loop as a controller at the test's
+    # rate flies it) until it models the sampled controller itself.
+    if spec.kind == "inner":
+        tuning = tune(spec.name, _with_hold(process, hold))
+    else:
+        inner_model = inner.as_tested() if inner is not None else inner_process
+        if isinstance(inner_model, InnerProcess) and inner is None:
+            inner_model = _with_hold(inner_model, 0.5 / rate)
+        tuning = tune(spec.name, process, inner=inner_model)  # type: ignore[arg-type]
     return LoopIdentification(
         loop=spec.name,
         process=process,
@@ -470,4 +552,6 @@ def identify_segment(
         inner_loop=setup.inner_loop,
         inner_source=setup.source,
         warnings=tuple(warnings),
+        test_rate_hz=rate,
+        test_hold_s=hold,
     )

@@ -46,11 +46,14 @@ __all__ = [
     "identify_log",
 ]
 
-IDENTIFY_SCHEMA = "dnnmrft.identify/2"
-IDENTIFICATION_SCHEMA = "dnnmrft.identification/2"
-#: The versions before +-inf was written apart from NaN (a ``null`` float reads as NaN).
-_IDENTIFY_READS = ("dnnmrft.identify/1",)
-_IDENTIFICATION_READS = ("dnnmrft.identification/1",)
+IDENTIFY_SCHEMA = "dnnmrft.identify/3"
+IDENTIFICATION_SCHEMA = "dnnmrft.identification/3"
+#: The earlier versions still read: /1 before +-inf was written apart from NaN (a ``null``
+#: float reads as NaN); /2 before the test's hold was taken out of an inner process's
+#: delay (its ``process`` keeps it: ``test_hold_s`` reads as 0, ``test_rate_hz`` as not
+#: known).
+_IDENTIFY_READS = ("dnnmrft.identify/2", "dnnmrft.identify/1")
+_IDENTIFICATION_READS = ("dnnmrft.identification/2", "dnnmrft.identification/1")
 
 #: Where a lateral loop's inner loop comes from when the log has none: the inner loop's
 #: name -> its identified process and class (``None``: not identified anywhere).
@@ -59,7 +62,7 @@ InnerSource = Callable[[str], "tuple[InnerProcess, int | None] | None"]
 
 @dataclass(frozen=True)
 class Identification(Result):
-    """``dnnmrft.identify/2``: every loop identified in one log.
+    """``dnnmrft.identify/3``: every loop identified in one log.
 
     ``profile`` is the profile the log was read with. It is not written in the command's
     output (``None`` after reading that back, and for a segment given alone); the
@@ -88,7 +91,7 @@ class Identification(Result):
 
 @dataclass(frozen=True)
 class IdentificationRecord(Result):
-    """``dnnmrft.identification/2``: one loop's identification as the workspace keeps it.
+    """``dnnmrft.identification/3``: one loop's identification as the workspace keeps it.
 
     ``process`` is the loop's identified process (SOIPTD for an inner loop, lateral for
     x/y); ``class_id`` its class (``None``: not known, as for a process entered by hand
@@ -130,7 +133,7 @@ class IdentificationRecord(Result):
         )  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
-        """The flat ``dnnmrft.identification/2`` object."""
+        """The flat ``dnnmrft.identification/3`` object."""
         if self.identified is None:
             return super().to_dict()
         tail = {"log": jsonable(self.log), "source": self.source, "profile": self.profile}
@@ -231,6 +234,7 @@ def identify_log(
     inner_from: InnerSource | None = None,
     inner_where: str = "",
     steps: Steps | None = None,
+    controller_rates: Mapping[str, float] | None = None,
 ) -> Identification:
     """Identify every usable MRFT segment of a log (module docstring).
 
@@ -240,7 +244,9 @@ def identify_log(
     in the log (``inner_where`` names where it looks, for the message when it has none).
     ``models`` are loaded models or their folder (default: the installed models), read
     only once the log has segments to identify. ``steps`` hears of the reading, the
-    segment search and each loop identified.
+    segment search and each loop identified. ``controller_rates`` gives, per loop, the
+    rate [Hz] of the controller that flew its test (default: the log's rate of the
+    loop's command; :func:`~.identify.identify_segment`'s ``test_rate_hz``).
     """
     if isinstance(source, MrftSegment):
         chosen = [source]
@@ -266,7 +272,7 @@ def identify_log(
         rate = rates.get(segment.loop, math.nan)
         result = _identify_one(
             segment, loaded, done, (inner_from, inner_where),
-            rate if math.isfinite(rate) else 500.0,
+            (rate if math.isfinite(rate) else 500.0, (controller_rates or {}).get(segment.loop)),
         )  # fmt: skip
         done[segment.loop] = result
         results.append(result)
@@ -288,13 +294,16 @@ def _identify_one(
     models: IdentificationModels,
     done: dict[str, LoopIdentification],
     earlier: tuple[InnerSource | None, str],
-    rate: float,
+    rates: tuple[float, float | None],
 ) -> LoopIdentification:
+    rate, test_rate = rates
     if segment.loop not in LATERAL_LOOPS:
-        return identify_segment(segment, models, log_rate_hz=rate)
+        return identify_segment(segment, models, log_rate_hz=rate, test_rate_hz=test_rate)
     inner_name = LATERAL_LOOPS[segment.loop]
     if inner_name in done:
-        return identify_segment(segment, models, inner=done[inner_name], log_rate_hz=rate)
+        return identify_segment(
+            segment, models, inner=done[inner_name], log_rate_hz=rate, test_rate_hz=test_rate
+        )
     inner_from, where = earlier
     found = None if inner_from is None else inner_from(inner_name)
     if found is None:
@@ -308,4 +317,5 @@ def _identify_one(
     return identify_segment(
         segment, models, inner_process=process,
         inner_class=_inner_class(process, class_id, models), log_rate_hz=rate,
+        test_rate_hz=test_rate,
     )  # fmt: skip

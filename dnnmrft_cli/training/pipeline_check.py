@@ -130,7 +130,12 @@ def _tuned(
 
 def _identified_loops(identification: Identification) -> dict[str, InnerProcess | LateralProcess]:
     """What the workspace keeps: each loop's last identified process, inner loops first."""
-    kept = {r.loop: r.process for r in identification.records()}
+    # The processes as the tests flew them (the test's hold in the delay): the tuning
+    # here is continuous and meets the controller's hold as delay.
+    kept = {
+        r.loop: r.process if r.identified is None else r.identified.as_tested()
+        for r in identification.records()
+    }
     return {loop: kept[loop] for loop in LOOP_NAMES if loop in kept}
 
 
