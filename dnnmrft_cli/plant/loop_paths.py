@@ -75,9 +75,11 @@ def controller_grid(
 
 def _largest_delay(process: FrequencyResponse) -> float:
     delays = [float(np.max(getattr(process, "tau", 0.0)))]
-    for part in ("inner", "outer"):
-        if hasattr(process, part):
-            delays.append(float(np.max(getattr(getattr(process, part), "tau", 0.0))))
+    delays.extend(
+        float(np.max(getattr(getattr(process, part), "tau", 0.0)))
+        for part in ("inner", "outer")
+        if hasattr(process, part)
+    )
     return max(delays)
 
 
@@ -97,7 +99,7 @@ def loop_paths(
         return LoopPaths(w, p, p / s, p * s, s)
     if isinstance(process, InnerProcess | LateralProcess):
         return sampled_process_paths(zoh_discretise(process, controller.period_s), controller, w)
-    from dnnmrft_cli.plant.sampled_cascade import cascade_paths  # noqa: PLC0415
+    from dnnmrft_cli.plant.sampled_cascade import cascade_paths
 
     return cascade_paths(process, controller, w)
 
