@@ -13,6 +13,7 @@ the machine it runs on). Quoted in ``docs/tuning.md``, "The loop as flown".
 
 from __future__ import annotations
 
+import functools
 import timeit
 
 import numpy as np
@@ -50,12 +51,11 @@ def main() -> None:
         print(f"| {inner_hz:g} Hz | {outer_hz:g} Hz | {derivative} | {phase} | {gain} |")
     slow_inner = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.03)
     for outer_hz in (250.0, 50.0):
-        cascade = LateralCascade(
-            slow_inner, PidGains(0.5, 0.0, 0.06), Y, DigitalController(1000.0)
-        )
+        cascade = LateralCascade(slow_inner, PidGains(0.5, 0.0, 0.06), Y, DigitalController(1000.0))
         outer = DigitalController(outer_hz)
         grid = controller_grid(cascade, outer)
-        best = min(timeit.repeat(lambda: loop_paths(cascade, outer, grid), number=20, repeat=5))
+        call = functools.partial(loop_paths, cascade, outer, grid)
+        best = min(timeit.repeat(call, number=20, repeat=5))
         print(
             f"1 kHz inner (30 ms delay), {outer_hz:g} Hz outer: {grid.size} frequencies, "
             f"{best / 20 * 1e3:.1f} ms a call"
