@@ -354,9 +354,15 @@ def tune_loop(
         return unconstrained
     if constraints.met_by(unconstrained.margins):
         return replace(unconstrained, constraints=constraints)
-    if constraints.min_gain_margin is None:
-        tuned = _pm_form(loop, structure, reference, constraints)
-    else:
+    tuned = None
+    if constraints.min_phase_margin_deg is not None or constraints.min_gain_margin is None:
+        # The phase-margin form under the raised box; with a gain margin too, it is the
+        # answer where it already meets it (the gain-margin form's gamma_m box ends at
+        # GM_CEILING on the rule's continuous loop, short of some sampled loops' optimum).
+        tuned = _pm_form(loop, structure, reference, replace(constraints, min_gain_margin=None))
+        if not constraints.met_by(tuned.margins):
+            tuned = None if constraints.min_gain_margin is not None else tuned
+    if tuned is None:
         problem = _Problem(loop, structure, reference, constraints)
         tuned = _result(problem, _optimise(problem), None)
     if not constraints.met_by(tuned.margins):

@@ -118,12 +118,22 @@ def test_contradictory_constraints(bad):
     "constraints",
     [
         Constraints((0.5, 10.0), min_gain_margin=19.0),  # a small PM forbids a large GM
-        Constraints((20.0, 90.0), min_gain_margin=19.0, min_phase_margin_deg=88.0),
     ],
 )
 def test_unreachable_constraints(qdrone_roll, constraints):
     with pytest.raises(ConstraintError):
         tune_loop(qdrone_roll, "pd", "step", constraints)
+
+
+def test_a_large_gain_and_phase_margin_together_are_reachable_by_a_slow_pd(qdrone_roll):
+    """PM 88 deg and GM 19: a PD whose crossover sits far below the lags (GM ~250)."""
+    constraints = Constraints((20.0, 90.0), min_gain_margin=19.0, min_phase_margin_deg=88.0)
+    tuned = tune_loop(qdrone_roll, "pd", "step", constraints)
+    assert constraints.met_by(tuned.margins)
+    # the margins are the loop's own, not the rule's: recomputed independently
+    again = stability_margins(GriddedLoop(qdrone_roll), tuned.gains)
+    assert again.gain_margin >= 19.0
+    assert again.phase_margin_deg >= 88.0 - 0.05
 
 
 def test_phase_margin_constraint_reports_its_cost(qdrone_roll, qdrone_y, set_one):

@@ -10,6 +10,7 @@ from dnnmrft_cli.errors import MissingResultError, ResultFormatError, SpecError
 from dnnmrft_cli.identification.identify_log import IdentificationRecord
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.tuning.results import Tuning, WorkspaceTuning, tune
+from dnnmrft_cli.workflows.tune import tune as tune_loop_of
 from dnnmrft_cli.workflows.tune import tune_workspace
 from dnnmrft_cli.workspace import Workspace
 
@@ -42,10 +43,12 @@ def test_inner_loops_come_first_in_the_loop_table_order(five_loops):
 
 def test_each_loop_is_what_tune_gives_it_alone(five_loops):
     """The independent check: the same loop through the one-loop call, compared whole."""
-    _, result = five_loops
+    ws, result = five_loops
     for tuning in result.loops:
         alone = tune(tuning.loop, PROCESSES[tuning.loop], inner=INNER.get(tuning.loop), gm=1.5)
-        assert tuning.to_dict() == alone.to_dict()
+        assert {**tuning.to_dict(), "notes": []} == alone.to_dict()
+        # the one-loop workflow on the same workspace says the same of the controller
+        assert tuning.to_dict() == tune_loop_of(tuning.loop, gm=1.5, workspace=ws).to_dict()
 
 
 def test_gm_constrains_inner_loops_alone_and_the_outer_loop_of_each_cascade(five_loops):
