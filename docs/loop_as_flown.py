@@ -20,14 +20,14 @@ import numpy as np
 
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
-from dnnmrft_cli.plant.digital import DigitalController
+from dnnmrft_cli.plant.digital import Derivative, DigitalController
 from dnnmrft_cli.plant.loop_paths import controller_grid, loop_paths
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 
 ROLL = InnerProcess(K=68.0, T_prop=0.064, T1=0.2494, tau=0.0009)
 Y = LateralProcess(K=1.1516, T2=1.1629, tau=0.0005)
 INNER_PD = PidGains(1.5102, 0.0, 0.17045)
-PAIRS = [
+PAIRS: list[tuple[float, float, Derivative]] = [
     (500.0, 250.0, "measured"),
     (500.0, 250.0, "difference"),
     (1000.0, 250.0, "measured"),

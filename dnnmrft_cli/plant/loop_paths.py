@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dnnmrft_cli.errors import SpecError
+from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
 from dnnmrft_cli.plant.discretisation import DiscreteProcess, zoh_discretise
 from dnnmrft_cli.plant.frequency import FrequencyResponse, log_grid, process_grid
@@ -99,6 +100,9 @@ def loop_paths(
         return LoopPaths(w, p, p / s, p * s, s)
     if isinstance(process, InnerProcess | LateralProcess):
         return sampled_process_paths(zoh_discretise(process, controller.period_s), controller, w)
+    if not isinstance(process, LateralCascade):
+        msg = f"no sampled paths for a {type(process).__name__}"
+        raise SpecError(msg)
     from dnnmrft_cli.plant.sampled_cascade import cascade_paths
 
     return cascade_paths(process, controller, w)
@@ -131,8 +135,8 @@ def sampled_process_paths(
     first state, the measured rate the second.
     """
     w = np.asarray(omega, dtype=float)
-    z = np.exp(1j * w * discrete.dt)
-    z_inv = 1.0 / z
+    z = np.asarray(np.exp(1j * w * discrete.dt), dtype=complex)
+    z_inv = np.asarray(1.0 / z, dtype=complex)
     n = discrete.order
     phi = discrete.phi[0]
     gamma = discrete.gamma_now[0][None, :] + discrete.gamma_prev[0][None, :] * z_inv[:, None]

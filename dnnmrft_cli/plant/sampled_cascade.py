@@ -205,7 +205,7 @@ def _times(v: Complex, m: Float) -> Complex:
 def _solve_shifted(w: Complex, r: Float, h: Complex) -> Complex:
     """``(w I - r)^-1 h`` for each row, ``r`` 1x1 or 2x2 (explicit, no cancellation)."""
     if r.shape[0] == 1:
-        return h / (w - r[0, 0])[:, None]
+        return np.asarray(h / (w - r[0, 0])[:, None])
     d00, d11 = w - r[0, 0], w - r[1, 1]
     det = d00 * d11 - r[0, 1] * r[1, 0]
     x0 = (d11 * h[:, 0] + r[0, 1] * h[:, 1]) / det
@@ -251,14 +251,16 @@ def _lifted(
     result = np.empty((flat.size, 2), dtype=complex)
     for start in range(0, flat.size, _CHUNK):
         theta_m = flat[start : start + _CHUNK]
-        w_shift = np.expm1(1j * theta_m)  # z - 1, exact near z = 1
-        z_inv = np.exp(-1j * theta_m)
+        sin = np.sin(theta_m)
+        versine = 2.0 * np.sin(0.5 * theta_m) ** 2  # 1 - cos, exact near z = 1
+        w_shift = -versine + 1j * sin  # z - 1
+        z_inv = (1.0 - versine) - 1j * sin
         v = _resolvent(w_shift, step_minus_identity, g_now, g_prev, z_inv, n_in)
-        delay = z_inv**d
+        delay = np.exp(-1j * d * theta_m)
         feedback = _inner_feedback(cascade, z_inv, v[:, 0] * delay, v[:, 1] * delay)
         x_out = _times(v, out_map.T) + g1[lateral][None, :] * z_inv[:, None] + g2[lateral][None, :]
-        hold = 1.0 / (-np.expm1(-1j * theta_m))  # 1 / (1 - z^-1)
-        weight = feedback * delay * hold * np.exp(1j * theta_m * p)
+        hold = 1.0 / (versine + 1j * sin)  # 1 / (1 - z^-1)
+        weight = feedback * hold * np.exp(1j * (p - d) * theta_m)
         result[start : start + theta_m.size] = x_out * weight[:, None]
     lifted = result.reshape(omega.size, ratio, 2).mean(axis=1)
     factor = hold_num * shift
