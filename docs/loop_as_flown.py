@@ -3,7 +3,7 @@
 Run: python docs/loop_as_flown.py
 
 Prints, for the seed's QDrone roll and y processes (Table MRFT_OAC_results) with the
-inner PD of its Gains Set I, the flown proportional path of the lateral loop
+inner PD ``kp = 1.5102``, ``kd = 0.17045``, the flown proportional path of the lateral loop
 (:func:`dnnmrft_cli.plant.sampled_cascade.cascade_paths`) divided by the continuous
 cascade ``G_in,cl G_out``, at 2, 5 and 20 rad/s, for a few pairs of rates; then the time
 of one ``loop_paths`` call on the tuner's grid (``controller_grid``) of a cascade whose

@@ -23,7 +23,12 @@ from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
 from dnnmrft_cli.plant.loop_paths import controller_grid, loop_paths
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
-from dnnmrft_cli.plant.sampled_cascade import cascade_paths, inner_spectral_radius
+from dnnmrft_cli.plant.sampled_cascade import (
+    _averaged,
+    _lifted,
+    cascade_paths,
+    inner_spectral_radius,
+)
 from dnnmrft_cli.plant.sampled_loop import _map, _Pid, _Plant, _Rows, _unit, digital_loop
 
 ROLL = {"K": 68.0, "T_prop": 0.064, "T1": 0.2494}
@@ -311,6 +316,17 @@ def test_a_non_integer_ratio_is_approximated_by_its_average(inner_ms, outer_ms, 
     scaled = [PidGains(shape.kp * s, 0.0, shape.kd * s) for s in (gm * (1 - rel), gm * (1 + rel))]
     below, above = (_periodic_radius(cascade, g, outer, 1e-4) for g in scaled)
     assert below < 1 < above
+
+
+def test_the_average_is_the_exact_lift_with_a_pickup_half_an_inner_sample_late():
+    """At a whole ratio the average differs from the exact lift by ``e^{-j w T_i / 2}``."""
+    cascade = _cascade(0.0012, 0.0015, INNER_PD, DigitalController(1000.0))
+    omega = np.array([1.0, 5.0, 20.0, 100.0, 400.0])
+    exact, _ = _lifted(cascade, 0.004, 4, omega)
+    average, _ = _averaged(cascade, 0.004, omega)
+    late = np.exp(-0.5j * omega * 1e-3)
+    # Second order in w T_i: the pickup's spread over the inner sample.
+    assert np.all(np.abs(average / exact - late) <= (omega * 1e-3) ** 2 / 4)
 
 
 def test_bad_cascades_are_refused():
