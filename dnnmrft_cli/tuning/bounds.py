@@ -24,7 +24,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from dnnmrft_cli.errors import ConstraintError, SpecError
+from dnnmrft_cli.errors import ConstraintError, SpecError, UnstableLoopError
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
@@ -150,7 +150,10 @@ class UncertainLoop:
         def at(u: Array) -> StabilityMargins:
             key = np.asarray(u, dtype=float).tobytes()
             if key not in cache:
-                cache[key] = stability_margins(self.loop_at(u), gains)
+                try:
+                    cache[key] = stability_margins(self.loop_at(u), gains)
+                except UnstableLoopError:  # the model's inner loop is unstable already
+                    cache[key] = _UNSTABLE
             return cache[key]
 
         return at
@@ -175,7 +178,7 @@ class UncertainLoop:
         if n == 0:
             value = g(np.zeros(0))
             return value, value
-        from dnnmrft_cli.plant.model_set import whitened_bound  # noqa: PLC0415
+        from dnnmrft_cli.plant.model_set import whitened_bound
 
         return whitened_bound(g, n, self.radius(confidence))
 
@@ -191,6 +194,13 @@ class UncertainLoop:
         return MarginBounds(out[0], out[1])
 
 
+#: The margins of a model whose loop is unstable whatever the gains under study.
+_UNSTABLE = StabilityMargins(
+    stable=False, gain_margin=0.0, phase_margin_deg=-180.0, gain_crossover_rad_s=math.nan,
+    phase_crossover_rad_s=math.nan, delay_margin_s=0.0, lower_gain_margin=math.nan,
+)  # fmt: skip
+
+
 def _unbounded(value: float) -> float:
     return math.inf if value >= 1e3 else float(value)
 
@@ -204,7 +214,11 @@ def raised_request(
         nxt = max(step, current * 1.01)
     else:
         nxt = current + max(requested - reached, 0.1)
-    return None if nxt >= ceiling else nxt
+    if nxt < ceiling:
+        return nxt
+    # past the search's ceiling: try just below it once, then stop
+    top = ceiling * 0.99 if ratio else ceiling - 0.5
+    return top if current < top else None
 
 
 def best_of(values: Sequence[float]) -> float:
@@ -271,7 +285,16 @@ def robust_tuning(
         try:
             current = tune_with(nxt)
         except ConstraintError:
-            break
+            # the gain-margin form found nothing: a slower loop by its phase margin
+            pm_now = nxt.min_phase_margin_deg or floor_pm
+            top = nxt.phase_margin_deg[1] - 0.5
+            if pm_now + 10.0 >= top:
+                break
+            nxt = replace(nxt, min_gain_margin=want_gm, min_phase_margin_deg=pm_now + 10.0)
+            try:
+                current = tune_with(replace(nxt, min_gain_margin=None))
+            except ConstraintError:
+                break
         request, rounds = nxt, rounds + 1
     _, chosen, gm_low, pm_low = best
     met = (want_gm is None or gm_low >= want_gm * (1 - 1e-3)) and pm_low >= floor_pm - 0.05
