@@ -125,7 +125,7 @@ def _print_evaluation(result: object) -> None:
     from rich.table import Table
 
     from dnnmrft_cli.training.evaluation import Evaluation
-    from dnnmrft_cli.training.evaluation_card import format_value
+    from dnnmrft_cli.training.evaluation_card import format_value, request_notes, verdict_text
 
     if not isinstance(result, Evaluation):
         return
@@ -160,3 +160,17 @@ def _print_evaluation(result: object) -> None:
             f"{result.models}; {result.seconds:.0f} s"
         )
     )
+    if not result.requests:
+        return
+    requests = Table(title="requests, on the true loop as the controller it was tuned for flies it")
+    for column in ("request", "figure", "DNN-MRFT", "target", "result"):
+        justify = "left" if column in ("request", "figure") else "right"
+        requests.add_column(column, justify=justify)
+    for check in result.request_checks():
+        requests.add_row(
+            escape(check.request), escape(check.figure), format_value(check.value),
+            escape(check.target), verdict_text(check.passed),
+        )  # fmt: skip
+    console.print(requests)
+    for note in request_notes(result):
+        console.print(escape(note))

@@ -10,22 +10,38 @@ points), each with a random gain ``K = c K1`` (``K1`` gives ``|G(j W0)| = 1`` at
 ``default_rng([seed, index])``: the figures do not depend on the workers. The training
 data come from seed 0; the default :data:`EVALUATION_SEED` is another.
 
+The controller each sample's gains are tuned for and fly on
+(:class:`~dnnmrft_cli.plant.digital.DigitalController`, drawn after the rest so the
+draws above stay those of earlier versions): the inner PD at the inner test's rate; for
+a lateral sample the outer PD at an integer division of it in 50-250 Hz
+(:func:`.flights.outer_rates`, uniform over the divisors), the lateral test flown with
+the inner loop at the inner rate. The derivative: even samples a measured rate, odd ones
+a backward difference (an inner sample's inner PD; a lateral sample's outer PD, its inner
+PD differentiating the measured rate, the gyro).
+
+The truth is the TRUE process flown by that controller (its rates, its zero-order holds,
+its derivative form; :mod:`.evaluation_truth`): margins, ISE and the optimum the joint
+cost divides by are those of the sampled loop (a lateral cascade lifted to the outer
+rate). The tunings are ``dnnmrft tune``'s of the identified model for the same
+controller. Besides the figures below, each sample scores the requests of
+:mod:`.evaluation_requests` (the inner phase-margin floor, default and ``--nominal``;
+the lateral ``--gm 1.5`` with pd-pd and pd-pid) with the issue's targets.
+
 Inner loop (flown as roll): one simulated MRFT test at the inner table's beta, read back
 by the segment finder; DNN-MRFT identifies it (:func:`.identify.identify_segment`), the
 baseline (:mod:`.baseline`) reads it by the describing function. Then, for each:
 
-* joint cost ``J`` = ISE of its gains on the TRUE loop as flown / ISE of
-  ``dnnmrft tune``'s optimum for it (gains in true units, so a gain error counts); gains
-  that destabilise the true loop, or no gains at all (identification refused), count as
-  ``J = inf``. The loop as flown is the true process with the hold of the controller
-  that flew the test (:func:`.flights.as_flown`: half a controller period of delay),
-  the loop the gains meet when that controller flies them; ``J_nominal`` is the same
-  against the process without the hold (reported beside, no target);
+* joint cost ``J`` = ISE of its gains (DNN-MRFT's: the ``--nominal`` tuning for the
+  controller) on the TRUE loop as flown / ISE of ``dnnmrft tune``'s optimum for it
+  (gains in true units, so a gain error counts); gains that destabilise the true loop,
+  or no gains at all (identification refused), count as ``J = inf``; ``J_nominal`` is
+  the same on the continuous loop (the paper's PID; reported beside, no target);
 * ``|G(j W0)|`` error: ``|G_model(j Wm)| / |G_true(j Wm)| - 1`` at the measured test
   frequency ``Wm = 2 pi / T0`` (the baseline's ``G_model`` is the describing function's
   ``pi a0 / (4 h)``);
-* class accuracy: the identified class is the lowest-cost class of the true process
-  (:func:`.dataset.class_costs`, as the training labels);
+* class accuracy: the identified class is the lowest-cost class of the true process as
+  the test saw it (:func:`.flights.as_flown`: its hold in the delay; as the training
+  labels);
 * margins: those predicted (``dnnmrft tune`` on the identified model) against those the
   same gains have on the true loop as flown (:func:`~dnnmrft_cli.tuning.margins.stability_margins`):
   ``|dPM|`` [deg] and ``|dGM| / GM``. The baseline predicts only the rule's nominal
@@ -62,6 +78,14 @@ from numpy.typing import NDArray
 from dnnmrft_cli.identification.domains import DomainName
 from dnnmrft_cli.loops import MRFT_BETA
 from dnnmrft_cli.serialise import Result
+from dnnmrft_cli.training.evaluation_requests import (
+    RequestCheck,
+    RequestFigures,
+    RequestScore,
+    order_statistic,
+    request_checks,
+    request_figures,
+)
 from dnnmrft_cli.tuning.results import INNER_PM_FLOOR_DEG, LATERAL_PM_FLOOR_DEG
 
 __all__ = [
@@ -80,12 +104,15 @@ __all__ = [
     "Targets",
     "figures",
     "figures_by_log_rate",
+    "figures_of_requests",
     "order_statistic",
 ]
 
-SCHEMA = "dnnmrft.evaluate/2"
-#: ``/1`` wrote an infinite ``J`` (no gains, an unstable loop) as ``null`` (read as NaN).
-_READS = ("dnnmrft.evaluate/1",)
+SCHEMA = "dnnmrft.evaluate/3"
+#: ``/1`` wrote an infinite ``J`` (no gains, an unstable loop) as ``null`` (read as NaN);
+#: ``/2`` had no requests (read with none) and scored on the process plus half a
+#: controller sample of delay.
+_READS = ("dnnmrft.evaluate/1", "dnnmrft.evaluate/2")
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 #: Most processes one evaluation may take (bounded time).
@@ -131,7 +158,7 @@ class Sample(Result):
     in_domain: bool = False
     j: float = math.nan
     j_baseline: float = math.nan
-    #: ``J`` against the process without the controller's hold (module docstring).
+    #: ``J`` on the continuous loop (the paper's PID, no sampling; module docstring).
     j_nominal: float = math.nan
     j_baseline_nominal: float = math.nan
     magnitude_error: float = math.nan
@@ -147,6 +174,13 @@ class Sample(Result):
     failure: str = ""
     #: Log rate of the test scored (the lateral test's for a lateral sample) [Hz].
     log_hz: float = math.nan
+    #: The controllers the gains were tuned for and scored with: the inner rate, the
+    #: outer rate (lateral samples) [Hz], and the derivative form of the loop scored.
+    inner_hz: float = math.nan
+    outer_hz: float = math.nan
+    derivative: str = ""
+    #: The requests tuned for and their scores (:mod:`.evaluation_requests`).
+    requests: tuple[RequestScore, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -185,7 +219,7 @@ class Check(Result):
 
 @dataclass(frozen=True)
 class Evaluation(Result):
-    """``dnnmrft.evaluate/2``: the figures of DNN-MRFT and the baseline on one domain."""
+    """``dnnmrft.evaluate/3``: the figures of DNN-MRFT and the baseline on one domain."""
 
     SCHEMA = SCHEMA
     READS = _READS
@@ -211,6 +245,8 @@ class Evaluation(Result):
     #: The tests flown without noise (bias, rates and guards kept): a study of the
     #: method's own error, not the issue's figure.
     noise_free: bool = False
+    #: DNN-MRFT's figures per request (:mod:`.evaluation_requests`), in request order.
+    requests: tuple[RequestFigures, ...] = ()
 
     @property
     def time_ratio(self) -> float:
@@ -229,6 +265,10 @@ class Evaluation(Result):
             return math.inf
         return self.identify_median_s / self.baseline_median_s
 
+    def request_checks(self) -> tuple[RequestCheck, ...]:
+        """Every request's figures against the issue's targets (``passed`` None: printed)."""
+        return tuple(check for f in self.requests for check in request_checks(f))
+
     def checks(self) -> tuple[Check, ...]:
         """Every figure: DNN-MRFT, its target (if any), the baseline, PASS and beat."""
         d, b, t = self.dnnmrft, self.baseline, self.targets
@@ -236,9 +276,10 @@ class Evaluation(Result):
             ("joint cost J, median", d.j_median, t.j_median, b.j_median, True),
             ("joint cost J, 95th percentile", d.j_p95, t.j_p95, b.j_p95, True),
             ("joint cost J, worst", d.j_worst, None, b.j_worst, True),
-            ("J nominal (no hold), median", d.j_nominal_median, None, b.j_nominal_median, True),
-            ("J nominal (no hold), 95th percentile", d.j_nominal_p95, None, b.j_nominal_p95,
+            ("J on the continuous loop, median", d.j_nominal_median, None, b.j_nominal_median,
              True),
+            ("J on the continuous loop, 95th percentile", d.j_nominal_p95, None,
+             b.j_nominal_p95, True),
             ("|G(jW0)| error, median", d.magnitude_error_median, t.magnitude_error_median,
              b.magnitude_error_median, True),
             ("class accuracy", d.class_accuracy, None, b.class_accuracy, False),
@@ -256,14 +297,6 @@ class Evaluation(Result):
                 beats = bool(value < base or value == base == 0)
             out.append(Check(name, value, target, base, passed, beats))
         return tuple(out)
-
-
-def order_statistic(values: Array, q: float) -> float:
-    """The smallest value with at least the fraction ``q`` at or below it (nan ignored)."""
-    v = np.sort(values[~np.isnan(values)])
-    if v.size == 0:
-        return math.nan
-    return float(v[min(max(math.ceil(q * v.size) - 1, 0), v.size - 1)])
 
 
 def figures(samples: tuple[Sample, ...], method: str, floor_deg: float) -> Figures:
@@ -311,6 +344,16 @@ def figures(samples: tuple[Sample, ...], method: str, floor_deg: float) -> Figur
     )
 
 
+def figures_of_requests(samples: tuple[Sample, ...]) -> tuple[RequestFigures, ...]:
+    """DNN-MRFT's figures of each request over the samples read back, in request order."""
+    by_name: dict[str, list[RequestScore]] = {}
+    for sample in samples:
+        if sample.read_back:
+            for score in sample.requests:
+                by_name.setdefault(score.name, []).append(score)
+    return tuple(request_figures(scores) for scores in by_name.values())
+
+
 def figures_by_log_rate(result: Evaluation, method: str) -> tuple[tuple[float, Figures], ...]:
     """One method's figures over the samples of each log rate, slowest log first."""
     floor = INNER_PM_FLOOR_DEG if result.domain == "inner" else LATERAL_PM_FLOOR_DEG
@@ -319,5 +362,3 @@ def figures_by_log_rate(result: Evaluation, method: str) -> tuple[tuple[float, F
         (rate, figures(tuple(s for s in result.samples if s.log_hz == rate), method, floor))
         for rate in rates
     )
-
-

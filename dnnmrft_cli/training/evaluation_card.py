@@ -19,6 +19,9 @@ __all__ = [
     "check_card_output",
     "format_value",
     "merged_card_section",
+    "request_lines",
+    "request_notes",
+    "verdict_text",
     "write_card_evaluation",
 ]
 
@@ -60,7 +63,52 @@ def card_block(result: Evaluation, command: str) -> str:
             f"| {check.figure} | {format_value(check.value)} | {format_value(check.baseline)}"
             f" | {target}{verdict} |"
         )
+    if result.requests:
+        lines += ["", *request_lines(result)]
     return "\n".join(lines)
+
+
+def verdict_text(passed: bool | None) -> str:
+    """``PASS``, ``FAIL`` or nothing (a figure printed, not judged)."""
+    return "" if passed is None else ("PASS" if passed else "FAIL")
+
+
+def request_notes(result: Evaluation) -> list[str]:
+    """One line per request: its tests, how they were tuned, and why any got no gains."""
+    notes = []
+    for f in result.requests:
+        given = f.tests - f.no_gains
+        how = "over the model set" if f.robust == given and given else (
+            f"over the model set in {f.robust} of {given}" if f.robust else "on the point model"
+        )  # fmt: skip
+        why = "; ".join(f"{count} x {reason}" for reason, count in f.failures)
+        notes.append(
+            f"{f.name}: {f.tests} tests, tuned {how}; no gains {f.no_gains}"
+            + (f" ({why})" if why else "")
+        )
+    return notes
+
+
+def request_lines(result: Evaluation) -> list[str]:
+    """The card's table of the requests (the truth: the loop as its controller flies it)."""
+    lines = [
+        (
+            "Requests, each scored on the true loop as the controller it was tuned for flies"
+            " it (inner rate, outer rate and derivative form drawn per test):"
+        ),
+        "",
+        *(f"- {note}" for note in request_notes(result)),
+        "",
+        "| request | figure | DNN-MRFT | target |",
+        "|---|---|---|---|",
+    ]
+    for check in result.request_checks():
+        verdict = verdict_text(check.passed)
+        target = f"{check.target} {verdict}".strip()
+        lines.append(
+            f"| {check.request} | {check.figure} | {format_value(check.value)} | {target} |"
+        )
+    return lines
 
 
 def merged_card_section(existing: str, block: str, domain: str) -> str:

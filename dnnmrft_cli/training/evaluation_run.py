@@ -30,6 +30,7 @@ from dnnmrft_cli.training.evaluation import (
     Evaluation,
     Sample,
     figures,
+    figures_of_requests,
     order_statistic,
 )
 from dnnmrft_cli.training.evaluation_samples import (
@@ -220,6 +221,7 @@ def evaluate(
         seconds=time.perf_counter() - begin,
         samples=samples,
         noise_free=noise_free,
+        requests=figures_of_requests(samples),
     )
 
 

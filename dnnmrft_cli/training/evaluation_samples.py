@@ -12,7 +12,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any, Protocol, cast
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -21,10 +21,10 @@ from dnnmrft_cli.identification.class_costs import unit_gain
 from dnnmrft_cli.identification.domains import INNER_BOX, LATERAL_BOX, DomainName
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import CONTINUOUS, Derivative, DigitalController
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.training.baseline import (
     INNER_RULE,
-    LATERAL_RULE,
     FixedRule,
     baseline_tuning,
 )
@@ -33,18 +33,35 @@ from dnnmrft_cli.training.evaluation import (
     INNER_CONFIRM,
     INNER_LOOP,
     LATERAL_CONFIRM,
-    LATERAL_LOOP,
     NORMALISING_BETA,
     RELAY_RANGE,
     Sample,
 )
-from dnnmrft_cli.training.flights import Conditions, as_flown, fly, random_conditions
+from dnnmrft_cli.training.evaluation_requests import (
+    INNER_REQUESTS,
+    RequestScore,
+)
+from dnnmrft_cli.training.evaluation_truth import (
+    FlownLoop,
+    model_process,
+    no_gains,
+    score_request,
+    tune_options,
+)
+from dnnmrft_cli.training.flights import (
+    Conditions,
+    as_flown,
+    at_controller_rate,
+    fly,
+    outer_rates,
+    random_conditions,
+)
 
 if TYPE_CHECKING:
     from dnnmrft_cli.identification.class_table import ClassTable
     from dnnmrft_cli.mrft.segments import MrftSegment
-    from dnnmrft_cli.tuning.loop import Reference
     from dnnmrft_cli.tuning.margins import StabilityMargins
+    from dnnmrft_cli.tuning.optimal import Constraints
     from dnnmrft_cli.tuning.results import Tuning
 
 __all__ = [
@@ -52,11 +69,11 @@ __all__ = [
     "Identifier",
     "SampleSpec",
     "Truth",
+    "derivative_of",
     "draw_samples",
     "evaluate_sample",
     "magnitude_error",
     "margin_errors",
-    "relative_ise",
     "true_outer",
     "without_noise",
 ]
@@ -105,32 +122,35 @@ class SampleSpec:
     outer_seed: int = 0
     #: ``c`` of the lateral process: its ``K`` is ``c K1`` (:func:`true_outer`).
     outer_gain: float = 1.0
+    #: The controller the inner gains fly on: the inner test's rate, a derivative form.
+    inner_controller: DigitalController = CONTINUOUS
+    #: A lateral sample's outer controller: an integer division of the inner rate.
+    outer_controller: DigitalController | None = None
 
 
 @dataclass(frozen=True)
 class Truth:
-    """What a sample is scored on: the loop as flown and, for ``J_nominal``, without hold."""
+    """What a sample is scored on (:mod:`.evaluation_truth`).
 
-    flown: InnerProcess | LateralCascade
-    optimum_ise: float
-    nominal: InnerProcess | LateralCascade
-    nominal_optimum_ise: float
+    ``flown``: the true loop as the tuning's controller flies it; ``continuous``: the same
+    process under the continuous PID (the paper's loop, ``J_nominal``); ``test_view``: the
+    process as the MRFT test saw it (its hold in the delay), for the class and the
+    ``|G|`` error; ``constraints``: the unconstrained problem of the loop (its
+    phase-margin box) that ``J`` divides by.
+    """
 
-    def j(self, gains: PidGains, reference: str) -> tuple[float, float]:
-        """``J`` of ``gains`` on the loop as flown and on the nominal process."""
+    flown: FlownLoop
+    continuous: FlownLoop
+    test_view: InnerProcess | LateralCascade
+    constraints: Constraints
+
+    def j(self, gains: PidGains, reference: str = "step") -> tuple[float, float]:
+        """``J`` of ``gains`` on the loop as flown and on the continuous loop."""
+        ref = "ramp" if reference == "ramp" else "step"
         return (
-            relative_ise(self.flown, gains, self.optimum_ise, reference),
-            relative_ise(self.nominal, gains, self.nominal_optimum_ise, reference),
+            self.flown.j(gains, "pd", ref, self.constraints),
+            self.continuous.j(gains, "pd", ref, self.constraints),
         )
-
-
-def relative_ise(
-    process: InnerProcess | LateralCascade, gains: PidGains, optimum_ise: float, reference: str
-) -> float:
-    """ISE of ``gains`` on ``process`` over ``optimum_ise``; ``inf`` if unstable."""
-    from dnnmrft_cli.tuning.ise import gains_ise
-
-    return gains_ise(process, gains, cast("Reference", reference)) / optimum_ise
 
 
 def magnitude_error(model: complex, true: complex) -> float:
@@ -197,11 +217,8 @@ def _stable(process: InnerProcess, gains: PidGains) -> bool:
 
 
 def _true_margins(process: InnerProcess | LateralCascade, gains: PidGains) -> StabilityMargins:
-    from dnnmrft_cli.tuning.loop import GriddedLoop
-    from dnnmrft_cli.tuning.margins import stability_margins
-
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        return stability_margins(GriddedLoop(process), gains)
+    """Margins of ``gains`` on ``process`` under the continuous PID (benchmarks use it)."""
+    return FlownLoop(process).margins(gains)
 
 
 @dataclass(frozen=True)
@@ -220,18 +237,21 @@ class _Scores:
 
 def _score_identified(
     truth: Truth,
-    model: Any,  # noqa: ANN401 - the identified model (InnerProcess or LateralCascade)
+    model: Any,  # noqa: ANN401 - the identified model as the test saw it
+    tuning: Tuning,
     identified: Identified,
     segment: MrftSegment,
     true_class: int,
 ) -> _Scores:
-    """The identified loop's figures on the true loop as flown (module docstring)."""
-    process = truth.flown
-    tuning = identified.tuning
+    """``tuning``'s figures on the true loop as flown (module docstring).
+
+    ``model`` is the identified process (or cascade) as the test saw it, compared with
+    the truth's test view for the ``|G|`` error.
+    """
     j, j_nominal = truth.j(tuning.gains, tuning.reference)
     omega = 2 * math.pi / segment.period_s
-    magnitude = magnitude_error(_response(model, omega), _response(process, omega))
-    actual = _true_margins(process, tuning.gains)
+    magnitude = magnitude_error(_response(model, omega), _response(truth.test_view, omega))
+    actual = truth.flown.margins(tuning.gains)
     pm, gm = margin_errors(tuning.margins, actual)
     correct = identified.class_id == true_class
     return _Scores(j, j_nominal, magnitude, correct, pm, gm, identified.in_domain, _pm_of(actual))
@@ -265,11 +285,10 @@ def _score_baseline(truth: Truth, segment: MrftSegment | None, rule: FixedRule) 
     except DnnMrftError:
         return _Baseline(seconds=time.perf_counter() - start)
     seconds = time.perf_counter() - start
-    process = truth.flown
     j, j_nominal = truth.j(base.gains, "step")
     omega = 2 * math.pi / segment.period_s
-    magnitude = abs(base.magnitude / abs(_response(process, omega)) - 1.0)
-    actual = _true_margins(process, base.gains)
+    magnitude = abs(base.magnitude / abs(_response(truth.test_view, omega)) - 1.0)
+    actual = truth.flown.margins(base.gains)
     pm = abs(base.nominal_phase_margin_deg - actual.phase_margin_deg) if actual.stable else math.inf
     return _Baseline(j, j_nominal, magnitude, pm, base.gains, seconds, _pm_of(actual))
 
@@ -318,19 +337,41 @@ def draw_samples(
         conditions = random_conditions(rng, inner_beta, INNER_CONFIRM)
         h = _log_uniform(rng, RELAY_RANGE)
         flight_seed = int(rng.integers(2**31))
+        rate = conditions.controller_hz
         if domain == "inner":
-            specs.append(SampleSpec(index, inner, conditions, h, flight_seed))
+            inner_controller = DigitalController(rate, derivative_of(index))
+            specs.append(
+                SampleSpec(
+                    index, inner, conditions, h, flight_seed, inner_controller=inner_controller
+                )
+            )
             continue
         outer = LATERAL_BOX.lateral_processes(LATERAL_BOX.sample(rng, 1)[0])[0]
         outer_gain = _log_uniform(rng, GAIN_RANGE)
         outer_conditions = random_conditions(rng, NORMALISING_BETA, LATERAL_CONFIRM)
+        outer_h, outer_seed = _log_uniform(rng, RELAY_RANGE), int(rng.integers(2**31))
+        # One vehicle: the lateral test flies the inner loop at the inner controller's rate.
+        outer_conditions = at_controller_rate(rng, outer_conditions, rate)
+        rates = outer_rates(rate)
+        outer_controller = DigitalController(
+            rates[int(rng.integers(len(rates)))], derivative_of(index)
+        )
         specs.append(
             SampleSpec(
                 index, inner, conditions, h, flight_seed, outer, outer_conditions,
-                _log_uniform(rng, RELAY_RANGE), int(rng.integers(2**31)), outer_gain,
+                outer_h, outer_seed, outer_gain, DigitalController(rate), outer_controller,
             )
         )  # fmt: skip
     return specs
+
+
+def derivative_of(index: int) -> Derivative:
+    """The derivative form of sample ``index``: measured for even ones, a difference for odd.
+
+    An inner sample's inner PD takes it; a lateral sample's outer PD takes it and its
+    inner PD differentiates the measured rate (the gyro, as PX4 and ArduPilot do).
+    """
+    return "measured" if index % 2 == 0 else "difference"
 
 
 def without_noise(spec: SampleSpec) -> SampleSpec:
@@ -357,18 +398,67 @@ def _identify(
     return found, time.perf_counter() - start, ""
 
 
+def _inner_truth(spec: SampleSpec) -> Truth:
+    from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
+
+    true = spec.inner
+    return Truth(
+        FlownLoop(true, spec.inner_controller),
+        FlownLoop(true),
+        as_flown(true, spec.inner_conditions.controller_hz),
+        INNER_CONSTRAINTS,
+    )
+
+
+def _refused(
+    requests: tuple[tuple[str, Any, float], ...], failure: str
+) -> tuple[RequestScore, ...]:
+    return tuple(no_gains(name, margin, value, failure) for name, margin, value in requests)
+
+
+def _inner_tunings(
+    found: Identified, model: InnerProcess, controller: DigitalController
+) -> tuple[Tuning, Tuning]:
+    """The default (robust where the identification has a model set) and nominal tunings."""
+    from dnnmrft_cli.tuning.results import tune
+
+    nominal = tune(INNER_LOOP, model, controller=controller, **tune_options(found, nominal=True))
+    options = tune_options(found)
+    if not options:
+        return nominal, nominal
+    return tune(INNER_LOOP, model, controller=controller, **options), nominal
+
+
+def _inner_requests(
+    found: Identified, model: InnerProcess, truth: Truth, controller: DigitalController
+) -> tuple[Tuning | None, tuple[RequestScore, ...]]:
+    """The inner requests' scores, and the nominal tuning (``None``: no gains)."""
+    try:
+        default, nominal = _inner_tunings(found, model, controller)
+    except DnnMrftError as err:
+        return None, _refused(INNER_REQUESTS, f"{INNER_LOOP} tuning: {err}")
+    robust = bool(tune_options(found))
+    optimum = ("pd", "step", truth.constraints)
+    scores = []
+    for (name, margin, value), tuning, is_robust in zip(
+        INNER_REQUESTS, (default, nominal), (robust, False), strict=True
+    ):
+        scores.append(
+            score_request(name, margin, value, tuning, truth.flown, optimum, robust=is_robust)
+        )
+    return nominal, tuple(scores)
+
+
 def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -> Sample:
     from dnnmrft_cli.identification.class_table import lowest_cost_class
     from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
-    from dnnmrft_cli.tuning.results import tune
 
     true = spec.inner
     conditions = spec.inner_conditions
     segment = _fly_one(true, conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
     if segment is None:
         return Sample(spec.index, read_back=False, failure="the test was not read back")
-    flown = as_flown(true, conditions.controller_hz)
-    truth = Truth(flown, tune(INNER_LOOP, flown).cost.ise, true, tune(INNER_LOOP, true).cost.ise)
+    truth = _inner_truth(spec)
     base_segment: MrftSegment | None = segment
     if conditions.beta != INNER_RULE.beta:
         base_conditions = replace(conditions, beta=INNER_RULE.beta)
@@ -376,14 +466,24 @@ def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -
     base = _score_baseline(truth, base_segment, INNER_RULE)
     found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
     if found is None:
-        return _sample(spec.index, None, base, seconds, failure)
-    true_class = lowest_cost_class(flown, table.groups[0], INNER_CONSTRAINTS)
-    scores = _score_identified(truth, found.process, found, segment, true_class)
-    return _sample(spec.index, scores, base, seconds, "")
+        return _sample(spec.index, None, base, seconds, failure, _refused(INNER_REQUESTS, failure))
+    model = model_process(found, conditions.controller_hz)
+    nominal, requests = _inner_requests(found, model, truth, spec.inner_controller)
+    if nominal is None:
+        return _sample(spec.index, None, base, seconds, requests[0].failure, requests)
+    true_class = lowest_cost_class(truth.test_view, table.groups[0], INNER_CONSTRAINTS)
+    view = as_flown(model, conditions.controller_hz)
+    scores = _score_identified(truth, view, nominal, found, segment, true_class)
+    return _sample(spec.index, scores, base, seconds, "", requests)
 
 
 def _sample(
-    index: int, scores: _Scores | None, base: _Baseline, seconds: float, failure: str
+    index: int,
+    scores: _Scores | None,
+    base: _Baseline,
+    seconds: float,
+    failure: str,
+    requests: tuple[RequestScore, ...] = (),
 ) -> Sample:
     own = scores or _Scores()
     return Sample(
@@ -406,97 +506,8 @@ def _sample(
         identify_s=seconds,
         baseline_s=base.seconds,
         failure=failure,
+        requests=requests,
     )
-
-
-@dataclass(frozen=True)
-class _LateralTest:
-    """The true cascade of one lateral sample and how its lateral test is flown."""
-
-    spec: SampleSpec
-    outer: LateralProcess
-    conditions: Conditions
-
-    def fly(self, gains: PidGains, beta: float) -> tuple[LateralCascade, MrftSegment | None]:
-        """The true cascade closed by the inner ``gains``, and its test at ``beta``.
-
-        No segment when the inner gains destabilise the true inner loop.
-        """
-        spec = self.spec
-        cascade = LateralCascade(spec.inner, gains, self.outer)
-        if not _stable(spec.inner, gains):
-            return cascade, None
-        flown = replace(self.conditions, beta=beta)
-        return cascade, _fly_one(cascade, flown, spec.outer_h, spec.outer_seed, LATERAL_LOOP)
-
-
-def _outer_optimum(cascade: LateralCascade) -> float:
-    """ISE of ``dnnmrft tune``'s optimal outer PD (unit step) on ``cascade``."""
-    from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS
-    from dnnmrft_cli.tuning.optimal import tune_loop
-
-    return tune_loop(cascade, "pd", "step", OUTER_CONSTRAINTS).ise
-
-
-def _outer_truth(test: _LateralTest, cascade: LateralCascade) -> Truth:
-    """The true cascade as its lateral test flew it, and without the hold."""
-    flown = as_flown(cascade, test.conditions.controller_hz)
-    return Truth(flown, _outer_optimum(flown), cascade, _outer_optimum(cascade))
-
-
-def _lateral_baseline(test: _LateralTest, segment: MrftSegment) -> _Baseline:
-    """The baseline's inner gains close the inner loop it flies its lateral test on."""
-    start = time.perf_counter()
-    try:
-        inner_gains = baseline_tuning(segment, INNER_RULE).gains
-    except DnnMrftError:
-        return _Baseline(seconds=time.perf_counter() - start)
-    seconds = time.perf_counter() - start
-    cascade, lateral_segment = test.fly(inner_gains, LATERAL_RULE.beta)
-    if lateral_segment is None:
-        return _Baseline(seconds=seconds)
-    base = _score_baseline(_outer_truth(test, cascade), lateral_segment, LATERAL_RULE)
-    return replace(base, seconds=base.seconds + seconds)
-
-
-def _lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: ClassTable) -> Sample:
-    from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS
-    from dnnmrft_cli.identification.class_table import lowest_cost_class
-
-    if spec.outer is None or spec.outer_conditions is None:
-        msg = "a lateral sample needs its lateral process"
-        raise SpecError(msg)
-    test = _LateralTest(spec, true_outer(spec), spec.outer_conditions)
-    conditions = spec.inner_conditions
-    segment = _fly_one(spec.inner, conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
-    if segment is None:
-        return Sample(spec.index, read_back=False, failure="the inner test was not read back")
-    base = _lateral_baseline(test, segment)
-    found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
-    if found is None:
-        return _sample(spec.index, None, base, seconds, failure)
-    group = lateral_table.group(found.class_id)
-    flown_gains = found.tuning.gains
-    cascade, lateral_segment = test.fly(flown_gains, group.beta)
-    if lateral_segment is None:
-        return _sample(spec.index, None, base, seconds, "the lateral test was not read back")
-    lateral, more, failure = _identify(
-        identifier, lateral_segment, LATERAL_LOOP, found, test.conditions.log_hz
-    )
-    seconds += more
-    if lateral is None:
-        return _sample(spec.index, None, base, seconds, failure)
-    if not isinstance(found.process, InnerProcess) or not isinstance(
-        lateral.process, LateralProcess
-    ):
-        msg = "the identified loops are not an inner and a lateral process"
-        raise SpecError(msg)
-    model = LateralCascade(found.process, flown_gains, lateral.process)
-    truth = _outer_truth(test, cascade)
-    true_class = lowest_cost_class(truth.flown, group, OUTER_CONSTRAINTS)
-    scores = _score_identified(truth, model, lateral, lateral_segment, true_class)
-    in_domain = found.in_domain and lateral.in_domain
-    return _sample(spec.index, replace(scores, in_domain=in_domain), base, seconds, "")
 
 
 def evaluate_sample(
@@ -506,6 +517,17 @@ def evaluate_sample(
     with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
         if spec.outer is None or spec.outer_conditions is None:
             sample = _inner_sample(spec, identifier, tables[0])
-            return replace(sample, log_hz=spec.inner_conditions.log_hz)
-        sample = _lateral_sample(spec, identifier, tables[1])
-        return replace(sample, log_hz=spec.outer_conditions.log_hz)
+            return replace(
+                sample, log_hz=spec.inner_conditions.log_hz,
+                inner_hz=spec.inner_controller.rate_hz or math.nan,
+                derivative=spec.inner_controller.derivative,
+            )  # fmt: skip
+        from dnnmrft_cli.training.evaluation_lateral import lateral_sample
+
+        sample = lateral_sample(spec, identifier, tables[1])
+        outer = spec.outer_controller or CONTINUOUS
+        return replace(
+            sample, log_hz=spec.outer_conditions.log_hz,
+            inner_hz=spec.inner_controller.rate_hz or math.nan,
+            outer_hz=outer.rate_hz or math.nan, derivative=outer.derivative,
+        )  # fmt: skip

@@ -22,6 +22,7 @@ A sensor delay is part of the process delay ``tau`` (the loop cannot tell them a
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import overload
@@ -37,10 +38,13 @@ from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.models import InnerProcess
 
 __all__ = [
+    "OUTER_RATE_RANGE",
     "RATES",
     "Conditions",
     "as_flown",
+    "at_controller_rate",
     "fly",
+    "outer_rates",
     "random_conditions",
 ]
 
@@ -106,14 +110,18 @@ def as_flown(process: LateralCascade, controller_hz: float) -> LateralCascade: .
 def as_flown(
     process: InnerProcess | LateralCascade, controller_hz: float
 ) -> InnerProcess | LateralCascade:
-    """The loop as a controller at ``controller_hz`` flies it: the process and its hold.
+    """The loop as an MRFT test at ``controller_hz`` saw it: the process and its hold.
 
-    The controller holds each command for one period, which the loop sees as a delay of
-    half a period on average (the zero-order hold's phase ``-w / (2 f)``). A cascade's
-    inner and outer laws run at the same rate, so only the inner command is held
-    (the outer command is sampled by the inner loop at once): half a period on the inner
-    process. This is the process the gains are deployed on, and the one the segment
-    finder's edges (each at the middle of its sample interval) measure.
+    The test's relay holds each command for one period, which the loop sees as a delay
+    of half a period on average (the zero-order hold's phase ``-w / (2 f)``). A
+    cascade's inner and outer laws run at the same rate in the test, so only the inner
+    command is held (the outer command is sampled by the inner loop at once): half a
+    period on the inner process. This is the continuous process the segment finder's
+    edges (each at the middle of its sample interval) measure, what an identification
+    that keeps the test's hold in the delay fits. It is not the loop gains are scored
+    on: the evaluation flies them on the true process with the digital controller the
+    tuning was made for (:class:`~dnnmrft_cli.plant.digital.DigitalController`: its
+    rate, exact hold and derivative form; :mod:`.evaluation`).
     """
     half = 0.5 / float(controller_hz)
     if isinstance(process, LateralCascade):
@@ -137,6 +145,41 @@ def random_conditions(
     loop = min(total, float(rng.uniform(0.0, MAX_LOOP_NOISE)))
     extra = float(np.sqrt(max(total**2 - loop**2, 0.0)))
     return Conditions(beta, count, controller, log, float(rng.uniform(-0.5, 0.5)), loop, extra)
+
+
+#: The outer (lateral) controller's rates an evaluation draws [Hz]: an integer division
+#: of the inner controller's rate within this range.
+OUTER_RATE_RANGE = (50.0, 250.0)
+
+
+def outer_rates(inner_hz: float) -> tuple[float, ...]:
+    """The outer controller rates ``inner_hz / n`` (``n`` an integer) in the range, fastest first.
+
+    >>> outer_rates(1000.0)[:3], outer_rates(240.0)
+    ((250.0, 200.0, 166.66666666666666), (240.0, 120.0, 80.0, 60.0))
+    """
+    lo, hi = OUTER_RATE_RANGE
+    first = max(1, math.ceil(inner_hz / hi - 1e-9))
+    last = math.floor(inner_hz / lo + 1e-9)
+    return tuple(inner_hz / n for n in range(first, last + 1))
+
+
+def at_controller_rate(
+    rng: np.random.Generator, conditions: Conditions, controller_hz: float
+) -> Conditions:
+    """``conditions`` with the test's controller at ``controller_hz``.
+
+    The log rate is kept where it is an integer decimation of that rate, else drawn
+    among the :data:`RATES` pairs of that controller (so the drawn nuisances stay).
+    """
+    if conditions.controller_hz == controller_hz:
+        return conditions
+    logs = [log for rate, log in RATES if rate == controller_hz]
+    if conditions.log_hz in logs or not logs:
+        return replace(conditions, controller_hz=controller_hz)
+    return replace(
+        conditions, controller_hz=controller_hz, log_hz=logs[int(rng.integers(len(logs)))]
+    )
 
 
 def _times_gain(

@@ -30,6 +30,7 @@ from dnnmrft_cli.identification.class_table import (
 )
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
+from dnnmrft_cli.plant.digital import DigitalController
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.training.evaluation import (
     TARGETS,
@@ -50,7 +51,7 @@ from dnnmrft_cli.training.flights import as_flown, fly
 from dnnmrft_cli.training.joint_cost import mrft_frequency, normalised, optimal_tuning
 from dnnmrft_cli.training.model_card import EVALUATION_END, EVALUATION_START
 from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
-from dnnmrft_cli.tuning.results import tune
+from dnnmrft_cli.tuning.results import margins, tune
 
 from .test_baseline import simulated_ise
 
@@ -115,6 +116,7 @@ class Oracle:
     def __call__(self, segment: Any, loop: str, inner: Any, log_hz: float) -> Any:
         spec = self.spec
         if loop == "roll":
+            # What an identification that keeps the test's hold in the delay returns.
             flown = as_flown(spec.inner, spec.inner_conditions.controller_hz)
             process = replace(flown, K=float(flown.K) * self.factor)
             group = self.tables[0].groups[0]
@@ -125,6 +127,7 @@ class Oracle:
             assert spec.outer_conditions is not None
             outer = true_outer(spec)
             process = replace(outer, K=float(outer.K) * self.lateral_factor)
+            # The inner gains the lateral test flew are the tuning the evaluation passes.
             cascade = as_flown(
                 LateralCascade(spec.inner, inner.tuning.gains, outer),
                 spec.outer_conditions.controller_hz,
@@ -141,17 +144,12 @@ def _refuse(segment: Any, loop: str, inner: Any, log_hz: float) -> Any:
 
 
 def _first_read_back(
-    domain: str, tables: tuple[ClassTable, ClassTable]
+    domain: str, tables: tuple[ClassTable, ClassTable], derivative: str = "measured"
 ) -> tuple[SampleSpec, Sample]:
-    """The first sample read back; a lateral one with both tests flown at one rate.
-
-    (A perfect identification of the inner loop as its test flew it is then also the
-    inner loop as the lateral test flies it.)
-    """
+    """The first sample read back whose scored loop has the ``derivative`` form."""
     for spec in draw_samples(domain, 40, SEED, BETA):  # type: ignore[arg-type]
-        if spec.outer_conditions is not None and (
-            spec.outer_conditions.controller_hz != spec.inner_conditions.controller_hz
-        ):
+        scored = spec.outer_controller or spec.inner_controller
+        if scored.derivative != derivative:
             continue
         sample = evaluate_sample(spec, Oracle(spec, tables), tables)
         if sample.read_back and sample.identified:
@@ -160,16 +158,33 @@ def _first_read_back(
 
 
 @pytest.mark.slow
-def test_a_perfect_inner_identification_gives_j_one_and_no_error(tables):
-    _, sample = _first_read_back("inner", tables)
-    # The oracle's gains are tune's on the loop as flown, and J divides their ISE by tune's
-    # cost, the same gains_ise of the same gains on the same loop: exactly 1.
-    assert sample.j == 1.0
-    assert sample.magnitude_error == 0.0
-    assert sample.phase_margin_error_deg == pytest.approx(0.0, abs=1e-9)
-    assert sample.gain_margin_error == pytest.approx(0.0, abs=1e-9)
+@pytest.mark.parametrize("derivative", ["measured", "difference"])
+def test_a_perfect_inner_identification_gives_j_one_and_the_sampled_truth(tables, derivative):
+    spec, sample = _first_read_back("inner", tables, derivative)
+    controller = spec.inner_controller
+    assert controller.rate_hz == spec.inner_conditions.controller_hz
+    assert controller.derivative == derivative
+    # The model is the truth (the test's hold taken off the delay the oracle returns), so
+    # the nominal gains are the optimum's on the true loop as flown: J = 1.
+    assert sample.j == pytest.approx(1.0, rel=1e-9)
+    assert sample.magnitude_error == pytest.approx(0.0, abs=1e-12)
+    assert sample.phase_margin_error_deg == pytest.approx(0.0, abs=1e-6)
+    assert sample.gain_margin_error == pytest.approx(0.0, abs=1e-6)
     assert sample.class_correct is True
     assert sample.phase_margin_deg == pytest.approx(20.0, abs=0.1)  # tune's floor
+    default, nominal = sample.requests
+    assert default.gains
+    assert nominal.gains
+    # The truth is the true process flown by the drawn controller: tune's and margins'
+    # own computation of it, not the continuous loop.
+    tuning = tune("roll", spec.inner, controller=controller)
+    expected = margins("roll", spec.inner, tuning.gains, controller=controller).margins
+    continuous = margins("roll", spec.inner, tuning.gains).margins
+    assert nominal.true_gm == pytest.approx(expected.gain_margin, rel=1e-6)
+    assert nominal.true_pm == pytest.approx(expected.phase_margin_deg, abs=1e-6)
+    assert abs(continuous.gain_margin / expected.gain_margin - 1) > 0.02
+    assert nominal.meets(0.99)
+    assert nominal.errors() == pytest.approx((0.0, 0.0), abs=1e-6)
 
 
 @pytest.mark.slow
@@ -184,15 +199,35 @@ def test_an_inner_identification_with_twice_the_gain_is_scored_as_wrong(tables):
 
 
 @pytest.mark.slow
-def test_a_perfect_lateral_identification_gives_j_one_and_no_error(tables):
-    _, sample = _first_read_back("lateral", tables)
-    assert sample.j == pytest.approx(1.0, abs=1e-9)
-    # The model cascade is the true one as flown, built from the same numbers (the outer K
-    # times 1.0): the same response, exactly.
-    assert sample.magnitude_error == 0.0
-    assert sample.phase_margin_error_deg == pytest.approx(0.0, abs=1e-9)
-    assert sample.gain_margin_error == pytest.approx(0.0, abs=1e-9)
+def test_a_perfect_lateral_identification_gives_j_one_and_the_sampled_truth(tables):
+    spec, sample = _first_read_back("lateral", tables, "difference")
+    inner_controller, outer_controller = spec.inner_controller, spec.outer_controller
+    assert outer_controller is not None
+    assert spec.outer_conditions is not None
+    assert spec.outer_conditions.controller_hz == inner_controller.rate_hz
+    ratio = (inner_controller.rate_hz or 0.0) / (outer_controller.rate_hz or 1.0)
+    assert ratio == pytest.approx(round(ratio), rel=1e-12)
+    assert sample.j == pytest.approx(1.0, rel=1e-6)
+    assert sample.magnitude_error == pytest.approx(0.0, abs=1e-9)
+    assert sample.phase_margin_error_deg == pytest.approx(0.0, abs=1e-6)
+    assert sample.gain_margin_error == pytest.approx(0.0, abs=1e-6)
     assert sample.class_correct is True
+    # Each request on the true cascade as both controllers fly it: margins' own answer.
+    outer = true_outer(spec)
+    inner_gains = tune("roll", spec.inner, controller=inner_controller).gains
+    for score, structure in zip(sample.requests, ("pd-pd", "pd-pid"), strict=True):
+        tuning = tune(
+            "y", outer, inner=spec.inner, structure=structure, gm=1.5,
+            controller=outer_controller, inner_controller=inner_controller,
+        )  # fmt: skip
+        expected = margins(
+            "y", outer, tuning.gains, inner=spec.inner, inner_gains=inner_gains,
+            controller=outer_controller, inner_controller=inner_controller,
+        ).margins  # fmt: skip
+        assert score.true_gm == pytest.approx(expected.gain_margin, rel=1e-6)
+        assert score.true_pm == pytest.approx(expected.phase_margin_deg, abs=1e-5)
+        assert score.j == pytest.approx(1.0, rel=1e-6)
+        assert score.meets()  # the tuner's 1.5, to its tolerance
 
 
 @pytest.mark.slow
@@ -204,9 +239,59 @@ def test_a_wrong_lateral_gain_is_scored_as_wrong(tables):
     assert sample.j > 1.05
 
 
+def sampled_ise(
+    process: InnerProcess, gains: PidGains, controller: DigitalController, end: float = 25.0
+) -> float:
+    """``T sum e[k]^2`` of a unit step on the loop a digital PD flies, stepped in time.
+
+    An oracle independent of the frequency-domain ISE: the controller samples the output
+    (and, for a measured derivative, its rate) at ``k T``, sends ``u[k] = kp (1 - y[k]) -
+    kd D[k]`` and holds it; the process ``K e^(-tau s) / (s (T_prop s + 1)(T1 s + 1))``
+    is integrated exactly between the instants its delayed input changes (``tau = d T +
+    f``: ``u[k - d - 1]`` until ``k T + f``, then ``u[k - d]``).
+    """
+    from scipy.linalg import expm
+
+    k, a, b, tau = float(process.K), float(process.T_prop), float(process.T1), float(process.tau)
+    system = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0 / (a * b), -(a + b) / (a * b)]])
+    forcing = np.array([0.0, 0.0, k / (a * b)])
+
+    def flow(h: float) -> tuple[np.ndarray, np.ndarray]:
+        block = np.zeros((4, 4))
+        block[:3, :3] = system * h
+        block[:3, 3] = forcing * h
+        exact = expm(block)
+        return exact[:3, :3], exact[:3, 3]
+
+    period = controller.period_s
+    whole = math.floor(tau / period)
+    frac = tau - whole * period
+    first, second = flow(frac), flow(period - frac)
+    sent = [0.0] * (whole + 1)  # u[k - d - 1], ..., u[k - 1]
+    x = np.zeros(3)
+    previous = 0.0
+    total = 0.0
+    for _ in range(round(end / period)):
+        y = x[0]
+        total += (1.0 - y) ** 2 * period
+        rate = x[1] if controller.derivative == "measured" else (y - previous) / period
+        previous = y
+        sent.append(gains.kp * (1.0 - y) - gains.kd * rate)
+        x = first[0] @ x + first[1] * sent[0]
+        x = second[0] @ x + second[1] * sent[1]
+        sent.pop(0)
+    return total
+
+
 @pytest.mark.slow
-def test_the_baseline_j_equals_an_independent_simulation(tables):
-    spec = next(s for s in draw_samples("inner", 6, SEED, BETA) if float(s.inner.T1) < 1.2)
+@pytest.mark.parametrize("parity", [0, 1])
+def test_the_baseline_j_equals_an_independent_simulation(tables, parity):
+    spec = next(
+        s for s in draw_samples("inner", 8, SEED, BETA)
+        if float(s.inner.T1) < 1.2 and s.index % 2 == parity
+    )  # fmt: skip
+    controller = spec.inner_controller
+    assert controller.derivative == ("measured", "difference")[parity]
     sample = evaluate_sample(spec, _refuse, tables)
     assert sample.read_back
     assert not sample.identified
@@ -223,10 +308,12 @@ def test_the_baseline_j_equals_an_independent_simulation(tables):
     gains = PidGains(kp=kp, kd=kp * 0.3817 * segment.period_s)
     nominal = simulated_ise(true, gains) / simulated_ise(true, tune("roll", true).gains)
     assert sample.j_baseline_nominal == pytest.approx(nominal, rel=5e-3)
-    # Scored on the loop as flown: the process with the hold of its controller.
-    flown = as_flown(true, spec.inner_conditions.controller_hz)
-    expected = simulated_ise(flown, gains) / simulated_ise(flown, tune("roll", flown).gains)
-    assert sample.j_baseline == pytest.approx(expected, rel=5e-3)
+    # Scored on the true process as the drawn digital controller flies it.
+    optimum = tune("roll", true, controller=controller).gains
+    expected = sampled_ise(true, gains, controller) / sampled_ise(true, optimum, controller)
+    # Both are exact up to the simulation's 25 s; the half-sample delay of earlier
+    # versions was off by up to 1.6 % on a difference derivative.
+    assert sample.j_baseline == pytest.approx(expected, rel=1e-4)
     omega = 2 * math.pi / segment.period_s
     g_true = abs(complex(true.frequency_response(np.array([omega]))[0]))
     assert sample.magnitude_error_baseline == pytest.approx(abs(magnitude / g_true - 1), rel=1e-9)
@@ -422,8 +509,7 @@ def test_the_command_refuses_bad_input_in_one_line(args, code, message):
 
 def test_figures_by_log_rate_split_the_samples_by_their_log():
     samples = tuple(
-        replace(_sample(i, 1.0 + i / 100, 1.1), log_hz=125.0 if i < 2 else 1000.0)
-        for i in range(5)
+        replace(_sample(i, 1.0 + i / 100, 1.1), log_hz=125.0 if i < 2 else 1000.0) for i in range(5)
     )
     rows = figures_by_log_rate(_evaluation(samples), "dnnmrft")
     assert [rate for rate, _ in rows] == [125.0, 1000.0]
