@@ -17,7 +17,7 @@ cascade has two sets (the inner loop's and its own); their ``u`` are concatenate
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Protocol
 
@@ -205,28 +205,6 @@ def _unbounded(value: float) -> float:
     return math.inf if value >= 1e3 else float(value)
 
 
-def raised_request(
-    requested: float, reached: float, current: float, ceiling: float, *, ratio: bool
-) -> float | None:
-    """The next request on the point model, or ``None`` when none can be raised further."""
-    if ratio:
-        step = current * (requested / max(reached, 1e-6)) ** 1.0
-        nxt = max(step, current * 1.01)
-    else:
-        nxt = current + max(requested - reached, 0.1)
-    if nxt < ceiling:
-        return nxt
-    # past the search's ceiling: try just below it once, then stop
-    top = ceiling * 0.99 if ratio else ceiling - 0.5
-    return top if current < top else None
-
-
-def best_of(values: Sequence[float]) -> float:
-    """The largest finite value (``nan`` when none)."""
-    finite = [v for v in values if math.isfinite(v)]
-    return max(finite) if finite else math.nan
-
-
 @dataclass(frozen=True)
 class Robustness(Result):
     """What keeping the promise over the set cost, and whether it was kept.
@@ -253,75 +231,99 @@ def robust_tuning(
     constraints: Constraints,
     confidence: float,
 ) -> tuple[LoopTuning, Robustness]:
-    """The tuning that meets ``constraints`` over the set at ``confidence`` (module doc).
+    """The cheapest tuning found that meets ``constraints`` over the set at ``confidence``.
 
-    The phase-margin floor (the box's lower end) and ``min_gain_margin`` are both held
-    at the bound. Where no request on the point model reaches them, the round whose
-    bounds came closest is returned with ``met`` false.
+    The requests on the point model lie on one path of a level ``s`` in [0, 1]: at 0 the
+    request itself, at 1 the search's ceiling (the phase-margin floor raised towards the
+    box's top, the gain margin towards :data:`GM_CEILING`, each only where its bound
+    falls short at ``s = 0``). The smallest ``s`` whose tuning's bounds meet the request
+    is found by bisection (the ISE grows with ``s``), at most :data:`MAX_ROUNDS` tunings.
+    Where even the ceiling does not meet it, the tuning whose bounds came closest is
+    returned with ``met`` false.
     """
-    nominal = tune_with(constraints)
     floor_pm = constraints.box[0]
     want_gm = constraints.min_gain_margin
-    current, rounds = nominal, 1
-    best: tuple[float, LoopTuning, float, float] | None = None
-    request = constraints
-    while True:
-        gm_low, pm_low = loop.lower_bounds(current.gains, confidence)
-        gm_ok = want_gm is None or gm_low >= want_gm * (1 - 1e-3)
-        pm_ok = pm_low >= floor_pm - 0.05
-        shortfall = max(
-            0.0 if want_gm is None else (want_gm - gm_low) / want_gm,
-            (floor_pm - pm_low) / max(floor_pm, 1.0),
-        )
-        stable = gm_low > 1.0
-        score = shortfall if stable else 1e6 + shortfall
-        if best is None or score < best[0]:
-            best = (score, current, gm_low, pm_low)
-        if (gm_ok and pm_ok) or rounds >= MAX_ROUNDS:
-            break
-        nxt = _next_request(request, gm_ok, pm_ok, gm_low, pm_low, want_gm, floor_pm)
-        if nxt is None:
-            break
+    top_pm = constraints.phase_margin_deg[1] - 1.0
+    nominal = tune_with(constraints)
+    tried: list[tuple[float, LoopTuning, float, float]] = []
+
+    def judge(level: float, tuned: LoopTuning) -> bool:
+        gm_low, pm_low = loop.lower_bounds(tuned.gains, confidence)
+        tried.append((level, tuned, gm_low, pm_low))
+        return _meets(gm_low, pm_low, want_gm, floor_pm)
+
+    if judge(0.0, nominal):
+        return nominal, _robustness(confidence, tried[-1], nominal, 1, want_gm, floor_pm)
+    _, _, gm0, pm0 = tried[0]
+    raise_gm = want_gm is not None and gm0 < want_gm * (1 - 1e-3)
+    raise_pm = pm0 < floor_pm - 0.05 or not raise_gm
+
+    def request(level: float) -> Constraints:
+        pm = floor_pm + level * (top_pm - floor_pm) if raise_pm else None
+        gm = want_gm
+        if raise_gm and want_gm is not None:
+            gm = want_gm * (0.99 * GM_CEILING / want_gm) ** level
+        return replace(constraints, min_gain_margin=gm, min_phase_margin_deg=pm)
+
+    def attempt(level: float) -> bool | None:
         try:
-            current = tune_with(nxt)
+            tuned = tune_with(request(level))
         except ConstraintError:
-            # the gain-margin form found nothing: a slower loop by its phase margin
-            pm_now = nxt.min_phase_margin_deg or floor_pm
-            top = nxt.phase_margin_deg[1] - 0.5
-            if pm_now + 10.0 >= top:
-                break
-            nxt = replace(nxt, min_gain_margin=want_gm, min_phase_margin_deg=pm_now + 10.0)
-            try:
-                current = tune_with(replace(nxt, min_gain_margin=None))
-            except ConstraintError:
-                break
-        request, rounds = nxt, rounds + 1
-    _, chosen, gm_low, pm_low = best
-    met = (want_gm is None or gm_low >= want_gm * (1 - 1e-3)) and pm_low >= floor_pm - 0.05
-    increase = 100.0 * (chosen.ise / nominal.ise - 1.0)
-    robustness = Robustness(confidence, gm_low, pm_low, met, nominal.ise, increase, rounds)
-    return chosen, robustness
+            return None
+        return judge(level, tuned)
+
+    rounds = 1 + _bisect(attempt)
+    meeting = [t for t in tried if _meets(t[2], t[3], want_gm, floor_pm)]
+    if meeting:
+        chosen = min(meeting, key=lambda t: t[1].ise)
+    else:
+        chosen = min(tried, key=lambda t: _shortfall(t[2], t[3], want_gm, floor_pm))
+    return chosen[1], _robustness(confidence, chosen, nominal, rounds, want_gm, floor_pm)
 
 
-def _next_request(
-    request: Constraints,
-    gm_ok: bool,
-    pm_ok: bool,
-    gm_low: float,
-    pm_low: float,
+def _bisect(attempt: Callable[[float], bool | None]) -> int:
+    """Bracket, then bisect the smallest level that ``attempt`` passes; the tunings made."""
+    low, high, rounds = 0.0, None, 0
+    for level in (0.25, 1.0):  # a moderate raise, then the ceiling
+        rounds += 1
+        if attempt(level):
+            high = level
+            break
+        low = level
+    while high is not None and rounds < MAX_ROUNDS - 1 and high - low > 1 / 64:
+        mid = 0.5 * (low + high)
+        rounds += 1
+        if attempt(mid):
+            high = mid
+        else:
+            low = mid
+    return rounds
+
+
+def _meets(gm_low: float, pm_low: float, want_gm: float | None, floor_pm: float) -> bool:
+    gm_ok = want_gm is None or gm_low >= want_gm * (1 - 1e-3)
+    return gm_ok and gm_low > 1.0 and pm_low >= floor_pm - 0.05
+
+
+def _shortfall(gm_low: float, pm_low: float, want_gm: float | None, floor_pm: float) -> float:
+    """How far the bounds fall short of the request (an unstable model: far)."""
+    short = max(
+        0.0 if want_gm is None else (want_gm - gm_low) / want_gm,
+        (floor_pm - pm_low) / max(floor_pm, 1.0),
+    )
+    return short if gm_low > 1.0 else 1e6 + short
+
+
+def _robustness(
+    confidence: float,
+    chosen: tuple[float, LoopTuning, float, float],
+    nominal: LoopTuning,
+    rounds: int,
     want_gm: float | None,
     floor_pm: float,
-) -> Constraints | None:
-    gm = request.min_gain_margin
-    pm = request.min_phase_margin_deg
-    if not gm_ok and want_gm is not None:
-        base = gm if gm is not None else want_gm
-        gm = raised_request(want_gm, gm_low, base, GM_CEILING, ratio=True)
-        if gm is None:
-            return None
-    if not pm_ok:
-        base_pm = pm if pm is not None else floor_pm
-        pm = raised_request(floor_pm, pm_low, base_pm, request.phase_margin_deg[1] - 1, ratio=False)
-        if pm is None:
-            return None
-    return replace(request, min_gain_margin=gm, min_phase_margin_deg=pm)
+) -> Robustness:
+    _, tuned, gm_low, pm_low = chosen
+    return Robustness(
+        confidence, gm_low, pm_low, _meets(gm_low, pm_low, want_gm, floor_pm), nominal.ise,
+        100.0 * (tuned.ise / nominal.ise - 1.0), rounds,
+    )  # fmt: skip
