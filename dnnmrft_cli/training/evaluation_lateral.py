@@ -42,6 +42,7 @@ from dnnmrft_cli.training.evaluation_samples import (
 from dnnmrft_cli.training.evaluation_truth import (
     FlownLoop,
     cascade_truth,
+    is_robust,
     model_process,
     no_gains,
     score_request,
@@ -53,6 +54,7 @@ if TYPE_CHECKING:
     from dnnmrft_cli.identification.class_table import ClassTable
     from dnnmrft_cli.mrft.segments import MrftSegment
     from dnnmrft_cli.plant.controller import PidGains
+    from dnnmrft_cli.tuning.optimal import LoopTuning
     from dnnmrft_cli.tuning.results import Tuning
 
 __all__ = ["lateral_sample"]
@@ -138,10 +140,23 @@ class _LateralModel:
             **tune_options(self.outer_found, self.inner_found),
         )  # fmt: skip
 
+    def nominal_pd(self, inner_gains: PidGains) -> LoopTuning:
+        """The optimal outer PD on the point model, the inner loop closed by ``inner_gains``.
+
+        What ``tune --loop y --nominal`` gives the outer loop without the bounds (the
+        figures beside the baseline's; its inner PD is the one the test flew).
+        """
+        from dnnmrft_cli.identification.class_costs import OUTER_CONSTRAINTS
+        from dnnmrft_cli.tuning.optimal import tune_loop
+
+        cascade = LateralCascade(self.inner, inner_gains, self.outer, self.spec.inner_controller)
+        controller = self.spec.outer_controller or CONTINUOUS
+        return tune_loop(cascade, "pd", "step", OUTER_CONSTRAINTS, controller=controller)
+
 
 def _lateral_requests(model: _LateralModel, truth: Truth) -> tuple[RequestScore, ...]:
     """``--gm 1.5`` with pd-pd (step) and pd-pid (ramp), each scored on the truth."""
-    robust = bool(tune_options(model.outer_found, model.inner_found))
+    robust = is_robust(tune_options(model.outer_found, model.inner_found))
     constraints = replace(truth.constraints, min_gain_margin=LATERAL_GM)
     scores = []
     for (name, margin, value), structure in zip(LATERAL_REQUESTS, ("pd-pd", "pd-pid"), strict=True):
@@ -199,9 +214,8 @@ def _lateral_identified(
     if lateral_segment is None:
         return _no_gains("the lateral test was not read back")
     lateral, seconds, failure = _identify(
-        identifier, lateral_segment, LATERAL_LOOP, _flying(found, inner_tuning),
-        test.conditions.log_hz,
-    )  # fmt: skip
+        identifier, lateral_segment, LATERAL_LOOP, _flying(found, inner_tuning), test.conditions
+    )
     if lateral is None:
         return _no_gains(failure, seconds)
     if not isinstance(lateral.process, LateralProcess):
@@ -211,7 +225,7 @@ def _lateral_identified(
     truth = test.truth(cascade)
     requests = _lateral_requests(model, truth)
     try:
-        tuning = model.tune("pd-pd", None)
+        tuning = model.nominal_pd(flown_gains)
     except DnnMrftError as err:
         return _Lateral(None, f"{LATERAL_LOOP} tuning: {err}", requests, seconds)
     view = LateralCascade(as_flown(inner_model, rate), flown_gains, model.outer)
@@ -232,7 +246,7 @@ def lateral_sample(spec: SampleSpec, identifier: Identifier, lateral_table: Clas
     if segment is None:
         return Sample(spec.index, read_back=False, failure="the inner test was not read back")
     base = _lateral_baseline(test, segment)
-    found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
+    found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions)
     if found is None:
         outcome = _no_gains(failure)
     else:

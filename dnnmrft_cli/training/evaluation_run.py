@@ -8,6 +8,7 @@ gathers the figures (:mod:`.evaluation`).
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import time
@@ -83,11 +84,18 @@ def _models(folder: str | None) -> IdentificationModels:
 def _identifier(models: IdentificationModels) -> Identifier:
     from dnnmrft_cli.identification.identify import LoopIdentification, identify_segment
 
+    # The rate of the controller that flew the test, where identification takes it (it
+    # then separates the test's hold from the process's delay).
+    rated = "test_rate_hz" in inspect.signature(identify_segment).parameters
+
     def identify(
-        segment: MrftSegment, loop: str, inner: Identified | None, log_hz: float
+        segment: MrftSegment, loop: str, inner: Identified | None, log_hz: float, test_hz: float
     ) -> Identified:
         known = cast("LoopIdentification | None", inner)
-        return identify_segment(segment, models, loop=loop, inner=known, log_rate_hz=log_hz)
+        options = {"test_rate_hz": test_hz} if rated else {}
+        return identify_segment(
+            segment, models, loop=loop, inner=known, log_rate_hz=log_hz, **options
+        )
 
     return identify
 
@@ -223,5 +231,3 @@ def evaluate(
         noise_free=noise_free,
         requests=figures_of_requests(samples),
     )
-
-

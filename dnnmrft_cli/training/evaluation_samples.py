@@ -43,6 +43,7 @@ from dnnmrft_cli.training.evaluation_requests import (
 )
 from dnnmrft_cli.training.evaluation_truth import (
     FlownLoop,
+    is_robust,
     model_process,
     no_gains,
     score_request,
@@ -61,7 +62,7 @@ if TYPE_CHECKING:
     from dnnmrft_cli.identification.class_table import ClassTable
     from dnnmrft_cli.mrft.segments import MrftSegment
     from dnnmrft_cli.tuning.margins import StabilityMargins
-    from dnnmrft_cli.tuning.optimal import Constraints
+    from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning
     from dnnmrft_cli.tuning.results import Tuning
 
 __all__ = [
@@ -103,8 +104,9 @@ class Identified(Protocol):
         ...
 
 
-#: ``(segment, loop, inner identification or None, log rate [Hz]) -> identified loop``.
-Identifier = Callable[["MrftSegment", str, Identified | None, float], Identified]
+#: ``(segment, loop, inner identification or None, log rate [Hz], rate of the controller
+#: that flew the test [Hz]) -> identified loop``.
+Identifier = Callable[["MrftSegment", str, Identified | None, float, float], Identified]
 
 
 @dataclass(frozen=True)
@@ -238,7 +240,7 @@ class _Scores:
 def _score_identified(
     truth: Truth,
     model: Any,  # noqa: ANN401 - the identified model as the test saw it
-    tuning: Tuning,
+    tuning: Tuning | LoopTuning,
     identified: Identified,
     segment: MrftSegment,
     true_class: int,
@@ -388,11 +390,11 @@ def _identify(
     segment: MrftSegment,
     loop: str,
     inner: Identified | None,
-    log_hz: float,
+    conditions: Conditions,
 ) -> tuple[Identified | None, float, str]:
     start = time.perf_counter()
     try:
-        found = identifier(segment, loop, inner, log_hz)
+        found = identifier(segment, loop, inner, conditions.log_hz, conditions.controller_hz)
     except DnnMrftError as err:
         return None, time.perf_counter() - start, f"{loop}: {err}"
     return found, time.perf_counter() - start, ""
@@ -416,37 +418,38 @@ def _refused(
     return tuple(no_gains(name, margin, value, failure) for name, margin, value in requests)
 
 
-def _inner_tunings(
-    found: Identified, model: InnerProcess, controller: DigitalController
-) -> tuple[Tuning, Tuning]:
-    """The default (robust where the identification has a model set) and nominal tunings."""
-    from dnnmrft_cli.tuning.results import tune
-
-    nominal = tune(INNER_LOOP, model, controller=controller, **tune_options(found, nominal=True))
-    options = tune_options(found)
-    if not options:
-        return nominal, nominal
-    return tune(INNER_LOOP, model, controller=controller, **options), nominal
-
-
 def _inner_requests(
     found: Identified, model: InnerProcess, truth: Truth, controller: DigitalController
 ) -> tuple[Tuning | None, tuple[RequestScore, ...]]:
-    """The inner requests' scores, and the nominal tuning (``None``: no gains)."""
-    try:
-        default, nominal = _inner_tunings(found, model, controller)
-    except DnnMrftError as err:
-        return None, _refused(INNER_REQUESTS, f"{INNER_LOOP} tuning: {err}")
-    robust = bool(tune_options(found))
+    """The inner requests' scores, and the nominal tuning (``None``: no gains).
+
+    The default tuning (over the identification's model set where it has one) and the
+    ``--nominal`` one; without a set they are the same tuning.
+    """
+    from dnnmrft_cli.tuning.results import tune
+
+    def tuned(options: dict[str, Any]) -> Tuning | str:
+        try:
+            return tune(INNER_LOOP, model, controller=controller, **options)
+        except DnnMrftError as err:
+            return f"{INNER_LOOP} tuning: {err}"
+
+    default_options = tune_options(found)
+    robust = is_robust(default_options)
+    nominal = tuned(tune_options(found, nominal=True))
+    default = tuned(default_options) if robust else nominal
     optimum = ("pd", "step", truth.constraints)
     scores = []
-    for (name, margin, value), tuning, is_robust in zip(
+    for (name, margin, value), tuning, is_set in zip(
         INNER_REQUESTS, (default, nominal), (robust, False), strict=True
     ):
-        scores.append(
-            score_request(name, margin, value, tuning, truth.flown, optimum, robust=is_robust)
-        )
-    return nominal, tuple(scores)
+        if isinstance(tuning, str):
+            scores.append(no_gains(name, margin, value, tuning))
+        else:
+            scores.append(
+                score_request(name, margin, value, tuning, truth.flown, optimum, robust=is_set)
+            )
+    return (None if isinstance(nominal, str) else nominal), tuple(scores)
 
 
 def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -> Sample:
@@ -464,7 +467,7 @@ def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -
         base_conditions = replace(conditions, beta=INNER_RULE.beta)
         base_segment = _fly_one(true, base_conditions, spec.inner_h, spec.inner_seed, INNER_LOOP)
     base = _score_baseline(truth, base_segment, INNER_RULE)
-    found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions.log_hz)
+    found, seconds, failure = _identify(identifier, segment, INNER_LOOP, None, conditions)
     if found is None:
         return _sample(spec.index, None, base, seconds, failure, _refused(INNER_REQUESTS, failure))
     model = model_process(found, conditions.controller_hz)

@@ -11,11 +11,11 @@ same with :data:`~dnnmrft_cli.plant.digital.CONTINUOUS`.
 The tunings are those ``dnnmrft tune`` makes of the identified model for that
 controller. Two parts of the identification plug in here when it has them:
 
-* the model without the test's own hold: an identification that reports the test's rate
-  (``test_rate_hz``) gives the process without it; one that does not keeps the test's
-  hold in its delay (``process + 1/(2 f)``, :func:`~dnnmrft_cli.training.flights.as_flown`),
-  and :func:`model_process` takes that half sample off, so that a digital controller's
-  own hold is not counted twice;
+* the model without the test's own hold: an identification that separates it
+  (``test_hold_s``, given the test's rate) gives the process without it; one that does
+  not keeps the test's hold in its delay (``process + 1/(2 f)``,
+  :func:`~dnnmrft_cli.training.flights.as_flown`), and :func:`model_process` takes that
+  half sample off, so that a digital controller's own hold is not counted twice;
 * the set of models the test cannot reject (``uncertainty``): passed to ``tune`` when
   both have it (:func:`tune_options`), the tuning then robust and its bounds read by
   :func:`lower_bounds`.
@@ -45,6 +45,7 @@ if TYPE_CHECKING:
 __all__ = [
     "FlownLoop",
     "cascade_truth",
+    "is_robust",
     "lower_bounds",
     "model_process",
     "no_gains",
@@ -118,12 +119,16 @@ class FlownLoop:
 
 
 def model_process(found: Any, test_hz: float) -> InnerProcess:  # noqa: ANN401 - Identified
-    """The identified inner process without the test's hold (module docstring)."""
+    """The identified inner process without the test's hold (module docstring).
+
+    An identification that separates the hold (it has ``test_hold_s``) gives it;
+    otherwise half a sample of ``test_hz`` comes off the fitted delay.
+    """
     process = found.process
     if not isinstance(process, InnerProcess):
         msg = "an inner identification has an inner process"
         raise TypeError(msg)
-    if getattr(found, "test_rate_hz", None) is not None:
+    if getattr(found, "test_hold_s", None) is not None:
         return process
     return replace(process, tau=max(float(process.tau) - 0.5 / test_hz, 0.0))
 
@@ -143,19 +148,26 @@ def tune_options(
 ) -> dict[str, Any]:
     """``tune``'s keyword arguments for the default (robust) or ``--nominal`` tuning.
 
-    Empty where ``tune`` or the identification has no model set: the tuning is then the
-    nominal one either way.
+    The identification's model sets go to ``tune`` either way (a nominal tuning still
+    reports its bounds over them). Empty where ``tune`` takes no model set; without a
+    set the default tuning is the nominal one.
     """
     if not _tune_takes_uncertainty():
         return {}
     options: dict[str, Any] = {}
-    if nominal:
-        return {"nominal": True}
     if getattr(found, "uncertainty", None) is not None:
         options["uncertainty"] = found.uncertainty
     if inner is not None and getattr(inner, "uncertainty", None) is not None:
         options["inner_uncertainty"] = inner.uncertainty
+    if nominal:
+        options["nominal"] = True
     return options
+
+
+def is_robust(options: dict[str, Any]) -> bool:
+    """Whether ``tune`` with ``options`` tunes over a model set (not the point model)."""
+    has_set = "uncertainty" in options or "inner_uncertainty" in options
+    return has_set and not options.get("nominal", False)
 
 
 def lower_bounds(tuning: Tuning) -> tuple[float, float]:

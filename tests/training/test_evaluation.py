@@ -113,7 +113,7 @@ class Oracle:
         self.spec, self.tables = spec, tables
         self.factor, self.lateral_factor = factor, lateral_factor
 
-    def __call__(self, segment: Any, loop: str, inner: Any, log_hz: float) -> Any:
+    def __call__(self, segment: Any, loop: str, inner: Any, log_hz: float, test_hz: float) -> Any:
         spec = self.spec
         if loop == "roll":
             # What an identification that keeps the test's hold in the delay returns.
@@ -138,7 +138,7 @@ class Oracle:
         return SimpleNamespace(process=process, class_id=class_id, tuning=tuning, in_domain=True)
 
 
-def _refuse(segment: Any, loop: str, inner: Any, log_hz: float) -> Any:
+def _refuse(segment: Any, loop: str, inner: Any, log_hz: float, test_hz: float) -> Any:
     msg = "refused"
     raise NothingUsableError(msg)
 

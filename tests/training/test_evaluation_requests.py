@@ -150,3 +150,28 @@ def test_figures_of_requests_group_by_request_over_the_tests_read_back():
     assert [r.tests for r in rows] == [2, 2]
     assert rows[0].failures == (("refused", 2),)
     assert math.isnan(rows[0].met)
+
+
+def test_an_evaluation_with_requests_round_trips_and_reads_the_version_before():
+    from dnnmrft_cli.training.evaluation import TARGETS, Evaluation, figures
+
+    score = RequestScore("roll PM >= 20 deg", "phase", 20.0, gains=True, stable=True,
+                         predicted_stable=True, true_gm=3.0, true_pm=21.0, predicted_gm=3.2,
+                         predicted_pm=20.0, lower_gm=2.1, lower_pm=18.5, j=1.01)  # fmt: skip
+    refused = RequestScore("roll PM >= 20 deg", "phase", 20.0, failure="roll: refused")
+    samples = (
+        Sample(0, read_back=True, identified=True, j=1.01, requests=(score,)),
+        Sample(1, read_back=True, requests=(refused,)),
+    )
+    f = figures(samples, "dnnmrft", 20.0)
+    result = Evaluation(
+        "inner", 2, 9, "test", 2, f, f, f, f, TARGETS, 1.0, 1.0, 1.0, 0.5, 0.5, 2.0, samples,
+        requests=figures_of_requests(samples),
+    )  # fmt: skip
+    again = Evaluation.from_json(result.to_json())
+    assert again.to_dict() == result.to_dict()
+    assert again.requests[0].failures == (("roll: refused", 1),)
+    assert [c.passed for c in again.request_checks()] == [c.passed for c in result.request_checks()]
+    older = {**result.to_dict(), "schema": "dnnmrft.evaluate/2"}
+    del older["requests"]
+    assert Evaluation.from_dict(older).requests == ()
