@@ -245,7 +245,8 @@ def identify_log(
     ``models`` are loaded models or their folder (default: the installed models), read
     only once the log has segments to identify. ``steps`` hears of the reading, the
     segment search and each loop identified. ``controller_rates`` gives, per loop, the
-    rate [Hz] of the controller that flew its test (default: the log's rate of the
+    rate [Hz] of the controller that flew its test (default: the rate the inspection
+    read from the log, :attr:`Inspection.controller_rates`, else the log's rate of the
     loop's command; :func:`~.identify.identify_segment`'s ``test_rate_hz``).
     """
     if isinstance(source, MrftSegment):
@@ -261,6 +262,10 @@ def identify_log(
         chosen = _segments(inspection, _wanted(loops), str(path))
         reference = log_reference(path)
         rates = {s.loop: _log_rate(inspection, s.loop) for s in chosen}
+        # the rate each loop's controller ran at, as the log tells it (its parameters,
+        # its profile, else the command's updates), where the caller gives none
+        told = {r.loop: r.rate_hz for r in inspection.controller_rates if r.rate_hz}
+        controller_rates = {**told, **(controller_rates or {})}
     loaded = (
         models
         if isinstance(models, IdentificationModels)

@@ -77,9 +77,15 @@ def _finite(*values: float) -> bool:
 
 
 def bode(loop: str, m: GainsView, response: OpenLoopView) -> Figure:
-    """Magnitude and phase of the open loop ``C G``, the margins marked."""
+    """Magnitude and phase of the open loop ``C G``, the margins marked.
+
+    With a model set, the band of the models the test cannot reject (95 %) is shaded
+    behind each curve.
+    """
     w = response.w
     data = [
+        *_band(w, response.band_db, "x", "y"),
+        *_band(w, response.band_phase_deg, "x2", "y2"),
         _line(w, response.magnitude_db, "|L| [dB]", xaxis="x", yaxis="y"),
         _line(w, response.phase_deg, "phase [deg]", xaxis="x2", yaxis="y2"),
     ]
@@ -155,6 +161,23 @@ def bode(loop: str, m: GainsView, response: OpenLoopView) -> Figure:
     return {"data": data, "layout": layout}
 
 
+def _band(
+    w: Array, band: tuple[Array, Array] | None, xaxis: str, yaxis: str
+) -> list[dict[str, Any]]:
+    """A shaded band between two curves (nothing without one)."""
+    if band is None:
+        return []
+    low, high = band
+    edge = {"width": 0, "color": "rgba(70, 130, 180, 0.0)"}
+    return [
+        _line(w, low, "models the test allows (95 %)", xaxis=xaxis, yaxis=yaxis, line=edge,
+              showlegend=False, hoverinfo="skip"),
+        _line(w, high, "models the test allows (95 %)", xaxis=xaxis, yaxis=yaxis, line=edge,
+              fill="tonexty", fillcolor="rgba(70, 130, 180, 0.25)",
+              showlegend=yaxis == "y", hoverinfo="skip"),
+    ]  # fmt: skip
+
+
 #: The unit circle of the Nyquist plot (a drawing constant).
 _CIRCLE = np.linspace(0, 2 * np.pi, 200)
 
@@ -162,7 +185,12 @@ _CIRCLE = np.linspace(0, 2 * np.pi, 200)
 def nyquist(loop: str, m: GainsView, response: OpenLoopView) -> Figure:
     """The open loop's Nyquist curve near -1, with the unit circle and the margins."""
     curve = response.nyquist
+    shade = {"color": "rgba(70, 130, 180, 0.35)", "width": 1}
     data = [
+        *(
+            _line(t.x, t.y, "models the test allows (95 %)", line=shade, showlegend=i == 0)
+            for i, t in enumerate(response.band_nyquist)
+        ),
         _line(curve.x, curve.y, curve.name),
         _line(
             np.cos(_CIRCLE), np.sin(_CIRCLE), "unit circle", line={"dash": "dot", "color": "gray"}

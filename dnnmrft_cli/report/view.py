@@ -170,7 +170,10 @@ class OpenLoopView:
 
     ``w`` [rad/s]; ``magnitude_db``; ``phase_deg`` unwrapped, starting near -90 deg (the
     integrator); ``response`` is ``L(j w)`` itself; ``nyquist`` the part of the curve
-    near -1 (``|L| < 6``), real against imaginary part.
+    near -1 (``|L| < 6``), real against imaginary part. For a digital controller the
+    frequencies end below its Nyquist frequency. ``band_*`` are the lowest and highest
+    magnitude and phase over the models the test cannot reject (at 95 %), and
+    ``band_nyquist`` those models' curves near -1 (empty without a model set).
     """
 
     w: Array
@@ -178,6 +181,9 @@ class OpenLoopView:
     magnitude_db: Array
     phase_deg: Array
     nyquist: Trace
+    band_db: tuple[Array, Array] | None = None
+    band_phase_deg: tuple[Array, Array] | None = None
+    band_nyquist: tuple[Trace, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -69,8 +69,8 @@ def _mismatch(tuning: Tuning, own: InnerProcess | LateralProcess) -> str | None:
     The processes are compared as a controller sees them, by their frequency response
     at half, once and twice the tuned loop's gain crossover (from the tuning's margins;
     an inner loop without them: ``own``'s MRFT test frequency at the paper's beta): the
-    magnitudes within a factor :data:`MATCH_FACTOR`, the phases within
-    :data:`MATCH_PHASE_DEG`. An
+    magnitudes within a factor :data:`MATCH_FACTOR`, the phases (at and above the
+    crossover) within :data:`MATCH_PHASE_DEG`. An
     identified process can have other parameters than the vehicle's own (a single MRFT
     cycle does not fix all of them) and still the same response where the loop crosses
     over; another vehicle's does not (the payload QDrone's roll is 28 deg off at twice
@@ -92,7 +92,10 @@ def _mismatch(tuning: Tuning, own: InnerProcess | LateralProcess) -> str | None:
         where = f"at {factor:g} x the loop's crossover {omega0:.3g} rad/s"
         if abs(math.log(ratio)) > math.log(MATCH_FACTOR):
             return f"the response's magnitude is {ratio:.3g} x the vehicle's {where}"
-        if abs(phase) > MATCH_PHASE_DEG:
+        # below the crossover the loop gain is high and its phase does not set the
+        # margins (a robust tuning's crossover sits lower, where an identified model's
+        # lags, which one cycle does not fix, may differ): phases at and above it
+        if factor >= 1.0 and abs(phase) > MATCH_PHASE_DEG:
             return f"the response's phase is {phase:+.1f} deg off the vehicle's {where}"
     return None
 

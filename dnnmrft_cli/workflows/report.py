@@ -27,8 +27,9 @@ from dnnmrft_cli.errors import DnnMrftError, MissingResultError
 from dnnmrft_cli.identification.identify import LoopIdentification
 from dnnmrft_cli.identification.identify_log import IdentificationRecord
 from dnnmrft_cli.logs.log_file import LogReference, log_sha256
-from dnnmrft_cli.loops import LOOP_CHANNELS
+from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS
 from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.plant.model_set import ModelSet
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.report.files import check_output
@@ -52,6 +53,7 @@ from dnnmrft_cli.report.view import (
     Trace,
     TradeoffView,
 )
+from dnnmrft_cli.tuning.bounds import UncertainLoop
 from dnnmrft_cli.workspace import Workspace, WorkspaceLike
 
 __all__ = [
@@ -290,7 +292,7 @@ def model_cycle(identified: LoopIdentification, t_align: float) -> Trace | None:
     from dnnmrft_cli.mrft.simulator import simulate_mrft
 
     segment = identified.mrft
-    process = identified.process
+    process = identified.as_tested()  # the test's own hold in its delay
     inner = identified.tuning.inner
     plant: InnerProcess | LateralCascade
     if isinstance(process, InnerProcess):
@@ -342,35 +344,85 @@ def _cycle(record: IdentificationRecord, log: LogView | None) -> CycleView | Non
     )
 
 
-def open_loop(tuning: Tuning) -> OpenLoopView:
-    """The open loop ``C G`` of a tuned loop, around its crossovers.
+def open_loop(
+    tuning: Tuning, sets: tuple[ModelSet | None, ModelSet | None] = (None, None)
+) -> OpenLoopView:
+    """The open loop ``C G`` of a tuned loop as its controller flies it, around its crossovers.
 
     ``G`` is the loop's process (a lateral loop: through its inner loop closed with the
-    inner gains, :class:`~dnnmrft_cli.plant.cascade.LateralCascade`), ``C`` its PID;
-    both exact, the delays included, on 900 log-spaced frequencies from 2.5 decades
-    below the gain crossover (else the phase crossover, else 10 rad/s) to 2 above.
+    inner gains, :class:`~dnnmrft_cli.plant.cascade.LateralCascade`), ``C`` its PID, as
+    the tuning's controllers fly them (:mod:`dnnmrft_cli.plant.loop_paths`); exact, the
+    delays included, on 900 log-spaced frequencies from 2.5 decades below the gain
+    crossover (else the phase crossover, else 10 rad/s) to 2 above, or to just below a
+    digital controller's Nyquist frequency. ``sets`` (the loop's and, for x/y, its inner
+    loop's models the test cannot reject) add the band: the loop of every model at the
+    ends of the set's axes at 95 % (:mod:`dnnmrft_cli.tuning.bounds`).
     """
     m = tuning.margins
     marks = [m.gain_crossover_rad_s, m.phase_crossover_rad_s]
     known = [float(w) for w in marks if math.isfinite(w) and w > 0]
     centre = math.log10(known[0] if known else 10.0)
-    w = np.logspace(centre + OPEN_LOOP_SPAN[0], centre + OPEN_LOOP_SPAN[1], OPEN_LOOP_POINTS)
-    plant: InnerProcess | LateralProcess | LateralCascade = tuning.process
+    top = min(centre + OPEN_LOOP_SPAN[1], math.log10(0.999 * tuning.controller.nyquist_rad_s))
+    w = np.logspace(min(centre + OPEN_LOOP_SPAN[0], top - 1.0), top, OPEN_LOOP_POINTS)
+    uncertain = _uncertain_loop(tuning, sets)
+    response = uncertain.loop_at(np.zeros(uncertain.dimension)).open_loop_at(tuning.gains, w)
+    phase = _phase_deg(response)
+    near = np.abs(response) < NYQUIST_NEAR
+    view = OpenLoopView(
+        w, response, 20 * np.log10(np.abs(response)), phase,
+        Trace("L(jw)", response.real[near], response.imag[near]),
+    )  # fmt: skip
+    if uncertain.dimension == 0:
+        return view
+    radius = uncertain.radius(0.95)
+    curves = []
+    for axis in range(uncertain.dimension):
+        for sign in (-1.0, 1.0):
+            u = np.zeros(uncertain.dimension)
+            u[axis] = sign * radius
+            try:
+                curves.append(uncertain.loop_at(u).open_loop_at(tuning.gains, w))
+            except DnnMrftError:  # a model whose inner loop is unstable: no curve
+                continue
+    if not curves:
+        return view
+    magnitude = 20 * np.log10(np.abs(np.stack(curves)))
+    phases = np.stack([_phase_deg(c) for c in curves])
+    traces = tuple(
+        Trace(
+            "model of the set", c.real[np.abs(c) < NYQUIST_NEAR], c.imag[np.abs(c) < NYQUIST_NEAR]
+        )
+        for c in curves
+    )
+    return replace(
+        view, band_db=(magnitude.min(axis=0), magnitude.max(axis=0)),
+        band_phase_deg=(phases.min(axis=0), phases.max(axis=0)), band_nyquist=traces,
+    )  # fmt: skip
+
+
+def _phase_deg(response: NDArray[np.complex128]) -> Array:
+    phase = np.degrees(np.unwrap(np.angle(response)))
+    return np.asarray(phase - 360.0 * round(float(phase[0] + 90.0) / 360.0))  # near -90 deg
+
+
+def _uncertain_loop(tuning: Tuning, sets: tuple[ModelSet | None, ModelSet | None]) -> UncertainLoop:
+    """The tuned loop with its sets: (own, inner) for x/y, (own, None) for an inner loop."""
+    own, inner_set = sets
     inner = tuning.inner
     if (
         inner is not None
         and isinstance(inner.process, InnerProcess)
         and isinstance(tuning.process, LateralProcess)
     ):
-        plant = LateralCascade(inner.process, inner.gains, tuning.process)
-    response = np.asarray(tuning.gains.frequency_response(w) * plant.frequency_response(w))
-    phase = np.degrees(np.unwrap(np.angle(response)))
-    phase -= 360.0 * round(float(phase[0] + 90.0) / 360.0)  # near -90 deg (one integrator)
-    near = np.abs(response) < NYQUIST_NEAR
-    return OpenLoopView(
-        w, response, 20 * np.log10(np.abs(response)), phase,
-        Trace("L(jw)", response.real[near], response.imag[near]),
-    )  # fmt: skip
+        return UncertainLoop(
+            inner.process, inner_set, tuning.controller, tuning.process, own, inner.gains,
+            inner.controller,
+        )  # fmt: skip
+    plant = tuning.process
+    if not isinstance(plant, InnerProcess):  # a lateral tuning without its inner loop
+        msg = f"the {tuning.loop} tuning holds no inner loop to close"
+        raise MissingResultError(msg)
+    return UncertainLoop(plant, own, tuning.controller)
 
 
 def _gains(tuning: Tuning) -> GainsView:
@@ -406,8 +458,15 @@ def _tradeoff(tuning: Tuning) -> TradeoffView | None:
     )  # fmt: skip
 
 
+def _model_set(record: IdentificationRecord | None) -> ModelSet | None:
+    return None if record is None or record.identified is None else record.identified.uncertainty
+
+
 def _loop_view(
-    record: IdentificationRecord, tuning: Tuning | None, logs: dict[str, LogView | None]
+    record: IdentificationRecord,
+    tuning: Tuning | None,
+    logs: dict[str, LogView | None],
+    inner_record: IdentificationRecord | None = None,
 ) -> LoopView:
     process = record.process
     identified = record.identified
@@ -419,7 +478,9 @@ def _loop_view(
         class_id=record.class_id,
         log=log,
         gains=None if tuned is None else _gains(tuned),
-        open_loop=None if tuned is None else open_loop(tuned),
+        open_loop=None
+        if tuned is None
+        else open_loop(tuned, (_model_set(record), _model_set(inner_record))),
         tradeoff=None if tuned is None else _tradeoff(tuned),
         cycle=_cycle(record, None if log is None else logs.get(log)),
     )
@@ -487,7 +548,10 @@ def _gather(stored: _Stored, steps: Steps | None) -> ReportView:
     if flight is not None and shown is not None:
         logs[flight] = replace(shown, spectrum=spectra(shown))
     loops = tuple(
-        _loop_view(record, stored.tunings.get(loop), logs)
+        _loop_view(
+            record, stored.tunings.get(loop), logs,
+            stored.identifications.get(LATERAL_LOOPS.get(loop, "")),
+        )
         for loop, record in counted(steps, "drawing the loops",
                                     list(stored.identifications.items()))
     )  # fmt: skip

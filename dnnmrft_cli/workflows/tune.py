@@ -167,9 +167,11 @@ class _Identified:
     def of(self, loop: str) -> tuple[DigitalController, str] | None:
         """The controller recorded with ``loop``'s identification, and its source."""
         record = self._record(loop)
-        if record is None or not record.controller.sampled:
+        if record is None or record.test_rate_hz is None:
             return None
-        return record.controller, record.controller_source or "the identification"
+        from dnnmrft_cli.plant.digital import DigitalController
+
+        return DigitalController(record.test_rate_hz), "the rate its test flew at"
 
     def uncertainty(self, loop: str) -> ModelSet | None:
         """The model set of ``loop``'s identification."""

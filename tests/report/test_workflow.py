@@ -21,6 +21,8 @@ import numpy as np
 import pytest
 
 from dnnmrft_cli.logs.log_file import log_reference
+from dnnmrft_cli.plant.cascade import LateralCascade
+from dnnmrft_cli.tuning.loop import GriddedLoop
 from dnnmrft_cli.workflows.report import gather, report_html, report_rrd
 from dnnmrft_cli.workspace import Workspace
 from tests.cli.test_cli import run_in_process
@@ -177,7 +179,19 @@ def test_the_open_loop_is_python_controls_and_gives_the_stored_margins(filled, v
         assert response is not None
         assert loop.gains is not None
         w = response.w
-        if tuning.inner is None:
+        if tuning.controller.sampled:
+            # the loop as its digital controllers fly it (python-control's c2d agrees with
+            # these paths: tests/plant/test_loop_paths.py, tests/tuning/test_margins_as_flown.py)
+            plant = tuning.process
+            if tuning.inner is not None:
+                plant = LateralCascade(
+                    tuning.inner.process, tuning.inner.gains, plant, tuning.inner.controller
+                )
+            assert w[-1] < tuning.controller.nyquist_rad_s
+            expected = GriddedLoop(plant, controller=tuning.controller).open_loop_at(
+                tuning.gains, w
+            )
+        elif tuning.inner is None:
             expected = _pid(tuning.gains, w) * _soiptd(tuning.process, w)
         else:  # the inner loop closed with its PD, derivative on the measurement
             inner = _soiptd(tuning.inner.process, w)
