@@ -10,9 +10,11 @@ round (one untimed round first), each a fresh process:
 
 ``inspect`` reads the same log and finds the same segments: the ratio
 identify / inspect (medians) is what identification adds, measured in the same rounds.
-The targets of issue 9 are absolute times on the project's 2-core machine (identify
-<= 1.5 s for one loop, <= 3 s for the bag, on the median), so the machine and the load
-are printed; on a loaded machine the medians are inflated and PASS/FAIL says little.
+The baseline of the target is ``python -c "import numpy"``, timed in the same rounds: the
+one-loop identify (its bounds included) must take at most :data:`NUMPY_RATIO` times as
+long (medians). The absolute times of the first targets (identify <= 1.5 s for one loop,
+<= 3 s for the bag, on the project's 2-core machine) are printed beside it with the
+machine and its load; on a loaded machine only the ratio says much.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 BAG = ROOT / "samples" / "flights" / "qdrone_mrft.bag"
 CSV = ROOT / "samples" / "flights" / "qdrone_mrft.csv"
 TARGETS = {"one loop": 1.5, "five loops": 3.0}
+#: Cold one-loop identify, bounds included, over ``python -c "import numpy"`` (medians).
+NUMPY_RATIO = 8.0
 
 
 def cli() -> list[str]:
@@ -87,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         logs = {"one loop": one_loop_log(folder), "five loops": BAG}
-        commands: dict[str, list[str]] = {}
+        commands: dict[str, list[str]] = {"import numpy": [sys.executable, "-c", "import numpy"]}
         for name, log in logs.items():
             commands[f"inspect, {name}"] = [*cli(), "inspect", str(log)]
             commands[f"identify, {name}"] = [
@@ -110,6 +114,13 @@ def main(argv: list[str] | None = None) -> int:
             f"{name}: identify / inspect = {ident / base:.2f} (+{ident - base:.3f} s);"
             f" identify median {ident:.3f} s, target <= {target} s: {verdict}"
         )
+    ident = statistics.median(times["identify, one loop"])
+    numpy_s = statistics.median(times["import numpy"])
+    verdict = "PASS" if ident <= NUMPY_RATIO * numpy_s else "FAIL"
+    print(
+        f"one loop: identify / import numpy = {ident / numpy_s:.2f} (target <= {NUMPY_RATIO:g}):"
+        f" {verdict}"
+    )
     print(f"load at end: {load()}")
     return 0
 
