@@ -241,35 +241,24 @@ def tune_workspace(
     for loop in counted(steps, "tuning", list(processes)):
         inner_name = LATERAL_LOOPS.get(loop)
         chosen = choose_controllers(loop, controller_rate, form, known.of)
-        flown = {
-            "controller": chosen.controller, "inner_controller": chosen.inner_controller,
-            "uncertainty": known.uncertainty(loop),
-            "inner_uncertainty": known.inner_uncertainty(loop),
-            "confidence": confidence, "nominal": nominal,
-        }  # fmt: skip
-        if inner_name is None:
-            flown.pop("inner_controller")
-            flown.pop("inner_uncertainty")
-            tunings.append(
-                _noted(tuning.tune(loop, processes[loop], gm=gm, pm=pm, **flown), chosen)
-            )
-            continue
-        inner = processes.get(inner_name)
-        if not isinstance(inner, InnerProcess):
-            msg = (
-                f"the {loop} loop acts through the {inner_name} loop: no identification of"
-                f" the {inner_name} loop in {space.root}/"
-            )
-            raise MissingResultError(msg)
-        tunings.append(
-            _noted(
-                tuning.tune(
-                    loop, processes[loop], inner=inner, structure=lateral_structure, gm=gm,
-                    pm=pm, **flown,
-                ),
-                chosen,
-            )
+        inner = None
+        if inner_name is not None:
+            found = processes.get(inner_name)
+            if not isinstance(found, InnerProcess):
+                msg = (
+                    f"the {loop} loop acts through the {inner_name} loop: no identification"
+                    f" of the {inner_name} loop in {space.root}/"
+                )
+                raise MissingResultError(msg)
+            inner = found
+        tuned = tuning.tune(
+            loop, processes[loop], inner=inner,
+            structure=None if inner is None else lateral_structure, gm=gm, pm=pm,
+            controller=chosen.controller, inner_controller=chosen.inner_controller,
+            uncertainty=known.uncertainty(loop), inner_uncertainty=known.inner_uncertainty(loop),
+            confidence=confidence, nominal=nominal,
         )  # fmt: skip
+        tunings.append(_noted(tuned, chosen))
     result = WorkspaceTuning(str(space.root), tuple(tunings), tuple(notes))
     if write:
         for each in result.loops:
