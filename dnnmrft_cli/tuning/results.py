@@ -398,6 +398,7 @@ def tune(
         curve = robustness_curve(plant, "pd", "step", levels, constraints, controller)
     bounds = UncertainLoop(plant, uncertainty, controller).bounds(tuned.gains) if has_set else None
     warnings = _box_warnings(name, tuned) + _robust_warnings(name, robustness, constraints)
+    warnings += _bound_warnings(name, bounds)
     return _tuning(
         name, "pd", plant, tuned, tradeoff=curve, notes=tuple(notes),
         warnings=tuple(warnings), controller=controller, bounds=bounds,
@@ -470,10 +471,14 @@ def _tune_lateral(
     inner_tuning = _tuning(
         inner_name, "pd", inner, inner_tuned, controller=req.inner_controller,
         bounds=inner_bounds, robustness=inner_robust,
-        warnings=tuple(_robust_warnings(inner_name, inner_robust, constraints=None)),
+        warnings=tuple(
+            _robust_warnings(inner_name, inner_robust, constraints=None)
+            + _bound_warnings(inner_name, inner_bounds)
+        ),
     )  # fmt: skip
     warnings = _box_warnings(inner_name, inner_tuned) + _box_warnings(name, outer_tuned)
     warnings += _robust_warnings(name, outer_robust, constraints)
+    warnings += _bound_warnings(name, outer_bounds)
     return _tuning(
         name, chosen, process, outer_tuned, inner=inner_tuning, tradeoff=curve,
         notes=tuple(notes), warnings=tuple(warnings), controller=req.controller,
@@ -566,6 +571,24 @@ def _refuse_unstable(name: str, robustness: Robustness) -> None:
             "re-test with a longer test, a faster log or less noise (dnnmrft plan)"
         )
         raise ConstraintError(msg)
+
+
+#: A 95 % lower gain-margin bound below this says the test cannot vouch for the gains.
+USELESS_BOUND = 1.1
+
+
+def _bound_warnings(name: str, bounds: MarginBounds | None) -> list[str]:
+    """A warning where the test's noise leaves the gain margin's lower bound useless."""
+    if bounds is None or not bounds.gain_margin.lower_95 < USELESS_BOUND:
+        return []
+    gm = bounds.gain_margin
+    return [
+        (
+            f"{name} loop: the test leaves the gain margin's 95 % lower bound at "
+            f"{gm.lower_95:.3g} (value {gm.value:.3g}): the test cannot vouch for these gains; "
+            "fly a longer test, log faster or with less noise (dnnmrft plan)"
+        )
+    ]
 
 
 def _robust_warnings(

@@ -117,3 +117,16 @@ def test_confidence_outside_the_open_interval_is_refused(bad):
         check_confidence(bad)
     with pytest.raises(SpecError):
         tune("roll", ROLL, confidence=bad)
+
+
+def test_a_set_that_leaves_the_bound_below_1_1_says_what_to_change():
+    loose = _set(ROLL, (0.5, 0.6, 0.6, 1.8))  # tau within a factor 19 at 95 %
+    result = tune("roll", ROLL, controller=INNER, uncertainty=loose, nominal=True)
+    assert result.bounds is not None
+    assert result.bounds.gain_margin.lower_95 < 1.1
+    assert any("cannot vouch for these gains" in w for w in result.warnings)
+    assert any("fly a longer test" in w for w in result.warnings)
+    tight = tune("roll", ROLL, controller=INNER, uncertainty=ROLL_SET, nominal=True)
+    assert tight.bounds is not None
+    assert tight.bounds.gain_margin.lower_95 >= 1.1
+    assert not any("cannot vouch" in w for w in tight.warnings)
