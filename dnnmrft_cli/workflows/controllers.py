@@ -6,6 +6,10 @@ else the command's update times, :mod:`dnnmrft_cli.logs.controller_rates`), else
 the continuous PID of the paper, said in a note. The derivative form is the caller's
 (``--derivative``), else the recorded one, else the measured rate. A lateral loop and its
 inner loop are both sampled or both continuous. Each choice is said in a note.
+
+A log read with an autopilot's profile (:data:`MEASURED_ONLY`: PX4's and ArduPilot's
+rate controllers feed the gyro's rate and the estimator's velocity) cannot have a
+differenced derivative: asking for one is refused.
 """
 
 from __future__ import annotations
@@ -22,6 +26,8 @@ __all__ = ["ChosenControllers", "RateSpec", "choose_controllers", "parse_derivat
 
 #: A rate per loop (Hz), one rate for all, ``"roll=500,y=250"`` or ``"500"`` text.
 RateSpec = str | float | Mapping[str, float] | None
+#: Built-in profiles whose firmware forms the derivative from a measured rate, by name.
+MEASURED_ONLY = {"px4": "PX4", "ardupilot": "ArduPilot"}
 #: The controller a loop's identification recorded, with where it came from.
 Recorded = Callable[[str], "tuple[DigitalController, str] | None"]
 
@@ -68,8 +74,19 @@ def choose_controllers(
     rates: RateSpec = None,
     derivative: Derivative | None = None,
     recorded: Recorded | None = None,
+    profile: str | None = None,
 ) -> ChosenControllers:
-    """The controllers of ``loop`` (and its inner loop) under the module's rules."""
+    """The controllers of ``loop`` (and its inner loop) under the module's rules.
+
+    ``profile`` is the profile the loop's log was read with (``None``: no log).
+    """
+    firmware = MEASURED_ONLY.get(profile or "")
+    if firmware is not None and derivative not in (None, "measured"):
+        msg = (
+            f"--derivative {derivative}: the log was read with the {profile} profile, and "
+            f"{firmware}'s controllers feed a measured rate (--derivative measured)"
+        )
+        raise SpecError(msg)
     inner = LATERAL_LOOPS.get(loop)
     names = (loop,) if inner is None else (inner, loop)
     given = _rates(rates, tuple(each.name for each in LOOPS))

@@ -123,7 +123,9 @@ def tune(
         space.check_writable()
     plant, inner_plant = loop_processes(name, process, inner, space)
     known = _Identified(space, given=(process, inner), loop=name)
-    chosen = choose_controllers(name, controller_rate, parse_derivative(derivative), known.of)
+    chosen = choose_controllers(
+        name, controller_rate, parse_derivative(derivative), known.of, known.profile(name)
+    )
     result = tuning.tune(
         name, plant, inner=inner_plant, structure=structure, gm=gm, pm=pm, tradeoff=tradeoff,
         controller=chosen.controller, inner_controller=chosen.inner_controller,
@@ -172,6 +174,13 @@ class _Identified:
         from dnnmrft_cli.plant.digital import DigitalController
 
         return DigitalController(record.test_rate_hz), "the rate its test flew at"
+
+    def profile(self, loop: str) -> str | None:
+        """The profile ``loop``'s log was read with (``None``: none known)."""
+        if self._space is None:
+            return None
+        found = self._space.find_identification(loop)
+        return None if found is None else found.profile
 
     def uncertainty(self, loop: str) -> ModelSet | None:
         """The model set of ``loop``'s identification."""
@@ -240,7 +249,7 @@ def tune_workspace(
     tunings: list[Tuning] = []
     for loop in counted(steps, "tuning", list(processes)):
         inner_name = LATERAL_LOOPS.get(loop)
-        chosen = choose_controllers(loop, controller_rate, form, known.of)
+        chosen = choose_controllers(loop, controller_rate, form, known.of, known.profile(loop))
         inner = None
         if inner_name is not None:
             found = processes.get(inner_name)
@@ -295,7 +304,9 @@ def margins(
         else (Workspace.of(workspace))
     )
     known = _Identified(space, given=(process, inner), loop=name)
-    chosen = choose_controllers(name, controller_rate, parse_derivative(derivative), known.of)
+    chosen = choose_controllers(
+        name, controller_rate, parse_derivative(derivative), known.of, known.profile(name)
+    )
     result = tuning.margins(
         name, plant, gains, inner=inner_plant, inner_gains=inner_gains,
         warn_gm=warn_gm, warn_pm=warn_pm, controller=chosen.controller,

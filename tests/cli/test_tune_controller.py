@@ -111,3 +111,19 @@ def test_a_sampled_cascade_tunes_both_loops_at_their_rates(capsys):
     assert tuning.inner is not None
     assert tuning.inner.controller == DigitalController(500.0)
     assert tuning.margins.stable
+
+
+def test_a_differenced_derivative_is_refused_for_an_autopilot_log(capsys, tmp_path):
+    from dnnmrft_cli.identification.identify_log import IdentificationRecord
+    from dnnmrft_cli.workspace import Workspace
+
+    ws = Workspace(tmp_path / "ws")
+    ws.write_identification(
+        IdentificationRecord("roll", InnerProcess.from_spec(ROLL), profile="px4")
+    )
+    args = ["tune", "--loop", "roll", "--workspace", str(ws.root), "--no-save"]
+    code, _, err = _run(capsys, *args, "--controller-rate", "800", "--derivative", "difference")
+    assert code == 2
+    assert "PX4's controllers feed a measured rate" in err
+    code, _, err = _run(capsys, *args, "--controller-rate", "800", "--derivative", "measured")
+    assert code == 0, err
