@@ -11,7 +11,14 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from dnnmrft_cli.cli import output
-from dnnmrft_cli.cli.flags import JsonOpt, ModelsOpt, ProfileOpt, QuietOpt, WorkspaceOpt
+from dnnmrft_cli.cli.flags import (
+    ControllerRateOpt,
+    JsonOpt,
+    ModelsOpt,
+    ProfileOpt,
+    QuietOpt,
+    WorkspaceOpt,
+)
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -40,12 +47,13 @@ def identify_command(
     ] = "all",
     profile: ProfileOpt = None,
     models: ModelsOpt = None,
+    controller_rate: ControllerRateOpt = None,
     workspace: WorkspaceOpt = None,
     as_json: JsonOpt = False,
     quiet: QuietOpt = False,  # noqa: ARG001 - its callback sets it
 ) -> None:
     """Identify each MRFT-tested loop (DNN-MRFT): class, process, tuned gains and margins."""
-    run_identify(log, loop, profile, models, workspace, as_json)
+    run_identify(log, loop, profile, models, workspace, as_json, controller_rate)
 
 
 def run_identify(
@@ -55,6 +63,7 @@ def run_identify(
     models: str | None,
     workspace: str | None,
     as_json: bool,
+    controller_rate: str | None = None,
 ) -> None:
     """``dnnmrft identify``: identify every MRFT segment, store, render."""
     from dnnmrft_cli.workflows.identify import identify
@@ -64,8 +73,9 @@ def run_identify(
     loops = [part.strip() for part in loop.split(",") if part.strip()] or ["all"]
     with output.progress() as steps:
         result = identify(
-            log, loops=loops, profile=profile, workspace=space, models=models, steps=steps
-        )
+            log, loops=loops, profile=profile, workspace=space, models=models, steps=steps,
+            controller_rate=controller_rate,
+        )  # fmt: skip
     if as_json:
         print(result.to_json())
     else:
