@@ -42,6 +42,7 @@ from dnnmrft_cli.loops import LOOPS, find_loop
 from dnnmrft_cli.mrft.inspection import Inspection, inspect_log
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
+from dnnmrft_cli.plant.model_set import ModelSet
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.report.html import HtmlReport
 from dnnmrft_cli.report.rrd import RrdReport
@@ -127,6 +128,20 @@ OVERRIDES: dict[Any, st.SearchStrategy[Any]] = {
     Constraints: _constraints(),
 }
 OVERRIDES[IdentificationRecord] = _record()
+
+
+@st.composite
+def _model_set(draw: st.DrawFn) -> ModelSet:
+    """A set around a drawn process: a finite lower-triangular ``W``, a positive factor."""
+    process = draw(OVERRIDES[draw(st.sampled_from([InnerProcess, LateralProcess]))])
+    inner = isinstance(process, InnerProcess)
+    names = ("K", "T_prop", "T1", "tau") if inner else ("K", "T2", "tau")
+    w = np.tril(draw(hnp.arrays(float, (len(names), len(names)), elements=_in(-10, 10))))
+    return ModelSet(process, names, tuple(map(tuple, w)), draw(FLOATS), draw(FLOATS),
+                    draw(_in(0.01, 10)))  # fmt: skip
+
+
+OVERRIDES[ModelSet] = _model_set()
 
 
 @st.composite

@@ -44,6 +44,7 @@ from dnnmrft_cli.identification.refinement import (
     recover_gain,
     with_placed_switches,
 )
+from dnnmrft_cli.identification.uncertainty import model_set, timing_spread
 from dnnmrft_cli.loops import Loop, loop_named
 from dnnmrft_cli.mrft.law import MrftParameters
 from dnnmrft_cli.mrft.segments import MrftSegment, find_segments
@@ -51,6 +52,7 @@ from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.digital import DigitalController
+from dnnmrft_cli.plant.model_set import ModelSet
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.results import Tuning, tune
@@ -184,7 +186,7 @@ class LoopIdentification(Result):
         For x/y: the inner loop it acts through, and where that came from (``log``
         or ``workspace``); ``None`` for an inner loop.
     warnings : tuple of str
-        The in-domain checks that failed.
+        The in-domain checks that failed, and why ``uncertainty`` is ``None`` where it is.
     test_rate_hz : float or None
         The rate [Hz] of the controller that flew the test (``None``: not known, a file
         of ``dnnmrft.identification/2`` or before).
@@ -194,6 +196,10 @@ class LoopIdentification(Result):
         delay is the process's); 0 in a file of ``dnnmrft.identification/2`` or before,
         whose ``process`` kept it in ``tau``. The loop as the test flew it is
         ``process`` with ``tau + test_hold_s``.
+    uncertainty : ModelSet or None
+        The models consistent with the test around ``process``
+        (:mod:`.uncertainty`); ``None`` where it cannot be computed (a warning says
+        why) and in a file of ``dnnmrft.identification/2`` or before.
 
     """
 
@@ -215,6 +221,7 @@ class LoopIdentification(Result):
     warnings: tuple[str, ...] = ()
     test_rate_hz: float | None = None
     test_hold_s: float = 0.0
+    uncertainty: ModelSet | None = None
 
     def as_tested(self) -> InnerProcess | LateralProcess:
         """``process`` as the test flew it: its delay with the test's hold."""
@@ -506,8 +513,9 @@ def identify_segment(
     )
     folded = segment.cycles.folded
     logged = measured.with_logged_wave(folded) if folded is not None else None
+    fitted_to, placed = measured, 0
     if logged is not None:
-        fit, _, _ = _on_logged_wave(
+        fit, fitted_to, placed = _on_logged_wave(
             setup.model, measured, logged, fit, [fit.parameters, *starts], box, spec.kind
         )
     p = fit.parameters
@@ -526,6 +534,10 @@ def identify_segment(
     warnings = _warnings(setup, measured, fit, confidence, (planned, segment.beta, expected))
     if low_delay:
         warnings.append(low_delay)
+    uncertainty, why = model_set(
+        setup.model, fitted_to, p, MODES[spec.kind], placed, process, setup.box,
+        timing_spread(log_rate_hz, rate),
+    )  # fmt: skip
     # The tuning meets the test's hold as delay (the loop as a controller at the test's
     # rate flies it) until it models the sampled controller itself.
     if spec.kind == "inner":
@@ -543,6 +555,7 @@ def identify_segment(
         alternatives=alternatives,
         mrft=segment,
         in_domain=not warnings,
+        uncertainty=uncertainty,
         tuning=tuning,
         refined=fit.refined,
         fit_error=fit.error,
@@ -551,7 +564,7 @@ def identify_segment(
         expected_beta=expected,
         inner_loop=setup.inner_loop,
         inner_source=setup.source,
-        warnings=tuple(warnings),
+        warnings=(*warnings, why) if why else tuple(warnings),
         test_rate_hz=rate,
         test_hold_s=hold,
     )

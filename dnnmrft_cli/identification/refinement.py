@@ -60,10 +60,12 @@ from dnnmrft_cli.serialise import Result
 
 __all__ = [
     "Fit",
+    "FitInformation",
     "MeasuredCycle",
     "Model",
     "fit_cycle",
     "fit_error",
+    "fit_information",
     "periodic_cycle",
     "recover_gain",
     "with_placed_switches",
@@ -427,3 +429,105 @@ def recover_gain(
                             cycle.duty)  # fmt: skip
     _, _, half = _measures(cycles, cycle.duty)
     return float(amplitude / (h * half[0]))
+
+
+#: Lags of the residual's autocorrelation read for the independent samples (at most).
+CORRELATION_LAGS = 50
+
+
+@dataclass(frozen=True)
+class FitInformation:
+    """What the samples tell of the parameters at a fit (:func:`fit_information`).
+
+    ``information`` is ``J^T J / sigma^2`` over ``(log a, log p_1, ..., log p_P, c_1,
+    ...)``: the gain of the model's answer (``a = K h``), the model's parameters and the
+    linear nuisances (offset, drift, free response); ``sigma`` the residual's standard
+    deviation per sample [output unit]; ``n_independent`` the samples counted as
+    independent; ``counted`` the parameters the degrees of freedom took off.
+    """
+
+    information: Array
+    sigma: float
+    n_independent: float
+    samples: int
+    counted: int
+
+
+def independent_samples(residual: Array) -> float:
+    """``n / (1 + 2 sum rho_k)``: the residual's samples counted as independent.
+
+    ``rho_k`` its autocorrelation at lag ``k`` (time order), summed while positive
+    (the initial positive sequence), at most :data:`CORRELATION_LAGS` lags; white noise
+    gives about ``n``.
+    """
+    r = np.asarray(residual, dtype=float) - float(np.mean(residual))
+    n = r.size
+    power = float(r @ r)
+    if n < 4 or power <= 0:
+        return float(n)
+    total = 0.0
+    for k in range(1, min(CORRELATION_LAGS, n // 4) + 1):
+        rho = float(r[:-k] @ r[k:]) / power
+        if rho <= 0:
+            break
+        total += rho
+    return float(n / (1.0 + 2.0 * total))
+
+
+def fit_information(
+    model: Model,
+    cycle: MeasuredCycle,
+    parameters: Array,
+    modes: tuple[int, ...] = (),
+    free_switches: int = 0,
+) -> FitInformation | None:
+    """The information the folded samples hold on the fit's parameters at ``parameters``.
+
+    The residual is the one the fit minimises (the samples less their least-squares fit
+    by ``a v + c0 + c1 t + sum_i d_i exp(-t / T_i)``, :func:`_sample_residuals`), here in
+    the output's units; its Jacobian ``J`` over ``(log a, log parameters, c)`` comes from
+    central differences of the model's answer ``v`` (step ``DIFF_STEP`` in the log
+    parameters) and the nuisances' exact derivatives. ``sigma^2 = RSS / (n_indep - k)``,
+    ``k`` the parameters fitted with the ``free_switches`` the fit placed (as the fit
+    counts them). ``None`` without folded samples, where the answer's gain is not
+    positive, or where the samples do not outnumber the parameters.
+    """
+    if cycle.samples is None:
+        return None
+    _, y, t = cycle.samples
+    theta = np.log(np.asarray(parameters, dtype=float))
+    p = theta.size
+    probe = DIFF_STEP * np.eye(p)
+    rows = np.exp(np.concatenate([theta[None], theta + probe, theta - probe]))
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
+        if cycle.wave is not None:
+            values = wave_response(model(rows), cycle.wave)
+        else:
+            harmonics = _harmonics(model, rows, cycle.period_s, cycle.duty)
+            values = np.asarray(2 * np.real(harmonics @ cycle.sample_basis))
+        v0, dv = values[0], (values[1 : 1 + p] - values[1 + p :]) / (2 * DIFF_STEP)
+        lags = rows[0, list(modes)]
+        nuisance = _nuisance(t, lags[None])[0]  # (C, N)
+        design = np.concatenate([v0[None], nuisance])
+        coef, *_ = np.linalg.lstsq(design.T, y, rcond=None)
+    gain = float(coef[0])
+    if not (np.all(np.isfinite(values)) and np.all(np.isfinite(coef)) and gain > 0):
+        return None
+    residual = y - design.T @ coef
+    columns = [gain * v0]
+    for i in range(p):
+        column = gain * dv[i]
+        if i in modes:
+            j = 2 + modes.index(i)
+            column = column + coef[1 + j] * nuisance[j] * t / rows[0, i]
+        columns.append(column)
+    jac = np.column_stack([*columns, *nuisance])
+    order = np.argsort(t, kind="stable")
+    n_indep = min(independent_samples(residual[order]), float(y.size))
+    counted = jac.shape[1] + int(free_switches)
+    if n_indep <= counted:
+        return None
+    variance = float(residual @ residual) / (n_indep - counted)
+    if not variance > 0:
+        return None
+    return FitInformation(jac.T @ jac / variance, math.sqrt(variance), n_indep, y.size, counted)
