@@ -164,12 +164,11 @@ def _print_evaluation(result: object) -> None:
         return
     requests = Table(title="requests, on the true loop as the controller it was tuned for flies it")
     for column in ("request", "figure", "DNN-MRFT", "target", "result"):
-        justify = "left" if column in ("request", "figure") else "right"
-        requests.add_column(column, justify=justify)
-    for check in result.request_checks():
+        requests.add_column(column, justify="left" if column in ("request", "figure") else "right")
+    for row in result.request_checks():
         requests.add_row(
-            escape(check.request), escape(check.figure), format_value(check.value),
-            escape(check.target), verdict_text(check.passed),
+            escape(row.request), escape(row.figure), format_value(row.value),
+            escape(row.target), verdict_text(row.passed),
         )  # fmt: skip
     console.print(requests)
     for note in request_notes(result):

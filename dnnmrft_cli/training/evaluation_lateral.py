@@ -54,7 +54,8 @@ if TYPE_CHECKING:
     from dnnmrft_cli.identification.class_table import ClassTable
     from dnnmrft_cli.mrft.segments import MrftSegment
     from dnnmrft_cli.plant.controller import PidGains
-    from dnnmrft_cli.tuning.optimal import LoopTuning
+    from dnnmrft_cli.tuning.loop import Reference
+    from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure
     from dnnmrft_cli.tuning.results import Tuning
 
 __all__ = ["lateral_sample"]
@@ -165,7 +166,7 @@ def _lateral_requests(model: _LateralModel, truth: Truth) -> tuple[RequestScore,
         except DnnMrftError as err:
             scores.append(no_gains(name, margin, value, f"{LATERAL_LOOP} tuning: {err}"))
             continue
-        optimum = (
+        optimum: tuple[Structure, Reference, Constraints] = (
             ("pd", "step", constraints) if structure == "pd-pd" else ("pid", "ramp", constraints)
         )
         scores.append(

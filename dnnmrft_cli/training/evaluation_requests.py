@@ -328,11 +328,10 @@ def request_checks(figures: RequestFigures) -> tuple[RequestCheck, ...]:
         ("no gains", float(f.no_gains), ("", None)),
     ]  # fmt: skip
     for name, value in (("GM", f.gm_bound_holds), ("PM", f.pm_bound_holds)):
-        if holds is None:
-            verdict: tuple[str, bool | None] = ("", None)
-        else:
-            verdict = (f"in [{holds[0]:g}, {holds[1]:g}]", bool(holds[0] <= value <= holds[1]))
-        rows.append((f"true {name} >= its 95 % lower bound, fraction", value, verdict))
+        judged: tuple[str, bool | None] = ("", None)
+        if holds is not None:
+            judged = (f"in [{holds[0]:g}, {holds[1]:g}]", bool(holds[0] <= value <= holds[1]))
+        rows.append((f"true {name} >= its 95 % lower bound, fraction", value, judged))
     rows += [
         ("lower bound / true GM, median", f.lower_to_true_gm_median,
          _at_least(f.lower_to_true_gm_median, t.lower_to_true_gm_at_least)),

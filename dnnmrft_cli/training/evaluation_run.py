@@ -8,7 +8,6 @@ gathers the figures (:mod:`.evaluation`).
 
 from __future__ import annotations
 
-import inspect
 import math
 import os
 import time
@@ -58,13 +57,16 @@ __all__ = [
 ]
 
 Progress = Callable[[int, int], None]
-#: CPU seconds one sample takes a worker (fly, read back, identify, baseline, score), with
-#: the shipped models on the 2-core AMD EPYC: ``/usr/bin/time python -m dnnmrft_cli
-#: evaluate --loop inner --processes 30 --workers 1 --json`` took 21.6 s user+sys, and
-#: ``--loop lateral --processes 8`` 27.2 s, ``--loop inner --processes 1`` 1.8 s (the
-#: start: 1.1 s): (21.6 - 1.1) / 30 = 0.68 s inner, (27.2 - 1.1) / 8 = 3.3 s lateral (a
-#: lateral sample flies and identifies an inner test first). docs/identification.md.
-SECONDS_PER_SAMPLE: dict[str, float] = {"inner": 0.7, "lateral": 3.3}
+#: CPU seconds one sample takes a worker (fly, read back, identify, baseline, tune each
+#: request for the sample's controller, score on the truth), with the shipped models on
+#: the 2-core AMD EPYC at a load of 4-5 from other work: ``/usr/bin/time python -m
+#: dnnmrft_cli evaluate --loop inner --processes 20 --workers 1 --json`` took 127.0 s
+#: user+sys, ``--processes 1`` 7.3 s (the start, 1.0 s, and one sample), ``--loop lateral
+#: --processes 8`` 267.8 s: (127.0 - 7.3) / 19 = 6.3 s inner, (267.8 - 1.0) / 8 = 33 s
+#: lateral. Most of it is the tunings over the identification's model sets (a lateral
+#: sample's two ``tune --loop y`` about 12.7 s each, an inner one 2.6-5.1 s) and the
+#: identification (1.2-2.5 s a test). docs/identification.md.
+SECONDS_PER_SAMPLE: dict[str, float] = {"inner": 6.3, "lateral": 33.0}
 #: Seconds of a run whatever its size (imports, the models read, each worker's start).
 START_SECONDS = 5.0
 
@@ -84,17 +86,12 @@ def _models(folder: str | None) -> IdentificationModels:
 def _identifier(models: IdentificationModels) -> Identifier:
     from dnnmrft_cli.identification.identify import LoopIdentification, identify_segment
 
-    # The rate of the controller that flew the test, where identification takes it (it
-    # then separates the test's hold from the process's delay).
-    rated = "test_rate_hz" in inspect.signature(identify_segment).parameters
-
     def identify(
         segment: MrftSegment, loop: str, inner: Identified | None, log_hz: float, test_hz: float
     ) -> Identified:
         known = cast("LoopIdentification | None", inner)
-        options = {"test_rate_hz": test_hz} if rated else {}
         return identify_segment(
-            segment, models, loop=loop, inner=known, log_rate_hz=log_hz, **options
+            segment, models, loop=loop, inner=known, log_rate_hz=log_hz, test_rate_hz=test_hz
         )
 
     return identify

@@ -61,8 +61,9 @@ from dnnmrft_cli.training.flights import (
 if TYPE_CHECKING:
     from dnnmrft_cli.identification.class_table import ClassTable
     from dnnmrft_cli.mrft.segments import MrftSegment
+    from dnnmrft_cli.tuning.loop import Reference
     from dnnmrft_cli.tuning.margins import StabilityMargins
-    from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning
+    from dnnmrft_cli.tuning.optimal import Constraints, LoopTuning, Structure
     from dnnmrft_cli.tuning.results import Tuning
 
 __all__ = [
@@ -148,7 +149,7 @@ class Truth:
 
     def j(self, gains: PidGains, reference: str = "step") -> tuple[float, float]:
         """``J`` of ``gains`` on the loop as flown and on the continuous loop."""
-        ref = "ramp" if reference == "ramp" else "step"
+        ref: Reference = "ramp" if reference == "ramp" else "step"
         return (
             self.flown.j(gains, "pd", ref, self.constraints),
             self.continuous.j(gains, "pd", ref, self.constraints),
@@ -438,7 +439,7 @@ def _inner_requests(
     robust = is_robust(default_options)
     nominal = tuned(tune_options(found, nominal=True))
     default = tuned(default_options) if robust else nominal
-    optimum = ("pd", "step", truth.constraints)
+    optimum: tuple[Structure, Reference, Constraints] = ("pd", "step", truth.constraints)
     scores = []
     for (name, margin, value), tuning, is_set in zip(
         INNER_REQUESTS, (default, nominal), (robust, False), strict=True
