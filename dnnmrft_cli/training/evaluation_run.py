@@ -34,6 +34,7 @@ from dnnmrft_cli.training.evaluation import (
     order_statistic,
 )
 from dnnmrft_cli.training.evaluation_samples import (
+    Floor,
     Identified,
     Identifier,
     SampleSpec,
@@ -97,10 +98,11 @@ def _identifier(models: IdentificationModels) -> Identifier:
     return identify
 
 
-def _job(job: tuple[SampleSpec, str | None]) -> Sample:
-    spec, folder = job
+def _job(job: tuple[SampleSpec, str | None, Floor | None]) -> Sample:
+    spec, folder, floor = job
     models = _models(folder)
-    return evaluate_sample(spec, _identifier(models), (models.inner_table, models.lateral_table))
+    tables = (models.inner_table, models.lateral_table)
+    return evaluate_sample(spec, _identifier(models), tables, floor)
 
 
 def estimated_seconds(domain: str, processes: int, workers: int) -> float:
@@ -172,6 +174,7 @@ def evaluate(
     *,
     noise_free: bool = False,
     time_budget_s: float | None = None,
+    gm_floor: Floor | None = None,
 ) -> Evaluation:
     """DNN-MRFT and the baseline on ``processes`` held-out samples of ``domain`` (module docstring).
 
@@ -180,6 +183,9 @@ def evaluate(
     ``noise_free`` flies the same samples without their noise (a study of the method's
     own error). ``time_budget_s`` given, a run estimated to take longer
     (:func:`estimated_seconds`) is refused before any work (:class:`ResourceLimitError`).
+    ``gm_floor`` (a module-level function, :data:`~.evaluation_samples.Floor`) gives each
+    inner test's own ``|dGM|/GM`` floor, printed beside ``|dGM|/GM`` (``dnnmrft
+    evaluate`` has none: n/a; it is not part of the time estimate).
     """
     check_request(domain, processes, seed, workers, time_budget_s)
     begin = time.perf_counter()
@@ -190,7 +196,7 @@ def evaluate(
     specs = draw_samples(name, processes, seed, beta)
     if noise_free:
         specs = [without_noise(spec) for spec in specs]
-    jobs = [(spec, folder) for spec in specs]
+    jobs = [(spec, folder, gm_floor) for spec in specs]
     results: list[Sample] = []
     if workers == 1:
         for job in jobs:

@@ -67,6 +67,7 @@ if TYPE_CHECKING:
     from dnnmrft_cli.tuning.results import Tuning
 
 __all__ = [
+    "Floor",
     "Identified",
     "Identifier",
     "SampleSpec",
@@ -108,6 +109,13 @@ class Identified(Protocol):
 #: ``(segment, loop, inner identification or None, log rate [Hz], rate of the controller
 #: that flew the test [Hz]) -> identified loop``.
 Identifier = Callable[["MrftSegment", str, Identified | None, float, float], Identified]
+
+
+#: ``(sample, its inner test, the identification, the gains) -> the test's own |dGM|/GM
+#: floor`` (the spread of the gain margin of the gains over the models the test cannot
+#: reject around the truth; ``benchmarks/identifiability.py``'s ``gm_floor``). A
+#: module-level function, so that worker processes can take it.
+Floor = Callable[["SampleSpec", "MrftSegment", Identified, PidGains], float]
 
 
 @dataclass(frozen=True)
@@ -453,7 +461,9 @@ def _inner_requests(
     return (None if isinstance(nominal, str) else nominal), tuple(scores)
 
 
-def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -> Sample:
+def _inner_sample(
+    spec: SampleSpec, identifier: Identifier, table: ClassTable, floor: Floor | None = None
+) -> Sample:
     from dnnmrft_cli.identification.class_table import lowest_cost_class
     from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 
@@ -478,6 +488,11 @@ def _inner_sample(spec: SampleSpec, identifier: Identifier, table: ClassTable) -
     true_class = lowest_cost_class(truth.test_view, table.groups[0], INNER_CONSTRAINTS)
     view = as_flown(model, conditions.controller_hz)
     scores = _score_identified(truth, view, nominal, found, segment, true_class)
+    if floor is not None:
+        value = floor(spec, segment, found, nominal.gains)
+        requests = tuple(
+            replace(r, floor_gm=value) if r.name == INNER_REQUESTS[1][0] else r for r in requests
+        )
     return _sample(spec.index, scores, base, seconds, "", requests)
 
 
@@ -515,12 +530,19 @@ def _sample(
 
 
 def evaluate_sample(
-    spec: SampleSpec, identifier: Identifier, tables: tuple[ClassTable, ClassTable]
+    spec: SampleSpec,
+    identifier: Identifier,
+    tables: tuple[ClassTable, ClassTable],
+    floor: Floor | None = None,
 ) -> Sample:
-    """One sample (module docstring) with ``identifier`` and the (inner, lateral) tables."""
+    """One sample (module docstring) with ``identifier`` and the (inner, lateral) tables.
+
+    ``floor`` given, an inner sample's ``--nominal`` request gets the test's own
+    ``|dGM|/GM`` floor for its gains (:data:`Floor`).
+    """
     with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
         if spec.outer is None or spec.outer_conditions is None:
-            sample = _inner_sample(spec, identifier, tables[0])
+            sample = _inner_sample(spec, identifier, tables[0], floor)
             return replace(
                 sample, log_hz=spec.inner_conditions.log_hz,
                 inner_hz=spec.inner_controller.rate_hz or math.nan,

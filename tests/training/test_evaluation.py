@@ -188,6 +188,26 @@ def test_a_perfect_inner_identification_gives_j_one_and_the_sampled_truth(tables
 
 
 @pytest.mark.slow
+def test_the_tests_own_floor_goes_beside_the_nominal_gain_margin_error(tables):
+    spec, _ = _first_read_back("inner", tables)
+    seen = []
+
+    def floor(sample: Any, segment: Any, found: Any, gains: PidGains) -> float:
+        seen.append(gains)
+        return 0.25
+
+    sample = evaluate_sample(spec, Oracle(spec, tables), tables, floor)
+    default, nominal = sample.requests
+    assert nominal.floor_gm == 0.25
+    assert math.isnan(default.floor_gm)
+    # Called once, with the nominal gains (the truth's optimum: the oracle's model is it).
+    expected = tune("roll", spec.inner, controller=spec.inner_controller).gains
+    assert len(seen) == 1
+    assert seen[0].kp == pytest.approx(expected.kp, rel=1e-6)
+    assert seen[0].kd == pytest.approx(expected.kd, rel=1e-6)
+
+
+@pytest.mark.slow
 def test_an_inner_identification_with_twice_the_gain_is_scored_as_wrong(tables):
     spec, _ = _first_read_back("inner", tables)
     sample = evaluate_sample(spec, Oracle(spec, tables, factor=2.0), tables)
@@ -481,8 +501,13 @@ def test_the_command_evaluates_prints_json_and_writes_the_card(models_folder):
     assert data["processes"] == 2
     assert 0 <= data["read_back"] <= 2
     assert set(data["dnnmrft"]) >= {"j_median", "j_p95", "j_worst", "class_accuracy"}
+    names = [r["name"] for r in data["requests"]]
+    assert names == (["roll PM >= 20 deg", "roll --nominal"] if data["read_back"] else [])
     card = (models_folder / "card.md").read_text(encoding="utf-8")
     assert "### inner" in card
+    if data["read_back"]:
+        assert "| request | figure | DNN-MRFT | target |" in card
+        assert "| roll --nominal | J (same constraint), median |" in card
     assert "not yet" not in card
     Models.load(models_folder)  # the manifest was refreshed: every file checks
 
