@@ -22,6 +22,7 @@ the same formulas in both cases (``docs/tuning.md``, "The loop as flown").
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,13 +100,30 @@ def loop_paths(
         s = 1j * w
         return LoopPaths(w, p, p / s, p * s, s)
     if isinstance(process, InnerProcess | LateralProcess):
-        return sampled_process_paths(zoh_discretise(process, controller.period_s), controller, w)
+        return sampled_process_paths(_discrete(process, controller.period_s), controller, w)
     if not isinstance(process, LateralCascade):
         msg = f"no sampled paths for a {type(process).__name__}"
         raise SpecError(msg)
     from dnnmrft_cli.plant.sampled_cascade import cascade_paths
 
     return cascade_paths(process, controller, w)
+
+
+@functools.lru_cache(maxsize=256)
+def _cached_discrete(process: InnerProcess | LateralProcess, period: float) -> DiscreteProcess:
+    return zoh_discretise(process, period)
+
+
+def _discrete(process: InnerProcess | LateralProcess, period: float) -> DiscreteProcess:
+    """The process discretised at ``period``, kept per process (one process is hashable).
+
+    A margin's root refinement evaluates one loop at a few dozen frequencies apart; a
+    batch (arrays, not hashable) is discretised each time.
+    """
+    try:
+        return _cached_discrete(process, period)
+    except TypeError:
+        return zoh_discretise(process, period)
 
 
 def _filter(controller: DigitalController, z_inv: Complex) -> Complex | float:

@@ -49,6 +49,7 @@ non-integer average against a simulation of the periodic loop.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -228,20 +229,8 @@ def _lifted(
     cascade: LateralCascade, period: float, ratio: int, omega: Float
 ) -> tuple[Complex, Complex]:
     """Exact measured position and velocity per outer command (integer ``ratio``)."""
-    step = cascade.inner_controller.period_s
-    a, b = _combined(cascade)
-    n_in = cascade.inner.state_space()[0].shape[1]
-    d, eps = _split(float(cascade.inner.tau), step)
-    q, p, delta = _measurement_instant(float(cascade.outer.tau), step, ratio)
-    phis, gammas = _flows(a, b, [step, step - eps, eps, delta, max(delta - eps, 0.0)])
-    g_now, g_prev = gammas[1], phis[1] @ gammas[2]
-    if delta <= eps:  # the measurement falls before the delayed command changes
-        g1, g2 = gammas[3], np.zeros_like(b)
-    else:
-        g1, g2 = phis[4] @ gammas[2], gammas[4]
-    lateral = slice(n_in, a.shape[0])
-    out_map = phis[3][lateral]
-    step_minus_identity = phis[0] - np.eye(a.shape[0])
+    n_in, d, q, p, g_now, g_prev, g1, g2, out_map, step_minus_identity = _lift_parts(cascade, ratio)
+    lateral = slice(n_in, step_minus_identity.shape[0])
 
     big = omega * period
     hold_num = -np.expm1(-1j * big)
@@ -265,6 +254,32 @@ def _lifted(
     lifted = result.reshape(omega.size, ratio, 2).mean(axis=1)
     factor = hold_num * shift
     return lifted[:, 0] * factor, lifted[:, 1] * factor
+
+
+@functools.lru_cache(maxsize=64)
+def _lift_parts(
+    cascade: LateralCascade, ratio: int
+) -> tuple[int, int, int, int, Float, Float, Float, Float, Float, Float]:
+    """What the lift needs of the plant, whatever the frequency (kept per cascade).
+
+    A margin's root refinement evaluates the same loop at a few dozen frequencies
+    apart: the plant's exponentials are computed once for them.
+    """
+    step = cascade.inner_controller.period_s
+    a, b = _combined(cascade)
+    n_in = cascade.inner.state_space()[0].shape[1]
+    d, eps = _split(float(cascade.inner.tau), step)
+    q, p, delta = _measurement_instant(float(cascade.outer.tau), step, ratio)
+    phis, gammas = _flows(a, b, [step, step - eps, eps, delta, max(delta - eps, 0.0)])
+    g_now, g_prev = gammas[1], phis[1] @ gammas[2]
+    if delta <= eps:  # the measurement falls before the delayed command changes
+        g1, g2 = gammas[3], np.zeros_like(b)
+    else:
+        g1, g2 = phis[4] @ gammas[2], gammas[4]
+    lateral = slice(n_in, a.shape[0])
+    out_map = phis[3][lateral]
+    step_minus_identity = phis[0] - np.eye(a.shape[0])
+    return n_in, d, q, p, g_now, g_prev, g1, g2, out_map, step_minus_identity
 
 
 def _averaged(cascade: LateralCascade, period: float, omega: Float) -> tuple[Complex, Complex]:
@@ -292,6 +307,7 @@ def _averaged(cascade: LateralCascade, period: float, omega: Float) -> tuple[Com
     return terms.sum(axis=1), (terms * s.reshape(terms.shape)).sum(axis=1)
 
 
+@functools.lru_cache(maxsize=64)
 def inner_spectral_radius(cascade: LateralCascade) -> float:
     """Largest eigenvalue magnitude of the inner loop as flown (< 1: stable)."""
     controller = cascade.inner_controller

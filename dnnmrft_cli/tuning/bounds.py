@@ -49,6 +49,11 @@ __all__ = [
 CONFIDENCE_RANGE = (0.5, 1.0)
 #: Most tunings the robust search makes.
 MAX_ROUNDS = 8
+#: The bisection stops when the level is known to this (of the way to the ceiling).
+LEVEL_STEP = 1 / 16
+#: Frequency points per decade of a set model's grid (its margins are refined off the
+#: grid by root finding; the grid only brackets the crossovers).
+SET_GRID_PER_DECADE = 50
 
 Array = NDArray[np.float64]
 
@@ -133,7 +138,7 @@ class UncertainLoop:
             inner = found if isinstance(found, InnerProcess) else inner
             rest = rest[k:]
         if self.outer is None:
-            return GriddedLoop(inner, controller=self.controller)
+            return GriddedLoop(inner, SET_GRID_PER_DECADE, controller=self.controller)
         if self.outer_set is not None:
             found = self.outer_set.process_at(rest[: self.outer_set.dimension])
             outer = found if isinstance(found, LateralProcess) else outer
@@ -141,7 +146,7 @@ class UncertainLoop:
             msg = "a cascade's bounds need its inner gains"
             raise SpecError(msg)
         cascade = LateralCascade(inner, self.inner_gains, outer, self.inner_controller)
-        return GriddedLoop(cascade, controller=self.controller)
+        return GriddedLoop(cascade, SET_GRID_PER_DECADE, controller=self.controller)
 
     def margins_of(self, gains: PidGains) -> Callable[[Array], StabilityMargins]:
         """``u -> margins`` of ``gains`` (each model evaluated once, kept for both margins)."""
@@ -237,7 +242,8 @@ def robust_tuning(
     request itself, at 1 the search's ceiling (the phase-margin floor raised towards the
     box's top, the gain margin towards :data:`GM_CEILING`, each only where its bound
     falls short at ``s = 0``). The smallest ``s`` whose tuning's bounds meet the request
-    is found by bisection (the ISE grows with ``s``), at most :data:`MAX_ROUNDS` tunings.
+    is found by bisection to :data:`LEVEL_STEP` (the ISE grows with ``s``), at most
+    :data:`MAX_ROUNDS` tunings.
     Where even the ceiling does not meet it, the tuning whose bounds came closest is
     returned with ``met`` false.
     """
@@ -290,7 +296,7 @@ def _bisect(attempt: Callable[[float], bool | None]) -> int:
             high = level
             break
         low = level
-    while high is not None and rounds < MAX_ROUNDS - 1 and high - low > 1 / 64:
+    while high is not None and rounds < MAX_ROUNDS - 1 and high - low > LEVEL_STEP:
         mid = 0.5 * (low + high)
         rounds += 1
         if attempt(mid):

@@ -333,11 +333,14 @@ def tune_loop(
     constraints: Constraints | None = None,
     loop: GriddedLoop | None = None,
     controller: DigitalController = CONTINUOUS,
+    baseline: LoopTuning | None = None,
 ) -> LoopTuning:
     """ISE-optimal PD or PID for ``process`` and a unit step or ramp reference.
 
     ``controller`` is how the gains will fly (continuous by default); a given ``loop``
-    carries its own.
+    carries its own. ``baseline`` is the optimum of the same loop without the
+    robust-tuning constraints where the caller has it (a search that tunes one loop
+    under many requests), else computed.
 
     ``constraints`` default to the unconstrained problem with the phase margin in
     (0.5, 90) deg. With robust-tuning constraints (``min_gain_margin``,
@@ -349,7 +352,7 @@ def tune_loop(
     if reference == "ramp" and structure == "pd" and process.integrators < 2:
         msg = "a PD on this loop has a steady-state error to a ramp: use a PID (pd-pid)"
         raise ConstraintError(msg)
-    unconstrained = _pm_form(loop, structure, reference, constraints.baseline)
+    unconstrained = baseline or _pm_form(loop, structure, reference, constraints.baseline)
     if constraints.is_default:
         return unconstrained
     if constraints.met_by(unconstrained.margins):

@@ -525,7 +525,7 @@ def _robust_inner(
     tuned, robustness = _optimal(
         f"{name} process",
         lambda: robust_tuning(
-            lambda c: tune_inner(plant, c, controller), loop, request, confidence
+            _one_loop(plant, "pd", "step", request, controller), loop, request, confidence
         ),
     )
     _refuse_unstable(name, robustness)
@@ -555,12 +555,31 @@ def _robust_outer(
     tuned, robustness = _optimal(
         f"{name} cascade",
         lambda: robust_tuning(
-            lambda c: tune_loop(cascade, shape[0], shape[1], c, grid), loop, constraints,
+            _one_loop(cascade, shape[0], shape[1], constraints, controller, grid), loop,
+            constraints,
             confidence,
         ),
     )  # fmt: skip
     _refuse_unstable(name, robustness)
     return tuned, robustness
+
+
+def _one_loop(
+    process: InnerProcess | LateralCascade,
+    structure: Structure,
+    reference: Reference,
+    constraints: Constraints,
+    controller: DigitalController,
+    grid: GriddedLoop | None = None,
+) -> Callable[[Constraints], LoopTuning]:
+    """``constraints -> tuning`` of one loop on one grid, its baseline computed once."""
+    grid = grid or GriddedLoop(process, controller=controller)
+    baseline = tune_loop(process, structure, reference, constraints.baseline, grid)
+
+    def tuned(request: Constraints) -> LoopTuning:
+        return tune_loop(process, structure, reference, request, grid, baseline=baseline)
+
+    return tuned
 
 
 def _refuse_unstable(name: str, robustness: Robustness) -> None:
