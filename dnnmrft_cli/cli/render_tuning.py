@@ -8,6 +8,7 @@ from rich.console import Console
 from rich.table import Table
 
 from dnnmrft_cli.cli.output import markup
+from dnnmrft_cli.plant.digital import DigitalController
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.tuning.bounds import Bound
 from dnnmrft_cli.tuning.margins import StabilityMargins
@@ -163,13 +164,20 @@ def print_margins(result: Margins) -> None:
     console.print(table)
 
 
+def _short(controller: DigitalController) -> str:
+    """``500`` (measured derivative), ``500 d`` (difference), ``-`` (continuous)."""
+    if controller.rate_hz is None:
+        return "-"
+    return f"{controller.rate_hz:g}" + (" d" if controller.derivative == "difference" else "")
+
+
 def print_workspace_tuning(result: WorkspaceTuning, saved: list[Path]) -> None:
     """One row per tuned loop of a workspace (a cascade's inner loop on the row above it)."""
     console = Console()
     table = Table(title=f"dnnmrft tune: every loop identified in {markup(result.workspace)}")
     table.add_column("loop")
     table.add_column("structure")
-    for label in (*_GAIN_UNITS, "GM", "GM 95 %", "PM [deg]", "PM 95 %", "ISE +%", "controller"):
+    for label in (*_GAIN_UNITS, "GM", "GM 95 %", "PM [deg]", "PM 95 %", "ISE +%", "Hz"):
         table.add_column(markup(label), justify="right")
     for tuning in result.loops:
         for column in tuning.loops:
@@ -185,14 +193,15 @@ def print_workspace_tuning(result: WorkspaceTuning, saved: list[Path]) -> None:
                 if column.bounds is None
                 else number(column.bounds.phase_margin_deg.lower_95, 3),
                 number(column.cost.ise_increase_pct, 3),
-                markup(column.controller.describe()),
+                _short(column.controller),
             )
     console.print(table)
     units = ", ".join(f"{g} {u}" for g, u in _GAIN_UNITS.items())
     console.print(markup(f"gains: u = kp e + ki integral(e) - kd dy/dt ({units}, log units)"))
     console.print(
         "GM, PM: gain and phase margin (95 %: the one-sided 95 % lower bound over the models "
-        "the test allows); ISE +%: cost of the margin constraints"
+        "the test allows); ISE +%: cost of the margin constraints; Hz: the controller's "
+        "rate (d: a differenced derivative; -: continuous)"
     )
     for path in saved:
         console.print(markup(f"saved: {path}"))
