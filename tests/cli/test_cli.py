@@ -190,7 +190,7 @@ BIG = ",".join(["1.5"] * 21)
         (["tune", "--loop", "wobble", "--process", QDRONE_ROLL], 2, "unknown loop 'wobble'; expected one of roll, pitch, yaw, altitude (z"),
         (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--gm", "0.8"], 2, "minimum gain margin must be greater than 1"),
         (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--pm", "120"], 2, "minimum phase margin must be between 0 and 90 deg, got 120"),
-        (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--pm", "88", "--gm", "19"], 2, "no PD meets a gain margin of 19"),
+        (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--controller-rate", "30"], 2, "too slow for the roll loop"),
         (["tune", "--loop", "roll", "--process", QDRONE_ROLL, "--structure", "pd-pid"], 2, "structure of the roll loop must be pd, not 'pd-pid'"),
         (["tune", "--loop", "y", "--inner", QDRONE_ROLL, "--process", QDRONE_Y, "--structure", ""], 2, "structure of a lateral loop must be pd-pd or pd-pid, not ''"),
         (["tune", "--loop", "y", "--process", QDRONE_Y], 4, "no identification of the roll loop in"),
