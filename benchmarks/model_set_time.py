@@ -29,7 +29,7 @@ def main() -> None:
     args = parser.parse_args()
     models = identify.IdentificationModels.load()
     inspection = inspect_log(BAG)
-    real = identify.model_set
+    real = getattr(identify, "model_set")  # noqa: B009 - the name the module calls
     spent: list[float] = []
 
     def timed(*a: Any, **k: Any) -> Any:
@@ -38,7 +38,7 @@ def main() -> None:
         spent.append(time.perf_counter() - start)
         return out
 
-    identify.model_set = timed  # type: ignore[assignment]
+    setattr(identify, "model_set", timed)  # noqa: B010
     totals, shares = [], []
     for _ in range(args.runs):
         spent.clear()

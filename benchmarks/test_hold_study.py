@@ -20,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 
 from dnnmrft_cli.identification.identify import IdentificationModels, identify_segment
+from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.training import evaluation as ev
 from dnnmrft_cli.training import evaluation_samples as es
 
@@ -40,17 +41,19 @@ def main() -> None:
         outer = es.true_outer(spec)
         assert spec.outer_conditions is not None  # noqa: S101
         for rate in RATES_HZ:
-            quiet = {"controller_hz": rate, "log_hz": rate, "loop_noise": 0.0}
-            inner_c = replace(spec.inner_conditions, **quiet, log_noise=args.noise)
-            outer_c = replace(spec.outer_conditions, **quiet, log_noise=args.noise)
+            inner_c, outer_c = (
+                replace(c, controller_hz=rate, log_hz=rate, loop_noise=0.0, log_noise=args.noise)
+                for c in (spec.inner_conditions, spec.outer_conditions)
+            )
             segment = es._fly_one(spec.inner, inner_c, spec.inner_h, spec.inner_seed, "roll")  # noqa: SLF001
             if segment is None:
                 continue
             inner = identify_segment(segment, models, loop="roll", log_rate_hz=rate,
                                      test_rate_hz=rate)  # fmt: skip
             group = models.lateral_table.group(inner.class_id)
-            test = es._LateralTest(spec, outer, outer_c)  # noqa: SLF001
-            _, lateral_segment = test.fly(inner.tuning.gains, group.beta)
+            cascade = LateralCascade(spec.inner, inner.tuning.gains, outer)
+            flown = replace(outer_c, beta=group.beta)
+            lateral_segment = es._fly_one(cascade, flown, spec.outer_h, spec.outer_seed, "y")  # noqa: SLF001
             if lateral_segment is None:
                 continue
             lateral = identify_segment(lateral_segment, models, loop="y", inner=inner,

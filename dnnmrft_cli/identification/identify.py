@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, TypeVar
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -66,7 +66,6 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-_P = TypeVar("_P", InnerProcess, LateralProcess)
 #: Largest difference between the measured beta and what the planned law gives.
 BETA_TOLERANCE = 0.06
 #: Lowest top-class probability that is not flagged.
@@ -228,7 +227,17 @@ class LoopIdentification(Result):
         return _with_hold(self.process, self.test_hold_s)
 
 
-def _with_hold(process: _P, hold_s: float) -> _P:
+@overload
+def _with_hold(process: InnerProcess, hold_s: float) -> InnerProcess: ...
+@overload
+def _with_hold(process: LateralProcess, hold_s: float) -> LateralProcess: ...
+@overload
+def _with_hold(
+    process: InnerProcess | LateralProcess, hold_s: float
+) -> InnerProcess | LateralProcess: ...
+def _with_hold(
+    process: InnerProcess | LateralProcess, hold_s: float
+) -> InnerProcess | LateralProcess:
     """``process`` with ``hold_s`` [s] more delay (itself where ``hold_s`` is 0)."""
     return process if hold_s == 0 else replace(process, tau=float(process.tau) + hold_s)
 
