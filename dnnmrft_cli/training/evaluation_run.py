@@ -60,14 +60,13 @@ __all__ = [
 Progress = Callable[[int, int], None]
 #: CPU seconds one sample takes a worker (fly, read back, identify, baseline, tune each
 #: request for the sample's controller, score on the truth), with the shipped models on
-#: the 2-core AMD EPYC at a load of 4-5 from other work: ``/usr/bin/time python -m
-#: dnnmrft_cli evaluate --loop inner --processes 20 --workers 1 --json`` took 127.0 s
-#: user+sys, ``--processes 1`` 7.3 s (the start, 1.0 s, and one sample), ``--loop lateral
-#: --processes 8`` 267.8 s: (127.0 - 7.3) / 19 = 6.3 s inner, (267.8 - 1.0) / 8 = 33 s
-#: lateral. Most of it is the tunings over the identification's model sets (a lateral
-#: sample's two ``tune --loop y`` about 12.7 s each, an inner one 2.6-5.1 s) and the
-#: identification (1.2-2.5 s a test). docs/identification.md.
-SECONDS_PER_SAMPLE: dict[str, float] = {"inner": 6.3, "lateral": 33.0}
+#: the 2-core AMD EPYC at a load of about 1: ``/usr/bin/time python -m dnnmrft_cli
+#: evaluate --loop inner --processes 20 --workers 1 --json`` took 55.6 s user+sys,
+#: ``--processes 1`` 5.1 s (the start, 2.5 s, and one sample), ``--loop lateral
+#: --processes 8`` 102.2 s: (55.6 - 5.1) / 19 = 2.7 s inner, (102.2 - 2.5) / 8 = 12.5 s
+#: lateral. Most of a lateral sample is its two ``tune --loop y`` over the model sets
+#: (about 4 s each) and its two identifications. docs/identification.md.
+SECONDS_PER_SAMPLE: dict[str, float] = {"inner": 2.7, "lateral": 12.5}
 #: Seconds of a run whatever its size (imports, the models read, each worker's start).
 START_SECONDS = 5.0
 
