@@ -195,6 +195,9 @@ class RequestFigures(Result):
     floor_gm_median: float
     floor_gm_p95: float
     failures: tuple[tuple[str, int], ...] = ()
+    #: Tests with gains whose true loop has no optimum under the constraint (``J`` nan,
+    #: left out of its percentiles).
+    no_optimum: int = 0
 
 
 def request_figures(scores: list[RequestScore]) -> RequestFigures:
@@ -245,6 +248,7 @@ def request_figures(scores: list[RequestScore]) -> RequestFigures:
         floor_gm_median=order_statistic(floor, 0.5),
         floor_gm_p95=order_statistic(floor, 0.95),
         failures=tuple(reasons.most_common()),
+        no_optimum=int(np.sum(np.isnan(j))),
     )
 
 
@@ -337,6 +341,7 @@ def request_checks(figures: RequestFigures) -> tuple[RequestCheck, ...]:
          _at_least(f.lower_to_true_gm_median, t.lower_to_true_gm_at_least)),
         ("J (same constraint), median", f.j_median, _at_most(f.j_median, t.j_median_at_most)),
         ("J (same constraint), 95th percentile", f.j_p95, _at_most(f.j_p95, t.j_p95_at_most)),
+        ("no true optimum under the constraint (J left out)", float(f.no_optimum), ("", None)),
         ("|dGM|/GM, 95th percentile", f.gm_error_p95,
          _at_most(f.gm_error_p95, t.gm_error_p95_at_most)),
         ("|dGM|/GM floor of the test, 95th percentile", f.floor_gm_p95, ("", None)),

@@ -92,6 +92,8 @@ def test_request_figures_count_what_the_truth_meets():
     assert f.bounded == 4
     assert f.lower_to_true_gm_median == pytest.approx(1.4 / (1.5 * (1 - 5e-4)))  # 2nd of 3
     assert f.j_median == pytest.approx(1.02)  # 2nd of 4
+    assert f.no_optimum == 0
+    assert request_figures([*scores, _score(1.6, j=math.nan)]).no_optimum == 1
     assert f.j_p95 == math.inf
     # |dGM|/GM: 5e-4/(1-5e-4), 0.05/1.45, 0 and inf (predicted stable, truth unstable).
     assert f.gm_error_p95 == math.inf
