@@ -54,6 +54,7 @@ __all__ = [
     "RequestScore",
     "RequestTargets",
     "order_statistic",
+    "reason_of",
     "request_checks",
     "request_figures",
 ]
@@ -165,6 +166,16 @@ def _gap(predicted: float, actual: float) -> float:
     return abs(predicted - actual)
 
 
+def reason_of(failure: str) -> str:
+    """A failure without its particulars (what follows `` (`` or ``; ``), to count alike.
+
+    >>> reason_of("roll tuning: no gains keep every model stable (lower GM 0.8); re-test")
+    'roll tuning: no gains keep every model stable'
+    """
+    text = failure.split(" (", 1)[0].split("; ", 1)[0].strip()
+    return text or "no reason given"
+
+
 @dataclass(frozen=True)
 class RequestFigures(Result):
     """One request's figures over the samples read back (module docstring).
@@ -224,7 +235,7 @@ def request_figures(scores: list[RequestScore]) -> RequestFigures:
     pm_error = column([e[1] for e in errors])
     j = column([s.j for s in given])
     floor = column([s.floor_gm for s in given])
-    reasons = Counter(s.failure or "no reason given" for s in scores if not s.gains)
+    reasons = Counter(reason_of(s.failure) for s in scores if not s.gains)
     return RequestFigures(
         name=first.name,
         margin=first.margin,

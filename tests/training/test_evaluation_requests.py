@@ -79,8 +79,8 @@ def test_request_figures_count_what_the_truth_meets():
         _score(1.45, lower=1.46, j=1.02),  # reaches 0.95 of it; its bound does not hold
         _score(1.40, lower=1.2, j=1.05, predicted=1.4),  # below 0.95 x 1.5 = 1.425
         _score(0.9, lower=1.1, stable=False, j=math.inf),  # unstable
-        RequestScore("y pd-pd --gm 1.5", "gain", 1.5, failure="y: refused"),
-        RequestScore("y pd-pd --gm 1.5", "gain", 1.5, failure="y: refused"),
+        RequestScore("y pd-pd --gm 1.5", "gain", 1.5, failure="y: refused (lower GM 0.8)"),
+        RequestScore("y pd-pd --gm 1.5", "gain", 1.5, failure="y: refused (lower GM 0.3); re-test"),
     ]
     f = request_figures(scores)
     assert (f.tests, f.no_gains, f.unstable) == (6, 2, 1)
