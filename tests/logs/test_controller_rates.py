@@ -8,6 +8,8 @@ by hand for the parameters written.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -33,6 +35,8 @@ from tests.logs.test_csv import write_csv
 PX4 = load_profile("px4")
 ARDUPILOT = load_profile("ardupilot")
 DNNMRFT = load_profile("dnnmrft")
+#: The same channels without the rates the sample profile states (a rig that says none).
+NO_RATES = dataclasses.replace(DNNMRFT, rates_hz={})
 
 START_US = 1_000_000
 
@@ -285,7 +289,7 @@ def test_without_parameters_the_rate_comes_from_the_commands_updates(tmp_path):
     t = np.arange(4000) / 1000.0
     held = np.repeat(np.sin(np.arange(1000) * 0.3), 4)
     path = write_csv(tmp_path / "log.csv", {"t": t, "u_roll": held, "roll": 0 * t})
-    rate = controller_rates(read_log(str(path), DNNMRFT), ["roll"])["roll"]
+    rate = controller_rates(read_log(str(path), NO_RATES), ["roll"])["roll"]
     assert rate.rate_hz == pytest.approx(250.0, rel=1e-6)
     assert rate.source == "command updates (u_roll)"
     assert rate.warning is not None
