@@ -98,12 +98,20 @@ def _alternatives(entry: LoopIdentification) -> str:
     )
 
 
+def _rate(entry: LoopIdentification) -> str:
+    """The controller the tuning is for: its rate (``d``: a differenced derivative)."""
+    c = entry.tuning.controller
+    if c.rate_hz is None:
+        return "-"
+    return f"{c.rate_hz:g}" + (" d" if c.derivative == "difference" else "")
+
+
 def _rows(entry: LoopIdentification) -> dict[str, str]:
     from dnnmrft_cli.cli.render_tuning import number
 
     values = entry.process.to_dict()
     process = {k: values.get(k) for k in ("K", "T_prop", "T1", "T2", "tau")}
-    gains, margins = entry.tuning.gains, entry.tuning.margins
+    gains, margins, bounds = entry.tuning.gains, entry.tuning.margins, entry.tuning.bounds
     via = f"{entry.inner_loop} ({entry.inner_source})" if entry.inner_loop else "-"
     return {
         "class (p)": f"{entry.class_id} ({entry.confidence:.2f})",
@@ -115,8 +123,11 @@ def _rows(entry: LoopIdentification) -> dict[str, str]:
         "kp": number(gains.kp),
         "ki": number(gains.ki),
         "kd": number(gains.kd),
+        "controller [Hz]": _rate(entry),
         "gain margin": number(margins.gain_margin, 3),
+        "GM 95 % bound": "-" if bounds is None else number(bounds.gain_margin.lower_95, 3),
         "phase margin [deg]": number(margins.phase_margin_deg, 3),
+        "PM 95 % bound": "-" if bounds is None else number(bounds.phase_margin_deg.lower_95, 3),
         "beta flown (expected)": f"{number(entry.mrft.beta, 3)} ({number(entry.expected_beta, 3)})",
         "in domain": "yes" if entry.in_domain else "NO",
     }

@@ -51,7 +51,7 @@ from dnnmrft_cli.mrft.segments import MrftSegment, find_segments
 from dnnmrft_cli.mrft.simulator import simulate_mrft
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
-from dnnmrft_cli.plant.digital import DigitalController
+from dnnmrft_cli.plant.digital import CONTINUOUS, Derivative, DigitalController
 from dnnmrft_cli.plant.model_set import ModelSet
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import Result
@@ -476,6 +476,55 @@ def _on_logged_wave(
     return best, cycle, placed_switches
 
 
+def _flown_tuning(
+    name: str,
+    process: InnerProcess | LateralProcess,
+    controller: DigitalController,
+    uncertainty: ModelSet | None,
+    inner: LoopIdentification | None,
+    inner_process: InnerProcess | None,
+) -> tuple[Tuning, str | None]:
+    """The tuning of the identified loop as the test's controller flies it, bounds included.
+
+    On the point model (``tune``'s ``nominal``: the bounds over the test's models are
+    reported; ``dnnmrft tune`` makes them hold). A lateral loop's inner loop flies at its
+    own test's rate where it was identified now, else (from the workspace) as the
+    continuous loop with its test's hold as delay. A controller too slow for the loop
+    (under ten times its oscillation) leaves the continuous loop with the test's hold,
+    and says so.
+    """
+    inner_set = None if inner is None else inner.uncertainty
+    inner_controller = CONTINUOUS
+    inner_model = inner_process
+    if inner is not None:
+        inner_model = inner.process if inner.test_rate_hz else inner.as_tested()
+        if inner.test_rate_hz:
+            inner_controller = (
+                inner.tuning.controller
+                if inner.tuning.controller.sampled
+                else (DigitalController(inner.test_rate_hz))
+            )
+    elif isinstance(inner_model, InnerProcess) and controller.rate_hz:
+        inner_model = _with_hold(inner_model, 0.5 / controller.rate_hz)
+    try:
+        if isinstance(process, InnerProcess):
+            return tune(
+                name, process, controller=controller, uncertainty=uncertainty, nominal=True
+            ), None
+        return tune(
+            name, process, inner=inner_model, controller=controller,
+            inner_controller=inner_controller, uncertainty=uncertainty,
+            inner_uncertainty=inner_set, nominal=True,
+        ), None  # fmt: skip
+    except SpecError as err:  # the controller cannot fly this loop: the effective loop
+        if isinstance(process, InnerProcess):
+            fallback = tune(name, _with_hold(process, controller.period_s / 2))
+        else:
+            tested = inner.as_tested() if inner is not None else inner_model
+            fallback = tune(name, process, inner=tested)
+        return fallback, f"tuned as the continuous loop with the test's hold: {err}"
+
+
 def identify_segment(
     segment: MrftSegment,
     models: IdentificationModels,
@@ -486,6 +535,7 @@ def identify_segment(
     inner_class: int | None = None,
     log_rate_hz: float = 500.0,
     test_rate_hz: float | None = None,
+    derivative: Derivative = "measured",
 ) -> LoopIdentification:
     """Identify one segment (module docstring).
 
@@ -547,15 +597,11 @@ def identify_segment(
         setup.model, fitted_to, p, MODES[spec.kind], placed, process, setup.box,
         timing_spread(log_rate_hz, rate),
     )  # fmt: skip
-    # The tuning meets the test's hold as delay (the loop as a controller at the test's
-    # rate flies it) until it models the sampled controller itself.
-    if spec.kind == "inner":
-        tuning = tune(spec.name, _with_hold(process, hold))
-    else:
-        inner_model = inner.as_tested() if inner is not None else inner_process
-        if isinstance(inner_model, InnerProcess) and inner is None:
-            inner_model = _with_hold(inner_model, 0.5 / rate)
-        tuning = tune(spec.name, process, inner=inner_model)  # type: ignore[arg-type]
+    tuning, why_not = _flown_tuning(
+        spec.name, process, DigitalController(rate, derivative), uncertainty, inner, inner_process
+    )
+    if why_not:
+        warnings.append(why_not)
     return LoopIdentification(
         loop=spec.name,
         process=process,

@@ -32,6 +32,7 @@ from dnnmrft_cli.logs.log_file import LogReference, log_reference
 from dnnmrft_cli.loops import LATERAL_LOOPS, LOOP_CHANNELS, LOOPS, find_loop, loop_named
 from dnnmrft_cli.mrft.inspection import MIN_STEADY_CYCLES, Inspection, inspect_log
 from dnnmrft_cli.mrft.segments import MrftSegment
+from dnnmrft_cli.plant.digital import Derivative
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess, check_process_of
 from dnnmrft_cli.progress import Steps, counted
 from dnnmrft_cli.serialise import Result, jsonable
@@ -249,6 +250,7 @@ def identify_log(
     read from the log, :attr:`Inspection.controller_rates`, else the log's rate of the
     loop's command; :func:`~.identify.identify_segment`'s ``test_rate_hz``).
     """
+    derivatives: dict[str, Derivative] = {}
     if isinstance(source, MrftSegment):
         chosen = [source]
         reference = LogReference("", "")
@@ -266,6 +268,7 @@ def identify_log(
         # its profile, else the command's updates), where the caller gives none
         told = {r.loop: r.rate_hz for r in inspection.controller_rates if r.rate_hz}
         controller_rates = {**told, **(controller_rates or {})}
+        derivatives = {r.loop: r.derivative for r in inspection.controller_rates}
     loaded = (
         models
         if isinstance(models, IdentificationModels)
@@ -277,7 +280,11 @@ def identify_log(
         rate = rates.get(segment.loop, math.nan)
         result = _identify_one(
             segment, loaded, done, (inner_from, inner_where),
-            (rate if math.isfinite(rate) else 500.0, (controller_rates or {}).get(segment.loop)),
+            (
+                rate if math.isfinite(rate) else 500.0,
+                (controller_rates or {}).get(segment.loop),
+                derivatives.get(segment.loop, "measured"),
+            ),
         )  # fmt: skip
         done[segment.loop] = result
         results.append(result)
@@ -299,16 +306,19 @@ def _identify_one(
     models: IdentificationModels,
     done: dict[str, LoopIdentification],
     earlier: tuple[InnerSource | None, str],
-    rates: tuple[float, float | None],
+    rates: tuple[float, float | None, Derivative],
 ) -> LoopIdentification:
-    rate, test_rate = rates
+    rate, test_rate, derivative = rates
     if segment.loop not in LATERAL_LOOPS:
-        return identify_segment(segment, models, log_rate_hz=rate, test_rate_hz=test_rate)
+        return identify_segment(
+            segment, models, log_rate_hz=rate, test_rate_hz=test_rate, derivative=derivative
+        )
     inner_name = LATERAL_LOOPS[segment.loop]
     if inner_name in done:
         return identify_segment(
-            segment, models, inner=done[inner_name], log_rate_hz=rate, test_rate_hz=test_rate
-        )
+            segment, models, inner=done[inner_name], log_rate_hz=rate, test_rate_hz=test_rate,
+            derivative=derivative,
+        )  # fmt: skip
     inner_from, where = earlier
     found = None if inner_from is None else inner_from(inner_name)
     if found is None:
@@ -322,5 +332,5 @@ def _identify_one(
     return identify_segment(
         segment, models, inner_process=process,
         inner_class=_inner_class(process, class_id, models), log_rate_hz=rate,
-        test_rate_hz=test_rate,
+        test_rate_hz=test_rate, derivative=derivative,
     )  # fmt: skip

@@ -407,6 +407,7 @@ def _plan_loop(ctx: _Context, loop: str, target: float) -> LoopPlan:
     params = _law(loop, seen.beta, h, confirm_s, rate)
     min_cycles = TRANSIENT_CYCLES + REFERENCE_CYCLES
     warnings = notes + _warnings(loop, h, params.hold_time_s, confirm_s, period, log_rate)
+    warnings += _retest(loop, ctx.identified.get(loop))
     return LoopPlan(
         loop=loop, beta=seen.beta, h=h, hold_s=params.hold_time_s, confirm_s=confirm_s,
         min_cycles=min_cycles, h_unit=COMMAND_LIMITS[loop][1], target_amplitude=target,
@@ -416,6 +417,41 @@ def _plan_loop(ctx: _Context, loop: str, target: float) -> LoopPlan:
         process_source=seen.source, process=seen.process, beta_source=seen.beta_source,
         scale_source=scale_source, warnings=tuple(warnings),
     )  # fmt: skip
+
+
+#: A 95 % lower bound below this fraction of the gain margin's value asks for a re-test.
+LOOSE_BOUND = 0.8
+
+
+def _retest(loop: str, record: IdentificationRecord | None) -> list[str]:
+    """What would tighten the last test's bounds, where they are loose.
+
+    The set's width scales as ``sigma / sqrt(n)`` (the residual's noise over the
+    independent samples the fit counted): a test ``k`` times longer, or a log ``k`` times
+    faster, narrows it by about ``sqrt(k)``; less noise narrows it in proportion.
+    """
+    identified = None if record is None else record.identified
+    if identified is None or identified.tuning.bounds is None:
+        return []
+    gm = identified.tuning.bounds.gain_margin
+    if not (math.isfinite(gm.value) and gm.value > 0) or gm.lower_95 >= LOOSE_BOUND * gm.value:
+        return []
+    ratio = gm.lower_95 / gm.value
+    need = (1.0 - LOOSE_BOUND) / max(1.0 - ratio, 1e-9)  # the width to keep, as a fraction
+    longer = max(2, math.ceil(1.0 / need**2))
+    samples = (
+        ""
+        if identified.uncertainty is None
+        else (f" ({identified.uncertainty.n_independent:.0f} independent samples)")
+    )
+    return [
+        (
+            f"{loop}: the last test bounds the gain margin at {gm.lower_95:.3g} for a value of "
+            f"{gm.value:.3g} (95 %){samples}: a test about {longer}x longer, a log {longer}x "
+            f"faster, or {math.sqrt(longer):.2g}x less noise would bring the bound within "
+            f"{100 * (1 - LOOSE_BOUND):.0f} % of the value"
+        )
+    ]
 
 
 def _law(loop: str, beta: float, h: float, confirm_s: float, rate: float) -> MrftParameters:

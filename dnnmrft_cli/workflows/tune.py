@@ -169,7 +169,11 @@ class _Identified:
     def of(self, loop: str) -> tuple[DigitalController, str] | None:
         """The controller recorded with ``loop``'s identification, and its source."""
         record = self._record(loop)
-        if record is None or record.test_rate_hz is None:
+        if record is None:
+            return None
+        if record.tuning.controller.sampled:  # the controller its test flew on
+            return record.tuning.controller, "the controller its test flew on"
+        if record.test_rate_hz is None:
             return None
         from dnnmrft_cli.plant.digital import DigitalController
 
