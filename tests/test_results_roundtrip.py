@@ -393,7 +393,7 @@ def test_the_error_is_a_workspace_error_and_a_spec_error() -> None:
         (lambda t: t["gains"].update(kp=True), "field gains.kp: expected a number, got true"),
         (lambda t: t["gains"].update(kp=-1.0), "field gains: gain kp must be in [0, 1e+09]"),
         (lambda t: t.update(notes="x"), 'field notes: expected a list, got "x"'),
-        (lambda t: t["notes"].append(3), "field notes[0]: expected a string, got 3"),
+        (lambda t: t.update(notes=[3]), "field notes[0]: expected a string, got 3"),
         (
             lambda t: t["margins"].update(stable=1),
             "field margins.stable: expected true or false, got 1",

@@ -25,7 +25,7 @@ import signal
 import sys
 import threading
 import traceback
-from typing import TYPE_CHECKING, Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
 if "OMP_NUM_THREADS" not in os.environ:  # before anything loads numpy
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -145,10 +145,22 @@ def _sigint_pending() -> bool:
 
 
 def _say_interrupted() -> int:
-    """The one ``interrupted`` line (once per run); exit 130."""
+    """The one ``interrupted`` line (once per run); exit 130.
+
+    A Ctrl-C that lands in a finaliser run later (a library's cleanup as the objects go)
+    is the same interruption, not a second message: such "exception ignored" reports of
+    a KeyboardInterrupt are dropped from here on.
+    """
     if not _sigint["said"]:
         _sigint["said"] = True
         print("interrupted", file=sys.stderr)
+        default = sys.unraisablehook
+
+        def quiet(report: Any) -> None:  # noqa: ANN401 (sys.UnraisableHookArgs)
+            if not isinstance(report.exc_value, KeyboardInterrupt):
+                default(report)
+
+        sys.unraisablehook = quiet
     return EXIT_INTERRUPTED
 
 
