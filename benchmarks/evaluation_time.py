@@ -70,7 +70,7 @@ def main() -> None:
         SPENT.clear()
         CALLS.clear()
         start = time.process_time()
-        sample = es.evaluate_sample(specs[index], identifier, tables)
+        sample = er.evaluate_sample(specs[index], identifier, tables)
         total = time.process_time() - start
         parts = ", ".join(f"{k} {v:.1f} s ({CALLS[k]})" for k, v in sorted(SPENT.items()))
         rest = total - sum(SPENT.values())

@@ -13,13 +13,16 @@ import os
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
 from dnnmrft_cli.errors import ResourceLimitError, SpecError
+from dnnmrft_cli.identification.class_table import ClassTable
 from dnnmrft_cli.identification.domains import DomainName
+from dnnmrft_cli.plant.digital import CONTINUOUS
 from dnnmrft_cli.training.evaluation import (
     DOMAINS,
     EVALUATION_SEED,
@@ -33,13 +36,14 @@ from dnnmrft_cli.training.evaluation import (
     figures_of_requests,
     order_statistic,
 )
+from dnnmrft_cli.training.evaluation_lateral import lateral_sample
 from dnnmrft_cli.training.evaluation_samples import (
     Floor,
     Identified,
     Identifier,
     SampleSpec,
     draw_samples,
-    evaluate_sample,
+    inner_sample,
     without_noise,
 )
 from dnnmrft_cli.tuning.results import INNER_PM_FLOOR_DEG, LATERAL_PM_FLOOR_DEG
@@ -54,6 +58,7 @@ __all__ = [
     "check_request",
     "estimated_seconds",
     "evaluate",
+    "evaluate_sample",
     "format_duration",
 ]
 
@@ -72,6 +77,34 @@ START_SECONDS = 5.0
 
 #: Models loaded in this process, by folder (each worker loads its own once).
 _LOADED: dict[str, IdentificationModels] = {}
+
+
+def evaluate_sample(
+    spec: SampleSpec,
+    identifier: Identifier,
+    tables: tuple[ClassTable, ClassTable],
+    floor: Floor | None = None,
+) -> Sample:
+    """One sample (module docstring) with ``identifier`` and the (inner, lateral) tables.
+
+    ``floor`` given, an inner sample's ``--nominal`` request gets the test's own
+    ``|dGM|/GM`` floor for its gains (:data:`Floor`).
+    """
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
+        if spec.outer is None or spec.outer_conditions is None:
+            sample = inner_sample(spec, identifier, tables[0], floor)
+            return replace(
+                sample, log_hz=spec.inner_conditions.log_hz,
+                inner_hz=spec.inner_controller.rate_hz or math.nan,
+                derivative=spec.inner_controller.derivative,
+            )  # fmt: skip
+        sample = lateral_sample(spec, identifier, tables[1])
+        outer = spec.outer_controller or CONTINUOUS
+        return replace(
+            sample, log_hz=spec.outer_conditions.log_hz,
+            inner_hz=spec.inner_controller.rate_hz or math.nan,
+            outer_hz=outer.rate_hz or math.nan, derivative=outer.derivative,
+        )  # fmt: skip
 
 
 def _models(folder: str | None) -> IdentificationModels:

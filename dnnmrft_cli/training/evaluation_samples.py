@@ -1,6 +1,7 @@
 """The held-out samples of ``dnnmrft evaluate``: drawn, flown, identified and scored.
 
-:func:`draw_samples` draws each sample from its own generator; :func:`evaluate_sample`
+:func:`draw_samples` draws each sample from its own generator;
+:func:`~dnnmrft_cli.training.evaluation_run.evaluate_sample`
 flies its tests, has them identified (by DNN-MRFT, through the ``Identifier`` it is
 given) and read by the baseline, and scores both on the truth (the method:
 :mod:`.evaluation`).
@@ -74,7 +75,7 @@ __all__ = [
     "Truth",
     "derivative_of",
     "draw_samples",
-    "evaluate_sample",
+    "inner_sample",
     "magnitude_error",
     "margin_errors",
     "true_outer",
@@ -461,9 +462,10 @@ def _inner_requests(
     return (None if isinstance(nominal, str) else nominal), tuple(scores)
 
 
-def _inner_sample(
+def inner_sample(
     spec: SampleSpec, identifier: Identifier, table: ClassTable, floor: Floor | None = None
 ) -> Sample:
+    """One inner sample: its test flown, identified and read, its requests scored."""
     from dnnmrft_cli.identification.class_table import lowest_cost_class
     from dnnmrft_cli.tuning.cascade import INNER_CONSTRAINTS
 
@@ -527,33 +529,3 @@ def _sample(
         failure=failure,
         requests=requests,
     )
-
-
-def evaluate_sample(
-    spec: SampleSpec,
-    identifier: Identifier,
-    tables: tuple[ClassTable, ClassTable],
-    floor: Floor | None = None,
-) -> Sample:
-    """One sample (module docstring) with ``identifier`` and the (inner, lateral) tables.
-
-    ``floor`` given, an inner sample's ``--nominal`` request gets the test's own
-    ``|dGM|/GM`` floor for its gains (:data:`Floor`).
-    """
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore", under="ignore"):
-        if spec.outer is None or spec.outer_conditions is None:
-            sample = _inner_sample(spec, identifier, tables[0], floor)
-            return replace(
-                sample, log_hz=spec.inner_conditions.log_hz,
-                inner_hz=spec.inner_controller.rate_hz or math.nan,
-                derivative=spec.inner_controller.derivative,
-            )  # fmt: skip
-        from dnnmrft_cli.training.evaluation_lateral import lateral_sample
-
-        sample = lateral_sample(spec, identifier, tables[1])
-        outer = spec.outer_controller or CONTINUOUS
-        return replace(
-            sample, log_hz=spec.outer_conditions.log_hz,
-            inner_hz=spec.inner_controller.rate_hz or math.nan,
-            outer_hz=outer.rate_hz or math.nan, derivative=outer.derivative,
-        )  # fmt: skip

@@ -40,11 +40,10 @@ from dnnmrft_cli.training.evaluation import (
     figures_by_log_rate,
 )
 from dnnmrft_cli.training.evaluation_card import merged_card_section, write_card_evaluation
-from dnnmrft_cli.training.evaluation_run import evaluate
+from dnnmrft_cli.training.evaluation_run import evaluate, evaluate_sample
 from dnnmrft_cli.training.evaluation_samples import (
     SampleSpec,
     draw_samples,
-    evaluate_sample,
     true_outer,
 )
 from dnnmrft_cli.training.flights import as_flown, fly
