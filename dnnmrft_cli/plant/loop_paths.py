@@ -23,7 +23,6 @@ the same formulas in both cases (``docs/tuning.md``, "The loop as flown").
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,21 +33,11 @@ from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
 from dnnmrft_cli.plant.discretisation import DiscreteProcess, zoh_discretise
 from dnnmrft_cli.plant.frequency import FrequencyResponse, log_grid, process_grid
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
+from dnnmrft_cli.plant.sampled_cascade import cascade_paths
+from dnnmrft_cli.plant.sampled_paths import LoopPaths, sampled_process_paths
 
 __all__ = ["LoopPaths", "controller_grid", "loop_paths", "sampled_process_paths"]
 
-Complex = NDArray[np.complex128]
-
-
-@dataclass(frozen=True)
-class LoopPaths:
-    """``proportional``, ``integral``, ``derivative`` paths and ``s`` on ``omega`` (rad/s)."""
-
-    omega: NDArray[np.float64]
-    proportional: Complex
-    integral: Complex
-    derivative: Complex
-    s: Complex
 
 
 def controller_grid(
@@ -104,8 +93,6 @@ def loop_paths(
     if not isinstance(process, LateralCascade):
         msg = f"no sampled paths for a {type(process).__name__}"
         raise SpecError(msg)
-    from dnnmrft_cli.plant.sampled_cascade import cascade_paths
-
     return cascade_paths(process, controller, w)
 
 
@@ -124,42 +111,3 @@ def _discrete(process: InnerProcess | LateralProcess, period: float) -> Discrete
         return _cached_discrete(process, period)
     except TypeError:
         return zoh_discretise(process, period)
-
-
-def _filter(controller: DigitalController, z_inv: Complex) -> Complex | float:
-    if controller.derivative_filter_hz is None:
-        return 1.0
-    a = np.exp(-2 * np.pi * controller.derivative_filter_hz * controller.period_s)
-    return np.asarray((1.0 - a) / (1.0 - a * z_inv))
-
-
-def derivative_paths(
-    controller: DigitalController, z_inv: Complex, output: Complex, rate: Complex
-) -> tuple[Complex, Complex, Complex, Complex]:
-    """``(P_p, P_i, P_d, s)`` from the sampled output and measured-rate responses."""
-    period = controller.period_s
-    s = np.asarray((1.0 - z_inv) / period)
-    measured = rate if controller.derivative == "measured" else s * output
-    integral = np.asarray(period * z_inv / (1.0 - z_inv) * output)
-    return output, integral, np.asarray(_filter(controller, z_inv) * measured), s
-
-
-def sampled_process_paths(
-    discrete: DiscreteProcess, controller: DigitalController, omega: NDArray[np.float64]
-) -> LoopPaths:
-    """Paths of one discretised process (the first of the batch) at ``omega``.
-
-    ``X(z) = (zI - Phi)^-1 (Gamma_now + Gamma_prev z^-1) z^-d U(z)``; the output is the
-    first state, the measured rate the second.
-    """
-    w = np.asarray(omega, dtype=float)
-    z = np.asarray(np.exp(1j * w * discrete.dt), dtype=complex)
-    z_inv = np.asarray(1.0 / z, dtype=complex)
-    n = discrete.order
-    phi = discrete.phi[0]
-    gamma = discrete.gamma_now[0][None, :] + discrete.gamma_prev[0][None, :] * z_inv[:, None]
-    system = z[:, None, None] * np.eye(n)[None] - phi[None]
-    x = np.linalg.solve(system, gamma[..., None])[..., 0]
-    x = x * (z_inv ** int(discrete.delay_steps[0]))[:, None]
-    p, i, d, s = derivative_paths(controller, z_inv, x[:, 0], x[:, 1])
-    return LoopPaths(w, p, i, d, s)

@@ -59,7 +59,7 @@ from dnnmrft_cli.errors import ResourceLimitError, SpecError, UnstableLoopError
 from dnnmrft_cli.plant.cascade import ClosedInnerLoop, LateralCascade
 from dnnmrft_cli.plant.digital import DigitalController
 from dnnmrft_cli.plant.discretisation import expm_batch, zoh_discretise
-from dnnmrft_cli.plant.loop_paths import LoopPaths, derivative_paths, sampled_process_paths
+from dnnmrft_cli.plant.sampled_paths import LoopPaths, derivative_paths, sampled_process_paths
 
 __all__ = ["ALIASES", "MAX_RATIO", "cascade_paths", "inner_spectral_radius", "rate_ratio"]
 
