@@ -53,8 +53,10 @@ __all__ = [
     "RequestFigures",
     "RequestScore",
     "RequestTargets",
+    "margin_gap",
     "order_statistic",
     "reason_of",
+    "relative_gap",
     "request_checks",
     "request_figures",
 ]
@@ -147,12 +149,13 @@ class RequestScore(Result):
         if self.predicted_stable != self.stable:
             return math.inf, math.inf
         return (
-            _relative_gap(self.predicted_gm, self.true_gm),
-            _gap(self.predicted_pm, self.true_pm),
+            relative_gap(self.predicted_gm, self.true_gm),
+            margin_gap(self.predicted_pm, self.true_pm),
         )
 
 
-def _relative_gap(predicted: float, actual: float) -> float:
+def relative_gap(predicted: float, actual: float) -> float:
+    """``|predicted - actual| / |actual|``; 0 for two equal infinities, NaN for a NaN."""
     if math.isnan(predicted) or math.isnan(actual):
         return math.nan
     if math.isinf(predicted) or math.isinf(actual):
@@ -160,7 +163,8 @@ def _relative_gap(predicted: float, actual: float) -> float:
     return abs(predicted - actual) / abs(actual)
 
 
-def _gap(predicted: float, actual: float) -> float:
+def margin_gap(predicted: float, actual: float) -> float:
+    """``|predicted - actual|``; 0 for two equal infinities."""
     if math.isinf(predicted) and predicted == actual:
         return 0.0
     return abs(predicted - actual)

@@ -41,6 +41,8 @@ from dnnmrft_cli.training.evaluation import (
 from dnnmrft_cli.training.evaluation_requests import (
     INNER_REQUESTS,
     RequestScore,
+    margin_gap,
+    relative_gap,
 )
 from dnnmrft_cli.training.evaluation_truth import (
     FlownLoop,
@@ -170,20 +172,6 @@ def magnitude_error(model: complex, true: complex) -> float:
     return abs(abs(model) / abs(true) - 1.0)
 
 
-def _relative_gap(predicted: float, actual: float) -> float:
-    if math.isnan(predicted) or math.isnan(actual):
-        return math.nan
-    if math.isinf(predicted) or math.isinf(actual):
-        return 0.0 if predicted == actual else math.inf
-    return abs(predicted - actual) / abs(actual)
-
-
-def _gap(predicted: float, actual: float) -> float:
-    if math.isinf(predicted) and predicted == actual:
-        return 0.0
-    return abs(predicted - actual)
-
-
 def margin_errors(predicted: StabilityMargins, actual: StabilityMargins) -> tuple[float, float]:
     """``(|dPM| deg, |dGM| / GM)`` of predicted margins against the true ones.
 
@@ -192,8 +180,8 @@ def margin_errors(predicted: StabilityMargins, actual: StabilityMargins) -> tupl
     if predicted.stable != actual.stable:
         return math.inf, math.inf
     return (
-        _gap(predicted.phase_margin_deg, actual.phase_margin_deg),
-        _relative_gap(predicted.gain_margin, actual.gain_margin),
+        margin_gap(predicted.phase_margin_deg, actual.phase_margin_deg),
+        relative_gap(predicted.gain_margin, actual.gain_margin),
     )
 
 
