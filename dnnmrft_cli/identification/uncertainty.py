@@ -31,7 +31,7 @@ __all__ = ["CALIBRATION", "model_set", "timing_spread"]
 Array = NDArray[np.float64]
 #: The factor on ``Phi^-1(confidence)`` per domain, calibrated on simulated tests
 #: (``python benchmarks/model_set_coverage.py``; docs/identification.md).
-CALIBRATION = {"inner": 0.8, "lateral": 1.0}
+CALIBRATION = {"inner": 0.8, "lateral": 1.5}
 #: The weight of the switches' unresolved timing (:func:`timing_spread`) on the delay.
 TIMING_WEIGHT = 0.3
 
