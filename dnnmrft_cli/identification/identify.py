@@ -497,7 +497,8 @@ def _flown_tuning(
     inner_controller = CONTINUOUS
     inner_model = inner_process
     if inner is not None:
-        inner_model = inner.process if inner.test_rate_hz else inner.as_tested()
+        flown = inner.process if inner.test_rate_hz else inner.as_tested()
+        inner_model = flown if isinstance(flown, InnerProcess) else None
         if inner.test_rate_hz:
             inner_controller = (
                 inner.tuning.controller
@@ -521,7 +522,9 @@ def _flown_tuning(
             fallback = tune(name, _with_hold(process, controller.period_s / 2))
         else:
             tested = inner.as_tested() if inner is not None else inner_model
-            fallback = tune(name, process, inner=tested)
+            fallback = tune(
+                name, process, inner=tested if isinstance(tested, InnerProcess) else None
+            )
         return fallback, f"tuned as the continuous loop with the test's hold: {err}"
 
 
