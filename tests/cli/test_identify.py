@@ -96,11 +96,21 @@ def test_identify_json_workspace_and_tune(tmp_path, quick_models):
     stored = json.loads((ws / "identification" / "roll.json").read_text())
     assert stored["schema"] == IDENTIFICATION_SCHEMA
     assert stored["process"] == data["loops"][0]["process"]
-    # tune with no loop re-tunes every identified loop from the workspace.
+    # tune with no loop re-tunes every identified loop from the workspace: --nominal on
+    # the point model, as identify's own tuning (the same controller, the same bounds);
+    # by default over the test's models, which costs ISE and keeps the floor there.
+    nominal = run_in_process("tune", "--workspace", ws, "--json", "--nominal", "--no-save")
+    assert nominal.returncode == 0, nominal.stderr
+    first = json.loads(nominal.stdout)["loops"][0]
+    assert first["gains"] == data["loops"][0]["tuning"]["gains"]
+    assert first["controller"] == data["loops"][0]["tuning"]["controller"]
+    assert first["bounds"] == data["loops"][0]["tuning"]["bounds"]
     tuned = run_in_process("tune", "--workspace", ws, "--json")
     assert tuned.returncode == 0, tuned.stderr
-    gains = {t["loop"]: t["gains"] for t in json.loads(tuned.stdout)["loops"]}
-    assert gains["roll"] == data["loops"][0]["tuning"]["gains"]
+    robust = json.loads(tuned.stdout)["loops"][0]
+    assert robust["robustness"]["confidence"] == 0.99
+    assert robust["robustness"]["met"]
+    assert robust["robustness"]["phase_margin_deg"] >= 20.0 - 0.05
 
     # A lateral loop alone takes its inner loop from the workspace.
     alone = run_in_process(
