@@ -28,6 +28,7 @@ from dnnmrft_cli.errors import ConstraintError, SpecError, UnstableLoopError
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
+from dnnmrft_cli.plant.model_set import CONFIDENCE_RANGE, whitened_bound
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.loop import GriddedLoop
@@ -45,8 +46,6 @@ __all__ = [
     "robust_tuning",
 ]
 
-#: Open interval of confidences accepted.
-CONFIDENCE_RANGE = (0.5, 1.0)
 #: Most tunings the robust search makes.
 MAX_ROUNDS = 8
 #: The bisection stops when the level is known to this (of the way to the ceiling).
@@ -183,8 +182,6 @@ class UncertainLoop:
         if n == 0:
             value = g(np.zeros(0))
             return value, value
-        from dnnmrft_cli.plant.model_set import whitened_bound
-
         return whitened_bound(g, n, self.radius(confidence))
 
     def bounds(self, gains: PidGains) -> MarginBounds:

@@ -28,7 +28,7 @@ from dnnmrft_cli.loops import LATERAL_LOOPS, loop_named
 from dnnmrft_cli.plant.cascade import LateralCascade
 from dnnmrft_cli.plant.controller import PidGains
 from dnnmrft_cli.plant.digital import CONTINUOUS, DigitalController
-from dnnmrft_cli.plant.frequency import frequency_at_phase
+from dnnmrft_cli.plant.frequency import frequency_at_phase, process_grid
 from dnnmrft_cli.plant.models import InnerProcess, LateralProcess, check_process_of
 from dnnmrft_cli.serialise import Result
 from dnnmrft_cli.tuning.bounds import (
@@ -496,10 +496,10 @@ def _check_rate(
     """
     if controller.rate_hz is None:
         return
-    loop = GriddedLoop(process)
+    grid = process_grid(process)
     omega = frequency_at_phase(
-        process.frequency_response, -math.pi + math.asin(TEST_BETA), loop.grid,
-        loop.response, process.integrators,
+        process.frequency_response, -math.pi + math.asin(TEST_BETA), grid,
+        process.frequency_response(grid), process.integrators,
     )  # fmt: skip
     w180 = float(np.asarray(omega).reshape(-1)[0])
     if math.isfinite(w180) and controller.rate_hz < 10.0 * w180 / (2 * math.pi):
